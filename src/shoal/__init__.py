@@ -1,0 +1,65 @@
+"""shoal: design, certify and simulate time-varying formation control for AUV fleets.
+
+The method is consensus-based time-varying formation control over directed graphs
+(Shao, Wan, Xu, Appl. Sci. 2024, 14, 6377; Dong et al., IEEE TCST 2015), as corrected in
+the project's MATH.md. Graphs use the receiver-row convention: W[i, j] > 0 means agent i
+hears agent j.
+
+Examples
+--------
+>>> import shoal
+>>> sc = shoal.load_scenario("paper-sim1")
+>>> shoal.design(sc).ok
+True
+"""
+
+from shoal import graph
+from shoal.design import Design, design
+from shoal.errors import InternalConsistencyError, ScenarioError, ShoalError
+from shoal.formation import (
+    CallableFormation,
+    ExpressionFormation,
+    Formation,
+    FormationState,
+    formation_from_expressions,
+)
+from shoal.graph import Topology
+from shoal.scenario import Scenario, load_scenario, packaged_names, parse_scenario
+from shoal.theory import (
+    center_modes,
+    feasibility,
+    formation_center,
+    hurwitz_conditions,
+    k1_from_modes,
+    stability,
+    theorem2_gain,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CallableFormation",
+    "Design",
+    "ExpressionFormation",
+    "Formation",
+    "FormationState",
+    "InternalConsistencyError",
+    "Scenario",
+    "ScenarioError",
+    "ShoalError",
+    "Topology",
+    "__version__",
+    "center_modes",
+    "design",
+    "feasibility",
+    "formation_center",
+    "formation_from_expressions",
+    "graph",
+    "hurwitz_conditions",
+    "k1_from_modes",
+    "load_scenario",
+    "packaged_names",
+    "parse_scenario",
+    "stability",
+    "theorem2_gain",
+]

@@ -1,0 +1,280 @@
+"""The design certificate: Theorem 1 and Theorem 2 applied to one scenario (paper §3).
+
+``design(scenario)`` never raises for a failed condition: no spanning tree, an infeasible
+formation or an unstable gain is a result, reported with its evidence. It raises
+:class:`~shoal.errors.ScenarioError` only for input it cannot judge.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport
+from shoal.scenario import Scenario
+from shoal.theory import (
+    FeasibilityReport,
+    StabilityReport,
+    Theorem2Gain,
+    UnstableCenterWarning,
+    center_modes,
+    feasibility,
+    lyapunov_margins,
+    stability,
+    theorem2_gain,
+    warn_if_unstable,
+)
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything shoal can say about a scenario before simulating it.
+
+    Attributes
+    ----------
+    name : str
+    n_agents, dimension : int
+    tree : SpanningTreeReport
+    eigenvalues : numpy.ndarray or None
+        All Laplacian eigenvalues (None above the dense limit).
+    re_lambda2 : float or None
+    left_vector : numpy.ndarray or None
+        u1~ (None without a spanning tree).
+    K1, K2 : numpy.ndarray
+        K2 is None when it could not be designed (no spanning tree and none given).
+    K2_source : str
+        "theorem2" or "given".
+    modes : numpy.ndarray
+        The centre's motion modes (eigenvalues of A).
+    theorem2 : Theorem2Gain or None
+        When K2 came from Theorem 2.
+    lyapunov : numpy.ndarray or None
+        Largest eigenvalue of A_i^H P + P A_i per non-zero eigenvalue (Theorem-2 gain only).
+    feasibility : FeasibilityReport
+    stability : StabilityReport or None
+    warnings : list of str
+    """
+
+    name: str
+    n_agents: int
+    dimension: int
+    tree: SpanningTreeReport
+    eigenvalues: np.ndarray | None
+    re_lambda2: float | None
+    left_vector: np.ndarray | None
+    K1: np.ndarray
+    K2: np.ndarray | None
+    K2_source: str
+    modes: np.ndarray
+    theorem2: Theorem2Gain | None
+    lyapunov: np.ndarray | None
+    feasibility: FeasibilityReport
+    stability: StabilityReport | None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Spanning tree, feasible and stable: the formation is achieved (Theorem 1)."""
+        return bool(
+            self.tree.has_spanning_tree
+            and self.feasibility.feasible
+            and self.stability is not None
+            and self.stability.stable
+        )
+
+    @property
+    def failures(self) -> list[str]:
+        """One line per failed condition, with its evidence (agents 1-based)."""
+        out = []
+        if not self.tree.has_spanning_tree:
+            out.append(self.tree.describe())
+        if not self.feasibility.feasible:
+            r, s, a = self.feasibility.worst or (0, 0, 0)
+            out.append(
+                f"infeasible: neighbour residual |delta_i - delta_j| = {self.feasibility.max_residual:.4g} "
+                f"(agent {r + 1} hears {s + 1}, axis {_axis_name(a)})"
+            )
+        if self.stability is not None and not self.stability.stable:
+            k = self.stability.worst
+            out.append(
+                f"unstable: A - lambda B2 K2 has an eigenvalue with real part "
+                f"{self.stability.max_real_part[k]:.4g} at lambda = {_fmt_complex(self.stability.eigenvalues[k])}"
+            )
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The certificate as JSON-ready data (agents 1-based, complex as [re, im])."""
+        st = self.stability
+        return {
+            "name": self.name,
+            "agents": self.n_agents,
+            "dimension": self.dimension,
+            "ok": self.ok,
+            "failures": self.failures,
+            "warnings": list(self.warnings),
+            "topology": {
+                "has_spanning_tree": self.tree.has_spanning_tree,
+                "roots": [a + 1 for a in self.tree.roots],
+                "root_components": [[a + 1 for a in c] for c in self.tree.root_components],
+                "eigenvalues": None if self.eigenvalues is None else _pairs(self.eigenvalues),
+                "re_lambda2": self.re_lambda2,
+                "left_eigenvector": None if self.left_vector is None else self.left_vector.tolist(),
+            },
+            "gains": {
+                "K1": self.K1.tolist(),
+                "K2": None if self.K2 is None else self.K2.tolist(),
+                "K2_source": self.K2_source,
+                "center_modes": _pairs(self.modes),
+                "riccati_P": None if self.theorem2 is None else self.theorem2.P.tolist(),
+                "riccati_residual": None
+                if self.theorem2 is None
+                else self.theorem2.riccati_residual,
+                "lyapunov_max_eigenvalue": None
+                if self.lyapunov is None
+                else float(self.lyapunov.max()),
+            },
+            "feasibility": {
+                "feasible": self.feasibility.feasible,
+                "max_residual": self.feasibility.max_residual,
+                "peak_residual": self.feasibility.peak_residual,
+                "worst": None
+                if self.feasibility.worst is None
+                else {
+                    "receiver": self.feasibility.worst[0] + 1,
+                    "sender": self.feasibility.worst[1] + 1,
+                    "axis": _axis_name(self.feasibility.worst[2]),
+                },
+                "method": self.feasibility.method,
+                "window": list(self.feasibility.window),
+                "tolerance": self.feasibility.tolerance,
+            },
+            "stability": {
+                "stable": None if st is None else st.stable,
+                "complete": None if st is None else st.complete,
+                "max_real_part": None
+                if st is None or not st.max_real_part.size
+                else float(st.max_real_part.max()),
+                "per_eigenvalue": []
+                if st is None
+                else [
+                    {
+                        "eigenvalue": [float(lam.real), float(lam.imag)],
+                        "c1": float(c1),
+                        "c2": float(c2),
+                        "max_real_part": float(mr),
+                        "hurwitz": bool(c1 > 0 and c2 > 0 and mr < 0),
+                    }
+                    for lam, c1, c2, mr in zip(
+                        st.eigenvalues, st.c1, st.c2, st.max_real_part, strict=True
+                    )
+                ],
+            },
+        }
+
+
+def _axis_name(k: int) -> str:
+    return "xyz"[k] if k < 3 else str(k + 1)
+
+
+def _pairs(values: np.ndarray) -> list[list[float]]:
+    return [[float(z.real), float(z.imag)] for z in np.asarray(values, dtype=complex)]
+
+
+def _fmt_complex(z: complex) -> str:
+    return f"{z.real:.4g}{z.imag:+.4g}j"
+
+
+def design(scenario: Scenario) -> Design:
+    """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    Design
+        Failed conditions are reported in it (``Design.ok``, ``Design.failures``), not raised.
+
+    Examples
+    --------
+    >>> import shoal
+    >>> cert = shoal.design(shoal.load_scenario("paper-sim1"))
+    >>> cert.ok, cert.K2.round(4).tolist()
+    (True, [0.3416, 0.733])
+    """
+    topology = scenario.topology
+    notes: list[str] = []
+    tree = topology.spanning_tree()
+    n = topology.n_agents
+    eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
+    re_lambda2 = None
+    left = None
+    nonzero: np.ndarray | None = None
+    if n >= 2:
+        if tree.has_spanning_tree:
+            re_lambda2 = topology.re_lambda2()
+            nonzero = (
+                topology.nonzero_eigenvalues()
+                if eigenvalues is not None
+                else np.array([topology.lambda2()])
+            )
+        elif eigenvalues is not None:
+            nonzero = topology.nonzero_eigenvalues()
+    if tree.has_spanning_tree:
+        left = topology.left_null_vector()
+    K1 = scenario.gains.K1
+    modes = center_modes(K1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnstableCenterWarning)
+        warn_if_unstable(K1)
+    notes += [str(w.message) for w in caught]
+    gain2 = None
+    K2 = scenario.gains.K2
+    source = "given"
+    if K2 is None:
+        source = "theorem2"
+        if re_lambda2 is not None and re_lambda2 > 0:
+            gain2 = theorem2_gain(K1, re_lambda2)
+            K2 = gain2.K2
+        elif n == 1:
+            notes.append("a single agent: K2 has no effect; set to [0, 0]")
+            K2 = np.zeros(2)
+        else:
+            notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
+    stab = None
+    lyap = None
+    if K2 is not None:
+        if nonzero is not None:
+            stab = stability(K1, K2, nonzero, complete=eigenvalues is not None)
+            if not stab.complete:
+                notes.append(
+                    f"{n} agents: stability checked at lambda_2 only"
+                    + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
+                )
+        else:
+            stab = stability(K1, K2, np.empty(0))
+        if gain2 is not None and nonzero is not None:
+            lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
+    feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
+    return Design(
+        name=scenario.name,
+        n_agents=n,
+        dimension=scenario.dimension,
+        tree=tree,
+        eigenvalues=eigenvalues,
+        re_lambda2=re_lambda2,
+        left_vector=left,
+        K1=np.asarray(K1, dtype=float),
+        K2=None if K2 is None else np.asarray(K2, dtype=float),
+        K2_source=source,
+        modes=modes,
+        theorem2=gain2,
+        lyapunov=lyap,
+        feasibility=feas,
+        stability=stab,
+        warnings=notes,
+    )

@@ -1,0 +1,46 @@
+"""The one exception family of shoal.
+
+Bad input is a :class:`ScenarioError` that names the key path (``formation.position[1]``)
+and what was expected. A condition that fails (no spanning tree, infeasible, unstable) is
+*not* an exception: it is a result, reported with its evidence.
+"""
+
+from __future__ import annotations
+
+
+class ShoalError(Exception):
+    """Base class of every exception shoal raises on purpose."""
+
+
+class ScenarioError(ShoalError, ValueError):
+    """Bad user input, located by a key path.
+
+    Parameters
+    ----------
+    where : str
+        Key path of the offending value, e.g. ``"formation.position[1]"``; empty when the
+        whole input is at fault.
+    what : str
+        What is wrong and what was expected.
+    """
+
+    def __init__(self, where: str, what: str) -> None:
+        self.where = where
+        self.what = what
+        super().__init__(f"{where}: {what}" if where else what)
+
+    def within(self, prefix: str) -> ScenarioError:
+        """Return the same error located under ``prefix`` (``prefix.where``)."""
+        if not prefix:
+            return self
+        if not self.where:
+            where = prefix
+        elif self.where.startswith("["):
+            where = prefix + self.where
+        else:
+            where = f"{prefix}.{self.where}"
+        return ScenarioError(where, self.what)
+
+
+class InternalConsistencyError(ShoalError, RuntimeError):
+    """Two independent routes to the same number disagree: a bug in shoal, never user error."""

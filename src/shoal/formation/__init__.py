@@ -1,0 +1,31 @@
+"""Time-varying formations: expressions, callables and a shape library (MATH.md §2)."""
+
+from shoal.formation.core import (
+    CallableFormation,
+    ExpressionFormation,
+    Formation,
+    FormationState,
+    formation_from_expressions,
+    position_derivative,
+)
+from shoal.formation.shapes import (
+    SHAPES,
+    carried_polygon,
+    figure_eight,
+    regular_polygon,
+    rotating_polygon,
+)
+
+__all__ = [
+    "SHAPES",
+    "CallableFormation",
+    "ExpressionFormation",
+    "Formation",
+    "FormationState",
+    "carried_polygon",
+    "figure_eight",
+    "formation_from_expressions",
+    "position_derivative",
+    "regular_polygon",
+    "rotating_polygon",
+]

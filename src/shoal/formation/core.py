@@ -1,0 +1,489 @@
+"""Time-varying formations m_i(t) = [m_ix, m_iv] per axis (paper §2.3, MATH.md §2).
+
+A formation is anything that returns m_x, m_v and m_v' for all agents at time t, as arrays
+shaped (..., agent, axis), and the breakpoints on [t0, t1] where m_v' may jump. Two kinds
+live here: :class:`ExpressionFormation` (text expressions, exact symbolic derivatives) and
+:class:`CallableFormation` (Python functions).
+
+Evaluating a smooth piece (MATH.md §6): an integrator step lands on the breakpoints and
+passes ``reference`` = a time inside the current piece (the step's midpoint); every switch
+(``sign``, ``abs``, ``min``, ``max``, piecewise conditions) then takes that piece's value at
+both ends of the step. Without ``reference`` a switch is right-continuous at t.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import sympy
+
+from shoal.errors import ScenarioError
+from shoal.formation.expressions import AGENT, COUNT, RESERVED, TIME, ExpressionCompiler, Switch
+
+#: Time step of the scan for switch zero crossings (s); a crossing pair closer than this
+#: in time may be missed.
+BREAKPOINT_SCAN_STEP = 0.005
+
+
+@dataclass(frozen=True)
+class FormationState:
+    """m_x, m_v and m_v' of every agent at one or more times.
+
+    Attributes
+    ----------
+    position, velocity, acceleration : numpy.ndarray
+        Shaped (..., agent, axis): m_x, m_v and d/dt m_v.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+@runtime_checkable
+class Formation(Protocol):
+    """What the simulator and the theory need of a formation."""
+
+    n_agents: int
+    dimension: int
+
+    def evaluate(self, t: Any, reference: Any = None) -> FormationState:
+        """m_x, m_v, m_v' at times ``t`` (scalar -> (agent, axis); (T,) -> (T, agent, axis)).
+
+        ``reference`` (same shape as ``t``) is a time inside the smooth piece to evaluate:
+        discontinuous parts take their value there.
+        """
+        ...
+
+    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
+        """Sorted times in the open interval (t0, t1) where m_v' may jump."""
+        ...
+
+
+def position_derivative(
+    formation: Formation, t: np.ndarray, reference: np.ndarray | None = None
+) -> np.ndarray:
+    """d/dt m_x at times ``t`` (T,), shaped (T, agent, axis).
+
+    Exact for expression formations; a fourth-order central difference (step 1e-3 s)
+    inside the piece for others.
+    """
+    if isinstance(formation, ExpressionFormation):
+        return formation.position_rate(t, reference)
+    t = np.asarray(t, dtype=float)
+    ref = t if reference is None else np.asarray(reference, dtype=float)
+    h = 1e-3
+    f = [formation.evaluate(t + k * h, ref).position for k in (-2, -1, 1, 2)]
+    return (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
+
+
+# ---------------------------------------------------------------------------- expressions
+@dataclass(frozen=True)
+class _Compiled:
+    """A sympy expression per axis and its numpy function of (t, i, N, params, switches)."""
+
+    exprs: tuple[sympy.Expr, ...]
+    funcs: tuple[Callable[..., Any], ...]
+
+
+@dataclass(frozen=True, eq=False)
+class ExpressionFormation:
+    """A formation written as expressions in t, i (1-based agent), N and named parameters.
+
+    Parameters
+    ----------
+    n_agents : int
+        N.
+    position : sequence of sympy.Expr
+        m_ix per axis.
+    velocity : sequence of sympy.Expr
+        m_iv per axis (given, or the exact derivative of ``position``).
+    switches : sequence of Switch
+        The piecewise-constant symbols the expressions use, inner before outer.
+    parameters : mapping
+        Parameter values: a float, or a length-N array (each agent's own value).
+    symbols : mapping
+        The sympy symbol of each parameter.
+    velocity_given : bool
+        Whether ``velocity`` came from the user (else it was derived exactly).
+    source : mapping
+        The original text, for reports.
+
+    Notes
+    -----
+    Build one with :func:`formation_from_expressions`.
+    """
+
+    n_agents: int
+    position: tuple[sympy.Expr, ...]
+    velocity: tuple[sympy.Expr, ...]
+    switches: tuple[Switch, ...]
+    parameters: Mapping[str, float | np.ndarray]
+    symbols: Mapping[str, sympy.Symbol]
+    velocity_given: bool = False
+    source: Mapping[str, Any] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def dimension(self) -> int:
+        """Number of axes n."""
+        return len(self.position)
+
+    @property
+    def acceleration(self) -> tuple[sympy.Expr, ...]:
+        """m_iv' per axis, differentiating with every switch held constant (exact per piece)."""
+        if "acc" not in self._cache:
+            self._cache["acc"] = tuple(sympy.diff(v, TIME) for v in self.velocity)
+        return self._cache["acc"]
+
+    @property
+    def position_rates(self) -> tuple[sympy.Expr, ...]:
+        """d/dt m_ix per axis (exact per piece)."""
+        if "rate" not in self._cache:
+            self._cache["rate"] = tuple(sympy.diff(p, TIME) for p in self.position)
+        return self._cache["rate"]
+
+    @property
+    def mismatch(self) -> tuple[sympy.Expr, ...]:
+        """delta_i = m_iv - d/dt m_ix per axis (Theorem 1, condition 1)."""
+        if "delta" not in self._cache:
+            self._cache["delta"] = tuple(
+                v - r for v, r in zip(self.velocity, self.position_rates, strict=True)
+            )
+        return self._cache["delta"]
+
+    # ------------------------------------------------------------------ numerics
+    def _arguments(self) -> list[sympy.Symbol]:
+        return [TIME, AGENT, COUNT, *self.symbols.values(), *(s.symbol for s in self.switches)]
+
+    def _compile(self, key: str, exprs: Sequence[sympy.Expr]) -> _Compiled:
+        slot = f"numpy:{key}"
+        if slot not in self._cache:
+            args = self._arguments()
+            funcs = tuple(sympy.lambdify(args, e, modules="numpy", cse=True) for e in exprs)
+            self._cache[slot] = _Compiled(tuple(exprs), funcs)
+        return self._cache[slot]
+
+    def _switch_funcs(self) -> list[Callable[..., Any]]:
+        if "switch" not in self._cache:
+            # switch k's argument may hold only switches 0..k-1 (inner before outer)
+            base = [TIME, AGENT, COUNT, *self.symbols.values()]
+            inner = [s.symbol for s in self.switches]
+            self._cache["switch"] = [
+                sympy.lambdify(base + inner[:k], s.argument, modules="numpy")
+                for k, s in enumerate(self.switches)
+            ]
+        return self._cache["switch"]
+
+    def _agent_values(self, agents: np.ndarray) -> list[Any]:
+        values = []
+        for name in self.symbols:
+            v = self.parameters[name]
+            values.append(v[agents] if isinstance(v, np.ndarray) else v)
+        return values
+
+    def _switch_values(
+        self, t: np.ndarray, agents: np.ndarray, params: list[Any]
+    ) -> list[np.ndarray]:
+        """Right-continuous switch values at (t, agent) (broadcast arrays)."""
+        values: list[np.ndarray] = []
+        for func in self._switch_funcs():
+            g = np.asarray(func(t, agents + 1, self.n_agents, *params, *values), dtype=float)
+            s = np.sign(g)
+            # Right-continuity at a zero of g (e.g. exactly on a breakpoint): probe just
+            # to the right, where |g| grows past its value at t.
+            step = 1e-9 * (1.0 + np.abs(t))
+            g_right = np.asarray(
+                func(t + step, agents + 1, self.n_agents, *params, *values), dtype=float
+            )
+            near = np.abs(g) < np.abs(g_right - g)
+            if np.any(near):
+                s = np.where(near, np.sign(g_right), s)
+            values.append(np.broadcast_to(s, np.broadcast_shapes(np.shape(t), np.shape(agents))))
+        return values
+
+    def _evaluate(
+        self, key: str, exprs: Sequence[sympy.Expr], t: Any, reference: Any
+    ) -> np.ndarray:
+        t_arr = np.asarray(t, dtype=float)
+        scalar = t_arr.ndim == 0
+        tt = np.atleast_1d(t_arr)[:, None]
+        agents = np.arange(self.n_agents)[None, :]
+        params = self._agent_values(agents[0])
+        params = [p[None, :] if isinstance(p, np.ndarray) else p for p in params]
+        ref = (
+            tt if reference is None else np.atleast_1d(np.asarray(reference, dtype=float))[:, None]
+        )
+        switches = self._switch_values(ref, agents, params)
+        compiled = self._compile(key, exprs)
+        shape = (tt.shape[0], self.n_agents)
+        out = np.empty((*shape, len(exprs)))
+        for axis, func in enumerate(compiled.funcs):
+            out[..., axis] = np.broadcast_to(
+                func(tt, agents + 1, self.n_agents, *params, *switches), shape
+            )
+        return out[0] if scalar else out
+
+    def evaluate(self, t: Any, reference: Any = None) -> FormationState:
+        """m_x, m_v, m_v' at ``t``; see :class:`Formation`."""
+        return FormationState(
+            self._evaluate("position", self.position, t, reference),
+            self._evaluate("velocity", self.velocity, t, reference),
+            self._evaluate("acceleration", self.acceleration, t, reference),
+        )
+
+    def position_rate(self, t: Any, reference: Any = None) -> np.ndarray:
+        """Exact d/dt m_x at ``t`` (per piece)."""
+        return self._evaluate("rate", self.position_rates, t, reference)
+
+    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
+        """Zero crossings in (t0, t1) of every switch argument, for every agent.
+
+        Found by scanning at :data:`BREAKPOINT_SCAN_STEP` and bisecting each sign change to
+        machine precision (all brackets at once).
+        """
+        if not self.switches or t1 <= t0:
+            return np.empty(0)
+        key = ("bp", float(t0), float(t1))
+        if key in self._cache:
+            return self._cache[key]
+        n_scan = max(int(np.ceil((t1 - t0) / BREAKPOINT_SCAN_STEP)), 16) + 1
+        grid = np.linspace(t0, t1, n_scan)
+        found: list[np.ndarray] = []
+        funcs = self._switch_funcs()
+        chunk = max(1, 2_000_000 // n_scan)
+        for start in range(0, self.n_agents, chunk):
+            agents = np.arange(start, min(start + chunk, self.n_agents))
+            params = self._agent_values(agents)
+            for k in range(len(funcs)):
+                positive = self._switch_positive(
+                    k,
+                    grid[:, None],
+                    agents[None, :],
+                    [p[None, :] if isinstance(p, np.ndarray) else p for p in params],
+                )
+                flips = np.argwhere(positive[1:] != positive[:-1])
+                if flips.size == 0:
+                    continue
+                lo = grid[flips[:, 0]]
+                hi = grid[flips[:, 0] + 1]
+                who = agents[flips[:, 1]]
+                bparams = self._agent_values(who)
+                p_lo = positive[flips[:, 0], flips[:, 1]]
+                for _ in range(64):
+                    mid = 0.5 * (lo + hi)
+                    p_mid = self._switch_positive(k, mid, who, bparams)
+                    same = p_mid == p_lo
+                    lo = np.where(same, mid, lo)
+                    hi = np.where(same, hi, mid)
+                found.append(hi)
+        if not found:
+            result = np.empty(0)
+        else:
+            times = np.sort(np.concatenate(found))
+            keep = np.concatenate([[True], np.diff(times) > 1e-12 * (1.0 + np.abs(times[1:]))])
+            times = times[keep]
+            result = times[(times > t0) & (times < t1)]
+        self._cache[key] = result
+        return result
+
+    def _switch_positive(
+        self, k: int, t: np.ndarray, agents: np.ndarray, params: list[Any]
+    ) -> np.ndarray:
+        """Whether switch k's argument is >= 0 (inner switches right-continuous)."""
+        funcs = self._switch_funcs()
+        inner = []
+        for j in range(k):
+            g = np.asarray(funcs[j](t, agents + 1, self.n_agents, *params, *inner), dtype=float)
+            inner.append(np.where(g >= 0, 1.0, -1.0))
+        g = np.asarray(funcs[k](t, agents + 1, self.n_agents, *params, *inner), dtype=float)
+        return np.broadcast_to(g >= 0, np.broadcast_shapes(np.shape(t), np.shape(agents)))
+
+    def agent_dependent_symbols(self) -> set[sympy.Symbol]:
+        """Symbols whose value differs between agents.
+
+        These are i, the per-agent parameters, and the switches whose argument involves either.
+        """
+        dependent = {AGENT} | {
+            self.symbols[n] for n, v in self.parameters.items() if isinstance(v, np.ndarray)
+        }
+        for s in self.switches:
+            if s.argument.free_symbols & dependent:
+                dependent.add(s.symbol)
+        return dependent
+
+
+def formation_from_expressions(
+    n_agents: int,
+    position: Sequence[str],
+    velocity: Sequence[str] | None = None,
+    parameters: Mapping[str, float | Sequence[float]] | None = None,
+    where: str = "formation",
+) -> ExpressionFormation:
+    """Build a formation from expression text, one expression per axis.
+
+    Parameters
+    ----------
+    n_agents : int
+        N.
+    position : sequence of str
+        m_ix per axis, in t, i (1-based), N, the parameters, and the functions of
+        :mod:`shoal.formation.expressions`.
+    velocity : sequence of str, optional
+        m_iv per axis; when absent, the exact derivative of ``position``.
+    parameters : mapping, optional
+        Name -> number, or a list of N numbers (each agent's own value).
+    where : str
+        Key path prefix for error messages.
+
+    Raises
+    ------
+    ScenarioError
+        For any invalid expression or parameter, naming the key.
+
+    Examples
+    --------
+    >>> f = formation_from_expressions(3, ["r*cos(2*pi*(i-1)/N)", "r*sin(2*pi*(i-1)/N)"],
+    ...                                parameters={"r": 2.0})
+    >>> f.evaluate(0.0).position.shape
+    (3, 2)
+    """
+    parameters = dict(parameters or {})
+    values: dict[str, float | np.ndarray] = {}
+    for name, value in parameters.items():
+        loc = f"{where}.parameters.{name}"
+        if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
+            raise ScenarioError(loc, "parameter names must be identifiers not starting with '_'")
+        if name in RESERVED or name in _function_names():
+            raise ScenarioError(loc, f"{name!r} is reserved")
+        values[name] = _parameter_value(value, n_agents, loc)
+    if isinstance(position, str) or not isinstance(position, Sequence) or not position:
+        raise ScenarioError(f"{where}.position", "expected a list of expressions, one per axis")
+    compiler = ExpressionCompiler(tuple(values))
+    pos = tuple(compiler.compile(text, f"{where}.position[{k}]") for k, text in enumerate(position))
+    if velocity is not None:
+        if (
+            isinstance(velocity, str)
+            or not isinstance(velocity, Sequence)
+            or len(velocity) != len(position)
+        ):
+            raise ScenarioError(
+                f"{where}.velocity",
+                f"expected {len(position)} expressions, one per axis like position",
+            )
+        vel = tuple(
+            compiler.compile(text, f"{where}.velocity[{k}]") for k, text in enumerate(velocity)
+        )
+    else:
+        vel = tuple(sympy.diff(p, TIME) for p in pos)
+    formation = ExpressionFormation(
+        n_agents=n_agents,
+        position=pos,
+        velocity=vel,
+        switches=tuple(compiler.switches),
+        parameters=values,
+        symbols=compiler.symbols,
+        velocity_given=velocity is not None,
+        source={
+            "position": list(position),
+            "velocity": None if velocity is None else list(velocity),
+            "parameters": {
+                k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in values.items()
+            },
+        },
+    )
+    _check_finite_at_start(formation, where)
+    return formation
+
+
+def _function_names() -> frozenset[str]:
+    from shoal.formation.expressions import FUNCTIONS
+
+    return FUNCTIONS
+
+
+def _parameter_value(value: Any, n_agents: int, where: str) -> float | np.ndarray:
+    if isinstance(value, bool):
+        raise ScenarioError(where, "expected a number or a list of N numbers, got a boolean")
+    if isinstance(value, int | float):
+        if not np.isfinite(value):
+            raise ScenarioError(where, f"expected a finite number, got {value}")
+        return float(value)
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ScenarioError(where, "expected a list of numbers") from None
+        if arr.shape != (n_agents,):
+            raise ScenarioError(
+                where, f"expected one number per agent ({n_agents}), got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ScenarioError(where, "expected finite numbers")
+        return arr
+    raise ScenarioError(
+        where, f"expected a number or a list of N numbers, got {type(value).__name__}"
+    )
+
+
+def _check_finite_at_start(formation: ExpressionFormation, where: str) -> None:
+    for axis, expr in enumerate(formation.position):
+        for atom in expr.atoms(sympy.Number):
+            if not np.isfinite(float(atom)) or abs(float(atom)) > 1e300:
+                raise ScenarioError(f"{where}.position[{axis}]", "constant out of range")
+    state = formation.evaluate(0.0)
+    labels = {"position": "m_x", "velocity": "m_v", "acceleration": "m_v'"}
+    for name, label in labels.items():
+        arr = getattr(state, name)
+        if not np.all(np.isfinite(arr)):
+            agent, axis = np.argwhere(~np.isfinite(arr))[0]
+            key = "velocity" if (name != "position" and formation.velocity_given) else "position"
+            raise ScenarioError(
+                f"{where}.{key}[{axis}]", f"{label} is not finite at t = 0 for agent {agent + 1}"
+            )
+
+
+# ---------------------------------------------------------------------------- callables
+@dataclass(frozen=True, eq=False)
+class CallableFormation:
+    """A formation given by a Python function (for notebooks and libraries, never files).
+
+    Parameters
+    ----------
+    function : callable
+        ``function(t)`` with ``t`` an array (T,) returns ``(m_x, m_v, m_v')``, each shaped
+        (T, N, n). It may accept a keyword ``reference`` (the piece's reference times).
+    n_agents, dimension : int
+        N and n.
+    breakpoint_times : sequence of float
+        Times where m_v' jumps (none by default).
+    """
+
+    function: Callable[..., tuple[Any, Any, Any]]
+    n_agents: int
+    dimension: int
+    breakpoint_times: tuple[float, ...] = ()
+
+    def evaluate(self, t: Any, reference: Any = None) -> FormationState:
+        """m_x, m_v, m_v' at ``t``; see :class:`Formation`."""
+        t_arr = np.asarray(t, dtype=float)
+        tt = np.atleast_1d(t_arr)
+        try:
+            out = self.function(
+                tt, reference=None if reference is None else np.atleast_1d(reference)
+            )
+        except TypeError:
+            out = self.function(tt)
+        shape = (tt.size, self.n_agents, self.dimension)
+        arrays = [np.broadcast_to(np.asarray(a, dtype=float), shape) for a in out]
+        if t_arr.ndim == 0:
+            arrays = [a[0] for a in arrays]
+        return FormationState(*arrays)
+
+    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
+        """The given breakpoint times inside (t0, t1)."""
+        b = np.asarray(sorted(self.breakpoint_times), dtype=float)
+        return b[(b > t0) & (b < t1)]

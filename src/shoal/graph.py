@@ -1,0 +1,605 @@
+"""Communication topology: weighted digraphs in the receiver-row convention (paper §2.1).
+
+Convention (MATH.md §1): ``W[i, j] = w_ij > 0`` means agent *i* RECEIVES information from
+agent *j* (an information edge j -> i). The Laplacian is the in-degree Laplacian
+``L = diag(W 1) - W``, whose rows sum to zero. networkx's and scipy's directed Laplacians use
+out-degree: transposing silently breaks consensus code, so every conversion here says which
+way it goes. Agents are 0-based in arrays and 1-based in files and on screen.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse import csgraph
+
+from shoal.errors import ScenarioError
+
+#: Above this many agents the spectrum is not computed densely.
+DENSE_SPECTRUM_LIMIT = 3000
+
+
+@dataclass(frozen=True)
+class SpanningTreeReport:
+    """Whether the information graph has a spanning tree, with its diagnosis.
+
+    Attributes
+    ----------
+    has_spanning_tree : bool
+        True when one root component reaches every agent along information edges.
+    root_components : tuple of tuple of int
+        The source components of the condensation (0-based agents). Exactly one when a
+        spanning tree exists; its agents are the possible roots.
+    unreached : tuple of tuple of int
+        For each root component, the agents it does not reach (empty with a spanning tree).
+    """
+
+    has_spanning_tree: bool
+    root_components: tuple[tuple[int, ...], ...]
+    unreached: tuple[tuple[int, ...], ...]
+
+    @property
+    def roots(self) -> tuple[int, ...]:
+        """Agents of the root component (0-based), or () without a spanning tree."""
+        return self.root_components[0] if self.has_spanning_tree else ()
+
+    def describe(self) -> str:
+        """One sentence for a user, agents 1-based."""
+        if self.has_spanning_tree:
+            return f"spanning tree rooted at agents {_ids(self.roots)}"
+        parts = [f"{{{_ids(c)}}}" for c in self.root_components]
+        return (
+            f"no spanning tree: {len(self.root_components)} separate root components "
+            + ", ".join(parts)
+            + " (each must be reached from a single root)"
+        )
+
+
+def _ids(agents: Sequence[int]) -> str:
+    return ", ".join(str(a + 1) for a in agents)
+
+
+@dataclass(frozen=True, eq=False)
+class Topology:
+    """A weighted directed communication graph over N agents.
+
+    Parameters
+    ----------
+    weights : scipy.sparse.csr_array
+        N x N weight matrix in the receiver-row convention: ``weights[i, j] > 0`` means agent
+        i hears agent j. Zero diagonal, non-negative, finite entries.
+
+    Notes
+    -----
+    Build one with :meth:`from_adjacency`, :meth:`from_edges`, :meth:`from_networkx` or the
+    builders :func:`cycle`, :func:`path`, :func:`star`, :func:`complete`, :func:`random`;
+    they validate. The constructor itself trusts its argument.
+    """
+
+    weights: sp.csr_array
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_adjacency(cls, adjacency: Any, where: str = "adjacency") -> Topology:
+        """Build from a dense or sparse matrix whose row i lists whom agent i hears.
+
+        Parameters
+        ----------
+        adjacency : array_like or scipy sparse matrix
+            ``adjacency[i][j] = w_ij >= 0``: agent i (row, receiver) hears agent j (sender).
+        where : str
+            Key path used in error messages.
+
+        Raises
+        ------
+        ScenarioError
+            Not square, empty, negative or non-finite weights, or self-loops.
+        """
+        if sp.issparse(adjacency):
+            matrix = sp.csr_array(adjacency, dtype=float)
+        else:
+            try:
+                dense = np.asarray(adjacency, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ScenarioError(where, f"expected a square matrix of numbers ({exc})") from None
+            if dense.ndim != 2 or dense.shape[0] != dense.shape[1]:
+                raise ScenarioError(
+                    where,
+                    f"expected a square N x N matrix (row = receiver), got shape {dense.shape}",
+                )
+            matrix = sp.csr_array(dense)
+        n = matrix.shape[0]
+        if matrix.shape[0] != matrix.shape[1]:
+            raise ScenarioError(where, f"expected a square matrix, got shape {matrix.shape}")
+        if n == 0:
+            raise ScenarioError(where, "the graph has no agents")
+        coo = matrix.tocoo()
+        _check_weights(coo.data, coo.row, coo.col, where)
+        matrix.eliminate_zeros()
+        return cls(matrix)
+
+    @classmethod
+    def from_edges(
+        cls, edges: Sequence[Sequence[float]], agents: int | None = None, where: str = "edges"
+    ) -> Topology:
+        """Build from an edge list ``[sender, receiver, weight]`` with 1-based agent ids.
+
+        Parameters
+        ----------
+        edges : sequence of [sender, receiver, weight]
+            Information flows from sender to receiver (the receiver hears the sender).
+            The weight may be omitted (``[sender, receiver]``) and is then 1.
+        agents : int, optional
+            Number of agents; by default the largest id that appears.
+        where : str
+            Key path used in error messages.
+
+        Raises
+        ------
+        ScenarioError
+            Malformed rows, ids out of range, duplicates, self-loops, bad weights.
+        """
+        senders, receivers, weights = [], [], []
+        for k, edge in enumerate(edges):
+            loc = f"{where}[{k}]"
+            if not isinstance(edge, Sequence) or isinstance(edge, str) or len(edge) not in (2, 3):
+                raise ScenarioError(loc, "expected [sender, receiver, weight] with 1-based ids")
+            s, r = edge[0], edge[1]
+            if not _is_int(s) or not _is_int(r):
+                raise ScenarioError(loc, f"agent ids must be integers, got {list(edge)!r}")
+            w = edge[2] if len(edge) == 3 else 1.0
+            if isinstance(w, bool) or not isinstance(w, int | float):
+                raise ScenarioError(loc, f"weight must be a number, got {w!r}")
+            senders.append(int(s))
+            receivers.append(int(r))
+            weights.append(float(w))
+        if not senders and agents is None:
+            raise ScenarioError(where, "empty edge list and no agent count")
+        n = agents if agents is not None else max(max(senders), max(receivers))
+        if n < 1:
+            raise ScenarioError(where, f"need at least one agent, got {n}")
+        seen: dict[tuple[int, int], int] = {}
+        for k, (s, r) in enumerate(zip(senders, receivers, strict=True)):
+            loc = f"{where}[{k}]"
+            for name, a in (("sender", s), ("receiver", r)):
+                if not 1 <= a <= n:
+                    raise ScenarioError(loc, f"{name} id {a} out of range 1..{n}")
+            if (s, r) in seen:
+                raise ScenarioError(
+                    loc, f"duplicate edge {s} -> {r} (first at {where}[{seen[s, r]}])"
+                )
+            seen[s, r] = k
+        rows = np.asarray(receivers, dtype=np.int64) - 1
+        cols = np.asarray(senders, dtype=np.int64) - 1
+        data = np.asarray(weights, dtype=float)
+        _check_weights(data, rows, cols, where, edge_list=True)
+        keep = data != 0.0
+        matrix = sp.csr_array((data[keep], (rows[keep], cols[keep])), shape=(n, n))
+        return cls(matrix)
+
+    @classmethod
+    def from_networkx(cls, graph: Any, weight: str = "weight") -> Topology:
+        """Build from a networkx DiGraph whose edge u -> v means *v hears u*.
+
+        networkx edges point the way information flows (sender -> receiver), so the weight
+        matrix here is the transpose of ``networkx.to_scipy_sparse_array(graph)``. Nodes
+        are taken in ``graph.nodes`` order. Undirected graphs give both directions.
+        """
+        import networkx as nx
+
+        nodes = list(graph.nodes)
+        if not nodes:
+            raise ScenarioError("graph", "the graph has no nodes")
+        flow = nx.to_scipy_sparse_array(graph, nodelist=nodes, weight=weight, dtype=float)
+        return cls.from_adjacency(sp.csr_array(flow.T), where="graph")
+
+    def to_networkx(self) -> Any:
+        """Return a networkx DiGraph with edge j -> i (information flow) for each w_ij > 0.
+
+        Nodes are 1-based agent ids, edge attribute ``weight``.
+        """
+        import networkx as nx
+
+        graph = nx.DiGraph()
+        graph.add_nodes_from(range(1, self.n_agents + 1))
+        receivers, senders, weights = self.edges
+        graph.add_weighted_edges_from(
+            zip((senders + 1).tolist(), (receivers + 1).tolist(), weights.tolist(), strict=True)
+        )
+        return graph
+
+    # ------------------------------------------------------------------ basic properties
+    @property
+    def n_agents(self) -> int:
+        """Number of agents N."""
+        return int(self.weights.shape[0])
+
+    @property
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The edge list as arrays ``(receiver, sender, weight)``, 0-based, row-major."""
+        if "edges" not in self._cache:
+            coo = self.weights.tocoo()
+            order = np.lexsort((coo.col, coo.row))
+            self._cache["edges"] = (
+                coo.row[order].astype(np.int64),
+                coo.col[order].astype(np.int64),
+                coo.data[order].astype(float),
+            )
+        return self._cache["edges"]
+
+    @property
+    def in_degree(self) -> np.ndarray:
+        """Weighted in-degree ``d_i = sum_j w_ij`` of each agent (what it hears)."""
+        return np.asarray(self.weights.sum(axis=1)).ravel()
+
+    def laplacian(self) -> sp.csr_array:
+        """In-degree Laplacian ``L = diag(W 1) - W`` (rows sum to zero), sparse.
+
+        Receiver-row convention: row i involves agent i and the agents it hears.
+        """
+        if "laplacian" not in self._cache:
+            lap = sp.diags_array(self.in_degree) - self.weights
+            self._cache["laplacian"] = sp.csr_array(lap)
+        return self._cache["laplacian"]
+
+    # ------------------------------------------------------------------ spanning tree
+    def spanning_tree(self) -> SpanningTreeReport:
+        """Test for a spanning tree of the information graph (paper Lemma 1).
+
+        The graph has a spanning tree iff the condensation of its strongly connected
+        components has exactly one source component; its agents are the possible roots.
+
+        Returns
+        -------
+        SpanningTreeReport
+        """
+        if "tree" in self._cache:
+            return self._cache["tree"]
+        n_comp, labels = csgraph.connected_components(
+            self.weights, directed=True, connection="strong"
+        )
+        receivers, senders, _ = self.edges
+        cross = labels[receivers] != labels[senders]
+        has_incoming = np.zeros(n_comp, dtype=bool)
+        has_incoming[labels[receivers[cross]]] = True
+        sources = np.flatnonzero(~has_incoming)
+        components = []
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
+        for c in sources:
+            components.append(tuple(int(a) for a in np.sort(order[bounds[c] : bounds[c + 1]])))
+        components.sort()
+        unreached: list[tuple[int, ...]] = []
+        if len(components) > 1:
+            # information flows sender -> receiver: traverse W^T from each root component
+            flow = sp.csr_array(self.weights.T)
+            for comp in components:
+                reached = csgraph.breadth_first_order(
+                    flow, comp[0], directed=True, return_predecessors=False
+                )
+                mask = np.ones(self.n_agents, dtype=bool)
+                mask[reached] = False
+                unreached.append(tuple(int(a) for a in np.flatnonzero(mask)))
+        else:
+            unreached.append(())
+        report = SpanningTreeReport(len(components) == 1, tuple(components), tuple(unreached))
+        self._cache["tree"] = report
+        return report
+
+    # ------------------------------------------------------------------ spectrum
+    def eigenvalues(self) -> np.ndarray:
+        """All eigenvalues of L, sorted by real part then imaginary part (dense).
+
+        The zero eigenvalue is set to exactly 0 when a spanning tree makes it simple.
+
+        Raises
+        ------
+        ScenarioError
+            For more than :data:`DENSE_SPECTRUM_LIMIT` agents (use :meth:`re_lambda2`).
+        """
+        if "eig" not in self._cache:
+            if self.n_agents > DENSE_SPECTRUM_LIMIT:
+                raise ScenarioError(
+                    "topology",
+                    f"{self.n_agents} agents is beyond the dense spectrum limit "
+                    f"({DENSE_SPECTRUM_LIMIT}); use the sparse Re(lambda_2)",
+                )
+            values = np.linalg.eigvals(self.laplacian().toarray())
+            # Gershgorin: every eigenvalue lies in [0, 2 d_max]; clean the rounding of the
+            # guaranteed zero eigenvalue (rows of L sum to zero exactly).
+            k = int(np.argmin(np.abs(values)))
+            values[k] = 0.0
+            values = np.where(
+                np.abs(values.imag) < 1e-12 * (1 + np.abs(values)), values.real + 0j, values
+            )
+            order = np.lexsort((values.imag, values.real))
+            self._cache["eig"] = values[order]
+        return self._cache["eig"]
+
+    def nonzero_eigenvalues(self) -> np.ndarray:
+        """lambda_2..lambda_N: the spectrum less the (simple) zero eigenvalue (dense)."""
+        values = self.eigenvalues()
+        k = int(np.argmin(np.abs(values)))
+        return np.delete(values, k)
+
+    def lambda2(self) -> complex:
+        """The non-zero eigenvalue with the smallest real part (Theorem 2's lambda_2).
+
+        Dense up to :data:`DENSE_SPECTRUM_LIMIT` agents, sparse (ARPACK on a deflated
+        Laplacian) above.
+
+        Raises
+        ------
+        ScenarioError
+            With fewer than two agents.
+        """
+        if "lambda2" in self._cache:
+            return self._cache["lambda2"]
+        if self.n_agents < 2:
+            raise ScenarioError("topology", "lambda_2 needs at least two agents")
+        if self.n_agents <= DENSE_SPECTRUM_LIMIT:
+            rest = self.nonzero_eigenvalues()
+            best = rest[np.lexsort((np.abs(rest.imag), rest.real))][0]
+            value = complex(best.real, abs(best.imag))
+        else:
+            value = self._sparse_lambda2()
+        self._cache["lambda2"] = value
+        return value
+
+    def re_lambda2(self) -> float:
+        """Re(lambda_2), the smallest real part of a non-zero Laplacian eigenvalue."""
+        return float(self.lambda2().real)
+
+    def _sparse_lambda2(self) -> complex:
+        # In the condensation order L is block triangular, so its spectrum is the union of
+        # the spectra of the diagonal blocks L_CC of the strongly connected components.
+        # A singleton block is its in-degree; a non-root block is a nonsingular M-matrix
+        # whose smallest-real-part eigenvalue is real; only the root block holds lambda_1.
+        tree = self.spanning_tree()
+        n_comp, labels = csgraph.connected_components(
+            self.weights, directed=True, connection="strong"
+        )
+        sizes = np.bincount(labels, minlength=n_comp)
+        lap = self.laplacian()
+        degree = self.in_degree
+        root_label = int(labels[tree.roots[0]]) if tree.has_spanning_tree else -1
+        candidates: list[complex] = []
+        single = (sizes[labels] == 1) & (labels != root_label)
+        if single.any():
+            candidates.append(complex(degree[single].min()))
+        for c in np.flatnonzero(sizes > 1):
+            members = np.flatnonzero(labels == c)
+            block = sp.csr_array(lap[members][:, members])
+            candidates.append(_smallest_real_eigenvalue(block, deflate=(c == root_label)))
+        if not candidates:
+            raise ScenarioError("topology", "no non-zero eigenvalue")
+        return min(candidates, key=lambda z: (z.real, abs(z.imag)))
+
+    def left_null_vector(self) -> np.ndarray:
+        """u1~: the left eigenvector of L for eigenvalue 0 with ``u1~^T 1 = 1`` (Lemma 5).
+
+        Non-negative, zero outside the root component. Computed on the root component only
+        (which no outside agent influences) by a sparse solve with one equation replaced by
+        the normalisation, or by power iteration of the reversed random walk for large
+        components, so no dense eigendecomposition is needed.
+
+        Raises
+        ------
+        ScenarioError
+            Without a spanning tree (then the zero eigenvalue is not simple).
+        """
+        if "u1" in self._cache:
+            return self._cache["u1"]
+        tree = self.spanning_tree()
+        if not tree.has_spanning_tree:
+            raise ScenarioError(
+                "topology", "u1~ is defined only with a spanning tree: " + tree.describe()
+            )
+        n = self.n_agents
+        roots = np.asarray(tree.roots, dtype=np.int64)
+        u = np.zeros(n)
+        if roots.size == 1:
+            u[roots[0]] = 1.0
+        else:
+            u[roots] = _stationary_left_vector(self.laplacian()[roots][:, roots])
+        self._cache["u1"] = u
+        return u
+
+    # ------------------------------------------------------------------ presentation
+    def __repr__(self) -> str:
+        return f"Topology(agents={self.n_agents}, edges={self.weights.nnz})"
+
+
+def _smallest_real_eigenvalue(block: sp.csr_array, deflate: bool) -> complex:
+    """Eigenvalue of smallest real part of a Laplacian block (the zero one moved away).
+
+    With ``deflate`` the block's rows sum to zero; Brauer's theorem moves that eigenvalue
+    to ``s``: ``block + (s/m) 1 1^T`` has spectrum {s, lambda_2..lambda_m}, and ``s``
+    beyond the Gershgorin bound 2 d_max leaves the small end where ARPACK looks.
+    """
+    m = block.shape[0]
+    diag = block.diagonal()
+    shift = 2.0 * float(diag.max()) + 1.0 if deflate else 0.0
+    if m <= 400:
+        dense = block.toarray() + (shift / m) * np.ones((m, m))
+        values = np.linalg.eigvals(dense)
+    else:
+        ones = np.ones(m)
+
+        def matvec(x: np.ndarray) -> np.ndarray:
+            x = np.asarray(x).ravel()
+            return block @ x + (shift / m) * x.sum() * ones
+
+        op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+        # k = 1 with a 40-vector Krylov space: measured fastest and stable on 10^5-agent
+        # random digraphs (larger k or ncv returned the same value, slower).
+        values = spla.eigs(
+            op,
+            k=1,
+            ncv=min(40, m - 1),
+            which="SR",
+            return_eigenvectors=False,
+            tol=1e-10,
+            maxiter=50 * m,
+        )
+    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
+    return complex(best.real, abs(best.imag))
+
+
+def _stationary_left_vector(lap: sp.csr_array) -> np.ndarray:
+    """Left null vector of the Laplacian of a strongly connected graph, summing to one."""
+    m = lap.shape[0]
+    if m <= 2000:
+        # Replacing one equation of L^T u = 0 by 1^T u = 1 gives a nonsingular system:
+        # range(L^T) is orthogonal to 1, so the dropped equation follows from the others.
+        system = lap.T.toarray()
+        system[0, :] = 1.0
+        rhs = np.zeros(m)
+        rhs[0] = 1.0
+        u = np.linalg.solve(system, rhs)
+    else:
+        # y = D u is the stationary law of the walk P = D^-1 W (lazy, so aperiodic):
+        # u^T L = 0  <=>  y^T P = y^T.
+        degree = np.asarray(lap.diagonal(), dtype=float)
+        walk = sp.diags_array(1.0 / degree) @ (sp.diags_array(degree) - lap)
+        walk_t = sp.csr_array(walk.T)
+        y = np.full(m, 1.0 / m)
+        for _ in range(200000):
+            y_next = 0.5 * (y + walk_t @ y)
+            if np.abs(y_next - y).max() < 1e-15 * y.max():
+                y = y_next
+                break
+            y = y_next
+        else:  # pragma: no cover - only for pathologically slow-mixing large graphs
+            system = sp.lil_array(lap.T)
+            system[0, :] = 1.0
+            rhs = np.zeros(m)
+            rhs[0] = 1.0
+            y = degree * spla.spsolve(sp.csc_array(system), rhs)
+        u = y / degree
+    u = np.clip(u, 0.0, None)
+    return u / u.sum()
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
+def _check_weights(
+    data: np.ndarray, rows: np.ndarray, cols: np.ndarray, where: str, edge_list: bool = False
+) -> None:
+    def at(k: int) -> str:
+        if edge_list:
+            return f"{where}[{k}]"
+        return f"{where}[{rows[k]}][{cols[k]}]"
+
+    bad = np.flatnonzero(~np.isfinite(data))
+    if bad.size:
+        raise ScenarioError(at(int(bad[0])), f"weight must be finite, got {data[bad[0]]}")
+    bad = np.flatnonzero(data < 0)
+    if bad.size:
+        raise ScenarioError(at(int(bad[0])), f"weight must be >= 0, got {data[bad[0]]}")
+    bad = np.flatnonzero((rows == cols) & (data != 0))
+    if bad.size:
+        raise ScenarioError(
+            at(int(bad[0])), f"self-loop on agent {rows[bad[0]] + 1} (w_ii must be 0)"
+        )
+
+
+# ---------------------------------------------------------------------- builders
+def cycle(n: int, weight: float = 1.0) -> Topology:
+    """Directed cycle 1 -> 2 -> ... -> N -> 1: agent i hears agent i-1 (agent 1 hears N)."""
+    _check_count(n, 2)
+    i = np.arange(n)
+    return _build(n, i, (i - 1) % n, weight)
+
+
+def path(n: int, weight: float = 1.0) -> Topology:
+    """Directed path 1 -> 2 -> ... -> N: agent i hears agent i-1; agent 1 is the root."""
+    _check_count(n, 1)
+    i = np.arange(1, n)
+    return _build(n, i, i - 1, weight)
+
+
+def star(n: int, weight: float = 1.0) -> Topology:
+    """Directed star: every agent 2..N hears agent 1 (the root)."""
+    _check_count(n, 1)
+    i = np.arange(1, n)
+    return _build(n, i, np.zeros_like(i), weight)
+
+
+def complete(n: int, weight: float = 1.0) -> Topology:
+    """Complete digraph: every agent hears every other."""
+    _check_count(n, 1)
+    r, s = np.nonzero(~np.eye(n, dtype=bool))
+    return _build(n, r, s, weight)
+
+
+def random(
+    n: int,
+    mean_in_degree: float = 2.0,
+    weights: tuple[float, float] = (1.0, 1.0),
+    seed: int | None = None,
+) -> Topology:
+    """Random digraph that always has a spanning tree.
+
+    A random spanning tree comes first (in a random order, each agent hears one agent
+    placed before it), then extra edges drawn uniformly until the mean in-degree is met.
+
+    Parameters
+    ----------
+    n : int
+        Number of agents.
+    mean_in_degree : float
+        Target mean number of agents each agent hears, at least ``(n-1)/n`` (the tree) and
+        at most ``n - 1``.
+    weights : (low, high)
+        Weights are uniform on [low, high], low > 0.
+    seed : int, optional
+        Seed of numpy's default generator.
+    """
+    _check_count(n, 1)
+    low, high = float(weights[0]), float(weights[1])
+    if not (np.isfinite(low) and np.isfinite(high) and 0 < low <= high):
+        raise ScenarioError("topology.weights", f"expected 0 < low <= high, got [{low}, {high}]")
+    if not (np.isfinite(mean_in_degree) and 0 <= mean_in_degree <= max(n - 1, 0)):
+        raise ScenarioError("topology.mean_in_degree", f"expected 0..{n - 1}, got {mean_in_degree}")
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(n)
+    rec = order[1:]
+    snd = order[(rng.random(n - 1) * np.arange(1, n)).astype(np.int64)]
+    target = max(round(mean_in_degree * n), n - 1)
+    codes = set((rec * n + snd).tolist())
+    while len(codes) < target:
+        need = target - len(codes)
+        r = rng.integers(0, n, size=2 * need + 16)
+        s = rng.integers(0, n, size=2 * need + 16)
+        ok = r != s
+        for code in (r[ok] * n + s[ok]).tolist():
+            codes.add(code)
+            if len(codes) >= target:
+                break
+    code_arr = np.fromiter(codes, dtype=np.int64)
+    code_arr.sort()
+    w = rng.uniform(low, high, size=code_arr.size) if high > low else np.full(code_arr.size, low)
+    return _build(n, code_arr // n, code_arr % n, w)
+
+
+def _check_count(n: int, minimum: int) -> None:
+    if not _is_int(n) or n < minimum:
+        raise ScenarioError("topology.agents", f"expected an integer >= {minimum}, got {n!r}")
+
+
+def _build(
+    n: int, receivers: np.ndarray, senders: np.ndarray, weight: float | np.ndarray
+) -> Topology:
+    data = np.broadcast_to(np.asarray(weight, dtype=float), np.shape(receivers)).copy()
+    if data.size and (not np.all(np.isfinite(data)) or np.any(data <= 0)):
+        raise ScenarioError("topology.weight", "weights must be finite and > 0")
+    return Topology(sp.csr_array((data, (receivers, senders)), shape=(n, n)))

@@ -1,0 +1,498 @@
+"""Scenario files: the TOML schema, its validation, and the packaged scenarios.
+
+A scenario is read with :mod:`tomllib`, validated with pydantic (unknown keys are errors),
+then built into plain values: a :class:`~shoal.graph.Topology`, a formation, gains,
+initial states and simulation settings. Every error is a
+:class:`~shoal.errors.ScenarioError` naming the key path (``formation.position[1]``).
+Nothing a scenario contains is executed: expressions go through the whitelist of
+:mod:`shoal.formation.expressions`. The schema is documented in ``docs/scenarios.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from shoal import graph
+from shoal.errors import ScenarioError
+from shoal.formation import SHAPES, Formation, formation_from_expressions
+from shoal.graph import Topology
+from shoal.theory import k1_from_modes
+
+_STRICT = ConfigDict(extra="forbid", frozen=True)
+
+
+class TopologySpec(BaseModel):
+    """``[topology]``."""
+
+    model_config = _STRICT
+    kind: Literal["cycle", "path", "star", "complete", "random", "edges", "adjacency"]
+    agents: int | None = Field(default=None, ge=1)
+    weight: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    edges: list[list[float]] | None = None
+    adjacency: list[list[float]] | None = None
+    mean_in_degree: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    seed: int | None = None
+    weights: tuple[float, float] | None = None
+
+
+class FormationSpec(BaseModel):
+    """``[formation]``."""
+
+    model_config = _STRICT
+    parameters: dict[str, float | list[float]] = Field(default_factory=dict)
+    position: list[str] | None = None
+    velocity: list[str] | None = None
+    shape: str | None = None
+
+
+class GainsSpec(BaseModel):
+    """``[gains]``."""
+
+    model_config = _STRICT
+    K1: list[float] | None = None
+    center_modes: list[str | float | list[float]] | None = None
+    K2: list[float] | None = None
+
+
+class RandomInitialSpec(BaseModel):
+    """``initial.random``: theta_i(0) = (i if scale_by_index) * scale * U[0, 1]."""
+
+    model_config = _STRICT
+    seed: int
+    scale: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    scale_by_index: bool = False
+
+
+class InitialSpec(BaseModel):
+    """``[initial]``."""
+
+    model_config = _STRICT
+    position: list[list[float]] | None = None
+    velocity: list[list[float]] | None = None
+    random: RandomInitialSpec | None = None
+
+
+class SimulationSpec(BaseModel):
+    """``[simulation]``."""
+
+    model_config = _STRICT
+    duration: float = Field(default=60.0, allow_inf_nan=False)
+    dt: float = Field(default=0.01, allow_inf_nan=False)
+    output_dt: float | None = Field(default=None, allow_inf_nan=False)
+    integrator: Literal["rk4", "adaptive"] = "rk4"
+
+
+class ScenarioSpec(BaseModel):
+    """The whole file."""
+
+    model_config = _STRICT
+    name: str
+    description: str = ""
+    dimension: int = Field(default=2, ge=1, le=3)
+    topology: TopologySpec
+    formation: FormationSpec
+    gains: GainsSpec
+    initial: InitialSpec
+    simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """K1 and, when given, K2 (else Theorem 2 designs it).
+
+    Attributes
+    ----------
+    K1 : numpy.ndarray
+        [k11, k12].
+    K2 : numpy.ndarray or None
+        [k21, k22], or None for the Theorem-2 gain.
+    K1_source : str
+        "given" or "center_modes".
+    """
+
+    K1: np.ndarray
+    K2: np.ndarray | None
+    K1_source: str = "given"
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Duration, step, output step (s) and integrator."""
+
+    duration: float
+    dt: float
+    output_dt: float
+    integrator: str = "rk4"
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario: everything the design and the simulator need.
+
+    Attributes
+    ----------
+    name, description : str
+    dimension : int
+        Number of axes n.
+    topology : Topology
+        Receiver-row convention.
+    formation : Formation
+    gains : Gains
+    initial_position, initial_velocity : numpy.ndarray
+        theta(0), shaped (agent, axis).
+    simulation : SimulationSettings
+    source : str
+        The TOML text it came from ("" when built in Python).
+    """
+
+    name: str
+    dimension: int
+    topology: Topology
+    formation: Formation
+    gains: Gains
+    initial_position: np.ndarray
+    initial_velocity: np.ndarray
+    simulation: SimulationSettings
+    description: str = ""
+    source: str = field(default="", repr=False)
+
+    @property
+    def n_agents(self) -> int:
+        """N."""
+        return self.topology.n_agents
+
+
+# ---------------------------------------------------------------------------- loading
+def packaged_names() -> list[str]:
+    """Names of the scenarios shipped with shoal."""
+    folder = resources.files("shoal") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def packaged_text(name: str) -> str:
+    """The TOML text of a packaged scenario."""
+    return (resources.files("shoal") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Load and validate a scenario file, or a packaged scenario by name.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A path to a ``.toml`` file, or the name of a packaged scenario (``paper-sim1``).
+
+    Raises
+    ------
+    ScenarioError
+        Missing file, bad TOML, or any invalid value, with its key path.
+
+    Examples
+    --------
+    >>> sc = load_scenario("paper-sim1")
+    >>> sc.n_agents, sc.dimension
+    (5, 2)
+    """
+    path = Path(path_or_name)
+    if path.is_file():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(str(path), f"cannot read: {exc}") from None
+        return parse_scenario(text, origin=str(path))
+    name = str(path_or_name)
+    if name in packaged_names():
+        return parse_scenario(packaged_text(name), origin=name)
+    if path.suffix == ".toml" or path.parent != Path("."):
+        raise ScenarioError(str(path), "no such scenario file")
+    raise ScenarioError(
+        name,
+        f"no scenario file or packaged scenario by this name (packaged: {', '.join(packaged_names())})",
+    )
+
+
+def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
+    """Validate TOML text and build the scenario; see :func:`load_scenario`."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(origin, f"invalid TOML: {exc}") from None
+    return build_scenario(data, source=text)
+
+
+def build_scenario(data: dict[str, Any], source: str = "") -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML) and build it."""
+    try:
+        spec = ScenarioSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _first_error(exc) from None
+    topology = _build_topology(spec.topology)
+    n, dim = topology.n_agents, spec.dimension
+    formation = _build_formation(spec.formation, n, dim)
+    gains = _build_gains(spec.gains)
+    position, velocity = _build_initial(spec.initial, n, dim)
+    simulation = _build_simulation(spec.simulation)
+    return Scenario(
+        name=spec.name,
+        dimension=dim,
+        topology=topology,
+        formation=formation,
+        gains=gains,
+        initial_position=position,
+        initial_velocity=velocity,
+        simulation=simulation,
+        description=spec.description,
+        source=source,
+    )
+
+
+def _first_error(exc: ValidationError) -> ScenarioError:
+    err = exc.errors()[0]
+    where = ""
+    for part in err["loc"]:
+        if isinstance(part, int):
+            where += f"[{part}]"
+        elif where:
+            where += f".{part}"
+        else:
+            where = str(part)
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        return ScenarioError(where, "unknown key")
+    if kind == "missing":
+        return ScenarioError(where, "required key is missing")
+    got = err.get("input")
+    shown = (
+        repr(got) if not isinstance(got, dict | list) or len(repr(got)) < 60 else type(got).__name__
+    )
+    return ScenarioError(where, f"{err['msg'].lower()} (got {shown})")
+
+
+def _build_topology(spec: TopologySpec) -> Topology:
+    kind = spec.kind
+    used = {
+        k
+        for k in ("edges", "adjacency", "mean_in_degree", "seed", "weights")
+        if getattr(spec, k) is not None
+    }
+    allowed = {
+        "edges": {"edges"},
+        "adjacency": {"adjacency"},
+        "random": {"mean_in_degree", "seed", "weights"},
+    }
+    extra = used - allowed.get(kind, set())
+    if extra:
+        key = sorted(extra)[0]
+        raise ScenarioError(f"topology.{key}", f"not used by kind = {kind!r}")
+    if kind == "edges":
+        if spec.edges is None:
+            raise ScenarioError("topology.edges", "required for kind = 'edges'")
+        rows = [
+            [int(v) if k < 2 and float(v).is_integer() else v for k, v in enumerate(e)]
+            for e in spec.edges
+        ]
+        for k, e in enumerate(spec.edges):
+            if len(e) >= 2 and not (float(e[0]).is_integer() and float(e[1]).is_integer()):
+                raise ScenarioError(f"topology.edges[{k}]", "agent ids must be integers")
+        topology = Topology.from_edges(rows, spec.agents, where="topology.edges")
+    elif kind == "adjacency":
+        if spec.adjacency is None:
+            raise ScenarioError("topology.adjacency", "required for kind = 'adjacency'")
+        rows = spec.adjacency
+        if any(len(r) != len(rows) for r in rows):
+            bad = next(k for k, r in enumerate(rows) if len(r) != len(rows))
+            raise ScenarioError(
+                f"topology.adjacency[{bad}]",
+                f"expected {len(rows)} entries (square, row = receiver), got {len(rows[bad])}",
+            )
+        topology = Topology.from_adjacency(rows, where="topology.adjacency")
+        if spec.agents is not None and spec.agents != topology.n_agents:
+            raise ScenarioError(
+                "topology.agents",
+                f"says {spec.agents} but the adjacency matrix has {topology.n_agents} rows",
+            )
+    else:
+        if spec.agents is None:
+            raise ScenarioError("topology.agents", f"required for kind = {kind!r}")
+        n = spec.agents
+        if kind == "random":
+            weights = spec.weights if spec.weights is not None else (1.0, 1.0)
+            mean = spec.mean_in_degree if spec.mean_in_degree is not None else min(2.0, n - 1)
+            topology = graph.random(n, mean, weights, spec.seed)
+        else:
+            builder = {
+                "cycle": graph.cycle,
+                "path": graph.path,
+                "star": graph.star,
+                "complete": graph.complete,
+            }[kind]
+            if kind == "cycle" and n < 2:
+                raise ScenarioError("topology.agents", "a cycle needs at least 2 agents")
+            topology = builder(n, spec.weight)
+    if spec.agents is not None and spec.agents != topology.n_agents:
+        raise ScenarioError(
+            "topology.agents", f"says {spec.agents} but the edges imply {topology.n_agents}"
+        )
+    return topology
+
+
+def _build_formation(spec: FormationSpec, n: int, dim: int) -> Formation:
+    if spec.shape is not None:
+        if spec.position is not None or spec.velocity is not None:
+            raise ScenarioError(
+                "formation.shape", "give either shape or position expressions, not both"
+            )
+        if spec.shape not in SHAPES:
+            raise ScenarioError(
+                "formation.shape",
+                f"unknown shape {spec.shape!r} (known: {', '.join(sorted(SHAPES))})",
+            )
+        if dim != 2:
+            raise ScenarioError(
+                "formation.shape", "the shape library is planar: needs dimension = 2"
+            )
+        kwargs = {}
+        for key, value in spec.parameters.items():
+            if not isinstance(value, int | float):
+                raise ScenarioError(f"formation.parameters.{key}", "shape parameters are numbers")
+            kwargs[key] = value
+        import inspect
+
+        builder = SHAPES[spec.shape]
+        accepted = set(inspect.signature(builder).parameters) - {"n_agents"}
+        for key in kwargs:
+            if key not in accepted:
+                raise ScenarioError(
+                    f"formation.parameters.{key}",
+                    f"unknown parameter of shape {spec.shape!r} (accepted: {', '.join(sorted(accepted))})",
+                )
+        return builder(n, **kwargs)
+    if spec.position is None:
+        raise ScenarioError(
+            "formation.position", "required key is missing (or give formation.shape)"
+        )
+    if len(spec.position) != dim:
+        raise ScenarioError(
+            "formation.position",
+            f"expected {dim} expressions (dimension = {dim}), got {len(spec.position)}",
+        )
+    return formation_from_expressions(
+        n, spec.position, spec.velocity, spec.parameters, where="formation"
+    )
+
+
+def _parse_mode(value: Any, where: str) -> complex:
+    if isinstance(value, int | float):
+        return complex(value)
+    if isinstance(value, list):
+        if len(value) != 2:
+            raise ScenarioError(where, "a mode as a list is [real, imaginary]")
+        return complex(float(value[0]), float(value[1]))
+    try:
+        # complex() parses a literal; it evaluates nothing.
+        z = complex(str(value).replace(" ", "").replace("i", "j"))
+    except ValueError:
+        raise ScenarioError(
+            where, f"expected a complex number like '-0.6+1.28j', got {value!r}"
+        ) from None
+    if not (math.isfinite(z.real) and math.isfinite(z.imag)):
+        raise ScenarioError(where, "mode must be finite")
+    return z
+
+
+def _build_gains(spec: GainsSpec) -> Gains:
+    if (spec.K1 is None) == (spec.center_modes is None):
+        raise ScenarioError("gains.K1", "give exactly one of K1 or center_modes")
+    if spec.K1 is not None:
+        if len(spec.K1) != 2:
+            raise ScenarioError("gains.K1", f"expected [k11, k12], got {len(spec.K1)} numbers")
+        k1 = np.asarray(spec.K1, dtype=float)
+        if not np.all(np.isfinite(k1)):
+            raise ScenarioError("gains.K1", "must be finite")
+        source = "given"
+    else:
+        modes = spec.center_modes or []
+        if len(modes) != 2:
+            raise ScenarioError("gains.center_modes", f"expected two modes, got {len(modes)}")
+        k1 = k1_from_modes(
+            [_parse_mode(m, f"gains.center_modes[{k}]") for k, m in enumerate(modes)]
+        )
+        source = "center_modes"
+    k2 = None
+    if spec.K2 is not None:
+        if len(spec.K2) != 2:
+            raise ScenarioError("gains.K2", f"expected [k21, k22], got {len(spec.K2)} numbers")
+        k2 = np.asarray(spec.K2, dtype=float)
+        if not np.all(np.isfinite(k2)):
+            raise ScenarioError("gains.K2", "must be finite")
+    return Gains(k1, k2, source)
+
+
+def _build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    explicit = spec.position is not None or spec.velocity is not None
+    if spec.random is not None:
+        if explicit:
+            raise ScenarioError(
+                "initial.random", "give either random or position/velocity, not both"
+            )
+        rng = np.random.default_rng(spec.random.seed)
+        draw = rng.random((n, 2, dim)) * spec.random.scale
+        if spec.random.scale_by_index:
+            draw *= np.arange(1, n + 1)[:, None, None]
+        return draw[:, 0, :].copy(), draw[:, 1, :].copy()
+    out = []
+    for key in ("position", "velocity"):
+        value = getattr(spec, key)
+        if value is None:
+            raise ScenarioError(
+                f"initial.{key}", "required key is missing (or give initial.random)"
+            )
+        if len(value) != n:
+            raise ScenarioError(
+                f"initial.{key}", f"expected {n} rows (one per agent), got {len(value)}"
+            )
+        for k, row in enumerate(value):
+            if len(row) != dim:
+                raise ScenarioError(
+                    f"initial.{key}[{k}]",
+                    f"expected {dim} numbers (dimension = {dim}), got {len(row)}",
+                )
+            bad = [v for v in row if not math.isfinite(v)]
+            if bad:
+                raise ScenarioError(f"initial.{key}[{k}]", f"expected finite numbers, got {bad[0]}")
+        out.append(np.asarray(value, dtype=float))
+    return out[0], out[1]
+
+
+def _build_simulation(spec: SimulationSpec) -> SimulationSettings:
+    if spec.duration <= 0:
+        raise ScenarioError("simulation.duration", f"must be > 0, got {spec.duration}")
+    if spec.dt <= 0:
+        raise ScenarioError("simulation.dt", f"must be > 0, got {spec.dt}")
+    if spec.dt > spec.duration:
+        raise ScenarioError(
+            "simulation.dt", f"must not exceed duration ({spec.duration}), got {spec.dt}"
+        )
+    output_dt = spec.output_dt if spec.output_dt is not None else spec.dt
+    if output_dt <= 0:
+        raise ScenarioError("simulation.output_dt", f"must be > 0, got {output_dt}")
+    if output_dt > spec.duration:
+        raise ScenarioError(
+            "simulation.output_dt", f"must not exceed duration ({spec.duration}), got {output_dt}"
+        )
+    ratio = output_dt / spec.dt
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise ScenarioError(
+            "simulation.output_dt", f"must be a whole multiple of dt ({spec.dt}), got {output_dt}"
+        )
+    return SimulationSettings(
+        float(spec.duration), float(spec.dt), float(output_dt), spec.integrator
+    )

@@ -1,0 +1,489 @@
+"""Theorems 1 and 2, K1 from the centre's modes, and the Lemma 5 centre (MATH.md §3-5).
+
+Theorem 1 (feasibility, stability), Theorem 2 (gain design), K1 from the centre's motion
+modes, and the formation centre of Lemma 5, as corrected in MATH.md §3-5.
+
+Notation: per axis each agent is a double integrator with theta_i = [x_i, v_i];
+B1 = [1, 0]^T, B2 = [0, 1]^T; K1 = [k11, k12], K2 = [k21, k22] act identically on every
+axis; A = B2 K1 + B1 B2^T = [[0, 1], [k11, k12]] is the dynamics of the formation centre.
+Graphs are in the receiver-row convention (W[i, j] > 0: agent i hears agent j).
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import sympy
+
+from shoal.errors import InternalConsistencyError, ScenarioError
+from shoal.formation.core import ExpressionFormation, Formation, position_derivative
+from shoal.graph import Topology
+
+B1 = np.array([[1.0], [0.0]])
+B2 = np.array([[0.0], [1.0]])
+
+#: Gauss-Legendre nodes per quadrature interval of the centre integral.
+CENTER_GAUSS_NODES = 8
+#: Longest quadrature interval of the centre integral (s).
+CENTER_MAX_INTERVAL = 0.1
+
+
+class UnstableCenterWarning(UserWarning):
+    """The chosen K1 puts a centre motion mode in the right half-plane: c(t) diverges."""
+
+
+def _gain(K: Sequence[float], name: str) -> np.ndarray:
+    k = np.asarray(K, dtype=float)
+    if k.shape != (2,) or not np.all(np.isfinite(k)):
+        raise ScenarioError(
+            f"gains.{name}", f"expected two finite numbers [k_{name[1]}1, k_{name[1]}2], got {K!r}"
+        )
+    return k
+
+
+def center_matrix(K1: Sequence[float]) -> np.ndarray:
+    """A = B2 K1 + B1 B2^T = [[0, 1], [k11, k12]], the centre's dynamics (paper Eq. 17)."""
+    k11, k12 = _gain(K1, "K1")
+    return np.array([[0.0, 1.0], [k11, k12]])
+
+
+# ---------------------------------------------------------------------------- K1 and modes
+def k1_from_modes(modes: Sequence[complex]) -> np.ndarray:
+    """K1 that places the centre's motion modes (eigenvalues of A) at ``modes``.
+
+    ``s^2 - k12 s - k11 = (s - p1)(s - p2)``, so ``k12 = p1 + p2`` and ``k11 = -p1 p2``.
+
+    Parameters
+    ----------
+    modes : two complex numbers
+        A conjugate pair or two real numbers.
+
+    Raises
+    ------
+    ScenarioError
+        Not two modes, or a complex pair that is not conjugate.
+
+    Warns
+    -----
+    UnstableCenterWarning
+        When a mode has a positive real part.
+
+    Examples
+    --------
+    >>> k1_from_modes([-0.6 + 1.2806j, -0.6 - 1.2806j]).round(4)
+    array([-2.0000, -1.2000])
+    """
+    p = np.asarray(modes, dtype=complex)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise ScenarioError("gains.center_modes", f"expected two finite modes, got {modes!r}")
+    scale = 1.0 + np.abs(p).max()
+    is_complex = abs(p[0].imag) > 1e-12 * scale or abs(p[1].imag) > 1e-12 * scale
+    if is_complex and abs(p[0] - np.conj(p[1])) > 1e-9 * scale:
+        raise ScenarioError(
+            "gains.center_modes",
+            f"complex modes must be a conjugate pair, got {p[0]} and {p[1]}",
+        )
+    k12 = float((p[0] + p[1]).real)
+    k11 = float((-p[0] * p[1]).real)
+    k1 = np.array([k11, k12])
+    warn_if_unstable(k1)
+    return k1
+
+
+def center_modes(K1: Sequence[float]) -> np.ndarray:
+    """The centre's motion modes: the eigenvalues of A, roots of s^2 - k12 s - k11."""
+    k11, k12 = _gain(K1, "K1")
+    disc = complex(k12 * k12 + 4.0 * k11)
+    root = np.sqrt(disc)
+    modes = np.array([(k12 + root) / 2.0, (k12 - root) / 2.0])
+    return modes[np.lexsort((modes.imag, modes.real))][::-1] if disc.real >= 0 else modes
+
+
+def warn_if_unstable(K1: Sequence[float]) -> bool:
+    """Warn (and return True) when a centre mode of K1 has a positive real part."""
+    modes = center_modes(K1)
+    if np.max(modes.real) > 1e-12:
+        warnings.warn(
+            f"K1 = {np.asarray(K1, float).tolist()} puts a centre mode at "
+            f"{complex(modes[np.argmax(modes.real)]):.4g}: the formation centre diverges",
+            UnstableCenterWarning,
+            stacklevel=2,
+        )
+        return True
+    return False
+
+
+# ---------------------------------------------------------------------------- Theorem 1 (2)
+def hurwitz_conditions(
+    K1: Sequence[float], K2: Sequence[float], eigenvalue: complex | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """c1 and c2 of the complex Hurwitz test of A - lambda B2 K2 (MATH.md §3, Lemma 4).
+
+    The characteristic polynomial is s^2 + a1 s + a2 with a1 = -k12 + lambda k22 and
+    a2 = -k11 + lambda k21. It is Hurwitz iff
+
+    - c1 = -k12 + Re(lambda) k22 > 0, and
+    - c2 = c1 psi - Im(lambda)^2 k21^2 > 0, with
+      psi = k12 k11 - Re(lambda)(k12 k21 + k11 k22) + |lambda|^2 k21 k22.
+
+    Vectorised over ``eigenvalue``.
+    """
+    k11, k12 = _gain(K1, "K1")
+    k21, k22 = _gain(K2, "K2")
+    lam = np.asarray(eigenvalue, dtype=complex)
+    re, im = lam.real, lam.imag
+    c1 = -k12 + re * k22
+    psi = k12 * k11 - re * (k12 * k21 + k11 * k22) + (re * re + im * im) * k21 * k22
+    c2 = c1 * psi - im * im * k21 * k21
+    return c1, c2
+
+
+def subsystem_matrices(
+    K1: Sequence[float], K2: Sequence[float], eigenvalue: np.ndarray
+) -> np.ndarray:
+    """A - lambda_i B2 K2 for each eigenvalue, shaped (..., 2, 2) complex."""
+    k21, k22 = _gain(K2, "K2")
+    lam = np.asarray(eigenvalue, dtype=complex)[..., None, None]
+    return center_matrix(K1) - lam * (B2 @ np.array([[k21, k22]]))
+
+
+def subsystem_max_real_part(
+    K1: Sequence[float], K2: Sequence[float], eigenvalue: np.ndarray
+) -> np.ndarray:
+    """Largest real part of the eigenvalues of A - lambda B2 K2 (direct, by numpy.linalg)."""
+    return np.linalg.eigvals(subsystem_matrices(K1, K2, eigenvalue)).real.max(axis=-1)
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Theorem 1, condition 2, for every non-zero Laplacian eigenvalue.
+
+    Attributes
+    ----------
+    stable : bool
+        Every A - lambda_i B2 K2 (i = 2..N) is Hurwitz.
+    eigenvalues, c1, c2, max_real_part : numpy.ndarray
+        Per non-zero eigenvalue: lambda_i, the two Hurwitz-test numbers, and the largest
+        real part of the eigenvalues of A - lambda_i B2 K2.
+    complete : bool
+        Whether every non-zero eigenvalue was checked (False for a sparse large graph,
+        where only lambda_2 is known).
+    """
+
+    stable: bool
+    eigenvalues: np.ndarray
+    c1: np.ndarray
+    c2: np.ndarray
+    max_real_part: np.ndarray
+    complete: bool = True
+
+    @property
+    def worst(self) -> int:
+        """Index of the eigenvalue with the largest subsystem real part."""
+        return int(np.argmax(self.max_real_part))
+
+
+def stability(
+    K1: Sequence[float], K2: Sequence[float], eigenvalues: np.ndarray, complete: bool = True
+) -> StabilityReport:
+    """Theorem 1, condition 2: A - lambda_i B2 K2 Hurwitz for every non-zero lambda_i.
+
+    Two independent routes must agree: the complex Hurwitz test (c1 > 0, c2 > 0) and the
+    direct eigenvalues. Where the largest real part is within 1e-9 (relative) of zero the
+    subsystem is marginal and reported not stable whatever the rounding of c2.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+    eigenvalues : array of complex
+        lambda_2..lambda_N (the zero eigenvalue excluded: MATH.md §3).
+    complete : bool
+        Whether ``eigenvalues`` is the whole non-zero spectrum.
+
+    Raises
+    ------
+    InternalConsistencyError
+        When the two routes disagree away from the margin (a bug, never user error).
+    """
+    lam = np.atleast_1d(np.asarray(eigenvalues, dtype=complex))
+    c1, c2 = hurwitz_conditions(K1, K2, lam)
+    max_re = subsystem_max_real_part(K1, K2, lam)
+    scale = 1.0 + np.abs(subsystem_matrices(K1, K2, lam)).max(axis=(-2, -1))
+    marginal = np.abs(max_re) <= 1e-9 * scale
+    by_test = (c1 > 0) & (c2 > 0)
+    by_eig = max_re < 0
+    disagree = (by_test != by_eig) & ~marginal
+    if np.any(disagree):
+        k = int(np.flatnonzero(disagree)[0])
+        raise InternalConsistencyError(
+            f"Hurwitz test and eigenvalues disagree at lambda = {lam[k]}: c1 = {c1[k]}, "
+            f"c2 = {c2[k]}, max Re = {max_re[k]}"
+        )
+    ok = by_eig & ~marginal
+    return StabilityReport(bool(np.all(ok)), lam, c1, c2, max_re, complete)
+
+
+# ---------------------------------------------------------------------------- Theorem 2
+@dataclass(frozen=True)
+class Theorem2Gain:
+    """K2 = Re(lambda_2)^-1 B2^T P with P the stabilising solution of the ARE.
+
+    Attributes
+    ----------
+    K2 : numpy.ndarray
+        [k21, k22].
+    P : numpy.ndarray
+        2x2 symmetric positive definite, P A + A^T P - P B2 B2^T P + I = 0.
+    re_lambda2 : float
+        The Re(lambda_2) used.
+    riccati_residual : float
+        Largest entry of |P A + A^T P - P B2 B2^T P + I|.
+    """
+
+    K2: np.ndarray
+    P: np.ndarray
+    re_lambda2: float
+    riccati_residual: float
+
+
+def theorem2_gain(K1: Sequence[float], re_lambda2: float) -> Theorem2Gain:
+    """K2 by Theorem 2: K2 = Re(lambda_2)^-1 B2^T P, P A + A^T P - P B2 B2^T P + I = 0.
+
+    Parameters
+    ----------
+    K1 : two numbers
+        Fixes A = [[0, 1], [k11, k12]].
+    re_lambda2 : float
+        Smallest real part of a non-zero Laplacian eigenvalue (> 0 with a spanning tree).
+
+    Raises
+    ------
+    ScenarioError
+        If re_lambda2 <= 0 (no spanning tree).
+
+    Examples
+    --------
+    >>> theorem2_gain([-2.0, -1.2], 1 - np.cos(2 * np.pi / 5)).K2.round(4)
+    array([0.3416, 0.733 ])
+    """
+    if not np.isfinite(re_lambda2) or re_lambda2 <= 0:
+        raise ScenarioError("topology", f"Theorem 2 needs Re(lambda_2) > 0, got {re_lambda2}")
+    A = center_matrix(K1)
+    P = sla.solve_continuous_are(A, B2, np.eye(2), np.eye(1))
+    P = 0.5 * (P + P.T)
+    residual = P @ A + A.T @ P - P @ B2 @ B2.T @ P + np.eye(2)
+    K2 = (B2.T @ P).ravel() / re_lambda2
+    return Theorem2Gain(K2, P, float(re_lambda2), float(np.abs(residual).max()))
+
+
+def lyapunov_margins(
+    K1: Sequence[float], K2: Sequence[float], P: np.ndarray, eigenvalues: np.ndarray
+) -> np.ndarray:
+    """Largest eigenvalue of (A_i^H P + P A_i), A_i = A - lambda_i B2 K2, per eigenvalue.
+
+    Negative for every i means P is a common Lyapunov matrix: every subsystem is stable
+    (the proof of Theorem 2).
+    """
+    Ai = subsystem_matrices(K1, K2, np.atleast_1d(eigenvalues))
+    sym = np.conj(np.swapaxes(Ai, -1, -2)) @ P + P @ Ai
+    return np.linalg.eigvalsh(sym).max(axis=-1)
+
+
+# ---------------------------------------------------------------------------- Theorem 1 (1)
+@dataclass(frozen=True)
+class FeasibilityReport:
+    """Theorem 1, condition 1: delta_i - delta_j -> 0 along every edge.
+
+    Attributes
+    ----------
+    feasible : bool
+    max_residual : float
+        Largest |delta_i - delta_j| over the final window, every edge and axis.
+    worst : tuple (receiver, sender, axis) or None
+        0-based; where ``max_residual`` occurs.
+    method : str
+        "symbolic" (delta_i identical for all agents by algebra) or "sampled".
+    window : (float, float)
+        The final window sampled.
+    tolerance : float
+        The residual below which a sampled check passes.
+    peak_residual : float
+        Largest |delta_i - delta_j| over the whole of [0, T] (evidence, not the test).
+    """
+
+    feasible: bool
+    max_residual: float
+    worst: tuple[int, int, int] | None
+    method: str
+    window: tuple[float, float]
+    tolerance: float
+    peak_residual: float = 0.0
+
+
+def mismatch(formation: Formation, t: np.ndarray) -> np.ndarray:
+    """delta_i(t) = m_iv - d/dt m_ix, shaped (T, agent, axis) (Theorem 1)."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    return formation.evaluate(t).velocity - position_derivative(formation, t)
+
+
+def feasibility(
+    formation: Formation,
+    topology: Topology,
+    horizon: float,
+    window_fraction: float = 0.25,
+    samples: int = 2001,
+    tolerance: float = 1e-6,
+) -> FeasibilityReport:
+    """Theorem 1, condition 1 (MATH.md §3), exact where algebra settles it, else sampled.
+
+    Exact: when delta = m_v - m_x' of an expression formation simplifies to something free
+    of the agent index, of per-agent parameters and of agent-dependent switches, every
+    delta_i is the same function and every neighbour residual is identically zero.
+    Otherwise |delta_i - delta_j| is sampled on the final window
+    [horizon (1 - window_fraction), horizon] along every edge.
+
+    Parameters
+    ----------
+    formation : Formation
+    topology : Topology
+        Receiver-row convention; only neighbour pairs (w_ij > 0) are compared.
+    horizon : float
+        T, the end of the time span of interest (s).
+    window_fraction : float
+        Share of [0, T] at its end that is sampled.
+    samples : int
+        Sample count on the window (reduced for very large graphs).
+    tolerance : float
+        Relative to max(1, max |m_v|): a sampled residual below it passes.
+    """
+    t0 = horizon * (1.0 - window_fraction)
+    window = (float(t0), float(horizon))
+    if isinstance(formation, ExpressionFormation) and _mismatch_is_common(formation):
+        return FeasibilityReport(True, 0.0, None, "symbolic", window, tolerance)
+    receivers, senders, _ = topology.edges
+    n_axes = formation.dimension
+    if receivers.size == 0:
+        return FeasibilityReport(True, 0.0, None, "sampled", window, tolerance)
+    samples = int(max(64, min(samples, 2e7 // max(receivers.size * n_axes, 1))))
+    scale = 1.0
+
+    def largest(t: np.ndarray) -> np.ndarray:
+        nonlocal scale
+        best = np.zeros((receivers.size, n_axes))
+        for chunk in np.array_split(t, max(1, t.size // 256)):
+            delta = mismatch(formation, chunk)
+            scale = max(scale, float(np.abs(formation.evaluate(chunk).velocity).max()))
+            best = np.maximum(best, np.abs(delta[:, receivers] - delta[:, senders]).max(axis=0))
+        return best
+
+    best = largest(np.linspace(t0, horizon, samples))
+    peak = float(largest(np.linspace(0.0, horizon, samples)).max())
+    e, axis = np.unravel_index(int(np.argmax(best)), best.shape)
+    worst_value = float(best[e, axis])
+    tol = tolerance * scale
+    return FeasibilityReport(
+        worst_value <= tol,
+        worst_value,
+        (int(receivers[e]), int(senders[e]), int(axis)),
+        "sampled",
+        window,
+        tol,
+        max(peak, worst_value),
+    )
+
+
+def _mismatch_is_common(formation: ExpressionFormation) -> bool:
+    dependent = formation.agent_dependent_symbols()
+    for delta in formation.mismatch:
+        simplified = sympy.simplify(delta)
+        if simplified.free_symbols & dependent:
+            return False
+    return True
+
+
+# ---------------------------------------------------------------------------- Lemma 5
+def formation_center(
+    t: np.ndarray,
+    initial_position: np.ndarray,
+    initial_velocity: np.ndarray,
+    formation: Formation,
+    K1: Sequence[float],
+    left_vector: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The formation centre c(t) by the corrected Lemma 5 (MATH.md §5), per axis.
+
+        c(t) = e^{At} (u^T (x) I_2) theta(0)
+             + int_0^t e^{A(t-s)} B2 u^T (m_v'(s) - k11 m_x(s) - k12 m_v(s)) ds
+             - (u^T (x) I_2) m(t)
+
+    with u = u1~ (``left_vector``). The integral is propagated interval by interval,
+    y(b) = e^{A(b-a)} y(a) + int_a^b e^{A(b-s)} B2 f(s) ds, with Gauss-Legendre quadrature
+    (:data:`CENTER_GAUSS_NODES` nodes, intervals at most :data:`CENTER_MAX_INTERVAL` s) on
+    intervals split at the formation's breakpoints, each evaluated with its own piece's
+    switch values. Never uses e^{-As}, which overflows for a stable A.
+
+    Parameters
+    ----------
+    t : array (T,)
+        Non-negative, non-decreasing times (s).
+    initial_position, initial_velocity : arrays (N, n)
+        theta(0).
+    formation : Formation
+    K1 : two numbers
+    left_vector : array (N,)
+        u1~ of the Laplacian (u1~^T L = 0, u1~^T 1 = 1).
+
+    Returns
+    -------
+    center_position, center_velocity : arrays (T, n)
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if t.size == 0:
+        return np.empty((0, formation.dimension)), np.empty((0, formation.dimension))
+    if t[0] < 0 or np.any(np.diff(t) < 0):
+        raise ScenarioError("time", "centre times must be non-negative and non-decreasing")
+    k11, k12 = _gain(K1, "K1")
+    A = center_matrix(K1)
+    u = np.asarray(left_vector, dtype=float)
+    x0 = u @ np.asarray(initial_position, dtype=float)
+    v0 = u @ np.asarray(initial_velocity, dtype=float)
+    t_end = float(t[-1])
+    knots = np.unique(np.concatenate([[0.0], t, formation.breakpoints(0.0, t_end)]))
+    # split long intervals so the quadrature stays at machine precision
+    pieces = []
+    for a, b in itertools.pairwise(knots):
+        m = max(1, int(np.ceil((b - a) / CENTER_MAX_INTERVAL)))
+        pieces.append(np.linspace(a, b, m + 1)[:-1])
+    grid = np.append(np.concatenate(pieces), t_end) if pieces else np.array([0.0])
+    lo, hi = grid[:-1], grid[1:]
+    n_axes = formation.dimension
+    y = np.empty((grid.size, n_axes, 2))
+    y[0, :, 0], y[0, :, 1] = x0, v0
+    if lo.size:
+        nodes, weights = np.polynomial.legendre.leggauss(CENTER_GAUSS_NODES)
+        half = 0.5 * (hi - lo)
+        mid = 0.5 * (hi + lo)
+        s = mid[:, None] + half[:, None] * nodes[None, :]
+        state = formation.evaluate(s.ravel(), np.repeat(mid, CENTER_GAUSS_NODES))
+        weighted = state.acceleration - k11 * state.position - k12 * state.velocity
+        forcing = np.einsum("j,qjk->qk", u, weighted).reshape(lo.size, CENTER_GAUSS_NODES, n_axes)
+        # e^{A (b - s)} B2 at every node: the second column of the matrix exponential
+        kernel = sla.expm(A[None, :, :] * (hi[:, None] - s).ravel()[:, None, None])[:, :, 1]
+        kernel = kernel.reshape(lo.size, CENTER_GAUSS_NODES, 2)
+        increments = np.einsum(
+            "q,kq,kqd,kqa->kad", weights, np.broadcast_to(half[:, None], s.shape), kernel, forcing
+        )
+        steps = sla.expm(A[None, :, :] * (hi - lo)[:, None, None])
+        for k in range(lo.size):
+            y[k + 1] = y[k] @ steps[k].T + increments[k]
+    index = np.searchsorted(grid, t)
+    index = np.minimum(index, grid.size - 1)
+    mean_state = formation.evaluate(t)
+    cx = y[index, :, 0] - np.einsum("j,tjk->tk", u, mean_state.position)
+    cv = y[index, :, 1] - np.einsum("j,tjk->tk", u, mean_state.velocity)
+    return cx, cv
