@@ -220,7 +220,20 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
 
 
 def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
-    """Validate TOML text and build the scenario; see :func:`load_scenario`."""
+    """Validate TOML text and build the scenario; see :func:`load_scenario`.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    origin : str
+        Where it came from, for error messages.
+
+    Raises
+    ------
+    ScenarioError
+        Bad TOML or any invalid value, with its key path.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -75,8 +75,8 @@ def k1_from_modes(modes: Sequence[complex]) -> np.ndarray:
 
     Examples
     --------
-    >>> k1_from_modes([-0.6 + 1.2806j, -0.6 - 1.2806j]).round(4)
-    array([-2.0000, -1.2000])
+    >>> k1_from_modes([-1.0, -2.0])
+    array([-2., -3.])
     """
     p = np.asarray(modes, dtype=complex)
     if p.shape != (2,) or not np.all(np.isfinite(p)):
@@ -96,7 +96,18 @@ def k1_from_modes(modes: Sequence[complex]) -> np.ndarray:
 
 
 def center_modes(K1: Sequence[float]) -> np.ndarray:
-    """The centre's motion modes: the eigenvalues of A, roots of s^2 - k12 s - k11."""
+    """The centre's motion modes: the eigenvalues of A, roots of s^2 - k12 s - k11.
+
+    Parameters
+    ----------
+    K1 : two numbers
+        [k11, k12].
+
+    Returns
+    -------
+    numpy.ndarray
+        Two complex modes.
+    """
     k11, k12 = _gain(K1, "K1")
     disc = complex(k12 * k12 + 4.0 * k11)
     root = np.sqrt(disc)
@@ -131,7 +142,16 @@ def hurwitz_conditions(
     - c2 = c1 psi - Im(lambda)^2 k21^2 > 0, with
       psi = k12 k11 - Re(lambda)(k12 k21 + k11 k22) + |lambda|^2 k21 k22.
 
-    Vectorised over ``eigenvalue``.
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        [k11, k12] and [k21, k22].
+    eigenvalue : complex or array of complex
+        Laplacian eigenvalue(s) lambda_i; the result is vectorised over them.
+
+    Returns
+    -------
+    c1, c2 : numpy.ndarray
     """
     k11, k12 = _gain(K1, "K1")
     k21, k22 = _gain(K2, "K2")

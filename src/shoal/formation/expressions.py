@@ -257,7 +257,7 @@ class ExpressionCompiler:
 
     def _call(self, node: ast.Call, depth: int) -> sympy.Expr:
         if not isinstance(node.func, ast.Name):
-            raise self._fail(node, "only plain function calls are allowed (no attributes)")
+            raise self._fail(node, "attribute access not allowed: only plain function calls")
         name = node.func.id
         if name not in FUNCTIONS:
             if name.startswith("_"):
