@@ -437,15 +437,16 @@ def _smallest_real_eigenvalue(block: sp.csr_array, deflate: bool) -> complex:
             return block @ x + (shift / m) * x.sum() * ones
 
         op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
-        # k = 1 with a 40-vector Krylov space: measured fastest and stable on 10^5-agent
-        # random digraphs (larger k or ncv returned the same value, slower).
+        # k = 1 with a 40-vector Krylov space and relative tolerance 1e-8: measured fastest
+        # on 10^5-agent random digraphs (larger k or ncv gave the same value, slower). A
+        # 20-vector space converged to a non-extreme eigenvalue there: do not shrink it.
         values = spla.eigs(
             op,
             k=1,
             ncv=min(40, m - 1),
             which="SR",
             return_eigenvectors=False,
-            tol=1e-10,
+            tol=1e-8,
             maxiter=50 * m,
         )
     best = values[np.lexsort((np.abs(values.imag), values.real))][0]
