@@ -10,6 +10,7 @@ Nothing a scenario contains is executed: expressions go through the whitelist of
 
 from __future__ import annotations
 
+import inspect
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -377,8 +378,6 @@ def _build_formation(spec: FormationSpec, n: int, dim: int) -> Formation:
             if not isinstance(value, int | float):
                 raise ScenarioError(f"formation.parameters.{key}", "shape parameters are numbers")
             kwargs[key] = value
-        import inspect
-
         builder = SHAPES[spec.shape]
         accepted = set(inspect.signature(builder).parameters) - {"n_agents"}
         for key in kwargs:

@@ -186,13 +186,22 @@ class ExpressionFormation:
         return values
 
     def _switch_values(
-        self, t: np.ndarray, agents: np.ndarray, params: list[Any]
+        self, t: np.ndarray, agents: np.ndarray, params: list[Any], probe: bool = True
     ) -> list[np.ndarray]:
-        """Right-continuous switch values at (t, agent) (broadcast arrays)."""
+        """Switch values at (t, agent) (broadcast arrays).
+
+        With ``probe`` a switch is right-continuous at a zero of its argument; without it
+        (``t`` is a reference time inside a smooth piece) the sign at ``t`` is taken as is.
+        """
         values: list[np.ndarray] = []
         for func in self._switch_funcs():
             g = np.asarray(func(t, agents + 1, self.n_agents, *params, *values), dtype=float)
             s = np.sign(g)
+            if not probe:
+                values.append(
+                    np.broadcast_to(s, np.broadcast_shapes(np.shape(t), np.shape(agents)))
+                )
+                continue
             # Right-continuity at a zero of g (e.g. exactly on a breakpoint): probe just
             # to the right, where |g| grows past its value at t.
             step = 1e-9 * (1.0 + np.abs(t))
@@ -217,7 +226,7 @@ class ExpressionFormation:
         ref = (
             tt if reference is None else np.atleast_1d(np.asarray(reference, dtype=float))[:, None]
         )
-        switches = self._switch_values(ref, agents, params)
+        switches = self._switch_values(ref, agents, params, probe=reference is None)
         compiled = self._compile(key, exprs)
         shape = (tt.shape[0], self.n_agents)
         out = np.empty((*shape, len(exprs)))
