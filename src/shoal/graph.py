@@ -249,6 +249,14 @@ class Topology:
         return self._cache["laplacian"]
 
     # ------------------------------------------------------------------ spanning tree
+    def _strong_components(self) -> tuple[int, np.ndarray]:
+        """Number of strongly connected components and each agent's component label."""
+        if "scc" not in self._cache:
+            self._cache["scc"] = csgraph.connected_components(
+                self.weights, directed=True, connection="strong"
+            )
+        return self._cache["scc"]
+
     def spanning_tree(self) -> SpanningTreeReport:
         """Test for a spanning tree of the information graph (paper Lemma 1).
 
@@ -261,9 +269,7 @@ class Topology:
         """
         if "tree" in self._cache:
             return self._cache["tree"]
-        n_comp, labels = csgraph.connected_components(
-            self.weights, directed=True, connection="strong"
-        )
+        n_comp, labels = self._strong_components()
         receivers, senders, _ = self.edges
         cross = labels[receivers] != labels[senders]
         has_incoming = np.zeros(n_comp, dtype=bool)
@@ -362,9 +368,7 @@ class Topology:
         # A singleton block is its in-degree; a non-root block is a nonsingular M-matrix
         # whose smallest-real-part eigenvalue is real; only the root block holds lambda_1.
         tree = self.spanning_tree()
-        n_comp, labels = csgraph.connected_components(
-            self.weights, directed=True, connection="strong"
-        )
+        n_comp, labels = self._strong_components()
         sizes = np.bincount(labels, minlength=n_comp)
         lap = self.laplacian()
         degree = self.in_degree

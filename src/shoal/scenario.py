@@ -309,13 +309,11 @@ def _build_topology(spec: TopologySpec) -> Topology:
     if kind == "edges":
         if spec.edges is None:
             raise ScenarioError("topology.edges", "required for kind = 'edges'")
+        # TOML integers arrive as floats through the schema; from_edges rejects the rest
         rows = [
             [int(v) if k < 2 and float(v).is_integer() else v for k, v in enumerate(e)]
             for e in spec.edges
         ]
-        for k, e in enumerate(spec.edges):
-            if len(e) >= 2 and not (float(e[0]).is_integer() and float(e[1]).is_integer()):
-                raise ScenarioError(f"topology.edges[{k}]", "agent ids must be integers")
         topology = Topology.from_edges(rows, spec.agents, where="topology.edges")
     elif kind == "adjacency":
         if spec.adjacency is None:

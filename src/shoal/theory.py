@@ -345,10 +345,15 @@ class FeasibilityReport:
     peak_residual: float = 0.0
 
 
-def mismatch(formation: Formation, t: np.ndarray) -> np.ndarray:
-    """delta_i(t) = m_iv - d/dt m_ix, shaped (T, agent, axis) (Theorem 1)."""
+def mismatch(formation: Formation, t: np.ndarray, velocity: np.ndarray | None = None) -> np.ndarray:
+    """delta_i(t) = m_iv - d/dt m_ix, shaped (T, agent, axis) (Theorem 1).
+
+    ``velocity`` is m_v at ``t`` when the caller has already evaluated it.
+    """
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    return formation.evaluate(t).velocity - position_derivative(formation, t)
+    if velocity is None:
+        velocity = formation.evaluate(t).velocity
+    return velocity - position_derivative(formation, t)
 
 
 def feasibility(
@@ -396,8 +401,9 @@ def feasibility(
         nonlocal scale
         best = np.zeros((receivers.size, n_axes))
         for chunk in np.array_split(t, max(1, t.size // 256)):
-            delta = mismatch(formation, chunk)
-            scale = max(scale, float(np.abs(formation.evaluate(chunk).velocity).max()))
+            velocity = formation.evaluate(chunk).velocity
+            delta = mismatch(formation, chunk, velocity)
+            scale = max(scale, float(np.abs(velocity).max()))
             best = np.maximum(best, np.abs(delta[:, receivers] - delta[:, senders]).max(axis=0))
         return best
 
