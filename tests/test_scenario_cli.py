@@ -36,7 +36,17 @@ def test_corrected_paper_scenarios_are_feasible_and_stable(name):
 def test_as_printed_paper_scenarios_fail_with_evidence():
     s1 = shoal.design(shoal.load_scenario("paper-sim1-as-printed"))
     assert not s1.feasibility.feasible and s1.stability.stable
-    assert s1.feasibility.max_residual == pytest.approx(2 * 0.214 * 7.0, rel=1e-6)  # 2 w r = 2.996
+    # independent route: delta_i = m_vX - m_xX' = w r (2 sin(phi_i) - 1) g_i written by hand,
+    # sampled on the same final window along the cycle's edges (agent i hears i-1)
+    w, r = 0.214, 7.0
+    t = np.linspace(45.0, 60.0, 2001)[:, None]
+    i = np.arange(1, 6)[None, :]
+    phi = w * t + 2 * np.pi * (i - 1) / 5
+    g = np.sign(np.sin(w * t / 2 + np.pi * (i - 1) / 5))
+    delta = w * r * (2 * np.sin(phi) - 1) * g
+    by_hand = np.abs(delta - np.roll(delta, 1, axis=1)).max()
+    assert s1.feasibility.max_residual == pytest.approx(by_hand, rel=1e-9)
+    assert s1.feasibility.max_residual > 7.0
     s2 = shoal.design(shoal.load_scenario("paper-sim2-as-printed"))
     assert s2.feasibility.feasible and not s2.stability.stable
     assert s2.stability.max_real_part.max() == pytest.approx(0.4085, abs=1e-4)

@@ -11,6 +11,9 @@ Examples
 >>> sc = shoal.load_scenario("paper-sim1")
 >>> shoal.design(sc).ok
 True
+>>> ds = shoal.simulate(sc)                      # an xarray.Dataset
+>>> float(ds.formation_error[-1]) < 1e-6
+True
 """
 
 from shoal import graph
@@ -25,6 +28,7 @@ from shoal.formation import (
 )
 from shoal.graph import Topology
 from shoal.scenario import Scenario, load_scenario, packaged_names, parse_scenario
+from shoal.simulation import simulate
 from shoal.theory import (
     center_modes,
     feasibility,
@@ -60,6 +64,7 @@ __all__ = [
     "load_scenario",
     "packaged_names",
     "parse_scenario",
+    "simulate",
     "stability",
     "theorem2_gain",
 ]

@@ -1,0 +1,258 @@
+"""Figures and animations of a result Dataset (matplotlib; PNG, PDF, GIF).
+
+Colour-blind-safe (Okabe-Ito palette); each agent keeps one colour and one marker in every
+figure (the paper's square, diamond, two triangles and a left-pointing triangle, then
+others), and the formation centre is a pentagram. Figures mirror the paper's: X-Y
+trajectories (Figs. 6a, 8a, 9a), velocities (6b, 8b, 9b), snapshots with the formation
+polygon (Fig. 7), plus E(t) on a log scale and the predicted against the measured centre.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+
+from shoal.io import atomic_write
+
+OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
+MARKERS = ("s", "D", "^", "v", "<", ">", "o", "h", "P", "X")
+CENTER_MARKER = "*"
+
+
+def agent_style(k: int) -> dict[str, str]:
+    """Colour and marker of agent k (0-based), the same in every figure."""
+    return {"color": OKABE_ITO[k % len(OKABE_ITO)], "marker": MARKERS[k % len(MARKERS)]}
+
+
+def _label(ds: xr.Dataset) -> str:
+    return str(ds.attrs.get("scenario_name", "shoal"))
+
+
+def _planar(ds: xr.Dataset) -> bool:
+    return ds.sizes["axis"] >= 2
+
+
+def trajectories(ds: xr.Dataset) -> Figure:
+    """X-Y paths of the agents and of the predicted centre; circles at the start."""
+    fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
+    pos = ds["position"].values
+    center = ds["center_position"].values
+    if not _planar(ds):
+        t = ds["time"].values
+        for k in range(pos.shape[1]):
+            ax.plot(t, pos[:, k, 0], color=agent_style(k)["color"], label=f"agent {k + 1}")
+        ax.plot(t, center[:, 0], "k--", label="centre c(t)")
+        ax.set(xlabel="time (s)", ylabel="x (m)", title=f"{_label(ds)}: positions")
+        ax.legend(fontsize=8)
+        return fig
+    for k in range(pos.shape[1]):
+        style = agent_style(k)
+        ax.plot(pos[:, k, 0], pos[:, k, 1], color=style["color"], lw=1.2)
+        ax.plot(pos[0, k, 0], pos[0, k, 1], "o", mfc="none", color=style["color"], ms=7)
+        ax.plot(
+            pos[-1, k, 0], pos[-1, k, 1], linestyle="none", ms=8, label=f"agent {k + 1}", **style
+        )
+    ax.plot(center[:, 0], center[:, 1], "k--", lw=1.0)
+    ax.plot(center[-1, 0], center[-1, 1], CENTER_MARKER, color="k", ms=13, label="centre c(t)")
+    ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{_label(ds)}: trajectories")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def velocities(ds: xr.Dataset) -> Figure:
+    """Each velocity component against time, one panel per axis."""
+    n_axes = ds.sizes["axis"]
+    fig, axes = plt.subplots(
+        n_axes, 1, figsize=(6.4, 2.4 * n_axes), sharex=True, layout="constrained"
+    )
+    axes = np.atleast_1d(axes)
+    t = ds["time"].values
+    vel = ds["velocity"].values
+    for a, ax in enumerate(axes):
+        for k in range(vel.shape[1]):
+            ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1, label=f"agent {k + 1}")
+        ax.set_ylabel(f"v_{ds['axis'].values[a]} (m/s)")
+    axes[0].set_title(f"{_label(ds)}: velocities")
+    axes[0].legend(fontsize=7, ncol=min(5, vel.shape[1]))
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
+    """Fleet positions at a few times, one panel each, with the formation polygon (Fig. 7)."""
+    t = ds["time"].values
+    if times is None:
+        times = np.linspace(t[-1] * 0.75, t[-1], 4)
+    index = [int(np.argmin(np.abs(t - s))) for s in times]
+    fig, axes = plt.subplots(
+        1,
+        len(index),
+        figsize=(3.0 * len(index), 3.3),
+        layout="constrained",
+        sharex=True,
+        sharey=True,
+    )
+    axes = np.atleast_1d(axes)
+    pos = ds["position"].values
+    if pos.shape[-1] < 2:
+        pos = np.concatenate([pos, np.zeros_like(pos)], axis=-1)
+    center = ds["center_position"].values
+    for ax, k_t in zip(axes, index, strict=True):
+        ring = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
+        ax.plot(ring[:, 0], ring[:, 1], "-", color="0.55", lw=0.9)
+        for k in range(pos.shape[1]):
+            ax.plot(pos[k_t, k, 0], pos[k_t, k, 1], linestyle="none", ms=7, **agent_style(k))
+        cy = center[k_t, 1] if center.shape[-1] > 1 else 0.0
+        ax.plot(center[k_t, 0], cy, CENTER_MARKER, color="k", ms=11)
+        ax.set_title(f"t = {t[k_t]:.1f} s", fontsize=9)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x (m)")
+    axes[0].set_ylabel("y (m)")
+    fig.suptitle(f"{_label(ds)}: formation snapshots", fontsize=10)
+    return fig
+
+
+def error(ds: xr.Dataset) -> Figure:
+    """E(t) of MATH.md §5 on a log scale, with the position-only variant."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
+    t = ds["time"].values
+    floor = 1e-16
+    ax.semilogy(
+        t, np.maximum(ds["formation_error"].values, floor), label="E(t) (position and velocity)"
+    )
+    ax.semilogy(
+        t,
+        np.maximum(ds["formation_error_position"].values, floor),
+        "--",
+        label="E(t), positions only",
+    )
+    ax.set(xlabel="time (s)", ylabel="formation error", title=f"{_label(ds)}: formation error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def center_check(ds: xr.Dataset) -> Figure:
+    """The Lemma 5 centre against the measured u1~-weighted mean of theta - m, per axis."""
+    u = ds["left_eigenvector"].values
+    measured = np.einsum("j,tjk->tk", u, ds["position"].values - ds["formation_position"].values)
+    predicted = ds["center_position"].values
+    n_axes = ds.sizes["axis"]
+    fig, axes = plt.subplots(
+        n_axes, 1, figsize=(6.4, 2.4 * n_axes), sharex=True, layout="constrained"
+    )
+    axes = np.atleast_1d(axes)
+    t = ds["time"].values
+    for a, ax in enumerate(axes):
+        ax.plot(t, predicted[:, a], "k-", lw=2.0, alpha=0.5, label="predicted c(t) (Lemma 5)")
+        ax.plot(t, measured[:, a], "--", color=OKABE_ITO[3], lw=1.0, label="measured u1~^T (x - m)")
+        ax.set_ylabel(f"c_{ds['axis'].values[a]} (m)")
+    gap = float(np.nanmax(np.abs(measured - predicted))) if t.size else 0.0
+    axes[0].set_title(f"{_label(ds)}: centre, max |measured - predicted| = {gap:.2e} m")
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+FIGURES = {
+    "trajectories": trajectories,
+    "velocities": velocities,
+    "snapshots": snapshots,
+    "error": error,
+    "center": center_check,
+}
+
+
+def save_figures(
+    ds: xr.Dataset, folder: str | Path, formats: Iterable[str] = ("png",)
+) -> list[Path]:
+    """Draw every figure into ``folder`` as ``NAME.png`` (and ``.pdf``), atomically."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, draw in FIGURES.items():
+        fig = draw(ds)
+        for fmt in formats:
+            written.append(
+                atomic_write(
+                    folder / f"{name}.{fmt}",
+                    lambda tmp, f=fig, fmt=fmt: f.savefig(tmp, format=fmt, dpi=150),
+                )
+            )
+        plt.close(fig)
+    return written
+
+
+def animate(
+    ds: xr.Dataset, target: str | Path, frames: int = 120, fps: int = 15, trail: float = 10.0
+) -> Path:
+    """An animated GIF of the fleet with trails and the formation polygon.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    target : path
+        The ``.gif`` to write (atomically).
+    frames : int
+        Frames drawn, evenly spaced over the run.
+    fps : int
+        Frames per second of the GIF.
+    trail : float
+        Length of each agent's trail, seconds.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    t = ds["time"].values
+    pos = ds["position"].values
+    if pos.shape[-1] < 2:
+        pos = np.concatenate([pos, np.zeros_like(pos)], axis=-1)
+    center = ds["center_position"].values
+    if center.shape[-1] < 2:
+        center = np.concatenate([center, np.zeros_like(center)], axis=-1)
+    index = np.unique(np.linspace(0, t.size - 1, max(2, frames)).astype(int))
+    fig, ax = plt.subplots(figsize=(5.6, 5.0), layout="constrained")
+    lo = np.nanmin(pos[..., :2], axis=(0, 1))
+    hi = np.nanmax(pos[..., :2], axis=(0, 1))
+    pad = 0.08 * float(np.max(hi - lo) + 1e-9)
+    ax.set(
+        xlim=(lo[0] - pad, hi[0] + pad),
+        ylim=(lo[1] - pad, hi[1] + pad),
+        xlabel="x (m)",
+        ylabel="y (m)",
+    )
+    ax.set_aspect("equal", adjustable="box")
+    n = pos.shape[1]
+    trails = [ax.plot([], [], "-", color=agent_style(k)["color"], lw=1.0)[0] for k in range(n)]
+    heads = [ax.plot([], [], linestyle="none", ms=7, **agent_style(k))[0] for k in range(n)]
+    ring = ax.plot([], [], "-", color="0.5", lw=0.8)[0]
+    hub = ax.plot([], [], CENTER_MARKER, color="k", ms=11)[0]
+    title = ax.set_title("")
+    steps_back = max(1, round(trail / max(float(t[1] - t[0]) if t.size > 1 else 1.0, 1e-9)))
+
+    def draw(frame: int) -> list:
+        k_t = index[frame]
+        start = max(0, k_t - steps_back)
+        for k in range(n):
+            trails[k].set_data(pos[start : k_t + 1, k, 0], pos[start : k_t + 1, k, 1])
+            heads[k].set_data([pos[k_t, k, 0]], [pos[k_t, k, 1]])
+        loop = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
+        ring.set_data(loop[:, 0], loop[:, 1])
+        hub.set_data([center[k_t, 0]], [center[k_t, 1]])
+        title.set_text(f"{_label(ds)}   t = {t[k_t]:.1f} s")
+        return [*trails, *heads, ring, hub, title]
+
+    movie = FuncAnimation(fig, draw, frames=index.size, blit=False)
+    path = atomic_write(
+        Path(target), lambda tmp: movie.save(tmp, writer=PillowWriter(fps=fps), dpi=80)
+    )
+    plt.close(fig)
+    return path

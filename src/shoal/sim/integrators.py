@@ -1,0 +1,198 @@
+"""Integrators: fixed-step RK4 landing on breakpoints (default) and adaptive DOP853.
+
+Both integrate a closed loop ``f(t, state, m) -> (d state / dt, command)`` where ``m`` is the
+formation (m_x, m_v, m_v') at t evaluated with the current smooth piece's switch values
+(MATH.md §6): every step or solver piece lies inside one piece, and ``reference`` is that
+piece's midpoint, so a right-continuous sign never leaks the next piece's value into the
+last stage of a step that ends on a breakpoint.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from shoal.formation import Formation
+from shoal.vehicles.base import State
+
+ClosedLoop = Callable[
+    [float, State, tuple[np.ndarray, np.ndarray, np.ndarray]], tuple[State, np.ndarray]
+]
+
+#: A state whose magnitude passes this is taken as diverged.
+DIVERGENCE_BOUND = 1e12
+#: RK4 steps whose formation values are evaluated in one vectorised call.
+RK4_BLOCK = 256
+
+
+@dataclass(frozen=True)
+class StepGrid:
+    """The RK4 steps: the dt grid with the formation's breakpoints inserted.
+
+    Attributes
+    ----------
+    knots : numpy.ndarray
+        Step boundaries, from 0 to the duration.
+    output_times : numpy.ndarray
+        Multiples of output_dt (all on the dt grid).
+    output_knot : numpy.ndarray
+        Index into ``knots`` of each output time.
+    """
+
+    knots: np.ndarray
+    output_times: np.ndarray
+    output_knot: np.ndarray
+
+
+def step_grid(duration: float, dt: float, output_dt: float, breakpoints: np.ndarray) -> StepGrid:
+    """Build the RK4 step boundaries: k dt (a shorter last step if needed) plus breakpoints."""
+    n_base = int(np.ceil(duration / dt - 1e-9))
+    base = np.arange(n_base + 1) * dt
+    base[-1] = duration
+    stride = round(output_dt / dt)
+    outputs = base[::stride]
+    bp = np.asarray(breakpoints, dtype=float)
+    if bp.size:
+        # a breakpoint within 1e-9 dt of a grid time is that grid time
+        nearest = np.abs(base[np.clip(np.searchsorted(base, bp), 0, n_base)] - bp)
+        before = np.abs(base[np.clip(np.searchsorted(base, bp) - 1, 0, n_base)] - bp)
+        bp = bp[np.minimum(nearest, before) > 1e-9 * dt]
+    knots = np.union1d(base, bp)
+    return StepGrid(knots, outputs, np.searchsorted(knots, outputs))
+
+
+@dataclass
+class Trajectory:
+    """States at the output times, and how the run ended.
+
+    Attributes
+    ----------
+    times : numpy.ndarray
+        Output times reached.
+    states : tuple of numpy.ndarray
+        Each state component at the output times, shaped (time, ...).
+    partial : bool
+        True when the run stopped early (divergence).
+    reason : str
+        Why it stopped early ("" when complete).
+    """
+
+    times: np.ndarray
+    states: tuple[np.ndarray, ...]
+    partial: bool = False
+    reason: str = ""
+
+
+def _diverged(state: State) -> bool:
+    for part in state:
+        if not np.all(np.isfinite(part)) or np.abs(part).max(initial=0.0) > DIVERGENCE_BOUND:
+            return True
+    return False
+
+
+def _axpy(y: State, h: float, k: State) -> State:
+    return tuple(a + h * b for a, b in zip(y, k, strict=True))
+
+
+def rk4(
+    closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+) -> Trajectory:
+    """Classical fourth-order Runge-Kutta over ``grid`` (steps land on breakpoints).
+
+    Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
+    of the step's midpoint, so fourth order holds across breakpoints.
+    """
+    knots = grid.knots
+    starts, ends = knots[:-1], knots[1:]
+    is_output = np.zeros(knots.size, dtype=bool)
+    is_output[grid.output_knot] = True
+    saved: list[State] = [initial] if is_output[0] else []
+    y = initial
+    for lo in range(0, starts.size, RK4_BLOCK):
+        a, b = starts[lo : lo + RK4_BLOCK], ends[lo : lo + RK4_BLOCK]
+        mid = 0.5 * (a + b)
+        k_count = a.size
+        f = formation.evaluate(np.concatenate([a, mid, b]), np.concatenate([mid, mid, mid]))
+        m_all = (f.position, f.velocity, f.acceleration)
+        for k in range(k_count):
+            h = float(b[k] - a[k])
+            m_a = tuple(arr[k] for arr in m_all)
+            m_mid = tuple(arr[k_count + k] for arr in m_all)
+            m_b = tuple(arr[2 * k_count + k] for arr in m_all)
+            d1, _ = closed_loop(float(a[k]), y, m_a)
+            d2, _ = closed_loop(float(mid[k]), _axpy(y, 0.5 * h, d1), m_mid)
+            d3, _ = closed_loop(float(mid[k]), _axpy(y, 0.5 * h, d2), m_mid)
+            d4, _ = closed_loop(float(b[k]), _axpy(y, h, d3), m_b)
+            y = tuple(
+                yi + (h / 6.0) * (p + 2.0 * q + 2.0 * r + s)
+                for yi, p, q, r, s in zip(y, d1, d2, d3, d4, strict=True)
+            )
+            if is_output[lo + k + 1]:
+                if _diverged(y):
+                    return _stop(grid, saved, float(b[k]))
+                saved.append(y)
+    return Trajectory(grid.output_times, _stack(saved))
+
+
+def adaptive(
+    closed_loop: ClosedLoop,
+    formation: Formation,
+    initial: State,
+    grid: StepGrid,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+) -> Trajectory:
+    """Scipy's DOP853 at tight tolerances, restarted at every breakpoint (the cross-check)."""
+    shapes = [part.shape for part in initial]
+    sizes = [part.size for part in initial]
+    split = np.cumsum(sizes)[:-1]
+
+    def unpack(flat: np.ndarray) -> State:
+        return tuple(p.reshape(s) for p, s in zip(np.split(flat, split), shapes, strict=True))
+
+    t_end = float(grid.output_times[-1])
+    bps = formation.breakpoints(0.0, t_end)
+    edges = np.concatenate([[0.0], bps, [t_end]])
+    y = np.concatenate([part.ravel() for part in initial])
+    saved: list[State] = [initial]
+    outputs = grid.output_times
+    for a, b in itertools.pairwise(edges):
+        reference = 0.5 * (a + b)
+
+        def fun(t: float, flat: np.ndarray, reference: float = reference) -> np.ndarray:
+            f = formation.evaluate(t, reference)
+            d, _ = closed_loop(t, unpack(flat), (f.position, f.velocity, f.acceleration))
+            return np.concatenate([part.ravel() for part in d])
+
+        wanted = outputs[(outputs > a) & (outputs <= b)]
+        t_eval = np.union1d(wanted, [b])
+        sol = solve_ivp(fun, (a, b), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval)
+        good = sol.y.shape[1]
+        for j in range(good):
+            if sol.t[j] in wanted:
+                state = unpack(sol.y[:, j])
+                if _diverged(state):
+                    return _stop(grid, saved, float(sol.t[j]))
+                saved.append(state)
+        if sol.status != 0 or good < t_eval.size:
+            return _stop(grid, saved, float(sol.t[-1] if good else a), sol.message)
+        y = sol.y[:, -1]
+    return Trajectory(grid.output_times, _stack(saved))
+
+
+def _stack(saved: list[State]) -> tuple[np.ndarray, ...]:
+    return tuple(np.stack(parts) for parts in zip(*saved, strict=True))
+
+
+def _stop(grid: StepGrid, saved: list[State], when: float, why: str = "") -> Trajectory:
+    reason = f"state diverged (non-finite or above {DIVERGENCE_BOUND:g}) by t = {when:.6g} s"
+    if why:
+        reason = f"solver stopped at t = {when:.6g} s: {why}"
+    return Trajectory(grid.output_times[: len(saved)], _stack(saved), True, reason)
+
+
+INTEGRATORS = {"rk4": rk4, "adaptive": adaptive}

@@ -1,0 +1,134 @@
+"""Result assembly: a run, the predicted centre and E(t) as an xarray Dataset.
+
+The dataset contract (issue 3): coordinates ``time`` (s), ``agent`` (1..N), ``axis``;
+``position``, ``velocity``, ``control``, ``formation_position``, ``formation_velocity``
+(time, agent, axis); ``center_position``, ``center_velocity`` (time, axis): c(t) predicted
+by the Lemma 5 formula, not measured from the run; ``formation_error`` and
+``formation_error_position`` (time): E(t) of MATH.md §5 with the predicted centre. CF-style
+``units`` and ``long_name`` on every variable.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from shoal.formation import Formation
+from shoal.sim.simulator import SimulationResult
+from shoal.theory import formation_center
+
+AXIS_NAMES = ("x", "y", "z")
+
+
+def formation_error(
+    position_error: np.ndarray, velocity_error: np.ndarray | None = None
+) -> np.ndarray:
+    """E(t) = max_i || theta_i - m_i - c ||_2 over (time, ..., agent, axis) arrays (MATH.md §5).
+
+    Parameters
+    ----------
+    position_error : array (..., agent, axis)
+        x_i - m_ix - c_x.
+    velocity_error : array (..., agent, axis), optional
+        v_i - m_iv - c_v; without it, the position-only variant.
+    """
+    squared = (position_error**2).sum(axis=-1)
+    if velocity_error is not None:
+        squared = squared + (velocity_error**2).sum(axis=-1)
+    return np.sqrt(squared.max(axis=-1))
+
+
+def assemble(
+    result: SimulationResult,
+    formation: Formation,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    left_vector: np.ndarray | None,
+    initial_position: np.ndarray,
+    initial_velocity: np.ndarray,
+    attrs: Mapping[str, Any] | None = None,
+) -> xr.Dataset:
+    """Build the result Dataset of one run (no batch axis).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    formation : Formation
+    K1, K2 : arrays (2,)
+    left_vector : array (agent,) or None
+        u1~, for the predicted centre; None without a spanning tree (centre and E are NaN).
+    initial_position, initial_velocity : arrays (agent, axis)
+        theta(0), for the predicted centre.
+    attrs : mapping, optional
+        Extra global attributes (scenario name and text, version).
+    """
+    t = result.times
+    n_agents, n_axes = result.position.shape[-2:]
+    f = formation.evaluate(t)
+    if left_vector is None:
+        cx = cv = np.full((t.size, n_axes), np.nan)
+        left_vector = np.full(n_agents, np.nan)
+    else:
+        cx, cv = formation_center(t, initial_position, initial_velocity, formation, K1, left_vector)
+    ex = result.position - f.position - cx[:, None, :]
+    ev = result.velocity - f.velocity - cv[:, None, :]
+    dims3 = ("time", "agent", "axis")
+    ds = xr.Dataset(
+        {
+            "position": (dims3, result.position, _meta("m", "position (earth frame)")),
+            "velocity": (dims3, result.velocity, _meta("m s-1", "velocity (earth frame)")),
+            "control": (dims3, result.control, _meta("m s-2", "commanded acceleration u (Eq. 14)")),
+            "formation_position": (dims3, f.position, _meta("m", "formation offset m_x")),
+            "formation_velocity": (dims3, f.velocity, _meta("m s-1", "formation offset m_v")),
+            "center_position": (
+                ("time", "axis"),
+                cx,
+                _meta("m", "formation centre c_x (Lemma 5, predicted)"),
+            ),
+            "center_velocity": (
+                ("time", "axis"),
+                cv,
+                _meta("m s-1", "formation centre c_v (Lemma 5, predicted)"),
+            ),
+            "formation_error": (
+                "time",
+                formation_error(ex, ev),
+                _meta("1", "formation error E(t), positions and velocities"),
+            ),
+            "formation_error_position": (
+                "time",
+                formation_error(ex),
+                _meta("m", "formation error E(t), positions only"),
+            ),
+            "left_eigenvector": (
+                "agent",
+                np.asarray(left_vector, float),
+                _meta("1", "u1~, left null vector of L"),
+            ),
+        },
+        coords={
+            "time": ("time", t, _meta("s", "time")),
+            "agent": ("agent", np.arange(1, n_agents + 1), _meta("1", "agent number")),
+            "axis": ("axis", list(AXIS_NAMES[:n_axes]), {"long_name": "axis"}),
+        },
+        attrs={
+            "K1": np.asarray(K1, float),
+            "K2": np.asarray(K2, float),
+            "integrator": result.integrator,
+            "dt": result.dt,
+            "output_dt": result.output_dt,
+            "duration": result.duration,
+            "partial": int(result.partial),
+            "partial_reason": result.reason,
+            "Conventions": "CF-1.8",
+            **dict(attrs or {}),
+        },
+    )
+    return ds
+
+
+def _meta(units: str, long_name: str) -> dict[str, str]:
+    return {"units": units, "long_name": long_name}

@@ -1,0 +1,129 @@
+"""Simulate a scenario end to end: design, run, assemble the result Dataset.
+
+An infeasible or unstable design still simulates (users want to see it fail), with a loud
+:class:`FailedConditionWarning` naming the failed condition; a run that diverges stops and
+keeps what it had, flagged ``partial``, with a :class:`DivergenceWarning`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import xarray as xr
+
+from shoal.design import Design, design
+from shoal.errors import ScenarioError
+from shoal.scenario import Scenario
+from shoal.sim import run
+from shoal.sim.result import assemble
+
+#: Refuse a run whose output would pass this many bytes.
+OUTPUT_LIMIT_BYTES = 2_000_000_000
+
+
+class FailedConditionWarning(UserWarning):
+    """The scenario fails a condition of Theorem 1 (or has no spanning tree)."""
+
+
+class DivergenceWarning(UserWarning):
+    """The simulated state diverged; the result is partial."""
+
+
+def estimated_output_bytes(scenario: Scenario) -> int:
+    """Bytes of the result arrays: 5 (time, agent, axis) variables plus small ones."""
+    sim = scenario.simulation
+    n_out = int(np.floor(sim.duration / sim.output_dt + 1e-9)) + 1
+    return 8 * n_out * (5 * scenario.n_agents * scenario.dimension + 2 * scenario.dimension + 3)
+
+
+def simulate(
+    scenario: Scenario, integrator: str | None = None, certificate: Design | None = None
+) -> xr.Dataset:
+    """Simulate the fleet of a scenario and return the result Dataset.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    integrator : {"rk4", "adaptive"}, optional
+        Overrides ``simulation.integrator`` of the scenario.
+    certificate : Design, optional
+        The scenario's design, when already computed (K2 is taken from it).
+
+    Returns
+    -------
+    xarray.Dataset
+        See :mod:`shoal.sim.result` for the contract.
+
+    Raises
+    ------
+    ScenarioError
+        When K2 cannot be designed (no spanning tree and none given), or the output would
+        exceed about 2 GB.
+
+    Warns
+    -----
+    FailedConditionWarning, DivergenceWarning
+
+    Examples
+    --------
+    >>> import shoal
+    >>> ds = shoal.simulate(shoal.load_scenario("paper-sim1"))
+    >>> bool(ds.formation_error[-1] < 1e-6)
+    True
+    """
+    size = estimated_output_bytes(scenario)
+    if size > OUTPUT_LIMIT_BYTES:
+        raise ScenarioError(
+            "simulation.output_dt",
+            f"the output would be about {size / 1e9:.1f} GB; increase output_dt "
+            f"(decimate) or shorten duration",
+        )
+    cert = certificate or design(scenario)
+    if cert.K2 is None:
+        raise ScenarioError(
+            "gains.K2", "cannot be designed without a spanning tree: give K2 to simulate anyway"
+        )
+    if not cert.ok:
+        warnings.warn(
+            f"{scenario.name}: the formation is not achievable: " + "; ".join(cert.failures),
+            FailedConditionWarning,
+            stacklevel=2,
+        )
+    settings = scenario.simulation
+    result = run(
+        scenario.topology,
+        scenario.formation,
+        cert.K1,
+        cert.K2,
+        scenario.initial_position,
+        scenario.initial_velocity,
+        settings.duration,
+        settings.dt,
+        settings.output_dt,
+        integrator or settings.integrator,
+    )
+    if result.partial:
+        warnings.warn(
+            f"{scenario.name}: {result.reason}; the result is partial",
+            DivergenceWarning,
+            stacklevel=2,
+        )
+    from shoal import __version__
+
+    return assemble(
+        result,
+        scenario.formation,
+        cert.K1,
+        cert.K2,
+        cert.left_vector,
+        scenario.initial_position,
+        scenario.initial_velocity,
+        attrs={
+            "title": f"shoal simulation of {scenario.name}",
+            "scenario_name": scenario.name,
+            "scenario": scenario.source,
+            "shoal_version": __version__,
+            "K2_source": cert.K2_source,
+        },
+    )
