@@ -2,7 +2,6 @@
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
-PAPER := paper-sim1 paper-sim2 paper-sim3 paper-sim1-as-printed paper-sim2-as-printed paper-sim3-as-printed
 
 .PHONY: demo test lint bench clean
 
@@ -18,14 +17,11 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $@
 
-# Main job: certify the packaged paper scenarios (the as-printed ones fail by design:
-# `shoal design` exits 1 for a failed condition, which the demo reports, not hides).
+# Main job: certify paper-sim1, then reproduce the paper (corrected and as-printed
+# simulations, figures, REPORT.md) into results/paper.
 demo: $(VENV)/.installed
-	@for s in $(PAPER); do \
-	  $(BIN)/shoal design $$s; rc=$$?; \
-	  if [ $$rc -ge 2 ]; then exit $$rc; fi; \
-	  echo "  -> shoal design $$s exited $$rc"; echo; \
-	done
+	$(BIN)/shoal design paper-sim1
+	$(BIN)/shoal reproduce paper -o results/paper --force
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks

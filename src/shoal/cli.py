@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Annotated
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, TypeVar
 
 import typer
 from rich.console import Console
@@ -16,8 +20,10 @@ from rich.markup import escape
 from rich.table import Table
 
 from shoal.design import Design, design
-from shoal.errors import ShoalError
+from shoal.errors import ScenarioError, ShoalError
 from shoal.scenario import load_scenario
+
+T = TypeVar("T")
 
 app = typer.Typer(
     add_completion=False, no_args_is_help=True, help="Design, certify and simulate AUV formations."
@@ -53,6 +59,127 @@ def design_command(
     else:
         _print_design(cert)
     raise typer.Exit(0 if cert.ok else 1)
+
+
+def _warned(call: Callable[[], T]) -> T:
+    """Run ``call``; print each warning it raised as one line on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        value = call()
+    for w in caught:
+        _err.print(
+            f"[bold yellow]warning:[/] {escape(str(w.message))}", highlight=False, soft_wrap=True
+        )
+    return value
+
+
+@app.command("simulate")
+def simulate_command(
+    scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
+    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
+    formats: Annotated[
+        str, typer.Option("--format", help="netcdf, csv, mat (comma-separated).")
+    ] = "netcdf",
+    integrator: Annotated[str | None, typer.Option("--integrator", help="rk4 or adaptive.")] = None,
+    pdf: Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.")] = False,
+) -> None:
+    """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
+
+    Exit 0 when the run completes (a failed Theorem-1 condition is a loud warning), 1 when
+    the state diverged (the partial result is kept), 2 for bad input.
+    """
+    from shoal import io, metrics, plots
+    from shoal.simulation import simulate
+
+    try:
+        kinds = io.parse_formats(formats)
+        if integrator is not None and integrator not in ("rk4", "adaptive"):
+            raise ScenarioError("--integrator", f"expected rk4 or adaptive, got {integrator!r}")
+        sc = load_scenario(scenario)
+        folder = io.prepare_output_folder(output, force)
+        cert = design(sc)
+        start = time.perf_counter()
+        ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
+        elapsed = time.perf_counter() - start
+        summary = {"design": cert.to_dict(), "metrics": metrics.summary(ds), "wall_time_s": elapsed}
+        written = io.write_result_folder(ds, summary, folder, kinds)
+        written += plots.save_figures(ds, folder / "figures", ("png", "pdf") if pdf else ("png",))
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    m = summary["metrics"]
+    _out.print(
+        f"{sc.name}: simulated {m['final_time']:g} s in {elapsed:.2f} s; final E = {m['final_error']:.3g}",
+        highlight=False,
+    )
+    _out.print(f"wrote {len(written)} files to {folder}", highlight=False)
+    raise typer.Exit(1 if m["partial"] else 0)
+
+
+@app.command("plot")
+def plot_command(
+    result: Annotated[Path, typer.Argument(help="A result.nc written by shoal simulate.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the figures.")],
+    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
+    pdf: Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.")] = False,
+) -> None:
+    """Redraw the figures of a saved result."""
+    from shoal import io, plots
+
+    try:
+        ds = io.read_result(result)
+        folder = io.prepare_output_folder(output, force)
+        written = plots.save_figures(ds, folder, ("png", "pdf") if pdf else ("png",))
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    _out.print(f"wrote {len(written)} figures to {folder}", highlight=False)
+
+
+@app.command("animate")
+def animate_command(
+    result: Annotated[Path, typer.Argument(help="A result.nc written by shoal simulate.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="The GIF to write.")],
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+    frames: Annotated[
+        int, typer.Option("--frames", min=2, max=2000, help="Frames in the GIF.")
+    ] = 120,
+) -> None:
+    """An animated GIF of the fleet with trails and the formation polygon."""
+    from shoal import io, plots
+
+    try:
+        if output.suffix.lower() != ".gif":
+            raise ScenarioError("-o", f"expected a .gif file name, got {output.name!r}")
+        if output.exists() and not force:
+            raise ScenarioError("-o", f"{output} exists (use --force to overwrite)")
+        ds = io.read_result(result)
+        plots.animate(ds, output, frames=frames)
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    _out.print(f"wrote {output}", highlight=False)
+
+
+@app.command("reproduce")
+def reproduce_command(
+    what: Annotated[str, typer.Argument(help="What to reproduce: 'paper'.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
+    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
+) -> None:
+    """Reproduce the paper's three simulations, corrected and as printed, with REPORT.md."""
+    from shoal import io
+    from shoal.reproduce import reproduce_paper
+
+    try:
+        if what != "paper":
+            raise ScenarioError("what", f"only 'paper' can be reproduced, got {what!r}")
+        folder = io.prepare_output_folder(output, force)
+        start = time.perf_counter()
+        report = _warned(lambda: reproduce_paper(folder))
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    _out.print(f"reproduced the paper in {time.perf_counter() - start:.1f} s", highlight=False)
+    _out.print(f"report: {report}", highlight=False)
+    _out.print(f"figures: {folder}/<scenario>/figures/", highlight=False)
 
 
 def _print_design(cert: Design) -> None:

@@ -1,0 +1,225 @@
+import warnings
+
+import numpy as np
+import pytest
+
+import shoal
+from shoal import graph, theory
+from shoal.formation import formation_from_expressions
+from shoal.io import atomic_write, read_result, write_netcdf
+from shoal.metrics import minimum_distance, settling_time
+from shoal.scenario import Gains, Scenario, SimulationSettings
+from shoal.sim import run
+from shoal.simulation import DivergenceWarning, FailedConditionWarning, simulate
+
+
+def measured_center(ds):
+    u = ds["left_eigenvector"].values
+    return np.einsum("j,tjk->tk", u, ds["position"].values - ds["formation_position"].values)
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    out = {}
+    for name in ("paper-sim1", "paper-sim2", "paper-sim3"):
+        sc = shoal.load_scenario(name)
+        out[name] = {integ: simulate(sc, integrator=integ) for integ in ("rk4", "adaptive")}
+    return out
+
+
+@pytest.mark.parametrize("name", ["paper-sim1", "paper-sim2", "paper-sim3"])
+def test_paper_centre_matches_lemma5_at_every_output_time(paper_runs, name):
+    for integ, tol in (("rk4", 1e-6), ("adaptive", 1e-8)):
+        ds = paper_runs[name][integ]
+        gap = np.abs(measured_center(ds) - ds["center_position"].values).max()
+        assert gap < tol, (integ, gap)
+        assert float(ds["formation_error"].values[-1]) < 1e-6
+        assert ds["time"].values[-1] == 60.0 and ds.sizes["time"] == 1201
+
+
+def test_rk4_and_adaptive_agree_on_paper_sim1(paper_runs):
+    a, b = paper_runs["paper-sim1"]["rk4"], paper_runs["paper-sim1"]["adaptive"]
+    assert np.abs(a["position"].values - b["position"].values).max() < 1e-6
+    assert np.abs(a["velocity"].values - b["velocity"].values).max() < 1e-6
+
+
+def _random_case(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 31))
+    topo = graph.random(n, float(rng.uniform(1.0, min(3.0, n - 1))), (0.5, 1.5), seed=seed)
+    form = formation_from_expressions(
+        n,
+        ["a*sin(w*t + p) + b", "a*cos(w*t + p) - b + 0.1*t"],
+        parameters={
+            "a": rng.uniform(1, 5, n).tolist(),
+            "p": rng.uniform(0, 2 * np.pi, n).tolist(),
+            "b": rng.uniform(-3, 3, n).tolist(),
+            "w": float(rng.uniform(0.05, 0.4)),
+        },
+    )
+    k1 = theory.k1_from_modes([-1 + 1j, -1 - 1j])
+    k2 = theory.theorem2_gain(k1, topo.re_lambda2()).K2
+    x0, v0 = rng.uniform(-5, 5, (n, 2)), rng.uniform(-1, 1, (n, 2))
+    return topo, form, k1, k2, x0, v0
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_random_digraph_centre_and_convergence(seed):
+    topo, form, k1, k2, x0, v0 = _random_case(seed)
+    u = topo.left_null_vector()
+    for integ, tol in (("rk4", 1e-6), ("adaptive", 1e-8)):
+        r = run(topo, form, k1, k2, x0, v0, 60.0, 0.01, 0.05, integ)
+        f = form.evaluate(r.times)
+        cx, cv = theory.formation_center(r.times, x0, v0, form, k1, u)
+        measured = np.einsum("j,tjk->tk", u, r.position - f.position)
+        assert np.abs(measured - cx).max() < tol
+        ex = r.position[-1] - f.position[-1] - cx[-1]
+        ev = r.velocity[-1] - f.velocity[-1] - cv[-1]
+        assert np.sqrt(((ex**2).sum(-1) + (ev**2).sum(-1)).max()) < 1e-6
+
+
+def test_rk4_keeps_fourth_order_across_breakpoints():
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    args = (
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        20.0,
+    )
+    ref = run(*args, 0.04, 0.04, "adaptive").position  # 10 + breakpoints inside the run: 3
+    coarse = run(*args, 0.04, 0.04, "rk4").position
+    fine = run(*args, 0.02, 0.04, "rk4").position
+    e_coarse, e_fine = np.abs(coarse - ref).max(), np.abs(fine - ref).max()
+    assert sc.formation.breakpoints(0, 20).size == 3
+    assert 13.0 < e_coarse / e_fine < 19.0, e_coarse / e_fine
+
+
+def test_rk4_order_is_lost_if_the_piece_reference_is_dropped():
+    # the mechanism matters: evaluating the last stage with the right-continuous sign
+    # (reference = t) drops the order at every breakpoint
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+
+    class PlainSign:
+        n_agents, dimension = 5, 2
+
+        def evaluate(self, t, reference=None):
+            return sc.formation.evaluate(t)
+
+        def breakpoints(self, t0, t1):
+            return sc.formation.breakpoints(t0, t1)
+
+    args = (
+        sc.topology,
+        PlainSign(),
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        20.0,
+    )
+    ref = run(
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        20.0,
+        0.04,
+        0.04,
+        "adaptive",
+    ).position
+    e_coarse = np.abs(run(*args, 0.04, 0.04, "rk4").position - ref).max()
+    e_fine = np.abs(run(*args, 0.02, 0.04, "rk4").position - ref).max()
+    assert e_coarse / e_fine < 6.0
+
+
+def test_as_printed_sim1_keeps_error_above_one_after_ten_seconds():
+    with pytest.warns(FailedConditionWarning, match="infeasible"):
+        ds = simulate(shoal.load_scenario("paper-sim1-as-printed"))
+    e = ds["formation_error"].values[ds["time"].values >= 10.0]
+    assert e.min() > 1.0
+
+
+def test_unstable_design_diverges_into_a_partial_result():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ds = simulate(shoal.load_scenario("paper-sim2-as-printed"))
+    kinds = {type(w.message) for w in caught}
+    assert FailedConditionWarning in kinds and DivergenceWarning in kinds
+    assert ds.attrs["partial"] == 1 and "diverged" in ds.attrs["partial_reason"]
+    assert 5.0 < ds["time"].values[-1] < 60.0
+    assert np.all(np.isfinite(ds["position"].values))
+
+
+def test_batch_axis_equals_separate_runs(rng):
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
+    v0 = sc.initial_velocity + rng.normal(size=(3, 5, 2))
+    common = (sc.topology, sc.formation, cert.K1, cert.K2)
+    batch = run(*common, x0, v0, 10.0, 0.01, 0.1)
+    for b in range(3):
+        single = run(*common, x0[b], v0[b], 10.0, 0.01, 0.1)
+        assert np.abs(batch.position[:, b] - single.position).max() <= 1e-12
+        assert np.abs(batch.control[:, b] - single.control).max() <= 1e-12
+
+
+def test_result_file_reads_back_equal(tmp_path, paper_runs):
+    ds = paper_runs["paper-sim1"]["rk4"]
+    write_netcdf(ds, tmp_path / "result.nc")
+    back = read_result(tmp_path / "result.nc")
+    for name in ds.data_vars:
+        assert np.array_equal(back[name].values, ds[name].values), name
+        assert back[name].attrs["units"] == ds[name].attrs["units"]
+    assert np.array_equal(back.attrs["K2"], ds.attrs["K2"])
+    assert back.attrs["scenario"] == shoal.load_scenario("paper-sim1").source
+    assert list(back["axis"].values) == ["x", "y"] and list(back["agent"].values) == [1, 2, 3, 4, 5]
+
+
+def test_interrupted_write_leaves_no_file(tmp_path):
+    def fail(tmp):
+        tmp.write_text("half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(tmp_path / "result.nc", fail)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_oversized_output_refused_before_running():
+    sc = shoal.load_scenario("paper-sim1")
+    big = Scenario(
+        name="big",
+        dimension=2,
+        topology=graph.cycle(20000),
+        formation=formation_from_expressions(20000, ["0*t", "0*t"]),
+        gains=Gains(sc.gains.K1, None),
+        initial_position=np.zeros((20000, 2)),
+        initial_velocity=np.zeros((20000, 2)),
+        simulation=SimulationSettings(1000.0, 0.01, 0.01),
+    )
+    with pytest.raises(
+        shoal.ScenarioError, match=r"simulation.output_dt: the output would be about \d+"
+    ):
+        simulate(big)
+
+
+def test_settling_time_and_minimum_distance():
+    t = np.arange(6.0)
+    assert settling_time(t, np.array([5, 3, 0.5, 2, 0.4, 0.1]), 1.0) == 4.0
+    assert settling_time(t, np.array([5, 3, 2, 2, 2, 2.0]), 1.0) is None
+    pos = np.random.default_rng(1).normal(size=(7, 6, 2))
+    d, k, (i, j) = minimum_distance(pos)
+    brute = min(
+        np.linalg.norm(pos[s, a] - pos[s, b])
+        for s in range(7)
+        for a in range(6)
+        for b in range(a + 1, 6)
+    )
+    assert d == pytest.approx(brute) and d == pytest.approx(np.linalg.norm(pos[k, i] - pos[k, j]))
