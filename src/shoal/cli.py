@@ -217,6 +217,15 @@ def _print_design(cert: Design) -> None:
                 "",
                 f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
             )
+    if cert.capability is not None:
+        c = cert.capability
+        table.add_row(
+            "capability",
+            ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
+            + f"  peak speed {c.peak_speed.max():.3g}/{c.max_speed:.3g} m/s, "
+            f"accel {c.peak_acceleration.max():.3g}/{c.max_acceleration:.3g} m/s^2, "
+            f"turn {c.peak_turn_rate.max():.3g}/{c.max_turn_rate:.3g} rad/s",
+        )
     _out.print(table)
     for w in cert.warnings:
         _out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False)

@@ -22,11 +22,13 @@ from shoal.theory import (
     UnstableCenterWarning,
     center_modes,
     feasibility,
+    formation_center,
     lyapunov_margins,
     stability,
     theorem2_gain,
     warn_if_unstable,
 )
+from shoal.vehicles.capability import Capability, capability
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,8 @@ class Design:
     feasibility : FeasibilityReport
     stability : StabilityReport or None
     warnings : list of str
+    capability : Capability or None
+        For 3-DOF AUV fleets: what the formation demands against what the hull delivers.
     """
 
     name: str
@@ -74,6 +78,7 @@ class Design:
     feasibility: FeasibilityReport
     stability: StabilityReport | None
     warnings: list[str] = field(default_factory=list)
+    capability: Capability | None = None
 
     @property
     def ok(self) -> bool:
@@ -150,6 +155,27 @@ class Design:
                 "method": self.feasibility.method,
                 "window": list(self.feasibility.window),
                 "tolerance": self.feasibility.tolerance,
+            },
+            "capability": None
+            if self.capability is None
+            else {
+                "ok": self.capability.ok,
+                "peak_speed": self.capability.peak_speed.tolist(),
+                "max_speed": self.capability.max_speed,
+                "peak_acceleration": self.capability.peak_acceleration.tolist(),
+                "max_acceleration": self.capability.max_acceleration,
+                "peak_turn_rate": self.capability.peak_turn_rate.tolist(),
+                "max_turn_rate": self.capability.max_turn_rate,
+                "window_start": self.capability.window_start,
+                "transient_peak_speed": None
+                if self.capability.transient_peaks is None
+                else self.capability.transient_peaks[0].tolist(),
+                "transient_peak_acceleration": None
+                if self.capability.transient_peaks is None
+                else self.capability.transient_peaks[1].tolist(),
+                "transient_peak_turn_rate": None
+                if self.capability.transient_peaks is None
+                else self.capability.transient_peaks[2].tolist(),
             },
             "stability": {
                 "stable": None if st is None else st.stable,
@@ -260,6 +286,9 @@ def design(scenario: Scenario) -> Design:
         if gain2 is not None and nonzero is not None:
             lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
     feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
+    cap = _capability(scenario, K1, left)
+    if cap is not None:
+        notes += cap.warnings()
     return Design(
         name=scenario.name,
         n_agents=n,
@@ -277,4 +306,21 @@ def design(scenario: Scenario) -> Design:
         feasibility=feas,
         stability=stab,
         warnings=notes,
+        capability=cap,
     )
+
+
+def _capability(scenario: Scenario, K1: np.ndarray, left: np.ndarray | None) -> Capability | None:
+    """The capability check of a 3-DOF AUV fleet along the predicted centre (None otherwise)."""
+    hull = scenario.hull
+    if hull is None or left is None:
+        return None
+    sim = scenario.simulation
+    t = np.arange(0.0, sim.duration + 1e-9, min(sim.output_dt, 0.05))
+    f = scenario.formation.evaluate(t)
+    cx, cv = formation_center(
+        t, scenario.initial_position, scenario.initial_velocity, scenario.formation, K1, left
+    )
+    limits = getattr(scenario.vehicle, "limits", None) or hull.limits
+    course = getattr(scenario.vehicle, "heading", "course") == "course"
+    return capability(t, f.velocity, f.acceleration, cx, cv, K1, hull, limits, course)

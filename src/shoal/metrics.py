@@ -50,7 +50,7 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
     dist, when, pair = minimum_distance(ds["position"].values)
     u_norm = np.linalg.norm(u, axis=-1)
     energy = float(np.trapezoid((u**2).sum(axis=(1, 2)), t)) if t.size > 1 else 0.0
-    return {
+    out: dict[str, Any] = {
         "final_time": float(t[-1]),
         "final_error": float(e[-1]),
         "final_error_position": float(ds["formation_error_position"].values[-1]),
@@ -65,3 +65,37 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "partial": bool(ds.attrs.get("partial", 0)),
         "partial_reason": str(ds.attrs.get("partial_reason", "")),
     }
+    if "force" in ds:
+        out.update(vehicle_summary(ds))
+    return out
+
+
+def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
+    """Saturation time per channel, energy and the error against the ideal fleet (3-DOF AUVs).
+
+    Saturation time is the output step times the number of output samples at the limit
+    (the largest over agents); energy is the integral of sum |tau . nu| (trapezoid).
+    """
+    t = ds["time"].values
+    dt_out = float(ds.attrs.get("output_dt", t[1] - t[0] if t.size > 1 else 0.0))
+    sat = ds["saturated"].values.astype(bool)
+    per_agent = sat.sum(axis=0) * dt_out  # (agent, dof)
+    power = np.abs((ds["force"].values * ds["body_velocity"].values).sum(axis=-1)).sum(axis=-1)
+    result: dict[str, Any] = {
+        "saturation_time": {
+            dof: float(per_agent[:, k].max()) for k, dof in enumerate(("surge", "sway", "yaw"))
+        },
+        "saturation_fraction": float(sat.any(axis=-1).mean()),
+        "energy": float(np.trapezoid(power, t)) if t.size > 1 else 0.0,
+        "peak_force": {
+            dof: float(np.abs(ds["force"].values[..., k]).max())
+            for k, dof in enumerate(("surge", "sway", "yaw"))
+        },
+    }
+    if "ideal_position" in ds:
+        gap = np.linalg.norm(ds["position"].values - ds["ideal_position"].values, axis=-1).max(
+            axis=-1
+        )
+        result["ideal_position_error_max"] = float(gap.max())
+        result["ideal_position_error_final"] = float(gap[-1])
+    return result

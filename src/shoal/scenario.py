@@ -26,6 +26,9 @@ from shoal.errors import ScenarioError
 from shoal.formation import SHAPES, Formation, formation_from_expressions
 from shoal.graph import Topology
 from shoal.theory import k1_from_modes
+from shoal.vehicles import DoubleIntegrator, VehicleModel
+from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
+from shoal.vehicles.hulls import Hull, check_hull, hull, hull_from_table
 
 _STRICT = ConfigDict(extra="forbid", frozen=True)
 
@@ -91,6 +94,81 @@ class SimulationSpec(BaseModel):
     integrator: Literal["rk4", "adaptive"] = "rk4"
 
 
+class InnerLoopSpec(BaseModel):
+    """``vehicle.inner_loop``: the heading loop of the computed-torque inner loop."""
+
+    model_config = _STRICT
+    heading_natural_frequency: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    heading_damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    max_turn_rate: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+
+
+class LimitsSpec(BaseModel):
+    """``vehicle.limits``: actuator limits per channel (N, N, N m)."""
+
+    model_config = _STRICT
+    surge: float = Field(gt=0, allow_inf_nan=False)
+    sway: float = Field(gt=0, allow_inf_nan=False)
+    yaw: float = Field(gt=0, allow_inf_nan=False)
+
+
+class UncertaintySpec(BaseModel):
+    """``vehicle.uncertainty``: scale factors applied to the plant only."""
+
+    model_config = _STRICT
+    mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    added_mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+
+
+class FixedHeadingSpec(BaseModel):
+    """``vehicle.heading = { fixed = RADIANS }``."""
+
+    model_config = _STRICT
+    fixed: float = Field(allow_inf_nan=False)
+
+
+class VehicleSpec(BaseModel):
+    """``[vehicle]``."""
+
+    model_config = _STRICT
+    model: Literal["double-integrator", "auv3dof"] = "double-integrator"
+    parameters: str | dict[str, float | dict[str, float]] | None = None
+    heading: Literal["course"] | FixedHeadingSpec = "course"
+    inner_loop: InnerLoopSpec = Field(default_factory=InnerLoopSpec)
+    limits: LimitsSpec | None = None
+    uncertainty: UncertaintySpec = Field(default_factory=UncertaintySpec)
+    initial_heading: list[float] | None = None
+
+
+class GaussMarkovSpec(BaseModel):
+    """``environment.current.gauss_markov``."""
+
+    model_config = _STRICT
+    mu: float = Field(ge=0, allow_inf_nan=False)
+    sigma: float = Field(ge=0, allow_inf_nan=False)
+    seed: int
+    min: float = Field(default=0.0, ge=0, allow_inf_nan=False)
+    max: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+
+
+class CurrentSpec(BaseModel):
+    """``environment.current``: speed (m/s) and direction (degrees from north)."""
+
+    model_config = _STRICT
+    speed: float = Field(ge=0, allow_inf_nan=False)
+    direction: float = Field(allow_inf_nan=False)
+    gauss_markov: GaussMarkovSpec | None = None
+
+
+class EnvironmentSpec(BaseModel):
+    """``[environment]``."""
+
+    model_config = _STRICT
+    current: CurrentSpec | None = None
+    current_feedforward: bool = False
+
+
 class ScenarioSpec(BaseModel):
     """The whole file."""
 
@@ -103,6 +181,8 @@ class ScenarioSpec(BaseModel):
     gains: GainsSpec
     initial: InitialSpec
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)
 
 
 @dataclass(frozen=True)
@@ -164,6 +244,12 @@ class Scenario:
     simulation: SimulationSettings
     description: str = ""
     source: str = field(default="", repr=False)
+    vehicle: VehicleModel = field(default_factory=DoubleIntegrator)
+
+    @property
+    def hull(self) -> Hull | None:
+        """The nominal hull of a 3-DOF AUV fleet (None for the double integrator)."""
+        return self.vehicle.controller if isinstance(self.vehicle, AUV3DOF) else None
 
     @property
     def n_agents(self) -> int:
@@ -254,6 +340,7 @@ def build_scenario(data: dict[str, Any], source: str = "") -> Scenario:
     gains = _build_gains(spec.gains)
     position, velocity = _build_initial(spec.initial, n, dim)
     simulation = _build_simulation(spec.simulation)
+    vehicle = _build_vehicle(spec.vehicle, spec.environment, n, simulation.duration)
     return Scenario(
         name=spec.name,
         dimension=dim,
@@ -265,6 +352,7 @@ def build_scenario(data: dict[str, Any], source: str = "") -> Scenario:
         simulation=simulation,
         description=spec.description,
         source=source,
+        vehicle=vehicle,
     )
 
 
@@ -505,4 +593,76 @@ def _build_simulation(spec: SimulationSpec) -> SimulationSettings:
         )
     return SimulationSettings(
         float(spec.duration), float(spec.dt), float(output_dt), spec.integrator
+    )
+
+
+def _build_vehicle(
+    spec: VehicleSpec, env: EnvironmentSpec, n: int, duration: float
+) -> VehicleModel:
+    if spec.model == "double-integrator":
+        for key in ("parameters", "limits", "initial_heading"):
+            if getattr(spec, key) is not None:
+                raise ScenarioError(f"vehicle.{key}", "applies to model = 'auv3dof' only")
+        if env.current is not None:
+            raise ScenarioError(
+                "environment.current", "acts on the hull: needs vehicle.model = 'auv3dof'"
+            )
+        return DoubleIntegrator()
+    if spec.parameters is None:
+        raise ScenarioError(
+            "vehicle.parameters",
+            "required for model = 'auv3dof' (remus100, cybership2, diag185, or a table)",
+        )
+    if isinstance(spec.parameters, str):
+        nominal = hull(spec.parameters)
+    else:
+        nominal = hull_from_table(dict(spec.parameters), "vehicle.parameters")
+    check_hull(nominal, "vehicle.parameters")
+    unc = spec.uncertainty
+    plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
+    check_hull(plant, "vehicle.uncertainty")
+    heading: str | float = "course" if spec.heading == "course" else spec.heading.fixed  # type: ignore[union-attr]
+    initial = None
+    if spec.initial_heading is not None:
+        if len(spec.initial_heading) != n:
+            raise ScenarioError(
+                "vehicle.initial_heading",
+                f"expected {n} headings (one per agent), got {len(spec.initial_heading)}",
+            )
+        if not all(math.isfinite(h) for h in spec.initial_heading):
+            raise ScenarioError("vehicle.initial_heading", "expected finite numbers (radians)")
+        initial = np.asarray(spec.initial_heading, dtype=float)
+    current = None
+    if env.current is not None:
+        c = env.current
+        gm = None
+        if c.gauss_markov is not None:
+            g = c.gauss_markov
+            if g.max <= g.min:
+                raise ScenarioError(
+                    "environment.current.gauss_markov.max",
+                    f"must exceed min ({g.min}), got {g.max}",
+                )
+            if not g.min <= c.speed <= g.max:
+                raise ScenarioError(
+                    "environment.current.speed",
+                    f"must lie in [min, max] = [{g.min}, {g.max}], got {c.speed}",
+                )
+            gm = GaussMarkov(g.mu, g.sigma, g.seed, g.min, g.max)
+        current = Current(c.speed, math.radians(c.direction), gm, horizon=duration)
+    elif env.current_feedforward:
+        raise ScenarioError("environment.current_feedforward", "needs environment.current")
+    limits = None if spec.limits is None else (spec.limits.surge, spec.limits.sway, spec.limits.yaw)
+    loop = spec.inner_loop
+    return AUV3DOF(
+        plant=plant,
+        controller=nominal,
+        heading=heading,
+        heading_natural_frequency=loop.heading_natural_frequency,
+        heading_damping=loop.heading_damping,
+        max_turn_rate=loop.max_turn_rate,
+        limits=limits,
+        current=current,
+        feedforward=env.current_feedforward,
+        initial_heading=initial,
     )

@@ -17,6 +17,7 @@ from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
 from shoal.sim import run
 from shoal.sim.result import assemble
+from shoal.vehicles import DoubleIntegrator
 
 #: Refuse a run whose output would pass this many bytes.
 OUTPUT_LIMIT_BYTES = 2_000_000_000
@@ -102,6 +103,7 @@ def simulate(
         settings.dt,
         settings.output_dt,
         integrator or settings.integrator,
+        vehicle=scenario.vehicle,
     )
     if result.partial:
         warnings.warn(
@@ -111,7 +113,7 @@ def simulate(
         )
     from shoal import __version__
 
-    return assemble(
+    ds = assemble(
         result,
         scenario.formation,
         cert.K1,
@@ -125,5 +127,41 @@ def simulate(
             "scenario": scenario.source,
             "shoal_version": __version__,
             "K2_source": cert.K2_source,
+            "vehicle": _describe_vehicle(scenario),
         },
     )
+    if not isinstance(scenario.vehicle, DoubleIntegrator):
+        ideal = run(
+            scenario.topology,
+            scenario.formation,
+            cert.K1,
+            cert.K2,
+            scenario.initial_position,
+            scenario.initial_velocity,
+            settings.duration,
+            settings.dt,
+            settings.output_dt,
+            integrator or settings.integrator,
+        )
+        n = ds.sizes["time"]
+        ds["ideal_position"] = (
+            ("time", "agent", "axis"),
+            ideal.position[:n],
+            {"units": "m", "long_name": "position of the ideal double-integrator fleet"},
+        )
+    return ds
+
+
+def _describe_vehicle(scenario: Scenario) -> str:
+    hull = scenario.hull
+    if hull is None:
+        return "double-integrator"
+    v = scenario.vehicle
+    parts = [f"auv3dof {hull.name}", f"heading {v.heading}"]  # type: ignore[attr-defined]
+    if v.limits is not None:  # type: ignore[attr-defined]
+        parts.append(f"limits {list(v.limits)}")  # type: ignore[attr-defined]
+    if v.current is not None:  # type: ignore[attr-defined]
+        parts.append(f"current {v.current.speed} m/s, feed-forward {v.feedforward}")  # type: ignore[attr-defined]
+    if v.plant is not v.controller:  # type: ignore[attr-defined]
+        parts.append("plant differs from the controller's model")
+    return "; ".join(parts)

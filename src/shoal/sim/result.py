@@ -127,6 +127,16 @@ def assemble(
             **dict(attrs or {}),
         },
     )
+    for name, (dims, values, meta) in result.extra.items():
+        ds[name] = (dims, values, meta)
+    if "dof" in ds.dims:
+        ds = ds.assign_coords(
+            dof=(
+                "dof",
+                ["surge", "sway", "yaw"][: ds.sizes["dof"]],
+                {"long_name": "degree of freedom"},
+            )
+        )
     return ds
 
 

@@ -9,7 +9,7 @@ batch axis on the initial states passes through.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -58,6 +58,8 @@ class SimulationResult:
         Earth-frame outer-loop states, (time, ..., agent, axis).
     control : numpy.ndarray
         The protocol's u at the output times (right-continuous in the formation).
+    extra : dict
+        Variables the vehicle model adds (``name: (dims, values, attrs)``), e.g. heading.
     states : tuple of numpy.ndarray
         The vehicle model's full state at the output times.
     partial : bool
@@ -78,6 +80,7 @@ class SimulationResult:
     dt: float
     output_dt: float
     duration: float
+    extra: dict[str, tuple] = field(default_factory=dict)
 
 
 def run(
@@ -133,6 +136,8 @@ def run(
         _time_first(f.acceleration, position),
     )
     control = loop.command(trajectory.states, m)
+    extra_outputs = getattr(vehicle, "extra_outputs", None)
+    extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
     return SimulationResult(
         times=trajectory.times,
         position=position,
@@ -145,6 +150,7 @@ def run(
         dt=dt,
         output_dt=output_dt,
         duration=duration,
+        extra=extra,
     )
 
 

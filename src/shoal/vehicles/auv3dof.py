@@ -1,0 +1,366 @@
+"""The 3-DOF horizontal-plane AUV under the paper's two-loop scheme (paper §2.2, Figure 2).
+
+Plant (VEHICLES.md), on the velocity relative to the water nu_r = nu - nu_c:
+
+    eta' = J(psi) nu,   M nu_r' + C(nu_r) nu_r + D(nu_r) nu_r = tau
+
+with eta = [x, y, psi] (north, east, heading), nu = [u, v, r] over ground in the body frame,
+nu_c = J(psi)^T [V_cx, V_cy, 0] the current in the body frame (nu_c' = -S(r) nu_c + J^T V_c').
+
+Inner loop (computed torque with the controller's own, nominal, model), given the outer
+loop's NED acceleration a and a heading reference (psi_d, r_d):
+
+    q = -k_d (r - r_d) - k_p ssa(psi - psi_d),  nu_cmd' = J^T [a_x, a_y, q] - S(r) nu
+    tau = M^ nu_cmd' + C^(nu) nu + D^(nu) nu                         (no feed-forward)
+    tau = M^ (nu_cmd' - nu_c') + C^(nu_r) nu_r + D^(nu_r) nu_r       (current feed-forward)
+
+then each channel is saturated at its limit. With the model equal to the plant, no
+saturation and a known (or no) current, eta'' = [a, q] exactly: the fleet reproduces the
+double-integrator fleet. Full planar actuation (a sway force) is the paper's idealisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shoal.vehicles.base import State
+from shoal.vehicles.hulls import Hull
+
+#: Below this earth speed (m/s) the "course" heading holds the current heading.
+COURSE_MIN_SPEED = 0.1
+
+
+def ssa(angle: np.ndarray) -> np.ndarray:
+    """Smallest signed angle: wrap to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class GaussMarkov:
+    """First-order Gauss-Markov current speed V' + mu V = w, clipped to [low, high].
+
+    Realised once on a grid of ``step`` seconds (seeded) and interpolated linearly, so the
+    speed is continuous and its rate piecewise constant (Fossen 2011, ch. 8).
+    """
+
+    mu: float
+    sigma: float
+    seed: int
+    low: float = 0.0
+    high: float = 1.0
+    step: float = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class Current:
+    """An earth-fixed current of speed V_c (m/s) towards ``direction`` (radians from north).
+
+    Parameters
+    ----------
+    speed : float
+        The (initial) speed.
+    direction : float
+        beta_c, radians from north (x) towards east (y).
+    gauss_markov : GaussMarkov, optional
+        Makes the speed a seeded random process.
+    horizon : float
+        Seconds to realise the random process over.
+    """
+
+    speed: float
+    direction: float
+    gauss_markov: GaussMarkov | None = None
+    horizon: float = 60.0
+    _grid: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        gm = self.gauss_markov
+        if gm is None:
+            return
+        n = int(np.ceil(self.horizon / gm.step)) + 2
+        rng = np.random.default_rng(gm.seed)
+        speeds = np.empty(n)
+        speeds[0] = self.speed
+        noise = rng.normal(size=n - 1) * gm.sigma * np.sqrt(gm.step)
+        for k in range(n - 1):
+            speeds[k + 1] = np.clip(
+                speeds[k] - gm.mu * speeds[k] * gm.step + noise[k], gm.low, gm.high
+            )
+        object.__setattr__(self, "_grid", (np.arange(n) * gm.step, speeds))
+
+    def velocity(self, t: float | np.ndarray) -> np.ndarray:
+        """Earth-frame current velocity [V_cx, V_cy] at ``t``, shaped (..., 2)."""
+        speed = self.speed_at(t)
+        return np.stack([speed * np.cos(self.direction), speed * np.sin(self.direction)], axis=-1)
+
+    def speed_at(self, t: float | np.ndarray) -> np.ndarray:
+        """V_c(t)."""
+        if self._grid is None:
+            return np.full(np.shape(t), self.speed, dtype=float)
+        return np.interp(t, *self._grid)
+
+    def acceleration(self, t: float | np.ndarray) -> np.ndarray:
+        """d/dt of the earth-frame current velocity (piecewise constant for Gauss-Markov)."""
+        if self._grid is None:
+            return np.zeros((*np.shape(t), 2))
+        grid, speeds = self._grid
+        k = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
+        rate = (speeds[k + 1] - speeds[k]) / (grid[k + 1] - grid[k])
+        return np.stack([rate * np.cos(self.direction), rate * np.sin(self.direction)], axis=-1)
+
+
+class _Model:
+    """Hull numbers as arrays for the vectorised M x, C(nu) nu and D(nu) nu products."""
+
+    def __init__(self, hull: Hull) -> None:
+        self.m11, self.m22, self.m33, self.m23 = np.add(hull.rigid_mass, hull.added_mass)
+        self.damping = hull.damping_coefficients()
+        det = self.m22 * self.m33 - self.m23 * self.m23
+        self.inv = (self.m33 / det, -self.m23 / det, self.m22 / det)
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        return np.stack(
+            [
+                self.m11 * x[..., 0],
+                self.m22 * x[..., 1] + self.m23 * x[..., 2],
+                self.m23 * x[..., 1] + self.m33 * x[..., 2],
+            ],
+            axis=-1,
+        )
+
+    def mass_solve(self, f: np.ndarray) -> np.ndarray:
+        a, b, c = self.inv
+        return np.stack(
+            [f[..., 0] / self.m11, a * f[..., 1] + b * f[..., 2], b * f[..., 1] + c * f[..., 2]],
+            axis=-1,
+        )
+
+    def coriolis_damping(self, nu: np.ndarray) -> np.ndarray:
+        """C(nu) nu + D(nu) nu."""
+        u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
+        au, av, ar = np.abs(u), np.abs(v), np.abs(r)
+        d = [c[0] + c[1] * au + c[2] * av + c[3] * ar + c[4] * u * u for c in self.damping]
+        d11, d22, d23, d32, d33 = d
+        sway = self.m22 * v + self.m23 * r
+        return np.stack(
+            [
+                -sway * r + d11 * u,
+                self.m11 * u * r + d22 * v + d23 * r,
+                sway * u - self.m11 * u * v + d32 * v + d33 * r,
+            ],
+            axis=-1,
+        )
+
+
+def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """J(psi)^T applied to the planar part of ``vec`` (..., 2)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack(
+        [c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1
+    )
+
+
+def _to_earth(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """J(psi) applied to a planar body vector (..., 2)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack([c * vec[..., 0] - s * vec[..., 1], s * vec[..., 0] + c * vec[..., 1]], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class AUV3DOF:
+    """A fleet of planar AUVs driven by computed torque; state (eta, nu), each (..., agent, 3).
+
+    Parameters
+    ----------
+    plant : Hull
+        What the water sees (uncertainty already applied).
+    controller : Hull
+        The inner loop's nominal model.
+    heading : "course" or float
+        Course following (psi_d = atan2 of the earth velocity) or a fixed heading (rad).
+    heading_natural_frequency, heading_damping : float
+        k_p = w_n^2, k_d = 2 zeta w_n of the heading loop.
+    max_turn_rate : float
+        The heading loop's rate reference r_d - (k_p/k_d) ssa(psi - psi_d) is clipped here
+        (rad/s). Unclipped, a course that jumps (at low speed it turns by up to pi) commands
+        yaw rates at which an over-estimated quadratic yaw drag turns into positive feedback
+        (measured: REMUS 100 with damping x0.8 diverged within 1 s).
+    limits : (surge, sway, yaw) or None
+        Saturation of tau per channel (N, N, N m); None for none.
+    current : Current or None
+    feedforward : bool
+        Whether the inner loop knows the current.
+    initial_heading : array (agent,) or None
+        psi(0); by default the course of the initial velocity (0 when slower than 0.1 m/s).
+    """
+
+    plant: Hull
+    controller: Hull
+    heading: str | float = "course"
+    heading_natural_frequency: float = 1.0
+    heading_damping: float = 1.0
+    max_turn_rate: float = 0.5
+    limits: tuple[float, float, float] | None = None
+    current: Current | None = None
+    feedforward: bool = False
+    initial_heading: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_plant", _Model(self.plant))
+        object.__setattr__(self, "_controller", _Model(self.controller))
+
+    # ---------------------------------------------------------------- VehicleModel
+    def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
+        """State (eta, nu): eta = [x, y, psi0] and nu = [J(psi0)^T v, 0]."""
+        position = np.asarray(position, dtype=float)
+        velocity = np.asarray(velocity, dtype=float)
+        if self.initial_heading is not None:
+            psi = np.broadcast_to(
+                np.asarray(self.initial_heading, float), position.shape[:-1]
+            ).copy()
+        else:
+            speed = np.linalg.norm(velocity, axis=-1)
+            psi = np.where(
+                speed > COURSE_MIN_SPEED, np.arctan2(velocity[..., 1], velocity[..., 0]), 0.0
+            )
+        eta = np.concatenate([position, psi[..., None]], axis=-1)
+        nu = np.concatenate([_to_body(psi, velocity), np.zeros_like(psi)[..., None]], axis=-1)
+        return (eta, nu)
+
+    def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """NED position and velocity over ground, each (..., agent, 2)."""
+        eta, nu = state
+        return eta[..., :2], _to_earth(eta[..., 2], nu[..., :2])
+
+    def derivative(self, t: float, state: State, command: np.ndarray) -> State:
+        """d/dt (eta, nu) with the inner loop following ``command`` (NED acceleration)."""
+        eta, nu = state
+        tau, _ = self.inner_loop(t, state, command)
+        psi, r = eta[..., 2], nu[..., 2]
+        eta_dot = np.concatenate([_to_earth(psi, nu[..., :2]), r[..., None]], axis=-1)
+        nu_c, nu_c_dot = self._body_current(t, psi, r)
+        nu_r = nu - nu_c
+        nu_r_dot = self._plant.mass_solve(tau - self._plant.coriolis_damping(nu_r))
+        return (eta_dot, nu_r_dot + nu_c_dot)
+
+    # ---------------------------------------------------------------- inner loop
+    def heading_reference(self, state: State, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(psi_d, r_d): course of the earth velocity and its rate of turn, or fixed."""
+        eta, _ = state
+        psi = eta[..., 2]
+        if self.heading != "course":
+            return np.full_like(psi, float(self.heading)), np.zeros_like(psi)
+        _, vel = self.outer_state(state)
+        speed2 = (vel**2).sum(axis=-1)
+        moving = speed2 > COURSE_MIN_SPEED**2
+        course = np.arctan2(vel[..., 1], vel[..., 0])
+        turn = (vel[..., 0] * command[..., 1] - vel[..., 1] * command[..., 0]) / np.where(
+            moving, speed2, 1.0
+        )
+        return np.where(moving, course, psi), np.where(moving, turn, 0.0)
+
+    def inner_loop(
+        self, t: float | np.ndarray, state: State, command: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Computed torque: (applied tau after saturation, commanded tau), each (..., agent, 3)."""
+        eta, nu = state
+        psi, r = eta[..., 2], nu[..., 2]
+        psi_d, r_d = self.heading_reference(state, command)
+        kp = self.heading_natural_frequency**2
+        kd = 2.0 * self.heading_damping * self.heading_natural_frequency
+        # the law of VEHICLES.md, q = -kd (r - r_d) - kp ssa(psi - psi_d), written as a
+        # cascade whose rate reference is clipped at max_turn_rate (identical while unclipped)
+        r_ref = np.clip(r_d - (kp / kd) * ssa(psi - psi_d), -self.max_turn_rate, self.max_turn_rate)
+        q = -kd * (r - r_ref)
+        planar = _to_body(psi, command)
+        # nu_cmd' = J^T a3 - S(r) nu, with S(r) nu = [-r v, r u, 0]
+        nu_dot = np.stack(
+            [planar[..., 0] + r * nu[..., 1], planar[..., 1] - r * nu[..., 0], q], axis=-1
+        )
+        model = self._controller
+        if self.feedforward and self.current is not None:
+            nu_c, nu_c_dot = self._body_current(t, psi, r)
+            nu_r = nu - nu_c
+            wanted = model.mass_times(nu_dot - nu_c_dot) + model.coriolis_damping(nu_r)
+        else:
+            wanted = model.mass_times(nu_dot) + model.coriolis_damping(nu)
+        if self.limits is None:
+            return wanted, wanted
+        lim = np.asarray(self.limits, dtype=float)
+        return np.clip(wanted, -lim, lim), wanted
+
+    def _body_current(
+        self, t: float | np.ndarray, psi: np.ndarray, r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """nu_c and nu_c' = -S(r) nu_c + J^T V_c' in the body frame, each (..., agent, 3)."""
+        if self.current is None:
+            zero = np.zeros((*psi.shape, 3))
+            return zero, zero
+        tt = np.asarray(t, dtype=float)
+        vc = self.current.velocity(tt)
+        ac = self.current.acceleration(tt)
+        extra = psi.ndim - tt.ndim  # broadcast time-shaped current over the agent axis
+        vc = vc.reshape(vc.shape[:-1] + (1,) * extra + (2,))
+        ac = ac.reshape(ac.shape[:-1] + (1,) * extra + (2,))
+        body = _to_body(psi, vc)
+        body_rate = _to_body(psi, ac)
+        nu_c = np.concatenate([body, np.zeros_like(psi)[..., None]], axis=-1)
+        rate = np.stack(
+            [
+                r * body[..., 1] + body_rate[..., 0],
+                -r * body[..., 0] + body_rate[..., 1],
+                np.zeros_like(psi),
+            ],
+            axis=-1,
+        )
+        return nu_c, rate
+
+    # ---------------------------------------------------------------- outputs
+    def extra_outputs(
+        self, times: np.ndarray, states: State, command: np.ndarray
+    ) -> dict[str, tuple]:
+        """Dataset variables: heading, body velocity, force, saturation, commanded acceleration."""
+        eta, nu = states
+        tau, wanted = self.inner_loop(
+            times.reshape(times.shape + (1,) * (eta.ndim - 2)), states, command
+        )
+        if self.limits is None:
+            saturated = np.zeros(tau.shape, dtype=bool)
+        else:
+            saturated = np.abs(wanted) > np.asarray(self.limits, dtype=float)
+        dof = ("time", "agent", "dof")
+        return {
+            "heading": (
+                ("time", "agent"),
+                eta[..., 2],
+                {"units": "rad", "long_name": "heading psi"},
+            ),
+            "body_velocity": (
+                dof,
+                nu,
+                {
+                    "units": "m s-1 (u, v); rad s-1 (r)",
+                    "long_name": "body velocity [u, v, r] over ground",
+                },
+            ),
+            "force": (
+                dof,
+                tau,
+                {
+                    "units": "N (surge, sway); N m (yaw)",
+                    "long_name": "applied tau after saturation",
+                },
+            ),
+            "saturated": (
+                dof,
+                saturated.astype(np.int8),
+                {"units": "1", "long_name": "tau channel at its limit"},
+            ),
+            "commanded_acceleration": (
+                ("time", "agent", "axis"),
+                command,
+                {"units": "m s-2", "long_name": "outer-loop NED acceleration"},
+            ),
+        }

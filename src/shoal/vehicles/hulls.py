@@ -1,0 +1,226 @@
+"""Published parameter sets of the 3-DOF horizontal-plane model (VEHICLES.md).
+
+    M nu' + C(nu) nu + D(nu) nu = tau,  nu = [u, v, r] (surge, sway, yaw rate)
+
+M = M_RB + M_A is symmetric with entries m11, m22, m33, m23 = m32. C(nu) is the paper's
+Coriolis matrix built from the total m11, m22, m23. Each damping entry d11, d22, d23, d32, d33
+is ``c0 + cu |u| + cv |v| + cr |r| + cuu u^2`` (linear plus speed-dependent terms), acting as
+D(nu) = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]].
+
+All three sets describe a vehicle that is fully actuated in the plane (surge force, sway force,
+yaw moment): that is the paper's idealisation. A real torpedo AUV such as the REMUS 100 has
+no sway actuator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from shoal.errors import ScenarioError
+
+DAMPING_ENTRIES = ("d11", "d22", "d23", "d32", "d33")
+DAMPING_TERMS = ("c0", "cu", "cv", "cr", "cuu")
+
+
+@dataclass(frozen=True)
+class Hull:
+    """Mass, added mass, damping and limits of one vehicle type (SI units).
+
+    Attributes
+    ----------
+    name : str
+    rigid_mass : tuple (m11, m22, m33, m23)
+        M_RB entries: m, m, Iz, m x_g.
+    added_mass : tuple (m11, m22, m33, m23)
+        M_A entries: -X_udot, -Y_vdot, -N_rdot, -Y_rdot.
+    damping : dict
+        ``{entry: {term: coefficient}}`` for entries d11..d33 and terms c0, cu, cv, cr, cuu.
+    limits : tuple (surge N, sway N, yaw N m)
+        Actuator limits used by the capability check and, when enabled, saturation.
+    rated_speed : float or None
+        A published top speed (m/s), capping the thrust-balance speed.
+    source : str
+    """
+
+    name: str
+    rigid_mass: tuple[float, float, float, float]
+    added_mass: tuple[float, float, float, float]
+    damping: dict[str, dict[str, float]]
+    limits: tuple[float, float, float]
+    rated_speed: float | None = None
+    source: str = ""
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """M = M_RB + M_A, 3x3 symmetric."""
+        return mass_matrix(np.add(self.rigid_mass, self.added_mass))
+
+    def scaled(self, mass: float = 1.0, added_mass: float = 1.0, damping: float = 1.0) -> Hull:
+        """The same hull with rigid-body mass, added mass and damping scaled (plant uncertainty)."""
+        return replace(
+            self,
+            rigid_mass=tuple(mass * v for v in self.rigid_mass),  # type: ignore[arg-type]
+            added_mass=tuple(added_mass * v for v in self.added_mass),  # type: ignore[arg-type]
+            damping={
+                e: {k: damping * c for k, c in terms.items()} for e, terms in self.damping.items()
+            },
+        )
+
+    def damping_coefficients(self) -> np.ndarray:
+        """Coefficients as an array (entry, term) in the order of DAMPING_ENTRIES/TERMS."""
+        return np.array(
+            [[self.damping.get(e, {}).get(k, 0.0) for k in DAMPING_TERMS] for e in DAMPING_ENTRIES]
+        )
+
+
+def mass_matrix(m: np.ndarray) -> np.ndarray:
+    """[[m11, 0, 0], [0, m22, m23], [0, m23, m33]] from (m11, m22, m33, m23)."""
+    m11, m22, m33, m23 = m
+    return np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, m33]])
+
+
+def _remus100(cruise_speed: float = 1.5) -> Hull:
+    u0 = cruise_speed
+    return Hull(
+        name="remus100",
+        rigid_mass=(30.48, 30.48, 3.45, 0.0),
+        added_mass=(0.93, 35.5, 4.88, -1.93),
+        damping={
+            "d11": {"cu": 1.62},
+            # lift terms Y_uv, N_uv, Y_ur, N_ur act as damping scheduled at surge speed u0
+            "d22": {"c0": 28.6 * u0, "cv": 131.0},
+            "d23": {"c0": -5.22 * u0, "cr": -0.632},
+            "d32": {"c0": 24.0 * u0, "cv": 3.18},
+            "d33": {"c0": 2.0 * u0, "cr": 94.0},
+        },
+        limits=(40.0, 40.0, 10.0),
+        rated_speed=2.6,
+        source="T. Prestero, MIT/WHOI MSc thesis, 2001 (REMUS 100), as tabulated in public simulators",
+        notes=(
+            "limits 40 N, 40 N, 10 N m are assumptions (not in the sources)",
+            "rated speed 2.6 m/s (about 5 knots) is the published top speed, an assumption here",
+            "the REMUS 100 has no sway actuator; full planar actuation is the paper's idealisation",
+        ),
+    )
+
+
+def _cybership2() -> Hull:
+    return Hull(
+        name="cybership2",
+        rigid_mass=(23.8, 23.8, 1.76, 23.8 * 0.046),
+        added_mass=(2.0, 10.0, 1.0, 0.0),
+        damping={
+            "d11": {"c0": 0.7225, "cu": 1.3274, "cuu": 5.8664},
+            "d22": {"c0": 0.8897, "cv": 36.47, "cr": 0.805},
+            "d23": {"c0": 7.25, "cv": 0.845, "cr": 3.45},
+            "d32": {"c0": -0.0313, "cv": -3.956, "cr": -0.130},
+            "d33": {"c0": 1.90, "cv": -0.08, "cr": 0.75},
+        },
+        limits=(2.0, 1.5, 1.5),
+        source="R. Skjetne, O. Smogeli, T. I. Fossen, Modeling, Identification and Control 25(1), 2004",
+        notes=("limits 2 N, 1.5 N, 1.5 N m are assumptions for the 1:70 model ship",),
+    )
+
+
+def _diag185() -> Hull:
+    return Hull(
+        name="diag185",
+        rigid_mass=(215.0, 265.0, 80.0, 0.0),
+        added_mass=(0.0, 0.0, 0.0, 0.0),
+        damping={
+            "d11": {"c0": 70.0, "cu": 100.0},
+            "d22": {"c0": 100.0, "cv": 200.0},
+            "d33": {"c0": 50.0, "cr": 100.0},
+        },
+        limits=(500.0, 500.0, 200.0),
+        source="a diagonal model common in the formation-control literature (attribution varies)",
+        notes=(
+            "only the totals m11, m22, m33 are published: all of it is treated as rigid-body mass",
+            "limits 500 N, 500 N, 200 N m are assumptions",
+        ),
+    )
+
+
+HULLS = {"remus100": _remus100, "cybership2": _cybership2, "diag185": _diag185}
+
+
+def hull_from_table(values: dict[str, Any], where: str) -> Hull:
+    """A hull from inline values: m11, m22, m33 (required), m23, d11..d33 and limits.
+
+    Inline masses are totals (treated as rigid-body). Each damping entry is a number (its
+    constant term) or a table of the terms c0, cu, cv, cr, cuu.
+    """
+    known = {"m11", "m22", "m33", "m23", *DAMPING_ENTRIES, "rated_speed"}
+    for key in values:
+        if key not in known:
+            raise ScenarioError(
+                f"{where}.{key}", f"unknown key (known: {', '.join(sorted(known))})"
+            )
+    masses = []
+    for key in ("m11", "m22", "m33", "m23"):
+        if key not in values and key != "m23":
+            raise ScenarioError(f"{where}.{key}", "required key is missing")
+        v = values.get(key, 0.0)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise ScenarioError(f"{where}.{key}", f"expected a finite number, got {v!r}")
+        masses.append(float(v))
+    damping: dict[str, dict[str, float]] = {}
+    for entry in DAMPING_ENTRIES:
+        if entry not in values:
+            continue
+        v = values[entry]
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            damping[entry] = {"c0": float(v)}
+        elif isinstance(v, dict):
+            for term, c in v.items():
+                if term not in DAMPING_TERMS:
+                    raise ScenarioError(
+                        f"{where}.{entry}.{term}",
+                        f"unknown term (known: {', '.join(DAMPING_TERMS)})",
+                    )
+                if isinstance(c, bool) or not isinstance(c, int | float) or not np.isfinite(c):
+                    raise ScenarioError(
+                        f"{where}.{entry}.{term}", f"expected a finite number, got {c!r}"
+                    )
+            damping[entry] = {k: float(c) for k, c in v.items()}
+        else:
+            raise ScenarioError(
+                f"{where}.{entry}", "expected a number or a table of c0, cu, cv, cr, cuu"
+            )
+    rated = values.get("rated_speed")
+    return Hull(
+        name="inline",
+        rigid_mass=tuple(masses),  # type: ignore[arg-type]
+        added_mass=(0.0, 0.0, 0.0, 0.0),
+        damping=damping,
+        limits=(np.inf, np.inf, np.inf),
+        rated_speed=None if rated is None else float(rated),
+        source="inline values",
+    )
+
+
+def check_hull(hull: Hull, where: str) -> None:
+    """Refuse a hull whose mass matrix is not symmetric positive definite."""
+    masses = np.add(hull.rigid_mass, hull.added_mass)
+    for k, name in enumerate(("m11", "m22", "m33")):
+        if masses[k] <= 0:
+            raise ScenarioError(f"{where}.{name}", f"mass must be > 0, got {masses[k]}")
+    eig = np.linalg.eigvalsh(hull.mass_matrix)
+    if eig.min() <= 0:
+        raise ScenarioError(
+            f"{where}.m23",
+            f"M is not positive definite (eigenvalues {', '.join(f'{e:.4g}' for e in eig)})",
+        )
+
+
+def hull(name: str) -> Hull:
+    """A packaged parameter set by name: remus100, cybership2 or diag185."""
+    if name not in HULLS:
+        raise ScenarioError(
+            "vehicle.parameters", f"unknown parameter set {name!r} (known: {', '.join(HULLS)})"
+        )
+    return HULLS[name]()
