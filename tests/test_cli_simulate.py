@@ -146,5 +146,12 @@ def test_cli_reproduce_paper(tmp_path):
     assert "period 12.566 s" in report
     for name in ("paper-sim1", "paper-sim3-as-printed"):
         assert (tmp_path / "paper" / name / "figures" / "trajectories.png").is_file()
+    # the REMUS 100 section: nominal is the ideal fleet; sim3 exceeds the vehicle
+    row = next(line for line in report.splitlines() if line.startswith("| paper-sim1 | nominal |"))
+    assert row.split("|")[3].strip() == "ok" and float(row.split("|")[4]) < 1e-6
+    assert "| paper-sim3 | nominal | exceeds (peak 7.51 m/s) |" in report
+    limits = tmp_path / "paper" / "remus100" / "paper-sim1-remus100-limits"
+    assert (limits / "figures" / "forces.png").is_file()
+    assert json.loads((limits / "summary.json").read_text())["metrics"]["saturation_fraction"] > 0.5
     proc = run("reproduce", "thesis", "-o", tmp_path / "x")
     assert proc.returncode == 2 and "only 'paper'" in proc.stderr

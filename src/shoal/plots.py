@@ -40,6 +40,36 @@ def _planar(ds: xr.Dataset) -> bool:
     return ds.sizes["axis"] >= 2
 
 
+def hull_outline(x: float, y: float, heading: float, length: float) -> np.ndarray:
+    """A torpedo-like outline (nose forward) of ``length`` at (x, y) pointing along ``heading``."""
+    shape = np.array([[0.5, 0.0], [0.2, 0.12], [-0.5, 0.1], [-0.5, -0.1], [0.2, -0.12]]) * length
+    c, s = np.cos(heading), np.sin(heading)
+    return np.column_stack(
+        [x + c * shape[:, 0] - s * shape[:, 1], y + s * shape[:, 0] + c * shape[:, 1]]
+    )
+
+
+def _glyph_length(pos: np.ndarray) -> float:
+    span = np.nanmax(pos[..., :2], axis=(0, 1)) - np.nanmin(pos[..., :2], axis=(0, 1))
+    return 0.04 * float(max(span.max(), 1.0))
+
+
+def _draw_hulls(ax: plt.Axes, ds: xr.Dataset, every: int | None = None) -> None:
+    from matplotlib.patches import Polygon
+
+    pos = ds["position"].values
+    heading = ds["heading"].values
+    length = _glyph_length(pos)
+    count = ds.sizes["time"]
+    every = every or max(1, count // 12)
+    for k_t in range(0, count, every):
+        for k in range(pos.shape[1]):
+            outline = hull_outline(pos[k_t, k, 0], pos[k_t, k, 1], heading[k_t, k], length)
+            ax.add_patch(
+                Polygon(outline, closed=True, fc=agent_style(k)["color"], ec="k", lw=0.4, alpha=0.8)
+            )
+
+
 def trajectories(ds: xr.Dataset) -> Figure:
     """X-Y paths of the agents and of the predicted centre; circles at the start."""
     fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
@@ -62,6 +92,8 @@ def trajectories(ds: xr.Dataset) -> Figure:
         )
     ax.plot(center[:, 0], center[:, 1], "k--", lw=1.0)
     ax.plot(center[-1, 0], center[-1, 1], CENTER_MARKER, color="k", ms=13, label="centre c(t)")
+    if "heading" in ds:
+        _draw_hulls(ax, ds)
     ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{_label(ds)}: trajectories")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=8, loc="best")
@@ -163,6 +195,33 @@ def center_check(ds: xr.Dataset) -> Figure:
     return fig
 
 
+def forces(ds: xr.Dataset) -> Figure:
+    """Applied surge force, sway force and yaw moment against time; saturated samples marked."""
+    fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.6), sharex=True, layout="constrained")
+    t = ds["time"].values
+    tau = ds["force"].values
+    sat = ds["saturated"].values.astype(bool)
+    limits = np.atleast_1d(ds.attrs.get("vehicle_limits", []))
+    for d, (ax, label) in enumerate(zip(axes, ("surge (N)", "sway (N)", "yaw (N m)"), strict=True)):
+        for k in range(tau.shape[1]):
+            color = agent_style(k)["color"]
+            ax.plot(t, tau[:, k, d], color=color, lw=1.0, label=f"agent {k + 1}")
+            hit = sat[:, k, d]
+            if hit.any():
+                ax.plot(t[hit], tau[hit, k, d], "|", color=color, ms=6)
+        if limits.size == 3:
+            for sign in (-1, 1):
+                ax.axhline(sign * limits[d], color="k", ls=":", lw=0.8)
+        ax.set_ylabel(label)
+    share = 100.0 * sat.any(axis=-1).mean()
+    axes[0].set_title(
+        f"{_label(ds)}: actuator effort, {share:.0f}% of samples saturated (ticks)", fontsize=10
+    )
+    axes[0].legend(fontsize=7, ncol=min(5, tau.shape[1]))
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
 FIGURES = {
     "trajectories": trajectories,
     "velocities": velocities,
@@ -179,7 +238,10 @@ def save_figures(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, draw in FIGURES.items():
+    drawers = dict(FIGURES)
+    if "force" in ds:
+        drawers["forces"] = forces
+    for name, draw in drawers.items():
         fig = draw(ds)
         for fmt in formats:
             written.append(
@@ -233,6 +295,26 @@ def animate(
     n = pos.shape[1]
     trails = [ax.plot([], [], "-", color=agent_style(k)["color"], lw=1.0)[0] for k in range(n)]
     heads = [ax.plot([], [], linestyle="none", ms=7, **agent_style(k))[0] for k in range(n)]
+    from matplotlib.patches import Polygon
+
+    hulls = None
+    if "heading" in ds:
+        length = _glyph_length(pos)
+        heading = ds["heading"].values
+        hulls = [
+            ax.add_patch(
+                Polygon(
+                    hull_outline(0, 0, 0, length),
+                    closed=True,
+                    fc=agent_style(k)["color"],
+                    ec="k",
+                    lw=0.5,
+                )
+            )
+            for k in range(n)
+        ]
+        for head in heads:
+            head.set_visible(False)
     ring = ax.plot([], [], "-", color="0.5", lw=0.8)[0]
     hub = ax.plot([], [], CENTER_MARKER, color="k", ms=11)[0]
     title = ax.set_title("")
@@ -244,11 +326,15 @@ def animate(
         for k in range(n):
             trails[k].set_data(pos[start : k_t + 1, k, 0], pos[start : k_t + 1, k, 1])
             heads[k].set_data([pos[k_t, k, 0]], [pos[k_t, k, 1]])
+            if hulls is not None:
+                hulls[k].set_xy(
+                    hull_outline(pos[k_t, k, 0], pos[k_t, k, 1], heading[k_t, k], length)
+                )
         loop = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
         ring.set_data(loop[:, 0], loop[:, 1])
         hub.set_data([center[k_t, 0]], [center[k_t, 1]])
         title.set_text(f"{_label(ds)}   t = {t[k_t]:.1f} s")
-        return [*trails, *heads, ring, hub, title]
+        return [*trails, *heads, *(hulls or []), ring, hub, title]
 
     movie = FuncAnimation(fig, draw, frames=index.size, blit=False)
     path = atomic_write(

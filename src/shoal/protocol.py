@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from shoal.graph import Topology
 
@@ -30,28 +29,39 @@ class EdgeList:
     weights : numpy.ndarray
         w_ij of each edge.
     n_agents : int
-    incidence : scipy.sparse.csr_array
-        N x E, ``incidence[i, e] = w_e`` where edge e's receiver is i.
     in_degree : numpy.ndarray
         sum_j w_ij per receiver.
+    segment_starts, segment_agents : numpy.ndarray
+        Edges are sorted by receiver: where each receiver's run of edges starts, and whose
+        it is (receivers that hear nobody have none).
     """
 
     receivers: np.ndarray
     senders: np.ndarray
     weights: np.ndarray
     n_agents: int
-    incidence: sp.csr_array
     in_degree: np.ndarray
+    segment_starts: np.ndarray
+    segment_agents: np.ndarray
 
     @classmethod
     def from_topology(cls, topology: Topology) -> EdgeList:
         """Edges of ``topology`` (receiver-row: W[i, j] > 0 means i hears j)."""
-        receivers, senders, weights = topology.edges
-        n = topology.n_agents
-        incidence = sp.csr_array(
-            (weights, (receivers, np.arange(receivers.size))), shape=(n, receivers.size)
+        receivers, senders, weights = topology.edges  # sorted by receiver
+        starts = (
+            np.flatnonzero(np.r_[True, receivers[1:] != receivers[:-1]])
+            if receivers.size
+            else np.empty(0, np.int64)
         )
-        return cls(receivers, senders, weights, n, incidence, topology.in_degree)
+        return cls(
+            receivers,
+            senders,
+            weights,
+            topology.n_agents,
+            topology.in_degree,
+            starts,
+            receivers[starts],
+        )
 
     def held(self, state: np.ndarray) -> np.ndarray:
         """What each receiver holds of its sender over an ideal channel: (..., edge, axis)."""
@@ -59,17 +69,12 @@ class EdgeList:
 
     def coupling(self, held: np.ndarray, own: np.ndarray) -> np.ndarray:
         """sum_j w_ij (held_ij - own_i) per receiver, shaped like ``own`` (..., agent, axis)."""
-        summed = _sum_over_edges(self.incidence, held)
-        return summed - self.in_degree[:, None] * own
-
-
-def _sum_over_edges(incidence: sp.csr_array, held: np.ndarray) -> np.ndarray:
-    """Incidence @ held along the edge axis (-2), any leading axes."""
-    lead = held.shape[:-2]
-    n_edges, n_axes = held.shape[-2:]
-    flat = np.moveaxis(held, -2, 0).reshape(n_edges, -1)
-    out = incidence @ flat
-    return np.moveaxis(out.reshape(incidence.shape[0], *lead, n_axes), 0, -2)
+        out = -self.in_degree[:, None] * own
+        if self.segment_starts.size:
+            # a segment sum over each receiver's run of edges (one C loop, any batch axes)
+            sums = np.add.reduceat(held * self.weights[:, None], self.segment_starts, axis=-2)
+            out[..., self.segment_agents, :] += sums
+        return out
 
 
 def formation_control(
@@ -106,8 +111,12 @@ def formation_control(
     K2 = np.asarray(K2, dtype=float)
     k11, k12 = K1[..., 0, None, None], K1[..., 1, None, None]
     k21, k22 = K2[..., 0, None, None], K2[..., 1, None, None]
-    cx = edges.coupling(held_position_error, position_error)
-    cv = edges.coupling(held_velocity_error, velocity_error)
+    n = position_error.shape[-1]
+    both = edges.coupling(
+        np.concatenate([held_position_error, held_velocity_error], axis=-1),
+        np.concatenate([position_error, velocity_error], axis=-1),
+    )
+    cx, cv = both[..., :n], both[..., n:]
     return (
         k11 * position_error + k12 * velocity_error + k21 * cx + k22 * cv + formation_acceleration
     )

@@ -9,7 +9,12 @@ only the paper's own quoted values (the claims being checked) are written in as 
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import warnings
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,7 +26,7 @@ from shoal.design import Design, design
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
-from shoal.scenario import load_scenario
+from shoal.scenario import load_scenario, packaged_text, parse_scenario
 from shoal.simulation import simulate
 from shoal.theory import center_modes, stability, theorem2_gain
 
@@ -61,13 +66,87 @@ def run_paper_scenario(name: str, folder: Path) -> Reproduction:
     return Reproduction(name, cert, ds, metrics, [str(w.message) for w in caught])
 
 
-def reproduce_paper(folder: str | Path) -> Path:
+#: The REMUS 100 variants of the corrected simulations: name suffix and TOML additions.
+_REMUS = '[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'
+_CURRENT = "[environment]\ncurrent = { speed = 0.3, direction = 45.0 }\n"
+REMUS_VARIANTS = (
+    ("nominal", _REMUS),
+    ("current-ff", _REMUS + _CURRENT + "current_feedforward = true\n"),
+    ("current", _REMUS + _CURRENT),
+    ("limits", _REMUS + "limits = { surge = 40.0, sway = 40.0, yaw = 10.0 }\n"),
+)
+
+
+def run_remus_variant(
+    base: str, suffix: str, addition: str, folder: Path, ideal: xr.Dataset | None = None
+) -> Reproduction:
+    """A corrected paper scenario flown by REMUS 100 vehicles (one variant), into ``folder``.
+
+    ``ideal`` is the double-integrator run of ``base`` when already made (it is reused).
+    """
+    name = f"{base}-remus100-{suffix}"
+    text = packaged_text(base).replace(f'name = "{base}"', f'name = "{name}"', 1) + "\n" + addition
+    scenario = parse_scenario(text, origin=name)
+    cert = design(scenario)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ds = simulate(
+            scenario,
+            certificate=cert,
+            ideal_position=None if ideal is None else ideal["position"].values,
+        )
+    out = folder / "remus100" / name
+    write_netcdf(ds, out / "result.nc")
+    metrics = summary(ds)
+    write_json({"design": cert.to_dict(), "metrics": metrics}, out / "summary.json")
+    save_figures(ds, out / "figures")
+    return Reproduction(name, cert, ds, metrics, [str(w.message) for w in caught])
+
+
+def _shape_error(ds: xr.Dataset, t0: float) -> float:
+    """Largest position error against the run's own u1~-weighted centre on [t0, T]."""
+    u = ds["left_eigenvector"].values
+    ex = ds["position"].values - ds["formation_position"].values
+    cx = np.einsum("j,tjk->tk", u, ex)
+    late = ds["time"].values >= t0
+    if not late.any():
+        return float("nan")
+    return float(np.linalg.norm(ex - cx[:, None, :], axis=-1).max(axis=-1)[late].max())
+
+
+@contextmanager
+def _single_threaded_blas() -> Iterator[None]:
+    """Give spawned workers (which inherit the environment) one BLAS thread each.
+
+    Two workers on two cores otherwise oversubscribe them with BLAS threads on tiny
+    matrix products (measured: 68.9 s -> 45.9 s for the whole report).
+    """
+    names = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.update({name: "1" for name in names})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     """Run the six paper scenarios into ``folder`` and write ``folder/REPORT.md``.
+
+    The six paper runs, then the twelve REMUS 100 variants (which reuse the paper runs'
+    ideal fleets), are independent jobs: they run in ``workers`` processes (one per core
+    by default).
 
     Parameters
     ----------
     folder : path
         Output folder (created; the caller checks it may be written).
+    workers : int, optional
+        Worker processes (1 runs every job here, in order).
 
     Returns
     -------
@@ -76,8 +155,25 @@ def reproduce_paper(folder: str | Path) -> Path:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    runs = {name: run_paper_scenario(name, folder) for name in PAPER_SCENARIOS}
-    text = _report(runs)
+    jobs = [(b, s, a) for b in PAPER_SCENARIOS[:3] for s, a in REMUS_VARIANTS]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    if workers <= 1:
+        runs = {name: run_paper_scenario(name, folder) for name in PAPER_SCENARIOS}
+        done = [run_remus_variant(b, s, a, folder, runs[b].result) for b, s, a in jobs]
+    else:
+        context = multiprocessing.get_context("spawn")
+        with (
+            _single_threaded_blas(),
+            ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
+        ):
+            paper = [pool.submit(run_paper_scenario, name, folder) for name in PAPER_SCENARIOS]
+            runs = {name: f.result() for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
+            variants = [
+                pool.submit(run_remus_variant, b, s, a, folder, runs[b].result) for b, s, a in jobs
+            ]
+            done = [f.result() for f in variants]
+    remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True)}
+    text = _report(runs) + _remus_report(remus)
     target = folder / "REPORT.md"
     atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return target
@@ -265,4 +361,41 @@ def _report(runs: dict[str, Reproduction]) -> str:
         add(
             f"- `{name}/`: result.nc{flag}, summary.json, figures/ (trajectories, velocities, snapshots, error, center)"
         )
+    return "\n".join(lines) + "\n"
+
+
+def _remus_report(remus: dict[tuple[str, str], Reproduction]) -> str:
+    lines = [
+        "",
+        "## Beyond the paper: the corrected simulations flown by REMUS 100 vehicles\n",
+        "Each vehicle is the 3-DOF model of VEHICLES.md with the REMUS 100 coefficients (Prestero 2001),",
+        "driven by the computed-torque inner loop (course heading). Full planar actuation (a sway force) is",
+        "the paper's idealisation: a real REMUS 100 has none. Variants: nominal; a 0.3 m/s current towards",
+        "45° with and without current feed-forward; actuator limits 40 N, 40 N, 10 N m (assumed).",
+        "'vs ideal' is the largest distance from the double-integrator fleet; 'shape' the largest position",
+        "error against the run's own centre over the last 20 s.\n",
+        "| scenario | variant | capability | vs ideal (m) | shape, last 20 s (m) | saturated samples | energy (J) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (base, suffix), r in remus.items():
+        m = r.metrics
+        cap = r.design.capability
+        cap_text = (
+            "-"
+            if cap is None
+            else ("ok" if cap.ok else f"exceeds (peak {cap.peak_speed.max():.2f} m/s)")
+        )
+        t_end = float(r.result["time"].values[-1])
+        partial = " (diverged)" if m["partial"] else ""
+        lines.append(
+            f"| {base} | {suffix}{partial} | {cap_text} | {m.get('ideal_position_error_max', float('nan')):.3g} | "
+            f"{_shape_error(r.result, t_end - 20.0):.3g} | {100 * m.get('saturation_fraction', 0.0):.0f}% | "
+            f"{m.get('energy', float('nan')):.4g} |"
+        )
+    lines += [
+        "",
+        "Nominal and with feed-forward the inner loop linearises exactly: the AUV fleet is the ideal fleet to",
+        "integrator accuracy. Without feed-forward the current is an unmodelled disturbance. With the assumed",
+        "limits the sway and yaw channels saturate and the formation is not held.",
+    ]
     return "\n".join(lines) + "\n"

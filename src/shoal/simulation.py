@@ -39,7 +39,10 @@ def estimated_output_bytes(scenario: Scenario) -> int:
 
 
 def simulate(
-    scenario: Scenario, integrator: str | None = None, certificate: Design | None = None
+    scenario: Scenario,
+    integrator: str | None = None,
+    certificate: Design | None = None,
+    ideal_position: np.ndarray | None = None,
 ) -> xr.Dataset:
     """Simulate the fleet of a scenario and return the result Dataset.
 
@@ -50,6 +53,9 @@ def simulate(
         Overrides ``simulation.integrator`` of the scenario.
     certificate : Design, optional
         The scenario's design, when already computed (K2 is taken from it).
+    ideal_position : array (time, agent, axis), optional
+        The double-integrator fleet's positions for the same scenario and settings, when
+        already simulated (3-DOF fleets are compared with it; otherwise it is run here).
 
     Returns
     -------
@@ -131,25 +137,35 @@ def simulate(
         },
     )
     if not isinstance(scenario.vehicle, DoubleIntegrator):
-        ideal = run(
-            scenario.topology,
-            scenario.formation,
-            cert.K1,
-            cert.K2,
-            scenario.initial_position,
-            scenario.initial_velocity,
-            settings.duration,
-            settings.dt,
-            settings.output_dt,
-            integrator or settings.integrator,
-        )
+        limits = getattr(scenario.vehicle, "limits", None)
+        if limits is not None:
+            ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
+        if ideal_position is None:
+            ideal_position = _ideal_fleet(scenario, cert, integrator)
         n = ds.sizes["time"]
         ds["ideal_position"] = (
             ("time", "agent", "axis"),
-            ideal.position[:n],
+            ideal_position[:n],
             {"units": "m", "long_name": "position of the ideal double-integrator fleet"},
         )
     return ds
+
+
+def _ideal_fleet(scenario: Scenario, cert: Design, integrator: str | None) -> np.ndarray:
+    """Positions of the double-integrator fleet with the scenario's gains and settings."""
+    settings = scenario.simulation
+    return run(
+        scenario.topology,
+        scenario.formation,
+        cert.K1,
+        cert.K2,
+        scenario.initial_position,
+        scenario.initial_velocity,
+        settings.duration,
+        settings.dt,
+        settings.output_dt,
+        integrator or settings.integrator,
+    ).position
 
 
 def _describe_vehicle(scenario: Scenario) -> str:

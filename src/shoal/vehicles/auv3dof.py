@@ -116,42 +116,30 @@ class _Model:
 
     def __init__(self, hull: Hull) -> None:
         self.m11, self.m22, self.m33, self.m23 = np.add(hull.rigid_mass, hull.added_mass)
-        self.damping = hull.damping_coefficients()
-        det = self.m22 * self.m33 - self.m23 * self.m23
-        self.inv = (self.m33 / det, -self.m23 / det, self.m22 / det)
+        self.mass = hull.mass_matrix  # symmetric: x @ M = (M x)^T
+        self.mass_inverse = np.linalg.inv(self.mass)
+        # D entries = [1, |u|, |v|, |r|, u^2] @ coefficients^T, per entry d11 d22 d23 d32 d33
+        self.damping_t = hull.damping_coefficients().T.copy()
 
     def mass_times(self, x: np.ndarray) -> np.ndarray:
-        return np.stack(
-            [
-                self.m11 * x[..., 0],
-                self.m22 * x[..., 1] + self.m23 * x[..., 2],
-                self.m23 * x[..., 1] + self.m33 * x[..., 2],
-            ],
-            axis=-1,
-        )
+        return x @ self.mass
 
     def mass_solve(self, f: np.ndarray) -> np.ndarray:
-        a, b, c = self.inv
-        return np.stack(
-            [f[..., 0] / self.m11, a * f[..., 1] + b * f[..., 2], b * f[..., 1] + c * f[..., 2]],
-            axis=-1,
-        )
+        return f @ self.mass_inverse
 
     def coriolis_damping(self, nu: np.ndarray) -> np.ndarray:
         """C(nu) nu + D(nu) nu."""
         u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
-        au, av, ar = np.abs(u), np.abs(v), np.abs(r)
-        d = [c[0] + c[1] * au + c[2] * av + c[3] * ar + c[4] * u * u for c in self.damping]
-        d11, d22, d23, d32, d33 = d
-        sway = self.m22 * v + self.m23 * r
-        return np.stack(
-            [
-                -sway * r + d11 * u,
-                self.m11 * u * r + d22 * v + d23 * r,
-                sway * u - self.m11 * u * v + d32 * v + d33 * r,
-            ],
-            axis=-1,
+        features = np.concatenate(
+            [np.ones_like(u)[..., None], np.abs(nu), (u * u)[..., None]], axis=-1
         )
+        d = features @ self.damping_t
+        sway = self.m22 * v + self.m23 * r
+        out = np.empty_like(nu)
+        out[..., 0] = d[..., 0] * u - sway * r
+        out[..., 1] = self.m11 * u * r + d[..., 1] * v + d[..., 2] * r
+        out[..., 2] = sway * u - self.m11 * u * v + d[..., 3] * v + d[..., 4] * r
+        return out
 
 
 def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
