@@ -17,6 +17,7 @@ True
 """
 
 from shoal import graph
+from shoal._version import __version__
 from shoal.design import Design, design
 from shoal.errors import InternalConsistencyError, ScenarioError, ShoalError
 from shoal.formation import (
@@ -38,8 +39,6 @@ from shoal.theory import (
     stability,
     theorem2_gain,
 )
-
-__version__ = "0.1.0"
 
 __all__ = [
     "CallableFormation",

@@ -12,12 +12,13 @@ import warnings
 import numpy as np
 import xarray as xr
 
+from shoal._version import __version__
 from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
-from shoal.sim import run
+from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble
-from shoal.vehicles import DoubleIntegrator
+from shoal.vehicles import DoubleIntegrator, VehicleModel
 
 #: Refuse a run whose output would pass this many bytes.
 OUTPUT_LIMIT_BYTES = 2_000_000_000
@@ -97,28 +98,13 @@ def simulate(
             FailedConditionWarning,
             stacklevel=2,
         )
-    settings = scenario.simulation
-    result = run(
-        scenario.topology,
-        scenario.formation,
-        cert.K1,
-        cert.K2,
-        scenario.initial_position,
-        scenario.initial_velocity,
-        settings.duration,
-        settings.dt,
-        settings.output_dt,
-        integrator or settings.integrator,
-        vehicle=scenario.vehicle,
-    )
+    result = _run(scenario, cert, integrator, scenario.vehicle)
     if result.partial:
         warnings.warn(
             f"{scenario.name}: {result.reason}; the result is partial",
             DivergenceWarning,
             stacklevel=2,
         )
-    from shoal import __version__
-
     ds = assemble(
         result,
         scenario.formation,
@@ -141,7 +127,7 @@ def simulate(
         if limits is not None:
             ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
         if ideal_position is None:
-            ideal_position = _ideal_fleet(scenario, cert, integrator)
+            ideal_position = _run(scenario, cert, integrator, DoubleIntegrator()).position
         n = ds.sizes["time"]
         ds["ideal_position"] = (
             ("time", "agent", "axis"),
@@ -151,8 +137,10 @@ def simulate(
     return ds
 
 
-def _ideal_fleet(scenario: Scenario, cert: Design, integrator: str | None) -> np.ndarray:
-    """Positions of the double-integrator fleet with the scenario's gains and settings."""
+def _run(
+    scenario: Scenario, cert: Design, integrator: str | None, vehicle: VehicleModel
+) -> SimulationResult:
+    """The engine on a scenario's values with the certificate's gains."""
     settings = scenario.simulation
     return run(
         scenario.topology,
@@ -165,7 +153,8 @@ def _ideal_fleet(scenario: Scenario, cert: Design, integrator: str | None) -> np
         settings.dt,
         settings.output_dt,
         integrator or settings.integrator,
-    ).position
+        vehicle=vehicle,
+    )
 
 
 def _describe_vehicle(scenario: Scenario) -> str:
