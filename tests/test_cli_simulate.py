@@ -155,3 +155,15 @@ def test_cli_reproduce_paper(tmp_path):
     assert json.loads((limits / "summary.json").read_text())["metrics"]["saturation_fraction"] > 0.5
     proc = run("reproduce", "thesis", "-o", tmp_path / "x")
     assert proc.returncode == 2 and "only 'paper'" in proc.stderr
+
+
+def test_cli_refuses_an_oversized_output_before_creating_anything(tmp_path):
+    path = tmp_path / "huge.toml"
+    path.write_text(
+        'name = "huge"\n[topology]\nkind = "cycle"\nagents = 20000\n'
+        '[formation]\nposition = ["0*t", "0*t"]\n[gains]\nK1 = [-1.0, -1.0]\nK2 = [1.0, 1.0]\n'
+        "[initial]\nrandom = { seed = 1 }\n[simulation]\nduration = 1000.0\ndt = 0.01\noutput_dt = 0.01\n"
+    )
+    proc = run("simulate", path, "-o", tmp_path / "out")
+    assert proc.returncode == 2 and "simulation.output_dt" in proc.stderr and "GB" in proc.stderr
+    assert not (tmp_path / "out").exists()

@@ -90,13 +90,14 @@ def simulate_command(
     the state diverged (the partial result is kept), 2 for bad input.
     """
     from shoal import io, metrics, plots
-    from shoal.simulation import simulate
+    from shoal.simulation import check_output_size, simulate
 
     try:
         kinds = io.parse_formats(formats)
         if integrator is not None and integrator not in ("rk4", "adaptive"):
             raise ScenarioError("--integrator", f"expected rk4 or adaptive, got {integrator!r}")
         sc = load_scenario(scenario)
+        check_output_size(sc)
         folder = io.prepare_output_folder(output, force)
         cert = design(sc)
         start = time.perf_counter()

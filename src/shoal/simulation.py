@@ -39,6 +39,17 @@ def estimated_output_bytes(scenario: Scenario) -> int:
     return 8 * n_out * (5 * scenario.n_agents * scenario.dimension + 2 * scenario.dimension + 3)
 
 
+def check_output_size(scenario: Scenario) -> None:
+    """Refuse, before any work, a run whose output would pass about 2 GB."""
+    size = estimated_output_bytes(scenario)
+    if size > OUTPUT_LIMIT_BYTES:
+        raise ScenarioError(
+            "simulation.output_dt",
+            f"the output would be about {size / 1e9:.1f} GB; increase output_dt "
+            f"(decimate) or shorten duration",
+        )
+
+
 def simulate(
     scenario: Scenario,
     integrator: str | None = None,
@@ -80,13 +91,7 @@ def simulate(
     >>> bool(ds.formation_error[-1] < 1e-6)
     True
     """
-    size = estimated_output_bytes(scenario)
-    if size > OUTPUT_LIMIT_BYTES:
-        raise ScenarioError(
-            "simulation.output_dt",
-            f"the output would be about {size / 1e9:.1f} GB; increase output_dt "
-            f"(decimate) or shorten duration",
-        )
+    check_output_size(scenario)
     cert = certificate or design(scenario)
     if cert.K2 is None:
         raise ScenarioError(
