@@ -12,3 +12,12 @@ def sim1():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20241213)
+
+
+def engine_args(name, duration, formation=None):
+    """(scenario, certificate, the leading arguments of shoal.sim.run up to the duration)."""
+    sc = shoal.load_scenario(name)
+    cert = shoal.design(sc)
+    form = sc.formation if formation is None else formation
+    args = (sc.topology, form, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity, duration)
+    return sc, cert, args

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import shoal
+from conftest import engine_args
 from shoal import metrics
 from shoal.scenario import packaged_text
 from shoal.sim import run
@@ -16,20 +17,8 @@ REMUS = hull("remus100")
 
 
 def setup(name):
-    sc = shoal.load_scenario(name)
-    cert = shoal.design(sc)
-    args = (
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        60.0,
-        0.01,
-        0.05,
-    )
-    return sc, cert, args
+    sc, cert, args = engine_args(name, 60.0)
+    return sc, cert, (*args, 0.01, 0.05)
 
 
 def shape_error(sc, cert, r):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import shoal
+from conftest import engine_args
 from shoal import graph, theory
 from shoal.formation import formation_from_expressions
 from shoal.io import atomic_write, read_result, write_netcdf
@@ -79,17 +80,7 @@ def test_random_digraph_centre_and_convergence(seed):
 
 
 def test_rk4_keeps_fourth_order_across_breakpoints():
-    sc = shoal.load_scenario("paper-sim1")
-    cert = shoal.design(sc)
-    args = (
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        20.0,
-    )
+    sc, _, args = engine_args("paper-sim1", 20.0)
     ref = run(*args, 0.04, 0.04, "adaptive").position  # 10 + breakpoints inside the run: 3
     coarse = run(*args, 0.04, 0.04, "rk4").position
     fine = run(*args, 0.02, 0.04, "rk4").position
@@ -101,8 +92,7 @@ def test_rk4_keeps_fourth_order_across_breakpoints():
 def test_rk4_order_is_lost_if_the_piece_reference_is_dropped():
     # the mechanism matters: evaluating the last stage with the right-continuous sign
     # (reference = t) drops the order at every breakpoint
-    sc = shoal.load_scenario("paper-sim1")
-    cert = shoal.design(sc)
+    sc, _, exact = engine_args("paper-sim1", 20.0)
 
     class PlainSign:
         n_agents, dimension = 5, 2
@@ -113,27 +103,8 @@ def test_rk4_order_is_lost_if_the_piece_reference_is_dropped():
         def breakpoints(self, t0, t1):
             return sc.formation.breakpoints(t0, t1)
 
-    args = (
-        sc.topology,
-        PlainSign(),
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        20.0,
-    )
-    ref = run(
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        20.0,
-        0.04,
-        0.04,
-        "adaptive",
-    ).position
+    _, _, args = engine_args("paper-sim1", 20.0, formation=PlainSign())
+    ref = run(*exact, 0.04, 0.04, "adaptive").position
     e_coarse = np.abs(run(*args, 0.04, 0.04, "rk4").position - ref).max()
     e_fine = np.abs(run(*args, 0.02, 0.04, "rk4").position - ref).max()
     assert e_coarse / e_fine < 6.0
