@@ -194,3 +194,23 @@ def test_settling_time_and_minimum_distance():
         for b in range(a + 1, 6)
     )
     assert d == pytest.approx(brute) and d == pytest.approx(np.linalg.norm(pos[k, i] - pos[k, j]))
+
+
+def test_rk4_step_warning_predicts_divergence():
+    # complete graph of 6 with weight 10: lambda = 60 and k22 = 5 give a mode |s| ~ 300 1/s
+    text = (
+        'name = "stiff"\n[topology]\nkind = "complete"\nagents = 6\nweight = 10.0\n'
+        '[formation]\nposition = ["cos(t + i)", "sin(t + i)"]\n[gains]\nK1 = [-1.0, -2.0]\nK2 = [5.0, 5.0]\n'
+        "[initial]\nrandom = { seed = 2 }\n[simulation]\nduration = 20.0\ndt = DT\noutput_dt = 0.1\n"
+    )
+    flagged = shoal.parse_scenario(text.replace("DT", "0.01"))
+    cert = shoal.design(flagged)
+    (note,) = [w for w in cert.warnings if "rk4 at dt" in w]
+    limit = float(note.rsplit("below ", 1)[1].split()[0])
+    assert 0.001 < limit < 0.01
+    with pytest.warns(DivergenceWarning):
+        assert simulate(flagged).attrs["partial"] == 1
+    fine = shoal.parse_scenario(text.replace("DT", "0.004"))
+    assert limit > 0.004 and not any("rk4 at dt" in w for w in shoal.design(fine).warnings)
+    ds = simulate(fine)
+    assert ds.attrs["partial"] == 0 and float(ds["formation_error"].values[-1]) < 1e-6

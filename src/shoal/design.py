@@ -16,11 +16,13 @@ import numpy as np
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport
 from shoal.scenario import Scenario
 from shoal.theory import (
+    RK4_STABILITY_RADIUS,
     FeasibilityReport,
     StabilityReport,
     Theorem2Gain,
     UnstableCenterWarning,
     center_modes,
+    fastest_mode,
     feasibility,
     formation_center,
     lyapunov_margins,
@@ -285,6 +287,14 @@ def design(scenario: Scenario) -> Design:
             stab = stability(K1, K2, np.empty(0))
         if gain2 is not None and nonzero is not None:
             lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
+    if K2 is not None and nonzero is not None and scenario.simulation.integrator == "rk4":
+        speed = fastest_mode(K1, K2, nonzero)
+        dt = scenario.simulation.dt
+        if speed * dt > RK4_STABILITY_RADIUS:
+            notes.append(
+                f"rk4 at dt = {dt:g} s is unstable for the fastest closed-loop mode "
+                f"(|s| = {speed:.4g} 1/s): use dt below {RK4_STABILITY_RADIUS / speed:.3g} s"
+            )
     feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
     cap = _capability(scenario, K1, left)
     if cap is not None:
