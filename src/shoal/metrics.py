@@ -10,11 +10,23 @@ import xarray as xr
 
 def settling_time(time: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
     """First time after which ``error`` stays below ``threshold`` (None if it never does)."""
-    above = np.flatnonzero(error >= threshold)
-    if above.size == 0:
-        return float(time[0])
-    last = above[-1]
-    return float(time[last + 1]) if last + 1 < time.size else None
+    value = settling_times(time, np.asarray(error)[:, None], np.array([threshold]))[0]
+    return None if np.isnan(value) else float(value)
+
+
+def settling_times(time: np.ndarray, error: np.ndarray, threshold: np.ndarray) -> np.ndarray:
+    """Per run, the first time after which error (time, run) stays below its threshold.
+
+    NaN where the error is still at or above the threshold at the last time.
+    """
+    above = np.asarray(error) >= np.asarray(threshold)[None, :]
+    n_times = above.shape[0]
+    # index of the last sample at or above the threshold (-1 when there is none)
+    last = np.where(above.any(axis=0), n_times - 1 - np.argmax(above[::-1], axis=0), -1)
+    out = np.full(above.shape[1], np.nan)
+    settled = last + 1 < n_times
+    out[settled] = np.asarray(time)[last[settled] + 1]
+    return out
 
 
 def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]:
@@ -35,6 +47,83 @@ def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]
     return best, when, pair
 
 
+def minimum_distances(position: np.ndarray) -> np.ndarray:
+    """Per run, the smallest distance between two agents over (time, run, agent, axis).
+
+    Pairwise for small fleets; a k-d tree per time and run above 200 agents.
+    """
+    n_times, n_runs, n = position.shape[:3]
+    if n < 2:
+        return np.full(n_runs, np.inf)
+    if n > 200:
+        from scipy.spatial import cKDTree
+
+        out = np.full(n_runs, np.inf)
+        for k in range(n_times):
+            for b in range(n_runs):
+                d, _ = cKDTree(position[k, b]).query(position[k, b], k=2)
+                out[b] = min(out[b], float(d[:, 1].min()))
+        return out
+    iu = np.triu_indices(n, 1)
+    best = np.full(n_runs, np.inf)
+    chunk = max(1, 4_000_000 // max(1, n_runs * iu[0].size))
+    for lo in range(0, n_times, chunk):
+        p = position[lo : lo + chunk]
+        d = np.linalg.norm(p[..., iu[0], :] - p[..., iu[1], :], axis=-1)  # (t, run, pair)
+        best = np.minimum(best, d.min(axis=(0, 2)))
+    return best
+
+
+def run_metrics(
+    time: np.ndarray,
+    error: np.ndarray,
+    position: np.ndarray,
+    control: np.ndarray,
+    saturated: np.ndarray | None = None,
+    output_dt: float | None = None,
+) -> dict[str, np.ndarray]:
+    """The sweep metrics of a batch of runs, one value per run.
+
+    Parameters
+    ----------
+    time : array (T,)
+    error : array (T, run)
+        E(t), positions and velocities (MATH.md §5).
+    position, control : arrays (T, run, agent, axis)
+    saturated : array (T, run, agent, dof) of bool, optional
+        Channels at their limit (vehicles with limits).
+    output_dt : float, optional
+        The output step, for saturation time (default: the first time step).
+
+    Returns
+    -------
+    dict of arrays (run,)
+        final_error, settling_time_1pct (E below 1 % of E(0) for good), settling_time_1e-3,
+        min_distance, peak_control (max |u|), control_energy (int |u|^2 dt) and, with
+        ``saturated``, saturation_time (s, the longest over agents and channels).
+    """
+    t = np.asarray(time, dtype=float)
+    e0 = error[0]
+    u_norm = np.linalg.norm(control, axis=-1)
+    energy = (
+        np.trapezoid((control**2).sum(axis=(2, 3)), t, axis=0)
+        if t.size > 1
+        else np.zeros(error.shape[1])
+    )
+    out = {
+        "final_error": error[-1].copy(),
+        "settling_time_1pct": np.where(e0 > 0, settling_times(t, error, 0.01 * e0), 0.0),
+        "settling_time_1e-3": settling_times(t, error, np.full(error.shape[1], 1e-3)),
+        "min_distance": minimum_distances(position),
+        "peak_control": u_norm.max(axis=(0, 2)),
+        "control_energy": energy,
+    }
+    if saturated is not None:
+        step = output_dt if output_dt is not None else (t[1] - t[0] if t.size > 1 else 0.0)
+        out["saturation_time"] = saturated.sum(axis=0).max(axis=(1, 2)) * step
+    return out
+
+
 def summary(ds: xr.Dataset) -> dict[str, Any]:
     """Final error, settling times, minimum distance, peak |u| and the integral of |u|^2.
 
@@ -46,22 +135,22 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
     t = ds["time"].values
     e = ds["formation_error"].values
     u = ds["control"].values
-    e0 = float(e[0])
+    metrics = run_metrics(t, e[:, None], ds["position"].values[:, None], u[:, None])
     dist, when, pair = minimum_distance(ds["position"].values)
-    u_norm = np.linalg.norm(u, axis=-1)
-    energy = float(np.trapezoid((u**2).sum(axis=(1, 2)), t)) if t.size > 1 else 0.0
+    settle_1pct = float(metrics["settling_time_1pct"][0])
+    settle_1e3 = float(metrics["settling_time_1e-3"][0])
     out: dict[str, Any] = {
         "final_time": float(t[-1]),
-        "final_error": float(e[-1]),
+        "final_error": float(metrics["final_error"][0]),
         "final_error_position": float(ds["formation_error_position"].values[-1]),
-        "initial_error": e0,
-        "settling_time_1pct": settling_time(t, e, 0.01 * e0) if e0 > 0 else 0.0,
-        "settling_time_1e-3": settling_time(t, e, 1e-3),
+        "initial_error": float(e[0]),
+        "settling_time_1pct": None if np.isnan(settle_1pct) else settle_1pct,
+        "settling_time_1e-3": None if np.isnan(settle_1e3) else settle_1e3,
         "min_distance": dist,
         "min_distance_time": float(t[when]),
         "min_distance_agents": [pair[0] + 1, pair[1] + 1],
-        "peak_control": float(u_norm.max()),
-        "control_energy": energy,
+        "peak_control": float(metrics["peak_control"][0]),
+        "control_energy": float(metrics["control_energy"][0]),
         "partial": bool(ds.attrs.get("partial", 0)),
         "partial_reason": str(ds.attrs.get("partial_reason", "")),
     }

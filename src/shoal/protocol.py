@@ -4,7 +4,8 @@
 
 Each receiver i uses what it *holds* of each sender j: with an ideal channel that is the
 sender's current state, and a channel model (later) changes only what is held, never this
-code. Edges are in the receiver-row convention (edge e: receiver i hears sender j with
+code. The sum is compiled once (:func:`protocol_kernel`, numba): the Python wrapper
+:func:`formation_control` and the engine's fused RK4 both call it. Edges are in the receiver-row convention (edge e: receiver i hears sender j with
 weight w_ij). Arrays are shaped (..., agent, axis) or (..., edge, axis); any leading batch
 axes pass through.
 """
@@ -14,13 +15,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from shoal.graph import Topology
 
 
 @dataclass(frozen=True, eq=False)
 class EdgeList:
-    """The information edges of a topology, ready for vectorised sums over receivers.
+    """The information edges of a topology, sorted by receiver (CSR rows).
 
     Attributes
     ----------
@@ -29,63 +31,91 @@ class EdgeList:
     weights : numpy.ndarray
         w_ij of each edge.
     n_agents : int
-    in_degree : numpy.ndarray
-        sum_j w_ij per receiver.
-    segment_starts, segment_agents : numpy.ndarray
-        Edges are sorted by receiver: where each receiver's run of edges starts, and whose
-        it is (receivers that hear nobody have none).
+    indptr : numpy.ndarray
+        Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
     """
 
     receivers: np.ndarray
     senders: np.ndarray
     weights: np.ndarray
     n_agents: int
-    in_degree: np.ndarray
-    segment_starts: np.ndarray
-    segment_agents: np.ndarray
+    indptr: np.ndarray
 
     @classmethod
     def from_topology(cls, topology: Topology) -> EdgeList:
         """Edges of ``topology`` (receiver-row: W[i, j] > 0 means i hears j)."""
         receivers, senders, weights = topology.edges  # sorted by receiver
-        starts = (
-            np.flatnonzero(np.r_[True, receivers[1:] != receivers[:-1]])
-            if receivers.size
-            else np.empty(0, np.int64)
-        )
+        indptr = np.searchsorted(receivers, np.arange(topology.n_agents + 1)).astype(np.int64)
         return cls(
             receivers,
-            senders,
-            weights,
+            np.ascontiguousarray(senders, dtype=np.int64),
+            np.ascontiguousarray(weights, dtype=float),
             topology.n_agents,
-            topology.in_degree,
-            starts,
-            receivers[starts],
+            indptr,
         )
 
     def held(self, state: np.ndarray) -> np.ndarray:
         """What each receiver holds of its sender over an ideal channel: (..., edge, axis)."""
         return state[..., self.senders, :]
 
-    def coupling(self, held: np.ndarray, own: np.ndarray) -> np.ndarray:
-        """sum_j w_ij (held_ij - own_i) per receiver, shaped like ``own`` (..., agent, axis)."""
-        out = -self.in_degree[:, None] * own
-        if self.segment_starts.size:
-            # a segment sum over each receiver's run of edges (one C loop, any batch axes)
-            sums = np.add.reduceat(held * self.weights[:, None], self.segment_starts, axis=-2)
-            out[..., self.segment_agents, :] += sums
-        return out
+
+@njit(cache=True, nogil=True)
+def protocol_kernel(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
+    """The commanded acceleration u_i of paper Eq. 14 for every run and agent, into ``out``.
+
+    u = K1 (theta_i - m_i) + K2 sum_j w_ij (held_j - (theta_i - m_i)) + m_iv'.
+
+    Parameters
+    ----------
+    ex, ev : (B, N, A)
+        Each agent's own position and velocity errors x_i - m_ix, v_i - m_iv.
+    hx, hv : (B, M, A)
+        Held sources: edge e's held errors are ``hx[b, held_index[e]]``.
+    held_index : (E,) int
+        Into the held sources, per edge (edges sorted by receiver).
+    indptr : (N + 1,) int
+        Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
+    weights : (1 or B, E)
+        w_ij per edge.
+    k1, k2 : (1 or B, 2)
+        [k11, k12] and [k21, k22].
+    ma : (1 or B, N, A)
+        m_iv'.
+    out : (B, N, A)
+        Receives u.
+    """
+    n_batch, n_agents, n_axes = ex.shape
+    for b in range(n_batch):
+        bw = b if weights.shape[0] > 1 else 0
+        bk = b if k1.shape[0] > 1 else 0
+        bm = b if ma.shape[0] > 1 else 0
+        k11, k12 = k1[bk, 0], k1[bk, 1]
+        k21, k22 = k2[bk, 0], k2[bk, 1]
+        for i in range(n_agents):
+            lo, hi = indptr[i], indptr[i + 1]
+            for a in range(n_axes):
+                exi = ex[b, i, a]
+                evi = ev[b, i, a]
+                cx = 0.0
+                cv = 0.0
+                for e in range(lo, hi):
+                    j = held_index[e]
+                    w = weights[bw, e]
+                    cx += w * (hx[b, j, a] - exi)
+                    cv += w * (hv[b, j, a] - evi)
+                out[b, i, a] = k11 * exi + k12 * evi + k21 * cx + k22 * cv + ma[bm, i, a]
 
 
 def formation_control(
     position_error: np.ndarray,
     velocity_error: np.ndarray,
-    held_position_error: np.ndarray,
-    held_velocity_error: np.ndarray,
+    held_position_error: np.ndarray | None,
+    held_velocity_error: np.ndarray | None,
     edges: EdgeList,
     K1: np.ndarray,
     K2: np.ndarray,
     formation_acceleration: np.ndarray,
+    weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """The protocol of paper Eq. 14 for every agent: the commanded acceleration u_i.
 
@@ -93,30 +123,66 @@ def formation_control(
     ----------
     position_error, velocity_error : arrays (..., agent, axis)
         Each agent's own x_i - m_ix and v_i - m_iv.
-    held_position_error, held_velocity_error : arrays (..., edge, axis)
-        What receiver i holds of sender j's x_j - m_jx and v_j - m_jv, per edge.
+    held_position_error, held_velocity_error : arrays (..., edge, axis) or None
+        What receiver i holds of sender j's x_j - m_jx and v_j - m_jv, per edge; None for
+        an ideal channel (the senders' current errors, read without a copy).
     edges : EdgeList
         Receiver-row edges.
-    K1, K2 : arrays (2,) or (..., 2)
-        [k11, k12] and [k21, k22], the same on every axis (a batch axis allowed).
+    K1, K2 : arrays (2,) or (batch, 2)
+        [k11, k12] and [k21, k22], the same on every axis.
     formation_acceleration : array (..., agent, axis)
-        m_iv'.
+        m_iv' (broadcast over the batch axes).
+    weights : array (batch, edge), optional
+        Per-run edge weights; the topology's own by default.
 
     Returns
     -------
     numpy.ndarray
         u, shaped (..., agent, axis).
     """
-    K1 = np.asarray(K1, dtype=float)
-    K2 = np.asarray(K2, dtype=float)
-    k11, k12 = K1[..., 0, None, None], K1[..., 1, None, None]
-    k21, k22 = K2[..., 0, None, None], K2[..., 1, None, None]
-    n = position_error.shape[-1]
-    both = edges.coupling(
-        np.concatenate([held_position_error, held_velocity_error], axis=-1),
-        np.concatenate([position_error, velocity_error], axis=-1),
+    shape = np.broadcast_shapes(position_error.shape, velocity_error.shape)
+    n_agents, n_axes = shape[-2:]
+    ex = _fleet(position_error, shape)
+    ev = _fleet(velocity_error, shape)
+    if held_position_error is None or held_velocity_error is None:
+        hx, hv, index = ex, ev, edges.senders
+    else:
+        held_shape = (*shape[:-2], edges.senders.size, n_axes)
+        hx, hv = _fleet(held_position_error, held_shape), _fleet(held_velocity_error, held_shape)
+        index = np.arange(edges.senders.size, dtype=np.int64)
+    w = edges.weights[None, :] if weights is None else np.asarray(weights, float)
+    acc = np.asarray(formation_acceleration, dtype=float)
+    # shared by every run, or broadcast to each run's own row
+    acc = _fleet(acc, (1, n_agents, n_axes) if acc.ndim <= 2 else shape)
+    w = np.ascontiguousarray(w.reshape(-1, index.size))
+    k1, k2 = _gain_rows(K1), _gain_rows(K2)
+    runs = ex.shape[0]
+    for name, rows in (("weights", w), ("K1", k1), ("K2", k2), ("formation_acceleration", acc)):
+        if rows.shape[0] not in (1, runs):  # the compiled kernel does not check bounds
+            raise ValueError(f"{name} has {rows.shape[0]} rows for {runs} runs")
+    out = np.empty_like(ex)
+    protocol_kernel(
+        ex,
+        ev,
+        hx,
+        hv,
+        index,
+        edges.indptr,
+        w,
+        k1,
+        k2,
+        acc,
+        out,
     )
-    cx, cv = both[..., :n], both[..., n:]
-    return (
-        k11 * position_error + k12 * velocity_error + k21 * cx + k22 * cv + formation_acceleration
-    )
+    return out.reshape(shape)
+
+
+def _fleet(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``values`` broadcast to ``shape`` and flattened to (batch, agent, axis), contiguous."""
+    full = np.broadcast_to(np.asarray(values, dtype=float), shape)
+    return np.ascontiguousarray(full.reshape((-1, *shape[-2:])))
+
+
+def _gain_rows(gain: np.ndarray) -> np.ndarray:
+    """A gain pair as (1 or batch, 2) rows."""
+    return np.ascontiguousarray(np.asarray(gain, dtype=float).reshape(-1, 2))

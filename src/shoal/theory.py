@@ -472,8 +472,8 @@ def formation_center(
     ----------
     t : array (T,)
         Non-negative, non-decreasing times (s).
-    initial_position, initial_velocity : arrays (N, n)
-        theta(0).
+    initial_position, initial_velocity : arrays (..., N, n)
+        theta(0); leading batch axes give a centre per run (the formation part is shared).
     formation : Formation
     K1 : two numbers
     left_vector : array (N,)
@@ -481,7 +481,7 @@ def formation_center(
 
     Returns
     -------
-    center_position, center_velocity : arrays (T, n)
+    center_position, center_velocity : arrays (T, ..., n)
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if t.size == 0:
@@ -491,8 +491,9 @@ def formation_center(
     k11, k12 = _gain(K1, "K1")
     A = center_matrix(K1)
     u = np.asarray(left_vector, dtype=float)
-    x0 = u @ np.asarray(initial_position, dtype=float)
-    v0 = u @ np.asarray(initial_velocity, dtype=float)
+    x0 = np.einsum("j,...jk->...k", u, np.asarray(initial_position, dtype=float))
+    v0 = np.einsum("j,...jk->...k", u, np.asarray(initial_velocity, dtype=float))
+    batch = np.broadcast_shapes(x0.shape, v0.shape)[:-1]
     t_end = float(t[-1])
     knots = np.unique(np.concatenate([[0.0], t, formation.breakpoints(0.0, t_end)]))
     # split long intervals so the quadrature stays at machine precision
@@ -503,8 +504,8 @@ def formation_center(
     grid = np.append(np.concatenate(pieces), t_end) if pieces else np.array([0.0])
     lo, hi = grid[:-1], grid[1:]
     n_axes = formation.dimension
-    y = np.empty((grid.size, n_axes, 2))
-    y[0, :, 0], y[0, :, 1] = x0, v0
+    y = np.empty((grid.size, *batch, n_axes, 2))
+    y[0, ..., 0], y[0, ..., 1] = x0, v0
     if lo.size:
         nodes, weights = np.polynomial.legendre.leggauss(CENTER_GAUSS_NODES)
         half = 0.5 * (hi - lo)
@@ -525,6 +526,7 @@ def formation_center(
     index = np.searchsorted(grid, t)
     index = np.minimum(index, grid.size - 1)
     mean_state = formation.evaluate(t)
-    cx = y[index, :, 0] - np.einsum("j,tjk->tk", u, mean_state.position)
-    cv = y[index, :, 1] - np.einsum("j,tjk->tk", u, mean_state.velocity)
+    shape = (t.size, *(1,) * len(batch), n_axes)
+    cx = y[index, ..., 0] - np.einsum("j,tjk->tk", u, mean_state.position).reshape(shape)
+    cv = y[index, ..., 1] - np.einsum("j,tjk->tk", u, mean_state.velocity).reshape(shape)
     return cx, cv

@@ -17,16 +17,20 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from shoal.formation import Formation
+from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
+from shoal.sim.closed_loop import ClosedLoop as FleetLoop
+from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_double_integrator
+from shoal.vehicles import DoubleIntegrator
 from shoal.vehicles.base import State
 
 ClosedLoop = Callable[
     [float, State, tuple[np.ndarray, np.ndarray, np.ndarray]], tuple[State, np.ndarray]
 ]
 
-#: A state whose magnitude passes this is taken as diverged.
-DIVERGENCE_BOUND = 1e12
 #: RK4 steps whose formation values are evaluated in one vectorised call.
 RK4_BLOCK = 256
+#: Floats of tabulated formation values per block of the fused path (about 32 MB).
+TABLE_BUDGET = 4_000_000
 
 
 @dataclass(frozen=True)
@@ -104,8 +108,12 @@ def rk4(
     """Classical fourth-order Runge-Kutta over ``grid`` (steps land on breakpoints).
 
     Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
-    of the step's midpoint, so fourth order holds across breakpoints.
+    of the step's midpoint, so fourth order holds across breakpoints. A double-integrator
+    fleet takes the compiled path (:func:`shoal.sim.kernels.rk4_double_integrator`), the
+    same arithmetic in the same order; any other vehicle model steps here in numpy.
     """
+    if isinstance(closed_loop, FleetLoop) and isinstance(closed_loop.vehicle, DoubleIntegrator):
+        return _rk4_fused(closed_loop, formation, initial, grid)
     knots = grid.knots
     starts, ends = knots[:-1], knots[1:]
     is_output = np.zeros(knots.size, dtype=bool)
@@ -136,6 +144,66 @@ def rk4(
                     return _stop(grid, saved, float(b[k]))
                 saved.append(y)
     return Trajectory(grid.output_times, _stack(saved))
+
+
+def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: StepGrid) -> Trajectory:
+    """RK4 of the double-integrator fleet in compiled blocks of steps (ideal channel)."""
+    x0, v0 = initial
+    shape = np.broadcast_shapes(x0.shape, v0.shape)
+    n_agents, n_axes = shape[-2:]
+    x = np.array(np.broadcast_to(x0, shape).reshape(-1, n_agents, n_axes), dtype=float)
+    v = np.array(np.broadcast_to(v0, shape).reshape(-1, n_agents, n_axes), dtype=float)
+    knots = grid.knots
+    steps = np.diff(knots)
+    is_output = np.zeros(knots.size, dtype=bool)
+    is_output[grid.output_knot] = True
+    out_x = np.empty((int(is_output.sum()), *x.shape))
+    out_v = np.empty_like(out_x)
+    saved = 0
+    if is_output[0]:
+        out_x[0], out_v[0] = x, v
+        saved = 1
+    edges = loop.edges
+    weights = edges.weights[None, :] if loop.weights is None else loop.weights
+    weights = np.ascontiguousarray(weights, dtype=float)
+    k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
+    k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
+    separable = all(separable_form(f) is not None for f in members(formation))
+    block = (
+        RK4_BLOCK
+        if separable
+        else max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
+    )
+    for lo in range(0, steps.size, block):
+        hi = min(lo + block, steps.size)
+        a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
+        values = stage_values(formation, a, 0.5 * (a + b), b)
+        count, diverged = rk4_double_integrator(
+            x,
+            v,
+            steps[lo:hi],
+            is_output[lo + 1 : hi + 1],
+            values.table,
+            values.coefficients,
+            values.basis,
+            values.tabular,
+            edges.indptr,
+            edges.senders,
+            weights,
+            k1,
+            k2,
+            out_x[saved:],
+            out_v[saved:],
+        )
+        saved += count
+        if diverged >= 0:
+            states = _reshape_saved(out_x[:saved], out_v[:saved], shape)
+            return _stop_stacked(grid, states, saved, float(b[diverged]))
+    return Trajectory(grid.output_times, _reshape_saved(out_x, out_v, shape))
+
+
+def _reshape_saved(xs: np.ndarray, vs: np.ndarray, shape: tuple[int, ...]) -> State:
+    return (xs.reshape((xs.shape[0], *shape)), vs.reshape((vs.shape[0], *shape)))
 
 
 def adaptive(
@@ -189,10 +257,16 @@ def _stack(saved: list[State]) -> tuple[np.ndarray, ...]:
 
 
 def _stop(grid: StepGrid, saved: list[State], when: float, why: str = "") -> Trajectory:
+    return _stop_stacked(grid, _stack(saved), len(saved), when, why)
+
+
+def _stop_stacked(
+    grid: StepGrid, states: State, count: int, when: float, why: str = ""
+) -> Trajectory:
     reason = f"state diverged (non-finite or above {DIVERGENCE_BOUND:g}) by t = {when:.6g} s"
     if why:
         reason = f"solver stopped at t = {when:.6g} s: {why}"
-    return Trajectory(grid.output_times[: len(saved)], _stack(saved), True, reason)
+    return Trajectory(grid.output_times[:count], states, True, reason)
 
 
 INTEGRATORS = {"rk4": rk4, "adaptive": adaptive}

@@ -3,47 +3,28 @@
 Plain values in, plain values out: a topology, a formation, gains, initial states, a vehicle
 model and step settings give a :class:`SimulationResult`. The protocol is computed over the
 edge list from what each receiver holds of its senders (an ideal channel here), vectorised
-over agents with the sparse incidence; no per-agent Python loop runs per step. A leading
-batch axis on the initial states passes through.
+over agents with the sparse incidence; no per-agent Python loop runs per step.
+
+Batches: runs that share the topology's edges, the agent count and the axes are simulated
+together along a leading batch axis of the initial states. Each run may have its own gains
+(``K1``, ``K2`` shaped (batch, 2)), edge weights (``weights`` (batch, edge)) and formation
+(a sequence of formations that switch at the same times).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from shoal.formation import Formation
+from shoal.formation.batch import as_formation
 from shoal.graph import Topology
-from shoal.protocol import EdgeList, formation_control
+from shoal.protocol import EdgeList
+from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import INTEGRATORS, StepGrid, Trajectory, step_grid
 from shoal.vehicles import DoubleIntegrator, VehicleModel
-from shoal.vehicles.base import State
-
-
-@dataclass(frozen=True, eq=False)
-class ClosedLoop:
-    """Vehicles plus protocol: ``(t, state, m) -> (d state / dt, commanded acceleration)``."""
-
-    vehicle: VehicleModel
-    edges: EdgeList
-    K1: np.ndarray
-    K2: np.ndarray
-
-    def command(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """The protocol's u for every agent (paper Eq. 14) over an ideal channel."""
-        position, velocity = self.vehicle.outer_state(state)
-        ex = position - m[0]
-        ev = velocity - m[1]
-        held_x, held_v = self.edges.held(ex), self.edges.held(ev)
-        return formation_control(ex, ev, held_x, held_v, self.edges, self.K1, self.K2, m[2])
-
-    def __call__(
-        self, t: float, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
-    ) -> tuple[State, np.ndarray]:
-        """Return the state derivative and the command u at time t, given formation values m."""
-        u = self.command(state, m)
-        return self.vehicle.derivative(t, state, u), u
 
 
 @dataclass(frozen=True)
@@ -85,7 +66,7 @@ class SimulationResult:
 
 def run(
     topology: Topology,
-    formation: Formation,
+    formation: Formation | Sequence[Formation],
     K1: np.ndarray,
     K2: np.ndarray,
     initial_position: np.ndarray,
@@ -95,6 +76,7 @@ def run(
     output_dt: float,
     integrator: str = "rk4",
     vehicle: VehicleModel | None = None,
+    weights: np.ndarray | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -102,10 +84,12 @@ def run(
     ----------
     topology : Topology
         Receiver-row convention: W[i, j] > 0 means agent i hears agent j.
-    formation : Formation
-    K1, K2 : arrays (2,)
+    formation : Formation or sequence of Formation
+        One shared by every run, or one per run of a batch (same breakpoints).
+    K1, K2 : arrays (2,) or (batch, 2)
+        Shared gains, or each run's.
     initial_position, initial_velocity : arrays (..., agent, axis)
-        theta(0); leading batch axes allowed.
+        theta(0); a leading batch axis is a batch of runs.
     duration, dt, output_dt : float
         Seconds; output_dt a whole multiple of dt.
     integrator : {"rk4", "adaptive"}
@@ -113,6 +97,8 @@ def run(
         at each breakpoint.
     vehicle : VehicleModel, optional
         The double integrator by default.
+    weights : array (batch, edge), optional
+        Each run's w_ij, in the order of ``topology.edges``; the topology's own by default.
 
     Returns
     -------
@@ -122,9 +108,13 @@ def run(
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})")
     vehicle = vehicle or DoubleIntegrator()
-    loop = ClosedLoop(
-        vehicle, EdgeList.from_topology(topology), np.asarray(K1, float), np.asarray(K2, float)
-    )
+    formation = as_formation(formation)
+    edges = EdgeList.from_topology(topology)
+    runs = _batch_size(initial_position, initial_velocity)
+    K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
+    if weights is not None:
+        weights = _per_run_rows("weights", weights, edges.senders.size, runs)
+    loop = ClosedLoop(vehicle, edges, K1, K2, weights)
     grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
     initial = vehicle.initial_state(initial_position, initial_velocity)
     trajectory: Trajectory = INTEGRATORS[integrator](loop, formation, initial, grid)
@@ -152,6 +142,22 @@ def run(
         duration=duration,
         extra=extra,
     )
+
+
+def _batch_size(position: np.ndarray, velocity: np.ndarray) -> int:
+    """Runs in the batch: the product of the leading axes before (agent, axis)."""
+    shape = np.broadcast_shapes(np.shape(position), np.shape(velocity))
+    return int(np.prod(shape[:-2], dtype=np.int64))
+
+
+def _per_run_rows(name: str, value: np.ndarray, width: int, runs: int) -> np.ndarray:
+    """A shared (width,) value, or (runs, width) rows; anything else is a ValueError."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (width,):
+        return arr
+    if arr.shape in ((runs, width), (1, width)):
+        return np.ascontiguousarray(arr)
+    raise ValueError(f"{name} has shape {arr.shape}; expected ({width},) or ({runs}, {width})")
 
 
 def _time_first(values: np.ndarray, like: np.ndarray) -> np.ndarray:

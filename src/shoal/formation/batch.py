@@ -1,0 +1,148 @@
+"""A batch of formations, one per run of a batched simulation, and the tables the engine needs.
+
+A :class:`FormationBatch` is itself a :class:`~shoal.formation.Formation` whose values carry
+a leading batch axis: (..., batch, agent, axis). Its members must switch at the same times,
+because the runs of a batch share one step grid (a breakpoint of one run inserted into
+another's grid would change that run's steps, and so its result beyond 1e-12).
+
+:func:`stage_values` gives the fused RK4 kernel the formation at the start, midpoint and end
+of each step: as a separable form (coefficients and time-basis values) when every member has
+the same basis, else as a table of values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shoal.formation.core import ExpressionFormation, Formation, FormationState
+from shoal.formation.separable import SeparableFormation, separate
+
+
+@dataclass(frozen=True, eq=False)
+class FormationBatch:
+    """The formations of the runs of a batch (same agent count, axes and breakpoints).
+
+    Parameters
+    ----------
+    members : sequence of Formation
+        One per run.
+    """
+
+    members: tuple[Formation, ...]
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ValueError("a formation batch needs at least one member")
+        first = self.members[0]
+        for k, f in enumerate(self.members):
+            if (f.n_agents, f.dimension) != (first.n_agents, first.dimension):
+                raise ValueError(
+                    f"formation batch member {k} has {f.n_agents} agents on {f.dimension} "
+                    f"axes, member 0 {first.n_agents} on {first.dimension}"
+                )
+
+    @property
+    def n_agents(self) -> int:
+        """N, shared by every member."""
+        return self.members[0].n_agents
+
+    @property
+    def dimension(self) -> int:
+        """Number of axes, shared by every member."""
+        return self.members[0].dimension
+
+    def evaluate(self, t: Any, reference: Any = None) -> FormationState:
+        """m_x, m_v, m_v' of every member, shaped (T, batch, agent, axis) or (batch, ...)."""
+        states = [f.evaluate(t, reference) for f in self.members]
+        axis = 0 if np.ndim(t) == 0 else 1
+        return FormationState(
+            np.stack([s.position for s in states], axis=axis),
+            np.stack([s.velocity for s in states], axis=axis),
+            np.stack([s.acceleration for s in states], axis=axis),
+        )
+
+    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
+        """The members' common breakpoints; ValueError if any member switches elsewhere."""
+        first = self.members[0].breakpoints(t0, t1)
+        for k, f in enumerate(self.members[1:], start=1):
+            bp = f.breakpoints(t0, t1)
+            if bp.shape != first.shape or np.abs(bp - first).max(initial=0.0) > 1e-9:
+                raise ValueError(
+                    f"formation batch member {k} switches at other times than member 0; "
+                    "runs whose formations switch differently cannot share a batch"
+                )
+        return first
+
+
+def members(formation: Formation) -> tuple[Formation, ...]:
+    """The per-run formations: the batch's members, or the one shared formation."""
+    return formation.members if isinstance(formation, FormationBatch) else (formation,)
+
+
+def separable_form(formation: Formation) -> SeparableFormation | None:
+    """The separable form of an expression formation, computed once and cached."""
+    if not isinstance(formation, ExpressionFormation):
+        return None
+    if "separable" not in formation._cache:
+        formation._cache["separable"] = separate(formation)
+    return formation._cache["separable"]
+
+
+@dataclass(frozen=True)
+class StageValues:
+    """The formation at the start, midpoint and end of each step of a block.
+
+    Either ``tabular`` with ``table`` (step, stage, batch, agent, axis, component), or
+    separable with ``coefficients`` (batch, agent, axis, component, q) and ``basis``
+    (step, stage, batch, q); components are m_x, m_v, m_v'. The unused arrays are empty.
+    """
+
+    tabular: bool
+    table: np.ndarray
+    coefficients: np.ndarray
+    basis: np.ndarray
+
+
+def stage_values(
+    formation: Formation, starts: np.ndarray, mids: np.ndarray, ends: np.ndarray
+) -> StageValues:
+    """Formation values at each step's start, midpoint and end, with the midpoint's switches."""
+    forms = members(formation)
+    separable = [separable_form(f) for f in forms]
+    times = np.stack([starts, mids, ends], axis=1)  # (step, stage)
+    if all(s is not None for s in separable) and all(
+        s.basis_exprs == separable[0].basis_exprs for s in separable
+    ):
+        basis = separable[0].basis(times.ravel()).reshape((*times.shape, 1, -1))
+        coefficients = np.ascontiguousarray(np.stack([s.coefficients for s in separable]))
+        return StageValues(False, _EMPTY_TABLE, coefficients, np.ascontiguousarray(basis))
+    reference = np.repeat(mids, 3)
+    tables = []
+    for f in forms:
+        v = f.evaluate(times.ravel(), reference)
+        table = np.stack([v.position, v.velocity, v.acceleration], axis=-1)
+        tables.append(table.reshape((*times.shape, *table.shape[1:])))
+    table = np.ascontiguousarray(np.stack(tables, axis=2))
+    return StageValues(True, table, _EMPTY_COEFFICIENTS, _EMPTY_BASIS)
+
+
+def stage_table_size(formation: Formation) -> int:
+    """Floats per step in a tabular block (3 stage times x members x agents x axes x 3)."""
+    return 9 * len(members(formation)) * formation.n_agents * formation.dimension
+
+
+def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
+    """One formation, or a batch of several (a single-member batch is its member)."""
+    if isinstance(formations, Sequence):
+        forms = tuple(formations)
+        return forms[0] if len(forms) == 1 else FormationBatch(forms)
+    return formations
+
+
+_EMPTY_TABLE = np.zeros((0, 3, 1, 0, 0, 3))
+_EMPTY_COEFFICIENTS = np.zeros((1, 0, 0, 3, 0))
+_EMPTY_BASIS = np.zeros((0, 3, 1, 0))

@@ -1,0 +1,69 @@
+"""The closed loop: vehicles driven by the formation protocol over an ideal channel."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from shoal.protocol import EdgeList, formation_control
+from shoal.vehicles import VehicleModel
+from shoal.vehicles.base import State
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """Vehicles plus protocol: ``(t, state, m) -> (d state / dt, commanded acceleration)``.
+
+    Attributes
+    ----------
+    vehicle : VehicleModel
+    edges : EdgeList
+        Receiver-row edges of the topology.
+    K1, K2 : numpy.ndarray
+        (2,) shared by every run, or (batch, 2).
+    weights : numpy.ndarray or None
+        Per-run edge weights (batch, edge); the topology's own when None.
+    """
+
+    vehicle: VehicleModel
+    edges: EdgeList
+    K1: np.ndarray
+    K2: np.ndarray
+    weights: np.ndarray | None = None
+
+    def command(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        """The protocol's u for every agent (paper Eq. 14) over an ideal channel."""
+        position, velocity = self.vehicle.outer_state(state)
+        ex = position - m[0]
+        ev = velocity - m[1]
+        return formation_control(
+            ex,
+            ev,
+            None,
+            None,
+            self.edges,
+            _per_run(self.K1, ex),
+            _per_run(self.K2, ex),
+            m[2],
+            weights=_per_run(self.weights, ex),
+        )
+
+    def __call__(
+        self, t: float, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[State, np.ndarray]:
+        """Return the state derivative and the command u at time t, given formation values m."""
+        u = self.command(state, m)
+        return self.vehicle.derivative(t, state, u), u
+
+
+def _per_run(rows: np.ndarray | None, like: np.ndarray) -> np.ndarray | None:
+    """Per-run rows (batch, k) repeated over any axis in front of the batch (e.g. time).
+
+    Rows of length 1 (or a 1-D value) are shared and pass through.
+    """
+    if rows is None or rows.ndim == 1 or rows.shape[0] == 1:
+        return rows
+    runs = rows.shape[0]
+    leading = like.size // (like.shape[-1] * like.shape[-2] * runs)
+    return np.tile(rows, (leading, 1)) if leading > 1 else rows

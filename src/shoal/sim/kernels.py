@@ -1,0 +1,157 @@
+"""The compiled RK4 of the double-integrator fleet over an ideal channel (the fast path).
+
+numpy cannot reach the engine's throughput target (benchmarks/bench_engine.py measures its
+fused limit), so this one loop is compiled with numba. Every stage calls the protocol's own
+compiled kernel, :func:`shoal.protocol.protocol_kernel`, so the fast path and the general
+path (any vehicle, any channel) share the arithmetic of Eq. 14; the RK4 arithmetic is written
+in the same order as :func:`shoal.sim.integrators.rk4`, and a test holds the two together.
+
+All fleet arrays are shaped (batch, agent, axis). Anything that may differ between the runs
+of a batch (gains, weights, formation) has a leading axis of length 1 (shared) or batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shoal.protocol import protocol_kernel
+
+#: A state whose magnitude passes this is taken as diverged (checked at output times).
+DIVERGENCE_BOUND = 1e12
+
+
+@njit(cache=True, nogil=True)
+def _formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' (Bm, N, A) at stage time s of step k.
+
+    Tabular: ``table[k, s, bm, i, a, c]``. Separable: sum_q coef[bm, i, a, c, q] basis[k, s,
+    bm, q] (c = 0, 1, 2 for m_x, m_v, m_v').
+    """
+    n_form, n_agents, n_axes = mx.shape
+    if tabular:
+        for bm in range(n_form):
+            for i in range(n_agents):
+                for a in range(n_axes):
+                    mx[bm, i, a] = table[k, s, bm, i, a, 0]
+                    mv[bm, i, a] = table[k, s, bm, i, a, 1]
+                    ma[bm, i, a] = table[k, s, bm, i, a, 2]
+        return
+    n_basis = coef.shape[4]
+    for bm in range(n_form):
+        bb = bm if basis.shape[2] > 1 else 0
+        for i in range(n_agents):
+            for a in range(n_axes):
+                px = 0.0
+                pv = 0.0
+                pa = 0.0
+                for q in range(n_basis):
+                    phi = basis[k, s, bb, q]
+                    px += coef[bm, i, a, 0, q] * phi
+                    pv += coef[bm, i, a, 1, q] * phi
+                    pa += coef[bm, i, a, 2, q] * phi
+                mx[bm, i, a] = px
+                mv[bm, i, a] = pv
+                ma[bm, i, a] = pa
+
+
+@njit(cache=True, nogil=True)
+def rk4_double_integrator(
+    x,
+    v,
+    steps,
+    save,
+    table,
+    coef,
+    basis,
+    tabular,
+    indptr,
+    senders,
+    weights,
+    k1,
+    k2,
+    out_x,
+    out_v,
+):
+    """Advance x' = v, v' = u (Eq. 14, ideal channel) by classical RK4 over a block of steps.
+
+    Parameters
+    ----------
+    x, v : (B, N, A)
+        The state, advanced in place.
+    steps : (K,)
+        Step lengths h_k.
+    save : (K,) bool
+        Whether the state after step k is an output.
+    table, coef, basis, tabular
+        The formation at each step's start, midpoint and end (see :func:`_formation_at`).
+    indptr, senders, weights, k1, k2
+        The protocol (see :func:`protocol_kernel`).
+    out_x, out_v : (n_saves, B, N, A)
+        Receive the saved states, in order.
+
+    Returns
+    -------
+    saved : int
+        The number of states saved.
+    diverged : int
+        -1, or the step after which the state (an output) was non-finite or above
+        :data:`DIVERGENCE_BOUND`; the block stops there, with nothing saved for it.
+    """
+    n_batch, n_agents, n_axes = x.shape
+    n_form = table.shape[2] if tabular else coef.shape[0]
+    mx = np.empty((n_form, n_agents, n_axes))
+    mv = np.empty_like(mx)
+    ma = np.empty_like(mx)
+    vs = np.empty_like(x)
+    ex = np.empty_like(x)
+    ev = np.empty_like(x)
+    u = np.empty_like(x)
+    accx = np.empty_like(x)
+    accv = np.empty_like(x)
+    saved = 0
+    for k in range(steps.shape[0]):
+        h = steps[k]
+        for stage in range(4):
+            # stage state y + c k_prev, where k_prev = (vs, u) is the previous stage's slope
+            s = 0 if stage == 0 else (1 if stage < 3 else 2)
+            c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
+            _formation_at(k, s, table, coef, basis, tabular, mx, mv, ma)
+            for b in range(n_batch):
+                bm = b if n_form > 1 else 0
+                for i in range(n_agents):
+                    for a in range(n_axes):
+                        xi = x[b, i, a] + c * vs[b, i, a] if stage else x[b, i, a]
+                        vi = v[b, i, a] + c * u[b, i, a] if stage else v[b, i, a]
+                        vs[b, i, a] = vi
+                        ex[b, i, a] = xi - mx[bm, i, a]
+                        ev[b, i, a] = vi - mv[bm, i, a]
+            protocol_kernel(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
+            weight = 1.0 if (stage == 0 or stage == 3) else 2.0
+            for b in range(n_batch):
+                for i in range(n_agents):
+                    for a in range(n_axes):
+                        if stage == 0:
+                            accx[b, i, a] = vs[b, i, a]
+                            accv[b, i, a] = u[b, i, a]
+                        else:
+                            accx[b, i, a] += weight * vs[b, i, a]
+                            accv[b, i, a] += weight * u[b, i, a]
+        bad = False
+        for b in range(n_batch):
+            for i in range(n_agents):
+                for a in range(n_axes):
+                    x[b, i, a] += (h / 6.0) * accx[b, i, a]
+                    v[b, i, a] += (h / 6.0) * accv[b, i, a]
+                    if save[k]:
+                        xa = x[b, i, a]
+                        va = v[b, i, a]
+                        if not (abs(xa) <= DIVERGENCE_BOUND and abs(va) <= DIVERGENCE_BOUND):
+                            bad = True
+        if save[k]:
+            if bad:
+                return saved, k
+            out_x[saved] = x
+            out_v[saved] = v
+            saved += 1
+    return saved, -1
