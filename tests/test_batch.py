@@ -143,3 +143,21 @@ def test_a_batch_cannot_mix_formations_that_switch_at_different_times():
     batch = FormationBatch((sc.formation, other))
     with pytest.raises(ValueError, match="member 1 switches at other times"):
         batch.breakpoints(0.0, 60.0)
+
+
+def test_a_diverging_run_does_not_stop_the_rest_of_its_batch():
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    # run 1's K1 has an unstable centre mode (k12 > 0): it diverges, run 0 must not notice
+    k1 = np.array([cert.K1, [-2.0, 9.0]])
+    args = (sc.topology, sc.formation, k1, np.array([cert.K2, cert.K2]))
+    x0 = np.stack([sc.initial_position] * 2)
+    v0 = np.stack([sc.initial_velocity] * 2)
+    batch = run(*args, x0, v0, 30.0, 0.01, 0.1)
+    single = run(sc.topology, sc.formation, cert.K1, cert.K2, x0[0], v0[0], 30.0, 0.01, 0.1)
+    assert not batch.partial and batch.times[-1] == 30.0
+    assert np.isnan(batch.diverged_time[0]) and 0.0 < batch.diverged_time[1] < 30.0
+    assert np.array_equal(batch.position[:, 0], single.position)
+    after = batch.times >= batch.diverged_time[1]
+    assert np.all(np.isnan(batch.position[after, 1]))
+    assert np.all(np.isfinite(batch.position[~after, 1]))

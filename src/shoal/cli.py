@@ -183,6 +183,95 @@ def reproduce_command(
     _out.print(f"figures: {folder}/<scenario>/figures/", highlight=False)
 
 
+@app.command("sweep")
+def sweep_command(
+    sweep_file: Annotated[Path, typer.Argument(help="SWEEP.toml: base scenario and keys to vary.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler."),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Local worker processes (default: one per core)."),
+    ] = None,
+    keep_results: Annotated[
+        bool, typer.Option("--keep-results", help="Also write each run's NetCDF result.")
+    ] = False,
+    restart: Annotated[
+        bool, typer.Option("--restart", help="Discard finished chunks and start over.")
+    ] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a folder that holds other files.")
+    ] = False,
+) -> None:
+    """Run a parameter sweep: DIR/runs.csv, DIR/sweep.json and DIR/figures/.
+
+    Re-running the same command resumes: finished chunks are skipped. Exit 0 when every
+    run finished, 1 when some diverged or failed (each is a row), 2 for bad input.
+    """
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    from shoal import plots
+    from shoal.sweep.execute import execute, finish
+    from shoal.sweep.runner import METRICS
+    from shoal.sweep.spec import load_sweep
+    from shoal.sweep.store import open_folder
+
+    if scheduler is not None and workers is not None:
+        raise _fail(ScenarioError("--workers", "applies to the local cluster, not --scheduler"))
+    if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        raise _fail(ScenarioError("--scheduler", f"expected tcp://HOST:PORT, got {scheduler!r}"))
+    try:
+        sweep = load_sweep(sweep_file)
+        folder = open_folder(output, sweep.fingerprint, restart=restart, force=force)
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    columns = (
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("runs  {task.fields[rate]}"),
+        TimeRemainingColumn(),
+    )
+    start = time.perf_counter()
+    first: list[int] = []
+    with Progress(*columns, console=_err, transient=False) as bar:
+        task = bar.add_task("sweep", total=len(sweep.runs), rate="")
+
+        def progress(done: int, total: int) -> None:
+            if not first:
+                first.append(done)
+            spent = time.perf_counter() - start
+            rate = (done - first[0]) / spent if spent > 0 else 0.0
+            bar.update(task, completed=done, rate=f"{rate:.1f}/s" if rate else "")
+
+        try:
+            outcome = execute(sweep, folder, scheduler, workers, keep_results, progress)
+        except ShoalError as exc:
+            raise _fail(exc) from None
+        except KeyboardInterrupt:
+            _err.print("interrupted: finished chunks are saved; run the same command to resume")
+            raise typer.Exit(130) from None
+    finish(sweep, folder, outcome, scheduler)
+    plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
+    counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
+    _out.print(
+        f"{len(outcome.rows)} runs ({counts}) in {outcome.wall_seconds:.1f} s on "
+        f"{outcome.workers} workers; {outcome.skipped_chunks} chunks were already done, "
+        f"{outcome.computed_chunks} computed",
+        highlight=False,
+    )
+    _out.print(f"wrote {folder.path / 'runs.csv'}", highlight=False)
+    raise typer.Exit(0 if outcome.counts.get("ok", 0) == len(outcome.rows) else 1)
+
+
 def _print_design(cert: Design) -> None:
     d = cert.to_dict()
     table = Table(title=f"shoal design: {cert.name}", show_header=False, title_justify="left")

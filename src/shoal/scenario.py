@@ -328,19 +328,54 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
     return build_scenario(data, source=text)
 
 
-def build_scenario(data: dict[str, Any], source: str = "") -> Scenario:
-    """Validate a scenario given as a dict (the parsed TOML) and build it."""
+def build_scenario(
+    data: dict[str, Any], source: str = "", cache: dict[Any, Any] | None = None
+) -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML) and build it.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    source : str
+        The text it came from, kept on the scenario.
+    cache : dict, optional
+        Built topologies, formations and vehicles by their validated section: scenarios
+        that share a section (the runs of a sweep) share the object, built once.
+    """
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as exc:
         raise _first_error(exc) from None
-    topology = _build_topology(spec.topology)
+
+    def built(key: tuple[Any, ...], make: Any) -> Any:
+        if cache is None:
+            return make()
+        if key not in cache:
+            cache[key] = make()
+        return cache[key]
+
+    topology = built(
+        ("topology", spec.topology.model_dump_json()), lambda: _build_topology(spec.topology)
+    )
     n, dim = topology.n_agents, spec.dimension
-    formation = _build_formation(spec.formation, n, dim)
+    formation = built(
+        ("formation", spec.formation.model_dump_json(), n, dim),
+        lambda: _build_formation(spec.formation, n, dim),
+    )
     gains = _build_gains(spec.gains)
     position, velocity = _build_initial(spec.initial, n, dim)
     simulation = _build_simulation(spec.simulation)
-    vehicle = _build_vehicle(spec.vehicle, spec.environment, n, simulation.duration)
+    vehicle = built(
+        (
+            "vehicle",
+            spec.vehicle.model_dump_json(),
+            spec.environment.model_dump_json(),
+            n,
+            simulation.duration,
+        ),
+        lambda: _build_vehicle(spec.vehicle, spec.environment, n, simulation.duration),
+    )
     return Scenario(
         name=spec.name,
         dimension=dim,

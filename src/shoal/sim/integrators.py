@@ -83,12 +83,17 @@ class Trajectory:
         True when the run stopped early (divergence).
     reason : str
         Why it stopped early ("" when complete).
+    diverged_time : numpy.ndarray or None
+        Per run of a batch (batch shape), the output time at which its state diverged, NaN
+        for runs that did not; a diverged run's later states are NaN. None when the
+        integrator stops the whole batch at the first divergence (the generic paths).
     """
 
     times: np.ndarray
     states: tuple[np.ndarray, ...]
     partial: bool = False
     reason: str = ""
+    diverged_time: np.ndarray | None = None
 
 
 def _diverged(state: State) -> bool:
@@ -168,6 +173,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
     weights = np.ascontiguousarray(weights, dtype=float)
     k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
     k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
+    diverged_time = np.full(x.shape[0], np.nan)
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -178,7 +184,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         hi = min(lo + block, steps.size)
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         values = stage_values(formation, a, 0.5 * (a + b), b)
-        count, diverged = rk4_double_integrator(
+        count, stopped = rk4_double_integrator(
             x,
             v,
             steps[lo:hi],
@@ -194,12 +200,20 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
             k2,
             out_x[saved:],
             out_v[saved:],
+            b,
+            diverged_time,
         )
         saved += count
-        if diverged >= 0:
+        if stopped:
             states = _reshape_saved(out_x[:saved], out_v[:saved], shape)
-            return _stop_stacked(grid, states, saved, float(b[diverged]))
-    return Trajectory(grid.output_times, _reshape_saved(out_x, out_v, shape))
+            trajectory = _stop_stacked(grid, states, saved, float(np.nanmax(diverged_time)))
+            trajectory.diverged_time = diverged_time.reshape(shape[:-2])
+            return trajectory
+    return Trajectory(
+        grid.output_times,
+        _reshape_saved(out_x, out_v, shape),
+        diverged_time=diverged_time.reshape(shape[:-2]),
+    )
 
 
 def _reshape_saved(xs: np.ndarray, vs: np.ndarray, shape: tuple[int, ...]) -> State:

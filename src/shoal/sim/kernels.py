@@ -72,6 +72,8 @@ def rk4_double_integrator(
     k2,
     out_x,
     out_v,
+    ends,
+    diverged_time,
 ):
     """Advance x' = v, v' = u (Eq. 14, ideal channel) by classical RK4 over a block of steps.
 
@@ -89,14 +91,19 @@ def rk4_double_integrator(
         The protocol (see :func:`protocol_kernel`).
     out_x, out_v : (n_saves, B, N, A)
         Receive the saved states, in order.
+    ends : (K,)
+        The time at the end of each step.
+    diverged_time : (B,)
+        NaN for a live run; a run whose state at an output is non-finite or above
+        :data:`DIVERGENCE_BOUND` gets that time here and its state turns to NaN (the other
+        runs of the batch go on).
 
     Returns
     -------
     saved : int
         The number of states saved.
-    diverged : int
-        -1, or the step after which the state (an output) was non-finite or above
-        :data:`DIVERGENCE_BOUND`; the block stops there, with nothing saved for it.
+    stopped : bool
+        Every run has diverged; the block stopped with nothing saved for the last output.
     """
     n_batch, n_agents, n_axes = x.shape
     n_form = table.shape[2] if tabular else coef.shape[0]
@@ -137,21 +144,33 @@ def rk4_double_integrator(
                         else:
                             accx[b, i, a] += weight * vs[b, i, a]
                             accv[b, i, a] += weight * u[b, i, a]
-        bad = False
         for b in range(n_batch):
             for i in range(n_agents):
                 for a in range(n_axes):
                     x[b, i, a] += (h / 6.0) * accx[b, i, a]
                     v[b, i, a] += (h / 6.0) * accv[b, i, a]
-                    if save[k]:
-                        xa = x[b, i, a]
-                        va = v[b, i, a]
-                        if not (abs(xa) <= DIVERGENCE_BOUND and abs(va) <= DIVERGENCE_BOUND):
-                            bad = True
         if save[k]:
-            if bad:
-                return saved, k
+            alive = 0
+            for b in range(n_batch):
+                if not np.isnan(diverged_time[b]):
+                    continue
+                bad = False
+                for i in range(n_agents):
+                    for a in range(n_axes):
+                        if not (
+                            abs(x[b, i, a]) <= DIVERGENCE_BOUND
+                            and abs(v[b, i, a]) <= DIVERGENCE_BOUND
+                        ):
+                            bad = True
+                if bad:
+                    diverged_time[b] = ends[k]
+                    x[b] = np.nan
+                    v[b] = np.nan
+                else:
+                    alive += 1
+            if alive == 0:
+                return saved, True
             out_x[saved] = x
             out_v[saved] = v
             saved += 1
-    return saved, -1
+    return saved, False

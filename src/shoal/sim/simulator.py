@@ -48,6 +48,9 @@ class SimulationResult:
     reason : str
     integrator : str
     dt, output_dt, duration : float
+    diverged_time : numpy.ndarray or None
+        Per run of a batch, when its state diverged (NaN for runs that did not); see
+        :class:`shoal.sim.integrators.Trajectory`.
     """
 
     times: np.ndarray
@@ -62,6 +65,7 @@ class SimulationResult:
     output_dt: float
     duration: float
     extra: dict[str, tuple] = field(default_factory=dict)
+    diverged_time: np.ndarray | None = None
 
 
 def run(
@@ -141,6 +145,7 @@ def run(
         output_dt=output_dt,
         duration=duration,
         extra=extra,
+        diverged_time=trajectory.diverged_time,
     )
 
 

@@ -1,0 +1,227 @@
+"""Running a sweep on Dask: an embedded local cluster, or the user's scheduler.
+
+Runs are grouped into chunks (``chunk_size`` consecutive runs), one Dask task each, which
+:func:`shoal.sweep.runner.run_chunk` integrates in batches. Each finished chunk is saved as
+it arrives, so an interrupted sweep resumes where it stopped, and a worker that dies only
+costs its chunk's retry: Dask reschedules the task elsewhere, and since a chunk's rows are
+saved once, by chunk number, ``runs.csv`` ends with exactly one row per run.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from shoal._version import __version__
+from shoal.errors import ScenarioError
+from shoal.sweep.runner import METRICS, run_chunk
+from shoal.sweep.spec import Sweep
+from shoal.sweep.store import SweepFolder
+
+#: A chunk whose task fails this many more times (a bug, or workers that keep dying) is
+#: given up: its runs become "failed" rows and the sweep goes on.
+TASK_RETRIES = 3
+
+
+@dataclass
+class Outcome:
+    """What a sweep did: counts, wall time and the rows, in run order."""
+
+    rows: list[dict[str, Any]]
+    columns: list[str]
+    skipped_chunks: int
+    computed_chunks: int
+    wall_seconds: float
+    workers: int
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def default_chunk_size(n_runs: int, workers: int) -> int:
+    """Four chunks per worker at least, at most 256 runs per chunk (batched together)."""
+    return max(1, min(256, math.ceil(n_runs / (4 * max(1, workers)))))
+
+
+def execute(
+    sweep: Sweep,
+    folder: SweepFolder,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    keep_results: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Outcome:
+    """Run every chunk not already saved in ``folder``, then return all rows.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    folder : SweepFolder
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler; by default an embedded local
+        cluster of ``workers`` processes (one per core), one thread each.
+    workers : int, optional
+    keep_results : bool
+        Write each run's NetCDF result under ``folder/runs``.
+    progress : callable(done, total), optional
+        Called with the runs done so far.
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    start = time.perf_counter()
+    n_runs = len(sweep.runs)
+    cluster = None
+    try:
+        if scheduler is None:
+            n_workers = workers or os.cpu_count() or 1
+            cluster = LocalCluster(
+                n_workers=n_workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ScenarioError("--scheduler", f"cannot reach {scheduler}: {exc}") from None
+        n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
+        chunk_size = sweep.chunk_size or default_chunk_size(n_runs, workers or n_workers)
+        previous = _stored_chunk_size(folder)
+        chunk_size = previous or chunk_size
+        chunks = [list(range(lo, min(lo + chunk_size, n_runs))) for lo in range(0, n_runs, chunk_size)]
+        done = folder.finished(len(chunks))
+        _write_info(sweep, folder, chunk_size, len(chunks), "running", scheduler, n_workers)
+        keep = str(folder.results_folder) if keep_results else None
+        if keep:
+            folder.results_folder.mkdir(exist_ok=True)
+        finished_runs = sum(len(chunks[k]) for k in done)
+        if progress:
+            progress(finished_runs, n_runs)
+        pending = {}
+        for k, members in enumerate(chunks):
+            if k in done:
+                continue
+            runs = [(r, sweep.runs[r]) for r in members]
+            future = client.submit(
+                run_chunk,
+                sweep.base_data,
+                runs,
+                keep,
+                key=f"shoal-sweep-{folder.fingerprint}-chunk-{k}",
+                retries=TASK_RETRIES,
+                pure=False,
+            )
+            pending[future] = k
+        computed = 0
+        for future in as_completed(list(pending)):
+            k = pending[future]
+            try:
+                rows = future.result()
+            except Exception as exc:  # the task's own failure after its retries
+                reason = f"chunk failed on the cluster: {type(exc).__name__}: {exc}"
+                rows = [_failed(r, reason) for r in chunks[k]]
+            folder.save_chunk(k, rows)
+            done[k] = rows
+            computed += 1
+            finished_runs += len(rows)
+            if progress:
+                progress(finished_runs, n_runs)
+        client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+    rows = [row for k in range(len(chunks)) for row in done[k]]
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    columns = ["run", *sweep.keys, "status", "failure", "conditions_met", "k21", "k22", *METRICS]
+    return Outcome(
+        rows=[{**sweep.runs[row["run"]], **row} for row in rows],
+        columns=columns,
+        skipped_chunks=len(chunks) - computed,
+        computed_chunks=computed,
+        wall_seconds=time.perf_counter() - start,
+        workers=n_workers,
+        counts=counts,
+    )
+
+
+def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str | None) -> None:
+    """Write runs.csv and the final sweep.json."""
+    folder.write_csv(outcome.rows, outcome.columns)
+    chunk_size = _stored_chunk_size(folder) or 1
+    _write_info(
+        sweep,
+        folder,
+        chunk_size,
+        math.ceil(len(sweep.runs) / chunk_size),
+        "complete",
+        scheduler,
+        outcome.workers,
+        extra={
+            "counts": outcome.counts,
+            "chunks_computed": outcome.computed_chunks,
+            "chunks_skipped": outcome.skipped_chunks,
+            "wall_seconds": round(outcome.wall_seconds, 3),
+        },
+    )
+
+
+def _write_info(
+    sweep: Sweep,
+    folder: SweepFolder,
+    chunk_size: int,
+    n_chunks: int,
+    state: str,
+    scheduler: str | None,
+    workers: int,
+    extra: dict[str, Any] | None = None,
+) -> None:
+    folder.write_json(
+        {
+            "shoal_version": __version__,
+            "state": state,
+            "base": sweep.base,
+            "mode": sweep.mode,
+            "samples": sweep.samples,
+            "seed": sweep.seed,
+            "keys": sweep.keys,
+            "runs": len(sweep.runs),
+            "chunk_size": chunk_size,
+            "chunks": n_chunks,
+            "scheduler": scheduler or "embedded local cluster",
+            "workers": workers,
+            "sweep": sweep.source,
+            **(extra or {}),
+        }
+    )
+
+
+def _stored_chunk_size(folder: SweepFolder) -> int | None:
+    """The chunk size an earlier (interrupted) run of this sweep used, so chunks line up."""
+    import json
+
+    info = folder.path / "sweep.json"
+    if not info.is_file():
+        return None
+    try:
+        data = json.loads(info.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if data.get("fingerprint") != folder.fingerprint:
+        return None
+    size = data.get("chunk_size")
+    return size if isinstance(size, int) and size > 0 else None
+
+
+def _failed(run_id: int, reason: str) -> dict[str, Any]:
+    row: dict[str, Any] = {"run": run_id, "status": "failed", "failure": reason}
+    row.update({"conditions_met": None, "k21": float("nan"), "k22": float("nan")})
+    row.update({name: float("nan") for name in METRICS})
+    return row

@@ -1,0 +1,271 @@
+"""One chunk of a sweep: build each run's scenario, simulate them in batches, one row each.
+
+:func:`run_chunk` is what a Dask task runs, and it is a plain function of plain values (the
+base scenario's TOML data and the runs' values), so a chunk gives the same rows in any
+process. Runs that share the topology's edges, the vehicle, the simulation settings and the
+formation's switching times are integrated together along the engine's batch axis, each
+with its own gains, edge weights, formation and initial state. A run that cannot be built,
+designed or integrated becomes a row with its status and failure, never an exception.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shoal._version import __version__
+from shoal.design import Design, design
+from shoal.errors import ScenarioError
+from shoal.formation.batch import as_formation
+from shoal.io import write_netcdf
+from shoal.metrics import run_metrics
+from shoal.scenario import Scenario, build_scenario
+from shoal.sim import SimulationResult, run
+from shoal.sim.result import assemble, formation_error
+from shoal.sweep.spec import apply_values
+from shoal.theory import formation_center
+from shoal.vehicles import DoubleIntegrator
+
+#: The metric columns of runs.csv, in order (see :func:`shoal.metrics.run_metrics`).
+METRICS = (
+    "final_error",
+    "settling_time_1pct",
+    "settling_time_1e-3",
+    "min_distance",
+    "peak_control",
+    "control_energy",
+    "saturation_time",
+)
+
+#: Built scenario sections, kept per process across chunks (bounded).
+_SECTIONS: dict[Any, Any] = {}
+_SECTION_LIMIT = 512
+
+
+def run_chunk(
+    base: dict[str, Any], runs: list[tuple[int, dict[str, Any]]], keep: str | None = None
+) -> list[dict[str, Any]]:
+    """Simulate the runs of one chunk and return one row per run, in run order.
+
+    Parameters
+    ----------
+    base : dict
+        The base scenario's parsed TOML.
+    runs : list of (run id, values)
+        Each run's dotted-key values.
+    keep : str, optional
+        A folder to write each run's NetCDF result into (``run-000042.nc``).
+
+    Returns
+    -------
+    list of dict
+        ``run``, ``status`` ("ok", "diverged", "invalid", "failed"), ``failure``,
+        ``conditions_met`` (Theorems 1-2 hold), ``k21``, ``k22`` and the metrics.
+    """
+    if len(_SECTIONS) > _SECTION_LIMIT:
+        _SECTIONS.clear()
+    rows: dict[int, dict[str, Any]] = {}
+    ready: list[tuple[int, Scenario, Design]] = []
+    designs: dict[Any, Design] = {}
+    for run_id, values in runs:
+        try:
+            sc = build_scenario(apply_values(base, values), cache=_SECTIONS)
+            cert = _design(sc, designs)
+        except ScenarioError as exc:
+            rows[run_id] = _row(run_id, "invalid", str(exc))
+            continue
+        if cert.K2 is None:
+            rows[run_id] = _row(run_id, "failed", "; ".join(cert.failures) or "no K2")
+            continue
+        ready.append((run_id, sc, cert))
+    for group in _batches(ready):
+        for run_id, row in _simulate_group(group, keep):
+            rows[run_id] = row
+    return [rows[run_id] for run_id, _ in runs]
+
+
+def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
+    """design() of the scenario, shared by runs that differ only in their initial states."""
+    gains = sc.gains
+    key = (
+        id(sc.topology),
+        id(sc.formation),
+        id(sc.vehicle),
+        tuple(gains.K1),
+        None if gains.K2 is None else tuple(gains.K2),
+        sc.simulation,
+    )
+    if key not in designs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            designs[key] = design(sc)
+    return designs[key]
+
+
+def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, Scenario, Design]]]:
+    """Group runs that can share one batched integration (same grid, edges and vehicle)."""
+    groups: dict[Any, list[tuple[int, Scenario, Design]]] = defaultdict(list)
+    for item in ready:
+        _, sc, _ = item
+        receivers, senders, _ = sc.topology.edges
+        settings = sc.simulation
+        switching = sc.formation.breakpoints(0.0, settings.duration)
+        key = (
+            sc.n_agents,
+            sc.dimension,
+            receivers.tobytes(),
+            senders.tobytes(),
+            id(sc.vehicle),
+            settings,
+            np.round(switching, 9).tobytes(),
+        )
+        groups[key].append(item)
+    return list(groups.values())
+
+
+def _simulate_group(
+    group: list[tuple[int, Scenario, Design]], keep: str | None
+) -> list[tuple[int, dict[str, Any]]]:
+    """Integrate one group as a batch; a generic-path batch that diverges is split up."""
+    first = group[0][1]
+    settings = first.simulation
+    topologies = {id(sc.topology) for _, sc, _ in group}
+    weights = None
+    if len(topologies) > 1:
+        weights = np.stack([sc.topology.edges[2] for _, sc, _ in group])
+    try:
+        result = run(
+            first.topology,
+            as_formation([sc.formation for _, sc, _ in group]),
+            np.stack([cert.K1 for _, _, cert in group]),
+            np.stack([cert.K2 for _, _, cert in group]),
+            np.stack([sc.initial_position for _, sc, _ in group]),
+            np.stack([sc.initial_velocity for _, sc, _ in group]),
+            settings.duration,
+            settings.dt,
+            settings.output_dt,
+            settings.integrator,
+            vehicle=first.vehicle,
+            weights=weights,
+        )
+    except (ValueError, FloatingPointError) as exc:
+        if len(group) > 1:
+            return [item for one in group for item in _simulate_group([one], keep)]
+        return [(group[0][0], _row(group[0][0], "failed", f"integration failed: {exc}"))]
+    if result.partial and result.diverged_time is None and len(group) > 1:
+        # the generic path stops the whole batch at the first divergence: run each alone
+        return [item for one in group for item in _simulate_group([one], keep)]
+    return _rows(group, result, keep)
+
+
+def _rows(
+    group: list[tuple[int, Scenario, Design]], result: SimulationResult, keep: str | None
+) -> list[tuple[int, dict[str, Any]]]:
+    t = result.times
+    runs = len(group)
+    centre_x = np.empty((t.size, runs, result.position.shape[-1]))
+    centre_v = np.empty_like(centre_x)
+    # the centre is linear in theta(0): one Lemma-5 call per formation, K1 and u1~
+    by_centre: dict[Any, list[int]] = defaultdict(list)
+    for b, (_, sc, cert) in enumerate(group):
+        by_centre[(id(sc.formation), tuple(cert.K1), id(sc.topology))].append(b)
+    for members in by_centre.values():
+        _, sc, cert = group[members[0]]
+        x0 = np.stack([group[b][1].initial_position for b in members])
+        v0 = np.stack([group[b][1].initial_velocity for b in members])
+        cx, cv = formation_center(t, x0, v0, sc.formation, cert.K1, cert.left_vector)
+        centre_x[:, members], centre_v[:, members] = cx, cv
+    forms = as_formation([sc.formation for _, sc, _ in group])
+    f = forms.evaluate(t)
+    fx = f.position if f.position.ndim == 4 else f.position[:, None]
+    fv = f.velocity if f.velocity.ndim == 4 else f.velocity[:, None]
+    error = formation_error(
+        result.position - fx - centre_x[:, :, None, :],
+        result.velocity - fv - centre_v[:, :, None, :],
+    )
+    saturated = None
+    limits = getattr(group[0][1].vehicle, "limits", None)
+    if "saturated" in result.extra and limits is not None:
+        saturated = result.extra["saturated"][1].astype(bool)
+    metrics = run_metrics(t, error, result.position, result.control, saturated, result.output_dt)
+    out = []
+    diverged = result.diverged_time
+    for b, (run_id, sc, cert) in enumerate(group):
+        status, failure = "ok", ""
+        if diverged is not None and np.isfinite(diverged[b]):
+            status = "diverged"
+            failure = f"state diverged (non-finite or above 1e12) by t = {diverged[b]:.6g} s"
+        elif result.partial:
+            status, failure = "diverged", result.reason
+        row = _row(run_id, status, failure, cert)
+        for name, values in metrics.items():
+            row[name] = float(values[b]) if status == "ok" else float("nan")
+        if status != "ok":
+            row["peak_control"] = float(np.nanmax(np.linalg.norm(result.control[:, b], axis=-1)))
+        out.append((run_id, row))
+        if keep is not None:
+            _keep(keep, run_id, sc, cert, _member(result, b, diverged))
+    return out
+
+
+def _member(result: SimulationResult, b: int, diverged: np.ndarray | None) -> SimulationResult:
+    """Run b of a batched result as a result of its own (cut at its divergence)."""
+    n = result.times.size
+    reason = result.reason
+    if diverged is not None and np.isfinite(diverged[b]):
+        n = int(np.searchsorted(result.times, diverged[b]))
+        reason = f"state diverged (non-finite or above 1e12) by t = {diverged[b]:.6g} s"
+    extra = {
+        name: (dims, values[:n, b], meta) for name, (dims, values, meta) in result.extra.items()
+    }
+    return SimulationResult(
+        times=result.times[:n],
+        position=result.position[:n, b],
+        velocity=result.velocity[:n, b],
+        control=result.control[:n, b],
+        states=tuple(s[:n, b] for s in result.states),
+        partial=result.partial or n < result.times.size,
+        reason=reason if n < result.times.size or result.partial else "",
+        integrator=result.integrator,
+        dt=result.dt,
+        output_dt=result.output_dt,
+        duration=result.duration,
+        extra=extra,
+    )
+
+
+def _keep(folder: str, run_id: int, sc: Scenario, cert: Design, result: SimulationResult) -> None:
+    ds = assemble(
+        result,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        cert.left_vector,
+        sc.initial_position,
+        sc.initial_velocity,
+        attrs={
+            "title": f"shoal sweep run {run_id} of {sc.name}",
+            "scenario_name": sc.name,
+            "sweep_run": run_id,
+            "shoal_version": __version__,
+            "vehicle": "double-integrator"
+            if isinstance(sc.vehicle, DoubleIntegrator)
+            else "auv3dof",
+        },
+    )
+    write_netcdf(ds, Path(folder) / f"run-{run_id:06d}.nc")
+
+
+def _row(run_id: int, status: str, failure: str, cert: Design | None = None) -> dict[str, Any]:
+    row: dict[str, Any] = {"run": run_id, "status": status, "failure": failure}
+    row["conditions_met"] = None if cert is None else bool(cert.ok)
+    k2 = None if cert is None else cert.K2
+    row["k21"] = float("nan") if k2 is None else float(k2[0])
+    row["k22"] = float("nan") if k2 is None else float(k2[1])
+    for name in METRICS:
+        row.setdefault(name, float("nan"))
+    return row

@@ -1,0 +1,364 @@
+"""SWEEP.toml: a base scenario, the dotted keys to vary and how, checked before any work.
+
+::
+
+    base = "paper-sim1"          # a scenario path (relative to this file) or a packaged name
+    mode = "random"              # "grid" (every combination) or "random"
+    samples = 1000               # random mode
+    seed = 7
+    [vary]
+    "initial.random.seed" = { range = [0, 1000] }          # integers 0..999
+    "gains.K1" = [[-2.0, -1.2], [-1.0, -1.0]]              # a list of values
+    "environment.current.speed" = { uniform = [0.0, 0.5] } # random mode only
+
+Each entry of ``[vary]`` is a list of values, or a table with one of ``range = [start,
+stop]`` or ``[start, stop, step]`` (integers, stop excluded), ``linspace = [start, stop,
+count]``, ``uniform = [low, high]`` or ``normal = [mean, std]`` (the last two draw, so they
+need random mode). In grid mode the runs are every combination; in random mode each run
+draws every key independently (a list or a range uniformly), seeded.
+
+A key that sets ``initial.random.*`` replaces the base's explicit initial states with seeded
+random ones (and a key under ``initial.position`` or ``initial.velocity`` drops
+``initial.random``), so a sweep over seeds works on a base with explicit states.
+
+Nothing in the file is executed: it is TOML, and every value is checked by building the
+scenario it makes.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from shoal._version import __version__
+from shoal.errors import ScenarioError
+from shoal.scenario import ScenarioSpec, build_scenario, packaged_names, packaged_text
+
+#: More runs than this in one sweep are refused (grid products grow fast).
+MAX_RUNS = 1_000_000
+#: At most this many distinct values of one key are each checked by building a scenario.
+MAX_PROBES = 200
+
+
+class _SweepFile(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    base: str
+    mode: Literal["grid", "random"] = "grid"
+    samples: int | None = None
+    seed: int = 0
+    chunk_size: int | None = Field(default=None, ge=1)
+    vary: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """How one dotted key varies: ``kind`` is "values", "uniform" or "normal"."""
+
+    key: str
+    kind: str
+    values: tuple[Any, ...] = ()
+    low: float = 0.0
+    high: float = 0.0
+
+    def probes(self) -> list[Any]:
+        """The values checked before any work: every listed value (up to a limit) or the ends."""
+        if self.kind == "values":
+            if len(self.values) <= MAX_PROBES:
+                return list(self.values)
+            return [self.values[0], self.values[-1]]
+        if self.kind == "uniform":
+            return [self.low, self.high]
+        return [self.low]  # normal: the mean
+
+    def draw(self, rng: np.random.Generator, count: int) -> list[Any]:
+        """``count`` random values."""
+        if self.kind == "values":
+            picks = rng.integers(0, len(self.values), size=count)
+            return [self.values[k] for k in picks]
+        if self.kind == "uniform":
+            return [float(v) for v in rng.uniform(self.low, self.high, size=count)]
+        return [float(v) for v in rng.normal(self.low, self.high, size=count)]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A checked sweep: the base scenario, the axes and every run's values.
+
+    Attributes
+    ----------
+    base : str
+        As written in the file.
+    base_data : dict
+        The base scenario's parsed TOML.
+    base_text : str
+    mode : str
+    samples : int or None
+    seed : int
+    chunk_size : int or None
+    axes : tuple of Axis
+    runs : list of dict
+        Run k's values, dotted key to value.
+    source : str
+        The sweep file's text.
+    """
+
+    base: str
+    base_data: dict[str, Any]
+    base_text: str
+    mode: str
+    samples: int | None
+    seed: int
+    chunk_size: int | None
+    axes: tuple[Axis, ...]
+    runs: list[dict[str, Any]]
+    source: str
+
+    @property
+    def keys(self) -> list[str]:
+        """The varied dotted keys, in file order."""
+        return [a.key for a in self.axes]
+
+    @property
+    def fingerprint(self) -> str:
+        """Identifies the sweep (its file, its base scenario and the shoal version)."""
+        digest = hashlib.sha256()
+        for part in (self.source, self.base_text, __version__):
+            digest.update(part.encode("utf-8"))
+            digest.update(b"\0")
+        return digest.hexdigest()[:16]
+
+    def scenario_data(self, run: int) -> dict[str, Any]:
+        """Run ``run``'s scenario as parsed TOML."""
+        return apply_values(self.base_data, self.runs[run])
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every problem is a ScenarioError naming its key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(path), f"cannot read the sweep file: {exc}") from None
+    return parse_sweep(text, origin=str(path), folder=path.parent)
+
+
+def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None) -> Sweep:
+    r"""Check sweep TOML text; see :func:`load_sweep` and the module docstring.
+
+    Examples
+    --------
+    >>> s = parse_sweep('base = "paper-sim1"\\n[vary]\\n"gains.K1" = [[-2.0, -1.2], [-1.0, -1.0]]')
+    >>> len(s.runs), s.runs[1]
+    (2, {'gains.K1': [-1.0, -1.0]})
+    """
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(origin, f"invalid TOML: {exc}") from None
+    try:
+        spec = _SweepFile.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"])
+        what = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].lower()
+        raise ScenarioError(where, what) from None
+    base_text = _base_text(spec.base, folder)
+    base_data = tomllib.loads(base_text)
+    build_scenario(copy.deepcopy(base_data))  # the base itself must be valid
+    if not spec.vary:
+        raise ScenarioError("vary", "no keys to vary")
+    axes = tuple(_axis(key, value, spec.mode) for key, value in spec.vary.items())
+    for axis in axes:
+        _check_key(axis.key, base_data)
+    runs = _runs(spec, axes)
+    sweep = Sweep(
+        spec.base, base_data, base_text, spec.mode, spec.samples, spec.seed,
+        spec.chunk_size, axes, runs, text,
+    )  # fmt: skip
+    _check_values(sweep)
+    return sweep
+
+
+def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """The base scenario's TOML with each dotted key set to its value (base untouched)."""
+    data = copy.deepcopy(base)
+    for key, value in values.items():
+        parts = key.split(".")
+        if parts[0] == "initial" and len(parts) > 1:
+            section = data.setdefault("initial", {})
+            if parts[1] == "random":
+                section.pop("position", None)
+                section.pop("velocity", None)
+            elif parts[1] in ("position", "velocity"):
+                section.pop("random", None)
+        node = data
+        for part in parts[:-1]:
+            child = node.get(part)
+            if not isinstance(child, dict):
+                child = {}
+                node[part] = child
+            node = child
+        node[parts[-1]] = copy.deepcopy(value)
+    return data
+
+
+# ---------------------------------------------------------------------------- checks
+def _base_text(base: str, folder: Path | None) -> str:
+    candidate = Path(base) if folder is None or Path(base).is_absolute() else folder / base
+    if candidate.is_file():
+        try:
+            return candidate.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError("base", f"cannot read {candidate}: {exc}") from None
+    if base in packaged_names():
+        return packaged_text(base)
+    raise ScenarioError(
+        "base",
+        f"no scenario file {candidate} and no packaged scenario {base!r} "
+        f"(packaged: {', '.join(packaged_names())})",
+    )
+
+
+def _axis(key: str, spec: Any, mode: str) -> Axis:
+    where = f"vary.{key}"
+    if isinstance(spec, list):
+        if not spec:
+            raise ScenarioError(where, "empty list of values")
+        return Axis(key, "values", tuple(spec))
+    if not isinstance(spec, dict) or len(spec) != 1:
+        raise ScenarioError(
+            where,
+            "expected a list of values or one of { range = [...] }, { linspace = [...] }, "
+            "{ uniform = [low, high] }, { normal = [mean, std] }",
+        )
+    (kind, args), = spec.items()
+    if not isinstance(args, list) or not all(
+        isinstance(a, int | float) and not isinstance(a, bool) for a in args
+    ):
+        raise ScenarioError(where, f"{kind} takes a list of numbers, got {args!r}")
+    if kind == "range":
+        if len(args) not in (2, 3) or not all(isinstance(a, int) for a in args):
+            raise ScenarioError(where, "range takes [start, stop] or [start, stop, step] integers")
+        if len(args) == 3 and args[2] == 0:
+            raise ScenarioError(where, "range step must not be 0")
+        values = range(*args)
+        if len(values) == 0:
+            raise ScenarioError(where, f"empty range {args} (stop is excluded)")
+        return Axis(key, "values", tuple(values))
+    if kind == "linspace":
+        if len(args) != 3 or not isinstance(args[2], int) or args[2] < 1:
+            raise ScenarioError(where, "linspace takes [start, stop, count] with count >= 1")
+        return Axis(key, "values", tuple(float(v) for v in np.linspace(*args[:2], args[2])))
+    if kind in ("uniform", "normal"):
+        if len(args) != 2 or not all(math.isfinite(a) for a in args):
+            raise ScenarioError(where, f"{kind} takes two finite numbers")
+        if kind == "uniform" and not args[0] < args[1]:
+            raise ScenarioError(where, f"empty range: uniform needs low < high, got {args}")
+        if kind == "normal" and args[1] < 0:
+            raise ScenarioError(where, f"normal needs std >= 0, got {args[1]}")
+        if mode != "random":
+            raise ScenarioError(where, f'{kind} draws values, so it needs mode = "random"')
+        return Axis(key, kind, (), float(args[0]), float(args[1]))
+    raise ScenarioError(where, f"unknown kind {kind!r} (range, linspace, uniform, normal)")
+
+
+def _check_key(key: str, base: dict[str, Any]) -> None:
+    """A dotted key must name a field of the scenario schema (or an existing parameter)."""
+    where = f"vary.{key}"
+    model: Any = ScenarioSpec
+    data: Any = base
+    parts = key.split(".")
+    for k, part in enumerate(parts):
+        if model is dict:
+            # free-form tables (formation.parameters): only names the base already has
+            if not isinstance(data, dict) or part not in data:
+                known = ", ".join(sorted(data)) if isinstance(data, dict) else "none"
+                raise ScenarioError(
+                    where, f"unknown key: {'.'.join(parts[: k + 1])!r} (known: {known})"
+                )
+            model = None
+        elif model is None or part not in model.model_fields:
+            known = ", ".join(model.model_fields) if model not in (None, dict) else "none"
+            raise ScenarioError(
+                where, f"unknown key: {'.'.join(parts[: k + 1])!r} (known here: {known})"
+            )
+        else:
+            model = _inner_model(model.model_fields[part].annotation)
+        data = data.get(part) if isinstance(data, dict) else None
+
+
+def _inner_model(annotation: Any) -> Any:
+    """The model (or dict, for free-form tables) a field's annotation leads into, else None."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    origin = typing.get_origin(annotation)
+    if origin is dict:
+        return dict
+    if origin in (typing.Union, types.UnionType):
+        found = [_inner_model(a) for a in typing.get_args(annotation)]
+        for candidate in found:
+            if candidate is not None:
+                return candidate
+    return None
+
+
+def _runs(spec: _SweepFile, axes: tuple[Axis, ...]) -> list[dict[str, Any]]:
+    if spec.mode == "grid":
+        if spec.samples is not None:
+            raise ScenarioError("samples", 'applies to mode = "random" only')
+        count = math.prod(len(a.values) for a in axes)
+        if count > MAX_RUNS:
+            raise ScenarioError("vary", f"the grid has {count} runs, more than {MAX_RUNS}")
+        keys = [a.key for a in axes]
+        return [dict(zip(keys, combo, strict=True)) for combo in
+                itertools.product(*(a.values for a in axes))]  # fmt: skip
+    if spec.samples is None:
+        raise ScenarioError("samples", 'required for mode = "random"')
+    if spec.samples <= 0:
+        raise ScenarioError("samples", f"must be > 0, got {spec.samples}")
+    if spec.samples > MAX_RUNS:
+        raise ScenarioError("samples", f"more than {MAX_RUNS} runs")
+    rng = np.random.default_rng(spec.seed)
+    columns = {a.key: a.draw(rng, spec.samples) for a in axes}
+    return [{k: _plain(columns[k][r]) for k in columns} for r in range(spec.samples)]
+
+
+def _plain(value: Any) -> Any:
+    """Numpy scalars to Python numbers (for TOML-shaped data, JSON and CSV)."""
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
+
+
+def _check_values(sweep: Sweep) -> None:
+    """Build the scenario of every probe value of every key, and of the first run."""
+    cache: dict[Any, Any] = {}
+    for axis in sweep.axes:
+        for value in axis.probes():
+            try:
+                build_scenario(apply_values(sweep.base_data, {axis.key: value}), cache=cache)
+            except ScenarioError as exc:
+                raise ScenarioError(
+                    f"vary.{axis.key}",
+                    f"value {json.dumps(value)} makes the scenario invalid: {exc}",
+                ) from None
+    try:
+        build_scenario(sweep.scenario_data(0), cache=cache)
+    except ScenarioError as exc:
+        raise ScenarioError(
+            "vary", f"run 0's values {json.dumps(sweep.runs[0])} make an invalid scenario: {exc}"
+        ) from None

@@ -1,0 +1,146 @@
+"""A sweep's folder: finished chunks persisted as they complete, then runs.csv and sweep.json.
+
+Layout of ``DIR``::
+
+    sweep.json            the sweep, the shoal version, counts, state ("running", "complete")
+    runs.csv              one row per run, in run order (written when every chunk is done)
+    chunks/chunk-000012.json   the rows of one finished chunk (atomic, written on arrival)
+    runs/run-000042.nc    per-run results (--keep-results only)
+    figures/*.png         metric distributions and metric against each varied key
+
+A chunk file carries the sweep's fingerprint, so a re-run of the same command skips the
+chunks already done and a different sweep never mixes its rows in.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import json
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from shoal.errors import ScenarioError
+from shoal.io import atomic_write
+
+#: What a sweep writes into its folder (and --restart removes); nothing else is touched.
+OWNED = ("sweep.json", "runs.csv", "chunks", "runs", "figures")
+
+
+@dataclass(frozen=True)
+class SweepFolder:
+    """The output folder of one sweep (identified by its fingerprint)."""
+
+    path: Path
+    fingerprint: str
+
+    @property
+    def chunk_folder(self) -> Path:
+        """Where finished chunks are persisted."""
+        return self.path / "chunks"
+
+    @property
+    def results_folder(self) -> Path:
+        """Where --keep-results writes per-run NetCDF files."""
+        return self.path / "runs"
+
+    def chunk_path(self, chunk: int) -> Path:
+        """The file of chunk ``chunk``."""
+        return self.chunk_folder / f"chunk-{chunk:06d}.json"
+
+    def finished(self, n_chunks: int) -> dict[int, list[dict[str, Any]]]:
+        """Rows of the chunks already done by this sweep (other files are ignored)."""
+        done: dict[int, list[dict[str, Any]]] = {}
+        if not self.chunk_folder.is_dir():
+            return done
+        for k in range(n_chunks):
+            path = self.chunk_path(k)
+            if not path.is_file():
+                continue
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue  # unreadable: the chunk runs again
+            if data.get("fingerprint") == self.fingerprint and data.get("chunk") == k:
+                done[k] = data["rows"]
+        return done
+
+    def save_chunk(self, chunk: int, rows: list[dict[str, Any]]) -> None:
+        """Persist one finished chunk atomically."""
+        text = json.dumps(
+            {"fingerprint": self.fingerprint, "chunk": chunk, "rows": rows}, default=_plain
+        )
+        atomic_write(self.chunk_path(chunk), lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+    def write_json(self, data: dict[str, Any]) -> None:
+        """sweep.json, atomically."""
+        text = json.dumps({"fingerprint": self.fingerprint, **data}, indent=2, default=_plain)
+        atomic_write(self.path / "sweep.json", lambda tmp: tmp.write_text(text + "\n"))
+
+    def write_csv(self, rows: list[dict[str, Any]], columns: list[str]) -> Path:
+        """runs.csv, atomically: one row per run, lists as JSON, NaN as empty."""
+        buffer = _io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _cell(row.get(k)) for k in columns})
+        text = buffer.getvalue()
+        return atomic_write(
+            self.path / "runs.csv", lambda tmp: tmp.write_text(text, encoding="utf-8")
+        )
+
+
+def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) -> SweepFolder:
+    """Prepare ``path`` for the sweep: resume it, restart it, or refuse a foreign folder.
+
+    A folder that holds this sweep is resumed (``restart`` discards its chunks first). A
+    folder that holds another sweep, or anything else, is refused unless ``force``
+    (which discards what a sweep would own and leaves other files alone).
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ScenarioError("-o", f"{folder} exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    info = folder / "sweep.json"
+    previous = None
+    if info.is_file():
+        try:
+            previous = json.loads(info.read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError):
+            previous = "unreadable"
+    if previous is not None and previous != fingerprint and not (force or restart):
+        raise ScenarioError(
+            "-o",
+            f"{folder} holds a different sweep (its file, base scenario or shoal version "
+            "changed); use --restart to discard it, or another folder",
+        )
+    if previous is None and any(folder.iterdir()) and not force:
+        raise ScenarioError("-o", f"{folder} is not empty (use --force to write into it)")
+    if restart or force or (previous is not None and previous != fingerprint):
+        for name in OWNED:
+            target = folder / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+    return SweepFolder(folder, fingerprint)
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float) and math.isnan(value):
+        return ""
+    if isinstance(value, list | tuple | dict):
+        return json.dumps(value)
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """JSON for numpy scalars."""
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
