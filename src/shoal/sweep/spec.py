@@ -345,12 +345,15 @@ def _plain(value: Any) -> Any:
 
 
 def _check_values(sweep: Sweep) -> None:
-    """Build the scenario of every probe value of every key, and of the first run."""
+    """Build the scenario of the first run, and of it with each probe value of each key."""
     cache: dict[Any, Any] = {}
+    first = sweep.runs[0]
     for axis in sweep.axes:
         for value in axis.probes():
             try:
-                build_scenario(apply_values(sweep.base_data, {axis.key: value}), cache=cache)
+                build_scenario(
+                    apply_values(sweep.base_data, {**first, axis.key: value}), cache=cache
+                )
             except ScenarioError as exc:
                 raise ScenarioError(
                     f"vary.{axis.key}",
