@@ -30,9 +30,7 @@ DASK = str(BIN / "dask")
 
 
 def _shoal(*args, timeout=300):
-    return subprocess.run(
-        [SHOAL, *map(str, args)], capture_output=True, text=True, timeout=timeout
-    )
+    return subprocess.run([SHOAL, *map(str, args)], capture_output=True, text=True, timeout=timeout)
 
 
 def _rows(folder):
@@ -201,39 +199,60 @@ def _wait_for_chunks(folder, count, proc, timeout=240):
 
 
 def test_an_interrupted_sweep_resumes_without_repeating_finished_chunks(tmp_path):
-    path = _sweep_file(tmp_path, _long_base(tmp_path).name, samples=16, chunk=2)
+    path = _sweep_file(tmp_path, _long_base(tmp_path).name, samples=12, chunk=1)
     out = tmp_path / "out"
     cmd = [SHOAL, "sweep", str(path), "-o", str(out), "--workers", "1"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # a shell's background job inherits SIGINT ignored; a user's Ctrl-C is not
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     files = _wait_for_chunks(out, 3, proc)
     proc.send_signal(signal.SIGINT)  # Ctrl-C
     proc.communicate(timeout=120)
     assert proc.returncode != 0
     before = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in (out / "chunks").glob("*")}
-    assert 3 <= len(before) < 8 and len(files) >= 3
+    assert 3 <= len(before) < 12 and len(files) >= 3
     assert not (out / "runs.csv").exists()
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
-    done, computed = len(before), 8 - len(before)
+    done, computed = len(before), 12 - len(before)
     assert f"{done} chunks were already done, {computed} computed" in resumed.stdout
     for name, (mtime, content) in before.items():
         f = out / "chunks" / name
         assert f.stat().st_mtime_ns == mtime and f.read_bytes() == content, name
     rows = _rows(out)
-    assert [int(r["run"]) for r in rows] == list(range(16))
+    assert [int(r["run"]) for r in rows] == list(range(12))
     assert all(r["status"] == "ok" for r in rows)
 
 
 def test_a_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path):
     scheduler_file = tmp_path / "scheduler.json"
-    common = {"cwd": tmp_path, "start_new_session": True, "stdout": subprocess.DEVNULL,
-              "stderr": subprocess.DEVNULL}  # fmt: skip
+    common = {
+        "cwd": tmp_path,
+        "start_new_session": True,
+        "stdout": subprocess.DEVNULL,
+        "stderr": subprocess.DEVNULL,
+    }
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     scheduler = subprocess.Popen(
-        [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-         "--scheduler-file", str(scheduler_file)],
-        env=env, **common,
-    )  # fmt: skip
+        [
+            DASK,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+        ],
+        env=env,
+        **common,
+    )
     workers = []
     try:
         deadline = time.monotonic() + 60
@@ -244,22 +263,34 @@ def test_a_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path):
         for _ in range(2):
             workers.append(
                 subprocess.Popen(
-                    [DASK, "worker", address, "--nthreads", "1", "--no-dashboard",
-                     "--host", "127.0.0.1", "--no-nanny"],
-                    env=env, **common,
-                )  # fmt: skip
+                    [
+                        DASK,
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-nanny",
+                    ],
+                    env=env,
+                    **common,
+                )
             )
         path = _sweep_file(tmp_path, _long_base(tmp_path).name, samples=24, chunk=2)
         out = tmp_path / "out"
         proc = subprocess.Popen(
             [SHOAL, "sweep", str(path), "-o", str(out), "--scheduler", address],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         files = _wait_for_chunks(out, 2, proc)
         os.killpg(workers[0].pid, signal.SIGKILL)  # mid-sweep: its chunk in flight is lost
         workers[0].wait(timeout=30)
         assert len(files) < 12
-        stdout, stderr = proc.communicate(timeout=400)
+        _, stderr = proc.communicate(timeout=400)
         assert proc.returncode == 0, stderr
         rows = _rows(out)
         assert [int(r["run"]) for r in rows] == list(range(24))  # exactly one row per run

@@ -364,7 +364,9 @@ def sweep_figures(
         if not finite.any():
             continue
         fig, ax = plt.subplots(figsize=(5.5, 3.8), layout="constrained")
-        ax.hist(values[finite], bins=min(40, max(5, int(np.sqrt(finite.sum())))), color=OKABE_ITO[0])
+        ax.hist(
+            values[finite], bins=min(40, max(5, int(np.sqrt(finite.sum())))), color=OKABE_ITO[0]
+        )
         ax.set_xlabel(metric)
         ax.set_ylabel("runs")
         ax.set_title(f"{metric}: {finite.sum()} of {len(rows)} runs")

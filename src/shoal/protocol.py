@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from shoal.graph import Topology
 
@@ -59,11 +59,50 @@ class EdgeList:
         return state[..., self.senders, :]
 
 
-@njit(cache=True, nogil=True)
-def protocol_kernel(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
-    """The commanded acceleration u_i of paper Eq. 14 for every run and agent, into ``out``.
+@njit(cache=True, nogil=True, inline="always")
+def protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
+    """u_i of paper Eq. 14 for agent i of run b (every axis), into ``out[b, i]``.
 
-    u = K1 (theta_i - m_i) + K2 sum_j w_ij (held_j - (theta_i - m_i)) + m_iv'.
+    u_i = K1 (theta_i - m_i) + K2 sum_j w_ij (held_ij - (theta_i - m_i)) + m_iv'
+
+    This is the one implementation of the protocol; :func:`protocol_kernel` and the fused
+    RK4 loop call it for every agent. See :func:`protocol_kernel` for the arguments.
+    """
+    n_axes = ex.shape[2]
+    bw = b if weights.shape[0] > 1 else 0
+    bk = b if k1.shape[0] > 1 else 0
+    bm = b if ma.shape[0] > 1 else 0
+    k11, k12, k21, k22 = k1[bk, 0], k1[bk, 1], k2[bk, 0], k2[bk, 1]
+    lo, hi = indptr[i], indptr[i + 1]
+    if n_axes == 2:
+        # the planar case, written out: one pass over the edges for both axes (2x faster)
+        ex0, ev0, ex1, ev1 = ex[b, i, 0], ev[b, i, 0], ex[b, i, 1], ev[b, i, 1]
+        cx0 = cv0 = cx1 = cv1 = 0.0
+        for e in range(lo, hi):
+            j = held_index[e]
+            w = weights[bw, e]
+            cx0 += w * (hx[b, j, 0] - ex0)
+            cv0 += w * (hv[b, j, 0] - ev0)
+            cx1 += w * (hx[b, j, 1] - ex1)
+            cv1 += w * (hv[b, j, 1] - ev1)
+        out[b, i, 0] = k11 * ex0 + k12 * ev0 + k21 * cx0 + k22 * cv0 + ma[bm, i, 0]
+        out[b, i, 1] = k11 * ex1 + k12 * ev1 + k21 * cx1 + k22 * cv1 + ma[bm, i, 1]
+        return
+    for a in range(n_axes):
+        exi = ex[b, i, a]
+        evi = ev[b, i, a]
+        cx = 0.0
+        cv = 0.0
+        for e in range(lo, hi):
+            j = held_index[e]
+            w = weights[bw, e]
+            cx += w * (hx[b, j, a] - exi)
+            cv += w * (hv[b, j, a] - evi)
+        out[b, i, a] = k11 * exi + k12 * evi + k21 * cx + k22 * cv + ma[bm, i, a]
+
+
+def _protocol_rows(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
+    """The commanded acceleration u_i of paper Eq. 14 for every run and agent, into ``out``.
 
     Parameters
     ----------
@@ -84,26 +123,16 @@ def protocol_kernel(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out
     out : (B, N, A)
         Receives u.
     """
-    n_batch, n_agents, n_axes = ex.shape
+    n_batch, n_agents = ex.shape[0], ex.shape[1]
     for b in range(n_batch):
-        bw = b if weights.shape[0] > 1 else 0
-        bk = b if k1.shape[0] > 1 else 0
-        bm = b if ma.shape[0] > 1 else 0
-        k11, k12 = k1[bk, 0], k1[bk, 1]
-        k21, k22 = k2[bk, 0], k2[bk, 1]
-        for i in range(n_agents):
-            lo, hi = indptr[i], indptr[i + 1]
-            for a in range(n_axes):
-                exi = ex[b, i, a]
-                evi = ev[b, i, a]
-                cx = 0.0
-                cv = 0.0
-                for e in range(lo, hi):
-                    j = held_index[e]
-                    w = weights[bw, e]
-                    cx += w * (hx[b, j, a] - exi)
-                    cv += w * (hv[b, j, a] - evi)
-                out[b, i, a] = k11 * exi + k12 * evi + k21 * cx + k22 * cv + ma[bm, i, a]
+        for i in prange(n_agents):
+            protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out)
+
+
+#: Eq. 14 for a fleet, one thread (``prange`` runs as ``range``).
+protocol_kernel = njit(cache=True, nogil=True)(_protocol_rows)
+#: The same source with the agents spread over the cores (worth it for large fleets).
+protocol_kernel_parallel = njit(cache=True, nogil=True, parallel=True)(_protocol_rows)
 
 
 def formation_control(

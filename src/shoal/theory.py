@@ -21,6 +21,7 @@ import scipy.linalg as sla
 import sympy
 
 from shoal.errors import InternalConsistencyError, ScenarioError
+from shoal.formation.batch import weighted_sums
 from shoal.formation.core import ExpressionFormation, Formation, position_derivative
 from shoal.graph import Topology
 
@@ -511,9 +512,8 @@ def formation_center(
         half = 0.5 * (hi - lo)
         mid = 0.5 * (hi + lo)
         s = mid[:, None] + half[:, None] * nodes[None, :]
-        state = formation.evaluate(s.ravel(), np.repeat(mid, CENTER_GAUSS_NODES))
-        weighted = state.acceleration - k11 * state.position - k12 * state.velocity
-        forcing = np.einsum("j,qjk->qk", u, weighted).reshape(lo.size, CENTER_GAUSS_NODES, n_axes)
+        ux, uv, ua = weighted_sums(formation, u, s.ravel(), np.repeat(mid, CENTER_GAUSS_NODES))
+        forcing = (ua - k11 * ux - k12 * uv).reshape(lo.size, CENTER_GAUSS_NODES, n_axes)
         # e^{A (b - s)} B2 at every node: the second column of the matrix exponential
         kernel = sla.expm(A[None, :, :] * (hi[:, None] - s).ravel()[:, None, None])[:, :, 1]
         kernel = kernel.reshape(lo.size, CENTER_GAUSS_NODES, 2)
@@ -525,8 +525,8 @@ def formation_center(
             y[k + 1] = y[k] @ steps[k].T + increments[k]
     index = np.searchsorted(grid, t)
     index = np.minimum(index, grid.size - 1)
-    mean_state = formation.evaluate(t)
+    mean_x, mean_v, _ = weighted_sums(formation, u, t)
     shape = (t.size, *(1,) * len(batch), n_axes)
-    cx = y[index, ..., 0] - np.einsum("j,tjk->tk", u, mean_state.position).reshape(shape)
-    cv = y[index, ..., 1] - np.einsum("j,tjk->tk", u, mean_state.velocity).reshape(shape)
+    cx = y[index, ..., 0] - mean_x.reshape(shape)
+    cv = y[index, ..., 1] - mean_v.reshape(shape)
     return cx, cv

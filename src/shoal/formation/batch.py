@@ -146,3 +146,37 @@ def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
 _EMPTY_TABLE = np.zeros((0, 3, 1, 0, 0, 3))
 _EMPTY_COEFFICIENTS = np.zeros((1, 0, 0, 3, 0))
 _EMPTY_BASIS = np.zeros((0, 3, 1, 0))
+
+
+#: Floats of formation values evaluated at once by :func:`weighted_sums` (about 32 MB).
+SUM_BUDGET = 4_000_000
+
+
+def weighted_sums(
+    formation: Formation, weights: np.ndarray, t: np.ndarray, reference: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """sum_i w_i m_ix, sum_i w_i m_iv and sum_i w_i m_iv' at times ``t``, each (T, axis).
+
+    From the separable form when there is one (O(basis) per time, whatever the fleet
+    size), else by direct evaluation in blocks of times that bound the memory.
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(weights, dtype=float)
+    sep = separable_form(formation)
+    if sep is not None:
+        # (axis, component, q) coefficients of the weighted sum, times the basis
+        summed = np.einsum("i,iacq->acq", w, sep.coefficients)
+        values = np.einsum("acq,tq->tca", summed, sep.basis(t))
+        return values[:, 0], values[:, 1], values[:, 2]
+    block = max(1, SUM_BUDGET // (3 * formation.n_agents * formation.dimension))
+    parts = []
+    for lo in range(0, t.size, block):
+        ref = None if reference is None else reference[lo : lo + block]
+        f = formation.evaluate(t[lo : lo + block], ref)
+        parts.append(
+            np.stack(
+                [np.einsum("j,tjk->tk", w, v) for v in (f.position, f.velocity, f.acceleration)]
+            )
+        )
+    values = np.concatenate(parts, axis=1) if parts else np.zeros((3, 0, formation.dimension))
+    return values[0], values[1], values[2]

@@ -13,13 +13,14 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
-from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_double_integrator
+from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_parallel, rk4_serial
 from shoal.vehicles import DoubleIntegrator
 from shoal.vehicles.base import State
 
@@ -31,6 +32,9 @@ ClosedLoop = Callable[
 RK4_BLOCK = 256
 #: Floats of tabulated formation values per block of the fused path (about 32 MB).
 TABLE_BUDGET = 4_000_000
+#: The fused path spreads its agent loops over the cores from this many state values
+#: (runs x agents x axes) per array; below it the threads cost more than they save.
+PARALLEL_MIN_VALUES = 100_000
 
 
 @dataclass(frozen=True)
@@ -114,7 +118,7 @@ def rk4(
 
     Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
     of the step's midpoint, so fourth order holds across breakpoints. A double-integrator
-    fleet takes the compiled path (:func:`shoal.sim.kernels.rk4_double_integrator`), the
+    fleet takes the compiled path (:func:`shoal.sim.kernels.rk4_serial`), the
     same arithmetic in the same order; any other vehicle model steps here in numpy.
     """
     if isinstance(closed_loop, FleetLoop) and isinstance(closed_loop.vehicle, DoubleIntegrator):
@@ -174,6 +178,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
     k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
     k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
     diverged_time = np.full(x.shape[0], np.nan)
+    parallel = x.size >= PARALLEL_MIN_VALUES and numba.get_num_threads() > 1
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -184,7 +189,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         hi = min(lo + block, steps.size)
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         values = stage_values(formation, a, 0.5 * (a + b), b)
-        count, stopped = rk4_double_integrator(
+        count, stopped = (rk4_parallel if parallel else rk4_serial)(
             x,
             v,
             steps[lo:hi],

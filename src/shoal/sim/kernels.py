@@ -2,9 +2,10 @@
 
 numpy cannot reach the engine's throughput target (benchmarks/bench_engine.py measures its
 fused limit), so this one loop is compiled with numba. Every stage calls the protocol's own
-compiled kernel, :func:`shoal.protocol.protocol_kernel`, so the fast path and the general
-path (any vehicle, any channel) share the arithmetic of Eq. 14; the RK4 arithmetic is written
-in the same order as :func:`shoal.sim.integrators.rk4`, and a test holds the two together.
+compiled kernel, :func:`shoal.protocol.protocol_kernel` (or its twin spread over the cores,
+for large fleets), so the fast path and the general path (any vehicle, any channel) share
+the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
+:func:`shoal.sim.integrators.rk4`, and a test holds the two together.
 
 All fleet arrays are shaped (batch, agent, axis). Anything that may differ between the runs
 of a batch (gains, weights, formation) has a leading axis of length 1 (shared) or batch.
@@ -12,17 +13,22 @@ of a batch (gains, weights, formation) has a leading axis of length 1 (shared) o
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 from numba import njit
 
-from shoal.protocol import protocol_kernel
+from shoal.protocol import protocol_kernel, protocol_kernel_parallel
 
 #: A state whose magnitude passes this is taken as diverged (checked at output times).
 DIVERGENCE_BOUND = 1e12
+#: The Eq. 14 kernel the RK4 source calls; :func:`_compile_with` rebinds it per variant.
+#: (Calling either kernel through a run-time branch halves the compiled loop's speed.)
+protocol = protocol_kernel
 
 
 @njit(cache=True, nogil=True)
-def _formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
+def formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
     """Fill m_x, m_v, m_v' (Bm, N, A) at stage time s of step k.
 
     Tabular: ``table[k, s, bm, i, a, c]``. Separable: sum_q coef[bm, i, a, c, q] basis[k, s,
@@ -55,8 +61,7 @@ def _formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
                 ma[bm, i, a] = pa
 
 
-@njit(cache=True, nogil=True)
-def rk4_double_integrator(
+def _rk4_double_integrator(
     x,
     v,
     steps,
@@ -86,7 +91,7 @@ def rk4_double_integrator(
     save : (K,) bool
         Whether the state after step k is an output.
     table, coef, basis, tabular
-        The formation at each step's start, midpoint and end (see :func:`_formation_at`).
+        The formation at each step's start, midpoint and end (see :func:`formation_at`).
     indptr, senders, weights, k1, k2
         The protocol (see :func:`protocol_kernel`).
     out_x, out_v : (n_saves, B, N, A)
@@ -123,7 +128,7 @@ def rk4_double_integrator(
             # stage state y + c k_prev, where k_prev = (vs, u) is the previous stage's slope
             s = 0 if stage == 0 else (1 if stage < 3 else 2)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            _formation_at(k, s, table, coef, basis, tabular, mx, mv, ma)
+            formation_at(k, s, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
                 for i in range(n_agents):
@@ -133,7 +138,7 @@ def rk4_double_integrator(
                         vs[b, i, a] = vi
                         ex[b, i, a] = xi - mx[bm, i, a]
                         ev[b, i, a] = vi - mv[bm, i, a]
-            protocol_kernel(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
+            protocol(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
             weight = 1.0 if (stage == 0 or stage == 3) else 2.0
             for b in range(n_batch):
                 for i in range(n_agents):
@@ -174,3 +179,23 @@ def rk4_double_integrator(
             out_v[saved] = v
             saved += 1
     return saved, False
+
+
+def _compile_with(protocol, name):
+    """The RK4 block above compiled with ``protocol`` as its Eq. 14 kernel.
+
+    One source, two machine codes: the protocol is bound as the function's global
+    ``protocol`` (a distinct name keeps numba's on-disk caches apart).
+    """
+    source = _rk4_double_integrator
+    scope = dict(source.__globals__, protocol=protocol)
+    func = types.FunctionType(source.__code__, scope, name, source.__defaults__)
+    func.__qualname__ = name
+    func.__doc__ = source.__doc__
+    return njit(cache=True, nogil=True)(func)
+
+
+#: The fused RK4 block with a one-thread protocol.
+rk4_serial = _compile_with(protocol_kernel, "rk4_serial")
+#: The same block with the protocol's agents spread over the cores (large fleets).
+rk4_parallel = _compile_with(protocol_kernel_parallel, "rk4_parallel")

@@ -94,7 +94,9 @@ def execute(
         chunk_size = sweep.chunk_size or default_chunk_size(n_runs, workers or n_workers)
         previous = _stored_chunk_size(folder)
         chunk_size = previous or chunk_size
-        chunks = [list(range(lo, min(lo + chunk_size, n_runs))) for lo in range(0, n_runs, chunk_size)]
+        chunks = [
+            list(range(lo, min(lo + chunk_size, n_runs))) for lo in range(0, n_runs, chunk_size)
+        ]
         done = folder.finished(len(chunks))
         _write_info(sweep, folder, chunk_size, len(chunks), "running", scheduler, n_workers)
         keep = str(folder.results_folder) if keep_results else None

@@ -159,7 +159,7 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
 
     Examples
     --------
-    >>> s = parse_sweep('base = "paper-sim1"\\n[vary]\\n"gains.K1" = [[-2.0, -1.2], [-1.0, -1.0]]')
+    >>> s = parse_sweep('base = "paper-sim1"\n[vary]\n"gains.K1" = [[-2.0, -1.2], [-1.0, -1.0]]')
     >>> len(s.runs), s.runs[1]
     (2, {'gains.K1': [-1.0, -1.0]})
     """
@@ -243,7 +243,7 @@ def _axis(key: str, spec: Any, mode: str) -> Axis:
             "expected a list of values or one of { range = [...] }, { linspace = [...] }, "
             "{ uniform = [low, high] }, { normal = [mean, std] }",
         )
-    (kind, args), = spec.items()
+    ((kind, args),) = spec.items()
     if not isinstance(args, list) or not all(
         isinstance(a, int | float) and not isinstance(a, bool) for a in args
     ):
