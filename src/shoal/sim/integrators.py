@@ -19,9 +19,11 @@ from scipy.integrate import solve_ivp
 
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
+from shoal.sim.auv_kernels import rk4_auv
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
 from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_parallel, rk4_serial
 from shoal.vehicles import DoubleIntegrator
+from shoal.vehicles.auv3dof import AUV3DOF
 from shoal.vehicles.base import State
 
 ClosedLoop = Callable[
@@ -118,10 +120,13 @@ def rk4(
 
     Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
     of the step's midpoint, so fourth order holds across breakpoints. A double-integrator
-    fleet takes the compiled path (:func:`shoal.sim.kernels.rk4_serial`), the
-    same arithmetic in the same order; any other vehicle model steps here in numpy.
+    fleet (:func:`shoal.sim.kernels.rk4_serial`) and a fleet of :class:`AUV3DOF`
+    (:func:`shoal.sim.auv_kernels.rk4_auv`) take compiled paths, the same arithmetic in the
+    same order; any other vehicle model (a subclass included) steps here in numpy.
     """
-    if isinstance(closed_loop, FleetLoop) and isinstance(closed_loop.vehicle, DoubleIntegrator):
+    if isinstance(closed_loop, FleetLoop) and (
+        isinstance(closed_loop.vehicle, DoubleIntegrator) or type(closed_loop.vehicle) is AUV3DOF
+    ):
         return _rk4_fused(closed_loop, formation, initial, grid)
     knots = grid.knots
     starts, ends = knots[:-1], knots[1:]
@@ -156,8 +161,13 @@ def rk4(
 
 
 def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: StepGrid) -> Trajectory:
-    """RK4 of the double-integrator fleet in compiled blocks of steps (ideal channel)."""
+    """RK4 of a double-integrator or AUV fleet in compiled blocks of steps (ideal channel).
+
+    The state is (x, v) or (eta, nu), each (..., agent, width).
+    """
     x0, v0 = initial
+    vehicle = loop.vehicle
+    auv = isinstance(vehicle, AUV3DOF)
     shape = np.broadcast_shapes(x0.shape, v0.shape)
     n_agents, n_axes = shape[-2:]
     x = np.array(np.broadcast_to(x0, shape).reshape(-1, n_agents, n_axes), dtype=float)
@@ -189,9 +199,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         hi = min(lo + block, steps.size)
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         values = stage_values(formation, a, 0.5 * (a + b), b)
-        count, stopped = (rk4_parallel if parallel else rk4_serial)(
-            x,
-            v,
+        common = (
             steps[lo:hi],
             is_output[lo + 1 : hi + 1],
             values.table,
@@ -203,11 +211,24 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
             weights,
             k1,
             k2,
-            out_x[saved:],
-            out_v[saved:],
-            b,
-            diverged_time,
         )
+        if auv:
+            stage_times = np.stack([a, 0.5 * (a + b), b], axis=1)
+            current = vehicle.current_at(stage_times, stage_times.shape)
+            count, stopped = rk4_auv(
+                x,
+                v,
+                *common,
+                *vehicle.packed,
+                *current,
+                out_x[saved:],
+                out_v[saved:],
+                b,
+                diverged_time,
+            )
+        else:
+            kernel = rk4_parallel if parallel else rk4_serial
+            count, stopped = kernel(x, v, *common, out_x[saved:], out_v[saved:], b, diverged_time)
         saved += count
         if stopped:
             states = _reshape_saved(out_x[:saved], out_v[:saved], shape)

@@ -17,6 +17,9 @@ loop's NED acceleration a and a heading reference (psi_d, r_d):
 then each channel is saturated at its limit. With the model equal to the plant, no
 saturation and a known (or no) current, eta'' = [a, q] exactly: the fleet reproduces the
 double-integrator fleet. Full planar actuation (a sway force) is the paper's idealisation.
+
+The arithmetic of the inner loop and the plant lives in one compiled kernel,
+:mod:`shoal.vehicles.auv_kernel`; this class holds the numbers and shapes the arrays.
 """
 
 from __future__ import annotations
@@ -24,17 +27,33 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
+from shoal.vehicles.auv_kernel import (
+    COURSE_MIN_SPEED,
+    auv_rates_array,
+    pack_model,
+    pack_settings,
+)
+from shoal.vehicles.auv_kernel import ssa as _ssa
 from shoal.vehicles.base import State
 from shoal.vehicles.hulls import Hull
 
-#: Below this earth speed (m/s) the "course" heading holds the current heading.
-COURSE_MIN_SPEED = 0.1
+__all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
+
+
+@njit(cache=True)
+def _ssa_flat(angle, out):
+    for k in range(angle.size):
+        out[k] = _ssa(angle[k])
 
 
 def ssa(angle: np.ndarray) -> np.ndarray:
-    """Smallest signed angle: wrap to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+    """Smallest signed angle: wrap to [-pi, pi) (the kernel's own, on arrays)."""
+    a = np.asarray(angle, dtype=float)
+    out = np.empty(a.size)
+    _ssa_flat(np.ascontiguousarray(a.ravel()), out)
+    return out.reshape(a.shape)
 
 
 @dataclass(frozen=True)
@@ -111,37 +130,6 @@ class Current:
         return np.stack([rate * np.cos(self.direction), rate * np.sin(self.direction)], axis=-1)
 
 
-class _Model:
-    """Hull numbers as arrays for the vectorised M x, C(nu) nu and D(nu) nu products."""
-
-    def __init__(self, hull: Hull) -> None:
-        self.m11, self.m22, self.m33, self.m23 = np.add(hull.rigid_mass, hull.added_mass)
-        self.mass = hull.mass_matrix  # symmetric: x @ M = (M x)^T
-        self.mass_inverse = np.linalg.inv(self.mass)
-        # D entries = [1, |u|, |v|, |r|, u^2] @ coefficients^T, per entry d11 d22 d23 d32 d33
-        self.damping_t = hull.damping_coefficients().T.copy()
-
-    def mass_times(self, x: np.ndarray) -> np.ndarray:
-        return x @ self.mass
-
-    def mass_solve(self, f: np.ndarray) -> np.ndarray:
-        return f @ self.mass_inverse
-
-    def coriolis_damping(self, nu: np.ndarray) -> np.ndarray:
-        """C(nu) nu + D(nu) nu."""
-        u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
-        features = np.concatenate(
-            [np.ones_like(u)[..., None], np.abs(nu), (u * u)[..., None]], axis=-1
-        )
-        d = features @ self.damping_t
-        sway = self.m22 * v + self.m23 * r
-        out = np.empty_like(nu)
-        out[..., 0] = d[..., 0] * u - sway * r
-        out[..., 1] = self.m11 * u * r + d[..., 1] * v + d[..., 2] * r
-        out[..., 2] = sway * u - self.m11 * u * v + d[..., 3] * v + d[..., 4] * r
-        return out
-
-
 def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """J(psi)^T applied to the planar part of ``vec`` (..., 2)."""
     c, s = np.cos(psi), np.sin(psi)
@@ -196,8 +184,22 @@ class AUV3DOF:
     initial_heading: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_plant", _Model(self.plant))
-        object.__setattr__(self, "_controller", _Model(self.controller))
+        object.__setattr__(self, "_plant_model", pack_model(self.plant))
+        object.__setattr__(self, "_controller_model", pack_model(self.controller))
+        settings = pack_settings(
+            self.heading_natural_frequency,
+            self.heading_damping,
+            self.max_turn_rate,
+            self.limits,
+            self.heading,
+            self.feedforward and self.current is not None,
+        )
+        object.__setattr__(self, "_settings", settings)
+
+    @property
+    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(plant, controller, settings) as the compiled kernels read them."""
+        return self._plant_model, self._controller_model, self._settings
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
@@ -224,86 +226,57 @@ class AUV3DOF:
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """d/dt (eta, nu) with the inner loop following ``command`` (NED acceleration)."""
-        eta, nu = state
-        tau, _ = self.inner_loop(t, state, command)
-        psi, r = eta[..., 2], nu[..., 2]
-        eta_dot = np.concatenate([_to_earth(psi, nu[..., :2]), r[..., None]], axis=-1)
-        nu_c, nu_c_dot = self._body_current(t, psi, r)
-        nu_r = nu - nu_c
-        nu_r_dot = self._plant.mass_solve(tau - self._plant.coriolis_damping(nu_r))
-        return (eta_dot, nu_r_dot + nu_c_dot)
+        eta_dot, nu_dot, _, _ = self.rates(t, state, command)
+        return (eta_dot, nu_dot)
 
     # ---------------------------------------------------------------- inner loop
-    def heading_reference(self, state: State, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(psi_d, r_d): course of the earth velocity and its rate of turn, or fixed."""
-        eta, _ = state
-        psi = eta[..., 2]
-        if self.heading != "course":
-            return np.full_like(psi, float(self.heading)), np.zeros_like(psi)
-        _, vel = self.outer_state(state)
-        speed2 = (vel**2).sum(axis=-1)
-        moving = speed2 > COURSE_MIN_SPEED**2
-        course = np.arctan2(vel[..., 1], vel[..., 0])
-        turn = (vel[..., 0] * command[..., 1] - vel[..., 1] * command[..., 0]) / np.where(
-            moving, speed2, 1.0
-        )
-        return np.where(moving, course, psi), np.where(moving, turn, 0.0)
-
     def inner_loop(
         self, t: float | np.ndarray, state: State, command: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Computed torque: (applied tau after saturation, commanded tau), each (..., agent, 3)."""
-        eta, nu = state
-        psi, r = eta[..., 2], nu[..., 2]
-        psi_d, r_d = self.heading_reference(state, command)
-        kp = self.heading_natural_frequency**2
-        kd = 2.0 * self.heading_damping * self.heading_natural_frequency
-        # the law of VEHICLES.md, q = -kd (r - r_d) - kp ssa(psi - psi_d), written as a
-        # cascade whose rate reference is clipped at max_turn_rate (identical while unclipped)
-        r_ref = np.clip(r_d - (kp / kd) * ssa(psi - psi_d), -self.max_turn_rate, self.max_turn_rate)
-        q = -kd * (r - r_ref)
-        planar = _to_body(psi, command)
-        # nu_cmd' = J^T a3 - S(r) nu, with S(r) nu = [-r v, r u, 0]
-        nu_dot = np.stack(
-            [planar[..., 0] + r * nu[..., 1], planar[..., 1] - r * nu[..., 0], q], axis=-1
-        )
-        model = self._controller
-        if self.feedforward and self.current is not None:
-            nu_c, nu_c_dot = self._body_current(t, psi, r)
-            nu_r = nu - nu_c
-            wanted = model.mass_times(nu_dot - nu_c_dot) + model.coriolis_damping(nu_r)
-        else:
-            wanted = model.mass_times(nu_dot) + model.coriolis_damping(nu)
-        if self.limits is None:
-            return wanted, wanted
-        lim = np.asarray(self.limits, dtype=float)
-        return np.clip(wanted, -lim, lim), wanted
+        _, _, tau, wanted = self.rates(t, state, command)
+        return tau, wanted
 
-    def _body_current(
-        self, t: float | np.ndarray, psi: np.ndarray, r: np.ndarray
+    def rates(
+        self, t: float | np.ndarray, state: State, command: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(eta', nu', applied tau, commanded tau), each (..., agent, 3).
+
+        ``t`` is a time, or times shaped to broadcast against the state's leading axes.
+        """
+        eta, nu = state
+        shape = eta.shape[:-1]
+        vc, ac = self.current_at(t, shape)
+        flat = int(np.prod(shape, dtype=np.int64))
+        out = np.empty((flat, 12))
+        auv_rates_array(
+            np.ascontiguousarray(eta, dtype=float).reshape(flat, 3),
+            np.ascontiguousarray(nu, dtype=float).reshape(flat, 3),
+            np.ascontiguousarray(np.broadcast_to(command, (*shape, 2)), dtype=float).reshape(
+                flat, 2
+            ),
+            vc.reshape(flat, 2),
+            ac.reshape(flat, 2),
+            *self.packed,
+            out,
+        )
+        out = out.reshape((*shape, 12))
+        return out[..., 0:3], out[..., 3:6], out[..., 6:9], out[..., 9:12]
+
+    def current_at(
+        self, t: float | np.ndarray, shape: tuple[int, ...]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """nu_c and nu_c' = -S(r) nu_c + J^T V_c' in the body frame, each (..., agent, 3)."""
+        """Earth-frame current velocity and rate at ``t`` for every vehicle, each shape + (2,)."""
         if self.current is None:
-            zero = np.zeros((*psi.shape, 3))
+            zero = np.zeros((*shape, 2))
             return zero, zero
         tt = np.asarray(t, dtype=float)
-        vc = self.current.velocity(tt)
-        ac = self.current.acceleration(tt)
-        extra = psi.ndim - tt.ndim  # broadcast time-shaped current over the agent axis
-        vc = vc.reshape(vc.shape[:-1] + (1,) * extra + (2,))
-        ac = ac.reshape(ac.shape[:-1] + (1,) * extra + (2,))
-        body = _to_body(psi, vc)
-        body_rate = _to_body(psi, ac)
-        nu_c = np.concatenate([body, np.zeros_like(psi)[..., None]], axis=-1)
-        rate = np.stack(
-            [
-                r * body[..., 1] + body_rate[..., 0],
-                -r * body[..., 0] + body_rate[..., 1],
-                np.zeros_like(psi),
-            ],
-            axis=-1,
-        )
-        return nu_c, rate
+        extra = len(shape) - tt.ndim  # time-shaped values broadcast over the vehicle axes
+        parts = []
+        for values in (self.current.velocity(tt), self.current.acceleration(tt)):
+            values = values.reshape(tt.shape + (1,) * extra + (2,))
+            parts.append(np.ascontiguousarray(np.broadcast_to(values, (*shape, 2))))
+        return parts[0], parts[1]
 
     # ---------------------------------------------------------------- outputs
     def extra_outputs(

@@ -1,0 +1,75 @@
+"""The compiled AUV model against an independent numpy oracle, and its fused RK4 path."""
+
+import numpy as np
+import pytest
+
+from auv_reference import rates as reference_rates
+from conftest import engine_args
+from shoal.sim import run
+from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
+from shoal.vehicles.hulls import hull
+
+OPTIONS = {
+    "nominal": {},
+    "limits": {"limits": (20.0, 15.0, 3.0)},
+    "fixed heading, uncertain plant": {"heading": 0.3},
+    "current with feed-forward": {"current": Current(0.3, 0.7), "feedforward": True},
+    "Gauss-Markov current": {"current": Current(0.3, 0.7, GaussMarkov(0.1, 0.05, 3))},
+}
+
+
+class _GenericAUV(AUV3DOF):
+    """The same vehicle through the generic (numpy-stepped) RK4 path."""
+
+
+@pytest.mark.parametrize("option", list(OPTIONS))
+@pytest.mark.parametrize("name", ["remus100", "cybership2", "diag185"])
+def test_kernel_equals_the_matrix_form_of_the_model(name, option, rng):
+    h = hull(name)
+    kw = OPTIONS[option]
+    plant = h.scaled(1.1, 0.9, 1.2) if "heading" in kw else h
+    vehicle = AUV3DOF(plant, h, **kw)
+    eta = rng.normal(size=(3, 8, 3)) * [5.0, 5.0, 4.0]  # headings beyond +-pi: ssa wraps
+    nu = rng.normal(size=(3, 8, 3))
+    nu[0, :3] *= 0.01  # slower than COURSE_MIN_SPEED: the course holds the heading
+    command = rng.normal(size=(3, 8, 2))
+    got = vehicle.rates(2.3, (eta, nu), command)
+    vc, ac = vehicle.current_at(2.3, eta.shape[:-1])
+    want = reference_rates(vehicle, vc, ac, eta, nu, command)
+    for g, w in zip(got, want, strict=True):
+        # two orders of the same sums: a few ulps of the largest term
+        assert np.abs(g - w).max() <= 1e-13 * (1.0 + np.abs(w).max())
+    if "limits" in kw:
+        assert np.any(np.abs(got[3]) > np.asarray(kw["limits"]))  # the clip was exercised
+
+
+@pytest.mark.parametrize("option", ["nominal", "limits", "Gauss-Markov current"])
+def test_fused_auv_path_equals_the_generic_rk4(option):
+    _, _, args = engine_args("paper-sim2", 20.0)
+    h = hull("remus100")
+    kw = dict(OPTIONS[option])
+    if "current" in kw:
+        kw["current"] = Current(0.3, 0.7, GaussMarkov(0.1, 0.05, 3), horizon=25.0)
+    fast = run(*args, 0.01, 0.05, vehicle=AUV3DOF(h, h, **kw))
+    generic = run(*args, 0.01, 0.05, vehicle=_GenericAUV(h, h, **kw))
+    assert not fast.partial and not generic.partial
+    # the same arithmetic; cos and sin of numpy and of libm may differ in the last ulp
+    for a, b in zip(fast.states, generic.states, strict=True):
+        assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(b).max())
+    assert np.abs(fast.extra["force"][1] - generic.extra["force"][1]).max() <= 1e-10
+
+
+def test_batched_auv_runs_equal_separate_runs(rng):
+    sc, cert, _ = engine_args("paper-sim1", 15.0)
+    h = hull("cybership2")
+    vehicle = AUV3DOF(h, h, current=Current(0.2, 1.0))
+    x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
+    v0 = sc.initial_velocity + 0.3 * rng.normal(size=(3, 5, 2))
+    k1 = np.stack([cert.K1] * 3)
+    k2 = cert.K2 * np.array([[1.0], [1.3], [0.8]])
+    common = (sc.topology, sc.formation)
+    batch = run(*common, k1, k2, x0, v0, 15.0, 0.01, 0.05, vehicle=vehicle)
+    for b in range(3):
+        one = run(*common, k1[b], k2[b], x0[b], v0[b], 15.0, 0.01, 0.05, vehicle=vehicle)
+        assert np.abs(batch.position[:, b] - one.position).max() <= 1e-12
+        assert np.abs(batch.states[1][:, b] - one.states[1]).max() <= 1e-12
