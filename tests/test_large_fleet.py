@@ -9,6 +9,7 @@ import numpy as np
 import shoal
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import weighted_sums
+from shoal.sim import integrators, run
 
 SCRIPT = """
 import json, resource
@@ -62,3 +63,30 @@ def test_weighted_sums_by_the_separable_form_equal_direct_sums(rng):
     sim1 = shoal.load_scenario("paper-sim1").formation
     xs, _, _ = weighted_sums(sim1, np.full(5, 0.2), t)
     assert np.abs(xs - 0.2 * sim1.evaluate(t).position.sum(axis=1)).max() <= 1e-12
+
+
+def test_the_multi_core_kernel_equals_the_one_core_kernel(monkeypatch, rng):
+    n = 2000
+    topo = shoal.graph.random(n, 3.0, (0.5, 1.5), seed=3)
+    form = formation_from_expressions(
+        n, ["5*cos(0.1*t + 2*pi*(i-1)/N)", "5*sin(0.1*t + 2*pi*(i-1)/N)"]
+    )
+    x0, v0 = rng.normal(size=(2, n, 2)), rng.normal(size=(2, n, 2))
+    k1 = np.array([[-2.0, -1.2], [-1.5, -1.0]])
+    k2 = np.array([[0.5, 1.0], [0.6, 1.1]])
+    one_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
+    calls = []
+
+    def counted(*args):
+        calls.append(1)
+        return kernel(*args)
+
+    kernel = integrators.rk4_parallel
+    monkeypatch.setattr(integrators, "rk4_parallel", counted)
+    monkeypatch.setattr(integrators, "PARALLEL_MIN_VALUES", 1)
+    multi_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
+    if integrators.numba.get_num_threads() > 1:
+        assert calls  # the multi-core kernel ran
+    # every agent's arithmetic is the same on any thread: bit for bit
+    assert np.array_equal(one_core.position, multi_core.position)
+    assert np.array_equal(one_core.velocity, multi_core.velocity)

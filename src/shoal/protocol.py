@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from shoal.graph import Topology
 
@@ -101,7 +101,8 @@ def protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma
         out[b, i, a] = k11 * exi + k12 * evi + k21 * cx + k22 * cv + ma[bm, i, a]
 
 
-def _protocol_rows(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
+@njit(cache=True, nogil=True)
+def protocol_kernel(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out):
     """The commanded acceleration u_i of paper Eq. 14 for every run and agent, into ``out``.
 
     Parameters
@@ -125,14 +126,8 @@ def _protocol_rows(ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out)
     """
     n_batch, n_agents = ex.shape[0], ex.shape[1]
     for b in range(n_batch):
-        for i in prange(n_agents):
+        for i in range(n_agents):
             protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, out)
-
-
-#: Eq. 14 for a fleet, one thread (``prange`` runs as ``range``).
-protocol_kernel = njit(cache=True, nogil=True)(_protocol_rows)
-#: The same source with the agents spread over the cores (worth it for large fleets).
-protocol_kernel_parallel = njit(cache=True, nogil=True, parallel=True)(_protocol_rows)
 
 
 def formation_control(

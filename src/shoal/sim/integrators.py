@@ -34,9 +34,10 @@ ClosedLoop = Callable[
 RK4_BLOCK = 256
 #: Floats of tabulated formation values per block of the fused path (about 32 MB).
 TABLE_BUDGET = 4_000_000
-#: The fused path spreads its agent loops over the cores from this many state values
-#: (runs x agents x axes) per array; below it the threads cost more than they save.
-PARALLEL_MIN_VALUES = 100_000
+#: The fused path spreads its agent loops over the cores from this many values per run
+#: (agents x axes); below it the threads cost more than they save (measured: 2 threads lose
+#: at 3000 planar agents, gain 1.4x at 10^4 and 2.3x at 10^5).
+PARALLEL_MIN_VALUES = 16_000
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
     k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
     k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
     diverged_time = np.full(x.shape[0], np.nan)
-    parallel = x.size >= PARALLEL_MIN_VALUES and numba.get_num_threads() > 1
+    parallel = n_agents * n_axes >= PARALLEL_MIN_VALUES and numba.get_num_threads() > 1
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK

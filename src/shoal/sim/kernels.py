@@ -1,11 +1,12 @@
 """The compiled RK4 of the double-integrator fleet over an ideal channel (the fast path).
 
 numpy cannot reach the engine's throughput target (benchmarks/bench_engine.py measures its
-fused limit), so this one loop is compiled with numba. Every stage calls the protocol's own
-compiled kernel, :func:`shoal.protocol.protocol_kernel` (or its twin spread over the cores,
-for large fleets), so the fast path and the general path (any vehicle, any channel) share
-the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
-:func:`shoal.sim.integrators.rk4`, and a test holds the two together.
+fused limit), so this one loop is compiled with numba, twice: on one core
+(:data:`rk4_serial`) and with every agent loop spread over the cores (:data:`rk4_parallel`,
+for large fleets). Every stage calls the protocol's own per-agent function,
+:func:`shoal.protocol.protocol_agent`, so the fast path and the general path (any vehicle,
+any channel) share the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order
+as :func:`shoal.sim.integrators.rk4`, and a test holds the two together.
 
 All fleet arrays are shaped (batch, agent, axis). Anything that may differ between the runs
 of a batch (gains, weights, formation) has a leading axis of length 1 (shared) or batch.
@@ -16,49 +17,50 @@ from __future__ import annotations
 import types
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from shoal.protocol import protocol_kernel, protocol_kernel_parallel
+from shoal.protocol import protocol_agent
 
 #: A state whose magnitude passes this is taken as diverged (checked at output times).
 DIVERGENCE_BOUND = 1e12
-#: The Eq. 14 kernel the RK4 source calls; :func:`_compile_with` rebinds it per variant.
-#: (Calling either kernel through a run-time branch halves the compiled loop's speed.)
-protocol = protocol_kernel
 
 
-@njit(cache=True, nogil=True)
-def formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
-    """Fill m_x, m_v, m_v' (Bm, N, A) at stage time s of step k.
+@njit(cache=True, nogil=True, inline="always")
+def formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' of formation ``bm``, agent i at stage time s of step k.
 
     Tabular: ``table[k, s, bm, i, a, c]``. Separable: sum_q coef[bm, i, a, c, q] basis[k, s,
     bm, q] (c = 0, 1, 2 for m_x, m_v, m_v').
     """
-    n_form, n_agents, n_axes = mx.shape
+    n_axes = mx.shape[2]
     if tabular:
-        for bm in range(n_form):
-            for i in range(n_agents):
-                for a in range(n_axes):
-                    mx[bm, i, a] = table[k, s, bm, i, a, 0]
-                    mv[bm, i, a] = table[k, s, bm, i, a, 1]
-                    ma[bm, i, a] = table[k, s, bm, i, a, 2]
+        for a in range(n_axes):
+            mx[bm, i, a] = table[k, s, bm, i, a, 0]
+            mv[bm, i, a] = table[k, s, bm, i, a, 1]
+            ma[bm, i, a] = table[k, s, bm, i, a, 2]
         return
     n_basis = coef.shape[4]
-    for bm in range(n_form):
-        bb = bm if basis.shape[2] > 1 else 0
-        for i in range(n_agents):
-            for a in range(n_axes):
-                px = 0.0
-                pv = 0.0
-                pa = 0.0
-                for q in range(n_basis):
-                    phi = basis[k, s, bb, q]
-                    px += coef[bm, i, a, 0, q] * phi
-                    pv += coef[bm, i, a, 1, q] * phi
-                    pa += coef[bm, i, a, 2, q] * phi
-                mx[bm, i, a] = px
-                mv[bm, i, a] = pv
-                ma[bm, i, a] = pa
+    bb = bm if basis.shape[2] > 1 else 0
+    for a in range(n_axes):
+        px = 0.0
+        pv = 0.0
+        pa = 0.0
+        for q in range(n_basis):
+            phi = basis[k, s, bb, q]
+            px += coef[bm, i, a, 0, q] * phi
+            pv += coef[bm, i, a, 1, q] * phi
+            pa += coef[bm, i, a, 2, q] * phi
+        mx[bm, i, a] = px
+        mv[bm, i, a] = pv
+        ma[bm, i, a] = pa
+
+
+@njit(cache=True, nogil=True)
+def formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' (Bm, N, A) at stage time s of step k (see :func:`formation_agent`)."""
+    for bm in range(mx.shape[0]):
+        for i in range(mx.shape[1]):
+            formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
 
 
 def _rk4_double_integrator(
@@ -128,20 +130,23 @@ def _rk4_double_integrator(
             # stage state y + c k_prev, where k_prev = (vs, u) is the previous stage's slope
             s = 0 if stage == 0 else (1 if stage < 3 else 2)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            formation_at(k, s, table, coef, basis, tabular, mx, mv, ma)
+            for bm in range(n_form):
+                for i in prange(n_agents):
+                    formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
-                for i in range(n_agents):
+                for i in prange(n_agents):
                     for a in range(n_axes):
                         xi = x[b, i, a] + c * vs[b, i, a] if stage else x[b, i, a]
                         vi = v[b, i, a] + c * u[b, i, a] if stage else v[b, i, a]
                         vs[b, i, a] = vi
                         ex[b, i, a] = xi - mx[bm, i, a]
                         ev[b, i, a] = vi - mv[bm, i, a]
-            protocol(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
             weight = 1.0 if (stage == 0 or stage == 3) else 2.0
             for b in range(n_batch):
-                for i in range(n_agents):
+                # the protocol reads the neighbours' ex, ev: a separate loop from the one above
+                for i in prange(n_agents):
+                    protocol_agent(b, i, ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
                     for a in range(n_axes):
                         if stage == 0:
                             accx[b, i, a] = vs[b, i, a]
@@ -150,7 +155,7 @@ def _rk4_double_integrator(
                             accx[b, i, a] += weight * vs[b, i, a]
                             accv[b, i, a] += weight * u[b, i, a]
         for b in range(n_batch):
-            for i in range(n_agents):
+            for i in prange(n_agents):
                 for a in range(n_axes):
                     x[b, i, a] += (h / 6.0) * accx[b, i, a]
                     v[b, i, a] += (h / 6.0) * accv[b, i, a]
@@ -181,21 +186,20 @@ def _rk4_double_integrator(
     return saved, False
 
 
-def _compile_with(protocol, name):
-    """The RK4 block above compiled with ``protocol`` as its Eq. 14 kernel.
+def _compile(name, parallel):
+    """The RK4 block above compiled under its own name, on one core or spread over them.
 
-    One source, two machine codes: the protocol is bound as the function's global
-    ``protocol`` (a distinct name keeps numba's on-disk caches apart).
+    One source, two machine codes (``prange`` runs as ``range`` on one core); a distinct
+    name keeps numba's on-disk caches apart.
     """
     source = _rk4_double_integrator
-    scope = dict(source.__globals__, protocol=protocol)
-    func = types.FunctionType(source.__code__, scope, name, source.__defaults__)
+    func = types.FunctionType(source.__code__, source.__globals__, name, source.__defaults__)
     func.__qualname__ = name
     func.__doc__ = source.__doc__
-    return njit(cache=True, nogil=True)(func)
+    return njit(cache=True, nogil=True, parallel=parallel)(func)
 
 
-#: The fused RK4 block with a one-thread protocol.
-rk4_serial = _compile_with(protocol_kernel, "rk4_serial")
-#: The same block with the protocol's agents spread over the cores (large fleets).
-rk4_parallel = _compile_with(protocol_kernel_parallel, "rk4_parallel")
+#: The fused RK4 block on one core.
+rk4_serial = _compile("rk4_serial", parallel=False)
+#: The same block with every agent loop spread over the cores (large fleets).
+rk4_parallel = _compile("rk4_parallel", parallel=True)

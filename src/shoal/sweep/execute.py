@@ -77,12 +77,15 @@ def execute(
     try:
         if scheduler is None:
             n_workers = workers or os.cpu_count() or 1
+            # numba's threads (large fleets) share the cores the workers leave free
+            cores = max(1, (os.cpu_count() or 1) // n_workers)
             cluster = LocalCluster(
                 n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
                 silence_logs=logging.ERROR,
+                env={"NUMBA_NUM_THREADS": str(cores)},
             )
             client = Client(cluster)
         else:
