@@ -8,7 +8,7 @@ from conftest import engine_args
 from shoal import graph, theory
 from shoal.formation import formation_from_expressions
 from shoal.io import atomic_write, read_result, write_netcdf
-from shoal.metrics import minimum_distance, settling_time
+from shoal.metrics import minimum_distance, minimum_distances, settling_time
 from shoal.scenario import Gains, Scenario, SimulationSettings
 from shoal.sim import run
 from shoal.simulation import DivergenceWarning, FailedConditionWarning, simulate
@@ -214,3 +214,13 @@ def test_rk4_step_warning_predicts_divergence():
     assert limit > 0.004 and not any("rk4 at dt" in w for w in shoal.design(fine).warnings)
     ds = simulate(fine)
     assert ds.attrs["partial"] == 0 and float(ds["formation_error"].values[-1]) < 1e-6
+
+
+@pytest.mark.parametrize("n_agents", [7, 230])
+def test_batched_minimum_distances_equal_the_pairwise_matrix_per_run(n_agents, rng):
+    # 7 agents: offsets per agent; 230: the k-d tree; both against the full distance matrix
+    position = rng.normal(size=(9, 3, n_agents, 2)) * 10.0
+    got = minimum_distances(position)
+    for b in range(3):
+        want, _, _ = minimum_distance(position[:, b])
+        assert got[b] == pytest.approx(want, rel=1e-12)

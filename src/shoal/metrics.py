@@ -64,14 +64,16 @@ def minimum_distances(position: np.ndarray) -> np.ndarray:
                 d, _ = cKDTree(position[k, b]).query(position[k, b], k=2)
                 out[b] = min(out[b], float(d[:, 1].min()))
         return out
-    iu = np.triu_indices(n, 1)
-    best = np.full(n_runs, np.inf)
-    chunk = max(1, 4_000_000 // max(1, n_runs * iu[0].size))
+    best = np.full(n_runs, np.inf)  # squared distances; the root of the least at the end
+    chunk = max(1, 4_000_000 // (n_runs * n * position.shape[-1]))  # times per block
     for lo in range(0, n_times, chunk):
         p = position[lo : lo + chunk]
-        d = np.linalg.norm(p[..., iu[0], :] - p[..., iu[1], :], axis=-1)  # (t, run, pair)
-        best = np.minimum(best, d.min(axis=(0, 2)))
-    return best
+        for i in range(n - 1):
+            # agent i against every later agent, over the block's times and runs at once
+            diff = p[:, :, i + 1 :, :] - p[:, :, i : i + 1, :]
+            d2 = np.einsum("trjk,trjk->trj", diff, diff)
+            best = np.minimum(best, d2.min(axis=(0, 2)))
+    return np.sqrt(best)
 
 
 def run_metrics(

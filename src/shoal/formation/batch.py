@@ -56,13 +56,18 @@ class FormationBatch:
         return self.members[0].dimension
 
     def evaluate(self, t: Any, reference: Any = None) -> FormationState:
-        """m_x, m_v, m_v' of every member, shaped (T, batch, agent, axis) or (batch, ...)."""
-        states = [f.evaluate(t, reference) for f in self.members]
+        """m_x, m_v, m_v' of every member, shaped (T, batch, agent, axis) or (batch, ...).
+
+        A formation shared by several members is evaluated once.
+        """
+        unique, index = _unique_members(self.members)
+        states = [f.evaluate(t, reference) for f in unique]
         axis = 0 if np.ndim(t) == 0 else 1
         return FormationState(
-            np.stack([s.position for s in states], axis=axis),
-            np.stack([s.velocity for s in states], axis=axis),
-            np.stack([s.acceleration for s in states], axis=axis),
+            *(
+                np.take(np.stack([getattr(s, part) for s in states], axis=axis), index, axis=axis)
+                for part in ("position", "velocity", "acceleration")
+            )
         )
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
@@ -121,13 +126,27 @@ def stage_values(
         coefficients = np.ascontiguousarray(np.stack([s.coefficients for s in separable]))
         return StageValues(False, _EMPTY_TABLE, coefficients, np.ascontiguousarray(basis))
     reference = np.repeat(mids, 3)
+    unique, index = _unique_members(forms)
     tables = []
-    for f in forms:
+    for f in unique:
         v = f.evaluate(times.ravel(), reference)
         table = np.stack([v.position, v.velocity, v.acceleration], axis=-1)
         tables.append(table.reshape((*times.shape, *table.shape[1:])))
-    table = np.ascontiguousarray(np.stack(tables, axis=2))
+    table = np.ascontiguousarray(np.take(np.stack(tables, axis=2), index, axis=2))
     return StageValues(True, table, _EMPTY_COEFFICIENTS, _EMPTY_BASIS)
+
+
+def _unique_members(forms: Sequence[Formation]) -> tuple[list[Formation], np.ndarray]:
+    """The distinct formation objects of a batch and, per member, its index among them."""
+    position: dict[int, int] = {}
+    unique: list[Formation] = []
+    index = np.empty(len(forms), dtype=np.int64)
+    for k, f in enumerate(forms):
+        if id(f) not in position:
+            position[id(f)] = len(unique)
+            unique.append(f)
+        index[k] = position[id(f)]
+    return unique, index
 
 
 def stage_table_size(formation: Formation) -> int:
@@ -136,10 +155,16 @@ def stage_table_size(formation: Formation) -> int:
 
 
 def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
-    """One formation, or a batch of several (a single-member batch is its member)."""
+    """One formation, or a batch of several.
+
+    A batch whose members are all one formation object is that formation (shared by the
+    runs, evaluated once per time).
+    """
     if isinstance(formations, Sequence):
         forms = tuple(formations)
-        return forms[0] if len(forms) == 1 else FormationBatch(forms)
+        if forms and all(f is forms[0] for f in forms):
+            return forms[0]
+        return FormationBatch(forms)
     return formations
 
 
