@@ -73,3 +73,45 @@ def test_batched_auv_runs_equal_separate_runs(rng):
         one = run(*common, k1[b], k2[b], x0[b], v0[b], 15.0, 0.01, 0.05, vehicle=vehicle)
         assert np.abs(batch.position[:, b] - one.position).max() <= 1e-12
         assert np.abs(batch.states[1][:, b] - one.states[1]).max() <= 1e-12
+
+
+def test_a_batch_of_vehicles_each_with_its_own_hull_limits_and_current_equals_separate_runs(rng):
+    sc, _, args = engine_args("paper-sim1", 15.0)
+    h = hull("remus100")
+    vehicles = [
+        AUV3DOF(h, h, limits=h.limits, current=Current(0.2, 0.5, GaussMarkov(0.1, 0.05, 1))),
+        AUV3DOF(h.scaled(1.1, 1.0, 0.9), h, limits=(30.0, 30.0, 8.0), current=Current(0.3, 1.0)),
+        AUV3DOF(h, h, limits=h.limits, heading=0.2, current=Current(0.3, 1.0), feedforward=True),
+    ]
+    x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
+    v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
+    common = (*args[:4],)
+    fused = run(*common, x0, v0, 15.0, 0.01, 0.05, vehicle=vehicles)
+    generic = run(
+        *common,
+        x0,
+        v0,
+        15.0,
+        0.01,
+        0.05,
+        vehicle=[_GenericAUV(**{k: getattr(v, k) for k in _FIELDS}) for v in vehicles],
+    )
+    for b, vehicle in enumerate(vehicles):
+        one = run(*common, x0[b], v0[b], 15.0, 0.01, 0.05, vehicle=vehicle)
+        assert np.abs(fused.position[:, b] - one.position).max() <= 1e-12
+        assert np.abs(fused.extra["force"][1][:, b] - one.extra["force"][1]).max() <= 1e-10
+    for a, b in zip(fused.states, generic.states, strict=True):
+        assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(b).max())
+    # the runs really differ: each member's own current and hull act on its run
+    assert np.abs(fused.position[:, 0] - fused.position[:, 2]).max() > 0.1
+
+
+def test_a_batch_needs_one_vehicle_per_run():
+    sc, _, args = engine_args("paper-sim1", 1.0)
+    h = hull("remus100")
+    x0 = np.stack([sc.initial_position] * 3)
+    with pytest.raises(ValueError, match="2 vehicle models for a batch of 3 runs"):
+        run(*args[:4], x0, x0, 1.0, 0.01, 0.05, vehicle=[AUV3DOF(h, h), AUV3DOF(h, h)])
+
+
+_FIELDS = ("plant", "controller", "heading", "limits", "current", "feedforward")

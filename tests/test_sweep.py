@@ -21,6 +21,7 @@ import pytest
 import shoal
 from shoal.metrics import summary
 from shoal.scenario import build_scenario, packaged_text
+from shoal.sweep import runner
 from shoal.sweep.runner import run_chunk
 from shoal.sweep.spec import parse_sweep
 
@@ -158,6 +159,38 @@ def test_a_chunk_gives_the_rows_of_separate_runs_and_diverged_runs_become_rows()
         want = summary(shoal.simulate(build_scenario(sweep.scenario_data(k))))
         for name in ("final_error", "min_distance", "peak_control", "control_energy"):
             assert math.isclose(row[name], want[name], rel_tol=1e-9, abs_tol=1e-15), name
+
+
+def test_auv_runs_with_their_own_current_and_hull_share_one_batch(tmp_path, monkeypatch):
+    base = tmp_path / "auv.toml"
+    base.write_text(
+        packaged_text("paper-sim1").replace("duration = 60.0", "duration = 20.0")
+        + '\n[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'
+        "limits = { surge = 40.0, sway = 40.0, yaw = 10.0 }\n"
+        "[environment]\ncurrent = { speed = 0.2, direction = 30.0 }\n"
+    )
+    sweep = parse_sweep(
+        'base = "auv.toml"\n[vary]\n"environment.current.speed" = [0.0, 0.3]\n'
+        '"vehicle.uncertainty.damping" = [0.8, 1.0]\n',
+        folder=tmp_path,
+    )
+    batches = []
+    real_run = runner.run
+
+    def counted(*args, **kwargs):
+        batches.append(len(kwargs["vehicle"]))
+        return real_run(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "run", counted)
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    assert batches == [4]  # four currents and hulls, one integration
+    for k, row in enumerate(rows):
+        assert row["status"] == "ok"
+        want = summary(shoal.simulate(build_scenario(sweep.scenario_data(k))))
+        for name in ("final_error", "min_distance", "peak_control", "control_energy"):
+            assert math.isclose(row[name], want[name], rel_tol=1e-9, abs_tol=1e-15), name
+        assert row["saturation_time"] == max(want["saturation_time"].values())
+    assert max(row["saturation_time"] for row in rows) > 1.0  # the limits were reached
 
 
 def test_sweep_cli_writes_rows_json_figures_and_kept_results(tmp_path):

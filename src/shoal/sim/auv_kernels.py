@@ -54,10 +54,11 @@ def rk4_auv(
         The state, advanced in place.
     steps, save, table, coef, basis, tabular, indptr, senders, weights, k1, k2
         As for :func:`shoal.sim.kernels.rk4_serial`.
-    plant, controller, settings
-        The packed vehicle (:mod:`shoal.vehicles.auv_kernel`).
-    current, current_rate : (K, 3, 2)
-        Earth-frame current velocity and rate at each step's start, midpoint and end.
+    plant, controller, settings : (1 or B, size)
+        The packed vehicles (:mod:`shoal.vehicles.auv_kernel`), shared or one per run.
+    current, current_rate : (1 or B, K, 3, 2)
+        Earth-frame current velocity and rate at each step's start, midpoint and end,
+        shared or one per run.
     out_eta, out_nu : (n_saves, B, N, 3)
         Receive the saved states, in order.
     ends, diverged_time
@@ -110,9 +111,11 @@ def rk4_auv(
                     ev[b, i, 1] = (sp * ns[b, i, 0] + cp * ns[b, i, 1]) - mv[bm, i, 1]
             protocol_kernel(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
             weight = 1.0 if (stage == 0 or stage == 3) else 2.0
-            vcx, vcy = current[k, s, 0], current[k, s, 1]
-            acx, acy = current_rate[k, s, 0], current_rate[k, s, 1]
             for b in range(n_batch):
+                bc = b if current.shape[0] > 1 else 0
+                bp = b if plant.shape[0] > 1 else 0
+                vcx, vcy = current[bc, k, s, 0], current[bc, k, s, 1]
+                acx, acy = current_rate[bc, k, s, 0], current_rate[bc, k, s, 1]
                 for i in range(n_agents):
                     r = auv_rates(
                         trig[b, i, 0],
@@ -127,9 +130,9 @@ def rk4_auv(
                         vcy,
                         acx,
                         acy,
-                        plant,
-                        controller,
-                        settings,
+                        plant[bp],
+                        controller[bp],
+                        settings[bp],
                     )
                     for a in range(3):
                         de[b, i, a] = r[a]

@@ -25,6 +25,7 @@ from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_parallel, rk4_serial
 from shoal.vehicles import DoubleIntegrator
 from shoal.vehicles.auv3dof import AUV3DOF
 from shoal.vehicles.base import State
+from shoal.vehicles.batch import AUVBatch
 
 ClosedLoop = Callable[
     [float, State, tuple[np.ndarray, np.ndarray, np.ndarray]], tuple[State, np.ndarray]
@@ -126,7 +127,7 @@ def rk4(
     same order; any other vehicle model (a subclass included) steps here in numpy.
     """
     if isinstance(closed_loop, FleetLoop) and (
-        isinstance(closed_loop.vehicle, DoubleIntegrator) or type(closed_loop.vehicle) is AUV3DOF
+        isinstance(closed_loop.vehicle, DoubleIntegrator) or _compiled_auv(closed_loop.vehicle)
     ):
         return _rk4_fused(closed_loop, formation, initial, grid)
     knots = grid.knots
@@ -161,6 +162,13 @@ def rk4(
     return Trajectory(grid.output_times, _stack(saved))
 
 
+def _compiled_auv(vehicle: object) -> bool:
+    """AUV3DOF itself, or a batch of them, has a compiled path (a subclass may not)."""
+    if isinstance(vehicle, AUVBatch):
+        return all(type(m) is AUV3DOF for m in vehicle.members)
+    return type(vehicle) is AUV3DOF
+
+
 def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: StepGrid) -> Trajectory:
     """RK4 of a double-integrator or AUV fleet in compiled blocks of steps (ideal channel).
 
@@ -168,7 +176,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
     """
     x0, v0 = initial
     vehicle = loop.vehicle
-    auv = isinstance(vehicle, AUV3DOF)
+    auv = isinstance(vehicle, AUV3DOF | AUVBatch)
     shape = np.broadcast_shapes(x0.shape, v0.shape)
     n_agents, n_axes = shape[-2:]
     x = np.array(np.broadcast_to(x0, shape).reshape(-1, n_agents, n_axes), dtype=float)
@@ -216,11 +224,13 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         if auv:
             stage_times = np.stack([a, 0.5 * (a + b), b], axis=1)
             current = vehicle.current_at(stage_times, stage_times.shape)
+            if not isinstance(vehicle, AUVBatch):  # one vehicle for every run
+                current = tuple(c[None] for c in current)
             count, stopped = rk4_auv(
                 x,
                 v,
                 *common,
-                *vehicle.packed,
+                *(np.atleast_2d(p) for p in vehicle.packed),
                 *current,
                 out_x[saved:],
                 out_v[saved:],

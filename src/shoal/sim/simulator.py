@@ -7,8 +7,9 @@ over agents with the sparse incidence; no per-agent Python loop runs per step.
 
 Batches: runs that share the topology's edges, the agent count and the axes are simulated
 together along a leading batch axis of the initial states. Each run may have its own gains
-(``K1``, ``K2`` shaped (batch, 2)), edge weights (``weights`` (batch, edge)) and formation
-(a sequence of formations that switch at the same times).
+(``K1``, ``K2`` shaped (batch, 2)), edge weights (``weights`` (batch, edge)), formation
+(a sequence of formations that switch at the same times) and AUV model (a sequence of
+:class:`~shoal.vehicles.auv3dof.AUV3DOF`: hull, limits, current).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from shoal.protocol import EdgeList
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import INTEGRATORS, StepGrid, Trajectory, step_grid
 from shoal.vehicles import DoubleIntegrator, VehicleModel
+from shoal.vehicles.batch import AUVBatch, as_vehicle
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ def run(
     dt: float,
     output_dt: float,
     integrator: str = "rk4",
-    vehicle: VehicleModel | None = None,
+    vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
     weights: np.ndarray | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
@@ -99,8 +101,9 @@ def run(
     integrator : {"rk4", "adaptive"}
         Fixed-step RK4 landing on breakpoints, or DOP853 (rtol = atol = 1e-12) restarted
         at each breakpoint.
-    vehicle : VehicleModel, optional
-        The double integrator by default.
+    vehicle : VehicleModel or sequence of AUV3DOF, optional
+        The double integrator by default; one model shared by every run, or one AUV3DOF per
+        run of a batch (each its own hull, loop, limits and current).
     weights : array (batch, edge), optional
         Each run's w_ij, in the order of ``topology.edges``; the topology's own by default.
 
@@ -111,10 +114,12 @@ def run(
     """
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})")
-    vehicle = vehicle or DoubleIntegrator()
+    vehicle = DoubleIntegrator() if vehicle is None else as_vehicle(vehicle)
     formation = as_formation(formation)
     edges = EdgeList.from_topology(topology)
     runs = _batch_size(initial_position, initial_velocity)
+    if isinstance(vehicle, AUVBatch) and len(vehicle.members) != runs:
+        raise ValueError(f"{len(vehicle.members)} vehicle models for a batch of {runs} runs")
     K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
     if weights is not None:
         weights = _per_run_rows("weights", weights, edges.senders.size, runs)

@@ -2,9 +2,10 @@
 
 :func:`run_chunk` is what a Dask task runs, and it is a plain function of plain values (the
 base scenario's TOML data and the runs' values), so a chunk gives the same rows in any
-process. Runs that share the topology's edges, the vehicle, the simulation settings and the
-formation's switching times are integrated together along the engine's batch axis, each
-with its own gains, edge weights, formation and initial state. A run that cannot be built,
+process. Runs that share the topology's edges, the vehicle model (AUVs: whether they have
+actuator limits), the simulation settings and the formation's switching times are
+integrated together along the engine's batch axis, each with its own gains, edge weights,
+formation, initial state and, for AUVs, hull, heading loop, limits and current. A run that cannot be built,
 designed or integrated becomes a row with its status and failure, never an exception.
 """
 
@@ -29,6 +30,7 @@ from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
 from shoal.theory import formation_center
 from shoal.vehicles import DoubleIntegrator
+from shoal.vehicles.auv3dof import AUV3DOF
 
 #: The metric columns of runs.csv, in order (see :func:`shoal.metrics.run_metrics`).
 METRICS = (
@@ -119,12 +121,23 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
             sc.dimension,
             receivers.tobytes(),
             senders.tobytes(),
-            id(sc.vehicle),
+            _vehicle_kind(sc.vehicle),
             settings,
             np.round(switching, 9).tobytes(),
         )
         groups[key].append(item)
     return list(groups.values())
+
+
+def _vehicle_kind(vehicle: Any) -> Any:
+    """What runs must share to be batched together.
+
+    AUVs batch with AUVs that alike have limits or not (each run keeps its own hull, loop
+    and current); any other model batches only with itself.
+    """
+    if type(vehicle) is AUV3DOF:
+        return ("auv3dof", vehicle.limits is None)
+    return id(vehicle)
 
 
 def _simulate_group(
@@ -149,7 +162,7 @@ def _simulate_group(
             settings.dt,
             settings.output_dt,
             settings.integrator,
-            vehicle=first.vehicle,
+            vehicle=[sc.vehicle for _, sc, _ in group],
             weights=weights,
         )
     except (ValueError, FloatingPointError) as exc:
