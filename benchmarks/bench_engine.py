@@ -1,13 +1,21 @@
 """Benchmark: agent-steps per second of the double-integrator fleet (rk4), against baselines.
 
-One agent-step is one agent advanced by one RK4 step on both axes. The engine (shoal.sim.run)
-is measured on random digraphs (mean in-degree 3, K2 = [0.5, 1.0] checked by Theorem 1) with a rotating-pentagon
-formation, beside three baselines run in the same process:
+One agent-step is one agent advanced by one RK4 step on both axes. The engine
+(:func:`shoal.sim.run`, end to end: step grid, formation, integration, outputs) is measured on
+random digraphs (mean in-degree 3, K2 = [0.5, 1.0] checked by Theorem 1) with a
+rotating-ring formation, beside four baselines run in the same process:
 
 - loop: a straightforward per-agent Python loop of the same protocol and RK4;
-- solve_ivp: scipy's RK45 on the Kronecker closed-loop form (paper Eq. 17), sparse;
-- fused: the same RK4 arithmetic as bare numpy on precomputed formation arrays and a CSR
-  Laplacian, with no framework around it (the practical limit of numpy here).
+- solve_ivp: scipy's RK45 (rtol 1e-8) on the Kronecker closed-loop form (paper Eq. 17), sparse;
+- numpy fused: the same RK4 arithmetic as bare numpy on precomputed formation arrays and a
+  CSR Laplacian, no framework around it (the limit of numpy);
+- fused limit: the same RK4 arithmetic as one minimal numba loop over a CSR edge list on
+  precomputed formation arrays, no framework, no batch axis, no divergence checks: the
+  practical limit of this machine for this arithmetic.
+
+Every contender runs once untimed first (compilation, caches). The formation arrays of the
+two fused baselines are evaluated outside their timed region, so their figures are upper
+bounds for what an engine that must evaluate its formation can reach.
 
 Usage: python benchmarks/bench_engine.py [--quick]
 Prints a table and a JSON line.
@@ -15,10 +23,12 @@ Prints a table and a JSON line.
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
@@ -30,21 +40,24 @@ from shoal.sim import run
 DT = 0.01
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.5, 1.0])
+#: Steps of precomputed formation values per timed call of the fused baselines.
+FUSED_BLOCK = 50
 
 
+@functools.cache
 def case(n: int, seed: int = 0):
+    """The fleet of size n: topology, formation, K2 and initial states (shared by every run)."""
     topo = graph.random(n, min(3.0, n - 1), (0.5, 1.5), seed=seed)
     form = formation_from_expressions(
         n, ["5*cos(0.1*t + 2*pi*(i-1)/N)", "5*sin(0.1*t + 2*pi*(i-1)/N)"]
     )
     # A fixed K2, checked by Theorem 1: the Theorem-2 gain scales with 1/Re(lambda_2), which
     # is about 0.002 on these graphs, and its fast modes would make RK4 at dt = 0.01 diverge.
-    k2 = K2
     lam = topo.nonzero_eigenvalues() if n <= 3000 else np.array([topo.lambda2()])
-    if not theory.stability(K1, k2, lam).stable:
+    if not theory.stability(K1, K2, lam).stable:
         raise RuntimeError(f"benchmark gains unstable at N = {n}")
     rng = np.random.default_rng(seed)
-    return topo, form, k2, rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    return topo, form, K2, rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
 
 
 def steps_for(n: int, quick: bool) -> int:
@@ -54,19 +67,101 @@ def steps_for(n: int, quick: bool) -> int:
 
 def bench_engine(n: int, steps: int) -> float:
     topo, form, k2, x0, v0 = case(n)
+    run(topo, form, K1, k2, x0, v0, 2 * DT, DT, 2 * DT)  # warm: compile, separable form
     t_end = steps * DT
     start = time.perf_counter()
     run(topo, form, K1, k2, x0, v0, t_end, DT, t_end)
     return n * steps / (time.perf_counter() - start)
 
 
-def bench_fused(n: int, steps: int) -> float:
+def _formation_blocks(form, steps: int):
+    """Formation (x, v, a) at the step starts, midpoints and ends, in blocks of FUSED_BLOCK."""
+    for lo in range(0, steps, FUSED_BLOCK):
+        k = np.arange(lo, min(lo + FUSED_BLOCK, steps))
+        values = []
+        for t in (k * DT, (k + 0.5) * DT, (k + 1) * DT):
+            f = form.evaluate(t)
+            values += [f.position, f.velocity, f.acceleration]
+        yield values
+
+
+@numba.njit(cache=True)
+def _limit_accel(x, v, mx, mv, ma, indptr, senders, weights, k1, k2, ex, ev, out):
+    n = x.shape[0]
+    for i in range(n):
+        for a in range(2):
+            ex[i, a] = x[i, a] - mx[i, a]
+            ev[i, a] = v[i, a] - mv[i, a]
+    for i in range(n):
+        for a in range(2):
+            cx = 0.0
+            cv = 0.0
+            for e in range(indptr[i], indptr[i + 1]):
+                j = senders[e]
+                cx += weights[e] * (ex[j, a] - ex[i, a])
+                cv += weights[e] * (ev[j, a] - ev[i, a])
+            out[i, a] = k1[0] * ex[i, a] + k1[1] * ev[i, a] + k2[0] * cx + k2[1] * cv + ma[i, a]
+
+
+@numba.njit(cache=True)
+def _limit_rk4(x, v, h, fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1, indptr, senders, w, k1, k2):
+    n = x.shape[0]
+    ex = np.empty((n, 2))
+    ev = np.empty((n, 2))
+    xs = np.empty((n, 2))
+    vs = np.empty((n, 2))
+    d1 = np.empty((n, 2))
+    d2 = np.empty((n, 2))
+    d3 = np.empty((n, 2))
+    d4 = np.empty((n, 2))
+    for k in range(fx0.shape[0]):
+        _limit_accel(x, v, fx0[k], fv0[k], fa0[k], indptr, senders, w, k1, k2, ex, ev, d1)
+        for i in range(n):
+            for a in range(2):
+                xs[i, a] = x[i, a] + 0.5 * h * v[i, a]
+                vs[i, a] = v[i, a] + 0.5 * h * d1[i, a]
+        _limit_accel(xs, vs, fxm[k], fvm[k], fam[k], indptr, senders, w, k1, k2, ex, ev, d2)
+        for i in range(n):
+            for a in range(2):
+                xs[i, a] = x[i, a] + 0.5 * h * (v[i, a] + 0.5 * h * d1[i, a])
+                vs[i, a] = v[i, a] + 0.5 * h * d2[i, a]
+        _limit_accel(xs, vs, fxm[k], fvm[k], fam[k], indptr, senders, w, k1, k2, ex, ev, d3)
+        for i in range(n):
+            for a in range(2):
+                xs[i, a] = x[i, a] + h * (v[i, a] + 0.5 * h * d2[i, a])
+                vs[i, a] = v[i, a] + h * d3[i, a]
+        _limit_accel(xs, vs, fx1[k], fv1[k], fa1[k], indptr, senders, w, k1, k2, ex, ev, d4)
+        for i in range(n):
+            for a in range(2):
+                v1 = v[i, a]
+                v2 = v1 + 0.5 * h * d1[i, a]
+                v3 = v1 + 0.5 * h * d2[i, a]
+                v4 = v1 + h * d3[i, a]
+                x[i, a] += h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+                v[i, a] += h / 6.0 * (d1[i, a] + 2.0 * d2[i, a] + 2.0 * d3[i, a] + d4[i, a])
+
+
+def bench_fused_limit(n: int, steps: int) -> float:
+    topo, form, k2, x0, v0 = case(n)
+    receivers, senders, weights = topo.edges
+    order = np.argsort(receivers, kind="stable")
+    indptr = np.searchsorted(receivers[order], np.arange(n + 1)).astype(np.int64)
+    senders = np.ascontiguousarray(senders[order], dtype=np.int64)
+    weights = np.ascontiguousarray(weights[order], dtype=float)
+    x, v = x0.copy(), v0.copy()
+    warm = next(_formation_blocks(form, 1))
+    _limit_rk4(x.copy(), v.copy(), DT, *warm, indptr, senders, weights, K1, k2)
+    elapsed = 0.0
+    for values in _formation_blocks(form, steps):
+        start = time.perf_counter()
+        _limit_rk4(x, v, DT, *values, indptr, senders, weights, K1, k2)
+        elapsed += time.perf_counter() - start
+    return n * steps / elapsed
+
+
+def bench_numpy_fused(n: int, steps: int) -> float:
     topo, form, k2, x0, v0 = case(n)
     lap = sp.csr_array(topo.laplacian())
-    t = np.arange(steps + 1) * DT
-    mids = t[:-1] + DT / 2
-    # formation values precomputed outside the timed region (the limit has no formation cost)
-    fa, fm = form.evaluate(t), form.evaluate(mids)
     k11, k12 = K1
     k21, k22 = k2
 
@@ -75,22 +170,23 @@ def bench_fused(n: int, steps: int) -> float:
         return k11 * ex + k12 * ev - k21 * (lap @ ex) - k22 * (lap @ ev) + ma
 
     x, v = x0.copy(), v0.copy()
-    start = time.perf_counter()
-    for k in range(steps):
-        a0 = (fa.position[k], fa.velocity[k], fa.acceleration[k])
-        am = (fm.position[k], fm.velocity[k], fm.acceleration[k])
-        a1 = (fa.position[k + 1], fa.velocity[k + 1], fa.acceleration[k + 1])
-        k1v = accel(x, v, *a0)
-        k1x = v
-        k2x = v + 0.5 * DT * k1v
-        k2v = accel(x + 0.5 * DT * k1x, k2x, *am)
-        k3x = v + 0.5 * DT * k2v
-        k3v = accel(x + 0.5 * DT * k2x, k3x, *am)
-        k4x = v + DT * k3v
-        k4v = accel(x + DT * k3x, k4x, *a1)
-        x = x + DT / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        v = v + DT / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    return n * steps / (time.perf_counter() - start)
+    elapsed = 0.0
+    for values in _formation_blocks(form, steps):
+        fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1 = values
+        start = time.perf_counter()
+        for k in range(fx0.shape[0]):
+            k1v = accel(x, v, fx0[k], fv0[k], fa0[k])
+            k1x = v
+            k2x = v + 0.5 * DT * k1v
+            k2v = accel(x + 0.5 * DT * k1x, k2x, fxm[k], fvm[k], fam[k])
+            k3x = v + 0.5 * DT * k2v
+            k3v = accel(x + 0.5 * DT * k2x, k3x, fxm[k], fvm[k], fam[k])
+            k4x = v + DT * k3v
+            k4v = accel(x + DT * k3x, k4x, fx1[k], fv1[k], fa1[k])
+            x = x + DT / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+            v = v + DT / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        elapsed += time.perf_counter() - start
+    return n * steps / elapsed
 
 
 def bench_loop(n: int, steps: int) -> float:
@@ -165,35 +261,44 @@ def bench_solve_ivp(n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - start)
 
 
+def best(func, n: int, steps: int, repeats: int) -> float:
+    """The best of ``repeats`` timings (the least disturbed by other work on the machine)."""
+    return max(func(n, steps) for _ in range(repeats))
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     sizes = [5, 100, 1000, 10_000] if quick else [5, 100, 1000, 10_000, 100_000]
+    repeats = 1 if quick else 3
     rows = []
     for n in sizes:
         steps = steps_for(n, quick)
         row = {
             "N": n,
             "steps": steps,
-            "engine": bench_engine(n, steps),
-            "fused": bench_fused(n, steps),
+            "engine": best(bench_engine, n, steps, repeats),
+            "fused_limit": best(bench_fused_limit, n, steps, repeats),
+            "numpy_fused": bench_numpy_fused(n, steps),
         }
-        if n <= 1000:
-            row["loop"] = bench_loop(n, max(5, min(steps, 20_000 // n)))
+        if n <= 10_000:
+            row["loop"] = bench_loop(n, max(2, min(steps, 20_000 // n)))
         if n <= 10_000:
             row["solve_ivp"] = bench_solve_ivp(n, steps)
         rows.append(row)
+    nan = float("nan")
     print(
-        f"{'N':>7} {'engine':>12} {'fused':>12} {'loop':>12} {'solve_ivp':>12}  engine/loop  engine/fused"
+        f"{'N':>7} {'engine':>10} {'limit':>10} {'numpy':>10} {'loop':>10} {'solve_ivp':>10}"
+        f" {'eng/loop':>9} {'eng/limit':>9}"
     )
     for r in rows:
-        loop, ivp = r.get("loop"), r.get("solve_ivp")
+        loop = r.get("loop", nan)
         print(
-            f"{r['N']:>7} {r['engine']:12.3g} {r['fused']:12.3g} {loop or float('nan'):12.3g} "
-            f"{ivp or float('nan'):12.3g}  {r['engine'] / loop if loop else float('nan'):10.1f}x "
-            f"{r['engine'] / r['fused']:11.2f}"
+            f"{r['N']:>7} {r['engine']:10.3g} {r['fused_limit']:10.3g} {r['numpy_fused']:10.3g}"
+            f" {loop:10.3g} {r.get('solve_ivp', nan):10.3g} {r['engine'] / loop:8.0f}x"
+            f" {r['engine'] / r['fused_limit']:9.2f}"
         )
-    print("agent-steps per second (one agent, one RK4 step, both axes)")
-    print(json.dumps({"agent_steps_per_second": rows}))
+    print("agent-steps per second (one agent, one RK4 step, both axes), best of", repeats)
+    print(json.dumps({"benchmark": "engine", "agent_steps_per_second": rows}))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,126 @@
+"""Benchmark: sweep throughput with 1 and 2 local workers.
+
+``shoal sweep`` runs in a subprocess (the user's command, cluster start, imports, files and
+figures included) over 64 runs, once with ``--workers 1`` and once with ``--workers 2``, for
+two bases:
+
+- paper-sim1 (5 agents, 60 s): about 5 ms of integration per batched run, so the wall time
+  is mostly the fixed cost of starting the cluster and importing shoal in each worker;
+- a 200-agent random digraph ring for 120 s (``SWEEP_HEAVY``): a run costs about 0.1 s,
+  the regime a sweep is worth distributing for.
+
+The speed-up is wall(1 worker) / wall(2 workers). The sweep's own in-process time
+(``wall_seconds`` in sweep.json, from cluster start to the last chunk) is shown beside it.
+
+Usage: python benchmarks/bench_sweep.py [--quick]
+Prints a table and a JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+RUNS = 64
+
+SWEEP_LIGHT = """\
+base = "paper-sim1"
+mode = "grid"
+[vary]
+"initial.random.seed" = {{ range = [0, {runs}] }}
+"""
+
+HEAVY_BASE = """\
+name = "bench-ring-200"
+description = "200 agents on a random digraph, rotating ring, for the sweep benchmark"
+dimension = 2
+[topology]
+kind = "random"
+agents = 200
+mean_in_degree = 3.0
+seed = 1
+[formation]
+position = ["20*cos(0.1*t + 2*pi*(i-1)/N)", "20*sin(0.1*t + 2*pi*(i-1)/N)"]
+[gains]
+K1 = [-2.0, -1.2]
+K2 = [0.5, 1.0]
+[initial.random]
+seed = 0
+scale = 10.0
+[simulation]
+duration = 120.0
+dt = 0.01
+output_dt = 0.5
+"""
+
+SWEEP_HEAVY = """\
+base = "base.toml"
+mode = "grid"
+[vary]
+"initial.random.seed" = {{ range = [0, {runs}] }}
+"""
+
+
+def sweep_wall(sweep: str, base: str | None, workers: int, runs: int) -> tuple[float, float]:
+    """(wall seconds of the command, in-sweep seconds from sweep.json)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        if base is not None:
+            (folder / "base.toml").write_text(base, encoding="utf-8")
+        spec = folder / "SWEEP.toml"
+        spec.write_text(sweep.format(runs=runs), encoding="utf-8")
+        out = folder / "out"
+        shoal = Path(sys.executable).with_name("shoal")
+        start = time.perf_counter()
+        subprocess.run(
+            [str(shoal), "sweep", str(spec), "-o", str(out), "--workers", str(workers)],
+            check=True,
+            capture_output=True,
+        )
+        wall = time.perf_counter() - start
+        info = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+        assert info["counts"] == {"ok": runs}, info["counts"]
+    return wall, info["wall_seconds"]
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    runs = 16 if quick else RUNS
+    rows = []
+    for name, sweep, base in (
+        ("paper-sim1", SWEEP_LIGHT, None),
+        ("ring-200", SWEEP_HEAVY, HEAVY_BASE),
+    ):
+        sweep_wall(sweep, base, 2, 4)  # warm: numba's on-disk caches, the OS file cache
+        one, one_inner = sweep_wall(sweep, base, 1, runs)
+        two, two_inner = sweep_wall(sweep, base, 2, runs)
+        rows.append(
+            {
+                "base": name,
+                "runs": runs,
+                "wall_1_worker": one,
+                "wall_2_workers": two,
+                "speedup": one / two,
+                "in_sweep_1_worker": one_inner,
+                "in_sweep_2_workers": two_inner,
+                "in_sweep_speedup": one_inner / two_inner,
+            }
+        )
+    print(
+        f"{'base':>11} {'runs':>5} {'1 worker':>9} {'2 workers':>10} {'speed-up':>9} {'in-sweep':>9}"
+    )
+    for r in rows:
+        print(
+            f"{r['base']:>11} {r['runs']:>5} {r['wall_1_worker']:8.1f}s {r['wall_2_workers']:9.1f}s"
+            f" {r['speedup']:8.2f}x {r['in_sweep_speedup']:8.2f}x"
+        )
+    print("wall seconds of `shoal sweep` (cluster start included); in-sweep: sweep.json")
+    print(json.dumps({"benchmark": "sweep", "rows": rows}))
+
+
+if __name__ == "__main__":
+    main()
