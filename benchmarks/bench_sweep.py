@@ -6,8 +6,8 @@ two bases:
 
 - paper-sim1 (5 agents, 60 s): about 5 ms of integration per batched run, so the wall time
   is mostly the fixed cost of starting the cluster and importing shoal in each worker;
-- a 200-agent random digraph ring for 120 s (``SWEEP_HEAVY``): a run costs about 0.1 s,
-  the regime a sweep is worth distributing for.
+- a random digraph ring of 200 agents for 120 s (about 0.3 s per run) and of 1000 agents for
+  60 s (about 0.7 s per run): the regime a sweep is worth distributing for.
 
 The speed-up is wall(1 worker) / wall(2 workers). The sweep's own in-process time
 (``wall_seconds`` in sweep.json, from cluster start to the last chunk) is shown beside it.
@@ -35,12 +35,12 @@ mode = "grid"
 """
 
 HEAVY_BASE = """\
-name = "bench-ring-200"
-description = "200 agents on a random digraph, rotating ring, for the sweep benchmark"
+name = "bench-ring"
+description = "a random digraph, rotating ring, for the sweep benchmark"
 dimension = 2
 [topology]
 kind = "random"
-agents = 200
+agents = {agents}
 mean_in_degree = 3.0
 seed = 1
 [formation]
@@ -52,7 +52,7 @@ K2 = [0.5, 1.0]
 seed = 0
 scale = 10.0
 [simulation]
-duration = 120.0
+duration = {duration}
 dt = 0.01
 output_dt = 0.5
 """
@@ -93,7 +93,8 @@ def main() -> None:
     rows = []
     for name, sweep, base in (
         ("paper-sim1", SWEEP_LIGHT, None),
-        ("ring-200", SWEEP_HEAVY, HEAVY_BASE),
+        ("ring-200", SWEEP_HEAVY, HEAVY_BASE.format(agents=200, duration=120.0)),
+        ("ring-1000", SWEEP_HEAVY, HEAVY_BASE.format(agents=1000, duration=60.0)),
     ):
         sweep_wall(sweep, base, 2, 4)  # warm: numba's on-disk caches, the OS file cache
         one, one_inner = sweep_wall(sweep, base, 1, runs)

@@ -4,9 +4,10 @@
 
 Each receiver i uses what it *holds* of each sender j: with an ideal channel that is the
 sender's current state, and a channel model (later) changes only what is held, never this
-code. The sum is compiled once (:func:`protocol_kernel`, numba): the Python wrapper
-:func:`formation_control` and the engine's fused RK4 both call it. Edges are in the receiver-row convention (edge e: receiver i hears sender j with
-weight w_ij). Arrays are shaped (..., agent, axis) or (..., edge, axis); any leading batch
+code. The per-agent sum is compiled once (:func:`protocol_agent`, numba): the fleet kernel
+:func:`protocol_kernel` behind :func:`formation_control`, and the engine's fused RK4 loops,
+all call it. Edges are in the receiver-row convention (edge e: receiver i hears sender j
+with weight w_ij). Arrays are shaped (..., agent, axis) or (..., edge, axis); any leading batch
 axes pass through.
 """
 

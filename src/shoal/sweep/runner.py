@@ -5,8 +5,9 @@ base scenario's TOML data and the runs' values), so a chunk gives the same rows 
 process. Runs that share the topology's edges, the vehicle model (AUVs: whether they have
 actuator limits), the simulation settings and the formation's switching times are
 integrated together along the engine's batch axis, each with its own gains, edge weights,
-formation, initial state and, for AUVs, hull, heading loop, limits and current. A run that cannot be built,
-designed or integrated becomes a row with its status and failure, never an exception.
+formation, initial state and, for AUVs, hull, heading loop, limits and current. A run that
+cannot be built, designed or integrated becomes a row with its status and failure, never
+an exception.
 """
 
 from __future__ import annotations

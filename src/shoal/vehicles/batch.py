@@ -41,8 +41,8 @@ class AUVBatch:
     @property
     def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each member's (plant, controller, settings), stacked (batch, size)."""
-        parts = [m.packed for m in self.members]
-        return tuple(np.stack([p[k] for p in parts]) for k in range(3))  # type: ignore[return-value]
+        plant, controller, settings = zip(*(m.packed for m in self.members), strict=True)
+        return np.stack(plant), np.stack(controller), np.stack(settings)
 
     @property
     def limits(self) -> tuple[float, float, float] | None:
