@@ -5,7 +5,7 @@ import pytest
 
 from auv_reference import rates as reference_rates
 from conftest import engine_args
-from shoal.sim import run
+from shoal.sim import integrators, run
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
 
@@ -112,6 +112,30 @@ def test_a_batch_needs_one_vehicle_per_run():
     x0 = np.stack([sc.initial_position] * 3)
     with pytest.raises(ValueError, match="2 vehicle models for a batch of 3 runs"):
         run(*args[:4], x0, x0, 1.0, 0.01, 0.05, vehicle=[AUV3DOF(h, h), AUV3DOF(h, h)])
+
+
+def test_the_multi_core_auv_kernel_equals_the_one_core_kernel(monkeypatch, rng):
+    sc, _, args = engine_args("paper-sim1", 5.0)
+    h = hull("remus100")
+    vehicles = [AUV3DOF(h, h, limits=h.limits, current=Current(0.1 * b, 1.0)) for b in range(2)]
+    x0 = sc.initial_position + rng.normal(size=(2, 5, 2))
+    v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
+    one_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
+    calls = []
+    kernel = integrators.rk4_auv_parallel
+
+    def counted(*a):
+        calls.append(1)
+        return kernel(*a)
+
+    monkeypatch.setattr(integrators, "rk4_auv_parallel", counted)
+    monkeypatch.setattr(integrators, "AUV_PARALLEL_MIN_AGENTS", 1)
+    multi_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
+    if integrators.numba.get_num_threads() > 1:
+        assert calls
+    # each vehicle's arithmetic is the same on any thread: bit for bit
+    for a, b in zip(one_core.states, multi_core.states, strict=True):
+        assert np.array_equal(a, b)
 
 
 _FIELDS = ("plant", "controller", "heading", "limits", "current", "feedforward")

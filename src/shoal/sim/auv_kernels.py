@@ -2,9 +2,12 @@
 
 The same RK4 as :func:`shoal.sim.integrators.rk4` in the same order of arithmetic, compiled
 as one loop: every stage computes each vehicle's earth position and velocity, the protocol
-of Eq. 14 (:func:`shoal.protocol.protocol_kernel`) and the vehicle's rates
+of Eq. 14 (:func:`shoal.protocol.protocol_agent`) and the vehicle's rates
 (:func:`shoal.vehicles.auv_kernel.auv_rates`, the one implementation of the inner loop and
-plant). A test holds it to the generic path.
+plant). Compiled twice like the double-integrator loop: on one core (:data:`rk4_auv_serial`)
+and with the vehicle loops spread over the cores (:data:`rk4_auv_parallel`; a vehicle's
+rates cost about ten times a double integrator's, so this pays from a few hundred vehicles).
+A test holds it to the generic path.
 
 State arrays are shaped (batch, agent, 3): eta = [x, y, psi], nu = [u, v, r].
 """
@@ -14,15 +17,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import prange
 
-from shoal.protocol import protocol_kernel
-from shoal.sim.kernels import DIVERGENCE_BOUND, formation_at
+from shoal.protocol import protocol_agent
+from shoal.sim.kernels import compile_twice, formation_agent, save_output
 from shoal.vehicles.auv_kernel import auv_rates
 
 
-@njit(cache=True, nogil=True)
-def rk4_auv(
+def _rk4_auv(
     eta,
     nu,
     steps,
@@ -91,10 +93,12 @@ def rk4_auv(
         for stage in range(4):
             s = 0 if stage == 0 else (1 if stage < 3 else 2)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            formation_at(k, s, table, coef, basis, tabular, mx, mv, ma)
+            for bm in range(n_form):
+                for i in prange(n_agents):
+                    formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
-                for i in range(n_agents):
+                for i in prange(n_agents):
                     for a in range(3):
                         if stage:
                             es[b, i, a] = eta[b, i, a] + c * de[b, i, a]
@@ -109,14 +113,15 @@ def rk4_auv(
                     ex[b, i, 1] = es[b, i, 1] - mx[bm, i, 1]
                     ev[b, i, 0] = (cp * ns[b, i, 0] - sp * ns[b, i, 1]) - mv[bm, i, 0]
                     ev[b, i, 1] = (sp * ns[b, i, 0] + cp * ns[b, i, 1]) - mv[bm, i, 1]
-            protocol_kernel(ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
             weight = 1.0 if (stage == 0 or stage == 3) else 2.0
             for b in range(n_batch):
                 bc = b if current.shape[0] > 1 else 0
                 bp = b if plant.shape[0] > 1 else 0
                 vcx, vcy = current[bc, k, s, 0], current[bc, k, s, 1]
                 acx, acy = current_rate[bc, k, s, 0], current_rate[bc, k, s, 1]
-                for i in range(n_agents):
+                # the protocol reads the neighbours' ex, ev: a separate loop from the one above
+                for i in prange(n_agents):
+                    protocol_agent(b, i, ex, ev, ex, ev, senders, indptr, weights, k1, k2, ma, u)
                     r = auv_rates(
                         trig[b, i, 0],
                         trig[b, i, 1],
@@ -144,32 +149,16 @@ def rk4_auv(
                             acc_e[b, i, a] += weight * r[a]
                             acc_n[b, i, a] += weight * r[3 + a]
         for b in range(n_batch):
-            for i in range(n_agents):
+            for i in prange(n_agents):
                 for a in range(3):
                     eta[b, i, a] += (h / 6.0) * acc_e[b, i, a]
                     nu[b, i, a] += (h / 6.0) * acc_n[b, i, a]
         if save[k]:
-            alive = 0
-            for b in range(n_batch):
-                if not np.isnan(diverged_time[b]):
-                    continue
-                bad = False
-                for i in range(n_agents):
-                    for a in range(3):
-                        if not (
-                            abs(eta[b, i, a]) <= DIVERGENCE_BOUND
-                            and abs(nu[b, i, a]) <= DIVERGENCE_BOUND
-                        ):
-                            bad = True
-                if bad:
-                    diverged_time[b] = ends[k]
-                    eta[b] = np.nan
-                    nu[b] = np.nan
-                else:
-                    alive += 1
-            if alive == 0:
+            saved, stopped = save_output(eta, nu, ends[k], diverged_time, out_eta, out_nu, saved)
+            if stopped:
                 return saved, True
-            out_eta[saved] = eta
-            out_nu[saved] = nu
-            saved += 1
     return saved, False
+
+
+#: The fused AUV RK4 block on one core, and with the vehicle loops spread over the cores.
+rk4_auv_serial, rk4_auv_parallel = compile_twice(_rk4_auv, "rk4_auv")

@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
-from shoal.sim.auv_kernels import rk4_auv
+from shoal.sim.auv_kernels import rk4_auv_parallel, rk4_auv_serial
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
 from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_parallel, rk4_serial
 from shoal.vehicles import DoubleIntegrator
@@ -39,6 +39,10 @@ TABLE_BUDGET = 4_000_000
 #: (agents x axes); below it the threads cost more than they save (measured: 2 threads lose
 #: at 3000 planar agents, gain 1.4x at 10^4 and 2.3x at 10^5).
 PARALLEL_MIN_VALUES = 16_000
+#: The same for AUV fleets, in agents per run (a vehicle's rates cost about ten times a
+#: double integrator's; measured with 2 threads: 0.77x at 128 agents, 1.1x at 256, 1.4x at
+#: 512, 1.2-1.6x at 1000).
+AUV_PARALLEL_MIN_AGENTS = 384
 
 
 @dataclass(frozen=True)
@@ -122,9 +126,9 @@ def rk4(
 
     Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
     of the step's midpoint, so fourth order holds across breakpoints. A double-integrator
-    fleet (:func:`shoal.sim.kernels.rk4_serial`) and a fleet of :class:`AUV3DOF`
-    (:func:`shoal.sim.auv_kernels.rk4_auv`) take compiled paths, the same arithmetic in the
-    same order; any other vehicle model (a subclass included) steps here in numpy.
+    fleet (:mod:`shoal.sim.kernels`) and a fleet of :class:`AUV3DOF`
+    (:mod:`shoal.sim.auv_kernels`) take compiled paths, the same arithmetic in the same
+    order; any other vehicle model (a subclass included) steps here in numpy.
     """
     if isinstance(closed_loop, FleetLoop) and (
         isinstance(closed_loop.vehicle, DoubleIntegrator) or _compiled_auv(closed_loop.vehicle)
@@ -197,7 +201,11 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
     k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
     k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
     diverged_time = np.full(x.shape[0], np.nan)
-    parallel = n_agents * n_axes >= PARALLEL_MIN_VALUES and numba.get_num_threads() > 1
+    threads = numba.get_num_threads() > 1
+    if auv:
+        parallel = threads and n_agents >= AUV_PARALLEL_MIN_AGENTS
+    else:
+        parallel = threads and n_agents * n_axes >= PARALLEL_MIN_VALUES
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -226,7 +234,8 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
             current = vehicle.current_at(stage_times, stage_times.shape)
             if not isinstance(vehicle, AUVBatch):  # one vehicle for every run
                 current = tuple(c[None] for c in current)
-            count, stopped = rk4_auv(
+            kernel = rk4_auv_parallel if parallel else rk4_auv_serial
+            count, stopped = kernel(
                 x,
                 v,
                 *common,

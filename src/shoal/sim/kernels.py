@@ -55,12 +55,35 @@ def formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma):
         ma[bm, i, a] = pa
 
 
-@njit(cache=True, nogil=True)
-def formation_at(k, s, table, coef, basis, tabular, mx, mv, ma):
-    """Fill m_x, m_v, m_v' (Bm, N, A) at stage time s of step k (see :func:`formation_agent`)."""
-    for bm in range(mx.shape[0]):
-        for i in range(mx.shape[1]):
-            formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
+@njit(cache=True, nogil=True, inline="always")
+def save_output(x, v, when, diverged_time, out_x, out_v, saved):
+    """Check the state at an output time and save it; (saved, every run has diverged).
+
+    A live run whose state is non-finite or above :data:`DIVERGENCE_BOUND` gets ``when`` in
+    ``diverged_time`` and its state turns to NaN (the other runs of the batch go on).
+    """
+    alive = 0
+    for b in range(x.shape[0]):
+        if not np.isnan(diverged_time[b]):
+            continue
+        bad = False
+        for i in range(x.shape[1]):
+            for a in range(x.shape[2]):
+                if not (
+                    abs(x[b, i, a]) <= DIVERGENCE_BOUND and abs(v[b, i, a]) <= DIVERGENCE_BOUND
+                ):
+                    bad = True
+        if bad:
+            diverged_time[b] = when
+            x[b] = np.nan
+            v[b] = np.nan
+        else:
+            alive += 1
+    if alive == 0:
+        return saved, True
+    out_x[saved] = x
+    out_v[saved] = v
+    return saved + 1, False
 
 
 def _rk4_double_integrator(
@@ -93,7 +116,7 @@ def _rk4_double_integrator(
     save : (K,) bool
         Whether the state after step k is an output.
     table, coef, basis, tabular
-        The formation at each step's start, midpoint and end (see :func:`formation_at`).
+        The formation at each step's start, midpoint and end (see :func:`formation_agent`).
     indptr, senders, weights, k1, k2
         The protocol (see :func:`protocol_kernel`).
     out_x, out_v : (n_saves, B, N, A)
@@ -160,46 +183,29 @@ def _rk4_double_integrator(
                     x[b, i, a] += (h / 6.0) * accx[b, i, a]
                     v[b, i, a] += (h / 6.0) * accv[b, i, a]
         if save[k]:
-            alive = 0
-            for b in range(n_batch):
-                if not np.isnan(diverged_time[b]):
-                    continue
-                bad = False
-                for i in range(n_agents):
-                    for a in range(n_axes):
-                        if not (
-                            abs(x[b, i, a]) <= DIVERGENCE_BOUND
-                            and abs(v[b, i, a]) <= DIVERGENCE_BOUND
-                        ):
-                            bad = True
-                if bad:
-                    diverged_time[b] = ends[k]
-                    x[b] = np.nan
-                    v[b] = np.nan
-                else:
-                    alive += 1
-            if alive == 0:
+            saved, stopped = save_output(x, v, ends[k], diverged_time, out_x, out_v, saved)
+            if stopped:
                 return saved, True
-            out_x[saved] = x
-            out_v[saved] = v
-            saved += 1
     return saved, False
 
 
-def _compile(name, parallel):
-    """The RK4 block above compiled under its own name, on one core or spread over them.
+def compile_twice(source, name):
+    """``source`` compiled under its own names, on one core and spread over the cores.
 
-    One source, two machine codes (``prange`` runs as ``range`` on one core); a distinct
-    name keeps numba's on-disk caches apart.
+    One source, two machine codes (``prange`` runs as ``range`` on one core); distinct
+    names keep numba's on-disk caches apart. Returns (serial, parallel).
     """
-    source = _rk4_double_integrator
-    func = types.FunctionType(source.__code__, source.__globals__, name, source.__defaults__)
-    func.__qualname__ = name
-    func.__doc__ = source.__doc__
-    return njit(cache=True, nogil=True, parallel=parallel)(func)
+    variants = []
+    for suffix, parallel in (("serial", False), ("parallel", True)):
+        qualname = f"{name}_{suffix}"
+        func = types.FunctionType(
+            source.__code__, source.__globals__, qualname, source.__defaults__
+        )
+        func.__qualname__ = qualname
+        func.__doc__ = source.__doc__
+        variants.append(njit(cache=True, nogil=True, parallel=parallel)(func))
+    return variants[0], variants[1]
 
 
-#: The fused RK4 block on one core.
-rk4_serial = _compile("rk4_serial", parallel=False)
-#: The same block with every agent loop spread over the cores (large fleets).
-rk4_parallel = _compile("rk4_parallel", parallel=True)
+#: The fused RK4 block on one core, and with every agent loop spread over the cores.
+rk4_serial, rk4_parallel = compile_twice(_rk4_double_integrator, "rk4")
