@@ -44,11 +44,6 @@ class AUVBatch:
         plant, controller, settings = zip(*(m.packed for m in self.members), strict=True)
         return np.stack(plant), np.stack(controller), np.stack(settings)
 
-    @property
-    def limits(self) -> tuple[float, float, float] | None:
-        """The first member's actuator limits (a batch's members all have limits or none)."""
-        return self.members[0].limits
-
     def current_at(
         self, t: float | np.ndarray, shape: tuple[int, ...]
     ) -> tuple[np.ndarray, np.ndarray]:
