@@ -16,6 +16,8 @@ True
 True
 """
 
+from typing import Any
+
 from shoal import graph
 from shoal._version import __version__
 from shoal.design import Design, design
@@ -29,7 +31,6 @@ from shoal.formation import (
 )
 from shoal.graph import Topology
 from shoal.scenario import Scenario, load_scenario, packaged_names, parse_scenario
-from shoal.simulation import simulate
 from shoal.theory import (
     center_modes,
     feasibility,
@@ -39,6 +40,17 @@ from shoal.theory import (
     stability,
     theorem2_gain,
 )
+
+
+def __getattr__(name: str) -> Any:
+    # the simulator (and xarray, pandas with it: about 0.4 s) loads on first use, so that
+    # `shoal design` and sweep workers, which never build a Dataset, do not pay for it
+    if name == "simulate":
+        from shoal.simulation import simulate
+
+        return simulate
+    raise AttributeError(f"module 'shoal' has no attribute {name!r}")
+
 
 __all__ = [
     "CallableFormation",

@@ -12,10 +12,12 @@ import os
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
+    import xarray as xr
 
 from shoal.errors import ScenarioError
 
@@ -66,6 +68,8 @@ def write_netcdf(ds: xr.Dataset, target: str | Path) -> Path:
 
 def read_result(path: str | Path) -> xr.Dataset:
     """Read a result file back, fully loaded (the file is closed on return)."""
+    import xarray as xr
+
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(str(path), "no such result file")

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
+    import xarray as xr
 
 
 def settling_time(time: np.ndarray, error: np.ndarray, threshold: float) -> float | None:

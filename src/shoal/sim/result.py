@@ -11,10 +11,12 @@ by the Lemma 5 formula, not measured from the run; ``formation_error`` and
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
+    import xarray as xr
 
 from shoal.formation import Formation
 from shoal.sim.simulator import SimulationResult
@@ -65,6 +67,8 @@ def assemble(
     attrs : mapping, optional
         Extra global attributes (scenario name and text, version).
     """
+    import xarray as xr
+
     t = result.times
     n_agents, n_axes = result.position.shape[-2:]
     f = formation.evaluate(t)
