@@ -11,16 +11,19 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import xarray as xr
 from matplotlib.figure import Figure
 
 from shoal.io import atomic_write
+
+if TYPE_CHECKING:  # figures of a Dataset take one; sweep figures need no xarray
+    import xarray as xr
 
 OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
 MARKERS = ("s", "D", "^", "v", "<", ">", "o", "h", "P", "X")
