@@ -54,8 +54,9 @@ class AUVBatch:
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """Each run's (eta, nu) from its member, stacked on the batch axis."""
-        position = np.asarray(position, dtype=float)
-        velocity = np.asarray(velocity, dtype=float)
+        position, velocity = np.broadcast_arrays(
+            np.asarray(position, dtype=float), np.asarray(velocity, dtype=float)
+        )
         states = [
             m.initial_state(self._run(position, b), self._run(velocity, b))
             for b, m in enumerate(self.members)
