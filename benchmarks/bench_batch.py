@@ -17,15 +17,13 @@ Prints a table and a JSON line.
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
-import tempfile
 import time
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
+from bench_sweep import sweep_wall
 from shoal.design import design
 from shoal.scenario import load_scenario, packaged_text
 from shoal.sim import run
@@ -77,26 +75,6 @@ mode = "grid"
 """
 
 
-def sweep_wall_seconds(runs: int, workers: int) -> tuple[float, dict]:
-    """Wall time of ``shoal sweep`` over ``runs`` random-initial-state runs, and its sweep.json."""
-    with tempfile.TemporaryDirectory() as tmp:
-        spec = Path(tmp) / "SWEEP.toml"
-        spec.write_text(SWEEP.format(runs=runs), encoding="utf-8")
-        out = Path(tmp) / "out"
-        shoal = Path(sys.executable).with_name("shoal")
-        start = time.perf_counter()
-        subprocess.run(
-            [str(shoal), "sweep", str(spec), "-o", str(out), "--workers", str(workers)],
-            check=True,
-            capture_output=True,
-        )
-        wall = time.perf_counter() - start
-        info = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
-        lines = (out / "runs.csv").read_text(encoding="utf-8").count("\n")
-        assert lines == runs + 1, lines
-    return wall, info
-
-
 def main() -> None:
     quick = "--quick" in sys.argv
     batches = [10, 100] if quick else [10, 100, 1000]
@@ -106,7 +84,7 @@ def main() -> None:
         rows.append({"batch": b, "engine_runs_per_second": engine_runs_per_second(b)})
     chunk = chunk_runs_per_second(256)
     n_sweep = 1000 if quick else 10_000
-    wall, info = sweep_wall_seconds(n_sweep, 2)
+    wall, info = sweep_wall(SWEEP, None, 2, n_sweep)
     print(f"{'batch':>6} {'runs/s':>10} {'vs separate':>12}")
     for r in rows:
         rate = r["engine_runs_per_second"]

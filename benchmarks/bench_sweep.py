@@ -65,8 +65,12 @@ mode = "grid"
 """
 
 
-def sweep_wall(sweep: str, base: str | None, workers: int, runs: int) -> tuple[float, float]:
-    """(wall seconds of the command, in-sweep seconds from sweep.json)."""
+def sweep_wall(sweep: str, base: str | None, workers: int, runs: int) -> tuple[float, dict]:
+    """Run ``shoal sweep`` on ``workers`` local workers: (wall seconds, its sweep.json).
+
+    ``sweep`` is the SWEEP.toml text with ``{runs}`` to fill; ``base`` the text of a
+    ``base.toml`` beside it, if the sweep names one. Every run must finish ok.
+    """
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         if base is not None:
@@ -84,7 +88,7 @@ def sweep_wall(sweep: str, base: str | None, workers: int, runs: int) -> tuple[f
         wall = time.perf_counter() - start
         info = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
         assert info["counts"] == {"ok": runs}, info["counts"]
-    return wall, info["wall_seconds"]
+    return wall, info
 
 
 def main() -> None:
@@ -97,8 +101,9 @@ def main() -> None:
         ("ring-1000", SWEEP_HEAVY, HEAVY_BASE.format(agents=1000, duration=60.0)),
     ):
         sweep_wall(sweep, base, 2, 4)  # warm: numba's on-disk caches, the OS file cache
-        one, one_inner = sweep_wall(sweep, base, 1, runs)
-        two, two_inner = sweep_wall(sweep, base, 2, runs)
+        one, one_info = sweep_wall(sweep, base, 1, runs)
+        two, two_info = sweep_wall(sweep, base, 2, runs)
+        one_inner, two_inner = one_info["wall_seconds"], two_info["wall_seconds"]
         rows.append(
             {
                 "base": name,
