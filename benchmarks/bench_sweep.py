@@ -27,12 +27,15 @@ from pathlib import Path
 
 RUNS = 64
 
-SWEEP_LIGHT = """\
-base = "paper-sim1"
+#: The sweep file: ``{runs}`` seeds of random initial states on ``{base}``.
+SWEEP = """\
+base = "{base}"
 mode = "grid"
 [vary]
-"initial.random.seed" = {{ range = [0, {runs}] }}
+"initial.random.seed" = {{{{ range = [0, {{runs}}] }}}}
 """
+SWEEP_LIGHT = SWEEP.format(base="paper-sim1")
+SWEEP_HEAVY = SWEEP.format(base="base.toml")
 
 HEAVY_BASE = """\
 name = "bench-ring"
@@ -55,13 +58,6 @@ scale = 10.0
 duration = {duration}
 dt = 0.01
 output_dt = 0.5
-"""
-
-SWEEP_HEAVY = """\
-base = "base.toml"
-mode = "grid"
-[vary]
-"initial.random.seed" = {{ range = [0, {runs}] }}
 """
 
 

@@ -206,6 +206,8 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         parallel = threads and n_agents >= AUV_PARALLEL_MIN_AGENTS
     else:
         parallel = threads and n_agents * n_axes >= PARALLEL_MIN_VALUES
+    # shared (1, ...) or per run (batch, ...), as the AUV loop reads them
+    packed = vehicle.per_run_packed() if auv else ()
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -230,16 +232,13 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
             k2,
         )
         if auv:
-            stage_times = np.stack([a, 0.5 * (a + b), b], axis=1)
-            current = vehicle.current_at(stage_times, stage_times.shape)
-            if not isinstance(vehicle, AUVBatch):  # one vehicle for every run
-                current = tuple(c[None] for c in current)
+            current = vehicle.per_run_current(np.stack([a, 0.5 * (a + b), b], axis=1))
             kernel = rk4_auv_parallel if parallel else rk4_auv_serial
             count, stopped = kernel(
                 x,
                 v,
                 *common,
-                *(np.atleast_2d(p) for p in vehicle.packed),
+                *packed,
                 *current,
                 out_x[saved:],
                 out_v[saved:],

@@ -201,6 +201,15 @@ class AUV3DOF:
         """(plant, controller, settings) as the compiled kernels read them."""
         return self._plant_model, self._controller_model, self._settings
 
+    def per_run_packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`packed` for the fused loop: each (1, size), one vehicle shared by every run."""
+        return tuple(p[None] for p in self.packed)  # type: ignore[return-value]
+
+    def per_run_current(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The current's velocity and rate at ``times`` for the fused loop, (1, *times, 2)."""
+        vc, ac = self.current_at(times, times.shape)
+        return vc[None], ac[None]
+
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """State (eta, nu): eta = [x, y, psi0] and nu = [J(psi0)^T v, 0]."""

@@ -38,17 +38,14 @@ class AUVBatch:
         if not self.members or not all(isinstance(m, AUV3DOF) for m in self.members):
             raise ValueError("an AUV batch needs one AUV3DOF per run")
 
-    @property
-    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def per_run_packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each member's (plant, controller, settings), stacked (batch, size)."""
         plant, controller, settings = zip(*(m.packed for m in self.members), strict=True)
         return np.stack(plant), np.stack(controller), np.stack(settings)
 
-    def current_at(
-        self, t: float | np.ndarray, shape: tuple[int, ...]
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Each member's current velocity and rate, stacked (batch, *shape, 2)."""
-        parts = [m.current_at(t, shape) for m in self.members]
+    def per_run_current(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each member's current velocity and rate at ``times``, stacked (batch, *times, 2)."""
+        parts = [m.current_at(times, times.shape) for m in self.members]
         return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
 
     # ---------------------------------------------------------------- VehicleModel
