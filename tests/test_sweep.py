@@ -8,6 +8,7 @@ subprocess as a user would run it.
 import csv
 import json
 import math
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -22,8 +23,10 @@ import shoal
 from shoal.metrics import summary
 from shoal.scenario import build_scenario, packaged_text
 from shoal.sweep import runner
+from shoal.sweep.execute import execute
 from shoal.sweep.runner import run_chunk
 from shoal.sweep.spec import parse_sweep
+from shoal.sweep.store import open_folder
 
 BIN = Path(sys.executable).parent
 SHOAL = str(BIN / "shoal")
@@ -216,6 +219,30 @@ def test_sweep_cli_writes_rows_json_figures_and_kept_results(tmp_path):
     other = _sweep_file(tmp_path, "paper-sim2", samples=2, chunk=1)
     refused = _shoal("sweep", other, "-o", out)
     assert refused.returncode == 2 and "holds a different sweep" in refused.stderr
+
+
+def test_execute_hands_its_outcome_over_before_returning_and_always_stops_its_cluster(tmp_path):
+    """``then`` (runs.csv and figures in the CLI) runs while the embedded cluster closes:
+    it gets the outcome that execute returns, and a failure in it still stops the workers."""
+    sweep = parse_sweep('base = "paper-sim1"\n[vary]\n"initial.random.seed" = { range = [0, 3] }')
+    seen = []
+
+    def then(outcome):
+        seen.append((outcome, (tmp_path / "a" / "chunks").is_dir()))
+
+    folder = open_folder(tmp_path / "a", sweep.fingerprint, restart=False, force=False)
+    outcome = execute(sweep, folder, workers=1, then=then)
+    assert len(seen) == 1 and seen[0][0] is outcome and seen[0][1]
+    assert [row["run"] for row in outcome.rows] == [0, 1, 2] and outcome.counts == {"ok": 3}
+    assert multiprocessing.active_children() == []
+
+    def broken(outcome):
+        raise OSError("disk full")
+
+    folder = open_folder(tmp_path / "b", sweep.fingerprint, restart=False, force=False)
+    with pytest.raises(OSError, match="disk full"):
+        execute(sweep, folder, workers=1, then=broken)
+    assert multiprocessing.active_children() == []
 
 
 # ---------------------------------------------------------------------------- faults

@@ -6,8 +6,10 @@ evidence), 2 for bad input (one line naming the key, no traceback).
 
 from __future__ import annotations
 
+import importlib
 import json
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -218,8 +220,7 @@ def sweep_command(
         TimeRemainingColumn,
     )
 
-    from shoal import plots
-    from shoal.sweep.execute import execute, finish
+    from shoal.sweep.execute import Outcome, execute, finish
     from shoal.sweep.runner import METRICS
     from shoal.sweep.spec import load_sweep
     from shoal.sweep.store import open_folder
@@ -233,6 +234,8 @@ def sweep_command(
         folder = open_folder(output, sweep.fingerprint, restart=restart, force=force)
     except ShoalError as exc:
         raise _fail(exc) from None
+    # matplotlib takes about half a second to import: a thread does it while the sweep runs
+    threading.Thread(target=importlib.import_module, args=("shoal.plots",)).start()
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -252,15 +255,21 @@ def sweep_command(
             rate = (done - first[0]) / spent if spent > 0 else 0.0
             bar.update(task, completed=done, rate=f"{rate:.1f}/s" if rate else "")
 
+        def write_outputs(outcome: Outcome) -> None:
+            finish(sweep, folder, outcome, scheduler)
+            from shoal import plots  # waits for the thread's import, if it is still going
+
+            plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
+
         try:
-            outcome = execute(sweep, folder, scheduler, workers, keep_results, progress)
+            outcome = execute(
+                sweep, folder, scheduler, workers, keep_results, progress, then=write_outputs
+            )
         except ShoalError as exc:
             raise _fail(exc) from None
         except KeyboardInterrupt:
             _err.print("interrupted: finished chunks are saved; run the same command to resume")
             raise typer.Exit(130) from None
-    finish(sweep, folder, outcome, scheduler)
-    plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
     counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
     _out.print(
         f"{len(outcome.rows)} runs ({counts}) in {outcome.wall_seconds:.1f} s on "

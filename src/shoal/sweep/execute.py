@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -53,6 +54,7 @@ def execute(
     workers: int | None = None,
     keep_results: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    then: Callable[[Outcome], None] | None = None,
 ) -> Outcome:
     """Run every chunk not already saved in ``folder``, then return all rows.
 
@@ -68,12 +70,16 @@ def execute(
         Write each run's NetCDF result under ``folder/runs``.
     progress : callable(done, total), optional
         Called with the runs done so far.
+    then : callable(Outcome), optional
+        Called with the outcome once the last chunk is in, while the embedded cluster
+        shuts down (about a second), so that writing runs.csv and the figures overlaps it.
+        ``execute`` returns after both.
     """
     from dask.distributed import Client, LocalCluster, as_completed
 
     start = time.perf_counter()
     n_runs = len(sweep.runs)
-    cluster = None
+    cluster = client = closing = None
     try:
         if scheduler is None:
             n_workers = workers or os.cpu_count() or 1
@@ -137,11 +143,25 @@ def execute(
             finished_runs += len(rows)
             if progress:
                 progress(finished_runs, n_runs)
-        client.close()
+        wall = time.perf_counter() - start
+        outcome = _outcome(sweep, [done[k] for k in range(len(chunks))], computed, wall, n_workers)
+        closing = threading.Thread(target=_close, args=(client, cluster), name="shoal-close")
+        closing.start()
+        if then is not None:
+            then(outcome)
     finally:
-        if cluster is not None:
-            cluster.close()
-    rows = [row for k in range(len(chunks)) for row in done[k]]
+        if closing is not None:
+            closing.join()
+        else:
+            _close(client, cluster)
+    return outcome
+
+
+def _outcome(
+    sweep: Sweep, chunk_rows: list[list[dict[str, Any]]], computed: int, wall: float, workers: int
+) -> Outcome:
+    """The sweep's rows in run order, each with its varied values, and the status counts."""
+    rows = [row for chunk in chunk_rows for row in chunk]
     counts: dict[str, int] = {}
     for row in rows:
         counts[row["status"]] = counts.get(row["status"], 0) + 1
@@ -149,12 +169,20 @@ def execute(
     return Outcome(
         rows=[{**sweep.runs[row["run"]], **row} for row in rows],
         columns=columns,
-        skipped_chunks=len(chunks) - computed,
+        skipped_chunks=len(chunk_rows) - computed,
         computed_chunks=computed,
-        wall_seconds=time.perf_counter() - start,
-        workers=n_workers,
+        wall_seconds=wall,
+        workers=workers,
         counts=counts,
     )
+
+
+def _close(client: Any, cluster: Any) -> None:
+    """Disconnect from the scheduler, and stop the embedded cluster if there is one."""
+    if client is not None:
+        client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str | None) -> None:
