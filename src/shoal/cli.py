@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 import threading
 import time
@@ -342,8 +343,26 @@ def _vec(v: object) -> str:
 
 
 def main() -> None:
-    """Entry point of the ``shoal`` console script."""
-    app()
+    """Entry point of the ``shoal`` console script.
+
+    Once the command has finished and its output is flushed, the process ends with
+    ``os._exit``: tearing down the interpreter's modules (sympy, scipy, matplotlib, dask)
+    takes 0.3-0.6 s and does nothing that a finished command needs. Every file shoal
+    writes is closed (and renamed into place) before its command returns.
+    """
+    try:
+        app()
+        code: object = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):  # sys.exit("message")
+        print(code, file=sys.stderr)
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
