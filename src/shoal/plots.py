@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from shoal.io import atomic_write
@@ -366,7 +367,7 @@ def sweep_figures(
         finite = np.isfinite(values)
         if not finite.any():
             continue
-        fig, ax = plt.subplots(figsize=(5.5, 3.8), layout="constrained")
+        fig, ax = _sweep_axes()
         ax.hist(
             values[finite], bins=min(40, max(5, int(np.sqrt(finite.sum())))), color=OKABE_ITO[0]
         )
@@ -376,7 +377,7 @@ def sweep_figures(
         written.append(_save_png(fig, folder / f"hist-{metric}.png"))
         for key in keys:
             xs, ticks = _key_values([r.get(key) for r in ok])
-            fig, ax = plt.subplots(figsize=(5.5, 3.8), layout="constrained")
+            fig, ax = _sweep_axes(bottom=0.15 if ticks is None else 0.22)
             ax.plot(xs[finite], values[finite], "o", ms=3, alpha=0.6, color=OKABE_ITO[2])
             ax.set_xlabel(key)
             ax.set_ylabel(metric)
@@ -385,6 +386,17 @@ def sweep_figures(
             safe = key.replace(".", "_")
             written.append(_save_png(fig, folder / f"{metric}-vs-{safe}.png"))
     return written
+
+
+def _sweep_axes(bottom: float = 0.15) -> tuple[Figure, Axes]:
+    """One axes with fixed margins, for the sweep figures.
+
+    A sweep draws a dozen of these, and fixed margins take half the time of a constrained
+    layout; the labels here are short.
+    """
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=bottom, top=0.91)
+    return fig, ax
 
 
 def _key_values(values: list) -> tuple[np.ndarray, list[str] | None]:
