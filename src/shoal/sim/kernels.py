@@ -153,9 +153,10 @@ def _rk4_double_integrator(
             # stage state y + c k_prev, where k_prev = (vs, u) is the previous stage's slope
             s = 0 if stage == 0 else (1 if stage < 3 else 2)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            for bm in range(n_form):
-                for i in prange(n_agents):
-                    formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
+            if stage != 2:  # stages 1 and 2 share the midpoint: stage 2 keeps its values
+                for bm in range(n_form):
+                    for i in prange(n_agents):
+                        formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
                 for i in prange(n_agents):
