@@ -6,6 +6,7 @@ evidence), 2 for bad input (one line naming the key, no traceback).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import os
@@ -360,8 +361,9 @@ def main() -> None:
     elif not isinstance(code, int):  # sys.exit("message")
         print(code, file=sys.stderr)
         code = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe (| head) hears nothing
+            stream.flush()
     os._exit(code)
 
 
