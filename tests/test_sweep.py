@@ -226,6 +226,7 @@ def test_execute_hands_its_outcome_over_before_returning_and_always_stops_its_cl
     it gets the outcome that execute returns, and a failure in it still stops the workers."""
     sweep = parse_sweep('base = "paper-sim1"\n[vary]\n"initial.random.seed" = { range = [0, 3] }')
     seen = []
+    others = set(multiprocessing.active_children())  # anything an earlier test left running
 
     def then(outcome):
         seen.append((outcome, (tmp_path / "a" / "chunks").is_dir()))
@@ -234,7 +235,7 @@ def test_execute_hands_its_outcome_over_before_returning_and_always_stops_its_cl
     outcome = execute(sweep, folder, workers=1, then=then)
     assert len(seen) == 1 and seen[0][0] is outcome and seen[0][1]
     assert [row["run"] for row in outcome.rows] == [0, 1, 2] and outcome.counts == {"ok": 3}
-    assert multiprocessing.active_children() == []
+    assert set(multiprocessing.active_children()) <= others
 
     def broken(outcome):
         raise OSError("disk full")
@@ -242,7 +243,7 @@ def test_execute_hands_its_outcome_over_before_returning_and_always_stops_its_cl
     folder = open_folder(tmp_path / "b", sweep.fingerprint, restart=False, force=False)
     with pytest.raises(OSError, match="disk full"):
         execute(sweep, folder, workers=1, then=broken)
-    assert multiprocessing.active_children() == []
+    assert set(multiprocessing.active_children()) <= others
 
 
 # ---------------------------------------------------------------------------- faults
