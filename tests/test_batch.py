@@ -145,19 +145,44 @@ def test_a_batch_cannot_mix_formations_that_switch_at_different_times():
         batch.breakpoints(0.0, 60.0)
 
 
-def test_a_diverging_run_does_not_stop_the_rest_of_its_batch():
+@pytest.mark.parametrize("generic", [False, True])
+def test_a_diverging_run_does_not_stop_the_rest_of_its_batch(generic):
+    """On the compiled path and on the generic numpy RK4 (a vehicle without a fused loop)."""
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
+    vehicle = _PlainDoubleIntegrator() if generic else None
     # run 1's K1 has an unstable centre mode (k12 > 0): it diverges, run 0 must not notice
     k1 = np.array([cert.K1, [-2.0, 9.0]])
     args = (sc.topology, sc.formation, k1, np.array([cert.K2, cert.K2]))
     x0 = np.stack([sc.initial_position] * 2)
     v0 = np.stack([sc.initial_velocity] * 2)
-    batch = run(*args, x0, v0, 30.0, 0.01, 0.1)
-    single = run(sc.topology, sc.formation, cert.K1, cert.K2, x0[0], v0[0], 30.0, 0.01, 0.1)
+    batch = run(*args, x0, v0, 30.0, 0.01, 0.1, vehicle=vehicle)
+    single = run(
+        sc.topology, sc.formation, cert.K1, cert.K2, x0[0], v0[0], 30.0, 0.01, 0.1, vehicle=vehicle
+    )
+    alone = run(
+        sc.topology, sc.formation, k1[1], cert.K2, x0[1], v0[1], 30.0, 0.01, 0.1, vehicle=vehicle
+    )
     assert not batch.partial and batch.times[-1] == 30.0
     assert np.isnan(batch.diverged_time[0]) and 0.0 < batch.diverged_time[1] < 30.0
     assert np.array_equal(batch.position[:, 0], single.position)
+    # the diverging run stops, alone, at the output time the batch records for it
+    assert alone.partial and alone.times[-1] < batch.diverged_time[1] <= alone.times[-1] + 0.1
     after = batch.times >= batch.diverged_time[1]
     assert np.all(np.isnan(batch.position[after, 1]))
-    assert np.all(np.isfinite(batch.position[~after, 1]))
+    assert np.array_equal(batch.position[~after, 1], alone.position)
+
+
+def test_a_batch_whose_runs_all_diverge_stops_at_the_last_divergence():
+    sc = shoal.load_scenario("paper-sim1")
+    k1 = np.array([[-2.0, 9.0], [-2.0, 6.0]])  # both unstable, run 1 more slowly
+    x0 = np.stack([sc.initial_position] * 2)
+    v0 = np.stack([sc.initial_velocity] * 2)
+    args = (sc.topology, sc.formation, k1, np.array([[0.5, 1.0]] * 2), x0, v0, 60.0, 0.01, 0.1)
+    fused = run(*args)
+    generic = run(*args, vehicle=_PlainDoubleIntegrator())
+    for result in (fused, generic):
+        first, last = result.diverged_time
+        assert result.partial and 0.0 < first < last < 60.0
+        assert result.times[-1] < last  # saved up to the last output before it
+    assert np.array_equal(fused.diverged_time, generic.diverged_time)

@@ -164,6 +164,21 @@ def test_a_chunk_gives_the_rows_of_separate_runs_and_diverged_runs_become_rows()
             assert math.isclose(row[name], want[name], rel_tol=1e-9, abs_tol=1e-15), name
 
 
+def test_an_adaptive_batch_with_a_diverging_run_still_gives_every_other_row():
+    """The adaptive integrator stops a batch at its first divergence; the chunk then runs
+    that batch's runs one by one, so the stable run's row is its separate run's."""
+    sweep = parse_sweep(
+        'base = "paper-sim1"\n[vary]\n"gains.K1" = [[-2.0, -1.2], [-2.0, 9.0]]\n'
+        '"simulation.integrator" = ["adaptive"]\n"simulation.duration" = [10.0]\n'
+    )
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    assert rows[1]["status"] == "diverged" and "diverged" in rows[1]["failure"]
+    assert rows[0]["status"] == "ok"
+    want = summary(shoal.simulate(build_scenario(sweep.scenario_data(0))))
+    for name in ("final_error", "min_distance", "peak_control", "control_energy"):
+        assert math.isclose(rows[0][name], want[name], rel_tol=1e-9, abs_tol=1e-15), name
+
+
 def test_auv_runs_with_their_own_current_and_hull_share_one_batch(tmp_path, monkeypatch):
     base = tmp_path / "auv.toml"
     base.write_text(

@@ -97,8 +97,9 @@ class Trajectory:
         Why it stopped early ("" when complete).
     diverged_time : numpy.ndarray or None
         Per run of a batch (batch shape), the output time at which its state diverged, NaN
-        for runs that did not; a diverged run's later states are NaN. None when the
-        integrator stops the whole batch at the first divergence (the generic paths).
+        for runs that did not; a diverged run's later states are NaN, and the batch stops
+        (``partial``) only when every run has diverged. None when the integrator stops the
+        whole batch at the first divergence (the adaptive path).
     """
 
     times: np.ndarray
@@ -113,6 +114,25 @@ def _diverged(state: State) -> bool:
         if not np.all(np.isfinite(part)) or np.abs(part).max(initial=0.0) > DIVERGENCE_BOUND:
             return True
     return False
+
+
+def _freeze_diverged(state: State, when: float, diverged_time: np.ndarray) -> tuple[State, bool]:
+    """Check each live run of a batch at an output time; (state, every run has diverged).
+
+    A live run whose state is non-finite or above :data:`DIVERGENCE_BOUND` gets ``when`` in
+    ``diverged_time`` and its state turns to NaN, as in the compiled loops' ``save_output``.
+    """
+    bad = np.zeros(diverged_time.shape, dtype=bool)
+    for part in state:
+        inside = np.abs(part) <= DIVERGENCE_BOUND  # NaN is not inside
+        bad |= ~inside.all(axis=(-2, -1))
+    fresh = bad & np.isnan(diverged_time)
+    if not fresh.any():
+        return state, False
+    diverged_time[fresh] = when
+    if not np.isnan(diverged_time).any():
+        return state, True
+    return tuple(np.where(bad[..., None, None], np.nan, part) for part in state), False
 
 
 def _axpy(y: State, h: float, k: State) -> State:
@@ -140,6 +160,7 @@ def rk4(
     is_output[grid.output_knot] = True
     saved: list[State] = [initial] if is_output[0] else []
     y = initial
+    diverged_time = np.full(np.broadcast_shapes(*(part.shape[:-2] for part in y)), np.nan)
     for lo in range(0, starts.size, RK4_BLOCK):
         a, b = starts[lo : lo + RK4_BLOCK], ends[lo : lo + RK4_BLOCK]
         mid = 0.5 * (a + b)
@@ -160,10 +181,13 @@ def rk4(
                 for yi, p, q, r, s in zip(y, d1, d2, d3, d4, strict=True)
             )
             if is_output[lo + k + 1]:
-                if _diverged(y):
-                    return _stop(grid, saved, float(b[k]))
+                y, stopped = _freeze_diverged(y, float(b[k]), diverged_time)
+                if stopped:
+                    trajectory = _stop(grid, saved, float(b[k]))
+                    trajectory.diverged_time = diverged_time
+                    return trajectory
                 saved.append(y)
-    return Trajectory(grid.output_times, _stack(saved))
+    return Trajectory(grid.output_times, _stack(saved), diverged_time=diverged_time)
 
 
 def _compiled_auv(vehicle: object) -> bool:

@@ -144,7 +144,7 @@ def _vehicle_kind(vehicle: Any) -> Any:
 def _simulate_group(
     group: list[tuple[int, Scenario, Design]], keep: str | None
 ) -> list[tuple[int, dict[str, Any]]]:
-    """Integrate one group as a batch; a generic-path batch that diverges is split up."""
+    """Integrate one group as a batch; an adaptive-path batch that diverges is split up."""
     first = group[0][1]
     settings = first.simulation
     topologies = {id(sc.topology) for _, sc, _ in group}
@@ -171,7 +171,7 @@ def _simulate_group(
             return [item for one in group for item in _simulate_group([one], keep)]
         return [(group[0][0], _row(group[0][0], "failed", f"integration failed: {exc}"))]
     if result.partial and result.diverged_time is None and len(group) > 1:
-        # the generic path stops the whole batch at the first divergence: run each alone
+        # the adaptive path stops the whole batch at the first divergence: run each alone
         return [item for one in group for item in _simulate_group([one], keep)]
     return _rows(group, result, keep)
 
