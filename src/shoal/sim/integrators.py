@@ -109,11 +109,17 @@ class Trajectory:
     diverged_time: np.ndarray | None = None
 
 
-def _diverged(state: State) -> bool:
+def _runs_out_of_bounds(state: State) -> np.ndarray:
+    """Per run (the batch shape): some value is non-finite or above :data:`DIVERGENCE_BOUND`."""
+    bad = np.zeros(np.broadcast_shapes(*(part.shape[:-2] for part in state)), dtype=bool)
     for part in state:
-        if not np.all(np.isfinite(part)) or np.abs(part).max(initial=0.0) > DIVERGENCE_BOUND:
-            return True
-    return False
+        inside = np.abs(part) <= DIVERGENCE_BOUND  # NaN is not inside
+        bad |= ~inside.all(axis=(-2, -1))
+    return bad
+
+
+def _diverged(state: State) -> bool:
+    return bool(_runs_out_of_bounds(state).any())
 
 
 def _freeze_diverged(state: State, when: float, diverged_time: np.ndarray) -> tuple[State, bool]:
@@ -122,10 +128,7 @@ def _freeze_diverged(state: State, when: float, diverged_time: np.ndarray) -> tu
     A live run whose state is non-finite or above :data:`DIVERGENCE_BOUND` gets ``when`` in
     ``diverged_time`` and its state turns to NaN, as in the compiled loops' ``save_output``.
     """
-    bad = np.zeros(diverged_time.shape, dtype=bool)
-    for part in state:
-        inside = np.abs(part) <= DIVERGENCE_BOUND  # NaN is not inside
-        bad |= ~inside.all(axis=(-2, -1))
+    bad = _runs_out_of_bounds(state)
     fresh = bad & np.isnan(diverged_time)
     if not fresh.any():
         return state, False
