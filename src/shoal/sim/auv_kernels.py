@@ -20,7 +20,7 @@ import numpy as np
 from numba import prange
 
 from shoal.protocol import protocol_agent
-from shoal.sim.kernels import compile_twice, formation_agent, save_output
+from shoal.sim.kernels import compile_twice, formation_stage, rk4_update, save_output
 from shoal.vehicles.auv_kernel import auv_rates
 
 
@@ -91,12 +91,8 @@ def _rk4_auv(
     for k in range(steps.shape[0]):
         h = steps[k]
         for stage in range(4):
-            s = 0 if stage == 0 else (1 if stage < 3 else 2)
+            s = formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            if stage != 2:  # stages 1 and 2 share the midpoint: stage 2 keeps its values
-                for bm in range(n_form):
-                    for i in prange(n_agents):
-                        formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
                 for i in prange(n_agents):
@@ -149,11 +145,7 @@ def _rk4_auv(
                         else:
                             acc_e[b, i, a] += weight * r[a]
                             acc_n[b, i, a] += weight * r[3 + a]
-        for b in range(n_batch):
-            for i in prange(n_agents):
-                for a in range(3):
-                    eta[b, i, a] += (h / 6.0) * acc_e[b, i, a]
-                    nu[b, i, a] += (h / 6.0) * acc_n[b, i, a]
+        rk4_update(eta, nu, acc_e, acc_n, h)
         if save[k]:
             saved, stopped = save_output(eta, nu, ends[k], diverged_time, out_eta, out_nu, saved)
             if stopped:

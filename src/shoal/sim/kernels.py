@@ -56,6 +56,31 @@ def formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' of every formation and agent for RK4 stage ``stage`` of step k.
+
+    Stages 1 and 2 share the step's midpoint: stage 2 keeps stage 1's values. Returns the
+    stage time's index s (0 start, 1 midpoint, 2 end).
+    """
+    s = 0 if stage == 0 else (1 if stage < 3 else 2)
+    if stage != 2:
+        for bm in range(mx.shape[0]):
+            for i in prange(mx.shape[1]):
+                formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
+    return s
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rk4_update(y, z, acc_y, acc_z, h):
+    """The end of an RK4 step, every run and agent: y += h/6 acc_y, z += h/6 acc_z."""
+    for b in range(y.shape[0]):
+        for i in prange(y.shape[1]):
+            for a in range(y.shape[2]):
+                y[b, i, a] += (h / 6.0) * acc_y[b, i, a]
+                z[b, i, a] += (h / 6.0) * acc_z[b, i, a]
+
+
+@njit(cache=True, nogil=True, inline="always")
 def save_output(x, v, when, diverged_time, out_x, out_v, saved):
     """Check the state at an output time and save it; (saved, every run has diverged).
 
@@ -150,13 +175,9 @@ def _rk4_double_integrator(
     for k in range(steps.shape[0]):
         h = steps[k]
         for stage in range(4):
+            formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma)
             # stage state y + c k_prev, where k_prev = (vs, u) is the previous stage's slope
-            s = 0 if stage == 0 else (1 if stage < 3 else 2)
             c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
-            if stage != 2:  # stages 1 and 2 share the midpoint: stage 2 keeps its values
-                for bm in range(n_form):
-                    for i in prange(n_agents):
-                        formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
             for b in range(n_batch):
                 bm = b if n_form > 1 else 0
                 for i in prange(n_agents):
@@ -178,11 +199,7 @@ def _rk4_double_integrator(
                         else:
                             accx[b, i, a] += weight * vs[b, i, a]
                             accv[b, i, a] += weight * u[b, i, a]
-        for b in range(n_batch):
-            for i in prange(n_agents):
-                for a in range(n_axes):
-                    x[b, i, a] += (h / 6.0) * accx[b, i, a]
-                    v[b, i, a] += (h / 6.0) * accv[b, i, a]
+        rk4_update(x, v, accx, accv, h)
         if save[k]:
             saved, stopped = save_output(x, v, ends[k], diverged_time, out_x, out_v, saved)
             if stopped:
