@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from shoal.blas import one_blas_thread
+from shoal.formation.core import check_formation_values
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport
 from shoal.scenario import Scenario
 from shoal.theory import (
@@ -227,6 +229,11 @@ def design(scenario: Scenario) -> Design:
     Design
         Failed conditions are reported in it (``Design.ok``, ``Design.failures``), not raised.
 
+    Raises
+    ------
+    ScenarioError
+        When the formation is not finite (or beyond the engine's range) on the simulated span.
+
     Examples
     --------
     >>> import shoal
@@ -234,6 +241,12 @@ def design(scenario: Scenario) -> Design:
     >>> cert.ok, cert.K2.round(4).tolist()
     (True, [0.3416, 0.733])
     """
+    with one_blas_thread():
+        return _certify(scenario)
+
+
+def _certify(scenario: Scenario) -> Design:
+    check_formation_values(scenario.formation, scenario.simulation.duration)
     topology = scenario.topology
     notes: list[str] = []
     tree = topology.spanning_tree()

@@ -19,6 +19,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
+from shoal.limits import MAX_AGENTS, MAX_EDGES, MAX_GAIN
 
 #: Above this many agents the spectrum is not computed densely.
 DENSE_SPECTRUM_LIMIT = 3000
@@ -164,6 +165,8 @@ class Topology:
         n = agents if agents is not None else max(max(senders), max(receivers))
         if n < 1:
             raise ScenarioError(where, f"need at least one agent, got {n}")
+        if n > MAX_AGENTS:
+            raise ScenarioError(where, f"at most {MAX_AGENTS} agents, got ids up to {n}")
         seen: dict[tuple[int, int], int] = {}
         for k, (s, r) in enumerate(zip(senders, receivers, strict=True)):
             loc = f"{where}[{k}]"
@@ -510,6 +513,11 @@ def _check_weights(
     bad = np.flatnonzero(data < 0)
     if bad.size:
         raise ScenarioError(at(int(bad[0])), f"weight must be >= 0, got {data[bad[0]]}")
+    bad = np.flatnonzero(data > MAX_GAIN)
+    if bad.size:
+        raise ScenarioError(
+            at(int(bad[0])), f"weight must be at most {MAX_GAIN:g}, got {data[bad[0]]}"
+        )
     bad = np.flatnonzero((rows == cols) & (data != 0))
     if bad.size:
         raise ScenarioError(
@@ -542,6 +550,7 @@ def star(n: int, weight: float = 1.0) -> Topology:
 def complete(n: int, weight: float = 1.0) -> Topology:
     """Complete digraph: every agent hears every other."""
     _check_count(n, 1)
+    _check_edge_count(n * (n - 1), "topology.agents", f"a complete digraph of {n} agents")
     r, s = np.nonzero(~np.eye(n, dtype=bool))
     return _build(n, r, s, weight)
 
@@ -575,6 +584,9 @@ def random(
         raise ScenarioError("topology.weights", f"expected 0 < low <= high, got [{low}, {high}]")
     if not (np.isfinite(mean_in_degree) and 0 <= mean_in_degree <= max(n - 1, 0)):
         raise ScenarioError("topology.mean_in_degree", f"expected 0..{n - 1}, got {mean_in_degree}")
+    _check_edge_count(
+        round(mean_in_degree * n), "topology.mean_in_degree", f"mean in-degree {mean_in_degree:g}"
+    )
     rng = np.random.default_rng(seed)
     order = rng.permutation(n)
     rec = order[1:]
@@ -599,6 +611,16 @@ def random(
 def _check_count(n: int, minimum: int) -> None:
     if not _is_int(n) or n < minimum:
         raise ScenarioError("topology.agents", f"expected an integer >= {minimum}, got {n!r}")
+    if n > MAX_AGENTS:
+        raise ScenarioError("topology.agents", f"at most {MAX_AGENTS} agents, got {n}")
+
+
+def _check_edge_count(count: int, where: str, what: str) -> None:
+    """Refuse, before allocating them, more edges than :data:`~shoal.limits.MAX_EDGES`."""
+    if count > MAX_EDGES:
+        raise ScenarioError(
+            where, f"{what} has {count} edges, more than {MAX_EDGES} (memory); use a sparser graph"
+        )
 
 
 def _build(
@@ -607,4 +629,6 @@ def _build(
     data = np.broadcast_to(np.asarray(weight, dtype=float), np.shape(receivers)).copy()
     if data.size and (not np.all(np.isfinite(data)) or np.any(data <= 0)):
         raise ScenarioError("topology.weight", "weights must be finite and > 0")
+    if data.size and data.max() > MAX_GAIN:
+        raise ScenarioError("topology.weight", f"weights must be at most {MAX_GAIN:g}")
     return Topology(sp.csr_array((data, (receivers, senders)), shape=(n, n)))

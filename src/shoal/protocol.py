@@ -179,7 +179,8 @@ def formation_control(
     acc = np.asarray(formation_acceleration, dtype=float)
     # shared by every run, or broadcast to each run's own row
     acc = _fleet(acc, (1, n_agents, n_axes) if acc.ndim <= 2 else shape)
-    w = np.ascontiguousarray(w.reshape(-1, index.size))
+    # (runs, edges); a graph without edges (a single agent) has (1 or runs, 0) weights
+    w = np.ascontiguousarray(w.reshape(w.shape[0] if w.ndim == 2 else 1, index.size))
     k1, k2 = _gain_rows(K1), _gain_rows(K2)
     runs = ex.shape[0]
     for name, rows in (("weights", w), ("K1", k1), ("K2", k2), ("formation_acceleration", acc)):

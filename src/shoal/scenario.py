@@ -25,12 +25,22 @@ from shoal import graph
 from shoal.errors import ScenarioError
 from shoal.formation import SHAPES, Formation, formation_from_expressions
 from shoal.graph import Topology
+from shoal.limits import (
+    MAX_AGENTS,
+    MAX_DURATION,
+    MAX_GAIN,
+    MAX_STATE,
+    check_agent_steps,
+    check_steps,
+)
 from shoal.theory import k1_from_modes
 from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import Hull, check_hull, hull, hull_from_table
 
-_STRICT = ConfigDict(extra="forbid", frozen=True)
+# strict: a string is not a number ("60"), a float is not an integer (agents = 4.0)
+_STRICT = ConfigDict(extra="forbid", frozen=True, strict=True)
+_SEED = Field(ge=0, le=2**63 - 1)
 
 
 class TopologySpec(BaseModel):
@@ -38,13 +48,13 @@ class TopologySpec(BaseModel):
 
     model_config = _STRICT
     kind: Literal["cycle", "path", "star", "complete", "random", "edges", "adjacency"]
-    agents: int | None = Field(default=None, ge=1)
-    weight: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    agents: int | None = Field(default=None, ge=1, le=MAX_AGENTS)
+    weight: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
     edges: list[list[float]] | None = None
     adjacency: list[list[float]] | None = None
     mean_in_degree: float | None = Field(default=None, ge=0, allow_inf_nan=False)
-    seed: int | None = None
-    weights: tuple[float, float] | None = None
+    seed: int | None = Field(default=None, ge=0, le=2**63 - 1)
+    weights: list[float] | None = None
 
 
 class FormationSpec(BaseModel):
@@ -70,8 +80,8 @@ class RandomInitialSpec(BaseModel):
     """``initial.random``: theta_i(0) = (i if scale_by_index) * scale * U[0, 1]."""
 
     model_config = _STRICT
-    seed: int
-    scale: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    seed: int = _SEED
+    scale: float = Field(default=1.0, gt=0, le=MAX_STATE, allow_inf_nan=False)
     scale_by_index: bool = False
 
 
@@ -88,7 +98,7 @@ class SimulationSpec(BaseModel):
     """``[simulation]``."""
 
     model_config = _STRICT
-    duration: float = Field(default=60.0, allow_inf_nan=False)
+    duration: float = Field(default=60.0, le=MAX_DURATION, allow_inf_nan=False)
     dt: float = Field(default=0.01, allow_inf_nan=False)
     output_dt: float | None = Field(default=None, allow_inf_nan=False)
     integrator: Literal["rk4", "adaptive"] = "rk4"
@@ -125,7 +135,7 @@ class FixedHeadingSpec(BaseModel):
     """``vehicle.heading = { fixed = RADIANS }``."""
 
     model_config = _STRICT
-    fixed: float = Field(allow_inf_nan=False)
+    fixed: float = Field(ge=-1e6, le=1e6, allow_inf_nan=False)
 
 
 class VehicleSpec(BaseModel):
@@ -147,7 +157,7 @@ class GaussMarkovSpec(BaseModel):
     model_config = _STRICT
     mu: float = Field(ge=0, allow_inf_nan=False)
     sigma: float = Field(ge=0, allow_inf_nan=False)
-    seed: int
+    seed: int = _SEED
     min: float = Field(default=0.0, ge=0, allow_inf_nan=False)
     max: float = Field(default=1.0, gt=0, allow_inf_nan=False)
 
@@ -156,8 +166,8 @@ class CurrentSpec(BaseModel):
     """``environment.current``: speed (m/s) and direction (degrees from north)."""
 
     model_config = _STRICT
-    speed: float = Field(ge=0, allow_inf_nan=False)
-    direction: float = Field(allow_inf_nan=False)
+    speed: float = Field(ge=0, le=MAX_STATE, allow_inf_nan=False)
+    direction: float = Field(ge=-1e6, le=1e6, allow_inf_nan=False)
     gauss_markov: GaussMarkovSpec | None = None
 
 
@@ -321,11 +331,31 @@ def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
     ScenarioError
         Bad TOML or any invalid value, with its key path.
     """
+    return build_scenario(read_toml(text, origin), source=text)
+
+
+#: Largest accepted scenario or sweep file (characters).
+MAX_FILE_CHARS = 50_000_000
+
+
+def read_toml(text: str, origin: str) -> dict[str, Any]:
+    """Parse TOML text; every failure (syntax, nesting too deep, size) is a ScenarioError.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    origin : str
+        Where it came from, for error messages.
+    """
+    if len(text) > MAX_FILE_CHARS:
+        raise ScenarioError(origin, f"file larger than {MAX_FILE_CHARS} characters")
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(origin, f"invalid TOML: {exc}") from None
-    return build_scenario(data, source=text)
+    except RecursionError:
+        raise ScenarioError(origin, "invalid TOML: arrays or tables nested too deeply") from None
 
 
 def build_scenario(
@@ -348,6 +378,14 @@ def build_scenario(
     except ValidationError as exc:
         raise _first_error(exc) from None
 
+    if spec.vehicle.model == "auv3dof" and spec.dimension != 2:
+        raise ScenarioError(
+            "dimension",
+            f"the 3-DOF AUV moves in the horizontal plane: needs 2, got {spec.dimension}",
+        )
+
+    simulation = _build_simulation(spec.simulation)
+
     def built(key: tuple[Any, ...], make: Any) -> Any:
         if cache is None:
             return make()
@@ -359,13 +397,13 @@ def build_scenario(
         ("topology", spec.topology.model_dump_json()), lambda: _build_topology(spec.topology)
     )
     n, dim = topology.n_agents, spec.dimension
+    check_agent_steps(n, simulation.duration, simulation.dt, "simulation.duration")
     formation = built(
         ("formation", spec.formation.model_dump_json(), n, dim),
         lambda: _build_formation(spec.formation, n, dim),
     )
     gains = _build_gains(spec.gains)
     position, velocity = _build_initial(spec.initial, n, dim)
-    simulation = _build_simulation(spec.simulation)
     vehicle = built(
         (
             "vehicle",
@@ -459,7 +497,13 @@ def _build_topology(spec: TopologySpec) -> Topology:
             raise ScenarioError("topology.agents", f"required for kind = {kind!r}")
         n = spec.agents
         if kind == "random":
-            weights = spec.weights if spec.weights is not None else (1.0, 1.0)
+            weights = (1.0, 1.0)
+            if spec.weights is not None:
+                if len(spec.weights) != 2:
+                    raise ScenarioError(
+                        "topology.weights", f"expected [low, high], got {len(spec.weights)} numbers"
+                    )
+                weights = (spec.weights[0], spec.weights[1])
             mean = spec.mean_in_degree if spec.mean_in_degree is not None else min(2.0, n - 1)
             topology = graph.random(n, mean, weights, spec.seed)
         else:
@@ -547,9 +591,7 @@ def _build_gains(spec: GainsSpec) -> Gains:
     if spec.K1 is not None:
         if len(spec.K1) != 2:
             raise ScenarioError("gains.K1", f"expected [k11, k12], got {len(spec.K1)} numbers")
-        k1 = np.asarray(spec.K1, dtype=float)
-        if not np.all(np.isfinite(k1)):
-            raise ScenarioError("gains.K1", "must be finite")
+        k1 = _bounded_gain(spec.K1, "gains.K1")
         source = "given"
     else:
         modes = spec.center_modes or []
@@ -563,10 +605,17 @@ def _build_gains(spec: GainsSpec) -> Gains:
     if spec.K2 is not None:
         if len(spec.K2) != 2:
             raise ScenarioError("gains.K2", f"expected [k21, k22], got {len(spec.K2)} numbers")
-        k2 = np.asarray(spec.K2, dtype=float)
-        if not np.all(np.isfinite(k2)):
-            raise ScenarioError("gains.K2", "must be finite")
+        k2 = _bounded_gain(spec.K2, "gains.K2")
     return Gains(k1, k2, source)
+
+
+def _bounded_gain(values: list[float], where: str) -> np.ndarray:
+    gain = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(gain)):
+        raise ScenarioError(where, "must be finite")
+    if np.abs(gain).max() > MAX_GAIN:
+        raise ScenarioError(where, f"|k| must be at most {MAX_GAIN:g}, got {list(values)}")
+    return gain
 
 
 def _build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -601,31 +650,18 @@ def _build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.
             bad = [v for v in row if not math.isfinite(v)]
             if bad:
                 raise ScenarioError(f"initial.{key}[{k}]", f"expected finite numbers, got {bad[0]}")
+            big = [v for v in row if abs(v) > MAX_STATE]
+            if big:
+                raise ScenarioError(
+                    f"initial.{key}[{k}]", f"|value| must be at most {MAX_STATE:g}, got {big[0]}"
+                )
         out.append(np.asarray(value, dtype=float))
     return out[0], out[1]
 
 
 def _build_simulation(spec: SimulationSpec) -> SimulationSettings:
-    if spec.duration <= 0:
-        raise ScenarioError("simulation.duration", f"must be > 0, got {spec.duration}")
-    if spec.dt <= 0:
-        raise ScenarioError("simulation.dt", f"must be > 0, got {spec.dt}")
-    if spec.dt > spec.duration:
-        raise ScenarioError(
-            "simulation.dt", f"must not exceed duration ({spec.duration}), got {spec.dt}"
-        )
     output_dt = spec.output_dt if spec.output_dt is not None else spec.dt
-    if output_dt <= 0:
-        raise ScenarioError("simulation.output_dt", f"must be > 0, got {output_dt}")
-    if output_dt > spec.duration:
-        raise ScenarioError(
-            "simulation.output_dt", f"must not exceed duration ({spec.duration}), got {output_dt}"
-        )
-    ratio = output_dt / spec.dt
-    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-        raise ScenarioError(
-            "simulation.output_dt", f"must be a whole multiple of dt ({spec.dt}), got {output_dt}"
-        )
+    check_steps(spec.duration, spec.dt, output_dt, prefix="simulation.")
     return SimulationSettings(
         float(spec.duration), float(spec.dt), float(output_dt), spec.integrator
     )

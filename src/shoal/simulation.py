@@ -13,6 +13,7 @@ import numpy as np
 import xarray as xr
 
 from shoal._version import __version__
+from shoal.blas import one_blas_thread
 from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
@@ -91,6 +92,16 @@ def simulate(
     >>> bool(ds.formation_error[-1] < 1e-6)
     True
     """
+    with one_blas_thread():
+        return _simulate_scenario(scenario, integrator, certificate, ideal_position)
+
+
+def _simulate_scenario(
+    scenario: Scenario,
+    integrator: str | None = None,
+    certificate: Design | None = None,
+    ideal_position: np.ndarray | None = None,
+) -> xr.Dataset:
     check_output_size(scenario)
     cert = certificate or design(scenario)
     if cert.K2 is None:

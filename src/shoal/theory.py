@@ -439,9 +439,15 @@ def feasibility(
     )
 
 
+#: Longest mismatch (in sympy operations) that the symbolic feasibility test simplifies.
+MAX_SIMPLIFY_OPS = 400
+
+
 def _mismatch_is_common(formation: ExpressionFormation) -> bool:
     dependent = formation.agent_dependent_symbols()
     for delta in formation.mismatch:
+        if sympy.count_ops(delta) > MAX_SIMPLIFY_OPS:
+            return False  # simplify() can take minutes on a long expression: sample instead
         simplified = sympy.simplify(delta)
         if simplified.free_symbols & dependent:
             return False
@@ -449,6 +455,35 @@ def _mismatch_is_common(formation: ExpressionFormation) -> bool:
 
 
 # ---------------------------------------------------------------------------- Lemma 5
+def _affine_prefix_scan(matrices: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Compose the affine maps y -> y M_k^T + c_k for k = 0..K-1 (Hillis-Steele scan).
+
+    Parameters
+    ----------
+    matrices : array (K, 2, 2)
+        M_k.
+    offsets : array (K, ..., 2)
+        c_k (any middle axes, e.g. the formation's axes).
+
+    Returns
+    -------
+    through, offset : arrays (K, 2, 2) and (K, ..., 2)
+        The map y0 -> y_{k+1} of the recursion y_{k+1} = y_k M_k^T + c_k is
+        y0 -> y0 through_k^T + offset_k.
+    """
+    through = matrices.copy()
+    offset = offsets.copy()
+    step = 1
+    while step < through.shape[0]:
+        # composing the map ending at k - step, then the one ending at k:
+        # y (M_k M_j)^T + c_j M_k^T + c_k
+        later = through[step:]
+        offset[step:] = offset[step:] + np.einsum("k...d,ked->k...e", offset[:-step], later)
+        through[step:] = np.einsum("kab,kbc->kac", later, through[:-step])
+        step *= 2
+    return through, offset
+
+
 def formation_center(
     t: np.ndarray,
     initial_position: np.ndarray,
@@ -521,8 +556,13 @@ def formation_center(
             "q,kq,kqd,kqa->kad", weights, np.broadcast_to(half[:, None], s.shape), kernel, forcing
         )
         steps = sla.expm(A[None, :, :] * (hi - lo)[:, None, None])
-        for k in range(lo.size):
-            y[k + 1] = y[k] @ steps[k].T + increments[k]
+        # y[k+1] = y[k] S_k^T + b_k for every k at once: the composed maps y0 -> y[k+1]
+        # by a prefix scan, in log2(K) vectorised steps (no per-interval matrix product,
+        # whose BLAS calls fight other processes for the cores)
+        through, offset = _affine_prefix_scan(steps, increments)
+        y[1:] = np.einsum("...ad,ked->k...ae", y[0], through) + offset.reshape(
+            (lo.size, *(1,) * len(batch), n_axes, 2)
+        )
     index = np.searchsorted(grid, t)
     index = np.minimum(index, grid.size - 1)
     mean_x, mean_v, _ = weighted_sums(formation, u, t)

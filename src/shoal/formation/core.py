@@ -13,6 +13,7 @@ both ends of the step. Without ``reference`` a switch is right-continuous at t.
 
 from __future__ import annotations
 
+import unicodedata
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -22,6 +23,7 @@ import sympy
 
 from shoal.errors import ScenarioError
 from shoal.formation.expressions import AGENT, COUNT, RESERVED, TIME, ExpressionCompiler, Switch
+from shoal.limits import MAX_FORMATION
 
 #: Time step of the scan for switch zero crossings (s); a crossing pair closer than this
 #: in time may be missed.
@@ -163,7 +165,11 @@ class ExpressionFormation:
         slot = f"numpy:{key}"
         if slot not in self._cache:
             args = self._arguments()
-            funcs = tuple(sympy.lambdify(args, e, modules="numpy", cse=True) for e in exprs)
+            # dummify: a parameter named like a numpy function (select, where) cannot
+            # shadow the generated code's own calls
+            funcs = tuple(
+                sympy.lambdify(args, e, modules="numpy", cse=True, dummify=True) for e in exprs
+            )
             self._cache[slot] = _Compiled(tuple(exprs), funcs)
         return self._cache[slot]
 
@@ -173,7 +179,7 @@ class ExpressionFormation:
             base = [TIME, AGENT, COUNT, *self.symbols.values()]
             inner = [s.symbol for s in self.switches]
             self._cache["switch"] = [
-                sympy.lambdify(base + inner[:k], s.argument, modules="numpy")
+                sympy.lambdify(base + inner[:k], s.argument, modules="numpy", dummify=True)
                 for k, s in enumerate(self.switches)
             ]
         return self._cache["switch"]
@@ -215,6 +221,13 @@ class ExpressionFormation:
         return values
 
     def _evaluate(
+        self, key: str, exprs: Sequence[sympy.Expr], t: Any, reference: Any
+    ) -> np.ndarray:
+        # NaN and overflow are checked for (check_formation_values), not warned about
+        with np.errstate(all="ignore"):
+            return self._evaluate_quietly(key, exprs, t, reference)
+
+    def _evaluate_quietly(
         self, key: str, exprs: Sequence[sympy.Expr], t: Any, reference: Any
     ) -> np.ndarray:
         t_arr = np.asarray(t, dtype=float)
@@ -303,6 +316,12 @@ class ExpressionFormation:
         self, k: int, t: np.ndarray, agents: np.ndarray, params: list[Any]
     ) -> np.ndarray:
         """Whether switch k's argument is >= 0 (inner switches right-continuous)."""
+        with np.errstate(all="ignore"):
+            return self._switch_positive_quietly(k, t, agents, params)
+
+    def _switch_positive_quietly(
+        self, k: int, t: np.ndarray, agents: np.ndarray, params: list[Any]
+    ) -> np.ndarray:
         funcs = self._switch_funcs()
         inner = []
         for j in range(k):
@@ -362,12 +381,21 @@ def formation_from_expressions(
     """
     parameters = dict(parameters or {})
     values: dict[str, float | np.ndarray] = {}
-    for name, value in parameters.items():
-        loc = f"{where}.parameters.{name}"
-        if not isinstance(name, str) or not name.isidentifier() or name.startswith("_"):
+    written: dict[str, str] = {}
+    for given, value in parameters.items():
+        loc = f"{where}.parameters.{given}"
+        if not isinstance(given, str) or not given.isidentifier() or given.startswith("_"):
             raise ScenarioError(loc, "parameter names must be identifiers not starting with '_'")
+        # Python's parser reads identifiers in NFKC form (fullwidth 'ａ' is 'a'), and so do
+        # the expressions: two names that normalise alike would be one name there
+        name = unicodedata.normalize("NFKC", given)
+        if name in written:
+            raise ScenarioError(
+                loc, f"{given!r} is the same name as {written[name]!r} once normalised (NFKC)"
+            )
         if name in RESERVED or name in _function_names():
-            raise ScenarioError(loc, f"{name!r} is reserved")
+            raise ScenarioError(loc, f"{given!r} is reserved")
+        written[name] = given
         values[name] = _parameter_value(value, n_agents, loc)
     if isinstance(position, str) or not isinstance(position, Sequence) or not position:
         raise ScenarioError(f"{where}.position", "expected a list of expressions, one per axis")
@@ -453,6 +481,65 @@ def _check_finite_at_start(formation: ExpressionFormation, where: str) -> None:
             raise ScenarioError(
                 f"{where}.{key}[{axis}]", f"{label} is not finite at t = 0 for agent {agent + 1}"
             )
+
+
+def check_formation_values(
+    formation: Formation, horizon: float, where: str = "formation", samples: int = 2001
+) -> None:
+    """Refuse a formation that is not finite, or leaves the engine's range, on [0, horizon].
+
+    m_x, m_v and m_v' are sampled at ``samples`` times (fewer for very large fleets, at
+    most about 2e7 values) and at both sides of every breakpoint. A value that is NaN
+    (``sqrt(t - 10)`` before t = 10), infinite (``exp(exp(t))``) or beyond
+    :data:`~shoal.limits.MAX_FORMATION` would make every run diverge.
+
+    Parameters
+    ----------
+    formation : Formation
+    horizon : float
+        The end of the simulated span (s).
+    where : str
+        Key path prefix for error messages.
+    samples : int
+        Sample times on [0, horizon].
+
+    Raises
+    ------
+    ScenarioError
+        Naming the axis, the quantity, the time and the agent.
+    """
+    cache = getattr(formation, "_cache", None)
+    key = ("checked", float(horizon))
+    if cache is not None and key in cache:
+        return
+    per_time = max(1, formation.n_agents * formation.dimension)
+    count = int(max(16, min(samples, 2e7 // per_time)))
+    times = np.linspace(0.0, horizon, count)
+    bp = formation.breakpoints(0.0, horizon)
+    if bp.size:
+        gap = 1e-9 * (1.0 + np.abs(bp))
+        times = np.unique(np.concatenate([times, bp - gap, bp + gap]))
+    labels = {"position": "m_x", "velocity": "m_v", "acceleration": "m_v'"}
+    block = max(1, int(2e6 // per_time))
+    for lo in range(0, times.size, block):
+        chunk = times[lo : lo + block]
+        state = formation.evaluate(chunk)
+        for name, label in labels.items():
+            values = getattr(state, name)
+            bad = ~np.isfinite(values) | (np.abs(values) > MAX_FORMATION)
+            if bad.any():
+                k, agent, axis = np.argwhere(bad)[0]
+                value = values[k, agent, axis]
+                velocity_given = getattr(formation, "velocity_given", False)
+                field_name = "velocity" if name != "position" and velocity_given else "position"
+                what = "is not finite" if not np.isfinite(value) else f"reaches {value:.3g}"
+                limit = "" if not np.isfinite(value) else f" (beyond {MAX_FORMATION:g})"
+                raise ScenarioError(
+                    f"{where}.{field_name}[{axis}]",
+                    f"{label} {what} at t = {chunk[k]:.6g} s for agent {agent + 1}{limit}",
+                )
+    if cache is not None:
+        cache[key] = True
 
 
 # ---------------------------------------------------------------------------- callables

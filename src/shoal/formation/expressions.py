@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import sympy
 
 from shoal.errors import ScenarioError
+from shoal.limits import MAX_SYMBOLIC_POWER
 
 #: Longest accepted expression, in characters.
 MAX_LENGTH = 2000
@@ -90,7 +91,10 @@ class ExpressionCompiler:
     """
 
     def __init__(self, parameters: frozenset[str] | set[str] | tuple[str, ...] = ()) -> None:
-        self.parameters = {name: sympy.Symbol(name, real=True) for name in parameters}
+        # internal names: sympy's numeric printer puts every symbol's name into the
+        # generated code's namespace, where a parameter called 'select' or 'less' would
+        # replace the numpy function that piecewise() is printed with
+        self.parameters = {name: sympy.Symbol(f"_p_{name}", real=True) for name in parameters}
         self.switches: list[Switch] = []
         self._switch_of: dict[sympy.Expr, sympy.Symbol] = {}
         self._text = ""
@@ -163,6 +167,19 @@ class ExpressionCompiler:
 
     # ------------------------------------------------------------------ tree walk
     def _build(self, node: ast.AST, depth: int) -> sympy.Basic:
+        value = self._build_node(node, depth)
+        if not isinstance(value, sympy.Expr):
+            return value
+        # a constant part must be finite: 1/0.0, log(0), tan(pi/2) are sympy's zoo
+        if value.is_number and value.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+            raise self._fail(node, "the value is infinite or undefined")
+        # every part must be real: sqrt(-1), log(-1), (-8)**(1/3) are complex constants,
+        # and sympy writes sqrt(-i) (i > 0) as I*sqrt(i)
+        if value.has(sympy.I) or (value.is_number and value.is_extended_real is False):
+            raise self._fail(node, "the value is complex, not a real number")
+        return value
+
+    def _build_node(self, node: ast.AST, depth: int) -> sympy.Basic:
         if depth > MAX_DEPTH:
             raise self._fail(node, f"expression nested deeper than {MAX_DEPTH} levels")
         d = depth + 1
@@ -236,15 +253,22 @@ class ExpressionCompiler:
         if isinstance(op, ast.Mult):
             return left * right
         if isinstance(op, ast.Div):
-            if right.is_number and right == 0:
+            if right.is_zero:
                 raise self._fail(node, "division by zero")
             return left / right
         if isinstance(op, ast.Pow):
             if left.is_number and right.is_number:
                 _check_power(self, node, left, right)
+            elif right.is_number and right.is_integer and abs(right) > MAX_SYMBOLIC_POWER:
+                # (t + 1)**(10**10): its expansion and derivatives grow with the exponent
+                raise self._fail(
+                    node,
+                    f"integer power above {MAX_SYMBOLIC_POWER} of a varying value "
+                    "(expression growth)",
+                )
             return left**right
         if isinstance(op, ast.Mod):
-            if right.is_number and right == 0:
+            if right.is_zero:
                 raise self._fail(node, "modulo by zero")
             if not right.is_number:
                 raise self._fail(node, "'%' needs a constant right-hand side")

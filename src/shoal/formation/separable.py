@@ -14,6 +14,7 @@ are not separable and stay on the direct path.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -78,6 +79,8 @@ def separate(formation: ExpressionFormation) -> SeparableFormation | None:
     for c, exprs in enumerate(components):
         for axis, expr in enumerate(exprs):
             split = _split_sums(sympy.sympify(expr).subs(constants))
+            if _expanded_terms(split) > 4 * MAX_BASIS:
+                return None
             for term in sympy.Add.make_args(sympy.expand(split, trig=False)):
                 if term == 0:
                     continue
@@ -96,7 +99,7 @@ def separate(formation: ExpressionFormation) -> SeparableFormation | None:
     per_agent_values = [agents + 1.0, *[p for p in params if isinstance(p, np.ndarray)]]
     coefficients = np.zeros((formation.n_agents, formation.dimension, 3, len(basis)))
     for (axis, c, q), coeff in terms.items():
-        func = sympy.lambdify(per_agent_args, coeff, modules="numpy")
+        func = sympy.lambdify(per_agent_args, coeff, modules="numpy", dummify=True)
         coefficients[:, axis, c, q] = np.broadcast_to(
             np.asarray(func(*per_agent_values), dtype=float), agents.shape
         )
@@ -105,6 +108,28 @@ def separate(formation: ExpressionFormation) -> SeparableFormation | None:
     return SeparableFormation(
         tuple(basis), coefficients, sympy.lambdify([TIME], list(basis), modules="numpy")
     )
+
+
+def _expanded_terms(expr: sympy.Expr) -> int:
+    """An upper estimate of the terms ``sympy.expand`` makes of ``expr``, without expanding.
+
+    A power (a_1 + ... + a_k)**n expands into C(n + k - 1, k - 1) terms, a product into
+    the product of its factors' counts: estimated first, so that a power of a long sum is
+    never expanded (it is not separable into a few terms anyway).
+    """
+    if isinstance(expr, sympy.Add):
+        return sum(_expanded_terms(a) for a in expr.args)
+    if isinstance(expr, sympy.Mul):
+        count = 1
+        for a in expr.args:
+            count *= _expanded_terms(a)
+            if count > 10**6:
+                break
+        return count
+    if isinstance(expr, sympy.Pow) and expr.exp.is_Integer and int(expr.exp) > 1:
+        k = _expanded_terms(expr.base)
+        return math.comb(int(expr.exp) + k - 1, k - 1) if k > 1 else 1
+    return 1
 
 
 def _split_sums(expr: sympy.Expr) -> sympy.Expr:

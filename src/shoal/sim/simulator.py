@@ -19,9 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shoal.blas import one_blas_thread
+from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
 from shoal.graph import Topology
+from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import INTEGRATORS, StepGrid, Trajectory, step_grid
@@ -111,18 +114,83 @@ def run(
     -------
     SimulationResult
         Partial (``partial`` True, with a reason) when the state diverged.
+
+    Raises
+    ------
+    ScenarioError
+        For a bad argument, named (``dt``, ``initial_position``, ...): the same rules as a
+        scenario file's.
     """
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})")
+    with one_blas_thread():
+        return _integrate(
+            topology,
+            formation,
+            K1,
+            K2,
+            initial_position,
+            initial_velocity,
+            duration,
+            dt,
+            output_dt,
+            integrator,
+            vehicle,
+            weights,
+        )
+
+
+def _integrate(
+    topology: Topology,
+    formation: Formation | Sequence[Formation],
+    K1: np.ndarray,
+    K2: np.ndarray,
+    initial_position: np.ndarray,
+    initial_velocity: np.ndarray,
+    duration: float,
+    dt: float,
+    output_dt: float,
+    integrator: str = "rk4",
+    vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
+    weights: np.ndarray | None = None,
+) -> SimulationResult:
+    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+        raise ScenarioError(
+            "integrator", f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})"
+        )
+    if not isinstance(topology, Topology):
+        raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")
+    check_steps(duration, dt, output_dt)
     vehicle = DoubleIntegrator() if vehicle is None else as_vehicle(vehicle)
     formation = as_formation(formation)
+    n_agents = topology.n_agents
+    initial_position = _states("initial_position", initial_position, n_agents)
+    initial_velocity = _states("initial_velocity", initial_velocity, n_agents)
+    try:
+        shape = np.broadcast_shapes(initial_position.shape, initial_velocity.shape)
+    except ValueError:
+        raise ScenarioError(
+            "initial_velocity",
+            f"shape {initial_velocity.shape} does not match initial_position's "
+            f"{initial_position.shape}",
+        ) from None
+    if formation.n_agents != n_agents or formation.dimension != shape[-1]:
+        raise ScenarioError(
+            "formation",
+            f"is for {formation.n_agents} agents and {formation.dimension} axes; the states "
+            f"have {n_agents} agents and {shape[-1]} axes",
+        )
+    check_agent_steps(n_agents, duration, dt, "duration")
     edges = EdgeList.from_topology(topology)
     runs = _batch_size(initial_position, initial_velocity)
     if isinstance(vehicle, AUVBatch) and len(vehicle.members) != runs:
-        raise ValueError(f"{len(vehicle.members)} vehicle models for a batch of {runs} runs")
+        raise ScenarioError(
+            "vehicle", f"{len(vehicle.members)} vehicle models for a batch of {runs} runs"
+        )
     K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
     if weights is not None:
-        weights = _per_run_rows("weights", weights, edges.senders.size, runs)
+        # the loops index weights by (run, edge): a shared (edges,) row is (1, edges)
+        weights = np.atleast_2d(
+            _per_run_rows("weights", weights, edges.senders.size, runs, low=0.0)
+        )
     loop = ClosedLoop(vehicle, edges, K1, K2, weights)
     grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
     initial = vehicle.initial_state(initial_position, initial_velocity)
@@ -160,14 +228,46 @@ def _batch_size(position: np.ndarray, velocity: np.ndarray) -> int:
     return int(np.prod(shape[:-2], dtype=np.int64))
 
 
-def _per_run_rows(name: str, value: np.ndarray, width: int, runs: int) -> np.ndarray:
-    """A shared (width,) value, or (runs, width) rows; anything else is a ValueError."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape == (width,):
-        return arr
-    if arr.shape in ((runs, width), (1, width)):
-        return np.ascontiguousarray(arr)
-    raise ValueError(f"{name} has shape {arr.shape}; expected ({width},) or ({runs}, {width})")
+def _per_run_rows(
+    name: str, value: np.ndarray, width: int, runs: int, low: float | None = None
+) -> np.ndarray:
+    """A shared (width,) value, or (runs, width) rows, finite and at most MAX_GAIN."""
+    arr = _numbers(name, value)
+    if arr.shape not in ((width,), (runs, width), (1, width)):
+        raise ScenarioError(
+            name, f"has shape {arr.shape}; expected ({width},) or ({runs}, {width})"
+        )
+    if not np.all(np.isfinite(arr)) or (arr.size and np.abs(arr).max() > MAX_GAIN):
+        raise ScenarioError(name, f"expected finite values of magnitude at most {MAX_GAIN:g}")
+    if low is not None and arr.size and arr.min() < low:
+        raise ScenarioError(name, f"expected values >= {low:g}, got {arr.min():g}")
+    return arr if arr.ndim == 1 else np.ascontiguousarray(arr)
+
+
+def _numbers(name: str, value: object) -> np.ndarray:
+    """``value`` as a float array; None, strings and ragged lists are a ScenarioError."""
+    if value is None or isinstance(value, str | bytes):
+        raise ScenarioError(name, f"expected an array of numbers, got {value!r}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(name, f"expected an array of numbers ({exc})") from None
+
+
+def _states(name: str, value: object, n_agents: int) -> np.ndarray:
+    """Initial positions or velocities (..., agent, axis): finite, at most MAX_STATE."""
+    arr = _numbers(name, value)
+    if arr.ndim < 2 or arr.shape[-2] != n_agents or not 1 <= arr.shape[-1] <= 3:
+        raise ScenarioError(
+            name, f"has shape {arr.shape}; expected (..., {n_agents} agents, 1 to 3 axes)"
+        )
+    if arr.size == 0:
+        raise ScenarioError(name, f"has shape {arr.shape}: an empty batch of runs")
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioError(name, "expected finite numbers (NaN or infinity found)")
+    if np.abs(arr).max() > MAX_STATE:
+        raise ScenarioError(name, f"|value| must be at most {MAX_STATE:g}")
+    return arr
 
 
 def _time_first(values: np.ndarray, like: np.ndarray) -> np.ndarray:
