@@ -7,9 +7,11 @@ evidence), 2 for bad input (one line naming the key, no traceback).
 from __future__ import annotations
 
 import contextlib
+import errno
 import importlib
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -20,12 +22,12 @@ from typing import Annotated, TypeVar
 
 import typer
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
 from shoal.design import Design, design
-from shoal.errors import ScenarioError, ShoalError
+from shoal.errors import DiskFullError, ScenarioError, ShoalError
 from shoal.scenario import load_scenario
+from shoal.text import for_terminal
 
 T = TypeVar("T")
 
@@ -42,10 +44,14 @@ def _root() -> None:
 
 
 def _fail(exc: ShoalError) -> typer.Exit:
+    """Print ``exc`` as one line; exit 1 for a full disk (the input was fine), else 2."""
     _err.print(
-        f"[bold red]error:[/] {escape(str(exc))}", markup=True, highlight=False, soft_wrap=True
+        f"[bold red]error:[/] {for_terminal(str(exc))}",
+        markup=True,
+        highlight=False,
+        soft_wrap=True,
     )
-    return typer.Exit(2)
+    return typer.Exit(1 if isinstance(exc, DiskFullError) else 2)
 
 
 @app.command("design")
@@ -72,7 +78,9 @@ def _warned(call: Callable[[], T]) -> T:
         value = call()
     for w in caught:
         _err.print(
-            f"[bold yellow]warning:[/] {escape(str(w.message))}", highlight=False, soft_wrap=True
+            f"[bold yellow]warning:[/] {for_terminal(str(w.message))}",
+            highlight=False,
+            soft_wrap=True,
         )
     return value
 
@@ -94,7 +102,7 @@ def simulate_command(
     the state diverged (the partial result is kept), 2 for bad input.
     """
     from shoal import io, metrics, plots
-    from shoal.simulation import check_output_size, simulate
+    from shoal.simulation import check_output_size, estimated_output_bytes, simulate
 
     try:
         kinds = io.parse_formats(formats)
@@ -102,22 +110,31 @@ def simulate_command(
             raise ScenarioError("--integrator", f"expected rk4 or adaptive, got {integrator!r}")
         sc = load_scenario(scenario)
         check_output_size(sc)
-        folder = io.prepare_output_folder(output, force)
+        folder = io.check_output_folder(output, force)
         cert = design(sc)
-        start = time.perf_counter()
-        ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
-        elapsed = time.perf_counter() - start
-        summary = {"design": cert.to_dict(), "metrics": metrics.summary(ds), "wall_time_s": elapsed}
-        written = io.write_result_folder(ds, summary, folder, kinds)
-        written += plots.save_figures(ds, folder / "figures", ("png", "pdf") if pdf else ("png",))
+        with io.staged_folder(folder, force) as stage:
+            # result.nc, and about three times as much again as CSV text
+            needed = estimated_output_bytes(sc) * (1 + 3 * ("csv" in kinds) + ("mat" in kinds))
+            io.check_free_space(stage, needed)
+            start = time.perf_counter()
+            ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
+            elapsed = time.perf_counter() - start
+            summary = {
+                "design": cert.to_dict(),
+                "metrics": metrics.summary(ds),
+                "wall_time_s": elapsed,
+            }
+            written = io.write_result_folder(ds, summary, stage, kinds)
+            figures = ("png", "pdf") if pdf else ("png",)
+            written += plots.save_figures(ds, stage / "figures", figures)
     except ShoalError as exc:
         raise _fail(exc) from None
     m = summary["metrics"]
     _out.print(
-        f"{sc.name}: simulated {m['final_time']:g} s in {elapsed:.2f} s; final E = {m['final_error']:.3g}",
+        f"{for_terminal(sc.name)}: simulated {m['final_time']:g} s in {elapsed:.2f} s; final E = {m['final_error']:.3g}",
         highlight=False,
     )
-    _out.print(f"wrote {len(written)} files to {folder}", highlight=False)
+    _out.print(f"wrote {len(written)} files to {for_terminal(folder)}", highlight=False)
     raise typer.Exit(1 if m["partial"] else 0)
 
 
@@ -133,11 +150,12 @@ def plot_command(
 
     try:
         ds = io.read_result(result)
-        folder = io.prepare_output_folder(output, force)
-        written = plots.save_figures(ds, folder, ("png", "pdf") if pdf else ("png",))
+        folder = io.check_output_folder(output, force)
+        with io.staged_folder(folder, force) as stage:
+            written = plots.save_figures(ds, stage, ("png", "pdf") if pdf else ("png",))
     except ShoalError as exc:
         raise _fail(exc) from None
-    _out.print(f"wrote {len(written)} figures to {folder}", highlight=False)
+    _out.print(f"wrote {len(written)} figures to {for_terminal(folder)}", highlight=False)
 
 
 @app.command("animate")
@@ -155,13 +173,16 @@ def animate_command(
     try:
         if output.suffix.lower() != ".gif":
             raise ScenarioError("-o", f"expected a .gif file name, got {output.name!r}")
+        if output.is_dir():
+            raise ScenarioError("-o", f"{output} is a folder, not a .gif file")
         if output.exists() and not force:
             raise ScenarioError("-o", f"{output} exists (use --force to overwrite)")
+        io.check_writable(output)
         ds = io.read_result(result)
         plots.animate(ds, output, frames=frames)
     except ShoalError as exc:
         raise _fail(exc) from None
-    _out.print(f"wrote {output}", highlight=False)
+    _out.print(f"wrote {for_terminal(output)}", highlight=False)
 
 
 @app.command("reproduce")
@@ -177,14 +198,15 @@ def reproduce_command(
     try:
         if what != "paper":
             raise ScenarioError("what", f"only 'paper' can be reproduced, got {what!r}")
-        folder = io.prepare_output_folder(output, force)
+        folder = io.check_output_folder(output, force)
         start = time.perf_counter()
-        report = _warned(lambda: reproduce_paper(folder))
+        with io.staged_folder(folder, force) as stage:
+            report = folder / _warned(lambda: reproduce_paper(stage)).relative_to(stage)
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"reproduced the paper in {time.perf_counter() - start:.1f} s", highlight=False)
-    _out.print(f"report: {report}", highlight=False)
-    _out.print(f"figures: {folder}/<scenario>/figures/", highlight=False)
+    _out.print(f"report: {for_terminal(report)}", highlight=False)
+    _out.print(f"figures: {for_terminal(folder)}/<scenario>/figures/", highlight=False)
 
 
 @app.command("sweep")
@@ -279,18 +301,20 @@ def sweep_command(
         f"{outcome.computed_chunks} computed",
         highlight=False,
     )
-    _out.print(f"wrote {folder.path / 'runs.csv'}", highlight=False)
+    _out.print(f"wrote {for_terminal(folder.path / 'runs.csv')}", highlight=False)
     raise typer.Exit(0 if outcome.counts.get("ok", 0) == len(outcome.rows) else 1)
 
 
 def _print_design(cert: Design) -> None:
     d = cert.to_dict()
-    table = Table(title=f"shoal design: {cert.name}", show_header=False, title_justify="left")
+    table = Table(
+        title=f"shoal design: {for_terminal(cert.name)}", show_header=False, title_justify="left"
+    )
     table.add_column("item", style="bold")
     table.add_column("value")
     topo = d["topology"]
     table.add_row("agents / axes", f"{cert.n_agents} / {cert.dimension}")
-    table.add_row("spanning tree", escape(cert.tree.describe()))
+    table.add_row("spanning tree", for_terminal(cert.tree.describe()))
     if topo["re_lambda2"] is not None:
         table.add_row("Re(lambda_2)", f"{topo['re_lambda2']:.6f}")
     if cert.left_vector is not None and cert.n_agents <= 12:
@@ -329,9 +353,9 @@ def _print_design(cert: Design) -> None:
         )
     _out.print(table)
     for w in cert.warnings:
-        _out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False)
+        _out.print(f"[yellow]warning:[/] {for_terminal(w)}", highlight=False)
     for line in cert.failures:
-        _out.print(f"[red]fails:[/] {escape(line)}", highlight=False)
+        _out.print(f"[red]fails:[/] {for_terminal(line)}", highlight=False)
     _out.print(
         "[bold green]formation achievable[/]"
         if cert.ok
@@ -340,7 +364,45 @@ def _print_design(cert: Design) -> None:
 
 
 def _vec(v: object) -> str:
-    return escape("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
+    return for_terminal("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised where the program is, so that every ``finally`` cleans up."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+def _unexpected(exc: BaseException) -> int:
+    """Report an exception that is not shoal's own in one line; return the exit code.
+
+    A full disk is exit 1 (the run's input was fine); running out of memory is exit 1 with
+    the advice to shrink the run; anything else is a bug in shoal (exit 70, EX_SOFTWARE),
+    with its traceback only when ``SHOAL_DEBUG`` is set.
+    """
+    if os.environ.get("SHOAL_DEBUG"):
+        import traceback
+
+        traceback.print_exception(exc)
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        _err.print(f"[bold red]error:[/] disk full: {for_terminal(exc)}", highlight=False)
+        return 1
+    if isinstance(exc, MemoryError):
+        _err.print(
+            "[bold red]error:[/] out of memory: use fewer agents, a shorter run or a larger "
+            "output_dt",
+            highlight=False,
+        )
+        return 1
+    _err.print(
+        f"[bold red]error:[/] internal error (a bug in shoal; SHOAL_DEBUG=1 shows the "
+        f"traceback): {type(exc).__name__}: {for_terminal(exc)}",
+        highlight=False,
+        soft_wrap=True,
+    )
+    return 70
 
 
 def main() -> None:
@@ -351,11 +413,20 @@ def main() -> None:
     takes 0.3-0.6 s and does nothing that a finished command needs. Every file shoal
     writes is closed (and renamed into place) before its command returns.
     """
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         app()
         code: object = 0
     except SystemExit as exc:
         code = exc.code
+    except KeyboardInterrupt:
+        _err.print("interrupted", highlight=False)
+        code = 130
+    except Terminated:
+        _err.print("terminated", highlight=False)
+        code = 143
+    except Exception as exc:  # a last resort: one line, never a traceback
+        code = _unexpected(exc)
     if code is None:
         code = 0
     elif not isinstance(code, int):  # sys.exit("message")

@@ -42,5 +42,9 @@ class ScenarioError(ShoalError, ValueError):
         return ScenarioError(where, self.what)
 
 
+class DiskFullError(ShoalError, OSError):
+    """A file could not be written for want of space: the input was fine (exit code 1)."""
+
+
 class InternalConsistencyError(ShoalError, RuntimeError):
     """Two independent routes to the same number disagree: a bug in shoal, never user error."""

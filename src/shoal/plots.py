@@ -9,6 +9,7 @@ polygon (Fig. 7), plus E(t) on a log scale and the predicted against the measure
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +23,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from shoal.io import atomic_write
+from shoal.text import for_figure
 
 if TYPE_CHECKING:  # figures of a Dataset take one; sweep figures need no xarray
     import xarray as xr
@@ -37,7 +39,7 @@ def agent_style(k: int) -> dict[str, str]:
 
 
 def _label(ds: xr.Dataset) -> str:
-    return str(ds.attrs.get("scenario_name", "shoal"))
+    return for_figure(ds.attrs.get("scenario_name", "shoal"))
 
 
 def _planar(ds: xr.Dataset) -> bool:
@@ -238,9 +240,49 @@ FIGURES = {
 def save_figures(
     ds: xr.Dataset, folder: str | Path, formats: Iterable[str] = ("png",)
 ) -> list[Path]:
-    """Draw every figure into ``folder`` as ``NAME.png`` (and ``.pdf``), atomically."""
+    """Draw every figure into ``folder`` as ``NAME.png`` (and ``.pdf``), atomically.
+
+    A diverged run's NaN and astronomically large values are left out of the figures.
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    ds = drawable(ds)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices of a diverged run
+        return _save_figures(ds, folder, formats)
+
+
+def drawable(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with every non-finite value, or one beyond 1e12, of its float data as NaN.
+
+    Values past the engine's divergence bound are a diverged run's; matplotlib cannot place
+    them on an axis (it overflows near 1e308).
+    """
+    out = ds.copy()
+    for name, var in ds.data_vars.items():
+        if np.issubdtype(var.dtype, np.floating):
+            values = var.values
+            bad = ~np.isfinite(values) | (np.abs(values) > DRAWABLE_LIMIT)
+            if bad.any():
+                out[name] = var.where(~bad)
+    return out
+
+
+#: Largest magnitude drawn (the engine's divergence bound).
+DRAWABLE_LIMIT = 1e12
+
+
+def _finite_span(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis (low, high) of the finite values over every leading axis; (-1, 1) if none."""
+    flat = values.reshape(-1, values.shape[-1])
+    finite = np.isfinite(flat)
+    lo = np.where(finite, flat, np.inf).min(axis=0)
+    hi = np.where(finite, flat, -np.inf).max(axis=0)
+    none = ~finite.any(axis=0)
+    return np.where(none, -1.0, lo), np.where(none, 1.0, hi)
+
+
+def _save_figures(ds: xr.Dataset, folder: Path, formats: Iterable[str]) -> list[Path]:
     written = []
     drawers = dict(FIGURES)
     if "force" in ds:
@@ -277,6 +319,15 @@ def animate(
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
+    ds = drawable(ds)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices of a diverged run
+        return _animate(ds, Path(target), frames, fps, trail, FuncAnimation, PillowWriter)
+
+
+def _animate(
+    ds: xr.Dataset, target: Path, frames: int, fps: int, trail: float, animation, writer
+) -> Path:
     t = ds["time"].values
     pos = ds["position"].values
     if pos.shape[-1] < 2:
@@ -286,8 +337,7 @@ def animate(
         center = np.concatenate([center, np.zeros_like(center)], axis=-1)
     index = np.unique(np.linspace(0, t.size - 1, max(2, frames)).astype(int))
     fig, ax = plt.subplots(figsize=(5.6, 5.0), layout="constrained")
-    lo = np.nanmin(pos[..., :2], axis=(0, 1))
-    hi = np.nanmax(pos[..., :2], axis=(0, 1))
+    lo, hi = _finite_span(pos[..., :2])
     pad = 0.08 * float(np.max(hi - lo) + 1e-9)
     ax.set(
         xlim=(lo[0] - pad, hi[0] + pad),
@@ -340,10 +390,8 @@ def animate(
         title.set_text(f"{_label(ds)}   t = {t[k_t]:.1f} s")
         return [*trails, *heads, *(hulls or []), ring, hub, title]
 
-    movie = FuncAnimation(fig, draw, frames=index.size, blit=False)
-    path = atomic_write(
-        Path(target), lambda tmp: movie.save(tmp, writer=PillowWriter(fps=fps), dpi=80)
-    )
+    movie = animation(fig, draw, frames=index.size, blit=False)
+    path = atomic_write(target, lambda tmp: movie.save(tmp, writer=writer(fps=fps), dpi=80))
     plt.close(fig)
     return path
 
@@ -379,10 +427,11 @@ def sweep_figures(
             xs, ticks = _key_values([r.get(key) for r in ok])
             fig, ax = _sweep_axes(bottom=0.15 if ticks is None else 0.22)
             ax.plot(xs[finite], values[finite], "o", ms=3, alpha=0.6, color=OKABE_ITO[2])
-            ax.set_xlabel(key)
+            ax.set_xlabel(for_figure(key))
             ax.set_ylabel(metric)
             if ticks is not None:
-                ax.set_xticks(range(len(ticks)), ticks, rotation=20, fontsize=7)
+                labels = [for_figure(t) for t in ticks]
+                ax.set_xticks(range(len(ticks)), labels, rotation=20, fontsize=7)
             safe = key.replace(".", "_")
             written.append(_save_png(fig, folder / f"{metric}-vs-{safe}.png"))
     return written
