@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from shoal._version import __version__
-from shoal.errors import ScenarioError
+from shoal.errors import ScenarioError, ShoalError
 from shoal.sweep.runner import METRICS, run_chunk
 from shoal.sweep.spec import Sweep
 from shoal.sweep.store import SweepFolder
@@ -80,18 +80,21 @@ def execute(
     start = time.perf_counter()
     n_runs = len(sweep.runs)
     cluster = client = closing = None
+    threads = None
     try:
         if scheduler is None:
             n_workers = workers or os.cpu_count() or 1
-            # numba's threads (large fleets) share the cores the workers leave free
-            cores = max(1, (os.cpu_count() or 1) // n_workers)
+            # numba's threads (large fleets) share the cores the workers leave free. Each
+            # task sets them itself: an environment variable set for the workers differs
+            # from what numba launched its pool with by the time a fresh machine compiles
+            # the kernels, and numba then refuses to compile at all
+            threads = max(1, (os.cpu_count() or 1) // n_workers)
             cluster = LocalCluster(
                 n_workers=n_workers,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
                 silence_logs=logging.ERROR,
-                env={"NUMBA_NUM_THREADS": str(cores)},
             )
             client = Client(cluster)
         else:
@@ -124,6 +127,7 @@ def execute(
                 sweep.base_data,
                 runs,
                 keep,
+                threads,
                 key=f"shoal-sweep-{folder.fingerprint}-chunk-{k}",
                 retries=TASK_RETRIES,
                 pure=False,
@@ -134,10 +138,14 @@ def execute(
             k = pending[future]
             try:
                 rows = future.result()
+                folder.save_chunk(k, rows)
+            except ShoalError:
+                raise
             except Exception as exc:  # the task's own failure after its retries
+                # reported in this run's rows, never saved: running the command again
+                # retries the chunk
                 reason = f"chunk failed on the cluster: {type(exc).__name__}: {exc}"
                 rows = [_failed(r, reason) for r in chunks[k]]
-            folder.save_chunk(k, rows)
             done[k] = rows
             computed += 1
             finished_runs += len(rows)

@@ -6,8 +6,9 @@ process. Runs that share the topology's edges, the vehicle model (AUVs: whether 
 actuator limits), the simulation settings and the formation's switching times are
 integrated together along the engine's batch axis, each with its own gains, edge weights,
 formation, initial state and, for AUVs, hull, heading loop, limits and current. A run that
-cannot be built, designed or integrated becomes a row with its status and failure, never
-an exception.
+cannot be built, designed or integrated because of its own values becomes a row with its
+status and failure, never an exception; a failure of the process itself is an exception, so
+that the chunk is retried rather than recorded.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
 from shoal._version import __version__
+from shoal.blas import one_blas_thread
 from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
@@ -44,13 +47,21 @@ METRICS = (
     "saturation_time",
 )
 
+#: What a run's own values can make fail (its row says so, the chunk goes on). Anything
+#: else (the process ran out of memory, numba could not start, a bug) fails the chunk's
+#: task, which Dask retries and the sweep never records as finished.
+RUN_FAILURES = (ValueError, ArithmeticError)
+
 #: Built scenario sections, kept per process across chunks (bounded).
 _SECTIONS: dict[Any, Any] = {}
 _SECTION_LIMIT = 512
 
 
 def run_chunk(
-    base: dict[str, Any], runs: list[tuple[int, dict[str, Any]]], keep: str | None = None
+    base: dict[str, Any],
+    runs: list[tuple[int, dict[str, Any]]],
+    keep: str | None = None,
+    threads: int | None = None,
 ) -> list[dict[str, Any]]:
     """Simulate the runs of one chunk and return one row per run, in run order.
 
@@ -62,6 +73,8 @@ def run_chunk(
         Each run's dotted-key values.
     keep : str, optional
         A folder to write each run's NetCDF result into (``run-000042.nc``).
+    threads : int, optional
+        Threads the compiled loops may use here (at most numba's pool); all by default.
 
     Returns
     -------
@@ -69,6 +82,18 @@ def run_chunk(
         ``run``, ``status`` ("ok", "diverged", "invalid", "failed"), ``failure``,
         ``conditions_met`` (Theorems 1-2 hold), ``k21``, ``k22`` and the metrics.
     """
+    with one_blas_thread():
+        return _simulate_chunk(base, runs, keep, threads)
+
+
+def _simulate_chunk(
+    base: dict[str, Any],
+    runs: list[tuple[int, dict[str, Any]]],
+    keep: str | None = None,
+    threads: int | None = None,
+) -> list[dict[str, Any]]:
+    if threads is not None:
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     if len(_SECTIONS) > _SECTION_LIMIT:
         _SECTIONS.clear()
     rows: dict[int, dict[str, Any]] = {}
@@ -80,6 +105,9 @@ def run_chunk(
             cert = _design(sc, designs)
         except ScenarioError as exc:
             rows[run_id] = _row(run_id, "invalid", str(exc))
+            continue
+        except RUN_FAILURES as exc:  # one run's failure is its own row, never its chunk's
+            rows[run_id] = _row(run_id, "failed", f"{type(exc).__name__}: {exc}")
             continue
         if cert.K2 is None:
             rows[run_id] = _row(run_id, "failed", "; ".join(cert.failures) or "no K2")
@@ -166,14 +194,15 @@ def _simulate_group(
             vehicle=[sc.vehicle for _, sc, _ in group],
             weights=weights,
         )
-    except (ValueError, FloatingPointError) as exc:
+        if result.partial and result.diverged_time is None and len(group) > 1:
+            # the adaptive path stops the whole batch at the first divergence: run each alone
+            return [item for one in group for item in _simulate_group([one], keep)]
+        return _rows(group, result, keep)
+    except RUN_FAILURES as exc:  # one run's failure must not fail the others of its batch
         if len(group) > 1:
             return [item for one in group for item in _simulate_group([one], keep)]
-        return [(group[0][0], _row(group[0][0], "failed", f"integration failed: {exc}"))]
-    if result.partial and result.diverged_time is None and len(group) > 1:
-        # the adaptive path stops the whole batch at the first divergence: run each alone
-        return [item for one in group for item in _simulate_group([one], keep)]
-    return _rows(group, result, keep)
+        reason = f"integration failed: {type(exc).__name__}: {exc}"
+        return [(group[0][0], _row(group[0][0], "failed", reason))]
 
 
 def _rows(

@@ -32,19 +32,19 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 import types
 import typing
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from shoal._version import __version__
 from shoal.errors import ScenarioError
-from shoal.scenario import ScenarioSpec, build_scenario, packaged_names, packaged_text
+from shoal.scenario import ScenarioSpec, build_scenario, packaged_names, packaged_text, read_toml
 
 #: More runs than this in one sweep are refused (grid products grow fast).
 MAX_RUNS = 1_000_000
@@ -64,20 +64,30 @@ class _SweepFile(BaseModel):
 
 @dataclass(frozen=True)
 class Axis:
-    """How one dotted key varies: ``kind`` is "values", "uniform" or "normal"."""
+    """How one dotted key varies: ``kind`` is "values", "uniform" or "normal".
+
+    ``values`` is a tuple, or a ``range`` (never materialised: ``range = [0, 10**12]`` in
+    random mode draws from it).
+    """
 
     key: str
     kind: str
-    values: tuple[Any, ...] = ()
+    values: Sequence[Any] = ()
     low: float = 0.0
     high: float = 0.0
 
     def probes(self) -> list[Any]:
-        """The values checked before any work: every listed value (up to a limit) or the ends."""
+        """Values whose whole scenario is built before any work.
+
+        Every listed value up to :data:`MAX_PROBES`; beyond that both ends and values spread
+        evenly over the list (every value is also checked against its field's type and
+        bounds, see :func:`_check_each_value`).
+        """
         if self.kind == "values":
             if len(self.values) <= MAX_PROBES:
                 return list(self.values)
-            return [self.values[0], self.values[-1]]
+            picks = np.unique(np.linspace(0, len(self.values) - 1, MAX_PROBES).astype(int))
+            return [self.values[int(k)] for k in picks]
         if self.kind == "uniform":
             return [self.low, self.high]
         return [self.low]  # normal: the mean
@@ -163,10 +173,7 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
     >>> len(s.runs), s.runs[1]
     (2, {'gains.K1': [-1.0, -1.0]})
     """
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(origin, f"invalid TOML: {exc}") from None
+    raw = read_toml(text, origin)
     try:
         spec = _SweepFile.model_validate(raw)
     except ValidationError as exc:
@@ -175,7 +182,7 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
         what = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].lower()
         raise ScenarioError(where, what) from None
     base_text = _base_text(spec.base, folder)
-    base_data = tomllib.loads(base_text)
+    base_data = read_toml(base_text, "base")
     build_scenario(copy.deepcopy(base_data))  # the base itself must be valid
     if not spec.vary:
         raise ScenarioError("vary", "no keys to vary")
@@ -187,6 +194,7 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
         spec.base, base_data, base_text, spec.mode, spec.samples, spec.seed,
         spec.chunk_size, axes, runs, text,
     )  # fmt: skip
+    _check_each_value(sweep)
     _check_values(sweep)
     return sweep
 
@@ -256,10 +264,16 @@ def _axis(key: str, spec: Any, mode: str) -> Axis:
         values = range(*args)
         if len(values) == 0:
             raise ScenarioError(where, f"empty range {args} (stop is excluded)")
-        return Axis(key, "values", tuple(values))
+        if mode == "grid" and len(values) > MAX_RUNS:
+            raise ScenarioError(where, f"range of {len(values)} values, more than {MAX_RUNS} runs")
+        return Axis(key, "values", values)
     if kind == "linspace":
         if len(args) != 3 or not isinstance(args[2], int) or args[2] < 1:
             raise ScenarioError(where, "linspace takes [start, stop, count] with count >= 1")
+        if args[2] > MAX_RUNS:
+            raise ScenarioError(where, f"linspace of {args[2]} values, more than {MAX_RUNS} runs")
+        if not all(math.isfinite(a) for a in args[:2]):
+            raise ScenarioError(where, "linspace takes finite start and stop")
         return Axis(key, "values", tuple(float(v) for v in np.linspace(*args[:2], args[2])))
     if kind in ("uniform", "normal"):
         if len(args) != 2 or not all(math.isfinite(a) for a in args):
@@ -342,6 +356,57 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.floating):
         return float(value)
     return value
+
+
+def _field_type(key: str) -> Any:
+    """The pydantic type (annotation and bounds) of a dotted scenario key."""
+    model: Any = ScenarioSpec
+    parts = key.split(".")
+    annotation: Any = None
+    for part in parts:
+        if model is dict:  # a free-form table: formation.parameters.NAME
+            return float | list[float]
+        info = model.model_fields[part]
+        annotation = (
+            Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+        )
+        model = _inner_model(info.annotation)
+    return annotation
+
+
+def _check_each_value(sweep: Sweep) -> None:
+    """Check every distinct value each run gives a key against that key's type and bounds.
+
+    Cheap (microseconds a value), so it covers every run: a negative seed at index 150 of
+    a list, or ``agents = 10**9`` in the middle of one, is refused here with its index,
+    before any scenario is built or any worker started.
+    """
+    config = ConfigDict(strict=True)
+    for axis in sweep.axes:
+        adapter = TypeAdapter(_field_type(axis.key), config=config)
+        if isinstance(axis.values, range):
+            # integers, and every bound of the schema is an interval: the ends decide
+            candidates = [(0, axis.values[0]), (len(axis.values) - 1, axis.values[-1])]
+        elif axis.kind == "values":
+            candidates = list(enumerate(axis.values))
+        else:
+            candidates = list(enumerate(run[axis.key] for run in sweep.runs))
+        seen: set[str] = set()
+        for index, value in candidates:
+            token = json.dumps(value, sort_keys=True, default=str)
+            if token in seen:
+                continue
+            seen.add(token)
+            try:
+                adapter.validate_python(value)
+            except ValidationError as exc:
+                err = exc.errors()[0]
+                what = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].lower()
+                place = "run" if axis.kind != "values" else "value"
+                raise ScenarioError(
+                    f"vary.{axis.key}",
+                    f"{place} {index} ({json.dumps(value, default=str)[:60]}): {what}",
+                ) from None
 
 
 def _check_values(sweep: Sweep) -> None:

@@ -15,11 +15,13 @@ chunks already done and a different sweep never mixes its rows in.
 from __future__ import annotations
 
 import csv
+import fcntl
 import io as _io
 import json
 import math
+import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,12 +32,26 @@ from shoal.io import atomic_write
 OWNED = ("sweep.json", "runs.csv", "chunks", "runs", "figures")
 
 
+#: Held (flock) by the sweep writing the folder; a second sweep into it is refused.
+LOCK = ".shoal-sweep.lock"
+
+
 @dataclass(frozen=True)
 class SweepFolder:
-    """The output folder of one sweep (identified by its fingerprint)."""
+    """The output folder of one sweep (identified by its fingerprint).
+
+    ``lock`` is the open lock file: the folder belongs to this process's sweep until the
+    process ends (or :meth:`release` is called).
+    """
 
     path: Path
     fingerprint: str
+    lock: Any = field(default=None, repr=False, compare=False)
+
+    def release(self) -> None:
+        """Let another sweep have the folder."""
+        if self.lock is not None:
+            self.lock.close()
 
     @property
     def chunk_folder(self) -> Path:
@@ -103,7 +119,48 @@ def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) 
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise ScenarioError("-o", f"{folder} exists and is not a folder")
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScenarioError("-o", f"cannot create {folder}: {exc.strerror or exc}") from None
+    lock = _lock(folder)
+    try:
+        return _open_locked(folder, fingerprint, restart, force, lock)
+    except BaseException:
+        lock.close()
+        raise
+
+
+def _lock(folder: Path) -> Any:
+    """Take the folder's lock, or refuse: two sweeps never write one folder at once."""
+    try:
+        handle = open(folder / LOCK, "a+", encoding="utf-8")  # noqa: SIM115 - held open
+    except OSError as exc:
+        raise ScenarioError("-o", f"cannot write in {folder}: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise ScenarioError(
+            "-o", f"{folder} is in use by another shoal sweep ({holder}); wait for it to end"
+        ) from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"pid {os.getpid()}\n")
+    handle.flush()
+    return handle
+
+
+def _open_locked(
+    folder: Path, fingerprint: str, restart: bool, force: bool, lock: Any
+) -> SweepFolder:
+    for name in OWNED:
+        if (folder / name).is_symlink():
+            raise ScenarioError(
+                "-o", f"{folder / name} is a symbolic link: shoal does not write through one"
+            )
     info = folder / "sweep.json"
     previous = None
     if info.is_file():
@@ -117,7 +174,7 @@ def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) 
             f"{folder} holds a different sweep (its file, base scenario or shoal version "
             "changed); use --restart to discard it, or another folder",
         )
-    if previous is None and any(folder.iterdir()) and not force:
+    if previous is None and any(p.name != LOCK for p in folder.iterdir()) and not force:
         raise ScenarioError("-o", f"{folder} is not empty (use --force to write into it)")
     if restart or force or (previous is not None and previous != fingerprint):
         for name in OWNED:
@@ -126,7 +183,7 @@ def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) 
                 shutil.rmtree(target)
             elif target.exists():
                 target.unlink()
-    return SweepFolder(folder, fingerprint)
+    return SweepFolder(folder, fingerprint, lock)
 
 
 def _cell(value: Any) -> Any:
