@@ -20,6 +20,7 @@ from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
 from shoal.limits import MAX_AGENTS, MAX_EDGES, MAX_GAIN
+from shoal.spectrum import smallest_real_eigenvalue
 
 #: Above this many agents the spectrum is not computed densely.
 DENSE_SPECTRUM_LIMIT = 3000
@@ -383,7 +384,7 @@ class Topology:
         for c in np.flatnonzero(sizes > 1):
             members = np.flatnonzero(labels == c)
             block = sp.csr_array(lap[members][:, members])
-            candidates.append(_smallest_real_eigenvalue(block, deflate=(c == root_label)))
+            candidates.append(smallest_real_eigenvalue(block, deflate=(c == root_label)))
         if not candidates:
             raise ScenarioError("topology", "no non-zero eigenvalue")
         return min(candidates, key=lambda z: (z.real, abs(z.imag)))
@@ -421,43 +422,6 @@ class Topology:
     # ------------------------------------------------------------------ presentation
     def __repr__(self) -> str:
         return f"Topology(agents={self.n_agents}, edges={self.weights.nnz})"
-
-
-def _smallest_real_eigenvalue(block: sp.csr_array, deflate: bool) -> complex:
-    """Eigenvalue of smallest real part of a Laplacian block (the zero one moved away).
-
-    With ``deflate`` the block's rows sum to zero; Brauer's theorem moves that eigenvalue
-    to ``s``: ``block + (s/m) 1 1^T`` has spectrum {s, lambda_2..lambda_m}, and ``s``
-    beyond the Gershgorin bound 2 d_max leaves the small end where ARPACK looks.
-    """
-    m = block.shape[0]
-    diag = block.diagonal()
-    shift = 2.0 * float(diag.max()) + 1.0 if deflate else 0.0
-    if m <= 400:
-        dense = block.toarray() + (shift / m) * np.ones((m, m))
-        values = np.linalg.eigvals(dense)
-    else:
-        ones = np.ones(m)
-
-        def matvec(x: np.ndarray) -> np.ndarray:
-            x = np.asarray(x).ravel()
-            return block @ x + (shift / m) * x.sum() * ones
-
-        op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
-        # k = 1 with a 40-vector Krylov space and relative tolerance 1e-8: measured fastest
-        # on 10^5-agent random digraphs (larger k or ncv gave the same value, slower). A
-        # 20-vector space converged to a non-extreme eigenvalue there: do not shrink it.
-        values = spla.eigs(
-            op,
-            k=1,
-            ncv=min(40, m - 1),
-            which="SR",
-            return_eigenvectors=False,
-            tol=1e-8,
-            maxiter=50 * m,
-        )
-    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
-    return complex(best.real, abs(best.imag))
 
 
 def _stationary_left_vector(lap: sp.csr_array) -> np.ndarray:

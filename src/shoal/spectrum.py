@@ -1,0 +1,239 @@
+"""The eigenvalue of smallest real part of a Laplacian block, with an answer that ends.
+
+:meth:`shoal.graph.Topology.lambda2` splits a large Laplacian into the diagonal blocks of
+its strongly connected components; this module answers for one block. Plain ARPACK
+("smallest real part") converges fast when the spectrum has a gap, as on random digraphs,
+but crawls when eigenvalues crowd near zero, as on the rings, lattices and chains users
+build (a directed 5000-ring ran for minutes). So, in order:
+
+1. a uniform directed cycle has a closed form, lambda_k = d - w exp(2 pi i k / m);
+2. a symmetric block (an undirected graph: lattices, small-world, scale-free) has real
+   eigenvalues: shift-invert Lanczos around zero finds the smallest ones directly where
+   an LU is cheap, preconditioned LOBPCG where it is not (hubs);
+3. any other block whose LU is cheap (rings, chains, lattices: a small bandwidth) gets
+   shift-invert Arnoldi around zero, its answer certified by a disk bound (below); then,
+   or at once for an expander, ARPACK until the time budget is spent; then a clear error.
+
+The disk bound: every eigenvalue z of a Laplacian block lies in a Gershgorin disk
+|z - d_i| <= d_i (d_i the weighted in-degree), so |z|^2 <= 2 d_max Re z. An eigenvalue with
+real part at most x is therefore within sqrt(2 d_max x) of zero, and once the eigenvalues
+found nearest to zero reach past that radius, none with a smaller real part was missed.
+A non-root block is a nonsingular M-matrix, whose eigenvalue of smallest real part is real
+and also the one of smallest modulus, so shift-invert answers it exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse import csgraph
+
+from shoal.errors import ScenarioError
+
+#: Blocks up to this size are solved densely.
+DENSE_BLOCK = 400
+#: Seconds one block's iterative solvers may take before the answer is given up.
+TIME_BUDGET = 20.0
+#: Share of the budget the certified shift-invert may take before plain ARPACK.
+FIRST_SHARE = 0.6
+#: Most LOBPCG iterations (each a few products with the block; 10^5 agents: about 5 ms).
+LOBPCG_ITERATIONS = 2000
+#: Most LU entries (an RCM-bandwidth estimate) for which shift-invert is tried.
+MAX_FILL = 60_000_000
+
+
+class _OutOfTimeError(Exception):
+    """Raised from inside ARPACK's matrix-vector product when the budget is spent."""
+
+
+def smallest_real_eigenvalue(
+    block: sp.csr_array, deflate: bool, budget: float | None = None
+) -> complex:
+    """The eigenvalue of smallest real part of a Laplacian block (zero excluded).
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        The block L_CC of one strongly connected component (receiver rows).
+    deflate : bool
+        Whether it is the root block, whose rows sum to zero: its zero eigenvalue (simple)
+        is left out, and lambda_2 of the whole graph may be its next one.
+    budget : float, optional
+        Seconds the iterative solvers may take (:data:`TIME_BUDGET` by default).
+
+    Returns
+    -------
+    complex
+        With a non-negative imaginary part (eigenvalues come in conjugate pairs).
+
+    Raises
+    ------
+    ScenarioError
+        When no solver answers within the budget, with the reason.
+    """
+    budget = TIME_BUDGET if budget is None else budget
+    m = block.shape[0]
+    diag = np.asarray(block.diagonal(), dtype=float)
+    if m <= DENSE_BLOCK:
+        return _dense(block, deflate)
+    cycle = _uniform_cycle(block, diag, deflate)
+    if cycle is not None:
+        return cycle
+    deadline = time.perf_counter() + budget
+    fill = _fill_estimate(block)
+    if abs(block - block.T).max() == 0:
+        try:
+            return _symmetric(block, deflate, fill)
+        except _OutOfTimeError:
+            raise _no_answer(m, budget) from None
+    if not deflate and fill <= MAX_FILL:
+        return _nearest_zero(block, k=1)[0]  # an M-matrix: the smallest modulus is it
+    if fill <= MAX_FILL:  # a ring, chain or lattice: a cheap LU, and a crowded spectrum
+        answer = _certified_shift_invert(block, diag, time.perf_counter() + FIRST_SHARE * budget)
+        if answer is not None:
+            return answer
+    try:  # an expander: a wide gap, which ARPACK finds quickly
+        return _arpack(block, diag, deflate, deadline)
+    except _OutOfTimeError:
+        pass
+    raise _no_answer(m, budget)
+
+
+def _no_answer(m: int, budget: float) -> ScenarioError:
+    return ScenarioError(
+        "topology",
+        f"Re(lambda_2) of a strongly connected group of {m} agents did not converge in "
+        f"{budget:g} s (its eigenvalues crowd near zero and its structure is too irregular "
+        "for a direct solve); give K2 in the scenario to skip the Theorem 2 design",
+    )
+
+
+def _best(values: np.ndarray) -> complex:
+    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
+    return complex(best.real, abs(best.imag))
+
+
+def _dense(block: sp.csr_array, deflate: bool) -> complex:
+    """Brauer's shift moves the root block's zero past the Gershgorin bound 2 d_max."""
+    m = block.shape[0]
+    shift = 2.0 * float(block.diagonal().max()) + 1.0 if deflate else 0.0
+    return _best(np.linalg.eigvals(block.toarray() + (shift / m) * np.ones((m, m))))
+
+
+def _uniform_cycle(block: sp.csr_array, diag: np.ndarray, deflate: bool) -> complex | None:
+    """D - w exp(2 pi i k / m) when every agent hears exactly one other, all alike."""
+    off = sp.csr_array(block - sp.diags_array(diag))
+    off.eliminate_zeros()
+    if off.nnz != block.shape[0] or np.any(np.diff(off.indptr) != 1):
+        return None
+    w = -off.data
+    if np.ptp(w) != 0 or np.ptp(diag) != 0 or w[0] <= 0:
+        return None
+    m, d, w0 = block.shape[0], float(diag[0]), float(w[0])
+    angle = 2.0 * math.pi / m if deflate else 0.0  # the root block's k = 0 is the zero
+    return complex(d - w0 * math.cos(angle), w0 * math.sin(angle))
+
+
+def _fill_estimate(block: sp.csr_array) -> int:
+    """An upper estimate of the LU's entries: size times bandwidth after an RCM ordering."""
+    pattern = sp.csr_array(abs(block) + abs(block.T))
+    order = csgraph.reverse_cuthill_mckee(pattern, symmetric_mode=True)
+    rows, cols = pattern[order][:, order].nonzero()
+    return int(block.shape[0] * (np.abs(rows - cols).max() + 1))
+
+
+def _delta(block: sp.csr_array) -> float:
+    return 1e-6 * float(block.diagonal().max())
+
+
+def _symmetric(block: sp.csr_array, deflate: bool, fill: int) -> complex:
+    """Real spectrum: shift-invert Lanczos on an LU, or preconditioned LOBPCG without one.
+
+    The root block's zero eigenvector is the vector of ones: LOBPCG searches orthogonally
+    to it, so its smallest eigenvalue there is lambda_2.
+    """
+    if fill <= MAX_FILL:
+        k = 2 if deflate else 1
+        values = spla.eigsh(
+            sp.csc_array(block), k=k, sigma=-_delta(block), which="LM", return_eigenvectors=False
+        )
+        values = np.sort(values)
+        return complex(values[-1] if deflate else values[0])
+    # hubs (scale-free graphs) make the LU fill in; Jacobi-preconditioned LOBPCG took 1 s
+    # on a 10^5-agent Barabasi-Albert graph where Lanczos took 27 s
+    m = block.shape[0]
+    diag = np.asarray(block.diagonal(), dtype=float)
+    start = np.random.default_rng(0).standard_normal((m, 1))
+    constraint = np.ones((m, 1)) if deflate else None
+
+    values, vectors = spla.lobpcg(
+        block, start, M=sp.diags_array(1.0 / diag), Y=constraint, largest=False,
+        tol=1e-9 * float(diag.max()), maxiter=LOBPCG_ITERATIONS,
+    )  # fmt: skip
+    x = vectors[:, 0]
+    residual = float(np.linalg.norm(block @ x - values[0] * x) / np.linalg.norm(x))
+    if residual > 1e-6 * float(diag.max()):
+        raise _OutOfTimeError
+    return complex(values[0])
+
+
+def _nearest_zero(block: sp.csr_array, k: int) -> np.ndarray:
+    """The k eigenvalues nearest zero (nearest -delta), by shift-invert Arnoldi on an LU."""
+    m = block.shape[0]
+    delta = _delta(block)
+    lu = spla.splu(sp.csc_array(block + delta * sp.eye_array(m)), permc_spec="COLAMD")
+    op = spla.LinearOperator((m, m), matvec=lu.solve, dtype=float)
+    mu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-12, maxiter=5000)
+    values = 1.0 / mu - delta
+    return values[np.argsort(np.abs(values))]
+
+
+def _arpack(block: sp.csr_array, diag: np.ndarray, deflate: bool, until: float) -> complex:
+    """ARPACK on the (deflated) block, stopped when ``until`` passes."""
+    m = block.shape[0]
+    shift = 2.0 * float(diag.max()) + 1.0 if deflate else 0.0
+    ones = np.ones(m)
+
+    def matvec(x: np.ndarray) -> np.ndarray:
+        if time.perf_counter() > until:
+            raise _OutOfTimeError
+        x = np.asarray(x).ravel()
+        return block @ x + (shift / m) * x.sum() * ones
+
+    op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+    # k = 1 with a 40-vector Krylov space and relative tolerance 1e-8: measured fastest on
+    # 10^5-agent random digraphs (larger k or ncv gave the same value, slower). A 20-vector
+    # space converged to a non-extreme eigenvalue there: do not shrink it.
+    try:
+        values = spla.eigs(
+            op, k=1, ncv=min(40, m - 1), which="SR", return_eigenvectors=False, tol=1e-8,
+            maxiter=50 * m,
+        )  # fmt: skip
+    except spla.ArpackNoConvergence:
+        raise _OutOfTimeError from None
+    return _best(values)
+
+
+def _certified_shift_invert(
+    block: sp.csr_array, diag: np.ndarray, deadline: float
+) -> complex | None:
+    """The root block's lambda_2 from the eigenvalues nearest zero, or None out of time.
+
+    The answer stands once the disk bound shows that no eigenvalue of smaller real part
+    lies beyond the ones found.
+    """
+    d_max = float(diag.max())
+    k = 8
+    while time.perf_counter() < deadline and k < block.shape[0] - 2:
+        values = _nearest_zero(block, k)
+        rest = values[1:]  # the first is the zero eigenvalue
+        best = _best(rest)
+        reach = float(np.abs(values).max())
+        if math.sqrt(2.0 * d_max * max(best.real, 0.0)) < reach:
+            return best
+        k *= 2
+    return None

@@ -1,0 +1,113 @@
+"""Re(lambda_2) on the graph families users build (issue 10): every sparse route against a
+dense eigendecomposition, the certificate's need, and an answer that always ends."""
+
+import math
+import subprocess
+import sys
+import time
+
+import networkx as nx
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from shoal import graph, spectrum
+from shoal.errors import ScenarioError
+from shoal.graph import Topology
+
+
+def torus(side, weight=1.0):
+    """Directed torus: agent (r, c) hears (r, c - 1) and (r - 1, c), wrapping around."""
+    i = np.arange(side * side)
+    r, c = i // side, i % side
+    receivers = np.concatenate([i, i])
+    senders = np.concatenate([r * side + (c - 1) % side, ((r - 1) % side) * side + c])
+    n = side * side
+    return Topology(sp.csr_array((np.full(receivers.size, weight), (receivers, senders)), (n, n)))
+
+
+FAMILIES = {
+    "cycle": lambda: graph.cycle(1000, 0.7),
+    "weighted cycle": lambda: Topology.from_edges(
+        [[k + 1, (k + 1) % 1000 + 1, 1.0 + (k % 3)] for k in range(1000)]
+    ),
+    "undirected lattice": lambda: Topology.from_networkx(
+        nx.convert_node_labels_to_integers(nx.grid_2d_graph(30, 33))
+    ),
+    "directed torus": lambda: torus(31),
+    "small-world": lambda: Topology.from_networkx(nx.watts_strogatz_graph(1000, 4, 0.1, seed=2)),
+    "scale-free": lambda: Topology.from_networkx(nx.barabasi_albert_graph(1000, 2, seed=2)),
+    "random": lambda: graph.random(1000, 3.0, (0.5, 1.5), seed=4),
+}
+
+
+def dense_lambda2(topology):
+    """The non-zero eigenvalue of smallest real part, by numpy on the dense Laplacian."""
+    values = np.linalg.eigvals(topology.laplacian().toarray())
+    values = np.delete(values, np.argmin(np.abs(values)))
+    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
+    return complex(best.real, abs(best.imag))
+
+
+#: Families whose large members have LUs that fill in (hubs, random shortcuts): the
+#: routes without one (LOBPCG, ARPACK) are theirs. Rings and tori always have a cheap LU.
+WITHOUT_LU = ("undirected lattice", "small-world", "scale-free", "random")
+
+
+@pytest.mark.parametrize(
+    ("family", "lu"),
+    [(f, True) for f in FAMILIES] + [(f, False) for f in WITHOUT_LU],
+    ids=[f"{f}, LU" for f in FAMILIES] + [f"{f}, no LU" for f in WITHOUT_LU],
+)
+def test_every_family_matches_the_dense_spectrum(family, lu, monkeypatch):
+    if not lu:
+        monkeypatch.setattr(spectrum, "MAX_FILL", 0)
+    topology = FAMILIES[family]()
+    want = dense_lambda2(topology)
+    got = topology._sparse_lambda2()
+    # ARPACK and LOBPCG stop at a relative residual near 1e-8; the LU routes agree to 1e-10
+    assert abs(got.real - want.real) <= 1e-6 * max(want.real, 1e-3), (got, want)
+    assert abs(got.imag - want.imag) <= 1e-6 * max(abs(want), 1e-3), (got, want)
+
+
+def test_the_directed_torus_needs_the_certificate():
+    # its smallest real part is not its smallest modulus: the eigenvalue nearest zero is
+    # 2 - 2 cos(2 pi / 31) (real), the one of smallest real part 1 - cos(2 pi / 31) + 0.2j
+    topology = torus(31)
+    nearest = spectrum._nearest_zero(topology.laplacian(), 3)[1]
+    assert nearest.real == pytest.approx(2 - 2 * math.cos(2 * math.pi / 31), rel=1e-9)
+    got = topology._sparse_lambda2()
+    assert got.real == pytest.approx(1 - math.cos(2 * math.pi / 31), rel=1e-9)
+    assert got.imag == pytest.approx(math.sin(2 * math.pi / 31), rel=1e-9)
+
+
+def test_non_root_blocks_are_answered_by_their_smallest_modulus():
+    # a path feeding a ring: the ring (agents 2..N) is a non-root block whose rows carry
+    # the in-degree from outside too; its eigenvalues are 2 - w exp(i theta) with one
+    # agent at in-degree 2: compare with the dense spectrum
+    n = 900
+    edges = [[1, 2, 1.0]] + [[k, k % (n - 1) + 2, 1.0] for k in range(2, n + 1)]
+    topology = Topology.from_edges(edges, n)
+    assert topology.spanning_tree().roots == (0,)
+    assert topology._sparse_lambda2() == pytest.approx(dense_lambda2(topology), rel=1e-9)
+
+
+def test_a_crowded_spectrum_ends_in_a_clear_error_within_its_budget(monkeypatch):
+    monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # no LU: only the bounded ARPACK route
+    monkeypatch.setattr(spectrum, "TIME_BUDGET", 0.5)
+    start = time.perf_counter()
+    with pytest.raises(ScenarioError, match=r"did not converge in 0.5 s.*give K2"):
+        torus(71).lambda2()
+    assert time.perf_counter() - start < 5.0  # the budget, not minutes
+
+
+def test_design_of_a_5000_ring_answers_quickly():
+    # it ran past 200 s inside ARPACK before; the closed form needs no iteration
+    code = (
+        "import shoal, time; from shoal import graph; t = time.perf_counter(); "
+        "v = graph.cycle(5000).re_lambda2(); print(v, time.perf_counter() - t)"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    value, seconds = map(float, proc.stdout.split())
+    assert value == pytest.approx(1 - math.cos(2 * math.pi / 5000), rel=1e-12)
+    assert seconds < 10
