@@ -1,8 +1,12 @@
-"""Benchmark: spanning-tree test, Re(lambda_2) and u1~ on large random digraphs.
+"""Benchmark: spanning-tree test, Re(lambda_2) and u1~ on large graphs of every family.
 
-Prints a table and JSON. The baseline, measured in the same run, is the straightforward
-route: a dense eigendecomposition of L at the largest size it can afford (N = 3000), and
-plain ARPACK on the deflated Laplacian without the strongly-connected-block split.
+Random digraphs (four seeds), then the families users build at the same size: a directed
+ring, a path, a star, an undirected lattice, a directed torus, a small-world and a
+scale-free graph (both undirected, from networkx). Prints tables and JSON. The baselines,
+measured in the same run, are the straightforward routes: a dense eigendecomposition of L
+at the largest size it can afford (N = 3000), plain ARPACK on the deflated Laplacian
+without the strongly-connected-block split, and plain ARPACK on the ring (given a 20 s
+cap, which it used to run far past).
 Usage: python benchmarks/bench_topology.py [N] [seeds]
 """
 
@@ -12,10 +16,13 @@ import json
 import sys
 import time
 
+import networkx as nx
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from shoal import graph
+from shoal.errors import ScenarioError
 from shoal.graph import Topology
 
 
@@ -75,11 +82,89 @@ def main() -> None:
     print(
         f"baseline plain ARPACK k=2, seed 0: {t_plain:.2f} s; block split: {t_blocks:.2f} s; ratio {t_plain / t_blocks:.1f}x"
     )
+    families, t_ring_plain = family_rows(n)
+    print(f"{'family':>20} {'N':>7} {'lam2 s':>7} {'u1 s':>6}  lambda_2")
+    for r in families:
+        print(
+            f"{r['family']:>20} {r['N']:>7} {r['re_lambda2_s']:7.3f} {r['u1_s']:6.3f}  {r['lambda2']}"
+        )
+    print(f"baseline plain ARPACK on the ring: {t_ring_plain}")
     print(
         json.dumps(
-            {"runs": rows, "dense_3000_s": t_dense, "plain_arpack_s": t_plain, "blocks_s": t_blocks}
+            {
+                "runs": rows,
+                "families": families,
+                "dense_3000_s": t_dense,
+                "plain_arpack_s": t_plain,
+                "blocks_s": t_blocks,
+                "ring_plain_arpack": t_ring_plain,
+            }
         )
     )
+
+
+def torus(side: int) -> Topology:
+    """Directed torus: agent (r, c) hears (r, c - 1) and (r - 1, c), wrapping around."""
+    i = np.arange(side * side)
+    r, c = i // side, i % side
+    receivers = np.concatenate([i, i])
+    senders = np.concatenate([r * side + (c - 1) % side, ((r - 1) % side) * side + c])
+    m = side * side
+    return Topology(sp.csr_array((np.ones(receivers.size), (receivers, senders)), shape=(m, m)))
+
+
+def family_rows(n: int) -> tuple[list[dict], str]:
+    side = round(float(np.sqrt(n)))
+    builders = {
+        "directed ring": lambda: graph.cycle(n),
+        "path": lambda: graph.path(n),
+        "star": lambda: graph.star(n),
+        "lattice (undirected)": lambda: Topology.from_networkx(
+            nx.convert_node_labels_to_integers(nx.grid_2d_graph(side, side))
+        ),
+        "torus (directed)": lambda: torus(side),
+        "small-world (WS 4, 0.1)": lambda: Topology.from_networkx(
+            nx.watts_strogatz_graph(n, 4, 0.1, seed=1)
+        ),
+        "scale-free (BA 2)": lambda: Topology.from_networkx(nx.barabasi_albert_graph(n, 2, seed=1)),
+    }
+    out = []
+    for name, build in builders.items():
+        topo = build()
+        try:
+            lam2, t_l2 = timed(topo.lambda2)
+            shown = f"{lam2.real:.6g}{lam2.imag:+.3g}j"
+        except ScenarioError as exc:
+            lam2, t_l2, shown = None, float("nan"), f"refused: {str(exc)[:60]}..."
+        _, t_u = timed(topo.left_null_vector)
+        out.append(
+            {
+                "family": name,
+                "N": topo.n_agents,
+                "lambda2": shown,
+                "re_lambda2_s": t_l2,
+                "u1_s": t_u,
+            }
+        )
+    # the plain route on the ring, capped: it is what used to hang
+    ring = graph.cycle(n)
+    lap = ring.laplacian()
+    ones = np.ones(n)
+    deadline = time.perf_counter() + 20.0
+
+    def capped(x: np.ndarray) -> np.ndarray:
+        if time.perf_counter() > deadline:
+            raise TimeoutError
+        return lap @ x.ravel() + 3.0 / n * x.sum() * ones
+
+    op = spla.LinearOperator((n, n), matvec=capped, dtype=float)
+    start = time.perf_counter()
+    try:
+        spla.eigs(op, k=1, ncv=40, which="SR", return_eigenvectors=False, tol=1e-8)
+        plain = f"{time.perf_counter() - start:.2f} s"
+    except (TimeoutError, spla.ArpackNoConvergence):
+        plain = "no answer in 20 s"
+    return out, plain
 
 
 if __name__ == "__main__":

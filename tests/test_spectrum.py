@@ -111,3 +111,33 @@ def test_design_of_a_5000_ring_answers_quickly():
     value, seconds = map(float, proc.stdout.split())
     assert value == pytest.approx(1 - math.cos(2 * math.pi / 5000), rel=1e-12)
     assert seconds < 10
+
+
+def dense_left_vector(topology):
+    values, vectors = np.linalg.eig(topology.laplacian().toarray().T)
+    v = np.real(vectors[:, np.argmin(np.abs(values))])
+    return v / v.sum()
+
+
+def test_u1_of_a_balanced_graph_is_uniform_at_once():
+    # undirected lattices, rings and tori: 1^T L = 0; power iteration took 146 s here
+    lattice = Topology.from_networkx(nx.convert_node_labels_to_integers(nx.grid_2d_graph(60, 50)))
+    start = time.perf_counter()
+    u = lattice.left_null_vector()
+    assert time.perf_counter() - start < 1.0
+    assert np.abs(u - 1 / 3000).max() < 1e-18
+    assert np.abs(u @ lattice.laplacian()).max() < 1e-15
+    assert np.abs(u - dense_left_vector(lattice)).max() < 1e-12
+
+
+def test_u1_of_a_slowly_mixing_graph_falls_back_to_a_sparse_solve(monkeypatch):
+    import shoal.graph
+
+    monkeypatch.setattr(shoal.graph, "POWER_ITERATIONS", 10)  # as if it mixed too slowly
+    n = 2500  # above the dense solve's 2000
+    edges = [[k + 1, (k + 1) % n + 1, 1.0 + (k % 3)] for k in range(n)] + [[1, 1250, 1.0]]
+    topology = Topology.from_edges(edges)
+    u = topology.left_null_vector()
+    want = dense_left_vector(topology)
+    assert np.abs(u - want).max() <= 1e-10 * want.max()
+    assert u.sum() == pytest.approx(1.0, abs=1e-14)

@@ -24,6 +24,9 @@ from shoal.spectrum import smallest_real_eigenvalue
 
 #: Above this many agents the spectrum is not computed densely.
 DENSE_SPECTRUM_LIMIT = 3000
+#: Most power iterations for u1~ of a large component before a sparse direct solve
+#: (each is one product with the Laplacian: about 1 ms at 10^5 agents).
+POWER_ITERATIONS = 5000
 
 
 @dataclass(frozen=True)
@@ -427,6 +430,12 @@ class Topology:
 def _stationary_left_vector(lap: sp.csr_array) -> np.ndarray:
     """Left null vector of the Laplacian of a strongly connected graph, summing to one."""
     m = lap.shape[0]
+    degree = np.asarray(lap.diagonal(), dtype=float)
+    column_sums = np.asarray(lap.sum(axis=0)).ravel()
+    if np.abs(column_sums).max() <= 1e-12 * degree.max():
+        # balanced (every agent is heard as much as it hears: undirected graphs, rings,
+        # tori): 1^T L = 0, so u1~ is uniform, exactly
+        return np.full(m, 1.0 / m)
     if m <= 2000:
         # Replacing one equation of L^T u = 0 by 1^T u = 1 gives a nonsingular system:
         # range(L^T) is orthogonal to 1, so the dropped equation follows from the others.
@@ -438,23 +447,31 @@ def _stationary_left_vector(lap: sp.csr_array) -> np.ndarray:
     else:
         # y = D u is the stationary law of the walk P = D^-1 W (lazy, so aperiodic):
         # u^T L = 0  <=>  y^T P = y^T.
-        degree = np.asarray(lap.diagonal(), dtype=float)
         walk = sp.diags_array(1.0 / degree) @ (sp.diags_array(degree) - lap)
         walk_t = sp.csr_array(walk.T)
         y = np.full(m, 1.0 / m)
-        for _ in range(200000):
+        for _ in range(POWER_ITERATIONS):
             y_next = 0.5 * (y + walk_t @ y)
             if np.abs(y_next - y).max() < 1e-15 * y.max():
                 y = y_next
                 break
             y = y_next
-        else:  # pragma: no cover - only for pathologically slow-mixing large graphs
-            system = sp.lil_array(lap.T)
-            system[0, :] = 1.0
-            rhs = np.zeros(m)
-            rhs[0] = 1.0
-            y = degree * spla.spsolve(sp.csc_array(system), rhs)
+        else:
+            # a slowly mixing graph (a weighted ring, a lattice with one-way links): such
+            # graphs are geometric, with a cheap sparse LU. Fixing u_0 = 1, the other
+            # equations of L^T u = 0 are a principal block of an irreducible singular
+            # M-matrix, hence nonsingular, and keep the graph's sparsity
+            lap_t = sp.csc_array(lap.T)
+            rest = spla.splu(sp.csc_array(lap_t[1:, 1:]), permc_spec="COLAMD")
+            u = np.empty(m)
+            u[0] = 1.0
+            u[1:] = rest.solve(-lap_t[1:, [0]].toarray().ravel())
+            return _normalised(u)
         u = y / degree
+    return _normalised(u)
+
+
+def _normalised(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, None)
     return u / u.sum()
 
