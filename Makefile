@@ -31,8 +31,9 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 
-# Benchmarks (issue 5): each prints a table and a JSON line; about 22 minutes in all.
+# Benchmarks: each prints a table and a JSON line; about 27 minutes in all.
 bench: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/bench_load.py
 	$(BIN)/python benchmarks/bench_topology.py
 	$(BIN)/python benchmarks/bench_engine.py
 	$(BIN)/python benchmarks/bench_auv.py

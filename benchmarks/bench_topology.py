@@ -131,11 +131,13 @@ def family_rows(n: int) -> tuple[list[dict], str]:
     out = []
     for name, build in builders.items():
         topo = build()
+        start = time.perf_counter()
         try:
-            lam2, t_l2 = timed(topo.lambda2)
+            lam2 = topo.lambda2()
             shown = f"{lam2.real:.6g}{lam2.imag:+.3g}j"
         except ScenarioError as exc:
-            lam2, t_l2, shown = None, float("nan"), f"refused: {str(exc)[:60]}..."
+            shown = f"refused: {str(exc)[:60]}..."
+        t_l2 = time.perf_counter() - start
         _, t_u = timed(topo.left_null_vector)
         out.append(
             {
