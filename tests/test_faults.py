@@ -245,6 +245,14 @@ def test_force_replaces_the_whole_folder_and_refuses_a_foreign_one(tmp_path):
     assert (mine / "thesis.tex").read_text() == "years of work"
 
 
+@pytest.fixture(scope="module")
+def saved_result(tmp_path_factory):
+    """A paper-sim1 result folder written by the CLI, shared by the tests that read it."""
+    folder = tmp_path_factory.mktemp("saved") / "r"
+    assert _shoal("simulate", "paper-sim1", "-o", folder).returncode == 0
+    return folder
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -255,9 +263,8 @@ def test_force_replaces_the_whole_folder_and_refuses_a_foreign_one(tmp_path):
         (["animate", "RESULT", "-o", "/dev/null/x.gif"], "is not a folder"),
     ],
 )
-def test_output_paths_that_cannot_be_written(tmp_path, args, message):
-    result = tmp_path / "r"
-    assert _shoal("simulate", "paper-sim1", "-o", result).returncode == 0
+def test_output_paths_that_cannot_be_written(saved_result, tmp_path, args, message):
+    result = saved_result
     (tmp_path / "FOLDER.gif").mkdir()
     args = [
         str(result / "result.nc")
@@ -316,3 +323,24 @@ def test_write_netcdf_on_a_full_disk_raises_and_cleans_up(small_disk):
     with pytest.raises(DiskFullError, match="disk full"):
         shoal.io.write_netcdf(ds, small_disk / "two.nc")
     assert sorted(p.name for p in small_disk.iterdir()) == ["one.nc"]
+
+
+def test_plot_and_animate_draw_a_diverged_result_and_refuse_a_foreign_file(saved_result, tmp_path):
+    ds = shoal.io.read_result(saved_result / "result.nc")
+    diverged = ds.copy(deep=True)
+    diverged["position"][600:] = np.nan  # a run that diverged half-way
+    diverged["position"][300:600, 2] = 1e308  # and one agent astronomically far
+    diverged.to_netcdf(tmp_path / "diverged.nc")
+    ds.drop_vars("position").to_netcdf(tmp_path / "foreign.nc")
+    plotted = _shoal("plot", tmp_path / "diverged.nc", "-o", tmp_path / "figs")
+    assert plotted.returncode == 0 and plotted.stderr == "", plotted.stderr
+    assert {p.name for p in (tmp_path / "figs").glob("*.png")} >= {"trajectories.png", "error.png"}
+    animated = _shoal(
+        "animate", tmp_path / "diverged.nc", "-o", tmp_path / "fleet.gif", "--frames", "12"
+    )
+    assert animated.returncode == 0 and animated.stderr == "", animated.stderr
+    assert (tmp_path / "fleet.gif").read_bytes()[:6] == b"GIF89a"
+    for command, out in (("plot", "figs2"), ("animate", "x.gif")):
+        proc = _shoal(command, tmp_path / "foreign.nc", "-o", tmp_path / out)
+        assert proc.returncode == 2 and "no variable 'position'" in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1

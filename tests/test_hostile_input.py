@@ -403,3 +403,16 @@ def test_engine_takes_weights_shaped_by_edges():
     assert np.array_equal(own.position, given_weights.position)
     doubled = engine_call(weights=2.0 * sc.topology.edges[2])
     assert not np.allclose(own.position[-1], doubled.position[-1])
+
+
+def test_breakpoint_density_and_scan_length_are_refused_up_front():
+    # 1000 agents, each switching 100/pi times a second for 60 s: 1.9e6 breakpoints, each
+    # an integrator step for the whole fleet
+    f = formation_from_expressions(1000, ["sign(sin(100*t + i))", "0"])
+    with pytest.raises(ScenarioError, match=r"switches 19\d{5} times on \[0, 60\] s"):
+        f.breakpoints(0.0, 60.0)
+    assert 1000 < f.breakpoints(0.0, 1.0).size < 40_000  # a short span is fine
+    # a formation with switches over 9e5 s would be scanned at 1.8e8 times
+    long = edit("duration = 60.0", "duration = 900000.0", with_position("abs(sin(t))"))
+    err = refused(edit("dt = 0.01\noutput_dt = 0.05", "dt = 1.0", long))
+    assert err.where == "simulation.duration" and "scanned for its breakpoints" in err.what

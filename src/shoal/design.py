@@ -242,95 +242,91 @@ def design(scenario: Scenario) -> Design:
     (True, [0.3416, 0.733])
     """
     with one_blas_thread():
-        return _certify(scenario)
-
-
-def _certify(scenario: Scenario) -> Design:
-    check_formation_values(scenario.formation, scenario.simulation.duration)
-    topology = scenario.topology
-    notes: list[str] = []
-    tree = topology.spanning_tree()
-    n = topology.n_agents
-    eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
-    re_lambda2 = None
-    left = None
-    nonzero: np.ndarray | None = None
-    if n >= 2:
-        if tree.has_spanning_tree:
-            re_lambda2 = topology.re_lambda2()
-            nonzero = (
-                topology.nonzero_eigenvalues()
-                if eigenvalues is not None
-                else np.array([topology.lambda2()])
-            )
-        elif eigenvalues is not None:
-            nonzero = topology.nonzero_eigenvalues()
-    if tree.has_spanning_tree:
-        left = topology.left_null_vector()
-    K1 = scenario.gains.K1
-    modes = center_modes(K1)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnstableCenterWarning)
-        warn_if_unstable(K1)
-    notes += [str(w.message) for w in caught]
-    gain2 = None
-    K2 = scenario.gains.K2
-    source = "given"
-    if K2 is None:
-        source = "theorem2"
-        if re_lambda2 is not None and re_lambda2 > 0:
-            gain2 = theorem2_gain(K1, re_lambda2)
-            K2 = gain2.K2
-        elif n == 1:
-            notes.append("a single agent: K2 has no effect; set to [0, 0]")
-            K2 = np.zeros(2)
-        else:
-            notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
-    stab = None
-    lyap = None
-    if K2 is not None:
-        if nonzero is not None:
-            stab = stability(K1, K2, nonzero, complete=eigenvalues is not None)
-            if not stab.complete:
-                notes.append(
-                    f"{n} agents: stability checked at lambda_2 only"
-                    + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
+        check_formation_values(scenario.formation, scenario.simulation.duration)
+        topology = scenario.topology
+        notes: list[str] = []
+        tree = topology.spanning_tree()
+        n = topology.n_agents
+        eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
+        re_lambda2 = None
+        left = None
+        nonzero: np.ndarray | None = None
+        if n >= 2:
+            if tree.has_spanning_tree:
+                re_lambda2 = topology.re_lambda2()
+                nonzero = (
+                    topology.nonzero_eigenvalues()
+                    if eigenvalues is not None
+                    else np.array([topology.lambda2()])
                 )
-        else:
-            stab = stability(K1, K2, np.empty(0))
-        if gain2 is not None and nonzero is not None:
-            lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
-    if K2 is not None and nonzero is not None and scenario.simulation.integrator == "rk4":
-        speed = fastest_mode(K1, K2, nonzero)
-        dt = scenario.simulation.dt
-        if speed * dt > RK4_STABILITY_RADIUS:
-            notes.append(
-                f"rk4 at dt = {dt:g} s is unstable for the fastest closed-loop mode "
-                f"(|s| = {speed:.4g} 1/s): use dt below {RK4_STABILITY_RADIUS / speed:.3g} s"
-            )
-    feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
-    cap = _capability(scenario, K1, left)
-    if cap is not None:
-        notes += cap.warnings()
-    return Design(
-        name=scenario.name,
-        n_agents=n,
-        dimension=scenario.dimension,
-        tree=tree,
-        eigenvalues=eigenvalues,
-        re_lambda2=re_lambda2,
-        left_vector=left,
-        K1=np.asarray(K1, dtype=float),
-        K2=None if K2 is None else np.asarray(K2, dtype=float),
-        K2_source=source,
-        modes=modes,
-        theorem2=gain2,
-        lyapunov=lyap,
-        feasibility=feas,
-        stability=stab,
-        warnings=notes,
-        capability=cap,
-    )
+            elif eigenvalues is not None:
+                nonzero = topology.nonzero_eigenvalues()
+        if tree.has_spanning_tree:
+            left = topology.left_null_vector()
+        K1 = scenario.gains.K1
+        modes = center_modes(K1)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnstableCenterWarning)
+            warn_if_unstable(K1)
+        notes += [str(w.message) for w in caught]
+        gain2 = None
+        K2 = scenario.gains.K2
+        source = "given"
+        if K2 is None:
+            source = "theorem2"
+            if re_lambda2 is not None and re_lambda2 > 0:
+                gain2 = theorem2_gain(K1, re_lambda2)
+                K2 = gain2.K2
+            elif n == 1:
+                notes.append("a single agent: K2 has no effect; set to [0, 0]")
+                K2 = np.zeros(2)
+            else:
+                notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
+        stab = None
+        lyap = None
+        if K2 is not None:
+            if nonzero is not None:
+                stab = stability(K1, K2, nonzero, complete=eigenvalues is not None)
+                if not stab.complete:
+                    notes.append(
+                        f"{n} agents: stability checked at lambda_2 only"
+                        + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
+                    )
+            else:
+                stab = stability(K1, K2, np.empty(0))
+            if gain2 is not None and nonzero is not None:
+                lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
+        if K2 is not None and nonzero is not None and scenario.simulation.integrator == "rk4":
+            speed = fastest_mode(K1, K2, nonzero)
+            dt = scenario.simulation.dt
+            if speed * dt > RK4_STABILITY_RADIUS:
+                notes.append(
+                    f"rk4 at dt = {dt:g} s is unstable for the fastest closed-loop mode "
+                    f"(|s| = {speed:.4g} 1/s): use dt below {RK4_STABILITY_RADIUS / speed:.3g} s"
+                )
+        feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
+        cap = _capability(scenario, K1, left)
+        if cap is not None:
+            notes += cap.warnings()
+        return Design(
+            name=scenario.name,
+            n_agents=n,
+            dimension=scenario.dimension,
+            tree=tree,
+            eigenvalues=eigenvalues,
+            re_lambda2=re_lambda2,
+            left_vector=left,
+            K1=np.asarray(K1, dtype=float),
+            K2=None if K2 is None else np.asarray(K2, dtype=float),
+            K2_source=source,
+            modes=modes,
+            theorem2=gain2,
+            lyapunov=lyap,
+            feasibility=feas,
+            stability=stab,
+            warnings=notes,
+            capability=cap,
+        )
 
 
 def _capability(scenario: Scenario, K1: np.ndarray, left: np.ndarray | None) -> Capability | None:

@@ -93,64 +93,55 @@ def simulate(
     True
     """
     with one_blas_thread():
-        return _simulate_scenario(scenario, integrator, certificate, ideal_position)
-
-
-def _simulate_scenario(
-    scenario: Scenario,
-    integrator: str | None = None,
-    certificate: Design | None = None,
-    ideal_position: np.ndarray | None = None,
-) -> xr.Dataset:
-    check_output_size(scenario)
-    cert = certificate or design(scenario)
-    if cert.K2 is None:
-        raise ScenarioError(
-            "gains.K2", "cannot be designed without a spanning tree: give K2 to simulate anyway"
+        check_output_size(scenario)
+        cert = certificate or design(scenario)
+        if cert.K2 is None:
+            raise ScenarioError(
+                "gains.K2", "cannot be designed without a spanning tree: give K2 to simulate anyway"
+            )
+        if not cert.ok:
+            warnings.warn(
+                f"{scenario.name}: the formation is not achievable: " + "; ".join(cert.failures),
+                FailedConditionWarning,
+                stacklevel=2,
+            )
+        result = _run(scenario, cert, integrator, scenario.vehicle)
+        if result.partial:
+            warnings.warn(
+                f"{scenario.name}: {result.reason}; the result is partial",
+                DivergenceWarning,
+                stacklevel=2,
+            )
+        ds = assemble(
+            result,
+            scenario.formation,
+            cert.K1,
+            cert.K2,
+            cert.left_vector,
+            scenario.initial_position,
+            scenario.initial_velocity,
+            attrs={
+                "title": f"shoal simulation of {scenario.name}",
+                "scenario_name": scenario.name,
+                "scenario": scenario.source,
+                "shoal_version": __version__,
+                "K2_source": cert.K2_source,
+                "vehicle": _describe_vehicle(scenario),
+            },
         )
-    if not cert.ok:
-        warnings.warn(
-            f"{scenario.name}: the formation is not achievable: " + "; ".join(cert.failures),
-            FailedConditionWarning,
-            stacklevel=2,
-        )
-    result = _run(scenario, cert, integrator, scenario.vehicle)
-    if result.partial:
-        warnings.warn(
-            f"{scenario.name}: {result.reason}; the result is partial",
-            DivergenceWarning,
-            stacklevel=2,
-        )
-    ds = assemble(
-        result,
-        scenario.formation,
-        cert.K1,
-        cert.K2,
-        cert.left_vector,
-        scenario.initial_position,
-        scenario.initial_velocity,
-        attrs={
-            "title": f"shoal simulation of {scenario.name}",
-            "scenario_name": scenario.name,
-            "scenario": scenario.source,
-            "shoal_version": __version__,
-            "K2_source": cert.K2_source,
-            "vehicle": _describe_vehicle(scenario),
-        },
-    )
-    if not isinstance(scenario.vehicle, DoubleIntegrator):
-        limits = getattr(scenario.vehicle, "limits", None)
-        if limits is not None:
-            ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
-        if ideal_position is None:
-            ideal_position = _run(scenario, cert, integrator, DoubleIntegrator()).position
-        n = ds.sizes["time"]
-        ds["ideal_position"] = (
-            ("time", "agent", "axis"),
-            ideal_position[:n],
-            {"units": "m", "long_name": "position of the ideal double-integrator fleet"},
-        )
-    return ds
+        if not isinstance(scenario.vehicle, DoubleIntegrator):
+            limits = getattr(scenario.vehicle, "limits", None)
+            if limits is not None:
+                ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
+            if ideal_position is None:
+                ideal_position = _run(scenario, cert, integrator, DoubleIntegrator()).position
+            n = ds.sizes["time"]
+            ds["ideal_position"] = (
+                ("time", "agent", "axis"),
+                ideal_position[:n],
+                {"units": "m", "long_name": "position of the ideal double-integrator fleet"},
+            )
+        return ds
 
 
 def _run(

@@ -28,6 +28,12 @@ from shoal.limits import MAX_FORMATION
 #: Time step of the scan for switch zero crossings (s); a crossing pair closer than this
 #: in time may be missed.
 BREAKPOINT_SCAN_STEP = 0.005
+#: Most scan times (the span over the scan step: 1e5 s of a formation with switches) and
+#: most switch evaluations (scan times x agents) in the scan.
+MAX_SCAN_TIMES = 20_000_000
+MAX_SCAN_VALUES = 2_000_000_000
+#: Most breakpoints on the simulated span (each is an extra integrator step).
+MAX_BREAKPOINTS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -273,6 +279,14 @@ class ExpressionFormation:
         if key in self._cache:
             return self._cache[key]
         n_scan = max(int(np.ceil((t1 - t0) / BREAKPOINT_SCAN_STEP)), 16) + 1
+        if n_scan > MAX_SCAN_TIMES or n_scan * self.n_agents * len(self.switches) > MAX_SCAN_VALUES:
+            raise ScenarioError(
+                "simulation.duration",
+                f"a formation with switches (sign, abs, min, max, piecewise) is scanned for its "
+                f"breakpoints every {BREAKPOINT_SCAN_STEP} s: {t1 - t0:g} s would take "
+                f"{n_scan:.3g} scan times for {self.n_agents} agents, more than this machine "
+                "should spend; shorten the run",
+            )
         grid = np.linspace(t0, t1, n_scan)
         found: list[np.ndarray] = []
         funcs = self._switch_funcs()
@@ -309,6 +323,13 @@ class ExpressionFormation:
             keep = np.concatenate([[True], np.diff(times) > 1e-12 * (1.0 + np.abs(times[1:]))])
             times = times[keep]
             result = times[(times > t0) & (times < t1)]
+            if result.size > MAX_BREAKPOINTS:
+                raise ScenarioError(
+                    "formation",
+                    f"switches {result.size} times on [{t0:g}, {t1:g}] s, more than "
+                    f"{MAX_BREAKPOINTS} (every one is an integrator step); use fewer switches "
+                    "or a shorter run",
+                )
         self._cache[key] = result
         return result
 

@@ -122,104 +122,76 @@ def run(
         scenario file's.
     """
     with one_blas_thread():
-        return _integrate(
-            topology,
-            formation,
-            K1,
-            K2,
-            initial_position,
-            initial_velocity,
-            duration,
-            dt,
-            output_dt,
-            integrator,
-            vehicle,
-            weights,
+        if not isinstance(integrator, str) or integrator not in INTEGRATORS:
+            raise ScenarioError(
+                "integrator", f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})"
+            )
+        if not isinstance(topology, Topology):
+            raise ScenarioError(
+                "topology", f"expected a shoal Topology, got {type(topology).__name__}"
+            )
+        check_steps(duration, dt, output_dt)
+        vehicle = DoubleIntegrator() if vehicle is None else as_vehicle(vehicle)
+        formation = as_formation(formation)
+        n_agents = topology.n_agents
+        initial_position = _states("initial_position", initial_position, n_agents)
+        initial_velocity = _states("initial_velocity", initial_velocity, n_agents)
+        try:
+            shape = np.broadcast_shapes(initial_position.shape, initial_velocity.shape)
+        except ValueError:
+            raise ScenarioError(
+                "initial_velocity",
+                f"shape {initial_velocity.shape} does not match initial_position's "
+                f"{initial_position.shape}",
+            ) from None
+        if formation.n_agents != n_agents or formation.dimension != shape[-1]:
+            raise ScenarioError(
+                "formation",
+                f"is for {formation.n_agents} agents and {formation.dimension} axes; the states "
+                f"have {n_agents} agents and {shape[-1]} axes",
+            )
+        check_agent_steps(n_agents, duration, dt, "duration")
+        edges = EdgeList.from_topology(topology)
+        runs = _batch_size(initial_position, initial_velocity)
+        if isinstance(vehicle, AUVBatch) and len(vehicle.members) != runs:
+            raise ScenarioError(
+                "vehicle", f"{len(vehicle.members)} vehicle models for a batch of {runs} runs"
+            )
+        K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
+        if weights is not None:
+            # the loops index weights by (run, edge): a shared (edges,) row is (1, edges)
+            weights = np.atleast_2d(
+                _per_run_rows("weights", weights, edges.senders.size, runs, low=0.0)
+            )
+        loop = ClosedLoop(vehicle, edges, K1, K2, weights)
+        grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
+        initial = vehicle.initial_state(initial_position, initial_velocity)
+        trajectory: Trajectory = INTEGRATORS[integrator](loop, formation, initial, grid)
+        position, velocity = vehicle.outer_state(trajectory.states)
+        f = formation.evaluate(trajectory.times)
+        m = (
+            _time_first(f.position, position),
+            _time_first(f.velocity, position),
+            _time_first(f.acceleration, position),
         )
-
-
-def _integrate(
-    topology: Topology,
-    formation: Formation | Sequence[Formation],
-    K1: np.ndarray,
-    K2: np.ndarray,
-    initial_position: np.ndarray,
-    initial_velocity: np.ndarray,
-    duration: float,
-    dt: float,
-    output_dt: float,
-    integrator: str = "rk4",
-    vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
-    weights: np.ndarray | None = None,
-) -> SimulationResult:
-    if not isinstance(integrator, str) or integrator not in INTEGRATORS:
-        raise ScenarioError(
-            "integrator", f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})"
+        control = loop.command(trajectory.states, m)
+        extra_outputs = getattr(vehicle, "extra_outputs", None)
+        extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
+        return SimulationResult(
+            times=trajectory.times,
+            position=position,
+            velocity=velocity,
+            control=control,
+            states=trajectory.states,
+            partial=trajectory.partial,
+            reason=trajectory.reason,
+            integrator=integrator,
+            dt=dt,
+            output_dt=output_dt,
+            duration=duration,
+            extra=extra,
+            diverged_time=trajectory.diverged_time,
         )
-    if not isinstance(topology, Topology):
-        raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")
-    check_steps(duration, dt, output_dt)
-    vehicle = DoubleIntegrator() if vehicle is None else as_vehicle(vehicle)
-    formation = as_formation(formation)
-    n_agents = topology.n_agents
-    initial_position = _states("initial_position", initial_position, n_agents)
-    initial_velocity = _states("initial_velocity", initial_velocity, n_agents)
-    try:
-        shape = np.broadcast_shapes(initial_position.shape, initial_velocity.shape)
-    except ValueError:
-        raise ScenarioError(
-            "initial_velocity",
-            f"shape {initial_velocity.shape} does not match initial_position's "
-            f"{initial_position.shape}",
-        ) from None
-    if formation.n_agents != n_agents or formation.dimension != shape[-1]:
-        raise ScenarioError(
-            "formation",
-            f"is for {formation.n_agents} agents and {formation.dimension} axes; the states "
-            f"have {n_agents} agents and {shape[-1]} axes",
-        )
-    check_agent_steps(n_agents, duration, dt, "duration")
-    edges = EdgeList.from_topology(topology)
-    runs = _batch_size(initial_position, initial_velocity)
-    if isinstance(vehicle, AUVBatch) and len(vehicle.members) != runs:
-        raise ScenarioError(
-            "vehicle", f"{len(vehicle.members)} vehicle models for a batch of {runs} runs"
-        )
-    K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
-    if weights is not None:
-        # the loops index weights by (run, edge): a shared (edges,) row is (1, edges)
-        weights = np.atleast_2d(
-            _per_run_rows("weights", weights, edges.senders.size, runs, low=0.0)
-        )
-    loop = ClosedLoop(vehicle, edges, K1, K2, weights)
-    grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
-    initial = vehicle.initial_state(initial_position, initial_velocity)
-    trajectory: Trajectory = INTEGRATORS[integrator](loop, formation, initial, grid)
-    position, velocity = vehicle.outer_state(trajectory.states)
-    f = formation.evaluate(trajectory.times)
-    m = (
-        _time_first(f.position, position),
-        _time_first(f.velocity, position),
-        _time_first(f.acceleration, position),
-    )
-    control = loop.command(trajectory.states, m)
-    extra_outputs = getattr(vehicle, "extra_outputs", None)
-    extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
-    return SimulationResult(
-        times=trajectory.times,
-        position=position,
-        velocity=velocity,
-        control=control,
-        states=trajectory.states,
-        partial=trajectory.partial,
-        reason=trajectory.reason,
-        integrator=integrator,
-        dt=dt,
-        output_dt=output_dt,
-        duration=duration,
-        extra=extra,
-        diverged_time=trajectory.diverged_time,
-    )
 
 
 def _batch_size(position: np.ndarray, velocity: np.ndarray) -> int:

@@ -83,40 +83,31 @@ def run_chunk(
         ``conditions_met`` (Theorems 1-2 hold), ``k21``, ``k22`` and the metrics.
     """
     with one_blas_thread():
-        return _simulate_chunk(base, runs, keep, threads)
-
-
-def _simulate_chunk(
-    base: dict[str, Any],
-    runs: list[tuple[int, dict[str, Any]]],
-    keep: str | None = None,
-    threads: int | None = None,
-) -> list[dict[str, Any]]:
-    if threads is not None:
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    if len(_SECTIONS) > _SECTION_LIMIT:
-        _SECTIONS.clear()
-    rows: dict[int, dict[str, Any]] = {}
-    ready: list[tuple[int, Scenario, Design]] = []
-    designs: dict[Any, Design] = {}
-    for run_id, values in runs:
-        try:
-            sc = build_scenario(apply_values(base, values), cache=_SECTIONS)
-            cert = _design(sc, designs)
-        except ScenarioError as exc:
-            rows[run_id] = _row(run_id, "invalid", str(exc))
-            continue
-        except RUN_FAILURES as exc:  # one run's failure is its own row, never its chunk's
-            rows[run_id] = _row(run_id, "failed", f"{type(exc).__name__}: {exc}")
-            continue
-        if cert.K2 is None:
-            rows[run_id] = _row(run_id, "failed", "; ".join(cert.failures) or "no K2")
-            continue
-        ready.append((run_id, sc, cert))
-    for group in _batches(ready):
-        for run_id, row in _simulate_group(group, keep):
-            rows[run_id] = row
-    return [rows[run_id] for run_id, _ in runs]
+        if threads is not None:
+            numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        if len(_SECTIONS) > _SECTION_LIMIT:
+            _SECTIONS.clear()
+        rows: dict[int, dict[str, Any]] = {}
+        ready: list[tuple[int, Scenario, Design]] = []
+        designs: dict[Any, Design] = {}
+        for run_id, values in runs:
+            try:
+                sc = build_scenario(apply_values(base, values), cache=_SECTIONS)
+                cert = _design(sc, designs)
+            except ScenarioError as exc:
+                rows[run_id] = _row(run_id, "invalid", str(exc))
+                continue
+            except RUN_FAILURES as exc:  # one run's failure is its own row, never its chunk's
+                rows[run_id] = _row(run_id, "failed", f"{type(exc).__name__}: {exc}")
+                continue
+            if cert.K2 is None:
+                rows[run_id] = _row(run_id, "failed", "; ".join(cert.failures) or "no K2")
+                continue
+            ready.append((run_id, sc, cert))
+        for group in _batches(ready):
+            for run_id, row in _simulate_group(group, keep):
+                rows[run_id] = row
+        return [rows[run_id] for run_id, _ in runs]
 
 
 def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
