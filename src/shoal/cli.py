@@ -46,7 +46,7 @@ def _root() -> None:
 def _fail(exc: ShoalError) -> typer.Exit:
     """Print ``exc`` as one line; exit 1 for a full disk (the input was fine), else 2."""
     _err.print(
-        f"[bold red]error:[/] {for_terminal(str(exc))}",
+        f"[bold red]error:[/] {for_terminal(_one_line(exc))}",
         markup=True,
         highlight=False,
         soft_wrap=True,
@@ -367,6 +367,11 @@ def _vec(v: object) -> str:
     return for_terminal("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
 
 
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (a multi-line message is joined with spaces)."""
+    return " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
 class Terminated(BaseException):
     """SIGTERM, raised where the program is, so that every ``finally`` cleans up."""
 
@@ -387,7 +392,9 @@ def _unexpected(exc: BaseException) -> int:
 
         traceback.print_exception(exc)
     if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        _err.print(f"[bold red]error:[/] disk full: {for_terminal(exc)}", highlight=False)
+        _err.print(
+            f"[bold red]error:[/] disk full: {for_terminal(_one_line(exc))}", highlight=False
+        )
         return 1
     if isinstance(exc, MemoryError):
         _err.print(
@@ -398,7 +405,7 @@ def _unexpected(exc: BaseException) -> int:
         return 1
     _err.print(
         f"[bold red]error:[/] internal error (a bug in shoal; SHOAL_DEBUG=1 shows the "
-        f"traceback): {type(exc).__name__}: {for_terminal(exc)}",
+        f"traceback): {type(exc).__name__}: {for_terminal(_one_line(exc))}",
         highlight=False,
         soft_wrap=True,
     )
