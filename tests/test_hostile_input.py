@@ -57,6 +57,11 @@ def refused(text):
         ("sqrt(t - 10)", "not finite at t = 0"),
         ("exp(exp(t))", "beyond 1e+11"),
         ("1/(t - 30)", "at t = 30"),
+        ("sqrt(t**2)", "Dirac delta"),  # sympy's own |t|: found by the property below
+        ("2*sqrt((t - 1)**2)", "Dirac delta"),
+        ("tan(atan2(t, 0))", "infinite"),
+        ("t + exp(10**10) % 3", "constant too large"),  # sympy kept it exact: minutes
+        ("sinh(1e308)*t", "constant too large"),
     ],
 )
 def test_expressions_that_are_not_finite_real_values_are_refused(expr, message):
@@ -68,7 +73,9 @@ def test_expressions_that_are_not_finite_real_values_are_refused(expr, message):
 def test_a_formation_that_leaves_the_real_line_later_is_found_by_design():
     # finite at t = 0, NaN from t = 40 on: the scan of [0, T] names the time
     f = formation_from_expressions(3, ["sqrt(40 - t)", "0"])
-    with pytest.raises(ScenarioError, match=r"m_x is not finite at t = 4\d\.\d* s for agent 1"):
+    with pytest.raises(
+        ScenarioError, match=r"m_x is not a finite real number at t = 4\d\.\d* s for agent 1"
+    ):
         check_formation_values(f, 60.0)
     check_formation_values(f, 39.0)  # the same formation on a shorter span is fine
 

@@ -251,7 +251,7 @@ class ExpressionFormation:
         out = np.empty((*shape, len(exprs)))
         for axis, func in enumerate(compiled.funcs):
             out[..., axis] = np.broadcast_to(
-                func(tt, agents + 1, self.n_agents, *params, *switches), shape
+                _real(func(tt, agents + 1, self.n_agents, *params, *switches)), shape
             )
         return out[0] if scalar else out
 
@@ -492,7 +492,13 @@ def _check_finite_at_start(formation: ExpressionFormation, where: str) -> None:
         for atom in expr.atoms(sympy.Number):
             if not np.isfinite(float(atom)) or abs(float(atom)) > 1e300:
                 raise ScenarioError(f"{where}.position[{axis}]", "constant out of range")
-    state = formation.evaluate(0.0)
+    _check_no_distributions(formation, where)
+    try:
+        state = formation.evaluate(0.0)
+    except (NameError, KeyError, TypeError, ValueError, ArithmeticError) as exc:
+        raise ScenarioError(
+            f"{where}.position", f"cannot be evaluated numerically ({type(exc).__name__}: {exc})"
+        ) from None
     labels = {"position": "m_x", "velocity": "m_v", "acceleration": "m_v'"}
     for name, label in labels.items():
         arr = getattr(state, name)
@@ -502,6 +508,19 @@ def _check_finite_at_start(formation: ExpressionFormation, where: str) -> None:
             raise ScenarioError(
                 f"{where}.{key}[{axis}]", f"{label} is not finite at t = 0 for agent {agent + 1}"
             )
+
+
+def _real(values: Any) -> Any:
+    """Real values as they are; a complex one (Python's (-1)**pi) is NaN unless it is real.
+
+    The NaN is then reported by :func:`check_formation_values`, instead of numpy dropping
+    the imaginary part with a warning.
+    """
+    if not np.iscomplexobj(values):
+        return values
+    values = np.asarray(values)
+    real = np.abs(values.imag) <= 1e-12 * (1.0 + np.abs(values.real))
+    return np.where(real, values.real, np.nan)
 
 
 def check_formation_values(
@@ -553,7 +572,11 @@ def check_formation_values(
                 value = values[k, agent, axis]
                 velocity_given = getattr(formation, "velocity_given", False)
                 field_name = "velocity" if name != "position" and velocity_given else "position"
-                what = "is not finite" if not np.isfinite(value) else f"reaches {value:.3g}"
+                what = (
+                    "is not a finite real number"
+                    if not np.isfinite(value)
+                    else f"reaches {value:.3g}"
+                )
                 limit = "" if not np.isfinite(value) else f" (beyond {MAX_FORMATION:g})"
                 raise ScenarioError(
                     f"{where}.{field_name}[{axis}]",
@@ -561,6 +584,35 @@ def check_formation_values(
                 )
     if cache is not None:
         cache[key] = True
+
+
+def _check_no_distributions(formation: ExpressionFormation, where: str) -> None:
+    """Refuse an m_v' that sympy writes with a Dirac delta (or a step function).
+
+    sympy simplifies some inputs into its own |x| or sign(x) (sqrt(t**2) is |t|), which are
+    not shoal's switches: their derivatives hold DiracDelta, which has no numeric value.
+    Written with abs() or sign() in the expression, the same part is a switch with exact
+    derivatives on each piece.
+    """
+    parts = (
+        ("position", formation.position),
+        ("velocity", formation.velocity),
+        ("acceleration", formation.acceleration),
+    )
+    for name, exprs in parts:
+        for axis, expr in enumerate(exprs):
+            key = "velocity" if name != "position" and formation.velocity_given else "position"
+            if expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+                raise ScenarioError(
+                    f"{where}.{key}[{axis}]", "its derivative is infinite or undefined"
+                )
+            if expr.has(sympy.DiracDelta, sympy.Heaviside):
+                raise ScenarioError(
+                    f"{where}.{key}[{axis}]",
+                    "its derivative holds a Dirac delta: sympy rewrote part of it as |x| or "
+                    "sign(x) (sqrt(x**2) is |x|); write abs(...) or sign(...) of that part, "
+                    "which shoal switches on",
+                )
 
 
 # ---------------------------------------------------------------------------- callables

@@ -170,9 +170,19 @@ class ExpressionCompiler:
         value = self._build_node(node, depth)
         if not isinstance(value, sympy.Expr):
             return value
-        # a constant part must be finite: 1/0.0, log(0), tan(pi/2) are sympy's zoo
-        if value.is_number and value.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+        # every part must be finite: 1/0.0, log(0), tan(pi/2), tan(atan2(t, 0)) hold zoo
+        if value.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
             raise self._fail(node, "the value is infinite or undefined")
+        # a constant part must stay in the range of a double: sympy keeps exp(10**10) exact,
+        # and arithmetic on it (exp(10**10) % 3) then runs for minutes
+        if value.is_number:
+            try:
+                exact = isinstance(value, sympy.Rational | sympy.Float)
+                magnitude = abs(float(value)) if exact else abs(complex(value.evalf(15)))
+            except (TypeError, ValueError, OverflowError):
+                magnitude = math.inf
+            if not magnitude < 10.0**MAX_CONSTANT_DIGITS:
+                raise self._fail(node, "constant too large")
         # every part must be real: sqrt(-1), log(-1), (-8)**(1/3) are complex constants,
         # and sympy writes sqrt(-i) (i > 0) as I*sqrt(i)
         if value.has(sympy.I) or (value.is_number and value.is_extended_real is False):
