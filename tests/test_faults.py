@@ -192,9 +192,9 @@ def _popen_simulate(text_path, out, formats="netcdf"):
 
 
 def _big_scenario(tmp_path):
-    """200 agents, 60 s: a few seconds of integration and a large CSV to write."""
+    """200 agents on a star (lambda_2 = 1, so K2 is modest), 60 s: a large CSV to write."""
     text = (
-        'name = "big"\n[topology]\nkind = "cycle"\nagents = 200\n[formation]\n'
+        'name = "big"\n[topology]\nkind = "star"\nagents = 200\n[formation]\n'
         'position = ["10*cos(0.2*t + 2*pi*i/N)", "10*sin(0.2*t + 2*pi*i/N)"]\n'
         "[gains]\nK1 = [-2.0, -1.2]\n[initial]\nrandom = { seed = 1, scale = 5.0 }\n"
         "[simulation]\nduration = 60.0\ndt = 0.01\n"
