@@ -141,3 +141,19 @@ def test_decaying_mismatch_is_feasible_on_final_window():
     form = formation_from_expressions(3, ["0*t"], ["i*exp(-t)"])
     rep = theory.feasibility(form, graph.cycle(3), 60)
     assert rep.feasible and rep.max_residual < 1e-18
+
+
+def test_centre_prefix_scan_equals_the_interval_by_interval_recursion():
+    # the vectorised scan that propagates the Lemma-5 centre, against the plain loop
+    from shoal.theory import _affine_prefix_scan
+
+    rng = np.random.default_rng(5)
+    steps = np.eye(2) + 0.05 * rng.standard_normal((777, 2, 2))
+    offsets = rng.standard_normal((777, 3, 2))
+    through, offset = _affine_prefix_scan(steps, offsets)
+    y0 = rng.standard_normal((4, 3, 2))
+    y = y0.copy()
+    for k in range(777):
+        y = y @ steps[k].T + offsets[k]
+        scanned = np.einsum("...ad,ed->...ae", y0, through[k]) + offset[k]
+        assert np.abs(scanned - y).max() <= 1e-12 * (1.0 + np.abs(y).max()), k
