@@ -227,6 +227,45 @@ def test_sigterm_leaves_the_previous_folder_and_no_temporary_file(tmp_path, mome
     assert after == before  # the previous complete result, untouched
 
 
+_SWALLOWING_CHILD = """
+import sys
+import shoal.cli
+import shoal.io
+from shoal.errors import request_termination
+
+class SwallowedBy:  # a finaliser's exception is 'ignored', as in a ctypes callback
+    def __del__(self):
+        request_termination()
+
+write = shoal.io.atomic_write
+def atomic_write(target, body):
+    SwallowedBy()  # SIGTERM lands here, and Python swallows its exception
+    return write(target, body)
+shoal.io.atomic_write = atomic_write
+sys.argv = ["shoal", "simulate", "paper-sim1", "-o", sys.argv[1], "--force"]
+shoal.cli.main()
+"""
+
+
+def test_a_sigterm_swallowed_by_a_callback_still_ends_the_command_with_143(tmp_path):
+    # the signal landed inside numba's object-cache callback on CI: the handler's exception
+    # was printed as 'Exception ignored' and the command went on to exit 0
+    out = tmp_path / "out"
+    assert _shoal("simulate", "paper-sim2", "-o", out).returncode == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    child = subprocess.run(
+        [sys.executable, "-c", _SWALLOWING_CHILD, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert child.returncode == 143, child.stderr
+    assert child.stderr.strip().splitlines()[-1] == "terminated"
+    assert "Exception ignored" not in child.stderr and "Traceback" not in child.stderr
+    assert _leftovers(tmp_path) == []
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
 def test_force_replaces_the_whole_folder_and_refuses_a_foreign_one(tmp_path):
     out = tmp_path / "out"
     assert _shoal("simulate", "paper-sim1", "-o", out, "--format", "netcdf,csv,mat").returncode == 0

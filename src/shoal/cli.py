@@ -18,14 +18,22 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from shoal.design import Design, design
-from shoal.errors import DiskFullError, ScenarioError, ShoalError
+from shoal.errors import (
+    DiskFullError,
+    ScenarioError,
+    ShoalError,
+    Terminated,
+    request_interrupt,
+    request_termination,
+    stop_requested,
+)
 from shoal.scenario import load_scenario
 from shoal.text import for_terminal
 
@@ -372,12 +380,15 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised where the program is, so that every ``finally`` cleans up."""
+def _quiet_unraisable(unraisable: Any) -> None:
+    """Say nothing of a Ctrl-C or SIGTERM swallowed by a callback; the rest as Python does.
 
-
-def _terminated(signum: int, frame: object) -> None:
-    raise Terminated
+    The request is not lost: :func:`shoal.errors.raise_if_terminated` raises it again
+    before any output is committed, and :func:`main` ends with 143.
+    """
+    if isinstance(unraisable.exc_value, (Terminated, KeyboardInterrupt)):
+        return
+    sys.__unraisablehook__(unraisable)
 
 
 def _unexpected(exc: BaseException) -> int:
@@ -420,7 +431,9 @@ def main() -> None:
     takes 0.3-0.6 s and does nothing that a finished command needs. Every file shoal
     writes is closed (and renamed into place) before its command returns.
     """
-    signal.signal(signal.SIGTERM, _terminated)
+    signal.signal(signal.SIGTERM, request_termination)
+    signal.signal(signal.SIGINT, request_interrupt)
+    sys.unraisablehook = _quiet_unraisable
     try:
         app()
         code: object = 0
@@ -436,6 +449,13 @@ def main() -> None:
         code = _unexpected(exc)
     if code is None:
         code = 0
+    stop = stop_requested()  # a signal whose exception a callback swallowed still counts
+    if stop is Terminated and code != 143:
+        _err.print("terminated", highlight=False)
+        code = 143
+    elif stop is KeyboardInterrupt and code not in (130, 143):
+        _err.print("interrupted", highlight=False)
+        code = 130
     elif not isinstance(code, int):  # sys.exit("message")
         print(code, file=sys.stderr)
         code = 1

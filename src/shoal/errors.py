@@ -48,3 +48,42 @@ class DiskFullError(ShoalError, OSError):
 
 class InternalConsistencyError(ShoalError, RuntimeError):
     """Two independent routes to the same number disagree: a bug in shoal, never user error."""
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised where the program is, so that every ``finally`` cleans up.
+
+    A signal handler's exception is lost when the signal lands inside a callback whose
+    exceptions are ignored (numba's object-cache hook, a ``__del__``), so the request is
+    also remembered: :func:`raise_if_terminated` raises it again at the points where a
+    command commits its output, and the command line ends with 143 (130 for Ctrl-C)
+    whatever happened.
+    """
+
+
+_stop_requested: type[BaseException] | None = None
+
+
+def request_termination(signum: int = 0, frame: object = None) -> None:
+    """Handler for SIGTERM: remember the request, then raise :class:`Terminated`."""
+    global _stop_requested
+    _stop_requested = Terminated
+    raise Terminated
+
+
+def request_interrupt(signum: int = 0, frame: object = None) -> None:
+    """Handler for SIGINT (Ctrl-C): remember the request, then raise KeyboardInterrupt."""
+    global _stop_requested
+    _stop_requested = _stop_requested or KeyboardInterrupt
+    raise KeyboardInterrupt
+
+
+def stop_requested() -> type[BaseException] | None:
+    """The stop (Terminated or KeyboardInterrupt) asked for by a signal, even if swallowed."""
+    return _stop_requested
+
+
+def raise_if_terminated() -> None:
+    """Raise the stop a signal asked for, if any; called before output is committed."""
+    if _stop_requested is not None:
+        raise _stop_requested

@@ -27,7 +27,7 @@ import numpy as np
 if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
-from shoal.errors import DiskFullError, ScenarioError
+from shoal.errors import DiskFullError, ScenarioError, raise_if_terminated
 
 FORMATS = ("netcdf", "csv", "mat")
 
@@ -138,6 +138,7 @@ def staged_folder(folder: str | Path, force: bool, where: str = "-o") -> Iterato
     try:
         (stage / MARKER).write_text("written by shoal; --force may replace this folder\n")
         yield stage
+        raise_if_terminated()  # a SIGTERM whose exception was swallowed commits nothing
         if target.is_dir() and any(target.iterdir()):
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
             os.replace(target, old / "previous")
@@ -182,6 +183,7 @@ def atomic_write(target: str | Path, write: Callable[[Path], None]) -> Path:
     try:
         write(Path(tmp))
         os.chmod(tmp, 0o666 & ~_umask())
+        raise_if_terminated()
         os.replace(tmp, target)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)

@@ -17,6 +17,7 @@ import numba
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from shoal.errors import raise_if_terminated
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
 from shoal.sim.auv_kernels import rk4_auv_parallel, rk4_auv_serial
@@ -242,6 +243,7 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         else max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
     )
     for lo in range(0, steps.size, block):
+        raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
         hi = min(lo + block, steps.size)
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         values = stage_values(formation, a, 0.5 * (a + b), b)
