@@ -70,15 +70,110 @@ def test_every_family_matches_the_dense_spectrum(family, lu, monkeypatch):
     assert abs(got.imag - want.imag) <= 1e-6 * max(abs(want), 1e-3), (got, want)
 
 
-def test_the_directed_torus_needs_the_certificate():
+def test_the_directed_torus_needs_the_certificate(monkeypatch):
     # its smallest real part is not its smallest modulus: the eigenvalue nearest zero is
-    # 2 - 2 cos(2 pi / 31) (real), the one of smallest real part 1 - cos(2 pi / 31) + 0.2j
+    # 2 - 2 cos(2 pi / 31) (real), the one of smallest real part 1 - cos(2 pi / 31) + 0.2j;
+    # the normal-block route answers tori first, so it is turned off to test this one
+    monkeypatch.setattr(spectrum, "_is_normal", lambda block: False)
     topology = torus(31)
     nearest = spectrum._nearest_zero(topology.laplacian(), 3)[1]
     assert nearest.real == pytest.approx(2 - 2 * math.cos(2 * math.pi / 31), rel=1e-9)
     got = topology._sparse_lambda2()
     assert got.real == pytest.approx(1 - math.cos(2 * math.pi / 31), rel=1e-9)
     assert got.imag == pytest.approx(math.sin(2 * math.pi / 31), rel=1e-9)
+
+
+def circulant(n, offsets):
+    """Agent i hears agent i - j with weight w for each (j, w) in ``offsets``."""
+    i = np.arange(n)
+    receivers = np.concatenate([i for _ in offsets])
+    senders = np.concatenate([(i - j) % n for j, _ in offsets])
+    weights = np.concatenate([np.full(n, w) for _, w in offsets])
+    return Topology(sp.csr_array((weights, (receivers, senders)), (n, n)))
+
+
+def circulant_lambda2(n, offsets):
+    """Closed form: lambda_k = sum_j w_j (1 - exp(-2 pi i j k / n)), k = 1..n-1."""
+    k = np.arange(1, n)[:, None]
+    j = np.array([o for o, _ in offsets])[None, :]
+    w = np.array([v for _, v in offsets])[None, :]
+    values = (w * (1 - np.exp(-2j * np.pi * j * k / n))).sum(axis=1)
+    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
+    return complex(best.real, abs(best.imag))
+
+
+def torus_lambda2(side):
+    """A directed torus of any dimension (one edge per dimension): 1 - exp(+-2 pi i / side)."""
+    return complex(1 - math.cos(2 * math.pi / side), math.sin(2 * math.pi / side))
+
+
+def torus_nd(side, dims):
+    """Directed d-torus: every agent hears its predecessor along each dimension."""
+    n = side**dims
+    i = np.arange(n)
+    coords = np.array(np.unravel_index(i, (side,) * dims))
+    senders = []
+    for d in range(dims):
+        c = coords.copy()
+        c[d] = (c[d] - 1) % side
+        senders.append(np.ravel_multi_index(tuple(c), (side,) * dims))
+    receivers = np.concatenate([i] * dims)
+    return Topology(
+        sp.csr_array((np.ones(receivers.size), (receivers, np.concatenate(senders))), (n, n))
+    )
+
+
+@pytest.mark.parametrize("lu", [True, False], ids=["LU", "no LU"])
+@pytest.mark.parametrize(
+    ("name", "build", "want"),
+    [
+        ("torus 31x31", lambda: torus(31), lambda: torus_lambda2(31)),
+        ("4-torus 5^4", lambda: torus_nd(5, 4), lambda: torus_lambda2(5)),
+        (
+            "circulant",
+            lambda: circulant(1000, [(1, 1.0), (5, 0.5), (17, 0.25)]),
+            lambda: circulant_lambda2(1000, [(1, 1.0), (5, 0.5), (17, 0.25)]),
+        ),
+    ],
+)
+def test_a_normal_block_is_answered_from_its_symmetric_part(name, build, want, lu, monkeypatch):
+    # L L^T = L^T L: Re(lambda) are the eigenvalues of (L + L^T)/2. The 4-torus has eight
+    # eigenvalues at the lowest real part, so the first search (eight vectors) is all
+    # cluster and must widen; a wrong cluster would give a wrong imaginary part.
+    if not lu:
+        monkeypatch.setattr(spectrum, "MAX_FILL", 0)
+    calls = []
+    normal = spectrum._normal
+    monkeypatch.setattr(spectrum, "_normal", lambda *a: calls.append(a) or normal(*a))
+    got = build()._sparse_lambda2()
+    assert len(calls) == 1
+    exact = want()
+    # shift-invert Lanczos agrees to rounding; LOBPCG stops at a residual of 1e-9 d_max,
+    # which moves an eigenvalue by its square over the gap: 1e-9 relative is loose for both
+    assert abs(got - exact) <= 1e-9 * max(abs(exact), 1e-3), (got, exact)
+
+
+def test_a_normal_non_root_block_and_a_non_normal_one_are_told_apart():
+    # agent 0 feeds every agent of a 30x30 torus with weight 0.5: the torus is a non-root
+    # block L_t + 0.5 I, still normal, whose smallest real part is 0.5 (the uniform mode)
+    side = 30
+    base = torus(side).laplacian()
+    n = side * side + 1
+    rows, cols = base.nonzero()
+    receivers = np.concatenate([rows + 1, np.arange(1, n)])
+    senders = np.concatenate([cols + 1, np.zeros(n - 1, dtype=int)])
+    weights = np.concatenate([-base.data, np.full(n - 1, 0.5)])
+    fed = Topology(sp.csr_array((weights, (receivers, senders)), (n, n)))
+    block = sp.csr_array(fed.laplacian()[1:, 1:])
+    assert spectrum._is_normal(block)
+    assert spectrum.smallest_real_eigenvalue(block, deflate=False) == pytest.approx(0.5, abs=1e-12)
+    assert fed._sparse_lambda2() == pytest.approx(dense_lambda2(fed), abs=1e-10)
+    # one different weight breaks normality, and the other routes answer
+    adjacency = sp.csr_array(torus(side).weights, copy=True)
+    adjacency.data[0] = 3.0
+    skewed = Topology(adjacency)
+    assert not spectrum._is_normal(skewed.laplacian())
+    assert skewed._sparse_lambda2() == pytest.approx(dense_lambda2(skewed), rel=1e-8)
 
 
 def test_non_root_blocks_are_answered_by_their_smallest_modulus():
@@ -94,6 +189,7 @@ def test_non_root_blocks_are_answered_by_their_smallest_modulus():
 
 def test_a_crowded_spectrum_ends_in_a_clear_error_within_its_budget(monkeypatch):
     monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # no LU: only the bounded ARPACK route
+    monkeypatch.setattr(spectrum, "_is_normal", lambda block: False)  # (tori are normal)
     monkeypatch.setattr(spectrum, "TIME_BUDGET", 0.5)
     start = time.perf_counter()
     with pytest.raises(ScenarioError, match=r"did not converge in 0.5 s.*give K2"):

@@ -10,7 +10,11 @@ build (a directed 5000-ring ran for minutes). So, in order:
 2. a symmetric block (an undirected graph: lattices, small-world, scale-free) has real
    eigenvalues: shift-invert Lanczos around zero finds the smallest ones directly where
    an LU is cheap, preconditioned LOBPCG where it is not (hubs);
-3. any other block whose LU is cheap (rings, chains, lattices: a small bandwidth) gets
+3. a normal block (L L^T = L^T L: directed rings with unequal-but-circulant weights,
+   directed tori, Cayley graphs of abelian groups) has Re(lambda) equal to the eigenvalues
+   of its symmetric part (L + L^T)/2 on the same eigenvectors, so route 2 answers it, and
+   L restricted to the lowest eigenspace gives the imaginary part;
+4. any other block whose LU is cheap (rings, chains, lattices: a small bandwidth) gets
    shift-invert Arnoldi around zero, its answer certified by a disk bound (below); then,
    or at once for an expander, ARPACK until the time budget is spent; then a clear error.
 
@@ -26,13 +30,14 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
-from shoal.errors import ScenarioError
+from shoal.errors import InternalConsistencyError, ScenarioError
 
 #: Blocks up to this size are solved densely.
 DENSE_BLOCK = 400
@@ -43,7 +48,12 @@ FIRST_SHARE = 0.6
 #: Most LOBPCG iterations (each a few products with the block; 10^5 agents: about 5 ms).
 LOBPCG_ITERATIONS = 2000
 #: Most LU entries (an RCM-bandwidth estimate) for which shift-invert is tried.
-MAX_FILL = 60_000_000
+MAX_FILL = 100_000_000
+#: A block is normal when ||L L^T - L^T L||_max <= this times ||L||_max^2 (exact
+#: arithmetic gives 0 on rings and tori with equal weights; rounding gives about 1e-16).
+NORMAL_TOLERANCE = 1e-13
+#: Eigenvalues of the symmetric part within this (times d_max) of the lowest are one cluster.
+CLUSTER_TOLERANCE = 1e-9
 
 
 class _OutOfTimeError(Exception):
@@ -85,9 +95,11 @@ def smallest_real_eigenvalue(
         return cycle
     deadline = time.perf_counter() + budget
     fill = _fill_estimate(block)
-    if abs(block - block.T).max() == 0:
+    if abs(block - block.T).max() == 0 or _is_normal(block):
         try:
-            return _symmetric(block, deflate, fill)
+            if abs(block - block.T).max() == 0:
+                return _symmetric(block, deflate, fill)
+            return _normal(block, deflate, fill)
         except _OutOfTimeError:
             raise _no_answer(m, budget) from None
     if not deflate and fill <= MAX_FILL:
@@ -151,34 +163,84 @@ def _delta(block: sp.csr_array) -> float:
 
 
 def _symmetric(block: sp.csr_array, deflate: bool, fill: int) -> complex:
-    """Real spectrum: shift-invert Lanczos on an LU, or preconditioned LOBPCG without one.
+    """Real spectrum: the smallest eigenvalue, the root block's zero left out."""
+    values, _ = _lowest_symmetric(block, 1, deflate, fill)
+    return complex(values[0])
 
-    The root block's zero eigenvector is the vector of ones: LOBPCG searches orthogonally
-    to it, so its smallest eigenvalue there is lambda_2.
+
+def _lowest_symmetric(
+    sym: sp.csr_array, k: int, deflate: bool, fill: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k lowest eigenpairs of a symmetric block: shift-invert Lanczos or LOBPCG.
+
+    The root block's zero eigenvector is the vector of ones and is left out: Lanczos
+    finds it and drops it, LOBPCG searches orthogonally to it.
+
+    Returns
+    -------
+    values : numpy.ndarray
+        Ascending, shape (k,).
+    vectors : numpy.ndarray
+        Orthonormal columns, shape (m, k).
     """
+    m = sym.shape[0]
+    diag = np.asarray(sym.diagonal(), dtype=float)
     if fill <= MAX_FILL:
-        k = 2 if deflate else 1
-        values = spla.eigsh(
-            sp.csc_array(block), k=k, sigma=-_delta(block), which="LM", return_eigenvectors=False
+        values, vectors = spla.eigsh(
+            sp.csc_array(sym), k=k + deflate, sigma=-_delta(sym), which="LM"
         )
-        values = np.sort(values)
-        return complex(values[-1] if deflate else values[0])
+        order = np.argsort(values)[int(deflate) :]
+        return values[order], vectors[:, order]
     # hubs (scale-free graphs) make the LU fill in; Jacobi-preconditioned LOBPCG took 1 s
     # on a 10^5-agent Barabasi-Albert graph where Lanczos took 27 s
-    m = block.shape[0]
-    diag = np.asarray(block.diagonal(), dtype=float)
-    start = np.random.default_rng(0).standard_normal((m, 1))
+    start = np.random.default_rng(0).standard_normal((m, k))
     constraint = np.ones((m, 1)) if deflate else None
-
-    values, vectors = spla.lobpcg(
-        block, start, M=sp.diags_array(1.0 / diag), Y=constraint, largest=False,
-        tol=1e-9 * float(diag.max()), maxiter=LOBPCG_ITERATIONS,
-    )  # fmt: skip
-    x = vectors[:, 0]
-    residual = float(np.linalg.norm(block @ x - values[0] * x) / np.linalg.norm(x))
-    if residual > 1e-6 * float(diag.max()):
+    with warnings.catch_warnings():  # its own accuracy warning; the residual is checked here
+        warnings.simplefilter("ignore", UserWarning)
+        values, vectors = spla.lobpcg(
+            sym, start, M=sp.diags_array(1.0 / diag), Y=constraint, largest=False,
+            tol=1e-9 * float(diag.max()), maxiter=LOBPCG_ITERATIONS,
+        )  # fmt: skip
+    residual = np.linalg.norm(sym @ vectors - vectors * values, axis=0)
+    if residual.max() > 1e-6 * float(diag.max()):
         raise _OutOfTimeError
-    return complex(values[0])
+    order = np.argsort(values)
+    return values[order], vectors[:, order]
+
+
+def _is_normal(block: sp.csr_array) -> bool:
+    """Whether L commutes with its transpose (to rounding): rings, tori, circulants."""
+    commutator = sp.csr_array(block @ block.T - block.T @ block)
+    scale = float(abs(block).max()) ** 2
+    return commutator.nnz == 0 or float(abs(commutator).max()) <= NORMAL_TOLERANCE * scale
+
+
+def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
+    """A normal block: Re(lambda) are the eigenvalues of its symmetric part.
+
+    A normal L = U diag(lambda) U* has the symmetric part (L + L^T)/2 = U diag(Re lambda) U*
+    on the same eigenvectors, so the lowest eigenvalue mu of that symmetric part is the
+    smallest real part, and its eigenspace is invariant under L. The eigenvalues of L's
+    restriction to it (a small matrix V^T L V) give the imaginary parts. The eigenspace is
+    taken whole: the search widens until one eigenvalue above the cluster at mu is seen.
+    """
+    sym = sp.csr_array(0.5 * (block + block.T))
+    scale = float(block.diagonal().max())
+    k = 8
+    while True:
+        values, vectors = _lowest_symmetric(sym, k, deflate, fill)
+        cluster = values <= values[0] + CLUSTER_TOLERANCE * scale
+        if not cluster.all() or k >= block.shape[0] - 2:
+            break
+        k *= 2
+    basis = vectors[:, cluster]
+    restricted = basis.T @ (block @ basis)
+    residual = np.linalg.norm(block @ basis - basis @ restricted)
+    if residual > 1e-8 * scale:
+        raise InternalConsistencyError(
+            f"the eigenspace of the symmetric part is not invariant (residual {residual:.1e})"
+        )
+    return _best(np.linalg.eigvals(restricted))
 
 
 def _nearest_zero(block: sp.csr_array, k: int) -> np.ndarray:
