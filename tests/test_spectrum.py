@@ -153,6 +153,22 @@ def test_a_normal_block_is_answered_from_its_symmetric_part(name, build, want, l
     assert abs(got - exact) <= 1e-9 * max(abs(exact), 1e-3), (got, exact)
 
 
+def test_a_normal_block_whose_lanczos_missed_copies_of_its_eigenvalue_is_completed(monkeypatch):
+    # single-vector Lanczos returns some copies of a repeated eigenvalue and not others,
+    # depending on its random start (it failed so in one full-suite run): keep only two of
+    # the 4-torus's eight lowest eigenvectors, and the answer must still be exact
+    lowest = spectrum._lowest_symmetric
+
+    def partial(sym, k, deflate, fill):
+        values, vectors = lowest(sym, k, deflate, fill)
+        keep = np.r_[0, 1, np.flatnonzero(values > values[0] + 1e-6)]
+        return values[keep], vectors[:, keep]
+
+    monkeypatch.setattr(spectrum, "_lowest_symmetric", partial)
+    got = torus_nd(5, 4)._sparse_lambda2()
+    assert abs(got - torus_lambda2(5)) <= 1e-12, got
+
+
 def test_a_normal_non_root_block_and_a_non_normal_one_are_told_apart():
     # agent 0 feeds every agent of a 30x30 torus with weight 0.5: the torus is a non-root
     # block L_t + 0.5 I, still normal, whose smallest real part is 0.5 (the uniform mode)

@@ -54,6 +54,8 @@ MAX_FILL = 100_000_000
 NORMAL_TOLERANCE = 1e-13
 #: Eigenvalues of the symmetric part within this (times d_max) of the lowest are one cluster.
 CLUSTER_TOLERANCE = 1e-9
+#: Rounds of completing that eigenspace by L's image (each adds the missing directions).
+CLOSURE_ROUNDS = 8
 
 
 class _OutOfTimeError(Exception):
@@ -221,8 +223,10 @@ def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
     A normal L = U diag(lambda) U* has the symmetric part (L + L^T)/2 = U diag(Re lambda) U*
     on the same eigenvectors, so the lowest eigenvalue mu of that symmetric part is the
     smallest real part, and its eigenspace is invariant under L. The eigenvalues of L's
-    restriction to it (a small matrix V^T L V) give the imaginary parts. The eigenspace is
-    taken whole: the search widens until one eigenvalue above the cluster at mu is seen.
+    restriction to it (a small matrix V^T L V) give the imaginary parts. The search widens
+    until one eigenvalue above the cluster at mu is seen, and the eigenspace found is
+    completed by L's image until it is invariant (Lanczos may miss copies of a repeated
+    eigenvalue).
     """
     sym = sp.csr_array(0.5 * (block + block.T))
     scale = float(block.diagonal().max())
@@ -233,14 +237,27 @@ def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
         if not cluster.all() or k >= block.shape[0] - 2:
             break
         k *= 2
+    mu = float(values[0])
     basis = vectors[:, cluster]
-    restricted = basis.T @ (block @ basis)
-    residual = np.linalg.norm(block @ basis - basis @ restricted)
-    if residual > 1e-8 * scale:
-        raise InternalConsistencyError(
-            f"the eigenspace of the symmetric part is not invariant (residual {residual:.1e})"
-        )
-    return _best(np.linalg.eigvals(restricted))
+    # a single-vector Lanczos may return only some copies of a repeated eigenvalue: the
+    # part of L V outside span V still lies in the eigenspace (it is L-invariant), so it
+    # is added until span V is invariant (at most the multiplicity's worth of vectors)
+    for _ in range(CLOSURE_ROUNDS):
+        image = block @ basis
+        restricted = basis.T @ image
+        outside = image - basis @ restricted
+        outside -= basis @ (basis.T @ outside)
+        if np.linalg.norm(outside, axis=0).max() <= 1e-8 * scale:
+            return _best(np.linalg.eigvals(restricted))
+        q, r = np.linalg.qr(outside)
+        fresh = q[:, np.abs(np.diag(r)) > 1e-6 * scale]
+        drift = np.linalg.norm(sym @ fresh - mu * fresh, axis=0)
+        if fresh.shape[1] == 0 or drift.max() > 1e-7 * scale:
+            break
+        basis = np.hstack([basis, fresh])
+    raise InternalConsistencyError(
+        "the lowest eigenspace of a normal block's symmetric part is not invariant under L"
+    )
 
 
 def _nearest_zero(block: sp.csr_array, k: int) -> np.ndarray:
