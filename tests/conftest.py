@@ -21,3 +21,23 @@ def engine_args(name, duration, formation=None):
     form = sc.formation if formation is None else formation
     args = (sc.topology, form, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity, duration)
     return sc, cert, args
+
+
+def count_parallel_calls(monkeypatch):
+    """Count the calls of the compiled loop's multi-core variant (a list that grows)."""
+    from shoal.sim import integrators
+
+    calls = []
+    generate = integrators.compiled_loop
+
+    def counting(*kinds):
+        serial, parallel = generate(*kinds)
+
+        def counted(*args):
+            calls.append(1)
+            return parallel(*args)
+
+        return serial, counted
+
+    monkeypatch.setattr(integrators, "compiled_loop", counting)
+    return calls

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from auv_reference import rates as reference_rates
-from conftest import engine_args
+from conftest import count_parallel_calls, engine_args
 from shoal.sim import integrators, run
+from shoal.vehicles import auv3dof
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
 
@@ -121,15 +122,8 @@ def test_the_multi_core_auv_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     x0 = sc.initial_position + rng.normal(size=(2, 5, 2))
     v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
     one_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
-    calls = []
-    kernel = integrators.rk4_auv_parallel
-
-    def counted(*a):
-        calls.append(1)
-        return kernel(*a)
-
-    monkeypatch.setattr(integrators, "rk4_auv_parallel", counted)
-    monkeypatch.setattr(integrators, "AUV_PARALLEL_MIN_AGENTS", 1)
+    calls = count_parallel_calls(monkeypatch)
+    monkeypatch.setattr(auv3dof, "PARALLEL_MIN_VALUES", 1)
     multi_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
     if integrators.numba.get_num_threads() > 1:
         assert calls

@@ -7,9 +7,11 @@ import sys
 import numpy as np
 
 import shoal
+from conftest import count_parallel_calls
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import weighted_sums
 from shoal.sim import integrators, run
+from shoal.vehicles import double_integrator
 
 SCRIPT = """
 import json, resource
@@ -75,15 +77,8 @@ def test_the_multi_core_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     k1 = np.array([[-2.0, -1.2], [-1.5, -1.0]])
     k2 = np.array([[0.5, 1.0], [0.6, 1.1]])
     one_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
-    calls = []
-
-    def counted(*args):
-        calls.append(1)
-        return kernel(*args)
-
-    kernel = integrators.rk4_parallel
-    monkeypatch.setattr(integrators, "rk4_parallel", counted)
-    monkeypatch.setattr(integrators, "PARALLEL_MIN_VALUES", 1)
+    calls = count_parallel_calls(monkeypatch)
+    monkeypatch.setattr(double_integrator, "PARALLEL_MIN_VALUES", 1)
     multi_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
     if integrators.numba.get_num_threads() > 1:
         assert calls  # the multi-core kernel ran

@@ -32,6 +32,14 @@ MAX_SYMBOLIC_POWER = 64
 #: Largest accepted |m_x|, |m_v|, |m_v'| of a formation on the simulated span (a state
 #: that follows it would pass the engine's divergence bound of 1e12).
 MAX_FORMATION = 1e11
+#: A state whose magnitude passes this (or is not finite) is taken as diverged; the engine
+#: checks at every output time and stops the run there.
+DIVERGENCE_BOUND = 1e12
+
+
+def divergence_reason(when: float) -> str:
+    """The one message for a run whose state diverged by time ``when`` (s)."""
+    return f"state diverged (non-finite or above {DIVERGENCE_BOUND:g}) by t = {when:.6g} s"
 
 
 def check_steps(duration: float, dt: float, output_dt: float, prefix: str = "") -> None:

@@ -1,4 +1,4 @@
-"""The closed loop: vehicles driven by the formation protocol over an ideal channel."""
+"""The closed loop: vehicles driven by the formation protocol over a channel."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoal.protocol import EdgeList, formation_control
+from shoal.sim.channel import IDEAL, Ideal
 from shoal.vehicles import VehicleModel
 from shoal.vehicles.base import State
 
@@ -24,6 +25,8 @@ class ClosedLoop:
         (2,) shared by every run, or (batch, 2).
     weights : numpy.ndarray or None
         Per-run edge weights (batch, edge); the topology's own when None.
+    channel : Ideal
+        What each receiver holds of each sender.
     """
 
     vehicle: VehicleModel
@@ -31,17 +34,19 @@ class ClosedLoop:
     K1: np.ndarray
     K2: np.ndarray
     weights: np.ndarray | None = None
+    channel: Ideal = IDEAL
 
     def command(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """The protocol's u for every agent (paper Eq. 14) over an ideal channel."""
+        """The protocol's u for every agent (paper Eq. 14) over the channel."""
         position, velocity = self.vehicle.outer_state(state)
         ex = position - m[0]
         ev = velocity - m[1]
+        held_x, held_v = self.channel.heard(ex, ev)
         return formation_control(
             ex,
             ev,
-            None,
-            None,
+            held_x,
+            held_v,
             self.edges,
             _per_run(self.K1, ex),
             _per_run(self.K2, ex),

@@ -20,13 +20,17 @@ from scipy.integrate import solve_ivp
 from shoal.errors import raise_if_terminated
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
-from shoal.sim.auv_kernels import rk4_auv_parallel, rk4_auv_serial
+from shoal.limits import DIVERGENCE_BOUND, divergence_reason
+from shoal.sim.channel import ChannelFastPath
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
-from shoal.sim.kernels import DIVERGENCE_BOUND, rk4_parallel, rk4_serial
-from shoal.vehicles import DoubleIntegrator
-from shoal.vehicles.auv3dof import AUV3DOF
-from shoal.vehicles.base import State
-from shoal.vehicles.batch import AUVBatch
+from shoal.sim.compiled_rk4 import (
+    FormationTables,
+    Outputs,
+    ProtocolArrays,
+    VehicleArrays,
+    compiled_loop,
+)
+from shoal.vehicles.base import FastPath, State
 
 ClosedLoop = Callable[
     [float, State, tuple[np.ndarray, np.ndarray, np.ndarray]], tuple[State, np.ndarray]
@@ -36,14 +40,6 @@ ClosedLoop = Callable[
 RK4_BLOCK = 256
 #: Floats of tabulated formation values per block of the fused path (about 32 MB).
 TABLE_BUDGET = 4_000_000
-#: The fused path spreads its agent loops over the cores from this many values per run
-#: (agents x axes); below it the threads cost more than they save (measured: 2 threads lose
-#: at 3000 planar agents, gain 1.4x at 10^4 and 2.3x at 10^5).
-PARALLEL_MIN_VALUES = 16_000
-#: The same for AUV fleets, in agents per run (a vehicle's rates cost about ten times a
-#: double integrator's; measured with 2 threads: 0.77x at 128 agents, 1.1x at 256, 1.4x at
-#: 512, 1.2-1.6x at 1000).
-AUV_PARALLEL_MIN_AGENTS = 384
 
 
 @dataclass(frozen=True)
@@ -149,15 +145,14 @@ def rk4(
     """Classical fourth-order Runge-Kutta over ``grid`` (steps land on breakpoints).
 
     Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
-    of the step's midpoint, so fourth order holds across breakpoints. A double-integrator
-    fleet (:mod:`shoal.sim.kernels`) and a fleet of :class:`AUV3DOF`
-    (:mod:`shoal.sim.auv_kernels`) take compiled paths, the same arithmetic in the same
-    order; any other vehicle model (a subclass included) steps here in numpy.
+    of the step's midpoint, so fourth order holds across breakpoints. A fleet whose vehicle
+    and channel declare compiled twins takes the compiled loop
+    (:mod:`shoal.sim.compiled_rk4`), the same arithmetic in the same order; any other model
+    steps here in numpy.
     """
-    if isinstance(closed_loop, FleetLoop) and (
-        isinstance(closed_loop.vehicle, DoubleIntegrator) or _compiled_auv(closed_loop.vehicle)
-    ):
-        return _rk4_fused(closed_loop, formation, initial, grid)
+    fast = _fast_paths(closed_loop, initial)
+    if fast is not None:
+        return _rk4_compiled(closed_loop, formation, initial, grid, *fast)
     knots = grid.knots
     starts, ends = knots[:-1], knots[1:]
     is_output = np.zeros(knots.size, dtype=bool)
@@ -166,6 +161,7 @@ def rk4(
     y = initial
     diverged_time = np.full(np.broadcast_shapes(*(part.shape[:-2] for part in y)), np.nan)
     for lo in range(0, starts.size, RK4_BLOCK):
+        raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
         a, b = starts[lo : lo + RK4_BLOCK], ends[lo : lo + RK4_BLOCK]
         mid = 0.5 * (a + b)
         k_count = a.size
@@ -194,48 +190,58 @@ def rk4(
     return Trajectory(grid.output_times, _stack(saved), diverged_time=diverged_time)
 
 
-def _compiled_auv(vehicle: object) -> bool:
-    """AUV3DOF itself, or a batch of them, has a compiled path (a subclass may not)."""
-    if isinstance(vehicle, AUVBatch):
-        return all(type(m) is AUV3DOF for m in vehicle.members)
-    return type(vehicle) is AUV3DOF
+def _fast_paths(loop: ClosedLoop, initial: State) -> tuple[FastPath, ChannelFastPath] | None:
+    """The vehicle's and the channel's compiled twins, or None when either has none."""
+    if not isinstance(loop, FleetLoop):  # a plain callable closed loop
+        return None
+    vehicle_fast = getattr(loop.vehicle, "fast_path", None)
+    channel_fast = getattr(loop.channel, "fast_path", None)
+    if vehicle_fast is None or channel_fast is None:
+        return None
+    n_axes = loop.vehicle.outer_state(initial)[0].shape[-1]
+    vehicle, channel = vehicle_fast(n_axes), channel_fast()
+    if vehicle is None or channel is None:
+        return None
+    return vehicle, channel
 
 
-def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: StepGrid) -> Trajectory:
-    """RK4 of a double-integrator or AUV fleet in compiled blocks of steps (ideal channel).
-
-    The state is (x, v) or (eta, nu), each (..., agent, width).
-    """
-    x0, v0 = initial
-    vehicle = loop.vehicle
-    auv = isinstance(vehicle, AUV3DOF | AUVBatch)
-    shape = np.broadcast_shapes(x0.shape, v0.shape)
-    n_agents, n_axes = shape[-2:]
-    x = np.array(np.broadcast_to(x0, shape).reshape(-1, n_agents, n_axes), dtype=float)
-    v = np.array(np.broadcast_to(v0, shape).reshape(-1, n_agents, n_axes), dtype=float)
+def _rk4_compiled(
+    loop: FleetLoop,
+    formation: Formation,
+    initial: State,
+    grid: StepGrid,
+    vehicle: FastPath,
+    channel: ChannelFastPath,
+) -> Trajectory:
+    """RK4 of a fleet in compiled blocks of steps: the vehicle's packed state (B, N, W)."""
+    packed = vehicle.pack(initial)
+    shape = packed.shape
+    n_agents, width = shape[-2:]
+    state = np.array(packed.reshape(-1, n_agents, width), dtype=float)
     knots = grid.knots
     steps = np.diff(knots)
     is_output = np.zeros(knots.size, dtype=bool)
     is_output[grid.output_knot] = True
-    out_x = np.empty((int(is_output.sum()), *x.shape))
-    out_v = np.empty_like(out_x)
+    out = np.empty((int(is_output.sum()), *state.shape))
     saved = 0
     if is_output[0]:
-        out_x[0], out_v[0] = x, v
+        out[0] = state
         saved = 1
     edges = loop.edges
     weights = edges.weights[None, :] if loop.weights is None else loop.weights
-    weights = np.ascontiguousarray(weights, dtype=float)
-    k1 = np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2))
-    k2 = np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2))
-    diverged_time = np.full(x.shape[0], np.nan)
-    threads = numba.get_num_threads() > 1
-    if auv:
-        parallel = threads and n_agents >= AUV_PARALLEL_MIN_AGENTS
-    else:
-        parallel = threads and n_agents * n_axes >= PARALLEL_MIN_VALUES
-    # shared (1, ...) or per run (batch, ...), as the AUV loop reads them
-    packed = vehicle.per_run_packed() if auv else ()
+    protocol = ProtocolArrays(
+        edges.indptr,
+        edges.senders,
+        np.ascontiguousarray(weights, dtype=float),
+        np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
+        np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
+    )
+    diverged_time = np.full(state.shape[0], np.nan)
+    parallel = numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
+    serial_loop, parallel_loop = compiled_loop(
+        vehicle.kind, vehicle.view, vehicle.rates, vehicle.aux_width, channel.kind, channel.heard
+    )
+    block_loop = parallel_loop if parallel else serial_loop
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -247,51 +253,30 @@ def _rk4_fused(loop: FleetLoop, formation: Formation, initial: State, grid: Step
         hi = min(lo + block, steps.size)
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         values = stage_values(formation, a, 0.5 * (a + b), b)
-        common = (
+        count, stopped = block_loop(
+            state,
             steps[lo:hi],
             is_output[lo + 1 : hi + 1],
-            values.table,
-            values.coefficients,
-            values.basis,
-            values.tabular,
-            edges.indptr,
-            edges.senders,
-            weights,
-            k1,
-            k2,
+            FormationTables(values.table, values.coefficients, values.basis, values.tabular),
+            protocol,
+            VehicleArrays(
+                vehicle.parameters,
+                np.ascontiguousarray(vehicle.forcing(np.stack([a, 0.5 * (a + b), b], axis=1))),
+            ),
+            channel.state,
+            Outputs(out[saved:], b, diverged_time),
         )
-        if auv:
-            current = vehicle.per_run_current(np.stack([a, 0.5 * (a + b), b], axis=1))
-            kernel = rk4_auv_parallel if parallel else rk4_auv_serial
-            count, stopped = kernel(
-                x,
-                v,
-                *common,
-                *packed,
-                *current,
-                out_x[saved:],
-                out_v[saved:],
-                b,
-                diverged_time,
-            )
-        else:
-            kernel = rk4_parallel if parallel else rk4_serial
-            count, stopped = kernel(x, v, *common, out_x[saved:], out_v[saved:], b, diverged_time)
         saved += count
         if stopped:
-            states = _reshape_saved(out_x[:saved], out_v[:saved], shape)
+            states = vehicle.unpack(out[:saved].reshape((saved, *shape)))
             trajectory = _stop_stacked(grid, states, saved, float(np.nanmax(diverged_time)))
             trajectory.diverged_time = diverged_time.reshape(shape[:-2])
             return trajectory
     return Trajectory(
         grid.output_times,
-        _reshape_saved(out_x, out_v, shape),
+        vehicle.unpack(out.reshape((out.shape[0], *shape))),
         diverged_time=diverged_time.reshape(shape[:-2]),
     )
-
-
-def _reshape_saved(xs: np.ndarray, vs: np.ndarray, shape: tuple[int, ...]) -> State:
-    return (xs.reshape((xs.shape[0], *shape)), vs.reshape((vs.shape[0], *shape)))
 
 
 def adaptive(
@@ -351,7 +336,7 @@ def _stop(grid: StepGrid, saved: list[State], when: float, why: str = "") -> Tra
 def _stop_stacked(
     grid: StepGrid, states: State, count: int, when: float, why: str = ""
 ) -> Trajectory:
-    reason = f"state diverged (non-finite or above {DIVERGENCE_BOUND:g}) by t = {when:.6g} s"
+    reason = divergence_reason(when)
     if why:
         reason = f"solver stopped at t = {when:.6g} s: {why}"
     return Trajectory(grid.output_times[:count], states, True, reason)

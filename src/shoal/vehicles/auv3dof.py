@@ -24,6 +24,7 @@ The arithmetic of the inner loop and the plant lives in one compiled kernel,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,14 +33,21 @@ from numba import njit
 from shoal.vehicles.auv_kernel import (
     COURSE_MIN_SPEED,
     auv_rates_array,
+    auv_stage_rates,
+    auv_view,
     pack_model,
     pack_settings,
 )
 from shoal.vehicles.auv_kernel import ssa as _ssa
-from shoal.vehicles.base import State
+from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
 from shoal.vehicles.hulls import Hull
 
 __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
+
+#: The compiled loop spreads an AUV fleet over the cores from this many state floats per
+#: run, 384 vehicles (a vehicle's rates cost about ten times a double integrator's;
+#: measured with 2 threads: 0.77x at 128 agents, 1.1x at 256, 1.4x at 512, 1.2-1.6x at 1000).
+PARALLEL_MIN_VALUES = 384 * 6
 
 
 @njit(cache=True)
@@ -138,6 +146,22 @@ def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
     )
 
 
+def auv_fast_path(parameters: np.ndarray, forcing: Callable[[np.ndarray], np.ndarray]) -> FastPath:
+    """The AUV's compiled twin: packed state [eta, nu], parameters (1 or runs, P)."""
+    return FastPath(
+        kind="auv3dof",
+        width=6,
+        view=auv_view,
+        rates=auv_stage_rates,
+        parameters=np.ascontiguousarray(parameters, dtype=float),
+        forcing=forcing,
+        aux_width=2,
+        parallel_min_values=PARALLEL_MIN_VALUES,
+        pack=pack_parts,
+        unpack=unpack_parts(3, 3),
+    )
+
+
 def _to_earth(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """J(psi) applied to a planar body vector (..., 2)."""
     c, s = np.cos(psi), np.sin(psi)
@@ -201,14 +225,24 @@ class AUV3DOF:
         """(plant, controller, settings) as the compiled kernels read them."""
         return self._plant_model, self._controller_model, self._settings
 
-    def per_run_packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:attr:`packed` for the fused loop: each (1, size), one vehicle shared by every run."""
-        return tuple(p[None] for p in self.packed)  # type: ignore[return-value]
+    @property
+    def parameters(self) -> np.ndarray:
+        """:attr:`packed` as one row (PARAMETERS_SIZE,): plant, controller, settings."""
+        return np.concatenate(self.packed)
 
-    def per_run_current(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The current's velocity and rate at ``times`` for the fused loop, (1, *times, 2)."""
+    def forcing(self, times: np.ndarray) -> np.ndarray:
+        """The current's velocity and rate at ``times``: times.shape + (4,)."""
         vc, ac = self.current_at(times, times.shape)
-        return vc[None], ac[None]
+        return np.concatenate([vc, ac], axis=-1)
+
+    def fast_path(self, n_axes: int) -> FastPath | None:
+        """The compiled twin, one vehicle shared by every run.
+
+        None for a subclass: it may change the arithmetic, and declares its own.
+        """
+        if type(self) is not AUV3DOF:
+            return None
+        return auv_fast_path(self.parameters[None], lambda times: self.forcing(times)[None])
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:

@@ -230,3 +230,46 @@ def auv_rates_array(eta, nu, command, current, current_rate, plant, controller, 
         )
         for k in range(12):
             out[m, k] = values[k]
+
+
+#: Floats of the packed AUV parameters: plant model, controller model, settings.
+PARAMETERS_SIZE = 2 * MODEL_SIZE + SETTINGS_SIZE
+
+
+@njit(cache=True, nogil=True, inline="always")
+def auv_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
+    """The outer loop's view of vehicle i (packed state [x, y, psi, u, v, r]).
+
+    Earth position, and velocity J(psi) [u, v], minus the formation's; cos psi and sin psi
+    go to ``aux`` for :func:`auv_stage_rates`.
+    """
+    cp, sp = math.cos(y[b, i, 2]), math.sin(y[b, i, 2])
+    aux[b, i, 0], aux[b, i, 1] = cp, sp
+    ex[b, i, 0] = y[b, i, 0] - mx[bm, i, 0]
+    ex[b, i, 1] = y[b, i, 1] - mx[bm, i, 1]
+    ev[b, i, 0] = (cp * y[b, i, 3] - sp * y[b, i, 4]) - mv[bm, i, 0]
+    ev[b, i, 1] = (sp * y[b, i, 3] + cp * y[b, i, 4]) - mv[bm, i, 1]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def auv_stage_rates(b, i, y, u, p, f, aux, dy):
+    """d/dt (eta, nu) of vehicle i by :func:`auv_rates`; ``f`` = current [vx, vy, ax, ay]."""
+    r = auv_rates(
+        aux[b, i, 0],
+        aux[b, i, 1],
+        y[b, i, 2],
+        y[b, i, 3],
+        y[b, i, 4],
+        y[b, i, 5],
+        u[b, i, 0],
+        u[b, i, 1],
+        f[0],
+        f[1],
+        f[2],
+        f[3],
+        p[0:MODEL_SIZE],
+        p[MODEL_SIZE : 2 * MODEL_SIZE],
+        p[2 * MODEL_SIZE : PARAMETERS_SIZE],
+    )
+    for a in range(6):
+        dy[b, i, a] = r[a]

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from shoal.vehicles.auv3dof import AUV3DOF
-from shoal.vehicles.base import State, VehicleModel
+from shoal.vehicles.auv3dof import AUV3DOF, auv_fast_path
+from shoal.vehicles.base import FastPath, State, VehicleModel
 
 #: The batch axis of a state array (..., batch, agent, width).
 BATCH_AXIS = -3
@@ -38,15 +38,17 @@ class AUVBatch:
         if not self.members or not all(isinstance(m, AUV3DOF) for m in self.members):
             raise ValueError("an AUV batch needs one AUV3DOF per run")
 
-    def per_run_packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each member's (plant, controller, settings), stacked (batch, size)."""
-        plant, controller, settings = zip(*(m.packed for m in self.members), strict=True)
-        return np.stack(plant), np.stack(controller), np.stack(settings)
+    def fast_path(self, n_axes: int) -> FastPath | None:
+        """The AUV's compiled twin with one parameter row and forcing per run.
 
-    def per_run_current(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each member's current velocity and rate at ``times``, stacked (batch, *times, 2)."""
-        parts = [m.current_at(times, times.shape) for m in self.members]
-        return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
+        None when a member has no fast path of its own (a subclass).
+        """
+        if any(m.fast_path(n_axes) is None for m in self.members):
+            return None
+        return auv_fast_path(
+            np.stack([m.parameters for m in self.members]),
+            lambda times: np.stack([m.forcing(times) for m in self.members]),
+        )
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:

@@ -8,8 +8,32 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from shoal.vehicles.base import State
+from shoal.vehicles.base import FastPath, State, no_forcing, pack_parts, unpack_parts
+
+#: The compiled loop spreads a double-integrator fleet over the cores from this many state
+#: floats per run (measured: 2 threads lose at 3000 planar agents, gain 1.4x at 10^4 and
+#: 2.3x at 10^5).
+PARALLEL_MIN_VALUES = 32_000
+
+
+@njit(cache=True, nogil=True, inline="always")
+def double_integrator_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
+    """Formation errors of agent i: the packed state is [x, v]."""
+    n_axes = ex.shape[2]
+    for a in range(n_axes):
+        ex[b, i, a] = y[b, i, a] - mx[bm, i, a]
+        ev[b, i, a] = y[b, i, n_axes + a] - mv[bm, i, a]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def double_integrator_rates(b, i, y, u, p, f, aux, dy):
+    """d/dt [x, v] = [v, u]."""
+    n_axes = u.shape[2]
+    for a in range(n_axes):
+        dy[b, i, a] = y[b, i, n_axes + a]
+        dy[b, i, n_axes + a] = u[b, i, a]
 
 
 @dataclass(frozen=True)
@@ -27,3 +51,22 @@ class DoubleIntegrator:
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """(v, u)."""
         return (state[1], command)
+
+    def fast_path(self, n_axes: int) -> FastPath:
+        """The compiled twin: packed state [x, v], no parameters, no forcing."""
+        return FastPath(
+            kind="double_integrator",
+            width=2 * n_axes,
+            view=double_integrator_view,
+            rates=double_integrator_rates,
+            parameters=np.zeros((1, 0)),
+            forcing=no_forcing,
+            aux_width=0,
+            parallel_min_values=PARALLEL_MIN_VALUES,
+            pack=pack_parts,
+            unpack=unpack_parts(n_axes, n_axes),
+        )
+
+    def describe(self) -> str:
+        """One line for summaries."""
+        return "double integrator (x' = v, v' = u)"

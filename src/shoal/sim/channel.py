@@ -1,0 +1,70 @@
+"""The channel: what each receiver holds of each sender when the protocol runs.
+
+A channel value has a numpy side, :meth:`Ideal.heard` (for the general integrators), and a
+compiled twin, :meth:`Ideal.fast_path` (for the compiled RK4 loop, which is generated from
+it). The protocol (:func:`shoal.protocol.protocol_agent`) reads the held formation errors
+``hx[b, j]``, ``hv[b, j]`` of each sender j; a channel that delays, samples or drops
+packets holds something other than the sender's current errors, and carries its own
+state (buffers, last-received values, random generators) through the loop.
+
+``Ideal`` is the paper's assumption: every receiver holds every sender's current errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True, inline="always")
+def ideal_heard(ex, ev, channel_state):
+    """Every receiver holds the senders' current errors."""
+    return ex, ev
+
+
+@dataclass(frozen=True)
+class ChannelFastPath:
+    """A channel's compiled twin.
+
+    Attributes
+    ----------
+    kind : str
+        A short identifier, part of the generated loop's name.
+    heard : numba function
+        ``heard(ex, ev, state) -> (hx, hv)``: the errors each receiver holds of each
+        sender, each (batch, agent, axis).
+    state : numpy.ndarray
+        The channel's state, carried through the loop.
+    """
+
+    kind: str
+    heard: Any
+    state: np.ndarray
+
+
+@dataclass(frozen=True)
+class Ideal:
+    """Instant, lossless, continuous links (the paper's assumption)."""
+
+    def heard(self, ex: np.ndarray, ev: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What receivers hold of senders; ``None, None`` means the senders' own values."""
+        return None, None
+
+    def knots(self, duration: float) -> np.ndarray:
+        """Times the channel adds to the step grid (none)."""
+        return np.empty(0)
+
+    def fast_path(self) -> ChannelFastPath:
+        """The compiled twin: holds nothing of its own."""
+        return ChannelFastPath("ideal", ideal_heard, np.empty(0))
+
+    def describe(self) -> str:
+        """One line for summaries."""
+        return "ideal (instant, lossless, continuous)"
+
+
+#: The default channel.
+IDEAL = Ideal()

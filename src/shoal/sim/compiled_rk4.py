@@ -1,0 +1,284 @@
+"""The one compiled RK4 loop, generated from a vehicle's and a channel's compiled twins.
+
+numpy cannot reach the engine's throughput target (benchmarks/bench_engine.py measures its
+fused limit), so the block of RK4 steps is compiled with numba. It is written once, here,
+over four values: the vehicle's :class:`~shoal.vehicles.base.FastPath` (its state width,
+``view`` and ``rates``), the channel's compiled ``heard`` (what each receiver holds of each
+sender), the formation's stage tables and the protocol's arrays. :func:`compiled_loop`
+binds the loop's code to one vehicle kind and one channel kind (a fresh globals dict, as
+:func:`compile_twice` does for the serial and parallel variants), so that numba inlines
+their functions and keeps one on-disk cache per combination.
+
+Every stage calls the protocol's own per-agent function,
+:func:`shoal.protocol.protocol_agent`, so the compiled path and the general numpy path share
+the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
+:func:`shoal.sim.integrators.rk4`, and tests hold the two together.
+
+All fleet arrays are shaped (batch, agent, ...). Anything that may differ between the runs
+of a batch (gains, weights, formation, vehicle parameters, forcing) has a leading axis of
+length 1 (shared) or batch.
+"""
+
+from __future__ import annotations
+
+import types
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from shoal.limits import DIVERGENCE_BOUND
+from shoal.protocol import protocol_agent
+
+
+class FormationTables(NamedTuple):
+    """The formation at each step's start, midpoint and end (see :func:`formation_agent`)."""
+
+    table: np.ndarray
+    coefficients: np.ndarray
+    basis: np.ndarray
+    tabular: bool
+
+
+class ProtocolArrays(NamedTuple):
+    """Receiver-row edges (``indptr``, ``senders``), per-run ``weights``, ``k1``, ``k2``."""
+
+    indptr: np.ndarray
+    senders: np.ndarray
+    weights: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+
+
+class VehicleArrays(NamedTuple):
+    """The vehicle's ``parameters`` (1 or B, P) and ``forcing`` (1 or B, K, 3, F)."""
+
+    parameters: np.ndarray
+    forcing: np.ndarray
+
+
+class Outputs(NamedTuple):
+    """Where a block's saved states go, and each run's divergence time.
+
+    ``states`` (n_saves, B, N, W) receive the saved states; ``ends`` (K,) are the step end
+    times; ``diverged_time`` (B,) is NaN for a live run.
+    """
+
+    states: np.ndarray
+    ends: np.ndarray
+    diverged_time: np.ndarray
+
+
+# Bound by compiled_loop, per generated loop, to one vehicle's and one channel's functions.
+VEHICLE_VIEW: Any = None
+VEHICLE_RATES: Any = None
+AUX_WIDTH: int = 0
+CHANNEL_HEARD: Any = None
+
+
+@njit(cache=True, nogil=True, inline="always")
+def formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' of formation ``bm``, agent i at stage time s of step k.
+
+    Tabular: ``table[k, s, bm, i, a, c]``. Separable: sum_q coef[bm, i, a, c, q] basis[k, s,
+    bm, q] (c = 0, 1, 2 for m_x, m_v, m_v').
+    """
+    n_axes = mx.shape[2]
+    if tabular:
+        for a in range(n_axes):
+            mx[bm, i, a] = table[k, s, bm, i, a, 0]
+            mv[bm, i, a] = table[k, s, bm, i, a, 1]
+            ma[bm, i, a] = table[k, s, bm, i, a, 2]
+        return
+    n_basis = coef.shape[4]
+    bb = bm if basis.shape[2] > 1 else 0
+    for a in range(n_axes):
+        px = 0.0
+        pv = 0.0
+        pa = 0.0
+        for q in range(n_basis):
+            phi = basis[k, s, bb, q]
+            px += coef[bm, i, a, 0, q] * phi
+            pv += coef[bm, i, a, 1, q] * phi
+            pa += coef[bm, i, a, 2, q] * phi
+        mx[bm, i, a] = px
+        mv[bm, i, a] = pv
+        ma[bm, i, a] = pa
+
+
+@njit(cache=True, nogil=True, inline="always")
+def formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma):
+    """Fill m_x, m_v, m_v' of every formation and agent for RK4 stage ``stage`` of step k.
+
+    Stages 1 and 2 share the step's midpoint: stage 2 keeps stage 1's values. Returns the
+    stage time's index s (0 start, 1 midpoint, 2 end).
+    """
+    s = 0 if stage == 0 else (1 if stage < 3 else 2)
+    if stage != 2:
+        for bm in range(mx.shape[0]):
+            for i in prange(mx.shape[1]):
+                formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma)
+    return s
+
+
+@njit(cache=True, nogil=True, inline="always")
+def rk4_update(y, acc, h):
+    """The end of an RK4 step, every run and agent: y += h/6 acc."""
+    for b in range(y.shape[0]):
+        for i in prange(y.shape[1]):
+            for w in range(y.shape[2]):
+                y[b, i, w] += (h / 6.0) * acc[b, i, w]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def save_output(y, when, diverged_time, out, saved):
+    """Check the state at an output time and save it; (saved, every run has diverged).
+
+    A live run whose state is non-finite or above :data:`~shoal.limits.DIVERGENCE_BOUND`
+    gets ``when`` in ``diverged_time`` and its state turns to NaN (the other runs of the
+    batch go on).
+    """
+    alive = 0
+    for b in range(y.shape[0]):
+        if not np.isnan(diverged_time[b]):
+            continue
+        bad = False
+        for i in range(y.shape[1]):
+            for w in range(y.shape[2]):
+                if not abs(y[b, i, w]) <= DIVERGENCE_BOUND:
+                    bad = True
+        if bad:
+            diverged_time[b] = when
+            y[b] = np.nan
+        else:
+            alive += 1
+    if alive == 0:
+        return saved, True
+    out[saved] = y
+    return saved + 1, False
+
+
+def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output):
+    """Advance the fleet by classical RK4 over a block of steps (paper Eq. 14 as the outer loop).
+
+    Parameters
+    ----------
+    state : (B, N, W)
+        The packed fleet state, advanced in place.
+    steps : (K,)
+        Step lengths h_k.
+    save : (K,) bool
+        Whether the state after step k is an output.
+    formation : FormationTables
+    protocol : ProtocolArrays
+    vehicle : VehicleArrays
+    channel : array
+        The channel's own state (read by its ``heard``).
+    output : Outputs
+
+    Returns
+    -------
+    saved : int
+        The number of states saved.
+    stopped : bool
+        Every run has diverged; the block stopped with nothing saved for the last output.
+    """
+    table, coef, basis, tabular = formation
+    indptr, senders, weights, k1, k2 = protocol
+    params, forcing = vehicle
+    out, ends, diverged_time = output
+    n_batch, n_agents, width = state.shape
+    n_form = table.shape[2] if tabular else coef.shape[0]
+    n_axes = table.shape[4] if tabular else coef.shape[2]
+    mx = np.empty((n_form, n_agents, n_axes))
+    mv = np.empty_like(mx)
+    ma = np.empty_like(mx)
+    stage_state = np.empty_like(state)
+    slope = np.zeros_like(state)  # the previous stage's derivative
+    acc = np.empty_like(state)
+    ex = np.empty((n_batch, n_agents, n_axes))
+    ev = np.empty_like(ex)
+    u = np.empty_like(ex)
+    aux = np.empty((n_batch, n_agents, AUX_WIDTH))
+    saved = 0
+    for k in range(steps.shape[0]):
+        h = steps[k]
+        for stage in range(4):
+            s = formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma)
+            # stage state y + c k_prev, k_prev the previous stage's slope
+            c = 0.0 if stage == 0 else (0.5 * h if stage < 3 else h)
+            for b in range(n_batch):
+                bm = b if n_form > 1 else 0
+                bp = b if params.shape[0] > 1 else 0
+                for i in prange(n_agents):
+                    for w in range(width):
+                        if stage:
+                            stage_state[b, i, w] = state[b, i, w] + c * slope[b, i, w]
+                        else:
+                            stage_state[b, i, w] = state[b, i, w]
+                    VEHICLE_VIEW(b, i, stage_state, params[bp], mx, mv, bm, ex, ev, aux)
+            hx, hv = CHANNEL_HEARD(ex, ev, channel)
+            weight = 1.0 if (stage == 0 or stage == 3) else 2.0
+            for b in range(n_batch):
+                bp = b if params.shape[0] > 1 else 0
+                bf = b if forcing.shape[0] > 1 else 0
+                # the protocol reads the neighbours' errors: a separate loop from the one above
+                for i in prange(n_agents):
+                    protocol_agent(b, i, ex, ev, hx, hv, senders, indptr, weights, k1, k2, ma, u)
+                    VEHICLE_RATES(b, i, stage_state, u, params[bp], forcing[bf, k, s], aux, slope)
+                    for w in range(width):
+                        if stage == 0:
+                            acc[b, i, w] = slope[b, i, w]
+                        else:
+                            acc[b, i, w] += weight * slope[b, i, w]
+        rk4_update(state, acc, h)
+        if save[k]:
+            saved, stopped = save_output(state, ends[k], diverged_time, out, saved)
+            if stopped:
+                return saved, True
+    return saved, False
+
+
+def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None) -> tuple:
+    """``source`` compiled under its own names, on one core and spread over the cores.
+
+    One source, two machine codes (``prange`` runs as ``range`` on one core); distinct
+    names keep numba's on-disk caches apart. ``bindings`` replace globals of ``source``
+    (the vehicle's and channel's functions). Returns (serial, parallel).
+    """
+    namespace = dict(source.__globals__)
+    namespace.update(bindings or {})
+    variants = []
+    for suffix, parallel in (("serial", False), ("parallel", True)):
+        qualname = f"{name}_{suffix}"
+        func = types.FunctionType(source.__code__, namespace, qualname, source.__defaults__)
+        func.__qualname__ = qualname
+        func.__doc__ = source.__doc__
+        variants.append(njit(cache=True, nogil=True, parallel=parallel)(func))
+    return variants[0], variants[1]
+
+
+_LOOPS: dict[tuple[str, str], tuple] = {}
+
+
+def compiled_loop(
+    vehicle_kind: str, view: Any, rates: Any, aux_width: int, channel_kind: str, heard: Any
+) -> tuple:
+    """The RK4 block loop for one vehicle kind and one channel kind: (serial, parallel).
+
+    Generated once per process and combination; numba compiles it on first call (or loads
+    it from its cache).
+    """
+    key = (vehicle_kind, channel_kind)
+    if key not in _LOOPS:
+        _LOOPS[key] = compile_twice(
+            _rk4_block,
+            f"rk4_{vehicle_kind}_{channel_kind}",
+            {
+                "VEHICLE_VIEW": view,
+                "VEHICLE_RATES": rates,
+                "AUX_WIDTH": aux_width,
+                "CHANNEL_HEARD": heard,
+            },
+        )
+    return _LOOPS[key]
