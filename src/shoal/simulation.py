@@ -19,7 +19,8 @@ from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble
-from shoal.vehicles import DoubleIntegrator, VehicleModel
+from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
+from shoal.vehicles.base import describe, is_ideal
 
 #: Refuse a run whose output would pass this many bytes.
 OUTPUT_LIMIT_BYTES = 2_000_000_000
@@ -126,15 +127,15 @@ def simulate(
                 "scenario": scenario.source,
                 "shoal_version": __version__,
                 "K2_source": cert.K2_source,
-                "vehicle": _describe_vehicle(scenario),
+                "vehicle": describe(scenario.vehicle),
             },
         )
-        if not isinstance(scenario.vehicle, DoubleIntegrator):
+        if not is_ideal(scenario.vehicle):
             limits = getattr(scenario.vehicle, "limits", None)
             if limits is not None:
                 ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
             if ideal_position is None:
-                ideal_position = _run(scenario, cert, integrator, DoubleIntegrator()).position
+                ideal_position = _run(scenario, cert, integrator, IDEAL_VEHICLE).position
             n = ds.sizes["time"]
             ds["ideal_position"] = (
                 ("time", "agent", "axis"),
@@ -162,18 +163,3 @@ def _run(
         integrator or settings.integrator,
         vehicle=vehicle,
     )
-
-
-def _describe_vehicle(scenario: Scenario) -> str:
-    hull = scenario.hull
-    if hull is None:
-        return "double-integrator"
-    v = scenario.vehicle
-    parts = [f"auv3dof {hull.name}", f"heading {v.heading}"]  # type: ignore[attr-defined]
-    if v.limits is not None:  # type: ignore[attr-defined]
-        parts.append(f"limits {list(v.limits)}")  # type: ignore[attr-defined]
-    if v.current is not None:  # type: ignore[attr-defined]
-        parts.append(f"current {v.current.speed} m/s, feed-forward {v.feedforward}")  # type: ignore[attr-defined]
-    if v.plant is not v.controller:  # type: ignore[attr-defined]
-        parts.append("plant differs from the controller's model")
-    return "; ".join(parts)

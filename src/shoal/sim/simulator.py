@@ -8,8 +8,8 @@ over agents with the sparse incidence; no per-agent Python loop runs per step.
 Batches: runs that share the topology's edges, the agent count and the axes are simulated
 together along a leading batch axis of the initial states. Each run may have its own gains
 (``K1``, ``K2`` shaped (batch, 2)), edge weights (``weights`` (batch, edge)), formation
-(a sequence of formations that switch at the same times) and AUV model (a sequence of
-:class:`~shoal.vehicles.auv3dof.AUV3DOF`: hull, limits, current).
+(a sequence of formations that switch at the same times) and vehicle model (a sequence of
+models of one kind, stacked into one whose parameters have a row per run).
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import INTEGRATORS, StepGrid, Trajectory, step_grid
-from shoal.vehicles import DoubleIntegrator, VehicleModel
-from shoal.vehicles.batch import AUVBatch, as_vehicle
+from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
+from shoal.vehicles.base import runs_of, stack_runs
 
 
 @dataclass(frozen=True)
@@ -104,9 +104,9 @@ def run(
     integrator : {"rk4", "adaptive"}
         Fixed-step RK4 landing on breakpoints, or DOP853 (rtol = atol = 1e-12) restarted
         at each breakpoint.
-    vehicle : VehicleModel or sequence of AUV3DOF, optional
-        The double integrator by default; one model shared by every run, or one AUV3DOF per
-        run of a batch (each its own hull, loop, limits and current).
+    vehicle : VehicleModel or sequence of VehicleModel, optional
+        The double integrator by default; one model shared by every run, or one model of one
+        kind per run of a batch (an AUV each with its own hull, loop, limits and current).
     weights : array (batch, edge), optional
         Each run's w_ij, in the order of ``topology.edges``; the topology's own by default.
 
@@ -131,7 +131,7 @@ def run(
                 "topology", f"expected a shoal Topology, got {type(topology).__name__}"
             )
         check_steps(duration, dt, output_dt)
-        vehicle = DoubleIntegrator() if vehicle is None else as_vehicle(vehicle)
+        vehicle = IDEAL_VEHICLE if vehicle is None else stack_runs(vehicle)
         formation = as_formation(formation)
         n_agents = topology.n_agents
         initial_position = _states("initial_position", initial_position, n_agents)
@@ -153,9 +153,9 @@ def run(
         check_agent_steps(n_agents, duration, dt, "duration")
         edges = EdgeList.from_topology(topology)
         runs = _batch_size(initial_position, initial_velocity)
-        if isinstance(vehicle, AUVBatch) and len(vehicle.members) != runs:
+        if runs_of(vehicle) not in (1, runs):
             raise ScenarioError(
-                "vehicle", f"{len(vehicle.members)} vehicle models for a batch of {runs} runs"
+                "vehicle", f"{runs_of(vehicle)} vehicle models for a batch of {runs} runs"
             )
         K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
         if weights is not None:

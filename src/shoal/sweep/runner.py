@@ -27,14 +27,14 @@ from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
 from shoal.io import write_netcdf
+from shoal.limits import divergence_reason
 from shoal.metrics import run_metrics
 from shoal.scenario import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
 from shoal.theory import formation_center
-from shoal.vehicles import DoubleIntegrator
-from shoal.vehicles.auv3dof import AUV3DOF
+from shoal.vehicles.base import kind_of
 
 #: The metric columns of runs.csv, in order (see :func:`shoal.metrics.run_metrics`).
 METRICS = (
@@ -150,14 +150,13 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
 
 
 def _vehicle_kind(vehicle: Any) -> Any:
-    """What runs must share to be batched together.
+    """What runs must share to be batched together: the model's own ``batch_key``.
 
     AUVs batch with AUVs that alike have limits or not (each run keeps its own hull, loop
-    and current); any other model batches only with itself.
+    and current); a model that declares no key batches only with itself.
     """
-    if type(vehicle) is AUV3DOF:
-        return ("auv3dof", vehicle.limits is None)
-    return id(vehicle)
+    batch_key = getattr(vehicle, "batch_key", None)
+    return batch_key() if batch_key is not None else id(vehicle)
 
 
 def _simulate_group(
@@ -232,7 +231,7 @@ def _rows(
         status, failure = "ok", ""
         if diverged is not None and np.isfinite(diverged[b]):
             status = "diverged"
-            failure = f"state diverged (non-finite or above 1e12) by t = {diverged[b]:.6g} s"
+            failure = divergence_reason(float(diverged[b]))
         elif result.partial:
             status, failure = "diverged", result.reason
         row = _row(run_id, status, failure, cert)
@@ -252,7 +251,7 @@ def _member(result: SimulationResult, b: int, diverged: np.ndarray | None) -> Si
     reason = result.reason
     if diverged is not None and np.isfinite(diverged[b]):
         n = int(np.searchsorted(result.times, diverged[b]))
-        reason = f"state diverged (non-finite or above 1e12) by t = {diverged[b]:.6g} s"
+        reason = divergence_reason(float(diverged[b]))
     extra = {
         name: (dims, values[:n, b], meta) for name, (dims, values, meta) in result.extra.items()
     }
@@ -286,9 +285,7 @@ def _keep(folder: str, run_id: int, sc: Scenario, cert: Design, result: Simulati
             "scenario_name": sc.name,
             "sweep_run": run_id,
             "shoal_version": __version__,
-            "vehicle": "double-integrator"
-            if isinstance(sc.vehicle, DoubleIntegrator)
-            else "auv3dof",
+            "vehicle": kind_of(sc.vehicle),
         },
     )
     write_netcdf(ds, Path(folder) / f"run-{run_id:06d}.nc")

@@ -44,7 +44,9 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from shoal._version import __version__
 from shoal.errors import ScenarioError
-from shoal.scenario import ScenarioSpec, build_scenario, packaged_names, packaged_text, read_toml
+from shoal.scenario import build_scenario, packaged_names, packaged_text, read_toml
+from shoal.scenario_build import vehicle_table_model
+from shoal.scenario_schema import ScenarioSpec
 
 #: More runs than this in one sweep are refused (grid products grow fast).
 MAX_RUNS = 1_000_000
@@ -295,6 +297,8 @@ def _check_key(key: str, base: dict[str, Any]) -> None:
     data: Any = base
     parts = key.split(".")
     for k, part in enumerate(parts):
+        if k == 1 and parts[0] == "vehicle":  # the table of the base's vehicle kind
+            model = _vehicle_model(base)
         if model is dict:
             # free-form tables (formation.parameters): only names the base already has
             if not isinstance(data, dict) or part not in data:
@@ -358,12 +362,23 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _field_type(key: str) -> Any:
+def _vehicle_model(base: dict[str, Any]) -> Any:
+    """The schema of the base scenario's ``[vehicle]`` table (its kind's options)."""
+    table = base.get("vehicle", {})
+    try:
+        return vehicle_table_model(table if isinstance(table, dict) else {})
+    except ScenarioError as exc:
+        raise exc.within("base") from None
+
+
+def _field_type(key: str, base: dict[str, Any]) -> Any:
     """The pydantic type (annotation and bounds) of a dotted scenario key."""
     model: Any = ScenarioSpec
     parts = key.split(".")
     annotation: Any = None
-    for part in parts:
+    for k, part in enumerate(parts):
+        if k == 1 and parts[0] == "vehicle":
+            model = _vehicle_model(base)
         if model is dict:  # a free-form table: formation.parameters.NAME
             return float | list[float]
         info = model.model_fields[part]
@@ -383,7 +398,7 @@ def _check_each_value(sweep: Sweep) -> None:
     """
     config = ConfigDict(strict=True)
     for axis in sweep.axes:
-        adapter = TypeAdapter(_field_type(axis.key), config=config)
+        adapter = TypeAdapter(_field_type(axis.key, sweep.base_data), config=config)
         if isinstance(axis.values, range):
             # integers, and every bound of the schema is an interval: the ends decide
             candidates = [(0, axis.values[0]), (len(axis.values) - 1, axis.values[-1])]

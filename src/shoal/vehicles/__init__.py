@@ -1,6 +1,14 @@
-"""Vehicle models: what the outer loop's command does to each vehicle (DESIGN.md)."""
+"""Vehicle models: what the outer loop's command does to each vehicle.
 
-from shoal.vehicles.base import VehicleModel
+Each kind is one class in one file, declaring its compiled twin
+(:class:`~shoal.vehicles.base.FastPath`), its dataset variables and its scenario options;
+:mod:`shoal.scenario_build` holds the registry of kinds by name.
+"""
+
+from shoal.vehicles.base import FastPath, VehicleModel
 from shoal.vehicles.double_integrator import DoubleIntegrator
 
-__all__ = ["DoubleIntegrator", "VehicleModel"]
+#: The paper's vehicle (the outer loop's own model): the default everywhere.
+IDEAL_VEHICLE = DoubleIntegrator()
+
+__all__ = ["IDEAL_VEHICLE", "DoubleIntegrator", "FastPath", "VehicleModel"]

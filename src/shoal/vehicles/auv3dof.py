@@ -24,15 +24,16 @@ The arithmetic of the inner loop and the plant lives in one compiled kernel,
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 
+from shoal.errors import ShoalError
 from shoal.vehicles.auv_kernel import (
     COURSE_MIN_SPEED,
-    auv_rates_array,
+    LIMITS_OFFSET,
+    auv_rates_rows,
     auv_stage_rates,
     auv_view,
     pack_model,
@@ -40,6 +41,7 @@ from shoal.vehicles.auv_kernel import (
 )
 from shoal.vehicles.auv_kernel import ssa as _ssa
 from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
+from shoal.vehicles.currents import Current, GaussMarkov
 from shoal.vehicles.hulls import Hull
 
 __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
@@ -64,78 +66,20 @@ def ssa(angle: np.ndarray) -> np.ndarray:
     return out.reshape(a.shape)
 
 
-@dataclass(frozen=True)
-class GaussMarkov:
-    """First-order Gauss-Markov current speed V' + mu V = w, clipped to [low, high].
-
-    Realised once on a grid of ``step`` seconds (seeded) and interpolated linearly, so the
-    speed is continuous and its rate piecewise constant (Fossen 2011, ch. 8).
-    """
-
-    mu: float
-    sigma: float
-    seed: int
-    low: float = 0.0
-    high: float = 1.0
-    step: float = 0.5
-
-
-@dataclass(frozen=True, eq=False)
-class Current:
-    """An earth-fixed current of speed V_c (m/s) towards ``direction`` (radians from north).
-
-    Parameters
-    ----------
-    speed : float
-        The (initial) speed.
-    direction : float
-        beta_c, radians from north (x) towards east (y).
-    gauss_markov : GaussMarkov, optional
-        Makes the speed a seeded random process.
-    horizon : float
-        Seconds to realise the random process over.
-    """
-
-    speed: float
-    direction: float
-    gauss_markov: GaussMarkov | None = None
-    horizon: float = 60.0
-    _grid: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
-
-    def __post_init__(self) -> None:
-        gm = self.gauss_markov
-        if gm is None:
-            return
-        n = int(np.ceil(self.horizon / gm.step)) + 2
-        rng = np.random.default_rng(gm.seed)
-        speeds = np.empty(n)
-        speeds[0] = self.speed
-        noise = rng.normal(size=n - 1) * gm.sigma * np.sqrt(gm.step)
-        for k in range(n - 1):
-            speeds[k + 1] = np.clip(
-                speeds[k] - gm.mu * speeds[k] * gm.step + noise[k], gm.low, gm.high
-            )
-        object.__setattr__(self, "_grid", (np.arange(n) * gm.step, speeds))
-
-    def velocity(self, t: float | np.ndarray) -> np.ndarray:
-        """Earth-frame current velocity [V_cx, V_cy] at ``t``, shaped (..., 2)."""
-        speed = self.speed_at(t)
-        return np.stack([speed * np.cos(self.direction), speed * np.sin(self.direction)], axis=-1)
-
-    def speed_at(self, t: float | np.ndarray) -> np.ndarray:
-        """V_c(t)."""
-        if self._grid is None:
-            return np.full(np.shape(t), self.speed, dtype=float)
-        return np.interp(t, *self._grid)
-
-    def acceleration(self, t: float | np.ndarray) -> np.ndarray:
-        """d/dt of the earth-frame current velocity (piecewise constant for Gauss-Markov)."""
-        if self._grid is None:
-            return np.zeros((*np.shape(t), 2))
-        grid, speeds = self._grid
-        k = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
-        rate = (speeds[k + 1] - speeds[k]) / (grid[k + 1] - grid[k])
-        return np.stack([rate * np.cos(self.direction), rate * np.sin(self.direction)], axis=-1)
+def _current_values(
+    current: Current | None, t: float | np.ndarray, shape: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """One current's earth-frame velocity and rate at ``t``, each broadcast to shape + (2,)."""
+    if current is None:
+        zero = np.zeros((*shape, 2))
+        return zero, zero
+    tt = np.asarray(t, dtype=float)
+    extra = len(shape) - tt.ndim  # time-shaped values broadcast over the vehicle axes
+    parts = []
+    for values in (current.velocity(tt), current.acceleration(tt)):
+        values = values.reshape(tt.shape + (1,) * extra + (2,))
+        parts.append(np.ascontiguousarray(np.broadcast_to(values, (*shape, 2))))
+    return parts[0], parts[1]
 
 
 def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
@@ -143,22 +87,6 @@ def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
     c, s = np.cos(psi), np.sin(psi)
     return np.stack(
         [c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1
-    )
-
-
-def auv_fast_path(parameters: np.ndarray, forcing: Callable[[np.ndarray], np.ndarray]) -> FastPath:
-    """The AUV's compiled twin: packed state [eta, nu], parameters (1 or runs, P)."""
-    return FastPath(
-        kind="auv3dof",
-        width=6,
-        view=auv_view,
-        rates=auv_stage_rates,
-        parameters=np.ascontiguousarray(parameters, dtype=float),
-        forcing=forcing,
-        aux_width=2,
-        parallel_min_values=PARALLEL_MIN_VALUES,
-        pack=pack_parts,
-        unpack=unpack_parts(3, 3),
     )
 
 
@@ -207,9 +135,12 @@ class AUV3DOF:
     feedforward: bool = False
     initial_heading: np.ndarray | None = None
 
+    #: The registry name.
+    kind = "auv3dof"
+    #: The fleet is not the outer loop's double integrator.
+    ideal = False
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_plant_model", pack_model(self.plant))
-        object.__setattr__(self, "_controller_model", pack_model(self.controller))
         settings = pack_settings(
             self.heading_natural_frequency,
             self.heading_damping,
@@ -218,46 +149,102 @@ class AUV3DOF:
             self.heading,
             self.feedforward and self.current is not None,
         )
-        object.__setattr__(self, "_settings", settings)
+        row = np.concatenate([pack_model(self.plant), pack_model(self.controller), settings])
+        object.__setattr__(self, "_parameters", row[None])
+        object.__setattr__(self, "_currents", (self.current,))
+        headings = None
+        if self.initial_heading is not None:
+            headings = np.asarray(self.initial_heading, dtype=float).reshape(1, -1)
+        object.__setattr__(self, "_headings", headings)
+
+    @classmethod
+    def stack(cls, members: tuple[AUV3DOF, ...]) -> AUV3DOF:
+        """One model for a batch whose run b is driven by ``members[b]``.
+
+        Each run keeps its own hull, inner loop, limits and current: its parameter row and
+        its current. The other fields are the first member's (for summaries).
+        """
+        stacked = replace(members[0])
+        object.__setattr__(stacked, "_parameters", np.concatenate([m.parameters for m in members]))
+        object.__setattr__(stacked, "_currents", tuple(c for m in members for c in m._currents))
+        if any(m._headings is not None for m in members):
+            width = next(m._headings.shape[1] for m in members if m._headings is not None)
+            rows = [
+                np.full((1, width), np.nan) if m._headings is None else m._headings for m in members
+            ]
+            object.__setattr__(stacked, "_headings", np.concatenate(rows))
+        return stacked
 
     @property
-    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(plant, controller, settings) as the compiled kernels read them."""
-        return self._plant_model, self._controller_model, self._settings
+    def runs(self) -> int:
+        """How many runs the parameters describe (1: one vehicle shared by every run)."""
+        return int(self._parameters.shape[0])
 
     @property
     def parameters(self) -> np.ndarray:
-        """:attr:`packed` as one row (PARAMETERS_SIZE,): plant, controller, settings."""
-        return np.concatenate(self.packed)
+        """(runs, PARAMETERS_SIZE): packed plant, controller and settings of each run."""
+        return self._parameters
+
+    def batch_key(self) -> tuple:
+        """What runs must share to be integrated as one batch: limits given or not."""
+        return (self.kind, self.limits is None)
 
     def forcing(self, times: np.ndarray) -> np.ndarray:
-        """The current's velocity and rate at ``times``: times.shape + (4,)."""
-        vc, ac = self.current_at(times, times.shape)
-        return np.concatenate([vc, ac], axis=-1)
+        """Each run's current velocity and rate at ``times``: (runs, *times.shape, 4)."""
+        parts = []
+        for current in self._currents:
+            vc, ac = _current_values(current, times, times.shape)
+            parts.append(np.concatenate([vc, ac], axis=-1))
+        return np.stack(parts)
 
     def fast_path(self, n_axes: int) -> FastPath | None:
-        """The compiled twin, one vehicle shared by every run.
+        """The compiled twin: one parameter row and forcing per run (or one for all).
 
         None for a subclass: it may change the arithmetic, and declares its own.
         """
         if type(self) is not AUV3DOF:
             return None
-        return auv_fast_path(self.parameters[None], lambda times: self.forcing(times)[None])
+        return FastPath(
+            kind="auv3dof",
+            width=6,
+            view=auv_view,
+            rates=auv_stage_rates,
+            parameters=np.ascontiguousarray(self._parameters),
+            forcing=self.forcing,
+            aux_width=2,
+            parallel_min_values=PARALLEL_MIN_VALUES,
+            pack=pack_parts,
+            unpack=unpack_parts(3, 3),
+        )
+
+    def describe(self) -> str:
+        """One line for summaries: hull, heading, limits, current, plant mismatch."""
+        parts = [f"auv3dof {self.controller.name}", f"heading {self.heading}"]
+        if self.limits is not None:
+            parts.append(f"limits {list(self.limits)}")
+        if self.current is not None:
+            parts.append(f"current {self.current.speed} m/s, feed-forward {self.feedforward}")
+        if self.plant is not self.controller:
+            parts.append("plant differs from the controller's model")
+        return "; ".join(parts)
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
-        """State (eta, nu): eta = [x, y, psi0] and nu = [J(psi0)^T v, 0]."""
+        """State (eta, nu): eta = [x, y, psi0] and nu = [J(psi0)^T v, 0].
+
+        psi0 is the given initial heading, else the course of the initial velocity (0 when
+        slower than COURSE_MIN_SPEED).
+        """
         position = np.asarray(position, dtype=float)
         velocity = np.asarray(velocity, dtype=float)
-        if self.initial_heading is not None:
-            psi = np.broadcast_to(
-                np.asarray(self.initial_heading, float), position.shape[:-1]
-            ).copy()
-        else:
-            speed = np.linalg.norm(velocity, axis=-1)
-            psi = np.where(
-                speed > COURSE_MIN_SPEED, np.arctan2(velocity[..., 1], velocity[..., 0]), 0.0
-            )
+        speed = np.linalg.norm(velocity, axis=-1)
+        psi = np.where(
+            speed > COURSE_MIN_SPEED, np.arctan2(velocity[..., 1], velocity[..., 0]), 0.0
+        )
+        if self._headings is not None:
+            given = self._headings[0] if self.runs == 1 else self._headings
+            given = np.broadcast_to(given, psi.shape)
+            psi = np.where(np.isnan(given), psi, given)
         eta = np.concatenate([position, psi[..., None]], axis=-1)
         nu = np.concatenate([_to_body(psi, velocity), np.zeros_like(psi)[..., None]], axis=-1)
         return (eta, nu)
@@ -292,7 +279,7 @@ class AUV3DOF:
         vc, ac = self.current_at(t, shape)
         flat = int(np.prod(shape, dtype=np.int64))
         out = np.empty((flat, 12))
-        auv_rates_array(
+        auv_rates_rows(
             np.ascontiguousarray(eta, dtype=float).reshape(flat, 3),
             np.ascontiguousarray(nu, dtype=float).reshape(flat, 3),
             np.ascontiguousarray(np.broadcast_to(command, (*shape, 2)), dtype=float).reshape(
@@ -300,7 +287,8 @@ class AUV3DOF:
             ),
             vc.reshape(flat, 2),
             ac.reshape(flat, 2),
-            *self.packed,
+            self._parameters,
+            self._rows(shape).reshape(flat),
             out,
         )
         out = out.reshape((*shape, 12))
@@ -309,17 +297,39 @@ class AUV3DOF:
     def current_at(
         self, t: float | np.ndarray, shape: tuple[int, ...]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Earth-frame current velocity and rate at ``t`` for every vehicle, each shape + (2,)."""
-        if self.current is None:
-            zero = np.zeros((*shape, 2))
-            return zero, zero
+        """Earth-frame current velocity and rate at ``t`` for every vehicle, each shape + (2,).
+
+        With one parameter row per run, ``shape`` is (..., runs, agent) and times shaped
+        against it may have a run axis (length 1 or runs) before the agent axis.
+        """
+        if self.runs == 1:
+            return _current_values(self._currents[0], t, shape)
+        self._check_runs(shape)
         tt = np.asarray(t, dtype=float)
-        extra = len(shape) - tt.ndim  # time-shaped values broadcast over the vehicle axes
         parts = []
-        for values in (self.current.velocity(tt), self.current.acceleration(tt)):
-            values = values.reshape(tt.shape + (1,) * extra + (2,))
-            parts.append(np.ascontiguousarray(np.broadcast_to(values, (*shape, 2))))
-        return parts[0], parts[1]
+        for b, current in enumerate(self._currents):
+            tb = tt[..., b if tt.shape[-2] > 1 else 0, :] if tt.ndim >= 2 else tt
+            parts.append(_current_values(current, tb, (*shape[:-2], shape[-1])))
+        return (
+            np.stack([p[0] for p in parts], axis=-3),
+            np.stack([p[1] for p in parts], axis=-3),
+        )
+
+    def _rows(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The parameter row of each vehicle of an array shaped ``shape`` (..., agent)."""
+        if self.runs == 1:
+            return np.zeros(shape, dtype=np.int64)
+        self._check_runs(shape)
+        return np.ascontiguousarray(
+            np.broadcast_to(np.arange(self.runs)[:, None], shape), dtype=np.int64
+        )
+
+    def _check_runs(self, shape: tuple[int, ...]) -> None:
+        if len(shape) < 2 or shape[-2] != self.runs:
+            raise ShoalError(
+                f"an AUV model of {self.runs} runs got vehicles shaped {shape}; expected "
+                "(..., runs, agent)"
+            )
 
     # ---------------------------------------------------------------- outputs
     def extra_outputs(
@@ -330,10 +340,9 @@ class AUV3DOF:
         tau, wanted = self.inner_loop(
             times.reshape(times.shape + (1,) * (eta.ndim - 2)), states, command
         )
-        if self.limits is None:
-            saturated = np.zeros(tau.shape, dtype=bool)
-        else:
-            saturated = np.abs(wanted) > np.asarray(self.limits, dtype=float)
+        limits = self._parameters[:, LIMITS_OFFSET : LIMITS_OFFSET + 3]  # inf: no limit
+        limits = limits[0] if self.runs == 1 else limits[:, None, :]
+        saturated = np.abs(wanted) > limits
         dof = ("time", "agent", "dof")
         return {
             "heading": (

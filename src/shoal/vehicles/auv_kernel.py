@@ -1,8 +1,8 @@
 """The 3-DOF AUV's inner loop and plant for one vehicle, compiled (VEHICLES.md).
 
 This is the one implementation of the model's arithmetic: :class:`shoal.vehicles.auv3dof.
-AUV3DOF` calls :func:`auv_rates_array` for any array of vehicles, and the fused RK4 loop
-(:mod:`shoal.sim.auv_kernels`) calls :func:`auv_rates` per vehicle and stage. Numbers of a
+AUV3DOF` calls :func:`auv_rates_rows` for any array of vehicles, and the compiled RK4 loop
+(:mod:`shoal.sim.compiled_rk4`) calls :func:`auv_rates` per vehicle and stage. Numbers of a
 hull and of the loop travel as flat float arrays packed by :func:`pack_model` and
 :func:`pack_settings`.
 
@@ -37,6 +37,10 @@ MODEL_SIZE = 29
 #: Packed settings: k_p, k_d, max turn rate, three limits, course flag, fixed heading,
 #: feed-forward flag.
 SETTINGS_SIZE = 9
+#: Floats of the packed AUV parameters: plant model, controller model, settings.
+PARAMETERS_SIZE = 2 * MODEL_SIZE + SETTINGS_SIZE
+#: Offset of the three actuator limits in the packed parameters.
+LIMITS_OFFSET = 2 * MODEL_SIZE + 3
 
 
 def pack_model(hull: Hull) -> np.ndarray:
@@ -198,19 +202,23 @@ def auv_rates(c, s, psi, u, v, r, ax, ay, vcx, vcy, acx, acy, plant, controller,
 
 
 @njit(cache=True, nogil=True)
-def auv_rates_array(eta, nu, command, current, current_rate, plant, controller, settings, out):
-    """:func:`auv_rates` for every vehicle of flat arrays.
+def auv_rates_rows(eta, nu, command, current, current_rate, parameters, rows, out):
+    """:func:`auv_rates` for every vehicle of flat arrays, each with its parameter row.
 
     Parameters
     ----------
     eta, nu : (M, 3)
     command, current, current_rate : (M, 2)
-    plant, controller, settings : packed arrays
+    parameters : (R, PARAMETERS_SIZE)
+        Packed plant, controller and settings, one row per run.
+    rows : (M,) int
+        The parameter row of each vehicle.
     out : (M, 12)
         Receives eta', nu', tau, commanded tau.
     """
     for m in range(eta.shape[0]):
         psi = eta[m, 2]
+        p = parameters[rows[m]]
         values = auv_rates(
             math.cos(psi),
             math.sin(psi),
@@ -224,16 +232,12 @@ def auv_rates_array(eta, nu, command, current, current_rate, plant, controller, 
             current[m, 1],
             current_rate[m, 0],
             current_rate[m, 1],
-            plant,
-            controller,
-            settings,
+            p[0:MODEL_SIZE],
+            p[MODEL_SIZE : 2 * MODEL_SIZE],
+            p[2 * MODEL_SIZE : PARAMETERS_SIZE],
         )
         for k in range(12):
             out[m, k] = values[k]
-
-
-#: Floats of the packed AUV parameters: plant model, controller model, settings.
-PARAMETERS_SIZE = 2 * MODEL_SIZE + SETTINGS_SIZE
 
 
 @njit(cache=True, nogil=True, inline="always")

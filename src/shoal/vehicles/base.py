@@ -15,12 +15,22 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from shoal.errors import ScenarioError
+
 State = tuple[np.ndarray, ...]
 
 
 @runtime_checkable
 class VehicleModel(Protocol):
-    """What the simulator needs of a vehicle model."""
+    """What the simulator needs of a vehicle model.
+
+    Optional declarations, read where present (see :func:`describe`, :func:`is_ideal`):
+    ``kind`` (the registry name), ``ideal`` (True for the outer loop's own model),
+    ``describe()`` (one line for summaries), ``fast_path(n_axes)`` (a :class:`FastPath`),
+    ``extra_outputs(times, states, command)`` (dataset variables: name -> (dims, values,
+    attributes)), ``runs`` and a classmethod ``stack(members)`` (parameters per run), and
+    ``batch_key()`` (what runs must share to be integrated together).
+    """
 
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """The model's state from earth-frame position and velocity, each (..., agent, axis)."""
@@ -106,3 +116,85 @@ def unpack_parts(*widths: int) -> Callable[[np.ndarray], State]:
         )
 
     return unpack
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a vehicle kind's scenario builder may need besides its own ``[vehicle]`` table.
+
+    Attributes
+    ----------
+    n_agents, dimension : int
+        The fleet's size and number of axes.
+    duration : float
+        Seconds simulated (random processes are realised over it).
+    environment : EnvironmentSpec
+        The validated ``[environment]`` section.
+    """
+
+    n_agents: int
+    dimension: int
+    duration: float
+    environment: Any
+
+
+def refuse_current(context: BuildContext, kind: str) -> None:
+    """A kind without a hull: a current in the environment is an error."""
+    if context.environment.current is not None:
+        raise ScenarioError(
+            "environment.current", f"acts on the hull: a {kind} has none (use model = 'auv3dof')"
+        )
+    if context.environment.current_feedforward:
+        raise ScenarioError("environment.current_feedforward", "needs environment.current")
+
+
+def stack_runs(models: Any) -> Any:
+    """One vehicle model for a batch: a model shared by every run, or one model per run.
+
+    A sequence whose members are one object is that object. Otherwise the members must be
+    of one kind that can stack (a classmethod ``stack(members)`` giving one model whose
+    parameters have a row per run).
+
+    Raises
+    ------
+    ScenarioError
+        Mixed kinds, or a kind that cannot differ between runs.
+    """
+    if not isinstance(models, list | tuple):
+        return models
+    members = tuple(models)
+    if not members:
+        raise ScenarioError("vehicle", "an empty sequence of vehicle models")
+    if all(m is members[0] for m in members):
+        return members[0]
+    kinds = {type(m) for m in members}
+    if len(kinds) > 1:
+        names = ", ".join(sorted(k.__name__ for k in kinds))
+        raise ScenarioError("vehicle", f"the runs of one batch mix vehicle kinds ({names})")
+    stack = getattr(type(members[0]), "stack", None)
+    if stack is None:
+        raise ScenarioError(
+            "vehicle", f"{type(members[0]).__name__} models cannot differ between runs"
+        )
+    return stack(members)
+
+
+def runs_of(vehicle: Any) -> int:
+    """How many runs a model's parameters describe (1: shared by any number of runs)."""
+    return int(getattr(vehicle, "runs", 1))
+
+
+def describe(vehicle: Any) -> str:
+    """A model's one-line summary (its class name when it declares none)."""
+    method = getattr(vehicle, "describe", None)
+    return method() if method is not None else type(vehicle).__name__
+
+
+def is_ideal(vehicle: Any) -> bool:
+    """Whether a model is the outer loop's own (the fleet is the ideal fleet)."""
+    return bool(getattr(vehicle, "ideal", False))
+
+
+def kind_of(vehicle: Any) -> str:
+    """A model's registry name (its class name when it declares none)."""
+    return str(getattr(vehicle, "kind", type(vehicle).__name__))

@@ -9,8 +9,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+from pydantic import BaseModel
 
-from shoal.vehicles.base import FastPath, State, no_forcing, pack_parts, unpack_parts
+from shoal.options import STRICT, validated
+from shoal.vehicles.base import (
+    BuildContext,
+    FastPath,
+    State,
+    no_forcing,
+    pack_parts,
+    refuse_current,
+    unpack_parts,
+)
 
 #: The compiled loop spreads a double-integrator fleet over the cores from this many state
 #: floats per run (measured: 2 threads lose at 3000 planar agents, gain 1.4x at 10^4 and
@@ -36,9 +46,36 @@ def double_integrator_rates(b, i, y, u, p, f, aux, dy):
         dy[b, i, n_axes + a] = u[b, i, a]
 
 
+class DoubleIntegratorOptions(BaseModel):
+    """``[vehicle]`` with ``model = "double-integrator"``: no options."""
+
+    model_config = STRICT
+
+
 @dataclass(frozen=True)
 class DoubleIntegrator:
     """x' = v, v' = u on every axis; the state is (position, velocity), each (..., agent, axis)."""
+
+    #: The registry name.
+    kind = "double-integrator"
+    #: The outer loop's own model: the fleet is the ideal fleet.
+    ideal = True
+
+    @classmethod
+    def from_scenario(cls, options: dict, context: BuildContext) -> DoubleIntegrator:
+        """Build from a ``[vehicle]`` table (without its ``model`` key)."""
+        validated(DoubleIntegratorOptions, options, "vehicle")
+        refuse_current(context, "double integrator")
+        return cls()
+
+    @classmethod
+    def stack(cls, members: tuple[DoubleIntegrator, ...]) -> DoubleIntegrator:
+        """Every double integrator is the same: one for every run."""
+        return members[0]
+
+    def batch_key(self) -> tuple:
+        """What runs must share to be integrated as one batch."""
+        return (self.kind,)
 
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """The state is the earth-frame position and velocity themselves."""
@@ -69,4 +106,4 @@ class DoubleIntegrator:
 
     def describe(self) -> str:
         """One line for summaries."""
-        return "double integrator (x' = v, v' = u)"
+        return "double-integrator"

@@ -1,0 +1,118 @@
+"""The ``[vehicle]`` table of a 3-DOF AUV fleet (``model = "auv3dof"``) and its builder."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from shoal.errors import ScenarioError
+from shoal.options import STRICT, validated
+from shoal.vehicles.auv3dof import AUV3DOF
+from shoal.vehicles.base import BuildContext
+from shoal.vehicles.currents import current_from
+from shoal.vehicles.hulls import check_hull, hull, hull_from_table
+
+
+class InnerLoopSpec(BaseModel):
+    """``vehicle.inner_loop``: the heading loop of the computed-torque inner loop."""
+
+    model_config = STRICT
+    heading_natural_frequency: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    heading_damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    max_turn_rate: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+
+
+class LimitsSpec(BaseModel):
+    """``vehicle.limits``: actuator limits per channel (N, N, N m)."""
+
+    model_config = STRICT
+    surge: float = Field(gt=0, allow_inf_nan=False)
+    sway: float = Field(gt=0, allow_inf_nan=False)
+    yaw: float = Field(gt=0, allow_inf_nan=False)
+
+
+class UncertaintySpec(BaseModel):
+    """``vehicle.uncertainty``: scale factors applied to the plant only."""
+
+    model_config = STRICT
+    mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    added_mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+
+
+class FixedHeadingSpec(BaseModel):
+    """``vehicle.heading = { fixed = RADIANS }``."""
+
+    model_config = STRICT
+    fixed: float = Field(ge=-1e6, le=1e6, allow_inf_nan=False)
+
+
+class AUVOptions(BaseModel):
+    """``[vehicle]`` with ``model = "auv3dof"`` (the ``model`` key taken out)."""
+
+    model_config = STRICT
+    parameters: str | dict[str, float | dict[str, float]] | None = None
+    heading: Literal["course"] | FixedHeadingSpec = "course"
+    inner_loop: InnerLoopSpec = Field(default_factory=InnerLoopSpec)
+    limits: LimitsSpec | None = None
+    uncertainty: UncertaintySpec = Field(default_factory=UncertaintySpec)
+    initial_heading: list[float] | None = None
+
+
+def auv_from_scenario(options: dict, context: BuildContext) -> AUV3DOF:
+    """Build a 3-DOF AUV fleet's model from its ``[vehicle]`` table and ``[environment]``.
+
+    Raises
+    ------
+    ScenarioError
+        With the key path of the first bad value.
+    """
+    spec = validated(AUVOptions, options, "vehicle")
+    if context.dimension != 2:
+        raise ScenarioError(
+            "dimension",
+            f"the 3-DOF AUV moves in the horizontal plane: needs 2, got {context.dimension}",
+        )
+    if spec.parameters is None:
+        raise ScenarioError(
+            "vehicle.parameters",
+            "required for model = 'auv3dof' (remus100, cybership2, diag185, or a table)",
+        )
+    if isinstance(spec.parameters, str):
+        nominal = hull(spec.parameters)
+    else:
+        nominal = hull_from_table(dict(spec.parameters), "vehicle.parameters")
+    check_hull(nominal, "vehicle.parameters")
+    unc = spec.uncertainty
+    plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
+    check_hull(plant, "vehicle.uncertainty")
+    heading: str | float = "course" if spec.heading == "course" else spec.heading.fixed  # type: ignore[union-attr]
+    initial = None
+    if spec.initial_heading is not None:
+        n = context.n_agents
+        if len(spec.initial_heading) != n:
+            raise ScenarioError(
+                "vehicle.initial_heading",
+                f"expected {n} headings (one per agent), got {len(spec.initial_heading)}",
+            )
+        if not all(math.isfinite(h) for h in spec.initial_heading):
+            raise ScenarioError("vehicle.initial_heading", "expected finite numbers (radians)")
+        initial = np.asarray(spec.initial_heading, dtype=float)
+    current = current_from(context.environment, context.duration)
+    limits = None if spec.limits is None else (spec.limits.surge, spec.limits.sway, spec.limits.yaw)
+    loop = spec.inner_loop
+    return AUV3DOF(
+        plant=plant,
+        controller=nominal,
+        heading=heading,
+        heading_natural_frequency=loop.heading_natural_frequency,
+        heading_damping=loop.heading_damping,
+        max_turn_rate=loop.max_turn_rate,
+        limits=limits,
+        current=current,
+        feedforward=context.environment.current_feedforward,
+        initial_heading=initial,
+    )
