@@ -32,6 +32,7 @@ from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.double_integrator import DoubleIntegratorOptions
+from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator, LaggedOptions
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ class VehicleKind:
 VEHICLES: dict[str, VehicleKind] = {
     "double-integrator": VehicleKind(DoubleIntegratorOptions, DoubleIntegrator.from_scenario),
     "auv3dof": VehicleKind(AUVOptions, auv_from_scenario),
+    "lagged-double-integrator": VehicleKind(LaggedOptions, LaggedDoubleIntegrator.from_scenario),
 }
 #: The kind of a ``[vehicle]`` table without a ``model`` key.
 DEFAULT_VEHICLE = "double-integrator"

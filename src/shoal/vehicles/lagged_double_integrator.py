@@ -1,0 +1,156 @@
+"""A double integrator whose actuators lag (a thruster's response).
+
+The commanded acceleration arrives through a first-order lag of time constant tau:
+
+    x' = v,   v' = a,   tau a' = u - a
+
+per axis, with a(0) = 0 (the actuators at rest). As tau -> 0 the fleet tends to the ideal
+double-integrator fleet of the paper, the difference shrinking like tau; for a larger tau
+the certificate of Theorems 1 and 2, which assumes a' = u at once, may not hold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, Field
+
+from shoal.options import STRICT, validated
+from shoal.vehicles.base import (
+    BuildContext,
+    FastPath,
+    State,
+    no_forcing,
+    pack_parts,
+    refuse_current,
+    unpack_parts,
+)
+
+#: The compiled loop spreads the fleet over the cores from this many state floats per run
+#: (as the double integrator's: 32,000 floats of [x, v] are 16,000 agent-axes).
+PARALLEL_MIN_VALUES = 48_000
+
+
+@njit(cache=True, nogil=True, inline="always")
+def lagged_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
+    """Formation errors of agent i: the packed state is [x, v, a]."""
+    n_axes = ex.shape[2]
+    for k in range(n_axes):
+        ex[b, i, k] = y[b, i, k] - mx[bm, i, k]
+        ev[b, i, k] = y[b, i, n_axes + k] - mv[bm, i, k]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def lagged_rates(b, i, y, u, p, f, aux, dy):
+    """d/dt [x, v, a] = [v, a, (u - a) / tau], tau = p[0]."""
+    n_axes = u.shape[2]
+    for k in range(n_axes):
+        dy[b, i, k] = y[b, i, n_axes + k]
+        dy[b, i, n_axes + k] = y[b, i, 2 * n_axes + k]
+        dy[b, i, 2 * n_axes + k] = (u[b, i, k] - y[b, i, 2 * n_axes + k]) / p[0]
+
+
+class LaggedOptions(BaseModel):
+    """``[vehicle]`` with ``model = "lagged-double-integrator"``."""
+
+    model_config = STRICT
+    time_constant: float = Field(gt=0, le=1e6, allow_inf_nan=False)
+
+
+@dataclass(frozen=True, eq=False)
+class LaggedDoubleIntegrator:
+    """A double integrator with first-order actuator lag; state (x, v, a), each (..., agent, axis).
+
+    Parameters
+    ----------
+    time_constant : float or array (runs,)
+        tau (s), > 0: one for every run, or one per run of a batch.
+    """
+
+    time_constant: float | np.ndarray
+
+    #: The registry name.
+    kind = "lagged-double-integrator"
+    #: Not the outer loop's own model.
+    ideal = False
+
+    def __post_init__(self) -> None:
+        tau = np.atleast_1d(np.asarray(self.time_constant, dtype=float))
+        if tau.ndim != 1 or not np.all(np.isfinite(tau)) or np.any(tau <= 0):
+            raise ValueError(f"time_constant must be positive and finite, got {self.time_constant}")
+        object.__setattr__(self, "_tau", tau)
+
+    @classmethod
+    def from_scenario(cls, options: dict, context: BuildContext) -> LaggedDoubleIntegrator:
+        """Build from a ``[vehicle]`` table (without its ``model`` key)."""
+        spec = validated(LaggedOptions, options, "vehicle")
+        refuse_current(context, "lagged double integrator")
+        return cls(spec.time_constant)
+
+    @classmethod
+    def stack(cls, members: tuple[LaggedDoubleIntegrator, ...]) -> LaggedDoubleIntegrator:
+        """One model whose run b has ``members[b]``'s time constant."""
+        return cls(np.concatenate([m._tau for m in members]))
+
+    @property
+    def runs(self) -> int:
+        """How many runs the time constants describe (1: shared by every run)."""
+        return int(self._tau.size)
+
+    def batch_key(self) -> tuple:
+        """What runs must share to be integrated as one batch (any tau batches)."""
+        return (self.kind,)
+
+    def describe(self) -> str:
+        """One line for summaries."""
+        taus = ", ".join(f"{t:g}" for t in self._tau)
+        return f"double integrator with actuator lag tau = {taus} s"
+
+    def _tau_against(self, like: np.ndarray) -> np.ndarray:
+        """The time constants shaped to broadcast against (..., runs, agent, axis)."""
+        return self._tau[0] if self.runs == 1 else self._tau[:, None, None]
+
+    # ---------------------------------------------------------------- VehicleModel
+    def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
+        """(x, v, a) with the actuators at rest: a(0) = 0."""
+        position = np.array(position, dtype=float)
+        velocity = np.array(velocity, dtype=float)
+        return (position, velocity, np.zeros(np.broadcast_shapes(position.shape, velocity.shape)))
+
+    def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """(position, velocity)."""
+        return state[0], state[1]
+
+    def derivative(self, t: float, state: State, command: np.ndarray) -> State:
+        """(v, a, (u - a) / tau)."""
+        _, v, a = state
+        return (v, a, (command - a) / self._tau_against(a))
+
+    def fast_path(self, n_axes: int) -> FastPath:
+        """The compiled twin: packed state [x, v, a], parameters [tau] per run."""
+        return FastPath(
+            kind="lagged_double_integrator",
+            width=3 * n_axes,
+            view=lagged_view,
+            rates=lagged_rates,
+            parameters=np.ascontiguousarray(self._tau[:, None]),
+            forcing=no_forcing,
+            aux_width=0,
+            parallel_min_values=PARALLEL_MIN_VALUES,
+            pack=pack_parts,
+            unpack=unpack_parts(n_axes, n_axes, n_axes),
+        )
+
+    def extra_outputs(
+        self, times: np.ndarray, states: State, command: np.ndarray
+    ) -> dict[str, tuple]:
+        """Dataset variables: the acceleration the actuators deliver."""
+        return {
+            "actual_acceleration": (
+                ("time", "agent", "axis"),
+                states[2],
+                {"units": "m s-2", "long_name": "acceleration delivered through the lag"},
+            )
+        }
