@@ -25,10 +25,10 @@ def engine_args(name, duration, formation=None):
 
 def count_parallel_calls(monkeypatch):
     """Count the calls of the compiled loop's multi-core variant (a list that grows)."""
-    from shoal.sim import integrators
+    from shoal.sim import rk4
 
     calls = []
-    generate = integrators.compiled_loop
+    generate = rk4.compiled_loop
 
     def counting(*kinds):
         serial, parallel = generate(*kinds)
@@ -39,5 +39,5 @@ def count_parallel_calls(monkeypatch):
 
         return serial, counted
 
-    monkeypatch.setattr(integrators, "compiled_loop", counting)
+    monkeypatch.setattr(rk4, "compiled_loop", counting)
     return calls

@@ -1,11 +1,13 @@
 """The compiled AUV model against an independent numpy oracle, and its fused RK4 path."""
 
+import numba
 import numpy as np
 import pytest
 
 from auv_reference import rates as reference_rates
 from conftest import count_parallel_calls, engine_args
-from shoal.sim import integrators, run
+from shoal.errors import ShoalError
+from shoal.sim import run
 from shoal.vehicles import auv3dof
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
@@ -111,7 +113,7 @@ def test_a_batch_needs_one_vehicle_per_run():
     sc, _, args = engine_args("paper-sim1", 1.0)
     h = hull("remus100")
     x0 = np.stack([sc.initial_position] * 3)
-    with pytest.raises(ValueError, match="2 vehicle models for a batch of 3 runs"):
+    with pytest.raises(ShoalError, match="2 vehicle models for a batch of 3 runs"):
         run(*args[:4], x0, x0, 1.0, 0.01, 0.05, vehicle=[AUV3DOF(h, h), AUV3DOF(h, h)])
 
 
@@ -125,7 +127,7 @@ def test_the_multi_core_auv_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     calls = count_parallel_calls(monkeypatch)
     monkeypatch.setattr(auv3dof, "PARALLEL_MIN_VALUES", 1)
     multi_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
-    if integrators.numba.get_num_threads() > 1:
+    if numba.get_num_threads() > 1:
         assert calls
     # each vehicle's arithmetic is the same on any thread: bit for bit
     for a, b in zip(one_core.states, multi_core.states, strict=True):

@@ -100,7 +100,7 @@ def test_protocol_refuses_per_run_values_of_the_wrong_batch():
     topo = shoal.graph.cycle(4)
     edges = EdgeList.from_topology(topo)
     e = np.zeros((3, 4, 2))
-    with pytest.raises(ValueError, match="K1 has 2 rows for 3 runs"):
+    with pytest.raises(shoal.ShoalError, match="K1 has 2 rows for 3 runs"):
         formation_control(e, e, None, None, edges, np.ones((2, 2)), np.ones(2), np.zeros((4, 2)))
 
 
@@ -141,7 +141,7 @@ def test_a_batch_cannot_mix_formations_that_switch_at_different_times():
     sc = shoal.load_scenario("paper-sim1")
     other = _with_parameters(sc.formation, w=0.3)
     batch = FormationBatch((sc.formation, other))
-    with pytest.raises(ValueError, match="member 1 switches at other times"):
+    with pytest.raises(shoal.ShoalError, match="member 1 switches at other times"):
         batch.breakpoints(0.0, 60.0)
 
 

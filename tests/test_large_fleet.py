@@ -4,13 +4,14 @@ import json
 import subprocess
 import sys
 
+import numba
 import numpy as np
 
 import shoal
 from conftest import count_parallel_calls
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import weighted_sums
-from shoal.sim import integrators, run
+from shoal.sim import run
 from shoal.vehicles import double_integrator
 
 SCRIPT = """
@@ -80,7 +81,7 @@ def test_the_multi_core_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     calls = count_parallel_calls(monkeypatch)
     monkeypatch.setattr(double_integrator, "PARALLEL_MIN_VALUES", 1)
     multi_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
-    if integrators.numba.get_num_threads() > 1:
+    if numba.get_num_threads() > 1:
         assert calls  # the multi-core kernel ran
     # every agent's arithmetic is the same on any thread: bit for bit
     assert np.array_equal(one_core.position, multi_core.position)

@@ -224,3 +224,29 @@ def test_batched_minimum_distances_equal_the_pairwise_matrix_per_run(n_agents, r
     for b in range(3):
         want, _, _ = minimum_distance(position[:, b])
         assert got[b] == pytest.approx(want, rel=1e-12)
+
+
+def test_integrators_are_values_that_answer_for_their_own_stability():
+    from shoal.errors import ScenarioError
+    from shoal.sim.adaptive import Adaptive
+    from shoal.sim.integrators import integrator_named
+    from shoal.sim.rk4 import RK4, STABILITY_RADIUS
+
+    # RK4's region reaches |s| dt = 2.785 on the negative real axis; the bound is 2.5
+    assert RK4(0.1).stability_warning(24.0) is None
+    warning = RK4(0.1).stability_warning(26.0)
+    assert warning is not None and f"use dt below {STABILITY_RADIUS / 26.0:.3g} s" in warning
+    assert Adaptive().stability_warning(1e9) is None
+    assert integrator_named("rk4", 0.02) == RK4(0.02)
+    with pytest.raises(ScenarioError, match=r"simulation\.integrator: unknown integrator 'euler'"):
+        integrator_named("euler", 0.02, "simulation.integrator")
+    # a value runs exactly as its name
+    _, _, args = engine_args("paper-sim1", 5.0)
+    by_name = run(*args, 0.01, 0.05, "rk4")
+    by_value = run(*args, 0.01, 0.05, RK4(0.01))
+    assert by_value.integrator == "rk4"
+    assert np.array_equal(by_name.position, by_value.position)
+    with pytest.raises(
+        ScenarioError, match=r"integrator: its step 0\.02 s differs from dt = 0\.01 s"
+    ):
+        run(*args, 0.01, 0.05, RK4(0.02))

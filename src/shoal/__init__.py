@@ -21,7 +21,7 @@ from typing import Any
 from shoal import graph
 from shoal._version import __version__
 from shoal.design import Design, design
-from shoal.errors import InternalConsistencyError, ScenarioError, ShoalError
+from shoal.errors import ArgumentError, InternalConsistencyError, ScenarioError, ShoalError
 from shoal.formation import (
     CallableFormation,
     ExpressionFormation,
@@ -53,6 +53,7 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "ArgumentError",
     "CallableFormation",
     "Design",
     "ExpressionFormation",

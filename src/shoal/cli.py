@@ -35,6 +35,7 @@ from shoal.errors import (
     stop_requested,
 )
 from shoal.scenario import load_scenario
+from shoal.sim.integrators import INTEGRATORS, integrator_named
 from shoal.text import for_terminal
 
 T = TypeVar("T")
@@ -101,7 +102,9 @@ def simulate_command(
     formats: Annotated[
         str, typer.Option("--format", help="netcdf, csv, mat (comma-separated).")
     ] = "netcdf",
-    integrator: Annotated[str | None, typer.Option("--integrator", help="rk4 or adaptive.")] = None,
+    integrator: Annotated[
+        str | None, typer.Option("--integrator", help=f"{' or '.join(INTEGRATORS)}.")
+    ] = None,
     pdf: Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.")] = False,
 ) -> None:
     """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
@@ -114,8 +117,8 @@ def simulate_command(
 
     try:
         kinds = io.parse_formats(formats)
-        if integrator is not None and integrator not in ("rk4", "adaptive"):
-            raise ScenarioError("--integrator", f"expected rk4 or adaptive, got {integrator!r}")
+        if integrator is not None:
+            integrator_named(integrator, 1.0, "--integrator")  # a known name
         sc = load_scenario(scenario)
         check_output_size(sc)
         folder = io.check_output_folder(output, force)

@@ -17,8 +17,8 @@ from shoal.blas import one_blas_thread
 from shoal.formation.core import check_formation_values
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport
 from shoal.scenario import Scenario
+from shoal.sim.integrators import integrator_named
 from shoal.theory import (
-    RK4_STABILITY_RADIUS,
     FeasibilityReport,
     StabilityReport,
     Theorem2Gain,
@@ -296,14 +296,12 @@ def design(scenario: Scenario) -> Design:
                 stab = stability(K1, K2, np.empty(0))
             if gain2 is not None and nonzero is not None:
                 lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
-        if K2 is not None and nonzero is not None and scenario.simulation.integrator == "rk4":
-            speed = fastest_mode(K1, K2, nonzero)
-            dt = scenario.simulation.dt
-            if speed * dt > RK4_STABILITY_RADIUS:
-                notes.append(
-                    f"rk4 at dt = {dt:g} s is unstable for the fastest closed-loop mode "
-                    f"(|s| = {speed:.4g} 1/s): use dt below {RK4_STABILITY_RADIUS / speed:.3g} s"
-                )
+        if K2 is not None and nonzero is not None:
+            settings = scenario.simulation
+            integrator = integrator_named(settings.integrator, settings.dt)
+            warning = integrator.stability_warning(fastest_mode(K1, K2, nonzero))
+            if warning is not None:
+                notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
         cap = _capability(scenario, K1, left)
         if cap is not None:

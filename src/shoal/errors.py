@@ -42,6 +42,14 @@ class ScenarioError(ShoalError, ValueError):
         return ScenarioError(where, self.what)
 
 
+class ArgumentError(ShoalError, ValueError):
+    """A value given to a Python function is invalid.
+
+    It carries no scenario key path: the scenario layer, which knows one, raises
+    :class:`ScenarioError` instead.
+    """
+
+
 class DiskFullError(ShoalError, OSError):
     """A file could not be written for want of space: the input was fine (exit code 1)."""
 

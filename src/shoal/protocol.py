@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from shoal.errors import ArgumentError
 from shoal.graph import Topology
 
 
@@ -185,7 +186,7 @@ def formation_control(
     runs = ex.shape[0]
     for name, rows in (("weights", w), ("K1", k1), ("K2", k2), ("formation_acceleration", acc)):
         if rows.shape[0] not in (1, runs):  # the compiled kernel does not check bounds
-            raise ValueError(f"{name} has {rows.shape[0]} rows for {runs} runs")
+            raise ArgumentError(f"{name} has {rows.shape[0]} rows for {runs} runs")
     out = np.empty_like(ex)
     protocol_kernel(
         ex,

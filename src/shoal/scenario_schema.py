@@ -15,6 +15,7 @@ from pydantic import BaseModel, Field
 
 from shoal.limits import MAX_AGENTS, MAX_DURATION, MAX_GAIN, MAX_STATE
 from shoal.options import SEED, STRICT
+from shoal.sim.integrators import INTEGRATORS
 from shoal.vehicles.currents import EnvironmentSpec
 
 
@@ -76,7 +77,7 @@ class SimulationSpec(BaseModel):
     duration: float = Field(default=60.0, le=MAX_DURATION, allow_inf_nan=False)
     dt: float = Field(default=0.01, allow_inf_nan=False)
     output_dt: float | None = Field(default=None, allow_inf_nan=False)
-    integrator: Literal["rk4", "adaptive"] = "rk4"
+    integrator: Literal[tuple(INTEGRATORS)] = "rk4"  # type: ignore[valid-type]
 
 
 class ScenarioSpec(BaseModel):

@@ -173,16 +173,11 @@ def subsystem_matrices(
     return center_matrix(K1) - lam * (B2 @ np.array([[k21, k22]]))
 
 
-#: |s dt| beyond which classical RK4 is unstable for a mode s near the negative real axis
-#: (the real extent of its stability region is 2.785; 2.5 leaves a margin for complex s).
-RK4_STABILITY_RADIUS = 2.5
-
-
 def fastest_mode(K1: Sequence[float], K2: Sequence[float], eigenvalues: np.ndarray) -> float:
     """Largest |s| over the eigenvalues s of A and of every A - lambda_i B2 K2 (1/s).
 
     An explicit fixed-step integrator needs dt * |s| inside its stability region for each
-    of these modes; with RK4, dt below RK4_STABILITY_RADIUS / fastest_mode.
+    of these modes (:meth:`shoal.sim.rk4.RK4.stability_warning`).
     """
     lam = np.concatenate([[0.0], np.atleast_1d(np.asarray(eigenvalues, dtype=complex))])
     return float(np.abs(np.linalg.eigvals(subsystem_matrices(K1, K2, lam))).max())

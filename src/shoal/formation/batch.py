@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from shoal.errors import ArgumentError
 from shoal.formation.core import ExpressionFormation, Formation, FormationState
 from shoal.formation.separable import SeparableFormation, separate
 
@@ -36,11 +37,11 @@ class FormationBatch:
 
     def __post_init__(self) -> None:
         if not self.members:
-            raise ValueError("a formation batch needs at least one member")
+            raise ArgumentError("a formation batch needs at least one member")
         first = self.members[0]
         for k, f in enumerate(self.members):
             if (f.n_agents, f.dimension) != (first.n_agents, first.dimension):
-                raise ValueError(
+                raise ArgumentError(
                     f"formation batch member {k} has {f.n_agents} agents on {f.dimension} "
                     f"axes, member 0 {first.n_agents} on {first.dimension}"
                 )
@@ -76,7 +77,7 @@ class FormationBatch:
         for k, f in enumerate(self.members[1:], start=1):
             bp = f.breakpoints(t0, t1)
             if bp.shape != first.shape or np.abs(bp - first).max(initial=0.0) > 1e-9:
-                raise ValueError(
+                raise ArgumentError(
                     f"formation batch member {k} switches at other times than member 0; "
                     "runs whose formations switch differently cannot share a batch"
                 )

@@ -1,6 +1,22 @@
-"""The engine: integrators, the simulator and result assembly (DESIGN.md, engine layer)."""
+"""The engine: integrators, the simulator and result assembly (DESIGN.md, engine layer).
 
-from shoal.sim.closed_loop import ClosedLoop
-from shoal.sim.simulator import SimulationResult, run
+``run``, ``ClosedLoop`` and ``SimulationResult`` load on first use, so that importing one
+engine module (``shoal.design`` asks :mod:`shoal.sim.integrators` for a stability bound)
+does not load the simulator and its dependencies.
+"""
+
+from typing import Any
 
 __all__ = ["ClosedLoop", "SimulationResult", "run"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "ClosedLoop":
+        from shoal.sim.closed_loop import ClosedLoop
+
+        return ClosedLoop
+    if name in ("SimulationResult", "run"):
+        from shoal.sim import simulator
+
+        return getattr(simulator, name)
+    raise AttributeError(f"module 'shoal.sim' has no attribute {name!r}")

@@ -26,8 +26,11 @@ from shoal.formation.batch import as_formation
 from shoal.graph import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
+from shoal.sim.adaptive import Adaptive
 from shoal.sim.closed_loop import ClosedLoop
-from shoal.sim.integrators import INTEGRATORS, StepGrid, Trajectory, step_grid
+from shoal.sim.integrators import integrator_named
+from shoal.sim.rk4 import RK4
+from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import runs_of, stack_runs
 
@@ -55,7 +58,7 @@ class SimulationResult:
     dt, output_dt, duration : float
     diverged_time : numpy.ndarray or None
         Per run of a batch, when its state diverged (NaN for runs that did not); see
-        :class:`shoal.sim.integrators.Trajectory`.
+        :class:`shoal.sim.trajectory.Trajectory`.
     """
 
     times: np.ndarray
@@ -83,7 +86,7 @@ def run(
     duration: float,
     dt: float,
     output_dt: float,
-    integrator: str = "rk4",
+    integrator: str | RK4 | Adaptive = "rk4",
     vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
     weights: np.ndarray | None = None,
 ) -> SimulationResult:
@@ -101,9 +104,10 @@ def run(
         theta(0); a leading batch axis is a batch of runs.
     duration, dt, output_dt : float
         Seconds; output_dt a whole multiple of dt.
-    integrator : {"rk4", "adaptive"}
-        Fixed-step RK4 landing on breakpoints, or DOP853 (rtol = atol = 1e-12) restarted
-        at each breakpoint.
+    integrator : {"rk4", "adaptive"} or an integrator value
+        Fixed-step RK4 landing on breakpoints (:class:`~shoal.sim.rk4.RK4`), or DOP853
+        (:class:`~shoal.sim.adaptive.Adaptive`, rtol = atol = 1e-12 by default) restarted
+        at each breakpoint; a name is looked up in :data:`shoal.sim.integrators.INTEGRATORS`.
     vehicle : VehicleModel or sequence of VehicleModel, optional
         The double integrator by default; one model shared by every run, or one model of one
         kind per run of a batch (an AUV each with its own hull, loop, limits and current).
@@ -122,15 +126,18 @@ def run(
         scenario file's.
     """
     with one_blas_thread():
-        if not isinstance(integrator, str) or integrator not in INTEGRATORS:
-            raise ScenarioError(
-                "integrator", f"unknown integrator {integrator!r} (known: {', '.join(INTEGRATORS)})"
-            )
+        if isinstance(integrator, str):
+            integrator = integrator_named(integrator, dt)
         if not isinstance(topology, Topology):
             raise ScenarioError(
                 "topology", f"expected a shoal Topology, got {type(topology).__name__}"
             )
         check_steps(duration, dt, output_dt)
+        if getattr(integrator, "dt", dt) != dt:
+            raise ScenarioError(
+                "integrator",
+                f"its step {integrator.dt:g} s differs from dt = {dt:g} s",  # type: ignore[union-attr]
+            )
         vehicle = IDEAL_VEHICLE if vehicle is None else stack_runs(vehicle)
         formation = as_formation(formation)
         n_agents = topology.n_agents
@@ -166,7 +173,7 @@ def run(
         loop = ClosedLoop(vehicle, edges, K1, K2, weights)
         grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
         initial = vehicle.initial_state(initial_position, initial_velocity)
-        trajectory: Trajectory = INTEGRATORS[integrator](loop, formation, initial, grid)
+        trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
         position, velocity = vehicle.outer_state(trajectory.states)
         f = formation.evaluate(trajectory.times)
         m = (
@@ -185,7 +192,7 @@ def run(
             states=trajectory.states,
             partial=trajectory.partial,
             reason=trajectory.reason,
-            integrator=integrator,
+            integrator=integrator.name,
             dt=dt,
             output_dt=output_dt,
             duration=duration,

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, Field
 
+from shoal.errors import ArgumentError
 from shoal.options import STRICT, validated
 from shoal.vehicles.base import (
     BuildContext,
@@ -79,7 +80,9 @@ class LaggedDoubleIntegrator:
     def __post_init__(self) -> None:
         tau = np.atleast_1d(np.asarray(self.time_constant, dtype=float))
         if tau.ndim != 1 or not np.all(np.isfinite(tau)) or np.any(tau <= 0):
-            raise ValueError(f"time_constant must be positive and finite, got {self.time_constant}")
+            raise ArgumentError(
+                f"time_constant must be positive and finite, got {self.time_constant}"
+            )
         object.__setattr__(self, "_tau", tau)
 
     @classmethod

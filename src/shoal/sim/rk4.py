@@ -1,0 +1,224 @@
+"""Classical fourth-order Runge-Kutta landing on the formation's breakpoints (the default).
+
+Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values of
+the step's midpoint (the current smooth piece), so fourth order holds across breakpoints
+and a right-continuous sign never leaks the next piece's value into the last stage of a
+step that ends on a breakpoint. A fleet whose vehicle and channel declare compiled twins
+advances in the compiled loop of :mod:`shoal.sim.compiled_rk4`; any other closed loop steps
+here in numpy, the same arithmetic in the same order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from shoal.errors import raise_if_terminated
+from shoal.formation import Formation
+from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
+from shoal.sim.channel import ChannelFastPath
+from shoal.sim.closed_loop import ClosedLoop as FleetLoop
+from shoal.sim.compiled_rk4 import (
+    FormationTables,
+    Outputs,
+    ProtocolArrays,
+    VehicleArrays,
+    compiled_loop,
+)
+from shoal.sim.trajectory import (
+    ClosedLoop,
+    StepGrid,
+    Trajectory,
+    axpy,
+    freeze_diverged,
+    stack,
+    stop,
+    stop_stacked,
+)
+from shoal.vehicles.base import FastPath, State
+
+#: RK4 steps whose formation values are evaluated in one vectorised call.
+RK4_BLOCK = 256
+#: Floats of tabulated formation values per block of the fused path (about 32 MB).
+TABLE_BUDGET = 4_000_000
+
+
+#: |s dt| beyond which classical RK4 is unstable for a mode s near the negative real axis
+#: (the real extent of its stability region is 2.785; 2.5 leaves a margin for complex s).
+STABILITY_RADIUS = 2.5
+
+
+@dataclass(frozen=True)
+class RK4:
+    """Fixed-step classical RK4 of step ``dt`` (s), landing on breakpoints.
+
+    Parameters
+    ----------
+    dt : float
+        The step; steps are shortened to land on the formation's breakpoints.
+    """
+
+    dt: float
+    #: The registry name.
+    name = "rk4"
+
+    def integrate(
+        self, closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+    ) -> Trajectory:
+        """Integrate over ``grid`` (see :func:`rk4`)."""
+        return rk4(closed_loop, formation, initial, grid)
+
+    def stability_warning(self, fastest_rate: float) -> str | None:
+        """A warning with the dt to use, or None when dt is stable for |s| (1/s).
+
+        RK4 is stable for a mode s when |s| dt is inside its region: below
+        :data:`STABILITY_RADIUS` for every direction of s that a closed loop has.
+        """
+        if fastest_rate * self.dt <= STABILITY_RADIUS:
+            return None
+        return (
+            f"rk4 at dt = {self.dt:g} s is unstable for the fastest closed-loop mode "
+            f"(|s| = {fastest_rate:.4g} 1/s): use dt below {STABILITY_RADIUS / fastest_rate:.3g} s"
+        )
+
+
+def rk4(
+    closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+) -> Trajectory:
+    """Classical fourth-order Runge-Kutta over ``grid`` (steps land on breakpoints).
+
+    Each step [a, b] evaluates the formation at a, (a + b)/2 and b with the switch values
+    of the step's midpoint, so fourth order holds across breakpoints. A fleet whose vehicle
+    and channel declare compiled twins takes the compiled loop
+    (:mod:`shoal.sim.compiled_rk4`), the same arithmetic in the same order; any other model
+    steps here in numpy.
+    """
+    fast = fast_paths(closed_loop, initial)
+    if fast is not None:
+        return _rk4_compiled(closed_loop, formation, initial, grid, *fast)
+    knots = grid.knots
+    starts, ends = knots[:-1], knots[1:]
+    is_output = np.zeros(knots.size, dtype=bool)
+    is_output[grid.output_knot] = True
+    saved: list[State] = [initial] if is_output[0] else []
+    y = initial
+    diverged_time = np.full(np.broadcast_shapes(*(part.shape[:-2] for part in y)), np.nan)
+    for lo in range(0, starts.size, RK4_BLOCK):
+        raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
+        a, b = starts[lo : lo + RK4_BLOCK], ends[lo : lo + RK4_BLOCK]
+        mid = 0.5 * (a + b)
+        k_count = a.size
+        f = formation.evaluate(np.concatenate([a, mid, b]), np.concatenate([mid, mid, mid]))
+        m_all = (f.position, f.velocity, f.acceleration)
+        for k in range(k_count):
+            h = float(b[k] - a[k])
+            m_a = tuple(arr[k] for arr in m_all)
+            m_mid = tuple(arr[k_count + k] for arr in m_all)
+            m_b = tuple(arr[2 * k_count + k] for arr in m_all)
+            d1, _ = closed_loop(float(a[k]), y, m_a)
+            d2, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d1), m_mid)
+            d3, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d2), m_mid)
+            d4, _ = closed_loop(float(b[k]), axpy(y, h, d3), m_b)
+            y = tuple(
+                yi + (h / 6.0) * (p + 2.0 * q + 2.0 * r + s)
+                for yi, p, q, r, s in zip(y, d1, d2, d3, d4, strict=True)
+            )
+            if is_output[lo + k + 1]:
+                y, stopped = freeze_diverged(y, float(b[k]), diverged_time)
+                if stopped:
+                    trajectory = stop(grid, saved, float(b[k]))
+                    trajectory.diverged_time = diverged_time
+                    return trajectory
+                saved.append(y)
+    return Trajectory(grid.output_times, stack(saved), diverged_time=diverged_time)
+
+
+def fast_paths(loop: ClosedLoop, initial: State) -> tuple[FastPath, ChannelFastPath] | None:
+    """The vehicle's and the channel's compiled twins, or None when either has none."""
+    if not isinstance(loop, FleetLoop):  # a plain callable closed loop
+        return None
+    vehicle_fast = getattr(loop.vehicle, "fast_path", None)
+    channel_fast = getattr(loop.channel, "fast_path", None)
+    if vehicle_fast is None or channel_fast is None:
+        return None
+    n_axes = loop.vehicle.outer_state(initial)[0].shape[-1]
+    vehicle, channel = vehicle_fast(n_axes), channel_fast()
+    if vehicle is None or channel is None:
+        return None
+    return vehicle, channel
+
+
+def _rk4_compiled(
+    loop: FleetLoop,
+    formation: Formation,
+    initial: State,
+    grid: StepGrid,
+    vehicle: FastPath,
+    channel: ChannelFastPath,
+) -> Trajectory:
+    """RK4 of a fleet in compiled blocks of steps: the vehicle's packed state (B, N, W)."""
+    packed = vehicle.pack(initial)
+    shape = packed.shape
+    n_agents, width = shape[-2:]
+    state = np.array(packed.reshape(-1, n_agents, width), dtype=float)
+    knots = grid.knots
+    steps = np.diff(knots)
+    is_output = np.zeros(knots.size, dtype=bool)
+    is_output[grid.output_knot] = True
+    out = np.empty((int(is_output.sum()), *state.shape))
+    saved = 0
+    if is_output[0]:
+        out[0] = state
+        saved = 1
+    edges = loop.edges
+    weights = edges.weights[None, :] if loop.weights is None else loop.weights
+    protocol = ProtocolArrays(
+        edges.indptr,
+        edges.senders,
+        np.ascontiguousarray(weights, dtype=float),
+        np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
+        np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
+    )
+    diverged_time = np.full(state.shape[0], np.nan)
+    parallel = numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
+    serial_loop, parallel_loop = compiled_loop(
+        vehicle.kind, vehicle.view, vehicle.rates, vehicle.aux_width, channel.kind, channel.heard
+    )
+    block_loop = parallel_loop if parallel else serial_loop
+    separable = all(separable_form(f) is not None for f in members(formation))
+    block = (
+        RK4_BLOCK
+        if separable
+        else max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
+    )
+    for lo in range(0, steps.size, block):
+        raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
+        hi = min(lo + block, steps.size)
+        a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
+        values = stage_values(formation, a, 0.5 * (a + b), b)
+        count, stopped = block_loop(
+            state,
+            steps[lo:hi],
+            is_output[lo + 1 : hi + 1],
+            FormationTables(values.table, values.coefficients, values.basis, values.tabular),
+            protocol,
+            VehicleArrays(
+                vehicle.parameters,
+                np.ascontiguousarray(vehicle.forcing(np.stack([a, 0.5 * (a + b), b], axis=1))),
+            ),
+            channel.state,
+            Outputs(out[saved:], b, diverged_time),
+        )
+        saved += count
+        if stopped:
+            states = vehicle.unpack(out[:saved].reshape((saved, *shape)))
+            trajectory = stop_stacked(grid, states, saved, float(np.nanmax(diverged_time)))
+            trajectory.diverged_time = diverged_time.reshape(shape[:-2])
+            return trajectory
+    return Trajectory(
+        grid.output_times,
+        vehicle.unpack(out.reshape((out.shape[0], *shape))),
+        diverged_time=diverged_time.reshape(shape[:-2]),
+    )
