@@ -13,7 +13,9 @@ Each process runs its workload once untimed (numba compiles or loads its cache; 
 has its own), then times it three times and reports the best. Prints the medians over the
 rounds of each tree, their ratio (this tree / REV: above 1 is faster) and a JSON line.
 
-Usage: python benchmarks/bench_trees.py REV [rounds]
+Usage: python benchmarks/bench_trees.py REV [rounds] [NEW_REV]
+(NEW_REV, a commit in a second worktree, instead of this working tree: so that editing the
+tree during the run does not change what is measured.)
 """
 
 from __future__ import annotations
@@ -91,13 +93,20 @@ def measure(tree: Path, workload: str) -> float:
 def main() -> None:
     rev = sys.argv[1]
     rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 5
+    new_rev = sys.argv[3] if len(sys.argv) > 3 else None
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(tmp) / "old"
-        subprocess.run(
-            ["git", "-C", str(HERE), "worktree", "add", "--detach", str(old), rev],
-            check=True,
-            capture_output=True,
-        )
+        trees = [(old, rev)]
+        new = HERE
+        if new_rev is not None:
+            new = Path(tmp) / "new"
+            trees.append((new, new_rev))
+        for path, commit in trees:
+            subprocess.run(
+                ["git", "-C", str(HERE), "worktree", "add", "--detach", str(path), commit],
+                check=True,
+                capture_output=True,
+            )
         try:
             rates: dict[str, dict[str, list[float]]] = {
                 w: {"old": [], "new": []} for w in WORKLOADS
@@ -105,20 +114,21 @@ def main() -> None:
             for _ in range(rounds):
                 for workload in WORKLOADS:
                     rates[workload]["old"].append(measure(old, workload))
-                    rates[workload]["new"].append(measure(HERE, workload))
+                    rates[workload]["new"].append(measure(new, workload))
         finally:
-            subprocess.run(
-                ["git", "-C", str(HERE), "worktree", "remove", "--force", str(old)],
-                check=False,
-                capture_output=True,
-            )
+            for path, _ in trees:
+                subprocess.run(
+                    ["git", "-C", str(HERE), "worktree", "remove", "--force", str(path)],
+                    check=False,
+                    capture_output=True,
+                )
     summary = {}
-    print(f"{'workload':>10} {'REV':>12} {'this tree':>12} {'ratio':>7}   (steps/s, medians)")
+    print(f"{'workload':>10} {'REV':>12} {'new':>12} {'ratio':>7}   (steps/s, medians)")
     for workload, r in rates.items():
         a, b = statistics.median(r["old"]), statistics.median(r["new"])
         summary[workload] = {"rev": a, "this": b, "ratio": b / a, "rounds": r}
         print(f"{workload:>10} {a:12.4g} {b:12.4g} {b / a:7.3f}")
-    print(json.dumps({"benchmark": "trees", "rev": rev, "workloads": summary}))
+    print(json.dumps({"benchmark": "trees", "rev": rev, "new": new_rev, "workloads": summary}))
 
 
 if __name__ == "__main__":
