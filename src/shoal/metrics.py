@@ -6,6 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from shoal import roles
+
 if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
@@ -158,33 +160,40 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
         "partial": bool(ds.attrs.get("partial", 0)),
         "partial_reason": str(ds.attrs.get("partial_reason", "")),
     }
-    if "force" in ds:
+    if roles.in_dataset(ds, roles.ACTUATOR) is not None:
         out.update(vehicle_summary(ds))
     return out
 
 
 def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
-    """Saturation time per channel, energy and the error against the ideal fleet (3-DOF AUVs).
+    """Peak effort, saturation time per channel, energy and the error against the ideal fleet.
 
-    Saturation time is the output step times the number of output samples at the limit
-    (the largest over agents); energy is the integral of sum |tau . nu| (trapezoid).
+    Read from the variables the vehicle declared by role (:mod:`shoal.roles`): the actuator
+    effort, its saturation and its conjugate velocity. Saturation time is the output step
+    times the number of output samples at the limit (the largest over agents); energy is
+    the integral of sum |effort . velocity| (trapezoid).
     """
     t = ds["time"].values
     dt_out = float(ds.attrs.get("output_dt", t[1] - t[0] if t.size > 1 else 0.0))
-    sat = ds["saturated"].values.astype(bool)
-    per_agent = sat.sum(axis=0) * dt_out  # (agent, dof)
-    power = np.abs((ds["force"].values * ds["body_velocity"].values).sum(axis=-1)).sum(axis=-1)
+    effort = ds[roles.in_dataset(ds, roles.ACTUATOR)]
+    names = [roles.channel_name(c) for c in roles.channel_labels(effort.attrs, effort.shape[-1])]
     result: dict[str, Any] = {
-        "saturation_time": {
-            dof: float(per_agent[:, k].max()) for k, dof in enumerate(("surge", "sway", "yaw"))
-        },
-        "saturation_fraction": float(sat.any(axis=-1).mean()),
-        "energy": float(np.trapezoid(power, t)) if t.size > 1 else 0.0,
         "peak_force": {
-            dof: float(np.abs(ds["force"].values[..., k]).max())
-            for k, dof in enumerate(("surge", "sway", "yaw"))
+            name: float(np.abs(effort.values[..., k]).max()) for k, name in enumerate(names)
         },
     }
+    saturation = roles.in_dataset(ds, roles.SATURATION)
+    if saturation is not None:
+        sat = ds[saturation].values.astype(bool)
+        per_agent = sat.sum(axis=0) * dt_out  # (agent, channel)
+        result["saturation_time"] = {
+            name: float(per_agent[:, k].max()) for k, name in enumerate(names)
+        }
+        result["saturation_fraction"] = float(sat.any(axis=-1).mean())
+    velocity = roles.in_dataset(ds, roles.ACTUATOR_VELOCITY)
+    if velocity is not None:
+        power = np.abs((effort.values * ds[velocity].values).sum(axis=-1)).sum(axis=-1)
+        result["energy"] = float(np.trapezoid(power, t)) if t.size > 1 else 0.0
     if "ideal_position" in ds:
         gap = np.linalg.norm(ds["position"].values - ds["ideal_position"].values, axis=-1).max(
             axis=-1

@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from shoal import roles
 from shoal.io import atomic_write
 from shoal.text import for_figure
 
@@ -64,7 +65,7 @@ def _draw_hulls(ax: plt.Axes, ds: xr.Dataset, every: int | None = None) -> None:
     from matplotlib.patches import Polygon
 
     pos = ds["position"].values
-    heading = ds["heading"].values
+    heading = ds[roles.in_dataset(ds, roles.HEADING)].values
     length = _glyph_length(pos)
     count = ds.sizes["time"]
     every = every or max(1, count // 12)
@@ -98,7 +99,7 @@ def trajectories(ds: xr.Dataset) -> Figure:
         )
     ax.plot(center[:, 0], center[:, 1], "k--", lw=1.0)
     ax.plot(center[-1, 0], center[-1, 1], CENTER_MARKER, color="k", ms=13, label="centre c(t)")
-    if "heading" in ds:
+    if roles.in_dataset(ds, roles.HEADING) is not None:
         _draw_hulls(ax, ds)
     ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{_label(ds)}: trajectories")
     ax.set_aspect("equal", adjustable="datalim")
@@ -202,20 +203,30 @@ def center_check(ds: xr.Dataset) -> Figure:
 
 
 def forces(ds: xr.Dataset) -> Figure:
-    """Applied surge force, sway force and yaw moment against time; saturated samples marked."""
-    fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.6), sharex=True, layout="constrained")
+    """The actuator effort of each channel against time; saturated samples marked.
+
+    The vehicle declares the variables (:mod:`shoal.roles`): for a 3-DOF AUV, the surge
+    force, sway force and yaw moment, with their saturation.
+    """
+    effort = ds[roles.in_dataset(ds, roles.ACTUATOR)]
+    labels = roles.channel_labels(effort.attrs, effort.shape[-1])
+    fig, axes = plt.subplots(
+        len(labels), 1, figsize=(6.4, 2.2 * len(labels)), sharex=True, layout="constrained"
+    )
+    axes = np.atleast_1d(axes)
     t = ds["time"].values
-    tau = ds["force"].values
-    sat = ds["saturated"].values.astype(bool)
+    tau = effort.values
+    saturation = roles.in_dataset(ds, roles.SATURATION)
+    sat = np.zeros(tau.shape, bool) if saturation is None else ds[saturation].values.astype(bool)
     limits = np.atleast_1d(ds.attrs.get("vehicle_limits", []))
-    for d, (ax, label) in enumerate(zip(axes, ("surge (N)", "sway (N)", "yaw (N m)"), strict=True)):
+    for d, (ax, label) in enumerate(zip(axes, labels, strict=True)):
         for k in range(tau.shape[1]):
             color = agent_style(k)["color"]
             ax.plot(t, tau[:, k, d], color=color, lw=1.0, label=f"agent {k + 1}")
             hit = sat[:, k, d]
             if hit.any():
                 ax.plot(t[hit], tau[hit, k, d], "|", color=color, ms=6)
-        if limits.size == 3:
+        if limits.size == len(labels):
             for sign in (-1, 1):
                 ax.axhline(sign * limits[d], color="k", ls=":", lw=0.8)
         ax.set_ylabel(label)
@@ -285,7 +296,7 @@ def _finite_span(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _save_figures(ds: xr.Dataset, folder: Path, formats: Iterable[str]) -> list[Path]:
     written = []
     drawers = dict(FIGURES)
-    if "force" in ds:
+    if roles.in_dataset(ds, roles.ACTUATOR) is not None:
         drawers["forces"] = forces
     for name, draw in drawers.items():
         fig = draw(ds)
@@ -352,9 +363,9 @@ def _animate(
     from matplotlib.patches import Polygon
 
     hulls = None
-    if "heading" in ds:
+    if roles.in_dataset(ds, roles.HEADING) is not None:
         length = _glyph_length(pos)
-        heading = ds["heading"].values
+        heading = ds[roles.in_dataset(ds, roles.HEADING)].values
         hulls = [
             ax.add_patch(
                 Polygon(

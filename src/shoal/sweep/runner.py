@@ -21,6 +21,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from shoal import roles
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
 from shoal.design import Design, design
@@ -222,8 +223,9 @@ def _rows(
     )
     saturated = None
     limits = getattr(group[0][1].vehicle, "limits", None)
-    if "saturated" in result.extra and limits is not None:
-        saturated = result.extra["saturated"][1].astype(bool)
+    saturation = roles.in_outputs(result.extra, roles.SATURATION)
+    if saturation is not None and limits is not None:
+        saturated = result.extra[saturation][1].astype(bool)
     metrics = run_metrics(t, error, result.position, result.control, saturated, result.output_dt)
     out = []
     diverged = result.diverged_time

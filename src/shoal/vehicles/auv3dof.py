@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
+from shoal import roles
 from shoal.errors import ShoalError
 from shoal.vehicles.auv_kernel import (
     COURSE_MIN_SPEED,
@@ -348,7 +349,7 @@ class AUV3DOF:
             "heading": (
                 ("time", "agent"),
                 eta[..., 2],
-                {"units": "rad", "long_name": "heading psi"},
+                {"units": "rad", "long_name": "heading psi", "role": roles.HEADING},
             ),
             "body_velocity": (
                 dof,
@@ -356,6 +357,7 @@ class AUV3DOF:
                 {
                     "units": "m s-1 (u, v); rad s-1 (r)",
                     "long_name": "body velocity [u, v, r] over ground",
+                    "role": roles.ACTUATOR_VELOCITY,
                 },
             ),
             "force": (
@@ -364,12 +366,14 @@ class AUV3DOF:
                 {
                     "units": "N (surge, sway); N m (yaw)",
                     "long_name": "applied tau after saturation",
+                    "role": roles.ACTUATOR,
+                    "channels": "surge (N), sway (N), yaw (N m)",
                 },
             ),
             "saturated": (
                 dof,
                 saturated.astype(np.int8),
-                {"units": "1", "long_name": "tau channel at its limit"},
+                {"units": "1", "long_name": "tau channel at its limit", "role": roles.SATURATION},
             ),
             "commanded_acceleration": (
                 ("time", "agent", "axis"),
