@@ -48,8 +48,8 @@ import sys, time, contextlib
 import shoal, shoal.blas
 if sys.argv[1] == "unlimited":
     shoal.blas.one_blas_thread = contextlib.nullcontext
-    import shoal.design, shoal.simulation, shoal.sim.simulator
-    for module in (shoal.design, shoal.simulation, shoal.sim.simulator):
+    import shoal.design, shoal.simulation, shoal.sim.engine
+    for module in (shoal.design, shoal.simulation, shoal.sim.engine):
         module.one_blas_thread = contextlib.nullcontext
 start = time.perf_counter()
 for scenario in (shoal.load_scenario("paper-sim1"), shoal.parse_scenario(sys.argv[2])):

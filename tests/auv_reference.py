@@ -1,6 +1,6 @@
 """The 3-DOF AUV's inner loop and plant written independently in numpy (the test oracle).
 
-The package computes the model in one compiled kernel (shoal.vehicles.auv_kernel); this is
+The package computes the model in one compiled kernel (shoal.vehicles.auv_equations); this is
 the same law of VEHICLES.md vectorised over arrays with matrix products instead of written
 out per vehicle, kept here only to check the kernel against.
 """

@@ -28,8 +28,8 @@ class EdgeList:
 
     Attributes
     ----------
-    receivers, senders : numpy.ndarray
-        0-based agents of each edge e: ``receivers[e]`` hears ``senders[e]``.
+    senders : numpy.ndarray
+        0-based sender of each edge e; the receivers are the CSR rows of ``indptr``.
     weights : numpy.ndarray
         w_ij of each edge.
     n_agents : int
@@ -37,7 +37,6 @@ class EdgeList:
         Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
     """
 
-    receivers: np.ndarray
     senders: np.ndarray
     weights: np.ndarray
     n_agents: int
@@ -49,7 +48,6 @@ class EdgeList:
         receivers, senders, weights = topology.edges  # sorted by receiver
         indptr = np.searchsorted(receivers, np.arange(topology.n_agents + 1)).astype(np.int64)
         return cls(
-            receivers,
             np.ascontiguousarray(senders, dtype=np.int64),
             np.ascontiguousarray(weights, dtype=float),
             topology.n_agents,

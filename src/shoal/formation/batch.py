@@ -1,13 +1,12 @@
-"""A batch of formations, one per run of a batched simulation, and the tables the engine needs.
+"""A batch of formations, one per run of a batched simulation.
 
 A :class:`FormationBatch` is itself a :class:`~shoal.formation.Formation` whose values carry
 a leading batch axis: (..., batch, agent, axis). Its members must switch at the same times,
 because the runs of a batch share one step grid (a breakpoint of one run inserted into
 another's grid would change that run's steps, and so its result beyond 1e-12).
 
-:func:`stage_values` gives the fused RK4 kernel the formation at the start, midpoint and end
-of each step: as a separable form (coefficients and time-basis values) when every member has
-the same basis, else as a table of values.
+The compiled RK4 loop reads formation values as stage tables
+(:mod:`shoal.sim.stage_tables`).
 """
 
 from __future__ import annotations
@@ -61,7 +60,7 @@ class FormationBatch:
 
         A formation shared by several members is evaluated once.
         """
-        unique, index = _unique_members(self.members)
+        unique, index = unique_members(self.members)
         states = [f.evaluate(t, reference) for f in unique]
         axis = 0 if np.ndim(t) == 0 else 1
         return FormationState(
@@ -98,46 +97,7 @@ def separable_form(formation: Formation) -> SeparableFormation | None:
     return formation._cache["separable"]
 
 
-@dataclass(frozen=True)
-class StageValues:
-    """The formation at the start, midpoint and end of each step of a block.
-
-    Either ``tabular`` with ``table`` (step, stage, batch, agent, axis, component), or
-    separable with ``coefficients`` (batch, agent, axis, component, q) and ``basis``
-    (step, stage, batch, q); components are m_x, m_v, m_v'. The unused arrays are empty.
-    """
-
-    tabular: bool
-    table: np.ndarray
-    coefficients: np.ndarray
-    basis: np.ndarray
-
-
-def stage_values(
-    formation: Formation, starts: np.ndarray, mids: np.ndarray, ends: np.ndarray
-) -> StageValues:
-    """Formation values at each step's start, midpoint and end, with the midpoint's switches."""
-    forms = members(formation)
-    separable = [separable_form(f) for f in forms]
-    times = np.stack([starts, mids, ends], axis=1)  # (step, stage)
-    if all(s is not None for s in separable) and all(
-        s.basis_exprs == separable[0].basis_exprs for s in separable
-    ):
-        basis = separable[0].basis(times.ravel()).reshape((*times.shape, 1, -1))
-        coefficients = np.ascontiguousarray(np.stack([s.coefficients for s in separable]))
-        return StageValues(False, _EMPTY_TABLE, coefficients, np.ascontiguousarray(basis))
-    reference = np.repeat(mids, 3)
-    unique, index = _unique_members(forms)
-    tables = []
-    for f in unique:
-        v = f.evaluate(times.ravel(), reference)
-        table = np.stack([v.position, v.velocity, v.acceleration], axis=-1)
-        tables.append(table.reshape((*times.shape, *table.shape[1:])))
-    table = np.ascontiguousarray(np.take(np.stack(tables, axis=2), index, axis=2))
-    return StageValues(True, table, _EMPTY_COEFFICIENTS, _EMPTY_BASIS)
-
-
-def _unique_members(forms: Sequence[Formation]) -> tuple[list[Formation], np.ndarray]:
+def unique_members(forms: Sequence[Formation]) -> tuple[list[Formation], np.ndarray]:
     """The distinct formation objects of a batch and, per member, its index among them."""
     position: dict[int, int] = {}
     unique: list[Formation] = []
@@ -148,11 +108,6 @@ def _unique_members(forms: Sequence[Formation]) -> tuple[list[Formation], np.nda
             unique.append(f)
         index[k] = position[id(f)]
     return unique, index
-
-
-def stage_table_size(formation: Formation) -> int:
-    """Floats per step in a tabular block (3 stage times x members x agents x axes x 3)."""
-    return 9 * len(members(formation)) * formation.n_agents * formation.dimension
 
 
 def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
@@ -167,11 +122,6 @@ def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
             return forms[0]
         return FormationBatch(forms)
     return formations
-
-
-_EMPTY_TABLE = np.zeros((0, 3, 1, 0, 0, 3))
-_EMPTY_COEFFICIENTS = np.zeros((1, 0, 0, 3, 0))
-_EMPTY_BASIS = np.zeros((0, 3, 1, 0))
 
 
 #: Floats of formation values evaluated at once by :func:`weighted_sums` (about 32 MB).

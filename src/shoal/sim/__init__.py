@@ -16,7 +16,7 @@ def __getattr__(name: str) -> Any:
 
         return ClosedLoop
     if name in ("SimulationResult", "run"):
-        from shoal.sim import simulator
+        from shoal.sim import engine
 
-        return getattr(simulator, name)
+        return getattr(engine, name)
     raise AttributeError(f"module 'shoal.sim' has no attribute {name!r}")

@@ -19,7 +19,7 @@ if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
 from shoal.formation import Formation
-from shoal.sim.simulator import SimulationResult
+from shoal.sim.engine import SimulationResult
 from shoal.theory import formation_center
 
 AXIS_NAMES = ("x", "y", "z")

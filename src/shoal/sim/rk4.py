@@ -17,7 +17,7 @@ import numpy as np
 
 from shoal.errors import raise_if_terminated
 from shoal.formation import Formation
-from shoal.formation.batch import members, separable_form, stage_table_size, stage_values
+from shoal.formation.batch import members, separable_form
 from shoal.sim.channel import ChannelFastPath
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
 from shoal.sim.compiled_rk4 import (
@@ -27,6 +27,7 @@ from shoal.sim.compiled_rk4 import (
     VehicleArrays,
     compiled_loop,
 )
+from shoal.sim.stage_tables import stage_table_size, stage_values
 from shoal.sim.trajectory import (
     ClosedLoop,
     StepGrid,

@@ -19,7 +19,7 @@ saturation and a known (or no) current, eta'' = [a, q] exactly: the fleet reprod
 double-integrator fleet. Full planar actuation (a sway force) is the paper's idealisation.
 
 The arithmetic of the inner loop and the plant lives in one compiled kernel,
-:mod:`shoal.vehicles.auv_kernel`; this class holds the numbers and shapes the arrays.
+:mod:`shoal.vehicles.auv_equations`; this class holds the numbers and shapes the arrays.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from numba import njit
 
 from shoal import roles
 from shoal.errors import ShoalError
-from shoal.vehicles.auv_kernel import (
+from shoal.vehicles.auv_equations import (
     COURSE_MIN_SPEED,
     LIMITS_OFFSET,
     auv_rates_rows,
@@ -40,7 +40,7 @@ from shoal.vehicles.auv_kernel import (
     pack_model,
     pack_settings,
 )
-from shoal.vehicles.auv_kernel import ssa as _ssa
+from shoal.vehicles.auv_equations import ssa as _ssa
 from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
 from shoal.vehicles.currents import Current, GaussMarkov
 from shoal.vehicles.hulls import Hull

@@ -1,4 +1,4 @@
-"""The simulator: vehicles driven by the formation protocol, integrated over [0, T].
+"""The engine's entry: vehicles driven by the formation protocol, integrated over [0, T].
 
 Plain values in, plain values out: a topology, a formation, gains, initial states, a vehicle
 model and step settings give a :class:`SimulationResult`. The protocol is computed over the
