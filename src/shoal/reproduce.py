@@ -26,8 +26,9 @@ from shoal.design import Design, design
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
-from shoal.scenario import load_scenario, packaged_text, parse_scenario
+from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
+from shoal.sweep.spec import apply_values
 from shoal.theory import center_modes, stability, theorem2_gain
 
 PAPER_SCENARIOS = (
@@ -66,27 +67,34 @@ def run_paper_scenario(name: str, folder: Path) -> Reproduction:
     return Reproduction(name, cert, ds, metrics, [str(w.message) for w in caught])
 
 
-#: The REMUS 100 variants of the corrected simulations: name suffix and TOML additions.
-_REMUS = '[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'
-_CURRENT = "[environment]\ncurrent = { speed = 0.3, direction = 45.0 }\n"
-REMUS_VARIANTS = (
+#: The REMUS 100 variants of the corrected simulations: name suffix and the values set on
+#: the base scenario (dotted keys, applied as a sweep applies its values).
+_REMUS: dict[str, Any] = {"vehicle.model": "auv3dof", "vehicle.parameters": "remus100"}
+_CURRENT: dict[str, Any] = {"environment.current": {"speed": 0.3, "direction": 45.0}}
+REMUS_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("nominal", _REMUS),
-    ("current-ff", _REMUS + _CURRENT + "current_feedforward = true\n"),
-    ("current", _REMUS + _CURRENT),
-    ("limits", _REMUS + "limits = { surge = 40.0, sway = 40.0, yaw = 10.0 }\n"),
+    ("current-ff", {**_REMUS, **_CURRENT, "environment.current_feedforward": True}),
+    ("current", {**_REMUS, **_CURRENT}),
+    ("limits", {**_REMUS, "vehicle.limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0}}),
 )
 
 
 def run_remus_variant(
-    base: str, suffix: str, addition: str, folder: Path, ideal: xr.Dataset | None = None
+    base: str, suffix: str, values: dict[str, Any], folder: Path, ideal: xr.Dataset | None = None
 ) -> Reproduction:
     """A corrected paper scenario flown by REMUS 100 vehicles (one variant), into ``folder``.
 
-    ``ideal`` is the double-integrator run of ``base`` when already made (it is reused).
+    ``values`` are set on the base scenario with the sweep's
+    :func:`~shoal.sweep.spec.apply_values`; the Dataset's ``scenario`` attribute is the
+    base's text with those values listed above it. ``ideal`` is the double-integrator run
+    of ``base`` when already made (it is reused).
     """
     name = f"{base}-remus100-{suffix}"
-    text = packaged_text(base).replace(f'name = "{base}"', f'name = "{name}"', 1) + "\n" + addition
-    scenario = parse_scenario(text, origin=name)
+    text = packaged_text(base)
+    data = apply_values(read_toml(text, base), {**values, "name": name})
+    applied = "".join(f"# {key} = {value!r}\n" for key, value in values.items())
+    source = f"# {name}: the packaged {base} with these values set\n{applied}\n{text}"
+    scenario = build_scenario(data, source=source)
     cert = design(scenario)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
