@@ -3,7 +3,8 @@
 A channel value has a numpy side, :meth:`Ideal.heard` (for the general integrators), and a
 compiled twin, :meth:`Ideal.fast_path` (for the compiled RK4 loop, which is generated from
 it). The protocol (:func:`shoal.protocol.protocol_agent`) reads the held formation errors
-``hx[b, j]``, ``hv[b, j]`` of each sender j; a channel that delays, samples or drops
+of each edge's sender: per agent (``hx[b, j]``, the same for every receiver of j) or per
+edge (``hx[b, e]``, what this receiver holds). A channel that delays, samples or drops
 packets holds something other than the sender's current errors, and carries its own
 state (buffers, last-received values, random generators) through the loop.
 
@@ -38,19 +39,28 @@ class ChannelFastPath:
         sender, each (batch, agent, axis).
     state : numpy.ndarray
         The channel's state, carried through the loop.
+    per_edge : bool
+        Whether ``heard`` gives one value per edge (batch, edge, axis) rather than one per
+        sender (batch, agent, axis).
     """
 
     kind: str
     heard: Any
     state: np.ndarray
+    per_edge: bool = False
 
 
 @dataclass(frozen=True)
 class Ideal:
     """Instant, lossless, continuous links (the paper's assumption)."""
 
-    def heard(self, ex: np.ndarray, ev: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """What receivers hold of senders; ``None, None`` means the senders' own values."""
+    def heard(
+        self, ex: np.ndarray, ev: np.ndarray, edges: Any
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What each edge's receiver holds of its sender, (..., edge, axis) each.
+
+        ``None, None`` means the senders' own current values (read without a copy).
+        """
         return None, None
 
     def knots(self, duration: float) -> np.ndarray:

@@ -41,7 +41,7 @@ class ClosedLoop:
         position, velocity = self.vehicle.outer_state(state)
         ex = position - m[0]
         ev = velocity - m[1]
-        held_x, held_v = self.channel.heard(ex, ev)
+        held_x, held_v = self.channel.heard(ex, ev, self.edges)
         return formation_control(
             ex,
             ev,

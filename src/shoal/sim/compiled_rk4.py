@@ -41,10 +41,15 @@ class FormationTables(NamedTuple):
 
 
 class ProtocolArrays(NamedTuple):
-    """Receiver-row edges (``indptr``, ``senders``), per-run ``weights``, ``k1``, ``k2``."""
+    """Receiver-row edges and the gains.
+
+    Receiver i's edges are ``indptr[i]:indptr[i + 1]``; edge e reads the held values at
+    ``held_index[e]`` (its sender for a channel that holds one value per sender, e itself
+    for one that holds one per edge); per-run ``weights``, ``k1``, ``k2``.
+    """
 
     indptr: np.ndarray
-    senders: np.ndarray
+    held_index: np.ndarray
     weights: np.ndarray
     k1: np.ndarray
     k2: np.ndarray
@@ -184,7 +189,7 @@ def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output
         Every run has diverged; the block stopped with nothing saved for the last output.
     """
     table, coef, basis, tabular = formation
-    indptr, senders, weights, k1, k2 = protocol
+    indptr, held_index, weights, k1, k2 = protocol
     params, forcing = vehicle
     out, ends, diverged_time = output
     n_batch, n_agents, width = state.shape
@@ -224,7 +229,7 @@ def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output
                 bf = b if forcing.shape[0] > 1 else 0
                 # the protocol reads the neighbours' errors: a separate loop from the one above
                 for i in prange(n_agents):
-                    protocol_agent(b, i, ex, ev, hx, hv, senders, indptr, weights, k1, k2, ma, u)
+                    protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, u)
                     VEHICLE_RATES(b, i, stage_state, u, params[bp], forcing[bf, k, s], aux, slope)
                     for w in range(width):
                         if stage == 0:

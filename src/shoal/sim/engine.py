@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,7 @@ from shoal.graph import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
 from shoal.sim.adaptive import Adaptive
+from shoal.sim.channel import IDEAL
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import integrator_named
 from shoal.sim.rk4 import RK4
@@ -89,6 +91,7 @@ def run(
     integrator: str | RK4 | Adaptive = "rk4",
     vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
     weights: np.ndarray | None = None,
+    channel: Any = IDEAL,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -113,6 +116,9 @@ def run(
         kind per run of a batch (an AUV each with its own hull, loop, limits and current).
     weights : array (batch, edge), optional
         Each run's w_ij, in the order of ``topology.edges``; the topology's own by default.
+    channel : channel value, optional
+        What each receiver holds of each sender (:mod:`shoal.sim.channel`); the ideal
+        channel by default.
 
     Returns
     -------
@@ -170,8 +176,10 @@ def run(
             weights = np.atleast_2d(
                 _per_run_rows("weights", weights, edges.senders.size, runs, low=0.0)
             )
-        loop = ClosedLoop(vehicle, edges, K1, K2, weights)
-        grid: StepGrid = step_grid(duration, dt, output_dt, formation.breakpoints(0.0, duration))
+        loop = ClosedLoop(vehicle, edges, K1, K2, weights, channel)
+        # the channel may add step times of its own (slots, arrivals) to the breakpoints
+        knots = np.union1d(formation.breakpoints(0.0, duration), channel.knots(duration))
+        grid: StepGrid = step_grid(duration, dt, output_dt, knots)
         initial = vehicle.initial_state(initial_position, initial_velocity)
         trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
         position, velocity = vehicle.outer_state(trajectory.states)

@@ -177,7 +177,7 @@ def _rk4_compiled(
     weights = edges.weights[None, :] if loop.weights is None else loop.weights
     protocol = ProtocolArrays(
         edges.indptr,
-        edges.senders,
+        np.arange(edges.senders.size, dtype=np.int64) if channel.per_edge else edges.senders,
         np.ascontiguousarray(weights, dtype=float),
         np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
         np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
