@@ -28,19 +28,11 @@ from shoal.vehicles.base import (
     refuse_current,
     unpack_parts,
 )
+from shoal.vehicles.double_integrator import double_integrator_view
 
 #: The compiled loop spreads the fleet over the cores from this many state floats per run
 #: (as the double integrator's: 32,000 floats of [x, v] are 16,000 agent-axes).
 PARALLEL_MIN_VALUES = 48_000
-
-
-@njit(cache=True, nogil=True, inline="always")
-def lagged_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
-    """Formation errors of agent i: the packed state is [x, v, a]."""
-    n_axes = ex.shape[2]
-    for k in range(n_axes):
-        ex[b, i, k] = y[b, i, k] - mx[bm, i, k]
-        ev[b, i, k] = y[b, i, n_axes + k] - mv[bm, i, k]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -136,7 +128,7 @@ class LaggedDoubleIntegrator:
         return FastPath(
             kind="lagged_double_integrator",
             width=3 * n_axes,
-            view=lagged_view,
+            view=double_integrator_view,  # [x, v] lead the packed state, as there
             rates=lagged_rates,
             parameters=np.ascontiguousarray(self._tau[:, None]),
             forcing=no_forcing,
