@@ -11,7 +11,10 @@ rotating-ring formation, beside four baselines run in the same process:
   CSR Laplacian, no framework around it (the limit of numpy);
 - fused limit: the same RK4 arithmetic as one minimal numba loop over a CSR edge list on
   precomputed formation arrays, no framework, no batch axis, no divergence checks: the
-  practical limit of this machine for this arithmetic.
+  practical limit of one core for this arithmetic;
+- two-core fused limit: the same minimal loop with its agent loops spread over every core
+  (numba prange), the limit of the whole machine; the engine goes parallel only from
+  16,000 agent-axes, so below that it is measured against one core's limit.
 
 Every contender runs once untimed first (compilation, caches). The formation arrays of the
 two fused baselines are evaluated outside their timed region, so their figures are upper
@@ -36,6 +39,7 @@ from scipy.integrate import solve_ivp
 from shoal import graph, theory
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
+from shoal.sim.compiled_rk4 import compile_twice
 
 DT = 0.01
 K1 = np.array([-2.0, -1.2])
@@ -85,14 +89,14 @@ def _formation_blocks(form, steps: int):
         yield values
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _limit_accel(x, v, mx, mv, ma, indptr, senders, weights, k1, k2, ex, ev, out):
     n = x.shape[0]
-    for i in range(n):
+    for i in numba.prange(n):
         for a in range(2):
             ex[i, a] = x[i, a] - mx[i, a]
             ev[i, a] = v[i, a] - mv[i, a]
-    for i in range(n):
+    for i in numba.prange(n):
         for a in range(2):
             cx = 0.0
             cv = 0.0
@@ -103,8 +107,9 @@ def _limit_accel(x, v, mx, mv, ma, indptr, senders, weights, k1, k2, ex, ev, out
             out[i, a] = k1[0] * ex[i, a] + k1[1] * ev[i, a] + k2[0] * cx + k2[1] * cv + ma[i, a]
 
 
-@numba.njit(cache=True)
-def _limit_rk4(x, v, h, fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1, indptr, senders, w, k1, k2):
+def _limit_rk4_source(
+    x, v, h, fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1, indptr, senders, w, k1, k2
+):
     n = x.shape[0]
     ex = np.empty((n, 2))
     ev = np.empty((n, 2))
@@ -116,22 +121,22 @@ def _limit_rk4(x, v, h, fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1, indptr, sen
     d4 = np.empty((n, 2))
     for k in range(fx0.shape[0]):
         _limit_accel(x, v, fx0[k], fv0[k], fa0[k], indptr, senders, w, k1, k2, ex, ev, d1)
-        for i in range(n):
+        for i in numba.prange(n):
             for a in range(2):
                 xs[i, a] = x[i, a] + 0.5 * h * v[i, a]
                 vs[i, a] = v[i, a] + 0.5 * h * d1[i, a]
         _limit_accel(xs, vs, fxm[k], fvm[k], fam[k], indptr, senders, w, k1, k2, ex, ev, d2)
-        for i in range(n):
+        for i in numba.prange(n):
             for a in range(2):
                 xs[i, a] = x[i, a] + 0.5 * h * (v[i, a] + 0.5 * h * d1[i, a])
                 vs[i, a] = v[i, a] + 0.5 * h * d2[i, a]
         _limit_accel(xs, vs, fxm[k], fvm[k], fam[k], indptr, senders, w, k1, k2, ex, ev, d3)
-        for i in range(n):
+        for i in numba.prange(n):
             for a in range(2):
                 xs[i, a] = x[i, a] + h * (v[i, a] + 0.5 * h * d2[i, a])
                 vs[i, a] = v[i, a] + h * d3[i, a]
         _limit_accel(xs, vs, fx1[k], fv1[k], fa1[k], indptr, senders, w, k1, k2, ex, ev, d4)
-        for i in range(n):
+        for i in numba.prange(n):
             for a in range(2):
                 v1 = v[i, a]
                 v2 = v1 + 0.5 * h * d1[i, a]
@@ -141,7 +146,12 @@ def _limit_rk4(x, v, h, fx0, fv0, fa0, fxm, fvm, fam, fx1, fv1, fa1, indptr, sen
                 v[i, a] += h / 6.0 * (d1[i, a] + 2.0 * d2[i, a] + 2.0 * d3[i, a] + d4[i, a])
 
 
-def bench_fused_limit(n: int, steps: int) -> float:
+#: The minimal loop on one core, and spread over every core (the whole machine's limit).
+_limit_rk4, _limit_rk4_parallel = compile_twice(_limit_rk4_source, "bench_limit_rk4")
+
+
+def bench_fused_limit(n: int, steps: int, kernel=None) -> float:
+    kernel = _limit_rk4 if kernel is None else kernel
     topo, form, k2, x0, v0 = case(n)
     receivers, senders, weights = topo.edges
     order = np.argsort(receivers, kind="stable")
@@ -150,13 +160,17 @@ def bench_fused_limit(n: int, steps: int) -> float:
     weights = np.ascontiguousarray(weights[order], dtype=float)
     x, v = x0.copy(), v0.copy()
     warm = next(_formation_blocks(form, 1))
-    _limit_rk4(x.copy(), v.copy(), DT, *warm, indptr, senders, weights, K1, k2)
+    kernel(x.copy(), v.copy(), DT, *warm, indptr, senders, weights, K1, k2)
     elapsed = 0.0
     for values in _formation_blocks(form, steps):
         start = time.perf_counter()
-        _limit_rk4(x, v, DT, *values, indptr, senders, weights, K1, k2)
+        kernel(x, v, DT, *values, indptr, senders, weights, K1, k2)
         elapsed += time.perf_counter() - start
     return n * steps / elapsed
+
+
+def bench_fused_limit_parallel(n: int, steps: int) -> float:
+    return bench_fused_limit(n, steps, _limit_rk4_parallel)
 
 
 def bench_numpy_fused(n: int, steps: int) -> float:
@@ -278,6 +292,7 @@ def main() -> None:
             "steps": steps,
             "engine": best(bench_engine, n, steps, repeats),
             "fused_limit": best(bench_fused_limit, n, steps, repeats),
+            "fused_limit_2core": best(bench_fused_limit_parallel, n, steps, repeats),
             "numpy_fused": bench_numpy_fused(n, steps),
         }
         if n <= 10_000:
@@ -287,15 +302,16 @@ def main() -> None:
         rows.append(row)
     nan = float("nan")
     print(
-        f"{'N':>7} {'engine':>10} {'limit':>10} {'numpy':>10} {'loop':>10} {'solve_ivp':>10}"
-        f" {'eng/loop':>9} {'eng/limit':>9}"
+        f"{'N':>7} {'engine':>10} {'limit':>10} {'limit2':>10} {'numpy':>10} {'loop':>10}"
+        f" {'solve_ivp':>10} {'eng/loop':>9} {'eng/limit':>9} {'eng/limit2':>10}"
     )
     for r in rows:
         loop = r.get("loop", nan)
         print(
-            f"{r['N']:>7} {r['engine']:10.3g} {r['fused_limit']:10.3g} {r['numpy_fused']:10.3g}"
+            f"{r['N']:>7} {r['engine']:10.3g} {r['fused_limit']:10.3g}"
+            f" {r['fused_limit_2core']:10.3g} {r['numpy_fused']:10.3g}"
             f" {loop:10.3g} {r.get('solve_ivp', nan):10.3g} {r['engine'] / loop:8.0f}x"
-            f" {r['engine'] / r['fused_limit']:9.2f}"
+            f" {r['engine'] / r['fused_limit']:9.2f} {r['engine'] / r['fused_limit_2core']:10.2f}"
         )
     print("agent-steps per second (one agent, one RK4 step, both axes), best of", repeats)
     print(json.dumps({"benchmark": "engine", "agent_steps_per_second": rows}))

@@ -16,6 +16,13 @@ from shoal.errors import ScenarioError
 from shoal.graph import Topology
 
 
+@pytest.fixture(autouse=True)
+def _sparse_routes_from_400_agents(monkeypatch):
+    """These tests are about the sparse routes: blocks above 400 agents take them (shoal
+    itself solves blocks up to 2000 agents densely, in at most 3.5 s)."""
+    monkeypatch.setattr(spectrum, "DENSE_BLOCK", 400)
+
+
 def torus(side, weight=1.0):
     """Directed torus: agent (r, c) hears (r, c - 1) and (r - 1, c), wrapping around."""
     i = np.arange(side * side)

@@ -39,8 +39,13 @@ from scipy.sparse import csgraph
 
 from shoal.errors import InternalConsistencyError, ScenarioError
 
-#: Blocks up to this size are solved densely.
-DENSE_BLOCK = 400
+#: Blocks up to this size are solved densely: numpy's eigvals takes 0.9 s at 1200 agents
+#: and 3.5 s at 2000 (one thread), where the sparse routes took 8.9 s and 18 s on random
+#: digraphs (their spectrum crowds the certificate's disk).
+DENSE_BLOCK = 2000
+#: Most eigenvalues the certified shift-invert asks for before it gives way to ARPACK (a
+#: ring or chain certifies with a few dozen; an expander's disk holds its whole bulk).
+CERTIFY_MAX_K = 128
 #: Seconds one block's iterative solvers may take before the answer is given up.
 TIME_BUDGET = 20.0
 #: Share of the budget the certified shift-invert may take before plain ARPACK.
@@ -307,7 +312,7 @@ def _certified_shift_invert(
     """
     d_max = float(diag.max())
     k = 8
-    while time.perf_counter() < deadline and k < block.shape[0] - 2:
+    while time.perf_counter() < deadline and k < min(block.shape[0] - 2, CERTIFY_MAX_K + 1):
         values = _nearest_zero(block, k)
         rest = values[1:]  # the first is the zero eigenvalue
         best = _best(rest)

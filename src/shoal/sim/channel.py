@@ -42,12 +42,16 @@ class ChannelFastPath:
     per_edge : bool
         Whether ``heard`` gives one value per edge (batch, edge, axis) rather than one per
         sender (batch, agent, axis).
+    holds_own : bool
+        Whether every receiver holds the senders' own current errors (``heard`` returns
+        its arguments): the loop then passes them to the protocol directly.
     """
 
     kind: str
     heard: Any
     state: np.ndarray
     per_edge: bool = False
+    holds_own: bool = False
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,7 @@ class Ideal:
 
     def fast_path(self) -> ChannelFastPath:
         """The compiled twin: holds nothing of its own."""
-        return ChannelFastPath("ideal", ideal_heard, np.empty(0))
+        return ChannelFastPath("ideal", ideal_heard, np.empty(0), holds_own=True)
 
     def describe(self) -> str:
         """One line for summaries."""

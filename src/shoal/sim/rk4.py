@@ -185,7 +185,13 @@ def _rk4_compiled(
     diverged_time = np.full(state.shape[0], np.nan)
     parallel = numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
     serial_loop, parallel_loop = compiled_loop(
-        vehicle.kind, vehicle.view, vehicle.rates, vehicle.aux_width, channel.kind, channel.heard
+        vehicle.kind,
+        vehicle.view,
+        vehicle.rates,
+        vehicle.aux_width,
+        channel.kind,
+        channel.heard,
+        channel.holds_own,
     )
     block_loop = parallel_loop if parallel else serial_loop
     separable = all(separable_form(f) is not None for f in members(formation))

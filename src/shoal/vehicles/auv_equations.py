@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from shoal.vehicles.hulls import Hull
 
@@ -241,39 +241,54 @@ def auv_rates_rows(eta, nu, command, current, current_rate, parameters, rows, ou
 
 
 @njit(cache=True, nogil=True, inline="always")
-def auv_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
-    """The outer loop's view of vehicle i (packed state [x, y, psi, u, v, r]).
+def auv_view(y, p, mx, mv, ex, ev, aux):
+    """The outer loop's view of every vehicle (packed state [x, y, psi, u, v, r]).
 
     Earth position, and velocity J(psi) [u, v], minus the formation's; cos psi and sin psi
     go to ``aux`` for :func:`auv_stage_rates`.
     """
-    cp, sp = math.cos(y[b, i, 2]), math.sin(y[b, i, 2])
-    aux[b, i, 0], aux[b, i, 1] = cp, sp
-    ex[b, i, 0] = y[b, i, 0] - mx[bm, i, 0]
-    ex[b, i, 1] = y[b, i, 1] - mx[bm, i, 1]
-    ev[b, i, 0] = (cp * y[b, i, 3] - sp * y[b, i, 4]) - mv[bm, i, 0]
-    ev[b, i, 1] = (sp * y[b, i, 3] + cp * y[b, i, 4]) - mv[bm, i, 1]
+    for b in range(y.shape[0]):
+        bm = b if mx.shape[0] > 1 else 0
+        for i in prange(y.shape[1]):
+            cp, sp = math.cos(y[b, i, 2]), math.sin(y[b, i, 2])
+            aux[b, i, 0], aux[b, i, 1] = cp, sp
+            ex[b, i, 0] = y[b, i, 0] - mx[bm, i, 0]
+            ex[b, i, 1] = y[b, i, 1] - mx[bm, i, 1]
+            ev[b, i, 0] = (cp * y[b, i, 3] - sp * y[b, i, 4]) - mv[bm, i, 0]
+            ev[b, i, 1] = (sp * y[b, i, 3] + cp * y[b, i, 4]) - mv[bm, i, 1]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def auv_stage_rates(b, i, y, u, p, f, aux, dy):
-    """d/dt (eta, nu) of vehicle i by :func:`auv_rates`; ``f`` = current [vx, vy, ax, ay]."""
-    r = auv_rates(
-        aux[b, i, 0],
-        aux[b, i, 1],
-        y[b, i, 2],
-        y[b, i, 3],
-        y[b, i, 4],
-        y[b, i, 5],
-        u[b, i, 0],
-        u[b, i, 1],
-        f[0],
-        f[1],
-        f[2],
-        f[3],
-        p[0:MODEL_SIZE],
-        p[MODEL_SIZE : 2 * MODEL_SIZE],
-        p[2 * MODEL_SIZE : PARAMETERS_SIZE],
-    )
-    for a in range(6):
-        dy[b, i, a] = r[a]
+def auv_stage_rates(y, u, p, f, k, s, aux, dy):
+    """d/dt (eta, nu) of every vehicle by :func:`auv_rates` at stage s of step k.
+
+    ``p`` holds each run's packed plant, controller and settings (or one row for all);
+    ``f[run, k, s]`` the current [vx, vy, ax, ay].
+    """
+    for b in range(y.shape[0]):
+        bp = b if p.shape[0] > 1 else 0
+        bf = b if f.shape[0] > 1 else 0
+        plant = p[bp, 0:MODEL_SIZE]
+        controller = p[bp, MODEL_SIZE : 2 * MODEL_SIZE]
+        settings = p[bp, 2 * MODEL_SIZE : PARAMETERS_SIZE]
+        vcx, vcy, acx, acy = f[bf, k, s, 0], f[bf, k, s, 1], f[bf, k, s, 2], f[bf, k, s, 3]
+        for i in prange(y.shape[1]):
+            r = auv_rates(
+                aux[b, i, 0],
+                aux[b, i, 1],
+                y[b, i, 2],
+                y[b, i, 3],
+                y[b, i, 4],
+                y[b, i, 5],
+                u[b, i, 0],
+                u[b, i, 1],
+                vcx,
+                vcy,
+                acx,
+                acy,
+                plant,
+                controller,
+                settings,
+            )
+            for a in range(6):
+                dy[b, i, a] = r[a]

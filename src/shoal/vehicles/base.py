@@ -49,10 +49,13 @@ class VehicleModel(Protocol):
 class FastPath:
     """A vehicle model's compiled twin: what the compiled RK4 loop is generated from.
 
-    The loop holds each run's fleet state as one array (run, agent, ``width``) and calls, for
-    every agent at every RK4 stage, ``view`` (what the outer loop sees: the formation errors)
-    and, after the protocol, ``rates`` (the state's derivative). Both are numba functions
-    compiled with ``inline="always"`` and write into the arrays they are given.
+    The loop holds each run's fleet state as one array (run, agent, ``width``) and calls, at
+    every RK4 stage, ``view`` (what the outer loop sees: the formation errors) and, after
+    the protocol, ``rates`` (the state's derivative), each once over every run and agent
+    (a call per agent would cost a reference-count update per array argument: measured 3.8x
+    slower). Both are numba functions compiled with ``inline="always"``, loop over agents
+    with ``prange`` (spread over the cores in the parallel loop) and write into the arrays
+    they are given.
 
     Attributes
     ----------
@@ -61,13 +64,14 @@ class FastPath:
     width : int
         State floats per agent.
     view : numba function
-        ``view(b, i, y, p, mx, mv, bm, ex, ev, aux)``: from agent i's stage state ``y[b, i]``
-        and parameters ``p``, write ``ex[b, i] = position - mx[bm, i]`` and ``ev[b, i] =
-        velocity - mv[bm, i]`` (earth frame), and anything ``rates`` reuses into
-        ``aux[b, i]``.
+        ``view(y, p, mx, mv, ex, ev, aux)``: from the stage state ``y`` (run, agent, width)
+        and parameters ``p`` (1 or runs, P), write ``ex = position - mx`` and ``ev =
+        velocity - mv`` (earth frame; mx, mv have 1 or runs rows), and anything ``rates``
+        reuses into ``aux``.
     rates : numba function
-        ``rates(b, i, y, u, p, f, aux, dy)``: write d/dt ``y[b, i]`` into ``dy[b, i]`` given
-        the commanded acceleration ``u[b, i]`` and this stage's forcing ``f`` (F,).
+        ``rates(y, u, p, f, k, s, aux, dy)``: write d/dt ``y`` into ``dy`` given the
+        commanded acceleration ``u`` and the forcing ``f[run, k, s]`` (1 or runs rows) of
+        stage time s of step k.
     parameters : numpy.ndarray
         (1 or runs, P): one row shared by every run, or one per run.
     forcing : callable

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from pydantic import BaseModel
 
 from shoal.options import STRICT, validated
@@ -29,21 +29,26 @@ PARALLEL_MIN_VALUES = 32_000
 
 
 @njit(cache=True, nogil=True, inline="always")
-def double_integrator_view(b, i, y, p, mx, mv, bm, ex, ev, aux):
-    """Formation errors of agent i: the packed state is [x, v]."""
+def double_integrator_view(y, p, mx, mv, ex, ev, aux):
+    """Formation errors of every run and agent: the packed state is [x, v]."""
     n_axes = ex.shape[2]
-    for a in range(n_axes):
-        ex[b, i, a] = y[b, i, a] - mx[bm, i, a]
-        ev[b, i, a] = y[b, i, n_axes + a] - mv[bm, i, a]
+    for b in range(y.shape[0]):
+        bm = b if mx.shape[0] > 1 else 0
+        for i in prange(y.shape[1]):
+            for a in range(n_axes):
+                ex[b, i, a] = y[b, i, a] - mx[bm, i, a]
+                ev[b, i, a] = y[b, i, n_axes + a] - mv[bm, i, a]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def double_integrator_rates(b, i, y, u, p, f, aux, dy):
-    """d/dt [x, v] = [v, u]."""
+def double_integrator_rates(y, u, p, f, k, s, aux, dy):
+    """d/dt [x, v] = [v, u] for every run and agent."""
     n_axes = u.shape[2]
-    for a in range(n_axes):
-        dy[b, i, a] = y[b, i, n_axes + a]
-        dy[b, i, n_axes + a] = u[b, i, a]
+    for b in range(y.shape[0]):
+        for i in prange(y.shape[1]):
+            for a in range(n_axes):
+                dy[b, i, a] = y[b, i, n_axes + a]
+                dy[b, i, n_axes + a] = u[b, i, a]
 
 
 class DoubleIntegratorOptions(BaseModel):

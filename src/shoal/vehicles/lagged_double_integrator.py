@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from pydantic import BaseModel, Field
 
 from shoal.errors import ArgumentError
@@ -36,13 +36,16 @@ PARALLEL_MIN_VALUES = 48_000
 
 
 @njit(cache=True, nogil=True, inline="always")
-def lagged_rates(b, i, y, u, p, f, aux, dy):
-    """d/dt [x, v, a] = [v, a, (u - a) / tau], tau = p[0]."""
+def lagged_rates(y, u, p, f, k, s, aux, dy):
+    """d/dt [x, v, a] = [v, a, (u - a) / tau] for every run and agent, tau = p[run, 0]."""
     n_axes = u.shape[2]
-    for k in range(n_axes):
-        dy[b, i, k] = y[b, i, n_axes + k]
-        dy[b, i, n_axes + k] = y[b, i, 2 * n_axes + k]
-        dy[b, i, 2 * n_axes + k] = (u[b, i, k] - y[b, i, 2 * n_axes + k]) / p[0]
+    for b in range(y.shape[0]):
+        tau = p[b if p.shape[0] > 1 else 0, 0]
+        for i in prange(y.shape[1]):
+            for a in range(n_axes):
+                dy[b, i, a] = y[b, i, n_axes + a]
+                dy[b, i, n_axes + a] = y[b, i, 2 * n_axes + a]
+                dy[b, i, 2 * n_axes + a] = (u[b, i, a] - y[b, i, 2 * n_axes + a]) / tau
 
 
 class LaggedOptions(BaseModel):
