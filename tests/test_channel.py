@@ -72,3 +72,21 @@ def test_a_channel_adds_its_own_times_to_the_step_grid():
     split = run(*args, 0.01, 0.05, channel=_Scaled(1.0, knots=[0.5034]))
     gap = np.abs(plain.position - split.position).max()
     assert 1e-14 < gap < 1e-6, gap
+
+
+def test_a_scenario_names_its_channel_and_bad_tables_name_their_key():
+    import pytest
+
+    import shoal
+    from shoal.scenario import packaged_text, parse_scenario
+
+    text = packaged_text("paper-sim2")
+    assert parse_scenario(text).channel is IDEAL  # the default
+    sc = parse_scenario(text + '\n[channel]\nkind = "ideal"\n')
+    assert sc.channel is IDEAL
+    with pytest.raises(shoal.ScenarioError, match=r"channel\.kind: unknown kind 'acoustic'"):
+        parse_scenario(text + '\n[channel]\nkind = "acoustic"\n')
+    with pytest.raises(shoal.ScenarioError, match=r"channel\.delay: unknown key"):
+        parse_scenario(text + '\n[channel]\nkind = "ideal"\ndelay = 1.0\n')
+    ds = shoal.simulate(sc)
+    assert ds.attrs["channel"] == "ideal (instant, lossless, continuous)"

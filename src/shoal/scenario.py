@@ -27,6 +27,7 @@ from shoal.options import validated
 from shoal.scenario_build import (
     Gains,
     SimulationSettings,
+    build_channel,
     build_formation,
     build_gains,
     build_initial,
@@ -35,6 +36,7 @@ from shoal.scenario_build import (
     build_vehicle,
 )
 from shoal.scenario_schema import ScenarioSpec
+from shoal.sim.channel import IDEAL
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.hulls import Hull
@@ -68,6 +70,10 @@ class Scenario:
     initial_position, initial_velocity : numpy.ndarray
         theta(0), shaped (agent, axis).
     simulation : SimulationSettings
+    vehicle : VehicleModel
+        The vehicle model (the double integrator by default).
+    channel : channel value
+        The links between the vehicles (ideal by default).
     source : str
         The TOML text it came from ("" when built in Python).
     """
@@ -83,6 +89,7 @@ class Scenario:
     description: str = ""
     source: str = field(default="", repr=False)
     vehicle: VehicleModel = IDEAL_VEHICLE
+    channel: Any = IDEAL
 
     @property
     def hull(self) -> Hull | None:
@@ -222,6 +229,7 @@ def build_scenario(
          n, dim, simulation.duration),
         lambda: build_vehicle(spec.vehicle, context),
     )  # fmt: skip
+    channel = build_channel(spec.channel, context)
     formation = built(
         ("formation", spec.formation.model_dump_json(), n, dim),
         lambda: build_formation(spec.formation, n, dim),
@@ -240,4 +248,5 @@ def build_scenario(
         description=spec.description,
         source=source,
         vehicle=vehicle,
+        channel=channel,
     )

@@ -27,6 +27,7 @@ from shoal.scenario_schema import (
     SimulationSpec,
     TopologySpec,
 )
+from shoal.sim.channel import Ideal, IdealOptions
 from shoal.theory import k1_from_modes
 from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
@@ -100,6 +101,29 @@ def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
         __base__=vehicle_kind(table).options,
         model=(Literal[names], DEFAULT_VEHICLE),  # type: ignore[valid-type]
     )
+
+
+@dataclass(frozen=True)
+class ChannelKind:
+    """A registry entry: the channel kind's options schema and its builder."""
+
+    options: type[BaseModel]
+    build: Callable[[dict[str, Any], BuildContext], Any]
+
+
+#: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
+CHANNELS: dict[str, ChannelKind] = {
+    "ideal": ChannelKind(IdealOptions, Ideal.from_scenario),
+}
+
+
+def build_channel(table: dict[str, Any], context: BuildContext) -> Any:
+    """The ``[channel]`` table's channel, built by its kind (ideal links by default)."""
+    kind = table.get("kind", "ideal")
+    if not isinstance(kind, str) or kind not in CHANNELS:
+        raise ScenarioError("channel.kind", f"unknown kind {kind!r} (known: {', '.join(CHANNELS)})")
+    options = {k: v for k, v in table.items() if k != "kind"}
+    return CHANNELS[kind].build(options, context)
 
 
 def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:

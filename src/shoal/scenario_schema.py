@@ -93,4 +93,5 @@ class ScenarioSpec(BaseModel):
     initial: InitialSpec
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
     vehicle: dict[str, Any] = Field(default_factory=dict)
+    channel: dict[str, Any] = Field(default_factory=dict)
     environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)

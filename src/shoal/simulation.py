@@ -128,6 +128,7 @@ def simulate(
                 "shoal_version": __version__,
                 "K2_source": cert.K2_source,
                 "vehicle": describe(scenario.vehicle),
+                "channel": describe(scenario.channel),
             },
         )
         if not is_ideal(scenario.vehicle):
@@ -162,4 +163,5 @@ def _run(
         settings.output_dt,
         integrator or settings.integrator,
         vehicle=vehicle,
+        channel=scenario.channel,
     )

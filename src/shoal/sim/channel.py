@@ -18,6 +18,9 @@ from typing import Any
 
 import numpy as np
 from numba import njit
+from pydantic import BaseModel
+
+from shoal.options import STRICT, validated
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -54,9 +57,24 @@ class ChannelFastPath:
     holds_own: bool = False
 
 
+class IdealOptions(BaseModel):
+    """``[channel]`` with ``kind = "ideal"``: no options."""
+
+    model_config = STRICT
+
+
 @dataclass(frozen=True)
 class Ideal:
     """Instant, lossless, continuous links (the paper's assumption)."""
+
+    #: The registry name.
+    kind = "ideal"
+
+    @classmethod
+    def from_scenario(cls, options: dict, context: Any) -> Ideal:
+        """Build from a ``[channel]`` table (without its ``kind`` key)."""
+        validated(IdealOptions, options, "channel")
+        return IDEAL
 
     def heard(
         self, ex: np.ndarray, ev: np.ndarray, edges: Any

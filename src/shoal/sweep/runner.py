@@ -143,6 +143,7 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
             receivers.tobytes(),
             senders.tobytes(),
             _vehicle_kind(sc.vehicle),
+            _channel_key(sc.channel),
             settings,
             np.round(switching, 9).tobytes(),
         )
@@ -158,6 +159,15 @@ def _vehicle_kind(vehicle: Any) -> Any:
     """
     batch_key = getattr(vehicle, "batch_key", None)
     return batch_key() if batch_key is not None else id(vehicle)
+
+
+def _channel_key(channel: Any) -> Any:
+    """Runs of one batch share their channel: equal values (frozen dataclasses) batch."""
+    try:
+        hash(channel)
+    except TypeError:
+        return id(channel)
+    return channel
 
 
 def _simulate_group(
@@ -184,6 +194,7 @@ def _simulate_group(
             settings.integrator,
             vehicle=[sc.vehicle for _, sc, _ in group],
             weights=weights,
+            channel=first.channel,
         )
         if result.partial and result.diverged_time is None and len(group) > 1:
             # the adaptive path stops the whole batch at the first divergence: run each alone
