@@ -12,7 +12,7 @@ their functions and keeps one on-disk cache per combination.
 Every stage calls the protocol's own per-agent function,
 :func:`shoal.protocol.protocol_agent`, so the compiled path and the general numpy path share
 the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
-:func:`shoal.sim.integrators.rk4`, and tests hold the two together.
+:func:`shoal.sim.rk4.rk4`, and tests hold the two together.
 
 All fleet arrays are shaped (batch, agent, ...). Anything that may differ between the runs
 of a batch (gains, weights, formation, vehicle parameters, forcing) has a leading axis of
