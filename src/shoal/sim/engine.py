@@ -2,7 +2,7 @@
 
 Plain values in, plain values out: a topology, a formation, gains, initial states, a vehicle
 model and step settings give a :class:`SimulationResult`. The protocol is computed over the
-edge list from what each receiver holds of its senders (an ideal channel here), vectorised
+edge list from what each receiver holds of its senders (the channel decides), vectorised
 over agents with the sparse incidence; no per-agent Python loop runs per step.
 
 Batches: runs that share the topology's edges, the agent count and the axes are simulated
