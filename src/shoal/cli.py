@@ -35,7 +35,7 @@ from shoal.errors import (
     stop_requested,
 )
 from shoal.scenario import load_scenario
-from shoal.sim.integrators import INTEGRATORS, integrator_named
+from shoal.sim.integrators import INTEGRATORS, check_integrator_name
 from shoal.text import for_terminal
 
 T = TypeVar("T")
@@ -118,7 +118,7 @@ def simulate_command(
     try:
         kinds = io.parse_formats(formats)
         if integrator is not None:
-            integrator_named(integrator, 1.0, "--integrator")  # a known name
+            check_integrator_name(integrator, "--integrator")
         sc = load_scenario(scenario)
         check_output_size(sc)
         folder = io.check_output_folder(output, force)

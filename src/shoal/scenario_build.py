@@ -66,31 +66,56 @@ class SimulationSettings:
 
 
 @dataclass(frozen=True)
-class VehicleKind:
-    """A registry entry: the kind's options schema and its builder."""
+class Kind:
+    """A registry entry: a kind's options schema and its builder."""
 
     options: type[BaseModel]
-    build: Callable[[dict[str, Any], BuildContext], VehicleModel]
+    build: Callable[[dict[str, Any], BuildContext], Any]
 
 
 #: Vehicle kinds by their ``vehicle.model`` name: a new kind is one file and one line here.
-VEHICLES: dict[str, VehicleKind] = {
-    "double-integrator": VehicleKind(DoubleIntegratorOptions, DoubleIntegrator.from_scenario),
-    "auv3dof": VehicleKind(AUVOptions, auv_from_scenario),
-    "lagged-double-integrator": VehicleKind(LaggedOptions, LaggedDoubleIntegrator.from_scenario),
+VEHICLES: dict[str, Kind] = {
+    "double-integrator": Kind(DoubleIntegratorOptions, DoubleIntegrator.from_scenario),
+    "auv3dof": Kind(AUVOptions, auv_from_scenario),
+    "lagged-double-integrator": Kind(LaggedOptions, LaggedDoubleIntegrator.from_scenario),
 }
 #: The kind of a ``[vehicle]`` table without a ``model`` key.
 DEFAULT_VEHICLE = "double-integrator"
 
+#: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
+CHANNELS: dict[str, Kind] = {
+    "ideal": Kind(IdealOptions, Ideal.from_scenario),
+}
 
-def vehicle_kind(table: dict[str, Any]) -> VehicleKind:
-    """The registry entry a ``[vehicle]`` table names (the double integrator by default)."""
-    model = table.get("model", DEFAULT_VEHICLE)
-    if not isinstance(model, str) or model not in VEHICLES:
+
+def _registered(
+    registry: dict[str, Kind], table: dict[str, Any], section: str, key: str, default: str
+) -> Kind:
+    """The entry that ``table[key]`` names (``default`` when absent), else a ScenarioError."""
+    name = table.get(key, default)
+    if not isinstance(name, str) or name not in registry:
         raise ScenarioError(
-            "vehicle.model", f"unknown model {model!r} (known: {', '.join(VEHICLES)})"
+            f"{section}.{key}", f"unknown {key} {name!r} (known: {', '.join(registry)})"
         )
-    return VEHICLES[model]
+    return registry[name]
+
+
+def _build(
+    registry: dict[str, Kind],
+    table: dict[str, Any],
+    section: str,
+    key: str,
+    default: str,
+    context: BuildContext,
+) -> Any:
+    """Build a section's value by the kind its ``key`` names, from the rest of its table."""
+    kind = _registered(registry, table, section, key, default)
+    return kind.build({k: v for k, v in table.items() if k != key}, context)
+
+
+def vehicle_kind(table: dict[str, Any]) -> Kind:
+    """The registry entry a ``[vehicle]`` table names (the double integrator by default)."""
+    return _registered(VEHICLES, table, "vehicle", "model", DEFAULT_VEHICLE)
 
 
 def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
@@ -103,33 +128,14 @@ def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
     )
 
 
-@dataclass(frozen=True)
-class ChannelKind:
-    """A registry entry: the channel kind's options schema and its builder."""
-
-    options: type[BaseModel]
-    build: Callable[[dict[str, Any], BuildContext], Any]
-
-
-#: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
-CHANNELS: dict[str, ChannelKind] = {
-    "ideal": ChannelKind(IdealOptions, Ideal.from_scenario),
-}
+def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:
+    """The ``[vehicle]`` table's model, built by its kind (the double integrator by default)."""
+    return _build(VEHICLES, table, "vehicle", "model", DEFAULT_VEHICLE, context)
 
 
 def build_channel(table: dict[str, Any], context: BuildContext) -> Any:
     """The ``[channel]`` table's channel, built by its kind (ideal links by default)."""
-    kind = table.get("kind", "ideal")
-    if not isinstance(kind, str) or kind not in CHANNELS:
-        raise ScenarioError("channel.kind", f"unknown kind {kind!r} (known: {', '.join(CHANNELS)})")
-    options = {k: v for k, v in table.items() if k != "kind"}
-    return CHANNELS[kind].build(options, context)
-
-
-def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:
-    """The ``[vehicle]`` table's model, built by its kind (the double integrator by default)."""
-    options = {k: v for k, v in table.items() if k != "model"}
-    return vehicle_kind(table).build(options, context)
+    return _build(CHANNELS, table, "channel", "kind", "ideal", context)
 
 
 def build_topology(spec: TopologySpec) -> Topology:

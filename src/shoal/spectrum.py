@@ -102,11 +102,10 @@ def smallest_real_eigenvalue(
         return cycle
     deadline = time.perf_counter() + budget
     fill = _fill_estimate(block)
-    if abs(block - block.T).max() == 0 or _is_normal(block):
+    symmetric = abs(block - block.T).max() == 0
+    if symmetric or _is_normal(block):
         try:
-            if abs(block - block.T).max() == 0:
-                return _symmetric(block, deflate, fill)
-            return _normal(block, deflate, fill)
+            return _symmetric(block, deflate, fill) if symmetric else _normal(block, deflate, fill)
         except _OutOfTimeError:
             raise _no_answer(m, budget) from None
     if not deflate and fill <= MAX_FILL:

@@ -20,6 +20,12 @@ INTEGRATORS: dict[str, Any] = {
 }
 
 
+def check_integrator_name(name: str, where: str = "integrator") -> None:
+    """Refuse a name the registry does not know, located at ``where``."""
+    if not isinstance(name, str) or name not in INTEGRATORS:
+        raise ScenarioError(where, f"unknown integrator {name!r} (known: {', '.join(INTEGRATORS)})")
+
+
 def integrator_named(name: str, dt: float, where: str = "integrator") -> RK4 | Adaptive:
     """The integrator called ``name`` for step ``dt``.
 
@@ -28,6 +34,5 @@ def integrator_named(name: str, dt: float, where: str = "integrator") -> RK4 | A
     ScenarioError
         For an unknown name, located at ``where``.
     """
-    if not isinstance(name, str) or name not in INTEGRATORS:
-        raise ScenarioError(where, f"unknown integrator {name!r} (known: {', '.join(INTEGRATORS)})")
+    check_integrator_name(name, where)
     return INTEGRATORS[name](dt)

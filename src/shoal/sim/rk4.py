@@ -96,7 +96,7 @@ def rk4(
     (:mod:`shoal.sim.compiled_rk4`), the same arithmetic in the same order; any other model
     steps here in numpy.
     """
-    fast = fast_paths(closed_loop, initial)
+    fast = fast_paths(closed_loop, formation.dimension)
     if fast is not None:
         return _rk4_compiled(closed_loop, formation, initial, grid, *fast)
     knots = grid.knots
@@ -136,7 +136,7 @@ def rk4(
     return Trajectory(grid.output_times, stack(saved), diverged_time=diverged_time)
 
 
-def fast_paths(loop: ClosedLoop, initial: State) -> tuple[FastPath, ChannelFastPath] | None:
+def fast_paths(loop: ClosedLoop, n_axes: int) -> tuple[FastPath, ChannelFastPath] | None:
     """The vehicle's and the channel's compiled twins, or None when either has none."""
     if not isinstance(loop, FleetLoop):  # a plain callable closed loop
         return None
@@ -144,7 +144,6 @@ def fast_paths(loop: ClosedLoop, initial: State) -> tuple[FastPath, ChannelFastP
     channel_fast = getattr(loop.channel, "fast_path", None)
     if vehicle_fast is None or channel_fast is None:
         return None
-    n_axes = loop.vehicle.outer_state(initial)[0].shape[-1]
     vehicle, channel = vehicle_fast(n_axes), channel_fast()
     if vehicle is None or channel is None:
         return None

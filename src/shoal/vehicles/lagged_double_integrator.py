@@ -106,7 +106,7 @@ class LaggedDoubleIntegrator:
         taus = ", ".join(f"{t:g}" for t in self._tau)
         return f"double integrator with actuator lag tau = {taus} s"
 
-    def _tau_against(self, like: np.ndarray) -> np.ndarray:
+    def _tau_against_runs(self) -> np.ndarray:
         """The time constants shaped to broadcast against (..., runs, agent, axis)."""
         return self._tau[0] if self.runs == 1 else self._tau[:, None, None]
 
@@ -124,7 +124,7 @@ class LaggedDoubleIntegrator:
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """(v, a, (u - a) / tau)."""
         _, v, a = state
-        return (v, a, (command - a) / self._tau_against(a))
+        return (v, a, (command - a) / self._tau_against_runs())
 
     def fast_path(self, n_axes: int) -> FastPath:
         """The compiled twin: packed state [x, v, a], parameters [tau] per run."""
