@@ -2,7 +2,9 @@
 
 Random digraphs (four seeds), then the families users build at the same size: a directed
 ring, a path, a star, an undirected lattice, a directed torus, a small-world and a
-scale-free graph (both undirected, from networkx). Prints tables and JSON. The baselines,
+scale-free graph (both undirected, from networkx), and random digraphs at 10^5 and 2x10^4
+(on those only a certified lower bound on Re(lambda_2) is proven; ARPACK's estimate of
+lambda_2 itself is timed too). Prints tables and JSON. The baselines,
 measured in the same run, are the straightforward routes: a dense eigendecomposition of L
 at the largest size it can afford (N = 3000), plain ARPACK on the deflated Laplacian
 without the strongly-connected-block split, and plain ARPACK on the ring (given a 20 s
@@ -39,7 +41,7 @@ def main() -> None:
     for seed in range(seeds):
         topo, t_build = timed(lambda s=seed: graph.random(n, 3.0, (1.0, 1.0), seed=s))
         tree, t_tree = timed(topo.spanning_tree)
-        lam2, t_l2 = timed(topo.lambda2)
+        part, t_l2 = timed(topo.lambda2_real_part)
         u, t_u = timed(topo.left_null_vector)
         residual = float(np.abs(u @ topo.laplacian()).max())
         rows.append(
@@ -49,7 +51,8 @@ def main() -> None:
                 "root_component": len(tree.roots),
                 "build_s": t_build,
                 "spanning_tree_s": t_tree,
-                "re_lambda2": lam2.real,
+                "re_lambda2": part.lower_bound,
+                "proven": "eigenvalue" if part.eigenvalue is not None else "lower bound",
                 "re_lambda2_s": t_l2,
                 "u1_s": t_u,
                 "u1_residual": residual,
@@ -67,20 +70,25 @@ def main() -> None:
         (n, n), matvec=lambda x: lap @ x.ravel() + shift / n * x.sum() * ones, dtype=float
     )
     _, t_plain = timed(lambda: spla.eigs(op, k=2, which="SR", return_eigenvectors=False, tol=1e-10))
-    _, t_blocks = timed(lambda: Topology(big.weights).lambda2())
+    _, t_blocks = timed(lambda: Topology(big.weights).lambda2_real_part())
+    estimate, t_estimate = timed(lambda: Topology(big.weights).lambda2())
     print(
         f"{'N':>7} {'seed':>4} {'root':>6} {'tree s':>7} {'lam2 s':>7} {'u1 s':>6} {'total s':>8}  Re(lambda_2)"
     )
     for r in rows:
         print(
             f"{r['N']:>7} {r['seed']:>4} {r['root_component']:>6} {r['spanning_tree_s']:7.3f} "
-            f"{r['re_lambda2_s']:7.3f} {r['u1_s']:6.3f} {r['total_s']:8.3f}  {r['re_lambda2']:.6g}"
+            f"{r['re_lambda2_s']:7.3f} {r['u1_s']:6.3f} {r['total_s']:8.3f}  {r['re_lambda2']:.6g} ({r['proven']})"
         )
     print(
         f"baseline dense eigvals N=3000: {t_dense:.2f} s (O(N^3): about {t_dense * (n / 3000) ** 3 / 3600:.0f} h at N={n})"
     )
     print(
         f"baseline plain ARPACK k=2, seed 0: {t_plain:.2f} s; block split: {t_blocks:.2f} s; ratio {t_plain / t_blocks:.1f}x"
+    )
+    print(
+        f"ARPACK's uncertified estimate of lambda_2, seed 0: {estimate.real:.6g}{estimate.imag:+.3g}j "
+        f"in {t_estimate:.2f} s (blocks and bound included)"
     )
     families, t_ring_plain = family_rows(n)
     print(f"{'family':>20} {'N':>7} {'lam2 s':>7} {'u1 s':>6}  lambda_2")
@@ -127,14 +135,21 @@ def family_rows(n: int) -> tuple[list[dict], str]:
             nx.watts_strogatz_graph(n, 4, 0.1, seed=1)
         ),
         "scale-free (BA 2)": lambda: Topology.from_networkx(nx.barabasi_albert_graph(n, 2, seed=1)),
+        "random (mean 3), seed 3": lambda: graph.random(n, 3.0, seed=3),
+        "random (mean 3), 2e4": lambda: graph.random(20_000, 3.0, seed=1),
     }
     out = []
     for name, build in builders.items():
         topo = build()
         start = time.perf_counter()
         try:
-            lam2 = topo.lambda2()
-            shown = f"{lam2.real:.6g}{lam2.imag:+.3g}j"
+            part = topo.lambda2_real_part()
+            lam2 = part.eigenvalue
+            shown = (
+                f">= {part.lower_bound:.6g} (certified bound)"
+                if lam2 is None
+                else f"{lam2.real:.6g}{lam2.imag:+.3g}j"
+            )
         except ScenarioError as exc:
             shown = f"refused: {str(exc)[:60]}..."
         t_l2 = time.perf_counter() - start

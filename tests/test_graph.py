@@ -87,7 +87,7 @@ def test_left_null_vector_large_component_power_iteration_path():
 def test_sparse_lambda2_matches_dense(seed):
     topo = graph.random(1200, 3.0, (1.0, 1.0), seed=seed)
     dense = topo.lambda2()
-    sparse = Topology(topo.weights)._sparse_lambda2()
+    sparse = Topology(topo.weights)._sparse_lambda2_part().eigenvalue
     assert sparse.real == pytest.approx(dense.real, rel=1e-7)
     assert abs(sparse.imag) == pytest.approx(abs(dense.imag), abs=1e-7)
 

@@ -1,6 +1,7 @@
 """Re(lambda_2) on the graph families users build (issue 10): every sparse route against a
 dense eigendecomposition, the certificate's need, and an answer that always ends."""
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from shoal import graph, spectrum
+from shoal import graph, spectral_bounds, spectrum
 from shoal.errors import ScenarioError
 from shoal.graph import Topology
 
@@ -56,6 +57,13 @@ def dense_lambda2(topology):
     return complex(best.real, abs(best.imag))
 
 
+def sparse_lambda2(topology):
+    """The sparse routes' eigenvalue (they must prove one: not None)."""
+    value = topology._sparse_lambda2_part().eigenvalue
+    assert value is not None
+    return value
+
+
 #: Families whose large members have LUs that fill in (hubs, random shortcuts): the
 #: routes without one (LOBPCG, ARPACK) are theirs. Rings and tori always have a cheap LU.
 WITHOUT_LU = ("undirected lattice", "small-world", "scale-free", "random")
@@ -71,7 +79,11 @@ def test_every_family_matches_the_dense_spectrum(family, lu, monkeypatch):
         monkeypatch.setattr(spectrum, "MAX_FILL", 0)
     topology = FAMILIES[family]()
     want = dense_lambda2(topology)
-    got = topology._sparse_lambda2()
+    part = topology._sparse_lambda2_part()
+    if family == "random" and part.eigenvalue is None:  # an expander: the bound, below it
+        assert 0.2 * want.real < part.lower_bound <= want.real, (part, want)
+        return
+    got = part.eigenvalue
     # ARPACK and LOBPCG stop at a relative residual near 1e-8; the LU routes agree to 1e-10
     assert abs(got.real - want.real) <= 1e-6 * max(want.real, 1e-3), (got, want)
     assert abs(got.imag - want.imag) <= 1e-6 * max(abs(want), 1e-3), (got, want)
@@ -85,7 +97,7 @@ def test_the_directed_torus_needs_the_certificate(monkeypatch):
     topology = torus(31)
     nearest = spectrum._nearest_zero(topology.laplacian(), 3)[1]
     assert nearest.real == pytest.approx(2 - 2 * math.cos(2 * math.pi / 31), rel=1e-9)
-    got = topology._sparse_lambda2()
+    got = sparse_lambda2(topology)
     assert got.real == pytest.approx(1 - math.cos(2 * math.pi / 31), rel=1e-9)
     assert got.imag == pytest.approx(math.sin(2 * math.pi / 31), rel=1e-9)
 
@@ -152,7 +164,7 @@ def test_a_normal_block_is_answered_from_its_symmetric_part(name, build, want, l
     calls = []
     normal = spectrum._normal
     monkeypatch.setattr(spectrum, "_normal", lambda *a: calls.append(a) or normal(*a))
-    got = build()._sparse_lambda2()
+    got = sparse_lambda2(build())
     assert len(calls) == 1
     exact = want()
     # shift-invert Lanczos agrees to rounding; LOBPCG stops at a residual of 1e-9 d_max,
@@ -172,7 +184,7 @@ def test_a_normal_block_whose_lanczos_missed_copies_of_its_eigenvalue_is_complet
         return values[keep], vectors[:, keep]
 
     monkeypatch.setattr(spectrum, "_lowest_symmetric", partial)
-    got = torus_nd(5, 4)._sparse_lambda2()
+    got = sparse_lambda2(torus_nd(5, 4))
     assert abs(got - torus_lambda2(5)) <= 1e-12, got
 
 
@@ -189,14 +201,16 @@ def test_a_normal_non_root_block_and_a_non_normal_one_are_told_apart():
     fed = Topology(sp.csr_array((weights, (receivers, senders)), (n, n)))
     block = sp.csr_array(fed.laplacian()[1:, 1:])
     assert spectrum._is_normal(block)
-    assert spectrum.smallest_real_eigenvalue(block, deflate=False) == pytest.approx(0.5, abs=1e-12)
-    assert fed._sparse_lambda2() == pytest.approx(dense_lambda2(fed), abs=1e-10)
+    assert spectrum.smallest_real_part(block, deflate=False).eigenvalue == pytest.approx(
+        0.5, abs=1e-12
+    )
+    assert sparse_lambda2(fed) == pytest.approx(dense_lambda2(fed), abs=1e-10)
     # one different weight breaks normality, and the other routes answer
     adjacency = sp.csr_array(torus(side).weights, copy=True)
     adjacency.data[0] = 3.0
     skewed = Topology(adjacency)
     assert not spectrum._is_normal(skewed.laplacian())
-    assert skewed._sparse_lambda2() == pytest.approx(dense_lambda2(skewed), rel=1e-8)
+    assert sparse_lambda2(skewed) == pytest.approx(dense_lambda2(skewed), rel=1e-8)
 
 
 def test_non_root_blocks_are_answered_by_their_smallest_modulus():
@@ -207,7 +221,7 @@ def test_non_root_blocks_are_answered_by_their_smallest_modulus():
     edges = [[1, 2, 1.0]] + [[k, k % (n - 1) + 2, 1.0] for k in range(2, n + 1)]
     topology = Topology.from_edges(edges, n)
     assert topology.spanning_tree().roots == (0,)
-    assert topology._sparse_lambda2() == pytest.approx(dense_lambda2(topology), rel=1e-9)
+    assert sparse_lambda2(topology) == pytest.approx(dense_lambda2(topology), rel=1e-9)
 
 
 def test_a_crowded_spectrum_ends_in_a_clear_error_within_its_budget(monkeypatch):
@@ -250,9 +264,7 @@ def test_u1_of_a_balanced_graph_is_uniform_at_once():
 
 
 def test_u1_of_a_slowly_mixing_graph_falls_back_to_a_sparse_solve(monkeypatch):
-    import shoal.graph
-
-    monkeypatch.setattr(shoal.graph, "POWER_ITERATIONS", 10)  # as if it mixed too slowly
+    monkeypatch.setattr(spectral_bounds, "POWER_ITERATIONS", 10)  # as if it mixed too slowly
     n = 2050  # above the dense solve's 2000
     edges = [[k + 1, (k + 1) % n + 1, 1.0 + (k % 3)] for k in range(n)] + [[1, 1025, 1.0]]
     topology = Topology.from_edges(edges)
@@ -260,3 +272,101 @@ def test_u1_of_a_slowly_mixing_graph_falls_back_to_a_sparse_solve(monkeypatch):
     want = dense_left_vector(topology)
     assert np.abs(u - want).max() <= 1e-10 * want.max()
     assert u.sum() == pytest.approx(1.0, abs=1e-14)
+
+
+# ------------------------------------------------------------ certified bounds (expanders)
+def root_block(topology):
+    """The Laplacian block of the root strongly connected component."""
+    _, labels = topology._strong_components()
+    members = np.flatnonzero(labels == labels[topology.spanning_tree().roots[0]])
+    return sp.csr_array(topology.laplacian()[members][:, members])
+
+
+def generalised_connectivity(block):
+    """min x^T (XI L + L^T XI)/2 x / x^T XI x over xi^T x = 0, densely (scipy's eigh)."""
+    import scipy.linalg
+
+    lap = block.toarray()
+    xi = scipy.linalg.null_space(lap.T)[:, 0]
+    xi = np.abs(xi) / np.abs(xi).sum()
+    basis = scipy.linalg.null_space(xi[None, :])
+    weight = np.diag(xi)
+    hermitian = 0.5 * (weight @ lap + lap.T @ weight)
+    return scipy.linalg.eigh(
+        basis.T @ hermitian @ basis, basis.T @ weight @ basis, eigvals_only=True
+    )[0]
+
+
+@pytest.mark.parametrize(("n", "degree", "seed"), [(900, 3.0, 3), (900, 2.0, 2), (700, 5.0, 4)])
+def test_the_lyapunov_bound_is_the_generalised_connectivity_and_below_lambda_2(n, degree, seed):
+    block = root_block(graph.random(n, degree, seed=seed))
+    assert block.shape[0] > 400
+    bound = spectral_bounds.root_block_lower_bound(block, time.perf_counter() + 30)
+    want = generalised_connectivity(block)  # by a dense generalised eigenproblem
+    # LOBPCG stops at 1e-6 d_max and the residual (about that) is subtracted
+    assert want - 1e-4 * want < bound <= want, (bound, want)
+    exact = np.linalg.eigvals(block.toarray())
+    exact = exact[np.abs(exact) > 1e-9].real.min()
+    assert bound < exact  # strictly below on these non-normal blocks (2-4x)
+
+
+def test_an_expander_gets_the_bound_and_theorem_2_stabilises_every_eigenvalue(monkeypatch):
+    import importlib
+
+    from shoal.scenario import load_scenario
+
+    design_module = importlib.import_module("shoal.design")  # the module, not the function
+    from shoal.theory import stability
+
+    monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # as at 10^5 agents: no cheap LU
+    monkeypatch.setattr(graph, "DENSE_SPECTRUM_LIMIT", 500)
+    monkeypatch.setattr(design_module, "DENSE_SPECTRUM_LIMIT", 500)
+    scenario = load_scenario("paper-sim1")
+    topology = graph.random(900, 3.0, (0.5, 1.5), seed=3)
+    n = topology.n_agents
+    cert = design_module.design(
+        dataclasses.replace(scenario, topology=topology, initial_position=np.zeros((n, 2)),
+                            initial_velocity=np.zeros((n, 2)))
+    )  # fmt: skip
+    assert cert.re_lambda2_is_bound and cert.K2_source == "theorem2"
+    assert any("certified" in w for w in cert.warnings)
+    every = np.linalg.eigvals(topology.laplacian().toarray())
+    every = np.delete(every, np.argmin(np.abs(every)))
+    assert cert.re_lambda2 < every.real.min()
+    assert stability(cert.K1, cert.K2, every).stable  # all 899, not just the bound's
+
+
+def test_a_non_root_m_matrix_block_is_bracketed_by_collatz_wielandt():
+    # agent 1 feeds a random strongly connected group: that group is a non-root block
+    inner = root_block(graph.random(600, 3.0, (0.5, 1.5), seed=3))
+    block = sp.csr_array(inner + 0.3 * sp.diags_array((np.arange(inner.shape[0]) % 4 == 0) * 1.0))
+    lower, upper = spectral_bounds.m_matrix_bracket(block, time.perf_counter() + 30)
+    exact = np.linalg.eigvals(block.toarray()).real.min()
+    assert lower <= exact + 1e-12 and exact <= upper + 1e-12
+    assert upper - lower <= 1e-10  # converged: the route reports it as the eigenvalue
+    crude = spectral_bounds.m_matrix_bracket(block, time.perf_counter() - 1.0)  # one step
+    assert crude[0] <= exact <= crude[1] and crude[1] - crude[0] > 1e-3
+
+
+def test_stability_over_the_bound_region_is_never_claimed_where_a_point_is_unstable():
+    from shoal.stability_region import stable_over_region
+    from shoal.theory import stability
+
+    rng = np.random.default_rng(7)
+    certified = 0
+    for _ in range(400):
+        K1 = [-rng.uniform(0.1, 3.0), rng.uniform(-3.0, 0.5)]
+        K2 = [rng.uniform(-0.5, 3.0), rng.uniform(-0.5, 3.0)]
+        c = rng.uniform(0.05, 1.0)
+        d = rng.uniform(c, 5.0)
+        claimed = stable_over_region(K1, K2, c, d)
+        # the region sampled: its boundary arcs, its corners and 2000 inner points
+        z = rng.uniform(c, 2 * d, 2000) + 1j * rng.uniform(-d, d, 2000)
+        arc = d + d * np.exp(1j * np.linspace(-np.pi, np.pi, 400))
+        edge = c + 1j * np.linspace(-1, 1, 200) * math.sqrt(max(2 * d * c - c * c, 0.0))
+        z = np.concatenate([z, arc, edge])
+        z = z[(np.abs(z - d) <= d) & (z.real >= c)]
+        sampled = stability(K1, K2, z).stable
+        assert not (claimed and not sampled), (K1, K2, c, d)
+        certified += claimed
+    assert 100 < certified < 390  # both verdicts occur: the test can fail either way

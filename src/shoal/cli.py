@@ -327,7 +327,13 @@ def _print_design(cert: Design) -> None:
     table.add_row("agents / axes", f"{cert.n_agents} / {cert.dimension}")
     table.add_row("spanning tree", for_terminal(cert.tree.describe()))
     if topo["re_lambda2"] is not None:
-        table.add_row("Re(lambda_2)", f"{topo['re_lambda2']:.6f}")
+        bound = topo["re_lambda2_is_lower_bound"]
+        table.add_row(
+            "Re(lambda_2)",
+            (">= " if bound else "")
+            + f"{topo['re_lambda2']:.6f}"
+            + (" (certified bound)" if bound else ""),
+        )
     if cert.left_vector is not None and cert.n_agents <= 12:
         table.add_row("u1~", _vec(cert.left_vector))
     table.add_row("K1", _vec(cert.K1))

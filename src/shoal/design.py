@@ -15,9 +15,11 @@ import numpy as np
 
 from shoal.blas import one_blas_thread
 from shoal.formation.core import check_formation_values
-from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport
+from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport, Topology
 from shoal.scenario import Scenario
 from shoal.sim.integrators import integrator_named
+from shoal.spectrum import SmallestRealPart
+from shoal.stability_region import stable_over_region
 from shoal.theory import (
     FeasibilityReport,
     StabilityReport,
@@ -47,6 +49,10 @@ class Design:
     eigenvalues : numpy.ndarray or None
         All Laplacian eigenvalues (None above the dense limit).
     re_lambda2 : float or None
+        Re(lambda_2), or a certified lower bound on it when ``re_lambda2_is_bound``.
+    re_lambda2_is_bound : bool
+        True on large graphs (random digraphs) where lambda_2 itself is not proven and
+        Theorem 2 used a certified lower bound (:meth:`shoal.graph.Topology.lambda2_real_part`).
     left_vector : numpy.ndarray or None
         u1~ (None without a spanning tree).
     K1, K2 : numpy.ndarray
@@ -72,6 +78,7 @@ class Design:
     tree: SpanningTreeReport
     eigenvalues: np.ndarray | None
     re_lambda2: float | None
+    re_lambda2_is_bound: bool
     left_vector: np.ndarray | None
     K1: np.ndarray
     K2: np.ndarray | None
@@ -130,6 +137,7 @@ class Design:
                 "root_components": [[a + 1 for a in c] for c in self.tree.root_components],
                 "eigenvalues": None if self.eigenvalues is None else _pairs(self.eigenvalues),
                 "re_lambda2": self.re_lambda2,
+                "re_lambda2_is_lower_bound": self.re_lambda2_is_bound,
                 "left_eigenvector": None if self.left_vector is None else self.left_vector.tolist(),
             },
             "gains": {
@@ -249,16 +257,17 @@ def design(scenario: Scenario) -> Design:
         n = topology.n_agents
         eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
         re_lambda2 = None
+        part = None
         left = None
         nonzero: np.ndarray | None = None
         if n >= 2:
             if tree.has_spanning_tree:
-                re_lambda2 = topology.re_lambda2()
-                nonzero = (
-                    topology.nonzero_eigenvalues()
-                    if eigenvalues is not None
-                    else np.array([topology.lambda2()])
-                )
+                part = topology.lambda2_real_part()
+                re_lambda2 = part.lower_bound
+                if eigenvalues is not None:
+                    nonzero = topology.nonzero_eigenvalues()
+                elif part.eigenvalue is not None:
+                    nonzero = np.array([part.eigenvalue])
             elif eigenvalues is not None:
                 nonzero = topology.nonzero_eigenvalues()
         if tree.has_spanning_tree:
@@ -282,12 +291,14 @@ def design(scenario: Scenario) -> Design:
                 K2 = np.zeros(2)
             else:
                 notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
+        if part is not None and part.eigenvalue is None:
+            nonzero = _at_the_bound(topology, part, K1, K2, gain2, notes)
         stab = None
         lyap = None
         if K2 is not None:
             if nonzero is not None:
                 stab = stability(K1, K2, nonzero, complete=eigenvalues is not None)
-                if not stab.complete:
+                if not stab.complete and (part is None or part.eigenvalue is not None):
                     notes.append(
                         f"{n} agents: stability checked at lambda_2 only"
                         + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
@@ -313,6 +324,7 @@ def design(scenario: Scenario) -> Design:
             tree=tree,
             eigenvalues=eigenvalues,
             re_lambda2=re_lambda2,
+            re_lambda2_is_bound=part is not None and part.eigenvalue is None,
             left_vector=left,
             K1=np.asarray(K1, dtype=float),
             K2=None if K2 is None else np.asarray(K2, dtype=float),
@@ -325,6 +337,47 @@ def design(scenario: Scenario) -> Design:
             warnings=notes,
             capability=cap,
         )
+
+
+def _at_the_bound(
+    topology: Topology,
+    part: SmallestRealPart,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    gain2: Theorem2Gain | None,
+    notes: list[str],
+) -> np.ndarray | None:
+    """The eigenvalues to check stability at when only a bound on Re(lambda_2) is proven.
+
+    Theorem 2's gain from the bound c stabilises every eigenvalue with ``Re(lambda) >= c``,
+    all of them: checking at lambda = c stands for them. A given K2 is certified over the
+    whole region the bound leaves (:func:`shoal.stability_region.stable_over_region`), or
+    else checked at ARPACK's estimate of lambda_2, which the note says is not certified.
+    """
+    notes.append(
+        f"Re(lambda_2) >= {part.lower_bound:.6g} is certified ({part.method}); lambda_2 "
+        f"itself is not proven at {topology.n_agents} agents"
+    )
+    if gain2 is not None:
+        notes.append(
+            "Theorem 2's K2 uses that bound: it stabilises every eigenvalue, with a margin "
+            "(a larger gain than the exact Re(lambda_2) would give)"
+        )
+        return np.array([complex(part.lower_bound)])
+    if K2 is None:
+        return None
+    if stable_over_region(K1, K2, part.lower_bound, float(topology.in_degree.max())):
+        notes.append(
+            "the given K2 is stable at every lambda with Re(lambda) >= that bound in the "
+            "Gershgorin disk (certified)"
+        )
+        return np.array([complex(part.lower_bound)])
+    estimate = topology.lambda2()
+    notes.append(
+        f"the given K2 is checked at ARPACK's estimate lambda_2 = {_fmt_complex(estimate)}, "
+        "which is not certified (the region the bound leaves meets the stability boundary)"
+    )
+    return np.array([estimate])
 
 
 def _capability(scenario: Scenario, K1: np.ndarray, left: np.ndarray | None) -> Capability | None:

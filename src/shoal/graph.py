@@ -15,18 +15,20 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
 from shoal.limits import MAX_AGENTS, MAX_EDGES, MAX_GAIN
-from shoal.spectrum import smallest_real_eigenvalue
+from shoal.spectral_bounds import stationary_left_vector
+from shoal.spectrum import (
+    SmallestRealPart,
+    estimated_smallest_real,
+    smallest_real,
+    smallest_real_part,
+)
 
 #: Above this many agents the spectrum is not computed densely.
 DENSE_SPECTRUM_LIMIT = 3000
-#: Most power iterations for u1~ of a large component before a sparse direct solve
-#: (each is one product with the Laplacian: about 1 ms at 10^5 agents).
-POWER_ITERATIONS = 5000
 
 
 @dataclass(frozen=True)
@@ -65,8 +67,15 @@ class SpanningTreeReport:
         )
 
 
+#: Most agents a sentence lists before it abbreviates (a random graph's root has 10^4).
+LISTED_AGENTS = 12
+
+
 def _ids(agents: Sequence[int]) -> str:
-    return ", ".join(str(a + 1) for a in agents)
+    if len(agents) <= LISTED_AGENTS:
+        return ", ".join(str(a + 1) for a in agents)
+    head = ", ".join(str(a + 1) for a in agents[: LISTED_AGENTS - 2])
+    return f"{head}, ..., {agents[-1] + 1} ({len(agents)} agents)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,6 +206,13 @@ class Topology:
         networkx edges point the way information flows (sender -> receiver), so the weight
         matrix here is the transpose of ``networkx.to_scipy_sparse_array(graph)``. Nodes
         are taken in ``graph.nodes`` order. Undirected graphs give both directions.
+
+        Parameters
+        ----------
+        graph : networkx.DiGraph or networkx.Graph
+            Nodes are agents in iteration order; an undirected edge is heard both ways.
+        weight : str
+            The edge attribute holding the weight (1 where absent).
         """
         import networkx as nx
 
@@ -344,24 +360,26 @@ class Topology:
     def lambda2(self) -> complex:
         """The non-zero eigenvalue with the smallest real part (Theorem 2's lambda_2).
 
-        Dense up to :data:`DENSE_SPECTRUM_LIMIT` agents, sparse (ARPACK on a deflated
-        Laplacian) above.
+        Dense up to :data:`DENSE_SPECTRUM_LIMIT` agents; above, by the routes of
+        :func:`shoal.spectrum.smallest_real_part`. Where those prove only a lower bound
+        (large random digraphs), this is ARPACK's estimate, which is not certified:
+        :meth:`lambda2_real_part` says which.
 
         Raises
         ------
         ScenarioError
-            With fewer than two agents.
+            With fewer than two agents, or when no route answers in its time budget.
         """
         if "lambda2" in self._cache:
             return self._cache["lambda2"]
-        if self.n_agents < 2:
-            raise ScenarioError("topology", "lambda_2 needs at least two agents")
-        if self.n_agents <= DENSE_SPECTRUM_LIMIT:
-            rest = self.nonzero_eigenvalues()
-            best = rest[np.lexsort((np.abs(rest.imag), rest.real))][0]
-            value = complex(best.real, abs(best.imag))
+        part = self.lambda2_real_part()
+        if part.eigenvalue is not None:
+            value = part.eigenvalue
         else:
-            value = self._sparse_lambda2()
+            unproven = self._cache["unproven_blocks"]
+            estimates = [estimated_smallest_real(block, deflate) for block, deflate in unproven]
+            proven = [p.eigenvalue for p in self._cache["block_parts"] if p.eigenvalue is not None]
+            value = smallest_real(np.array(estimates + proven))
         self._cache["lambda2"] = value
         return value
 
@@ -369,7 +387,29 @@ class Topology:
         """Re(lambda_2), the smallest real part of a non-zero Laplacian eigenvalue."""
         return float(self.lambda2().real)
 
-    def _sparse_lambda2(self) -> complex:
+    def lambda2_real_part(self) -> SmallestRealPart:
+        """What is proven about Re(lambda_2): the eigenvalue, or a certified lower bound.
+
+        Theorem 2's gain needs only a lower bound c <= Re(lambda_2): ``K2 = B2^T P / c``
+        stabilises every eigenvalue with real part at least c.
+
+        Raises
+        ------
+        ScenarioError
+            With fewer than two agents, or when no route answers in its time budget.
+        """
+        if "lambda2_part" in self._cache:
+            return self._cache["lambda2_part"]
+        if self.n_agents < 2:
+            raise ScenarioError("topology", "lambda_2 needs at least two agents")
+        if self.n_agents <= DENSE_SPECTRUM_LIMIT:
+            part = SmallestRealPart.exact(smallest_real(self.nonzero_eigenvalues()), "dense")
+        else:
+            part = self._sparse_lambda2_part()
+        self._cache["lambda2_part"] = part
+        return part
+
+    def _sparse_lambda2_part(self) -> SmallestRealPart:
         # In the condensation order L is block triangular, so its spectrum is the union of
         # the spectra of the diagonal blocks L_CC of the strongly connected components.
         # A singleton block is its in-degree; a non-root block is a nonsingular M-matrix
@@ -380,17 +420,23 @@ class Topology:
         lap = self.laplacian()
         degree = self.in_degree
         root_label = int(labels[tree.roots[0]]) if tree.has_spanning_tree else -1
-        candidates: list[complex] = []
+        parts: list[SmallestRealPart] = []
+        unproven: list[tuple[sp.csr_array, bool]] = []
         single = (sizes[labels] == 1) & (labels != root_label)
         if single.any():
-            candidates.append(complex(degree[single].min()))
+            parts.append(SmallestRealPart.exact(complex(degree[single].min()), "in-degree"))
         for c in np.flatnonzero(sizes > 1):
             members = np.flatnonzero(labels == c)
             block = sp.csr_array(lap[members][:, members])
-            candidates.append(smallest_real_eigenvalue(block, deflate=(c == root_label)))
-        if not candidates:
+            part = smallest_real_part(block, deflate=(c == root_label))
+            parts.append(part)
+            if part.eigenvalue is None:
+                unproven.append((block, c == root_label))
+        if not parts:
             raise ScenarioError("topology", "no non-zero eigenvalue")
-        return min(candidates, key=lambda z: (z.real, abs(z.imag)))
+        self._cache["block_parts"], self._cache["unproven_blocks"] = parts, unproven
+        # the smallest bound is the graph's; it is the eigenvalue when its block proved one
+        return min(parts, key=lambda p: (p.lower_bound, p.eigenvalue is None))
 
     def left_null_vector(self) -> np.ndarray:
         """u1~: the left eigenvector of L for eigenvalue 0 with ``u1~^T 1 = 1`` (Lemma 5).
@@ -418,62 +464,13 @@ class Topology:
         if roots.size == 1:
             u[roots[0]] = 1.0
         else:
-            u[roots] = _stationary_left_vector(self.laplacian()[roots][:, roots])
+            u[roots] = stationary_left_vector(self.laplacian()[roots][:, roots])
         self._cache["u1"] = u
         return u
 
     # ------------------------------------------------------------------ presentation
     def __repr__(self) -> str:
         return f"Topology(agents={self.n_agents}, edges={self.weights.nnz})"
-
-
-def _stationary_left_vector(lap: sp.csr_array) -> np.ndarray:
-    """Left null vector of the Laplacian of a strongly connected graph, summing to one."""
-    m = lap.shape[0]
-    degree = np.asarray(lap.diagonal(), dtype=float)
-    column_sums = np.asarray(lap.sum(axis=0)).ravel()
-    if np.abs(column_sums).max() <= 1e-12 * degree.max():
-        # balanced (every agent is heard as much as it hears: undirected graphs, rings,
-        # tori): 1^T L = 0, so u1~ is uniform, exactly
-        return np.full(m, 1.0 / m)
-    if m <= 2000:
-        # Replacing one equation of L^T u = 0 by 1^T u = 1 gives a nonsingular system:
-        # range(L^T) is orthogonal to 1, so the dropped equation follows from the others.
-        system = lap.T.toarray()
-        system[0, :] = 1.0
-        rhs = np.zeros(m)
-        rhs[0] = 1.0
-        u = np.linalg.solve(system, rhs)
-    else:
-        # y = D u is the stationary law of the walk P = D^-1 W (lazy, so aperiodic):
-        # u^T L = 0  <=>  y^T P = y^T.
-        walk = sp.diags_array(1.0 / degree) @ (sp.diags_array(degree) - lap)
-        walk_t = sp.csr_array(walk.T)
-        y = np.full(m, 1.0 / m)
-        for _ in range(POWER_ITERATIONS):
-            y_next = 0.5 * (y + walk_t @ y)
-            if np.abs(y_next - y).max() < 1e-15 * y.max():
-                y = y_next
-                break
-            y = y_next
-        else:
-            # a slowly mixing graph (a weighted ring, a lattice with one-way links): such
-            # graphs are geometric, with a cheap sparse LU. Fixing u_0 = 1, the other
-            # equations of L^T u = 0 are a principal block of an irreducible singular
-            # M-matrix, hence nonsingular, and keep the graph's sparsity
-            lap_t = sp.csc_array(lap.T)
-            rest = spla.splu(sp.csc_array(lap_t[1:, 1:]), permc_spec="COLAMD")
-            u = np.empty(m)
-            u[0] = 1.0
-            u[1:] = rest.solve(-lap_t[1:, [0]].toarray().ravel())
-            return _normalised(u)
-        u = y / degree
-    return _normalised(u)
-
-
-def _normalised(u: np.ndarray) -> np.ndarray:
-    u = np.clip(u, 0.0, None)
-    return u / u.sum()
 
 
 def _is_int(value: Any) -> bool:
@@ -508,28 +505,60 @@ def _check_weights(
 
 # ---------------------------------------------------------------------- builders
 def cycle(n: int, weight: float = 1.0) -> Topology:
-    """Directed cycle 1 -> 2 -> ... -> N -> 1: agent i hears agent i-1 (agent 1 hears N)."""
+    """Directed cycle 1 -> 2 -> ... -> N -> 1: agent i hears agent i-1 (agent 1 hears N).
+
+    Parameters
+    ----------
+    n : int
+        Number of agents.
+    weight : float
+        Weight of every edge (> 0).
+    """
     _check_count(n, 2)
     i = np.arange(n)
     return _build(n, i, (i - 1) % n, weight)
 
 
 def path(n: int, weight: float = 1.0) -> Topology:
-    """Directed path 1 -> 2 -> ... -> N: agent i hears agent i-1; agent 1 is the root."""
+    """Directed path 1 -> 2 -> ... -> N: agent i hears agent i-1; agent 1 is the root.
+
+    Parameters
+    ----------
+    n : int
+        Number of agents.
+    weight : float
+        Weight of every edge (> 0).
+    """
     _check_count(n, 1)
     i = np.arange(1, n)
     return _build(n, i, i - 1, weight)
 
 
 def star(n: int, weight: float = 1.0) -> Topology:
-    """Directed star: every agent 2..N hears agent 1 (the root)."""
+    """Directed star: every agent 2..N hears agent 1 (the root).
+
+    Parameters
+    ----------
+    n : int
+        Number of agents.
+    weight : float
+        Weight of every edge (> 0).
+    """
     _check_count(n, 1)
     i = np.arange(1, n)
     return _build(n, i, np.zeros_like(i), weight)
 
 
 def complete(n: int, weight: float = 1.0) -> Topology:
-    """Complete digraph: every agent hears every other."""
+    """Complete digraph: every agent hears every other.
+
+    Parameters
+    ----------
+    n : int
+        Number of agents.
+    weight : float
+        Weight of every edge (> 0).
+    """
     _check_count(n, 1)
     _check_edge_count(n * (n - 1), "topology.agents", f"a complete digraph of {n} agents")
     r, s = np.nonzero(~np.eye(n, dtype=bool))

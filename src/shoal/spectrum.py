@@ -2,9 +2,9 @@
 
 :meth:`shoal.graph.Topology.lambda2` splits a large Laplacian into the diagonal blocks of
 its strongly connected components; this module answers for one block. Plain ARPACK
-("smallest real part") converges fast when the spectrum has a gap, as on random digraphs,
-but crawls when eigenvalues crowd near zero, as on the rings, lattices and chains users
-build (a directed 5000-ring ran for minutes). So, in order:
+("smallest real part") crawls when eigenvalues crowd near zero, as on the rings, lattices
+and chains users build (a directed 5000-ring ran for minutes), and on random digraphs its
+answer is not proven the smallest. So, in order:
 
 1. a uniform directed cycle has a closed form, lambda_k = d - w exp(2 pi i k / m);
 2. a symmetric block (an undirected graph: lattices, small-world, scale-free) has real
@@ -14,16 +14,19 @@ build (a directed 5000-ring ran for minutes). So, in order:
    directed tori, Cayley graphs of abelian groups) has Re(lambda) equal to the eigenvalues
    of its symmetric part (L + L^T)/2 on the same eigenvectors, so route 2 answers it, and
    L restricted to the lowest eigenspace gives the imaginary part;
-4. any other block whose LU is cheap (rings, chains, lattices: a small bandwidth) gets
-   shift-invert Arnoldi around zero, its answer certified by a disk bound (below); then,
-   or at once for an expander, ARPACK until the time budget is spent; then a clear error.
+4. a non-root block is a nonsingular M-matrix, whose eigenvalue of smallest real part is
+   real and also the one of smallest modulus: shift-invert answers it where an LU is
+   cheap, a Collatz-Wielandt bracket where it is not;
+5. any other root block whose LU is cheap (rings, chains, lattices: a small bandwidth)
+   gets shift-invert Arnoldi around zero, its answer certified by a disk bound (below);
+6. then, or at once for an expander (a random digraph), only a certified lower bound is
+   given (:mod:`shoal.spectral_bounds`), which is what Theorem 2's gain needs; past the
+   time budget, a clear error.
 
 The disk bound: every eigenvalue z of a Laplacian block lies in a Gershgorin disk
 |z - d_i| <= d_i (d_i the weighted in-degree), so |z|^2 <= 2 d_max Re z. An eigenvalue with
 real part at most x is therefore within sqrt(2 d_max x) of zero, and once the eigenvalues
 found nearest to zero reach past that radius, none with a smaller real part was missed.
-A non-root block is a nonsingular M-matrix, whose eigenvalue of smallest real part is real
-and also the one of smallest modulus, so shift-invert answers it exactly.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -38,6 +42,12 @@ import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
 from shoal.errors import InternalConsistencyError, ScenarioError
+from shoal.spectral_bounds import (
+    BRACKET_TOLERANCE,
+    OutOfTimeError,
+    m_matrix_bracket,
+    root_block_lower_bound,
+)
 
 #: Blocks up to this size are solved densely: numpy's eigvals takes 0.9 s at 1200 agents
 #: and 3.5 s at 2000 (one thread), where the sparse routes took 8.9 s and 18 s on random
@@ -48,7 +58,7 @@ DENSE_BLOCK = 2000
 CERTIFY_MAX_K = 128
 #: Seconds one block's iterative solvers may take before the answer is given up.
 TIME_BUDGET = 20.0
-#: Share of the budget the certified shift-invert may take before plain ARPACK.
+#: Share of the budget the certified shift-invert may take before the bound is given.
 FIRST_SHARE = 0.6
 #: Most LOBPCG iterations (each a few products with the block; 10^5 agents: about 5 ms).
 LOBPCG_ITERATIONS = 2000
@@ -63,14 +73,44 @@ CLUSTER_TOLERANCE = 1e-9
 CLOSURE_ROUNDS = 8
 
 
-class _OutOfTimeError(Exception):
-    """Raised from inside ARPACK's matrix-vector product when the budget is spent."""
+@dataclass(frozen=True)
+class SmallestRealPart:
+    """What is proven about the smallest real part of a block's (non-zero) eigenvalues.
+
+    Attributes
+    ----------
+    lower_bound : float
+        ``Re(lambda) >= lower_bound`` for every eigenvalue (the zero of a root block left
+        out); equal to ``eigenvalue.real`` when the eigenvalue is known.
+    eigenvalue : complex or None
+        The eigenvalue of smallest real part (non-negative imaginary part), when a route
+        proved it; None when only the bound is certified.
+    method : str
+        The route that answered, as shown by ``shoal design``.
+    """
+
+    lower_bound: float
+    eigenvalue: complex | None
+    method: str
+
+    @classmethod
+    def exact(cls, value: complex, method: str) -> SmallestRealPart:
+        """The answer of a route that found the eigenvalue itself.
+
+        Parameters
+        ----------
+        value : complex
+            The eigenvalue found.
+        method : str
+            The route's name.
+        """
+        return cls(float(value.real), complex(value), method)
 
 
-def smallest_real_eigenvalue(
+def smallest_real_part(
     block: sp.csr_array, deflate: bool, budget: float | None = None
-) -> complex:
-    """The eigenvalue of smallest real part of a Laplacian block (zero excluded).
+) -> SmallestRealPart:
+    """The eigenvalue of smallest real part of a Laplacian block, or a certified bound.
 
     Parameters
     ----------
@@ -84,41 +124,84 @@ def smallest_real_eigenvalue(
 
     Returns
     -------
-    complex
-        With a non-negative imaginary part (eigenvalues come in conjugate pairs).
+    SmallestRealPart
+        The eigenvalue (non-negative imaginary part: they come in conjugate pairs) where a
+        route proves it, else a certified lower bound (:mod:`shoal.spectral_bounds`).
 
     Raises
     ------
     ScenarioError
-        When no solver answers within the budget, with the reason.
+        When no route answers within the budget, with the reason.
     """
     budget = TIME_BUDGET if budget is None else budget
     m = block.shape[0]
     diag = np.asarray(block.diagonal(), dtype=float)
     if m <= DENSE_BLOCK:
-        return _dense(block, deflate)
+        return SmallestRealPart.exact(_dense(block, deflate), "dense")
     cycle = _uniform_cycle(block, diag, deflate)
     if cycle is not None:
-        return cycle
+        return SmallestRealPart.exact(cycle, "closed form (uniform cycle)")
     deadline = time.perf_counter() + budget
     fill = _fill_estimate(block)
     symmetric = abs(block - block.T).max() == 0
-    if symmetric or _is_normal(block):
-        try:
-            return _symmetric(block, deflate, fill) if symmetric else _normal(block, deflate, fill)
-        except _OutOfTimeError:
-            raise _no_answer(m, budget) from None
-    if not deflate and fill <= MAX_FILL:
-        return _nearest_zero(block, k=1)[0]  # an M-matrix: the smallest modulus is it
-    if fill <= MAX_FILL:  # a ring, chain or lattice: a cheap LU, and a crowded spectrum
-        answer = _certified_shift_invert(block, diag, time.perf_counter() + FIRST_SHARE * budget)
-        if answer is not None:
-            return answer
-    try:  # an expander: a wide gap, which ARPACK finds quickly
-        return _arpack(block, diag, deflate, deadline)
-    except _OutOfTimeError:
-        pass
-    raise _no_answer(m, budget)
+    try:
+        if symmetric:
+            return SmallestRealPart.exact(_symmetric(block, deflate, fill), "symmetric")
+        if _is_normal(block):
+            return SmallestRealPart.exact(_normal(block, deflate, fill), "normal")
+        if not deflate:
+            if fill <= MAX_FILL:  # an M-matrix: the smallest modulus is it
+                return SmallestRealPart.exact(_nearest_zero(block, k=1)[0], "shift-invert")
+            lower, upper = m_matrix_bracket(block, deadline)
+            if upper - lower <= BRACKET_TOLERANCE * float(diag.max()):
+                return SmallestRealPart.exact(complex(0.5 * (lower + upper)), "Collatz-Wielandt")
+            return SmallestRealPart(lower, None, "Collatz-Wielandt bound")
+        if fill <= MAX_FILL:  # a ring, chain or lattice: a cheap LU, and a crowded spectrum
+            share = time.perf_counter() + FIRST_SHARE * budget
+            answer = _certified_shift_invert(block, diag, share)
+            if answer is not None:
+                return SmallestRealPart.exact(answer, "certified shift-invert")
+        # an expander: no cheap LU, and lambda_2 on the edge of a crowded bulk
+        return SmallestRealPart(root_block_lower_bound(block, deadline), None, "Lyapunov bound")
+    except OutOfTimeError:
+        raise _no_answer(m, budget) from None
+
+
+def estimated_smallest_real(
+    block: sp.csr_array, deflate: bool, budget: float | None = None
+) -> complex:
+    """ARPACK's estimate of the eigenvalue of smallest real part (not certified).
+
+    For the blocks where :func:`smallest_real_part` proves only a bound. "Smallest real
+    part" Arnoldi converges on a gapped spectrum, but on the edge of a crowded bulk its
+    answer depends on the Krylov space (0.534 and 0.542 with 80 and 40 vectors on one
+    91,540-agent random block): use it to look, not to certify.
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        The block L_CC of one strongly connected component (receiver rows).
+    deflate : bool
+        Whether it is the root block (its zero eigenvalue is left out).
+    budget : float, optional
+        Seconds ARPACK may take (:data:`TIME_BUDGET` by default).
+
+    Returns
+    -------
+    complex
+        With a non-negative imaginary part.
+
+    Raises
+    ------
+    ScenarioError
+        When ARPACK does not converge within the budget.
+    """
+    budget = TIME_BUDGET if budget is None else budget
+    diag = np.asarray(block.diagonal(), dtype=float)
+    try:
+        return _arpack(block, diag, deflate, time.perf_counter() + budget)
+    except OutOfTimeError:
+        raise _no_answer(block.shape[0], budget) from None
 
 
 def _no_answer(m: int, budget: float) -> ScenarioError:
@@ -130,7 +213,14 @@ def _no_answer(m: int, budget: float) -> ScenarioError:
     )
 
 
-def _best(values: np.ndarray) -> complex:
+def smallest_real(values: np.ndarray) -> complex:
+    """The value of smallest real part (then smallest |imaginary part|), imaginary part >= 0.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        Eigenvalues (complex), non-empty.
+    """
     best = values[np.lexsort((np.abs(values.imag), values.real))][0]
     return complex(best.real, abs(best.imag))
 
@@ -139,7 +229,7 @@ def _dense(block: sp.csr_array, deflate: bool) -> complex:
     """Brauer's shift moves the root block's zero past the Gershgorin bound 2 d_max."""
     m = block.shape[0]
     shift = 2.0 * float(block.diagonal().max()) + 1.0 if deflate else 0.0
-    return _best(np.linalg.eigvals(block.toarray() + (shift / m) * np.ones((m, m))))
+    return smallest_real(np.linalg.eigvals(block.toarray() + (shift / m) * np.ones((m, m))))
 
 
 def _uniform_cycle(block: sp.csr_array, diag: np.ndarray, deflate: bool) -> complex | None:
@@ -209,7 +299,7 @@ def _lowest_symmetric(
         )  # fmt: skip
     residual = np.linalg.norm(sym @ vectors - vectors * values, axis=0)
     if residual.max() > 1e-6 * float(diag.max()):
-        raise _OutOfTimeError
+        raise OutOfTimeError
     order = np.argsort(values)
     return values[order], vectors[:, order]
 
@@ -252,7 +342,7 @@ def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
         outside = image - basis @ restricted
         outside -= basis @ (basis.T @ outside)
         if np.linalg.norm(outside, axis=0).max() <= 1e-8 * scale:
-            return _best(np.linalg.eigvals(restricted))
+            return smallest_real(np.linalg.eigvals(restricted))
         q, r = np.linalg.qr(outside)
         fresh = q[:, np.abs(np.diag(r)) > 1e-6 * scale]
         drift = np.linalg.norm(sym @ fresh - mu * fresh, axis=0)
@@ -283,7 +373,7 @@ def _arpack(block: sp.csr_array, diag: np.ndarray, deflate: bool, until: float) 
 
     def matvec(x: np.ndarray) -> np.ndarray:
         if time.perf_counter() > until:
-            raise _OutOfTimeError
+            raise OutOfTimeError
         x = np.asarray(x).ravel()
         return block @ x + (shift / m) * x.sum() * ones
 
@@ -297,8 +387,8 @@ def _arpack(block: sp.csr_array, diag: np.ndarray, deflate: bool, until: float) 
             maxiter=50 * m,
         )  # fmt: skip
     except spla.ArpackNoConvergence:
-        raise _OutOfTimeError from None
-    return _best(values)
+        raise OutOfTimeError from None
+    return smallest_real(values)
 
 
 def _certified_shift_invert(
@@ -314,7 +404,7 @@ def _certified_shift_invert(
     while time.perf_counter() < deadline and k < min(block.shape[0] - 2, CERTIFY_MAX_K + 1):
         values = _nearest_zero(block, k)
         rest = values[1:]  # the first is the zero eigenvalue
-        best = _best(rest)
+        best = smallest_real(rest)
         reach = float(np.abs(values).max())
         if math.sqrt(2.0 * d_max * max(best.real, 0.0)) < reach:
             return best
