@@ -38,3 +38,95 @@ def test_graph_functions_document_the_receiver_row_convention():
     ):
         doc = inspect.getdoc(func)
         assert re.search(r"hears|receiver", doc), func.__qualname__
+
+
+# ------------------------------------------------- every public object, as python-control
+SECTION_HEADERS = ("Parameters", "Attributes", "Other Parameters")
+
+
+def documented_names(doc: str) -> set[str]:
+    """The names of the numpydoc entries (``name : type`` lines, or a bare ``name``) in the
+    Parameters, Attributes and Other Parameters sections; ``a, b : type`` gives both."""
+    names: set[str] = set()
+    lines = doc.splitlines()
+    section = None
+    for k, line in enumerate(lines):
+        if k + 1 < len(lines) and re.fullmatch(r"-{3,}", lines[k + 1].strip()):
+            section = line.strip()
+            continue
+        if section in SECTION_HEADERS and line and not line[0].isspace() and line[0] != "-":
+            head = line.split(" : ")[0]
+            names.update(part.strip().lstrip("*") for part in head.split(","))
+    return names
+
+
+def public_objects():
+    """(qualified name, object) of every public module, class, function and method."""
+    import importlib
+    import pkgutil
+
+    for info in pkgutil.walk_packages(shoal.__path__, "shoal."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        module = importlib.import_module(info.name)
+        yield info.name, module
+        for name, obj in vars(module).items():
+            target = getattr(obj, "py_func", obj)  # a numba function's Python source
+            if name.startswith("_") or getattr(target, "__module__", None) != info.name:
+                continue
+            if inspect.isfunction(target):
+                yield f"{info.name}.{name}", target
+            elif inspect.isclass(obj):
+                yield f"{info.name}.{name}", obj
+                for attr, member in vars(obj).items():
+                    function = getattr(member, "__func__", member)  # class/static methods
+                    if not attr.startswith("_") and inspect.isfunction(function):
+                        yield f"{info.name}.{name}.{attr}", function
+
+
+def undocumented(qualname: str, obj) -> list[str]:
+    from pydantic import BaseModel
+
+    doc = inspect.getdoc(obj) or ""
+    if len(doc.splitlines()[0] if doc else "") < 10:
+        return [f"{qualname}: no summary line"]
+    if inspect.ismodule(obj) or (inspect.isclass(obj) and issubclass(obj, BaseModel)):
+        return []  # the schema's fields are the scenario keys, documented in docs/scenarios.md
+    try:
+        signature = inspect.signature(obj)
+    except (TypeError, ValueError):  # a C-level constructor: nothing to document
+        return []
+    have = documented_names(doc)
+    missing = []
+    for parameter in signature.parameters.values():
+        if (
+            parameter.name in ("self", "cls")
+            or parameter.name.startswith("_")
+            or parameter.kind in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD)
+            or parameter.name in have
+            or "help=" in str(parameter.annotation)  # a CLI option: its --help documents it
+        ):
+            continue
+        missing.append(f"{qualname}: parameter {parameter.name!r} has no `name : type` entry")
+    return missing
+
+
+def test_every_public_object_documents_every_parameter():
+    objects = list(public_objects())
+    assert len(objects) > 350  # the walk reached the whole package (398 objects today)
+    problems = [line for name, obj in objects for line in undocumented(name, obj)]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_docstring_check_catches_a_missing_entry():
+    def sample(alpha: int, beta: float) -> None:
+        """A sample with one parameter documented.
+
+        Parameters
+        ----------
+        alpha : int
+            The documented one (beta is mentioned here but has no entry).
+        """
+
+    assert undocumented("sample", sample) == ["sample: parameter 'beta' has no `name : type` entry"]
+    assert documented_names("x\n\nAttributes\n----------\na, b : float\n    Two.\n") == {"a", "b"}

@@ -30,7 +30,13 @@ class ScenarioError(ShoalError, ValueError):
         super().__init__(f"{where}: {what}" if where else what)
 
     def within(self, prefix: str) -> ScenarioError:
-        """Return the same error located under ``prefix`` (``prefix.where``)."""
+        """Return the same error located under ``prefix`` (``prefix.where``).
+
+        Parameters
+        ----------
+        prefix : str
+            The key path to put in front, such as ``sweep.vary``.
+        """
         if not prefix:
             return self
         if not self.where:
@@ -73,14 +79,30 @@ _stop_requested: type[BaseException] | None = None
 
 
 def request_termination(signum: int = 0, frame: object = None) -> None:
-    """Handler for SIGTERM: remember the request, then raise :class:`Terminated`."""
+    """Handler for SIGTERM: remember the request, then raise :class:`Terminated`.
+
+    Parameters
+    ----------
+    signum : int
+        The signal number (the handler's signature).
+    frame : frame or None
+        The interrupted frame (unused).
+    """
     global _stop_requested
     _stop_requested = Terminated
     raise Terminated
 
 
 def request_interrupt(signum: int = 0, frame: object = None) -> None:
-    """Handler for SIGINT (Ctrl-C): remember the request, then raise KeyboardInterrupt."""
+    """Handler for SIGINT (Ctrl-C): remember the request, then raise KeyboardInterrupt.
+
+    Parameters
+    ----------
+    signum : int
+        The signal number (the handler's signature).
+    frame : frame or None
+        The interrupted frame (unused).
+    """
     global _stop_requested
     _stop_requested = _stop_requested or KeyboardInterrupt
     raise KeyboardInterrupt

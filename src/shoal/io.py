@@ -163,7 +163,15 @@ def _os_error(exc: OSError, where: str, path: Path) -> Exception:
 
 
 def check_free_space(folder: Path, needed: int) -> None:
-    """Refuse, before the work, output that cannot fit in the free space of ``folder``."""
+    """Refuse, before the work, output that cannot fit in the free space of ``folder``.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        Where the output goes (its file system is measured).
+    needed : int
+        Bytes the output needs.
+    """
     free = shutil.disk_usage(folder).free
     if needed > free:
         raise DiskFullError(
@@ -173,7 +181,15 @@ def check_free_space(folder: Path, needed: int) -> None:
 
 
 def atomic_write(target: str | Path, write: Callable[[Path], None]) -> Path:
-    """Call ``write(tmp)`` on a temporary file beside ``target``, then rename it into place."""
+    """Call ``write(tmp)`` on a temporary file beside ``target``, then rename it into place.
+
+    Parameters
+    ----------
+    target : str or pathlib.Path
+        The file to create or replace.
+    write : callable
+        ``write(path)`` writes the whole content to ``path``.
+    """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(
@@ -208,6 +224,13 @@ def write_netcdf(ds: xr.Dataset, target: str | Path) -> Path:
     The file is built in memory and written with one Python write: HDF5 writing straight
     into a file on a full disk crashes the process (a segmentation fault), where Python's
     write raises an OSError that becomes a :class:`~shoal.errors.DiskFullError`.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result.
+    target : str or pathlib.Path
+        The .nc file to write.
     """
     with _local_write_lock():
         data = ds.to_netcdf(engine="h5netcdf", invalid_netcdf=False)
@@ -228,7 +251,13 @@ def _local_write_lock() -> contextlib.AbstractContextManager[Any]:
 
 
 def read_result(path: str | Path) -> xr.Dataset:
-    """Read a result file back, fully loaded (the file is closed on return)."""
+    """Read a result file back, fully loaded (the file is closed on return).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A result.nc written by shoal.
+    """
     import xarray as xr
 
     path = Path(path)
@@ -263,13 +292,29 @@ RESULT_VARIABLES = {
 
 
 def write_json(data: Any, target: str | Path) -> Path:
-    """Write JSON (NaN and infinities as null), atomically."""
+    """Write JSON (NaN and infinities as null), atomically.
+
+    Parameters
+    ----------
+    data : object
+        JSON-ready data (dicts, lists, numbers, strings).
+    target : str or pathlib.Path
+        The .json file to write.
+    """
     text = json.dumps(_clean(data), indent=2) + "\n"
     return atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def write_csv(ds: xr.Dataset, target: str | Path) -> Path:
-    """Tidy CSV: one row per (time, agent) with position, velocity, control and m per axis."""
+    """Tidy CSV: one row per (time, agent) with position, velocity, control and m per axis.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result.
+    target : str or pathlib.Path
+        The .csv file to write.
+    """
     axes = [str(a) for a in ds["axis"].values]
     names = ["position", "velocity", "control", "formation_position", "formation_velocity"]
     t = ds["time"].values
@@ -290,7 +335,15 @@ def write_csv(ds: xr.Dataset, target: str | Path) -> Path:
 
 
 def write_mat(ds: xr.Dataset, target: str | Path) -> Path:
-    """MATLAB .mat with one array per variable (time first) and the coordinates."""
+    """MATLAB .mat with one array per variable (time first) and the coordinates.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result.
+    target : str or pathlib.Path
+        The .mat file to write.
+    """
     from scipy.io import savemat
 
     data = {name: ds[name].values for name in ds.data_vars}
@@ -303,7 +356,15 @@ def write_mat(ds: xr.Dataset, target: str | Path) -> Path:
 
 
 def parse_formats(text: str, where: str = "--format") -> list[str]:
-    """Split ``netcdf,csv,mat``; refuse unknown names."""
+    """Split ``netcdf,csv,mat``; refuse unknown names.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated format names.
+    where : str
+        The option named in an error.
+    """
     formats = [f.strip().lower() for f in text.split(",") if f.strip()]
     for f in formats:
         if f not in FORMATS:
@@ -316,7 +377,19 @@ def parse_formats(text: str, where: str = "--format") -> list[str]:
 def write_result_folder(
     ds: xr.Dataset, summary: dict[str, Any], folder: Path, formats: Iterable[str]
 ) -> list[Path]:
-    """Write result.nc (always), summary.json, and result.csv / result.mat on request."""
+    """Write result.nc (always), summary.json, and result.csv / result.mat on request.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result.
+    summary : dict
+        The run's summary (written as summary.json).
+    folder : pathlib.Path
+        The output folder (created if missing).
+    formats : iterable of str
+        Extra formats: ``csv``, ``mat``.
+    """
     written = [write_netcdf(ds, folder / "result.nc"), write_json(summary, folder / "summary.json")]
     formats = set(formats)
     if "csv" in formats:

@@ -38,7 +38,13 @@ DIVERGENCE_BOUND = 1e12
 
 
 def divergence_reason(when: float) -> str:
-    """The one message for a run whose state diverged by time ``when`` (s)."""
+    """The one message for a run whose state diverged by time ``when`` (s).
+
+    Parameters
+    ----------
+    when : float
+        The time (s) at which the state left the bound.
+    """
     return f"state diverged (non-finite or above {DIVERGENCE_BOUND:g}) by t = {when:.6g} s"
 
 

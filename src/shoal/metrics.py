@@ -13,7 +13,17 @@ if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
 
 
 def settling_time(time: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
-    """First time after which ``error`` stays below ``threshold`` (None if it never does)."""
+    """First time after which ``error`` stays below ``threshold`` (None if it never does).
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Times (s), shaped (T,).
+    error : numpy.ndarray
+        The error at those times, shaped (T,).
+    threshold : float
+        The band the error must stay inside.
+    """
     value = settling_times(time, np.asarray(error)[:, None], np.array([threshold]))[0]
     return None if np.isnan(value) else float(value)
 
@@ -22,6 +32,15 @@ def settling_times(time: np.ndarray, error: np.ndarray, threshold: np.ndarray) -
     """Per run, the first time after which error (time, run) stays below its threshold.
 
     NaN where the error is still at or above the threshold at the last time.
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        Times (s), shaped (T,).
+    error : numpy.ndarray
+        Errors shaped (T, run).
+    threshold : numpy.ndarray
+        One band per run, shaped (run,).
     """
     above = np.asarray(error) >= np.asarray(threshold)[None, :]
     n_times = above.shape[0]
@@ -37,6 +56,11 @@ def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]
     """Smallest distance between any two agents over (time, agent, axis): value, time index, pair.
 
     The pair is 0-based. Computed time by time to bound memory at N^2 per output time.
+
+    Parameters
+    ----------
+    position : numpy.ndarray
+        Positions shaped (time, agent, axis).
     """
     n = position.shape[1]
     if n < 2:
@@ -55,6 +79,11 @@ def minimum_distances(position: np.ndarray) -> np.ndarray:
     """Per run, the smallest distance between two agents over (time, run, agent, axis).
 
     Pairwise for small fleets; a k-d tree per time and run above 200 agents.
+
+    Parameters
+    ----------
+    position : numpy.ndarray
+        Positions shaped (time, run, agent, axis).
     """
     n_times, n_runs, n = position.shape[:3]
     if n < 2:
@@ -172,6 +201,11 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
     effort, its saturation and its conjugate velocity. Saturation time is the output step
     times the number of output samples at the limit (the largest over agents); energy is
     the integral of sum |effort . velocity| (trapezoid).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result with the vehicle's extra variables (roles in :mod:`shoal.roles`).
     """
     t = ds["time"].values
     dt_out = float(ds.attrs.get("output_dt", t[1] - t[0] if t.size > 1 else 0.0))

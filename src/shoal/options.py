@@ -41,7 +41,13 @@ def validated(model: type[Options], data: Any, where: str = "") -> Options:
 
 
 def first_error(exc: ValidationError) -> ScenarioError:
-    """The first error of a pydantic validation, located by its key path."""
+    """The first error of a pydantic validation, located by its key path.
+
+    Parameters
+    ----------
+    exc : pydantic.ValidationError
+        The validation error of a scenario table.
+    """
     err = exc.errors()[0]
     where = ""
     for part in err["loc"]:

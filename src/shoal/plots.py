@@ -35,7 +35,13 @@ CENTER_MARKER = "*"
 
 
 def agent_style(k: int) -> dict[str, str]:
-    """Colour and marker of agent k (0-based), the same in every figure."""
+    """Colour and marker of agent k (0-based), the same in every figure.
+
+    Parameters
+    ----------
+    k : int
+        The agent, 0-based.
+    """
     return {"color": OKABE_ITO[k % len(OKABE_ITO)], "marker": MARKERS[k % len(MARKERS)]}
 
 
@@ -48,7 +54,17 @@ def _planar(ds: xr.Dataset) -> bool:
 
 
 def hull_outline(x: float, y: float, heading: float, length: float) -> np.ndarray:
-    """A torpedo-like outline (nose forward) of ``length`` at (x, y) pointing along ``heading``."""
+    """A torpedo-like outline (nose forward) of ``length`` at (x, y) pointing along ``heading``.
+
+    Parameters
+    ----------
+    x, y : float
+        Position of the hull's centre (m).
+    heading : float
+        Heading (rad), the nose along (cos, sin) of it in the plot's axes.
+    length : float
+        Overall length drawn (m).
+    """
     shape = np.array([[0.5, 0.0], [0.2, 0.12], [-0.5, 0.1], [-0.5, -0.1], [0.2, -0.12]]) * length
     c, s = np.cos(heading), np.sin(heading)
     return np.column_stack(
@@ -78,7 +94,13 @@ def _draw_hulls(ax: plt.Axes, ds: xr.Dataset, every: int | None = None) -> None:
 
 
 def trajectories(ds: xr.Dataset) -> Figure:
-    """X-Y paths of the agents and of the predicted centre; circles at the start."""
+    """X-Y paths of the agents and of the predicted centre; circles at the start.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    """
     fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
     pos = ds["position"].values
     center = ds["center_position"].values
@@ -108,7 +130,13 @@ def trajectories(ds: xr.Dataset) -> Figure:
 
 
 def velocities(ds: xr.Dataset) -> Figure:
-    """Each velocity component against time, one panel per axis."""
+    """Each velocity component against time, one panel per axis.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    """
     n_axes = ds.sizes["axis"]
     fig, axes = plt.subplots(
         n_axes, 1, figsize=(6.4, 2.4 * n_axes), sharex=True, layout="constrained"
@@ -127,7 +155,15 @@ def velocities(ds: xr.Dataset) -> Figure:
 
 
 def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
-    """Fleet positions at a few times, one panel each, with the formation polygon (Fig. 7)."""
+    """Fleet positions at a few times, one panel each, with the formation polygon (Fig. 7).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    times : iterable of float, optional
+        Times to draw (s); by default four over the last quarter of the run.
+    """
     t = ds["time"].values
     if times is None:
         times = np.linspace(t[-1] * 0.75, t[-1], 4)
@@ -161,7 +197,13 @@ def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
 
 
 def error(ds: xr.Dataset) -> Figure:
-    """E(t) of MATH.md §5 on a log scale, with the position-only variant."""
+    """E(t) of MATH.md §5 on a log scale, with the position-only variant.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    """
     fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
     t = ds["time"].values
     floor = 1e-16
@@ -181,7 +223,13 @@ def error(ds: xr.Dataset) -> Figure:
 
 
 def center_check(ds: xr.Dataset) -> Figure:
-    """The Lemma 5 centre against the measured u1~-weighted mean of theta - m, per axis."""
+    """The Lemma 5 centre against the measured u1~-weighted mean of theta - m, per axis.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    """
     u = ds["left_eigenvector"].values
     measured = np.einsum("j,tjk->tk", u, ds["position"].values - ds["formation_position"].values)
     predicted = ds["center_position"].values
@@ -207,6 +255,11 @@ def forces(ds: xr.Dataset) -> Figure:
 
     The vehicle declares the variables (:mod:`shoal.roles`): for a 3-DOF AUV, the surge
     force, sway force and yaw moment, with their saturation.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
     """
     effort = ds[roles.in_dataset(ds, roles.ACTUATOR)]
     labels = roles.channel_labels(effort.attrs, effort.shape[-1])
@@ -254,6 +307,15 @@ def save_figures(
     """Draw every figure into ``folder`` as ``NAME.png`` (and ``.pdf``), atomically.
 
     A diverged run's NaN and astronomically large values are left out of the figures.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
+    folder : str or pathlib.Path
+        Where the figures go (created if missing).
+    formats : iterable of str
+        ``png`` and/or ``pdf``.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -268,6 +330,11 @@ def drawable(ds: xr.Dataset) -> xr.Dataset:
 
     Values past the engine's divergence bound are a diverged run's; matplotlib cannot place
     them on an axis (it overflows near 1e308).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of :func:`shoal.simulate` (or read back from result.nc).
     """
     out = ds.copy()
     for name, var in ds.data_vars.items():
@@ -416,6 +483,17 @@ def sweep_figures(
     Runs that did not finish ("diverged", "failed", "invalid") have no metrics and are
     left out; list-valued keys (a K1 pair) are shown by their index among the distinct
     values.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One row per run (runs.csv as dicts).
+    keys : list of str
+        The varied dotted keys.
+    metrics : iterable of str
+        The metric columns to draw.
+    folder : str or pathlib.Path
+        Where the PNGs go.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -44,7 +44,13 @@ class EdgeList:
 
     @classmethod
     def from_topology(cls, topology: Topology) -> EdgeList:
-        """Edges of ``topology`` (receiver-row: W[i, j] > 0 means i hears j)."""
+        """Edges of ``topology`` (receiver-row: W[i, j] > 0 means i hears j).
+
+        Parameters
+        ----------
+        topology : Topology
+            The communication graph.
+        """
         receivers, senders, weights = topology.edges  # sorted by receiver
         indptr = np.searchsorted(receivers, np.arange(topology.n_agents + 1)).astype(np.int64)
         return cls(
@@ -55,7 +61,13 @@ class EdgeList:
         )
 
     def held(self, state: np.ndarray) -> np.ndarray:
-        """What each receiver holds of its sender over an ideal channel: (..., edge, axis)."""
+        """What each receiver holds of its sender over an ideal channel: (..., edge, axis).
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            Errors shaped (..., agent, axis).
+        """
         return state[..., self.senders, :]
 
 
@@ -67,6 +79,27 @@ def protocol_agent(b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma
 
     This is the one implementation of the protocol; :func:`protocol_kernel` and the fused
     RK4 loop call it for every agent. See :func:`protocol_kernel` for the arguments.
+
+    Parameters
+    ----------
+    b, i : int
+        The run and the agent.
+    ex, ev : (B, N, A)
+        Each agent's own position and velocity errors x_i - m_ix, v_i - m_iv.
+    hx, hv : (B, M, A)
+        Held sources: edge e's held errors are ``hx[b, held_index[e]]``.
+    held_index : (E,) int
+        Into the held sources, per edge (edges sorted by receiver).
+    indptr : (N + 1,) int
+        Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
+    weights : (1 or B, E)
+        w_ij per edge.
+    k1, k2 : (1 or B, 2)
+        [k11, k12] and [k21, k22].
+    ma : (1 or B, N, A)
+        m_iv'.
+    out : (B, N, A)
+        Receives u.
     """
     n_axes = ex.shape[2]
     bw = b if weights.shape[0] > 1 else 0

@@ -43,7 +43,21 @@ PAPER_SCENARIOS = (
 
 @dataclass(frozen=True)
 class Reproduction:
-    """One packaged paper scenario, designed and simulated."""
+    """One packaged paper scenario, designed and simulated.
+
+    Attributes
+    ----------
+    name : str
+        The packaged scenario's name.
+    design : Design
+        Its certificate.
+    result : xarray.Dataset
+        Its simulation.
+    metrics : dict
+        Its summary metrics.
+    warnings : list of str
+        Design and run warnings.
+    """
 
     name: str
     design: Design
@@ -53,7 +67,15 @@ class Reproduction:
 
 
 def run_paper_scenario(name: str, folder: Path) -> Reproduction:
-    """Design, simulate (rk4) and draw one scenario into ``folder/name``."""
+    """Design, simulate (rk4) and draw one scenario into ``folder/name``.
+
+    Parameters
+    ----------
+    name : str
+        A packaged scenario, such as ``paper-sim1``.
+    folder : pathlib.Path
+        The reproduction's folder.
+    """
     scenario = load_scenario(name)
     cert = design(scenario)
     with warnings.catch_warnings(record=True) as caught:
@@ -88,6 +110,19 @@ def run_remus_variant(
     :func:`~shoal.sweep.spec.apply_values`; the Dataset's ``scenario`` attribute is the
     base's text with those values listed above it. ``ideal`` is the double-integrator run
     of ``base`` when already made (it is reused).
+
+    Parameters
+    ----------
+    base : str
+        The packaged scenario flown.
+    suffix : str
+        Appended to its name for the variant's folder.
+    values : dict
+        Dotted keys set on the base (as a sweep sets them).
+    folder : pathlib.Path
+        The reproduction's folder.
+    ideal : xarray.Dataset, optional
+        The ideal fleet's result, for the error against it.
     """
     name = f"{base}-remus100-{suffix}"
     text = packaged_text(base)

@@ -22,7 +22,15 @@ ACTUATOR_VELOCITY = "actuator_velocity"
 
 
 def in_dataset(ds: Any, role: str) -> str | None:
-    """The name of the Dataset variable with ``role``, or None."""
+    """The name of the Dataset variable with ``role``, or None.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result.
+    role : str
+        One of the roles of this module.
+    """
     for name, variable in ds.data_vars.items():
         if variable.attrs.get("role") == role:
             return str(name)
@@ -30,7 +38,15 @@ def in_dataset(ds: Any, role: str) -> str | None:
 
 
 def in_outputs(outputs: Mapping[str, tuple], role: str) -> str | None:
-    """The name of the declared output (name -> (dims, values, attributes)) with ``role``."""
+    """The name of the declared output (name -> (dims, values, attributes)) with ``role``.
+
+    Parameters
+    ----------
+    outputs : mapping
+        A vehicle's extra outputs: name -> (dims, values, attributes).
+    role : str
+        One of the roles of this module.
+    """
     for name, (_, _, attrs) in outputs.items():
         if attrs.get("role") == role:
             return name
@@ -38,11 +54,25 @@ def in_outputs(outputs: Mapping[str, tuple], role: str) -> str | None:
 
 
 def channel_labels(attrs: Mapping[str, Any], count: int) -> list[str]:
-    """The channel labels of an actuator variable ("surge (N)", ...), numbered if absent."""
+    """The channel labels of an actuator variable ("surge (N)", ...), numbered if absent.
+
+    Parameters
+    ----------
+    attrs : mapping
+        The variable's attributes.
+    count : int
+        Its number of channels.
+    """
     labels = [p.strip() for p in str(attrs.get("channels", "")).split(",") if p.strip()]
     return labels if len(labels) == count else [f"channel {k + 1}" for k in range(count)]
 
 
 def channel_name(label: str) -> str:
-    """A channel label without its units: "surge (N)" -> "surge"."""
+    """A channel label without its units: "surge (N)" -> "surge".
+
+    Parameters
+    ----------
+    label : str
+        A channel label such as ``surge (N)``.
+    """
     return label.split(" (")[0].strip()

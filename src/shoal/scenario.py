@@ -110,7 +110,13 @@ def packaged_names() -> list[str]:
 
 
 def packaged_text(name: str) -> str:
-    """The TOML text of a packaged scenario."""
+    """The TOML text of a packaged scenario.
+
+    Parameters
+    ----------
+    name : str
+        A packaged scenario's name (``shoal list`` shows them).
+    """
     return (resources.files("shoal") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
 
 

@@ -57,7 +57,19 @@ class Gains:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Duration, step, output step (s) and integrator."""
+    """Duration, step, output step (s) and integrator.
+
+    Attributes
+    ----------
+    duration : float
+        Simulated time (s).
+    dt : float
+        The fixed step (s), also the adaptive run's first step.
+    output_dt : float
+        Spacing of the saved samples (s), a multiple of dt.
+    integrator : str
+        A name of :data:`shoal.sim.integrators.INTEGRATORS`.
+    """
 
     duration: float
     dt: float
@@ -67,7 +79,15 @@ class SimulationSettings:
 
 @dataclass(frozen=True)
 class Kind:
-    """A registry entry: a kind's options schema and its builder."""
+    """A registry entry: a kind's options schema and its builder.
+
+    Attributes
+    ----------
+    options : type of pydantic.BaseModel
+        The kind's options schema (its keys of the table).
+    build : callable
+        ``build(options, context)`` returns the value.
+    """
 
     options: type[BaseModel]
     build: Callable[[dict[str, Any], BuildContext], Any]
@@ -114,12 +134,24 @@ def _build(
 
 
 def vehicle_kind(table: dict[str, Any]) -> Kind:
-    """The registry entry a ``[vehicle]`` table names (the double integrator by default)."""
+    """The registry entry a ``[vehicle]`` table names (the double integrator by default).
+
+    Parameters
+    ----------
+    table : dict
+        The ``[vehicle]`` table (may be empty).
+    """
     return _registered(VEHICLES, table, "vehicle", "model", DEFAULT_VEHICLE)
 
 
 def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
-    """The schema of a whole ``[vehicle]`` table: ``model`` plus its kind's options."""
+    """The schema of a whole ``[vehicle]`` table: ``model`` plus its kind's options.
+
+    Parameters
+    ----------
+    table : dict
+        The ``[vehicle]`` table (may be empty).
+    """
     names = tuple(VEHICLES)
     return create_model(
         "VehicleTable",
@@ -129,17 +161,39 @@ def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
 
 
 def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:
-    """The ``[vehicle]`` table's model, built by its kind (the double integrator by default)."""
+    """The ``[vehicle]`` table's model, built by its kind (the double integrator by default).
+
+    Parameters
+    ----------
+    table : dict
+        The ``[vehicle]`` table (may be empty).
+    context : BuildContext
+        Fleet size, axes, duration and environment.
+    """
     return _build(VEHICLES, table, "vehicle", "model", DEFAULT_VEHICLE, context)
 
 
 def build_channel(table: dict[str, Any], context: BuildContext) -> Any:
-    """The ``[channel]`` table's channel, built by its kind (ideal links by default)."""
+    """The ``[channel]`` table's channel, built by its kind (ideal links by default).
+
+    Parameters
+    ----------
+    table : dict
+        The ``[channel]`` table (may be empty).
+    context : BuildContext
+        Fleet size, axes, duration and environment.
+    """
     return _build(CHANNELS, table, "channel", "kind", "ideal", context)
 
 
 def build_topology(spec: TopologySpec) -> Topology:
-    """The ``[topology]`` section's graph (receiver rows: W[i, j] > 0 means i hears j)."""
+    """The ``[topology]`` section's graph (receiver rows: W[i, j] > 0 means i hears j).
+
+    Parameters
+    ----------
+    spec : TopologySpec
+        The validated ``[topology]`` section.
+    """
     kind = spec.kind
     used = {
         k
@@ -212,7 +266,17 @@ def build_topology(spec: TopologySpec) -> Topology:
 
 
 def build_formation(spec: FormationSpec, n: int, dim: int) -> Formation:
-    """The ``[formation]`` section's formation: a packaged shape or position expressions."""
+    """The ``[formation]`` section's formation: a packaged shape or position expressions.
+
+    Parameters
+    ----------
+    spec : FormationSpec
+        The validated ``[formation]`` section.
+    n : int
+        Number of agents.
+    dim : int
+        Number of axes.
+    """
     if spec.shape is not None:
         if spec.position is not None or spec.velocity is not None:
             raise ScenarioError(
@@ -275,7 +339,13 @@ def _parse_mode(value: Any, where: str) -> complex:
 
 
 def build_gains(spec: GainsSpec) -> Gains:
-    """K1 given or placed by the centre's modes, and K2 when given (``[gains]``)."""
+    """K1 given or placed by the centre's modes, and K2 when given (``[gains]``).
+
+    Parameters
+    ----------
+    spec : GainsSpec
+        The validated ``[gains]`` section.
+    """
     if (spec.K1 is None) == (spec.center_modes is None):
         raise ScenarioError("gains.K1", "give exactly one of K1 or center_modes")
     if spec.K1 is not None:
@@ -309,7 +379,17 @@ def _bounded_gain(values: list[float], where: str) -> np.ndarray:
 
 
 def build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
-    """theta(0): explicit positions and velocities, or seeded random ones (``[initial]``)."""
+    """theta(0): explicit positions and velocities, or seeded random ones (``[initial]``).
+
+    Parameters
+    ----------
+    spec : InitialSpec
+        The validated ``[initial]`` section.
+    n : int
+        Number of agents.
+    dim : int
+        Number of axes.
+    """
     explicit = spec.position is not None or spec.velocity is not None
     if spec.random is not None:
         if explicit:
@@ -351,7 +431,13 @@ def build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.n
 
 
 def build_simulation(spec: SimulationSpec) -> SimulationSettings:
-    """Duration, step, output step and integrator (``[simulation]``)."""
+    """Duration, step, output step and integrator (``[simulation]``).
+
+    Parameters
+    ----------
+    spec : SimulationSpec
+        The validated ``[simulation]`` section.
+    """
     output_dt = spec.output_dt if spec.output_dt is not None else spec.dt
     check_steps(spec.duration, spec.dt, output_dt, prefix="simulation.")
     return SimulationSettings(

@@ -35,14 +35,26 @@ class DivergenceWarning(UserWarning):
 
 
 def estimated_output_bytes(scenario: Scenario) -> int:
-    """Bytes of the result arrays: 5 (time, agent, axis) variables plus small ones."""
+    """Bytes of the result arrays: 5 (time, agent, axis) variables plus small ones.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to be simulated.
+    """
     sim = scenario.simulation
     n_out = int(np.floor(sim.duration / sim.output_dt + 1e-9)) + 1
     return 8 * n_out * (5 * scenario.n_agents * scenario.dimension + 2 * scenario.dimension + 3)
 
 
 def check_output_size(scenario: Scenario) -> None:
-    """Refuse, before any work, a run whose output would pass about 2 GB."""
+    """Refuse, before any work, a run whose output would pass about 2 GB.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to be simulated.
+    """
     size = estimated_output_bytes(scenario)
     if size > OUTPUT_LIMIT_BYTES:
         raise ScenarioError(

@@ -20,6 +20,11 @@ _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
 def plain(text: object) -> str:
     r"""``str(text)`` with every control character written as an escape.
 
+    Parameters
+    ----------
+    text : object
+        Anything printable (a scenario's name, a key).
+
     Examples
     --------
     >>> plain("a\x1b[31mb")
@@ -29,10 +34,22 @@ def plain(text: object) -> str:
 
 
 def for_terminal(text: object) -> str:
-    """:func:`plain`, with rich markup escaped (``[bold]`` is shown, not applied)."""
+    """:func:`plain`, with rich markup escaped (``[bold]`` is shown, not applied).
+
+    Parameters
+    ----------
+    text : object
+        Anything printable.
+    """
     return escape(plain(text))
 
 
 def for_figure(text: object) -> str:
-    """:func:`plain`, with matplotlib's mathtext dollar signs escaped."""
+    """:func:`plain`, with matplotlib's mathtext dollar signs escaped.
+
+    Parameters
+    ----------
+    text : object
+        Anything printable.
+    """
     return plain(text).replace("$", r"\$")

@@ -48,7 +48,13 @@ def _gain(K: Sequence[float], name: str) -> np.ndarray:
 
 
 def center_matrix(K1: Sequence[float]) -> np.ndarray:
-    """A = B2 K1 + B1 B2^T = [[0, 1], [k11, k12]], the centre's dynamics (paper Eq. 17)."""
+    """A = B2 K1 + B1 B2^T = [[0, 1], [k11, k12]], the centre's dynamics (paper Eq. 17).
+
+    Parameters
+    ----------
+    K1 : two numbers
+        [k11, k12].
+    """
     k11, k12 = _gain(K1, "K1")
     return np.array([[0.0, 1.0], [k11, k12]])
 
@@ -117,7 +123,13 @@ def center_modes(K1: Sequence[float]) -> np.ndarray:
 
 
 def warn_if_unstable(K1: Sequence[float]) -> bool:
-    """Warn (and return True) when a centre mode of K1 has a positive real part."""
+    """Warn (and return True) when a centre mode of K1 has a positive real part.
+
+    Parameters
+    ----------
+    K1 : two numbers
+        [k11, k12].
+    """
     modes = center_modes(K1)
     if np.max(modes.real) > 1e-12:
         warnings.warn(
@@ -167,7 +179,15 @@ def hurwitz_conditions(
 def subsystem_matrices(
     K1: Sequence[float], K2: Sequence[float], eigenvalue: np.ndarray
 ) -> np.ndarray:
-    """A - lambda_i B2 K2 for each eigenvalue, shaped (..., 2, 2) complex."""
+    """A - lambda_i B2 K2 for each eigenvalue, shaped (..., 2, 2) complex.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    eigenvalue : array of complex
+        Laplacian eigenvalues lambda_i, any shape.
+    """
     k21, k22 = _gain(K2, "K2")
     lam = np.asarray(eigenvalue, dtype=complex)[..., None, None]
     return center_matrix(K1) - lam * (B2 @ np.array([[k21, k22]]))
@@ -178,6 +198,13 @@ def fastest_mode(K1: Sequence[float], K2: Sequence[float], eigenvalues: np.ndarr
 
     An explicit fixed-step integrator needs dt * |s| inside its stability region for each
     of these modes (:meth:`shoal.sim.rk4.RK4.stability_warning`).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    eigenvalues : array of complex
+        The non-zero Laplacian eigenvalues considered.
     """
     lam = np.concatenate([[0.0], np.atleast_1d(np.asarray(eigenvalues, dtype=complex))])
     return float(np.abs(np.linalg.eigvals(subsystem_matrices(K1, K2, lam))).max())
@@ -186,7 +213,15 @@ def fastest_mode(K1: Sequence[float], K2: Sequence[float], eigenvalues: np.ndarr
 def subsystem_max_real_part(
     K1: Sequence[float], K2: Sequence[float], eigenvalue: np.ndarray
 ) -> np.ndarray:
-    """Largest real part of the eigenvalues of A - lambda B2 K2 (direct, by numpy.linalg)."""
+    """Largest real part of the eigenvalues of A - lambda B2 K2 (direct, by numpy.linalg).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    eigenvalue : array of complex
+        Laplacian eigenvalues lambda_i, any shape.
+    """
     return np.linalg.eigvals(subsystem_matrices(K1, K2, eigenvalue)).real.max(axis=-1)
 
 
@@ -319,6 +354,15 @@ def lyapunov_margins(
 
     Negative for every i means P is a common Lyapunov matrix: every subsystem is stable
     (the proof of Theorem 2).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    P : numpy.ndarray
+        The Riccati solution of Theorem 2, (2, 2).
+    eigenvalues : array of complex
+        The non-zero Laplacian eigenvalues.
     """
     Ai = subsystem_matrices(K1, K2, np.atleast_1d(eigenvalues))
     sym = np.conj(np.swapaxes(Ai, -1, -2)) @ P + P @ Ai
@@ -360,6 +404,15 @@ def mismatch(formation: Formation, t: np.ndarray, velocity: np.ndarray | None = 
     """delta_i(t) = m_iv - d/dt m_ix, shaped (T, agent, axis) (Theorem 1).
 
     ``velocity`` is m_v at ``t`` when the caller has already evaluated it.
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation checked.
+    t : numpy.ndarray
+        Times (s), shaped (T,).
+    velocity : numpy.ndarray, optional
+        m_v at ``t`` when already evaluated.
     """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if velocity is None:

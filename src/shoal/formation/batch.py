@@ -59,6 +59,14 @@ class FormationBatch:
         """m_x, m_v, m_v' of every member, shaped (T, batch, agent, axis) or (batch, ...).
 
         A formation shared by several members is evaluated once.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time or times (s).
+        reference : array_like, optional
+            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
+            their sign there (right-continuous at ``t`` without it).
         """
         unique, index = unique_members(self.members)
         states = [f.evaluate(t, reference) for f in unique]
@@ -71,7 +79,13 @@ class FormationBatch:
         )
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """The members' common breakpoints; ValueError if any member switches elsewhere."""
+        """The members' common breakpoints; ValueError if any member switches elsewhere.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The open interval of time searched (s).
+        """
         first = self.members[0].breakpoints(t0, t1)
         for k, f in enumerate(self.members[1:], start=1):
             bp = f.breakpoints(t0, t1)
@@ -84,12 +98,24 @@ class FormationBatch:
 
 
 def members(formation: Formation) -> tuple[Formation, ...]:
-    """The per-run formations: the batch's members, or the one shared formation."""
+    """The per-run formations: the batch's members, or the one shared formation.
+
+    Parameters
+    ----------
+    formation : Formation
+        A formation or a :class:`FormationBatch`.
+    """
     return formation.members if isinstance(formation, FormationBatch) else (formation,)
 
 
 def separable_form(formation: Formation) -> SeparableFormation | None:
-    """The separable form of an expression formation, computed once and cached."""
+    """The separable form of an expression formation, computed once and cached.
+
+    Parameters
+    ----------
+    formation : Formation
+        Any formation; only expression formations have a separable form.
+    """
     if not isinstance(formation, ExpressionFormation):
         return None
     if "separable" not in formation._cache:
@@ -98,7 +124,13 @@ def separable_form(formation: Formation) -> SeparableFormation | None:
 
 
 def unique_members(forms: Sequence[Formation]) -> tuple[list[Formation], np.ndarray]:
-    """The distinct formation objects of a batch and, per member, its index among them."""
+    """The distinct formation objects of a batch and, per member, its index among them.
+
+    Parameters
+    ----------
+    forms : sequence of Formation
+        The per-run formations, possibly repeating one object.
+    """
     position: dict[int, int] = {}
     unique: list[Formation] = []
     index = np.empty(len(forms), dtype=np.int64)
@@ -115,6 +147,11 @@ def as_formation(formations: Formation | Sequence[Formation]) -> Formation:
 
     A batch whose members are all one formation object is that formation (shared by the
     runs, evaluated once per time).
+
+    Parameters
+    ----------
+    formations : Formation or sequence of Formation
+        One formation, or one per run.
     """
     if isinstance(formations, Sequence):
         forms = tuple(formations)
@@ -135,6 +172,18 @@ def weighted_sums(
 
     From the separable form when there is one (O(basis) per time, whatever the fleet
     size), else by direct evaluation in blocks of times that bound the memory.
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation (or batch) summed over its agents.
+    weights : numpy.ndarray
+        Per-agent weights w_i, shaped (agent,) (u1~ for the centre).
+    t : numpy.ndarray
+        Times (s), shaped (T,).
+    reference : numpy.ndarray, optional
+        A time inside the smooth piece to evaluate, shaped like ``t``: switches take their
+        sign there (right-continuous at ``t`` without it).
     """
     t = np.asarray(t, dtype=float)
     w = np.asarray(weights, dtype=float)

@@ -63,11 +63,25 @@ class Formation(Protocol):
 
         ``reference`` (same shape as ``t``) is a time inside the smooth piece to evaluate:
         discontinuous parts take their value there.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time (s) or times shaped (T,).
+        reference : array_like, optional
+            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
+            their sign there (right-continuous at ``t`` without it).
         """
         ...
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """Sorted times in the open interval (t0, t1) where m_v' may jump."""
+        """Sorted times in the open interval (t0, t1) where m_v' may jump.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The open interval of time searched (s).
+        """
         ...
 
 
@@ -78,6 +92,16 @@ def position_derivative(
 
     Exact for expression formations; a fourth-order central difference (step 1e-3 s)
     inside the piece for others.
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation whose position offsets are differentiated.
+    t : numpy.ndarray
+        Times (s), shaped (T,).
+    reference : numpy.ndarray, optional
+        A time inside the smooth piece to evaluate, shaped like ``t``: switches take their
+        sign there (right-continuous at ``t`` without it).
     """
     if isinstance(formation, ExpressionFormation):
         return formation.position_rate(t, reference)
@@ -256,7 +280,16 @@ class ExpressionFormation:
         return out[0] if scalar else out
 
     def evaluate(self, t: Any, reference: Any = None) -> FormationState:
-        """m_x, m_v, m_v' at ``t``; see :class:`Formation`."""
+        """m_x, m_v, m_v' at ``t``; see :class:`Formation`.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time (s) or times shaped (T,).
+        reference : array_like, optional
+            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
+            their sign there (right-continuous at ``t`` without it).
+        """
         return FormationState(
             self._evaluate("position", self.position, t, reference),
             self._evaluate("velocity", self.velocity, t, reference),
@@ -264,7 +297,16 @@ class ExpressionFormation:
         )
 
     def position_rate(self, t: Any, reference: Any = None) -> np.ndarray:
-        """Exact d/dt m_x at ``t`` (per piece)."""
+        """Exact d/dt m_x at ``t`` (per piece).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time (s) or times shaped (T,).
+        reference : array_like, optional
+            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
+            their sign there (right-continuous at ``t`` without it).
+        """
         return self._evaluate("rate", self.position_rates, t, reference)
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
@@ -272,6 +314,11 @@ class ExpressionFormation:
 
         Found by scanning at :data:`BREAKPOINT_SCAN_STEP` and bisecting each sign change to
         machine precision (all brackets at once).
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The open interval of time searched (s).
         """
         if not self.switches or t1 <= t0:
             return np.empty(0)
@@ -637,7 +684,16 @@ class CallableFormation:
     breakpoint_times: tuple[float, ...] = ()
 
     def evaluate(self, t: Any, reference: Any = None) -> FormationState:
-        """m_x, m_v, m_v' at ``t``; see :class:`Formation`."""
+        """m_x, m_v, m_v' at ``t``; see :class:`Formation`.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time (s) or times shaped (T,).
+        reference : array_like, optional
+            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
+            their sign there (right-continuous at ``t`` without it).
+        """
         t_arr = np.asarray(t, dtype=float)
         tt = np.atleast_1d(t_arr)
         try:
@@ -653,6 +709,12 @@ class CallableFormation:
         return FormationState(*arrays)
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """The given breakpoint times inside (t0, t1)."""
+        """The given breakpoint times inside (t0, t1).
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The open interval of time searched (s).
+        """
         b = np.asarray(sorted(self.breakpoint_times), dtype=float)
         return b[(b > t0) & (b < t1)]

@@ -46,7 +46,13 @@ class SeparableFormation:
     _basis: Callable[..., Any]
 
     def basis(self, t: np.ndarray) -> np.ndarray:
-        """phi_q at times ``t`` (T,), shaped (T, Q)."""
+        """phi_q at times ``t`` (T,), shaped (T, Q).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times (s), shaped (T,).
+        """
         t = np.asarray(t, dtype=float)
         values = self._basis(t)
         return np.stack([np.broadcast_to(np.asarray(v, float), t.shape) for v in values], axis=-1)
@@ -54,6 +60,11 @@ class SeparableFormation:
 
 def separate(formation: ExpressionFormation) -> SeparableFormation | None:
     """The separable form of ``formation``, or None when it has none (or too many terms).
+
+    Parameters
+    ----------
+    formation : ExpressionFormation
+        The formation to write as sum_q c_iq phi_q(t).
 
     Examples
     --------

@@ -13,7 +13,15 @@ _PHASE = "w*t + 2*pi*(i-1)/N"
 
 
 def regular_polygon(n_agents: int, radius: float) -> ExpressionFormation:
-    """A fixed regular N-gon of circumradius ``radius`` (m); agent 1 on the +x axis."""
+    """A fixed regular N-gon of circumradius ``radius`` (m); agent 1 on the +x axis.
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of agents (vertices).
+    radius : float
+        Circumradius (m).
+    """
     return formation_from_expressions(
         n_agents,
         ["r*cos(2*pi*(i-1)/N)", "r*sin(2*pi*(i-1)/N)"],
@@ -26,6 +34,15 @@ def rotating_polygon(n_agents: int, radius: float, omega: float) -> ExpressionFo
 
     The corrected paper Simulation 3 with N = 5, r = 50, omega = 0.1 (MATH.md §6) has
     m_ixX = r sin(phi_i), m_ixY = r cos(phi_i), i.e. this shape in clockwise form.
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of agents (vertices).
+    radius : float
+        Circumradius (m).
+    omega : float
+        Rotation rate (rad/s), counter-clockwise when positive.
     """
     return formation_from_expressions(
         n_agents,
@@ -41,6 +58,15 @@ def figure_eight(
 
     m_ixX = r (cos phi_i - 1) g_i, m_ixY = r sin phi_i with the right-continuous switch
     g_i = sign(sin(omega t/2 + pi (i-1)/N)); m is C^1 and m_v' jumps where g switches.
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of agents.
+    radius : float
+        Radius of each circle (m).
+    omega : float
+        Angular rate along the circles (rad/s).
     """
     g = "sign(sin(w*t/2 + pi*(i-1)/N))"
     return formation_from_expressions(
@@ -58,6 +84,17 @@ def carried_polygon(
 
     The polygon has radius ``spacing``; its centre follows
     (amplitude sin(omega t), amplitude sin(2 omega t)).
+
+    Parameters
+    ----------
+    n_agents : int
+        Number of agents (vertices).
+    spacing : float
+        Circumradius of the polygon (m).
+    amplitude : float
+        Amplitude of the Lissajous figure-eight that carries it (m).
+    omega : float
+        Angular rate of the figure-eight (rad/s).
     """
     return formation_from_expressions(
         n_agents,

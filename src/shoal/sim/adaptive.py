@@ -34,11 +34,29 @@ class Adaptive:
     def integrate(
         self, closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
     ) -> Trajectory:
-        """Integrate over ``grid``'s output times (see :func:`adaptive`)."""
+        """Integrate over ``grid``'s output times (see :func:`adaptive`).
+
+        Parameters
+        ----------
+        closed_loop : ClosedLoop
+            The fleet, its protocol and its channel.
+        formation : Formation
+            The formation (or a batch, one per run).
+        initial : State
+            theta(0), the vehicle's state tuple.
+        grid : StepGrid
+            Step boundaries and output times (:func:`shoal.sim.trajectory.step_grid`).
+        """
         return adaptive(closed_loop, formation, initial, grid, self.rtol, self.atol)
 
     def stability_warning(self, fastest_rate: float) -> str | None:
-        """None: the step size control keeps every mode stable."""
+        """None: the step size control keeps every mode stable.
+
+        Parameters
+        ----------
+        fastest_rate : float
+            The largest |s| of the closed loop's modes (1/s).
+        """
         return None
 
 
@@ -50,7 +68,21 @@ def adaptive(
     rtol: float = 1e-12,
     atol: float = 1e-12,
 ) -> Trajectory:
-    """Scipy's DOP853 at tight tolerances, restarted at every breakpoint (the cross-check)."""
+    """Scipy's DOP853 at tight tolerances, restarted at every breakpoint (the cross-check).
+
+    Parameters
+    ----------
+    closed_loop : ClosedLoop
+        The fleet, its protocol and its channel.
+    formation : Formation
+        The formation (or a batch, one per run).
+    initial : State
+        theta(0), the vehicle's state tuple.
+    grid : StepGrid
+        Step boundaries and output times (:func:`shoal.sim.trajectory.step_grid`).
+    rtol, atol : float
+        DOP853's relative and absolute tolerances.
+    """
     from scipy.integrate import solve_ivp  # 0.2 s to import: only when it is used
 
     shapes = [part.shape for part in initial]

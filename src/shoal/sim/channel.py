@@ -25,7 +25,15 @@ from shoal.options import STRICT, validated
 
 @njit(cache=True, nogil=True, inline="always")
 def ideal_heard(ex, ev, channel_state):
-    """Every receiver holds the senders' current errors."""
+    """Every receiver holds the senders' current errors.
+
+    Parameters
+    ----------
+    ex, ev : (B, N, A)
+        The senders' current errors.
+    channel_state : tuple
+        The channel's state arrays (none for ideal links).
+    """
     return ex, ev
 
 
@@ -72,7 +80,15 @@ class Ideal:
 
     @classmethod
     def from_scenario(cls, options: dict, context: Any) -> Ideal:
-        """Build from a ``[channel]`` table (without its ``kind`` key)."""
+        """Build from a ``[channel]`` table (without its ``kind`` key).
+
+        Parameters
+        ----------
+        options : dict
+            The ``[channel]`` table without its ``kind`` key.
+        context : BuildContext
+            Fleet size, axes, duration and environment.
+        """
         validated(IdealOptions, options, "channel")
         return IDEAL
 
@@ -82,11 +98,24 @@ class Ideal:
         """What each edge's receiver holds of its sender, (..., edge, axis) each.
 
         ``None, None`` means the senders' own current values (read without a copy).
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            The senders' errors, (..., agent, axis).
+        edges : EdgeList
+            The graph's edges.
         """
         return None, None
 
     def knots(self, duration: float) -> np.ndarray:
-        """Times the channel adds to the step grid (none)."""
+        """Times the channel adds to the step grid (none).
+
+        Parameters
+        ----------
+        duration : float
+            The run's duration (s).
+        """
         return np.empty(0)
 
     def fast_path(self) -> ChannelFastPath:

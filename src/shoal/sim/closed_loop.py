@@ -37,7 +37,15 @@ class ClosedLoop:
     channel: Ideal = IDEAL
 
     def command(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """The protocol's u for every agent (paper Eq. 14) over the channel."""
+        """The protocol's u for every agent (paper Eq. 14) over the channel.
+
+        Parameters
+        ----------
+        state : State
+            The fleet's state tuple.
+        m : tuple of numpy.ndarray
+            m_x, m_v and m_v' at that time, (..., agent, axis) each.
+        """
         position, velocity = self.vehicle.outer_state(state)
         ex = position - m[0]
         ev = velocity - m[1]

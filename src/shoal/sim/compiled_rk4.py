@@ -32,7 +32,19 @@ from shoal.protocol import protocol_agent
 
 
 class FormationTables(NamedTuple):
-    """The formation at each step's start, midpoint and end (see :func:`formation_agent`)."""
+    """The formation at each step's start, midpoint and end (see :func:`formation_agent`).
+
+    Attributes
+    ----------
+    table : numpy.ndarray
+        Tabular values (step, stage, batch, agent, axis, component), or empty.
+    coefficients : numpy.ndarray
+        Separable coefficients (batch, agent, axis, component, q), or empty.
+    basis : numpy.ndarray
+        Separable basis values (step, stage, batch, q), or empty.
+    tabular : bool
+        Which of the two forms is used.
+    """
 
     table: np.ndarray
     coefficients: np.ndarray
@@ -46,6 +58,17 @@ class ProtocolArrays(NamedTuple):
     Receiver i's edges are ``indptr[i]:indptr[i + 1]``; edge e reads the held values at
     ``held_index[e]`` (its sender for a channel that holds one value per sender, e itself
     for one that holds one per edge); per-run ``weights``, ``k1``, ``k2``.
+
+    Attributes
+    ----------
+    indptr : (N + 1,) int
+        Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
+    held_index : (E,) int
+        Where edge e reads its held values.
+    weights : (1 or B, E)
+        w_ij per edge.
+    k1, k2 : (1 or B, 2)
+        [k11, k12] and [k21, k22].
     """
 
     indptr: np.ndarray
@@ -56,7 +79,15 @@ class ProtocolArrays(NamedTuple):
 
 
 class VehicleArrays(NamedTuple):
-    """The vehicle's ``parameters`` (1 or B, P) and ``forcing`` (1 or B, K, 3, F)."""
+    """The vehicle's ``parameters`` (1 or B, P) and ``forcing`` (1 or B, K, 3, F).
+
+    Attributes
+    ----------
+    parameters : (1 or B, P)
+        The vehicle's parameters.
+    forcing : (1 or B, K, 3, F)
+        External forcing per step and stage.
+    """
 
     parameters: np.ndarray
     forcing: np.ndarray
@@ -67,6 +98,15 @@ class Outputs(NamedTuple):
 
     ``states`` (n_saves, B, N, W) receive the saved states; ``ends`` (K,) are the step end
     times; ``diverged_time`` (B,) is NaN for a live run.
+
+    Attributes
+    ----------
+    states : (n_saves, B, N, W)
+        Receive the saved states.
+    ends : (K,)
+        The step end times (s).
+    diverged_time : (B,)
+        NaN for a live run, else when it diverged (s).
     """
 
     states: np.ndarray
@@ -88,6 +128,19 @@ def formation_agent(k, s, bm, i, table, coef, basis, tabular, mx, mv, ma):
 
     Tabular: ``table[k, s, bm, i, a, c]``. Separable: sum_q coef[bm, i, a, c, q] basis[k, s,
     bm, q] (c = 0, 1, 2 for m_x, m_v, m_v').
+
+    Parameters
+    ----------
+    k, s : int
+        The step and its stage time (0 start, 1 midpoint, 2 end).
+    bm : int
+        The formation (batch member).
+    i : int
+        The agent.
+    table, coef, basis, tabular
+        The fields of :class:`FormationTables`.
+    mx, mv, ma : (1 or B, N, A)
+        Receive m_x, m_v, m_v'.
     """
     n_axes = mx.shape[2]
     if tabular:
@@ -118,6 +171,17 @@ def formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma):
 
     Stages 1 and 2 share the step's midpoint: stage 2 keeps stage 1's values. Returns the
     stage time's index s (0 start, 1 midpoint, 2 end).
+
+    Parameters
+    ----------
+    k : int
+        The step.
+    stage : int
+        Its stage time (0 start, 1 midpoint, 2 end).
+    table, coef, basis, tabular
+        The fields of :class:`FormationTables`.
+    mx, mv, ma : (1 or B, N, A)
+        Receive m_x, m_v, m_v'.
     """
     s = 0 if stage == 0 else (1 if stage < 3 else 2)
     if stage != 2:
@@ -133,6 +197,17 @@ def rk4_update(y, acc, last, h):
 
     ``acc`` holds k1 + 2 k2 + 2 k3 and ``last`` is k4, added in the same order (and with the
     same weight 1.0) as the numpy RK4 adds its slopes.
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The state, advanced in place.
+    acc : (B, N, W)
+        k1 + 2 k2 + 2 k3 (k4 is added into it).
+    last : (B, N, W)
+        k4.
+    h : float
+        The step (s).
     """
     for b in range(y.shape[0]):
         for i in prange(y.shape[1]):
@@ -148,6 +223,19 @@ def save_output(y, when, diverged_time, out, saved):
     A live run whose state is non-finite or above :data:`~shoal.limits.DIVERGENCE_BOUND`
     gets ``when`` in ``diverged_time`` and its state turns to NaN (the other runs of the
     batch go on).
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The state at the output time.
+    when : float
+        The output time (s).
+    diverged_time : (B,)
+        NaN for live runs; set for runs that diverge now.
+    out : (n_saves, B, N, W)
+        The saved states.
+    saved : int
+        How many are saved so far.
     """
     alive = 0
     for b in range(y.shape[0]):
@@ -266,6 +354,15 @@ def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None
     One source, two machine codes (``prange`` runs as ``range`` on one core); distinct
     names keep numba's on-disk caches apart. ``bindings`` replace globals of ``source``
     (the vehicle's and channel's functions). Returns (serial, parallel).
+
+    Parameters
+    ----------
+    source : function
+        A Python function whose globals name the numba functions it calls.
+    name : str
+        The generated functions' name (numba's cache is keyed by it).
+    bindings : dict, optional
+        Globals to rebind in the copies (the vehicle's and the channel's functions).
     """
     namespace = dict(source.__globals__)
     namespace.update(bindings or {})
@@ -295,6 +392,21 @@ def compiled_loop(
 
     Generated once per process and combination; numba compiles it on first call (or loads
     it from its cache).
+
+    Parameters
+    ----------
+    vehicle_kind : str
+        The vehicle's :attr:`FastPath.kind`.
+    view, rates : numba function
+        The vehicle's compiled functions (:class:`~shoal.vehicles.base.FastPath`).
+    aux_width : int
+        Floats per agent that ``view`` passes to ``rates``.
+    channel_kind : str
+        The channel's kind.
+    heard : numba function
+        The channel's compiled ``heard``.
+    holds_own : bool
+        Whether receivers hold each sender's current value (one held value per sender).
     """
     key = (vehicle_kind, channel_kind)
     if key not in _LOOPS:

@@ -21,13 +21,30 @@ INTEGRATORS: dict[str, Any] = {
 
 
 def check_integrator_name(name: str, where: str = "integrator") -> None:
-    """Refuse a name the registry does not know, located at ``where``."""
+    """Refuse a name the registry does not know, located at ``where``.
+
+    Parameters
+    ----------
+    name : str
+        The name given.
+    where : str
+        The key named in an error.
+    """
     if not isinstance(name, str) or name not in INTEGRATORS:
         raise ScenarioError(where, f"unknown integrator {name!r} (known: {', '.join(INTEGRATORS)})")
 
 
 def integrator_named(name: str, dt: float, where: str = "integrator") -> RK4 | Adaptive:
     """The integrator called ``name`` for step ``dt``.
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`INTEGRATORS`.
+    dt : float
+        The step (s).
+    where : str
+        The key named in an error.
 
     Raises
     ------

@@ -68,7 +68,19 @@ class RK4:
     def integrate(
         self, closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
     ) -> Trajectory:
-        """Integrate over ``grid`` (see :func:`rk4`)."""
+        """Integrate over ``grid`` (see :func:`rk4`).
+
+        Parameters
+        ----------
+        closed_loop : ClosedLoop
+            The fleet, its protocol and its channel.
+        formation : Formation
+            The formation (or a batch, one per run).
+        initial : State
+            theta(0), the vehicle's state tuple.
+        grid : StepGrid
+            Step boundaries and output times (:func:`shoal.sim.trajectory.step_grid`).
+        """
         return rk4(closed_loop, formation, initial, grid)
 
     def stability_warning(self, fastest_rate: float) -> str | None:
@@ -76,6 +88,11 @@ class RK4:
 
         RK4 is stable for a mode s when |s| dt is inside its region: below
         :data:`STABILITY_RADIUS` for every direction of s that a closed loop has.
+
+        Parameters
+        ----------
+        fastest_rate : float
+            The largest |s| of the closed loop's modes (1/s).
         """
         if fastest_rate * self.dt <= STABILITY_RADIUS:
             return None
@@ -95,6 +112,17 @@ def rk4(
     and channel declare compiled twins takes the compiled loop
     (:mod:`shoal.sim.compiled_rk4`), the same arithmetic in the same order; any other model
     steps here in numpy.
+
+    Parameters
+    ----------
+    closed_loop : ClosedLoop
+        The fleet, its protocol and its channel.
+    formation : Formation
+        The formation (or a batch, one per run).
+    initial : State
+        theta(0), the vehicle's state tuple.
+    grid : StepGrid
+        Step boundaries and output times (:func:`shoal.sim.trajectory.step_grid`).
     """
     fast = fast_paths(closed_loop, formation.dimension)
     if fast is not None:
@@ -137,7 +165,15 @@ def rk4(
 
 
 def fast_paths(loop: ClosedLoop, n_axes: int) -> tuple[FastPath, ChannelFastPath] | None:
-    """The vehicle's and the channel's compiled twins, or None when either has none."""
+    """The vehicle's and the channel's compiled twins, or None when either has none.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The fleet, its protocol and its channel.
+    n_axes : int
+        The formation's axes.
+    """
     if not isinstance(loop, FleetLoop):  # a plain callable closed loop
         return None
     vehicle_fast = getattr(loop.vehicle, "fast_path", None)

@@ -22,6 +22,17 @@ class StageValues:
     Either ``tabular`` with ``table`` (step, stage, batch, agent, axis, component), or
     separable with ``coefficients`` (batch, agent, axis, component, q) and ``basis``
     (step, stage, batch, q); components are m_x, m_v, m_v'. The unused arrays are empty.
+
+    Attributes
+    ----------
+    tabular : bool
+        Which form is used.
+    table : numpy.ndarray
+        (step, stage, batch, agent, axis, component), or empty.
+    coefficients : numpy.ndarray
+        (batch, agent, axis, component, q), or empty.
+    basis : numpy.ndarray
+        (step, stage, batch, q), or empty.
     """
 
     tabular: bool
@@ -33,7 +44,15 @@ class StageValues:
 def stage_values(
     formation: Formation, starts: np.ndarray, mids: np.ndarray, ends: np.ndarray
 ) -> StageValues:
-    """Formation values at each step's start, midpoint and end, with the midpoint's switches."""
+    """Formation values at each step's start, midpoint and end, with the midpoint's switches.
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation (or a batch).
+    starts, mids, ends : numpy.ndarray
+        Each step's start, midpoint and end times (s), (K,) each.
+    """
     forms = members(formation)
     separable = [separable_form(f) for f in forms]
     times = np.stack([starts, mids, ends], axis=1)  # (step, stage)
@@ -55,7 +74,13 @@ def stage_values(
 
 
 def stage_table_size(formation: Formation) -> int:
-    """Floats per step in a tabular block (3 stage times x members x agents x axes x 3)."""
+    """Floats per step in a tabular block (3 stage times x members x agents x axes x 3).
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation (or a batch).
+    """
     return 9 * len(members(formation)) * formation.n_agents * formation.dimension
 
 

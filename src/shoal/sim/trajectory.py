@@ -39,7 +39,19 @@ class StepGrid:
 
 
 def step_grid(duration: float, dt: float, output_dt: float, breakpoints: np.ndarray) -> StepGrid:
-    """Build the RK4 step boundaries: k dt (a shorter last step if needed) plus breakpoints."""
+    """Build the RK4 step boundaries: k dt (a shorter last step if needed) plus breakpoints.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time (s).
+    dt : float
+        The step (s).
+    output_dt : float
+        Spacing of saved samples (s).
+    breakpoints : numpy.ndarray
+        Times where the formation's acceleration may jump (s).
+    """
     n_base = int(np.ceil(duration / dt - 1e-9))
     base = np.arange(n_base + 1) * dt
     base[-1] = duration
@@ -84,7 +96,13 @@ class Trajectory:
 
 
 def runs_out_of_bounds(state: State) -> np.ndarray:
-    """Per run (the batch shape): some value is non-finite or above :data:`DIVERGENCE_BOUND`."""
+    """Per run (the batch shape): some value is non-finite or above :data:`DIVERGENCE_BOUND`.
+
+    Parameters
+    ----------
+    state : State
+        A (batched) state tuple.
+    """
     bad = np.zeros(np.broadcast_shapes(*(part.shape[:-2] for part in state)), dtype=bool)
     for part in state:
         inside = np.abs(part) <= DIVERGENCE_BOUND  # NaN is not inside
@@ -93,7 +111,13 @@ def runs_out_of_bounds(state: State) -> np.ndarray:
 
 
 def diverged(state: State) -> bool:
-    """Whether any run of ``state`` is non-finite or beyond the divergence bound."""
+    """Whether any run of ``state`` is non-finite or beyond the divergence bound.
+
+    Parameters
+    ----------
+    state : State
+        A (batched) state tuple.
+    """
     return bool(runs_out_of_bounds(state).any())
 
 
@@ -102,6 +126,15 @@ def freeze_diverged(state: State, when: float, diverged_time: np.ndarray) -> tup
 
     A live run whose state is non-finite or above :data:`DIVERGENCE_BOUND` gets ``when`` in
     ``diverged_time`` and its state turns to NaN, as in the compiled loops' ``save_output``.
+
+    Parameters
+    ----------
+    state : State
+        A batched state tuple.
+    when : float
+        The output time (s).
+    diverged_time : numpy.ndarray
+        Per run: NaN while live; set here for runs that diverge now.
     """
     bad = runs_out_of_bounds(state)
     fresh = bad & np.isnan(diverged_time)
@@ -114,24 +147,66 @@ def freeze_diverged(state: State, when: float, diverged_time: np.ndarray) -> tup
 
 
 def axpy(y: State, h: float, k: State) -> State:
-    """The state y + h k, part by part."""
+    """The state y + h k, part by part.
+
+    Parameters
+    ----------
+    y : State
+        The state.
+    h : float
+        The scale (a step fraction).
+    k : State
+        The slope.
+    """
     return tuple(a + h * b for a, b in zip(y, k, strict=True))
 
 
 def stack(saved: list[State]) -> tuple[np.ndarray, ...]:
-    """Saved states stacked on a leading time axis, part by part."""
+    """Saved states stacked on a leading time axis, part by part.
+
+    Parameters
+    ----------
+    saved : list of State
+        The states saved at output times.
+    """
     return tuple(np.stack(parts) for parts in zip(*saved, strict=True))
 
 
 def stop(grid: StepGrid, saved: list[State], when: float, why: str = "") -> Trajectory:
-    """A partial trajectory of the states saved so far, stopped at ``when``."""
+    """A partial trajectory of the states saved so far, stopped at ``when``.
+
+    Parameters
+    ----------
+    grid : StepGrid
+        The run's grid.
+    saved : list of State
+        The states saved so far.
+    when : float
+        When the run stopped (s).
+    why : str
+        The reason, for the trajectory's message.
+    """
     return stop_stacked(grid, stack(saved), len(saved), when, why)
 
 
 def stop_stacked(
     grid: StepGrid, states: State, count: int, when: float, why: str = ""
 ) -> Trajectory:
-    """A partial trajectory of ``count`` stacked states; the reason names ``why`` if given."""
+    """A partial trajectory of ``count`` stacked states; the reason names ``why`` if given.
+
+    Parameters
+    ----------
+    grid : StepGrid
+        The run's grid.
+    states : State
+        Stacked saved states (time first).
+    count : int
+        How many of them are valid.
+    when : float
+        When the run stopped (s).
+    why : str
+        The reason, for the trajectory's message.
+    """
     reason = divergence_reason(when)
     if why:
         reason = f"solver stopped at t = {when:.6g} s: {why}"

@@ -31,7 +31,25 @@ TASK_RETRIES = 3
 
 @dataclass
 class Outcome:
-    """What a sweep did: counts, wall time and the rows, in run order."""
+    """What a sweep did: counts, wall time and the rows, in run order.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per run, in run order.
+    columns : list of str
+        The columns of runs.csv.
+    skipped_chunks : int
+        Chunks found done and not run again.
+    computed_chunks : int
+        Chunks run now.
+    wall_seconds : float
+        Wall time of the sweep (s).
+    workers : int
+        Worker processes used.
+    counts : dict
+        Runs per status (ok, diverged, failed, ...).
+    """
 
     rows: list[dict[str, Any]]
     columns: list[str]
@@ -43,7 +61,15 @@ class Outcome:
 
 
 def default_chunk_size(n_runs: int, workers: int) -> int:
-    """Four chunks per worker at least, at most 256 runs per chunk (batched together)."""
+    """Four chunks per worker at least, at most 256 runs per chunk (batched together).
+
+    Parameters
+    ----------
+    n_runs : int
+        Runs in the sweep.
+    workers : int
+        Worker processes.
+    """
     return max(1, min(256, math.ceil(n_runs / (4 * max(1, workers)))))
 
 
@@ -194,7 +220,19 @@ def _close(client: Any, cluster: Any) -> None:
 
 
 def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str | None) -> None:
-    """Write runs.csv and the final sweep.json."""
+    """Write runs.csv and the final sweep.json.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep.
+    folder : SweepFolder
+        Its output folder.
+    outcome : Outcome
+        What the run did.
+    scheduler : str or None
+        The Dask scheduler's address, if one was used.
+    """
     folder.write_csv(outcome.rows, outcome.columns)
     chunk_size = _stored_chunk_size(folder) or 1
     _write_info(

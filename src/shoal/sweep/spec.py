@@ -70,6 +70,17 @@ class Axis:
 
     ``values`` is a tuple, or a ``range`` (never materialised: ``range = [0, 10**12]`` in
     random mode draws from it).
+
+    Attributes
+    ----------
+    key : str
+        The dotted scenario key.
+    kind : str
+        ``values``, ``uniform`` or ``normal``.
+    values : sequence
+        The listed values (kind ``values``).
+    low, high : float
+        The bounds (uniform) or the mean and standard deviation (normal).
     """
 
     key: str
@@ -95,7 +106,15 @@ class Axis:
         return [self.low]  # normal: the mean
 
     def draw(self, rng: np.random.Generator, count: int) -> list[Any]:
-        """``count`` random values."""
+        """``count`` random values.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The sweep's seeded generator.
+        count : int
+            How many values.
+        """
         if self.kind == "values":
             picks = rng.integers(0, len(self.values), size=count)
             return [self.values[k] for k in picks]
@@ -152,12 +171,24 @@ class Sweep:
         return digest.hexdigest()[:16]
 
     def scenario_data(self, run: int) -> dict[str, Any]:
-        """Run ``run``'s scenario as parsed TOML."""
+        """Run ``run``'s scenario as parsed TOML.
+
+        Parameters
+        ----------
+        run : int
+            The run's index, 0-based.
+        """
         return apply_values(self.base_data, self.runs[run])
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file; every problem is a ScenarioError naming its key."""
+    """Read and check a sweep file; every problem is a ScenarioError naming its key.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -168,6 +199,15 @@ def load_sweep(path: str | Path) -> Sweep:
 
 def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None) -> Sweep:
     r"""Check sweep TOML text; see :func:`load_sweep` and the module docstring.
+
+    Parameters
+    ----------
+    text : str
+        The sweep's TOML text.
+    origin : str
+        Where the text came from, for errors.
+    folder : pathlib.Path, optional
+        The folder relative ``base`` paths are read from.
 
     Examples
     --------
@@ -202,7 +242,15 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
 
 
 def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
-    """The base scenario's TOML with each dotted key set to its value (base untouched)."""
+    """The base scenario's TOML with each dotted key set to its value (base untouched).
+
+    Parameters
+    ----------
+    base : dict
+        The base scenario as parsed TOML.
+    values : dict
+        Dotted key -> value.
+    """
     data = copy.deepcopy(base)
     for key, value in values.items():
         parts = key.split(".")

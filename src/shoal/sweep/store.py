@@ -42,6 +42,15 @@ class SweepFolder:
 
     ``lock`` is the open lock file: the folder belongs to this process's sweep until the
     process ends (or :meth:`release` is called).
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The folder.
+    fingerprint : str
+        The sweep's identity (its file, its base and its shoal version).
+    lock : object
+        The held folder lock, released when the sweep ends.
     """
 
     path: Path
@@ -64,11 +73,23 @@ class SweepFolder:
         return self.path / "runs"
 
     def chunk_path(self, chunk: int) -> Path:
-        """The file of chunk ``chunk``."""
+        """The file of chunk ``chunk``.
+
+        Parameters
+        ----------
+        chunk : int
+            The chunk's index.
+        """
         return self.chunk_folder / f"chunk-{chunk:06d}.json"
 
     def finished(self, n_chunks: int) -> dict[int, list[dict[str, Any]]]:
-        """Rows of the chunks already done by this sweep (other files are ignored)."""
+        """Rows of the chunks already done by this sweep (other files are ignored).
+
+        Parameters
+        ----------
+        n_chunks : int
+            Chunks in the sweep.
+        """
         done: dict[int, list[dict[str, Any]]] = {}
         if not self.chunk_folder.is_dir():
             return done
@@ -85,19 +106,41 @@ class SweepFolder:
         return done
 
     def save_chunk(self, chunk: int, rows: list[dict[str, Any]]) -> None:
-        """Persist one finished chunk atomically."""
+        """Persist one finished chunk atomically.
+
+        Parameters
+        ----------
+        chunk : int
+            The chunk's index.
+        rows : list of dict
+            Its rows.
+        """
         text = json.dumps(
             {"fingerprint": self.fingerprint, "chunk": chunk, "rows": rows}, default=_plain
         )
         atomic_write(self.chunk_path(chunk), lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
     def write_json(self, data: dict[str, Any]) -> None:
-        """sweep.json, atomically."""
+        """sweep.json, atomically.
+
+        Parameters
+        ----------
+        data : dict
+            The sweep's description and counts.
+        """
         text = json.dumps({"fingerprint": self.fingerprint, **data}, indent=2, default=_plain)
         atomic_write(self.path / "sweep.json", lambda tmp: tmp.write_text(text + "\n"))
 
     def write_csv(self, rows: list[dict[str, Any]], columns: list[str]) -> Path:
-        """runs.csv, atomically: one row per run, lists as JSON, NaN as empty."""
+        """runs.csv, atomically: one row per run, lists as JSON, NaN as empty.
+
+        Parameters
+        ----------
+        rows : list of dict
+            One per run.
+        columns : list of str
+            The columns, in order.
+        """
         buffer = _io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
@@ -115,6 +158,17 @@ def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) 
     A folder that holds this sweep is resumed (``restart`` discards its chunks first). A
     folder that holds another sweep, or anything else, is refused unless ``force``
     (which discards what a sweep would own and leaves other files alone).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The output folder.
+    fingerprint : str
+        The sweep's identity.
+    restart : bool
+        Discard finished chunks of this sweep and start again.
+    force : bool
+        Replace a folder that belongs to another sweep.
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():

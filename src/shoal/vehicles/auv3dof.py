@@ -60,7 +60,13 @@ def _ssa_flat(angle, out):
 
 
 def ssa(angle: np.ndarray) -> np.ndarray:
-    """Smallest signed angle: wrap to [-pi, pi) (the kernel's own, on arrays)."""
+    """Smallest signed angle: wrap to [-pi, pi) (the kernel's own, on arrays).
+
+    Parameters
+    ----------
+    angle : numpy.ndarray
+        Angles (rad).
+    """
     a = np.asarray(angle, dtype=float)
     out = np.empty(a.size)
     _ssa_flat(np.ascontiguousarray(a.ravel()), out)
@@ -164,6 +170,11 @@ class AUV3DOF:
 
         Each run keeps its own hull, inner loop, limits and current: its parameter row and
         its current. The other fields are the first member's (for summaries).
+
+        Parameters
+        ----------
+        members : tuple of AUV3DOF
+            One model per run.
         """
         stacked = replace(members[0])
         object.__setattr__(stacked, "_parameters", np.concatenate([m.parameters for m in members]))
@@ -191,7 +202,13 @@ class AUV3DOF:
         return (self.kind, self.limits is None)
 
     def forcing(self, times: np.ndarray) -> np.ndarray:
-        """Each run's current velocity and rate at ``times``: (runs, *times.shape, 4)."""
+        """Each run's current velocity and rate at ``times``: (runs, *times.shape, 4).
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Stage times (s), (K, 3).
+        """
         parts = []
         for current in self._currents:
             vc, ac = _current_values(current, times, times.shape)
@@ -202,6 +219,11 @@ class AUV3DOF:
         """The compiled twin: one parameter row and forcing per run (or one for all).
 
         None for a subclass: it may change the arithmetic, and declares its own.
+
+        Parameters
+        ----------
+        n_axes : int
+            The formation's axes (2 for the plane).
         """
         if type(self) is not AUV3DOF:
             return None
@@ -235,6 +257,11 @@ class AUV3DOF:
 
         psi0 is the given initial heading, else the course of the initial velocity (0 when
         slower than COURSE_MIN_SPEED).
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            theta(0), each shaped (..., agent, axis).
         """
         position = np.asarray(position, dtype=float)
         velocity = np.asarray(velocity, dtype=float)
@@ -251,12 +278,28 @@ class AUV3DOF:
         return (eta, nu)
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """NED position and velocity over ground, each (..., agent, 2)."""
+        """NED position and velocity over ground, each (..., agent, 2).
+
+        Parameters
+        ----------
+        state : State
+            The vehicle's state tuple.
+        """
         eta, nu = state
         return eta[..., :2], _to_earth(eta[..., 2], nu[..., :2])
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
-        """d/dt (eta, nu) with the inner loop following ``command`` (NED acceleration)."""
+        """d/dt (eta, nu) with the inner loop following ``command`` (NED acceleration).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
+        """
         eta_dot, nu_dot, _, _ = self.rates(t, state, command)
         return (eta_dot, nu_dot)
 
@@ -264,7 +307,17 @@ class AUV3DOF:
     def inner_loop(
         self, t: float | np.ndarray, state: State, command: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Computed torque: (applied tau after saturation, commanded tau), each (..., agent, 3)."""
+        """Computed torque: (applied tau after saturation, commanded tau), each (..., agent, 3).
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time (s), or times with a leading axis.
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
+        """
         _, _, tau, wanted = self.rates(t, state, command)
         return tau, wanted
 
@@ -274,6 +327,15 @@ class AUV3DOF:
         """(eta', nu', applied tau, commanded tau), each (..., agent, 3).
 
         ``t`` is a time, or times shaped to broadcast against the state's leading axes.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time (s), or times with a leading axis.
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
         """
         eta, nu = state
         shape = eta.shape[:-1]
@@ -302,6 +364,13 @@ class AUV3DOF:
 
         With one parameter row per run, ``shape`` is (..., runs, agent) and times shaped
         against it may have a run axis (length 1 or runs) before the agent axis.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time (s), or times.
+        shape : tuple of int
+            The shape the current is broadcast to (..., agent).
         """
         if self.runs == 1:
             return _current_values(self._currents[0], t, shape)
@@ -336,7 +405,17 @@ class AUV3DOF:
     def extra_outputs(
         self, times: np.ndarray, states: State, command: np.ndarray
     ) -> dict[str, tuple]:
-        """Dataset variables: heading, body velocity, force, saturation, commanded acceleration."""
+        """Dataset variables: heading, body velocity, force, saturation, commanded acceleration.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Output times (s), shaped (T,).
+        states : State
+            The saved states, each part with a leading time axis.
+        command : numpy.ndarray
+            The commanded acceleration at those times, (T, ..., agent, axis).
+        """
         eta, nu = states
         tau, wanted = self.inner_loop(
             times.reshape(times.shape + (1,) * (eta.ndim - 2)), states, command

@@ -44,7 +44,13 @@ LIMITS_OFFSET = 2 * MODEL_SIZE + 3
 
 
 def pack_model(hull: Hull) -> np.ndarray:
-    """A hull as the flat array the kernels read (MODEL_SIZE floats)."""
+    """A hull as the flat array the kernels read (MODEL_SIZE floats).
+
+    Parameters
+    ----------
+    hull : Hull
+        The vehicle type.
+    """
     masses = np.add(hull.rigid_mass, hull.added_mass)
     return np.concatenate([masses, hull.damping_coefficients().ravel()]).astype(float)
 
@@ -57,7 +63,24 @@ def pack_settings(
     heading: str | float,
     feedforward: bool,
 ) -> np.ndarray:
-    """The inner loop's settings as the flat array the kernels read (SETTINGS_SIZE floats)."""
+    """The inner loop's settings as the flat array the kernels read (SETTINGS_SIZE floats).
+
+    Parameters
+    ----------
+    natural_frequency : float
+        The heading loop's natural frequency (rad/s): kp = w^2, kd = 2 zeta w.
+    damping_ratio : float
+        The heading loop's damping ratio zeta.
+    max_turn_rate : float
+        The commanded yaw rate's limit (rad/s).
+    limits : tuple of three floats or None
+        Surge (N), sway (N) and yaw (N m) saturation, or None for none.
+    heading : str or float
+        ``course`` (along the velocity) or a fixed heading (rad).
+    feedforward : bool
+        Whether the inner loop compensates the known current (damping on the velocity
+        relative to the water, and the current's acceleration).
+    """
     lim = (np.inf, np.inf, np.inf) if limits is None else tuple(float(x) for x in limits)
     course = heading == "course"
     return np.array(
@@ -75,7 +98,13 @@ def pack_settings(
 
 @njit(cache=True, nogil=True, inline="always")
 def ssa(angle):
-    """Smallest signed angle: wrap to [-pi, pi)."""
+    """Smallest signed angle: wrap to [-pi, pi).
+
+    Parameters
+    ----------
+    angle : float
+        An angle (rad).
+    """
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -99,6 +128,13 @@ def coriolis_damping(model, u, v, r):
     C(nu) = [[0, 0, -m22 v - m23 r], [0, 0, m11 u], [m22 v + m23 r, -m11 u, 0]];
     D(nu) = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]], each d = c0 + cu|u| + cv|v| + cr|r|
     + cuu u^2.
+
+    Parameters
+    ----------
+    model : numpy.ndarray
+        The packed hull (:func:`pack_model`).
+    u, v, r : float
+        Surge, sway and yaw rates in the body frame.
     """
     m11, m22, m23 = model[0], model[1], model[3]
     au, av, ar, uu = abs(u), abs(v), abs(r), u * u
@@ -246,6 +282,19 @@ def auv_view(y, p, mx, mv, ex, ev, aux):
 
     Earth position, and velocity J(psi) [u, v], minus the formation's; cos psi and sin psi
     go to ``aux`` for :func:`auv_stage_rates`.
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The stage state, packed (W floats per agent).
+    p : (1 or B, P)
+        The vehicle's parameters.
+    mx, mv : (1 or B, N, A)
+        The formation's m_x and m_v at the stage time.
+    ex, ev : (B, N, A)
+        Receive the position and velocity errors (earth frame).
+    aux : (B, N, aux_width)
+        Receives values ``rates`` reuses (unused here when aux_width is 0).
     """
     for b in range(y.shape[0]):
         bm = b if mx.shape[0] > 1 else 0
@@ -264,6 +313,23 @@ def auv_stage_rates(y, u, p, f, k, s, aux, dy):
 
     ``p`` holds each run's packed plant, controller and settings (or one row for all);
     ``f[run, k, s]`` the current [vx, vy, ax, ay].
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The stage state, packed.
+    u : (B, N, A)
+        The commanded acceleration (the protocol's output).
+    p : (1 or B, P)
+        The vehicle's parameters.
+    f : (1 or B, K, 3, F)
+        External forcing per step and stage (F may be 0).
+    k, s : int
+        The step and its stage time (0 start, 1 midpoint, 2 end).
+    aux : (B, N, aux_width)
+        What ``view`` left for this stage.
+    dy : (B, N, W)
+        Receives d/dt y.
     """
     for b in range(y.shape[0]):
         bp = b if p.shape[0] > 1 else 0

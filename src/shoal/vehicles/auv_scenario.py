@@ -65,6 +65,13 @@ class AUVOptions(BaseModel):
 def auv_from_scenario(options: dict, context: BuildContext) -> AUV3DOF:
     """Build a 3-DOF AUV fleet's model from its ``[vehicle]`` table and ``[environment]``.
 
+    Parameters
+    ----------
+    options : dict
+        The ``[vehicle]`` table without its ``model`` key.
+    context : BuildContext
+        Fleet size, axes, duration and environment.
+
     Raises
     ------
     ScenarioError

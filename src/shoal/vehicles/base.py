@@ -33,15 +33,37 @@ class VehicleModel(Protocol):
     """
 
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
-        """The model's state from earth-frame position and velocity, each (..., agent, axis)."""
+        """The model's state from earth-frame position and velocity, each (..., agent, axis).
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            theta(0), each shaped (..., agent, axis).
+        """
         ...
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """Earth-frame position and velocity (..., agent, axis): what the outer loop sees."""
+        """Earth-frame position and velocity (..., agent, axis): what the outer loop sees.
+
+        Parameters
+        ----------
+        state : State
+            The vehicle's state tuple.
+        """
         ...
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
-        """d/dt of ``state`` when the outer loop commands acceleration ``command``."""
+        """d/dt of ``state`` when the outer loop commands acceleration ``command``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
+        """
         ...
 
 
@@ -101,12 +123,24 @@ class FastPath:
 
 
 def no_forcing(times: np.ndarray) -> np.ndarray:
-    """Forcing of a vehicle without external inputs: (1, K, 3, 0)."""
+    """Forcing of a vehicle without external inputs: (1, K, 3, 0).
+
+    Parameters
+    ----------
+    times : numpy.ndarray
+        Stage times (s), (K, 3).
+    """
     return np.zeros((1, *times.shape, 0))
 
 
 def pack_parts(state: State) -> np.ndarray:
-    """The state tuple's parts side by side on the last axis (a copy)."""
+    """The state tuple's parts side by side on the last axis (a copy).
+
+    Parameters
+    ----------
+    state : State
+        A state tuple whose parts are (..., agent, *).
+    """
     return np.concatenate([np.asarray(part, dtype=float) for part in state], axis=-1)
 
 
@@ -143,7 +177,15 @@ class BuildContext:
 
 
 def refuse_current(context: BuildContext, kind: str) -> None:
-    """A kind without a hull: a current in the environment is an error."""
+    """A kind without a hull: a current in the environment is an error.
+
+    Parameters
+    ----------
+    context : BuildContext
+        The scenario's context (its environment is checked).
+    kind : str
+        The vehicle kind named in the error.
+    """
     if context.environment.current is not None:
         raise ScenarioError(
             "environment.current", f"acts on the hull: a {kind} has none (use model = 'auv3dof')"
@@ -158,6 +200,11 @@ def stack_runs(models: Any) -> Any:
     A sequence whose members are one object is that object. Otherwise the members must be
     of one kind that can stack (a classmethod ``stack(members)`` giving one model whose
     parameters have a row per run).
+
+    Parameters
+    ----------
+    models : sequence
+        One vehicle model per run, all of one kind.
 
     Raises
     ------
@@ -184,21 +231,45 @@ def stack_runs(models: Any) -> Any:
 
 
 def runs_of(vehicle: Any) -> int:
-    """How many runs a model's parameters describe (1: shared by any number of runs)."""
+    """How many runs a model's parameters describe (1: shared by any number of runs).
+
+    Parameters
+    ----------
+    vehicle : VehicleModel
+        A vehicle model.
+    """
     return int(getattr(vehicle, "runs", 1))
 
 
 def describe(vehicle: Any) -> str:
-    """A model's one-line summary (its class name when it declares none)."""
+    """A model's one-line summary (its class name when it declares none).
+
+    Parameters
+    ----------
+    vehicle : VehicleModel
+        A vehicle model.
+    """
     method = getattr(vehicle, "describe", None)
     return method() if method is not None else type(vehicle).__name__
 
 
 def is_ideal(vehicle: Any) -> bool:
-    """Whether a model is the outer loop's own (the fleet is the ideal fleet)."""
+    """Whether a model is the outer loop's own (the fleet is the ideal fleet).
+
+    Parameters
+    ----------
+    vehicle : VehicleModel
+        A vehicle model.
+    """
     return bool(getattr(vehicle, "ideal", False))
 
 
 def kind_of(vehicle: Any) -> str:
-    """A model's registry name (its class name when it declares none)."""
+    """A model's registry name (its class name when it declares none).
+
+    Parameters
+    ----------
+    vehicle : VehicleModel
+        A vehicle model.
+    """
     return str(getattr(vehicle, "kind", type(vehicle).__name__))

@@ -83,7 +83,17 @@ def _positive_root(coefficients: list[float]) -> float:
 def hull_limits(
     hull: Hull, limits: tuple[float, float, float], course: bool = True
 ) -> tuple[float, float, float]:
-    """(max speed, max acceleration, max turn rate) the hull delivers under ``limits``."""
+    """(max speed, max acceleration, max turn rate) the hull delivers under ``limits``.
+
+    Parameters
+    ----------
+    hull : Hull
+        The vehicle type.
+    limits : tuple of three floats
+        Surge (N), sway (N) and yaw (N m) actuator limits.
+    course : bool
+        Whether the heading follows the course (velocity direction).
+    """
     d = dict(zip(DAMPING_ENTRIES, hull.damping_coefficients(), strict=True))
     c0, cu, _, _, cuu = d["d11"]
     speed = _positive_root([cuu, cu, c0, -limits[0]]) if np.isfinite(limits[0]) else float("inf")

@@ -23,6 +23,19 @@ class GaussMarkov:
 
     Realised once on a grid of ``step`` seconds (seeded) and interpolated linearly, so the
     speed is continuous and its rate piecewise constant (Fossen 2011, ch. 8).
+
+    Attributes
+    ----------
+    mu : float
+        Inverse time constant (1/s).
+    sigma : float
+        Standard deviation of the driving white noise.
+    seed : int
+        Its generator's seed.
+    low, high : float
+        The speed's clip range (m/s).
+    step : float
+        The realisation's grid (s).
     """
 
     mu: float
@@ -71,18 +84,36 @@ class Current:
         object.__setattr__(self, "_grid", (np.arange(n) * gm.step, speeds))
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:
-        """Earth-frame current velocity [V_cx, V_cy] at ``t``, shaped (..., 2)."""
+        """Earth-frame current velocity [V_cx, V_cy] at ``t``, shaped (..., 2).
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time or times (s).
+        """
         speed = self.speed_at(t)
         return np.stack([speed * np.cos(self.direction), speed * np.sin(self.direction)], axis=-1)
 
     def speed_at(self, t: float | np.ndarray) -> np.ndarray:
-        """V_c(t)."""
+        """The current speed V_c(t) (m/s).
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time or times (s).
+        """
         if self._grid is None:
             return np.full(np.shape(t), self.speed, dtype=float)
         return np.interp(t, *self._grid)
 
     def acceleration(self, t: float | np.ndarray) -> np.ndarray:
-        """d/dt of the earth-frame current velocity (piecewise constant for Gauss-Markov)."""
+        """d/dt of the earth-frame current velocity (piecewise constant for Gauss-Markov).
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time or times (s).
+        """
         if self._grid is None:
             return np.zeros((*np.shape(t), 2))
         grid, speeds = self._grid
@@ -121,6 +152,13 @@ class EnvironmentSpec(BaseModel):
 
 def current_from(spec: EnvironmentSpec, duration: float) -> Current | None:
     """The scenario's current (None for still water), realised over ``duration`` seconds.
+
+    Parameters
+    ----------
+    spec : EnvironmentSpec
+        The validated ``[environment]`` table.
+    duration : float
+        The run's duration (s): the Gauss-Markov speed is realised over it.
 
     Raises
     ------

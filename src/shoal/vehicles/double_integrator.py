@@ -30,7 +30,21 @@ PARALLEL_MIN_VALUES = 32_000
 
 @njit(cache=True, nogil=True, inline="always")
 def double_integrator_view(y, p, mx, mv, ex, ev, aux):
-    """Formation errors of every run and agent: the packed state is [x, v]."""
+    """Formation errors of every run and agent: the packed state is [x, v].
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The stage state, packed (W floats per agent).
+    p : (1 or B, P)
+        The vehicle's parameters.
+    mx, mv : (1 or B, N, A)
+        The formation's m_x and m_v at the stage time.
+    ex, ev : (B, N, A)
+        Receive the position and velocity errors (earth frame).
+    aux : (B, N, aux_width)
+        Receives values ``rates`` reuses (unused here when aux_width is 0).
+    """
     n_axes = ex.shape[2]
     for b in range(y.shape[0]):
         bm = b if mx.shape[0] > 1 else 0
@@ -42,7 +56,25 @@ def double_integrator_view(y, p, mx, mv, ex, ev, aux):
 
 @njit(cache=True, nogil=True, inline="always")
 def double_integrator_rates(y, u, p, f, k, s, aux, dy):
-    """d/dt [x, v] = [v, u] for every run and agent."""
+    """d/dt [x, v] = [v, u] for every run and agent.
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The stage state, packed.
+    u : (B, N, A)
+        The commanded acceleration (the protocol's output).
+    p : (1 or B, P)
+        The vehicle's parameters.
+    f : (1 or B, K, 3, F)
+        External forcing per step and stage (F may be 0).
+    k, s : int
+        The step and its stage time (0 start, 1 midpoint, 2 end).
+    aux : (B, N, aux_width)
+        What ``view`` left for this stage.
+    dy : (B, N, W)
+        Receives d/dt y.
+    """
     n_axes = u.shape[2]
     for b in range(y.shape[0]):
         for i in prange(y.shape[1]):
@@ -68,14 +100,28 @@ class DoubleIntegrator:
 
     @classmethod
     def from_scenario(cls, options: dict, context: BuildContext) -> DoubleIntegrator:
-        """Build from a ``[vehicle]`` table (without its ``model`` key)."""
+        """Build from a ``[vehicle]`` table (without its ``model`` key).
+
+        Parameters
+        ----------
+        options : dict
+            The ``[vehicle]`` table without its ``model`` key.
+        context : BuildContext
+            Fleet size, axes, duration and environment.
+        """
         validated(DoubleIntegratorOptions, options, "vehicle")
         refuse_current(context, "double integrator")
         return cls()
 
     @classmethod
     def stack(cls, members: tuple[DoubleIntegrator, ...]) -> DoubleIntegrator:
-        """Every double integrator is the same: one for every run."""
+        """Every double integrator is the same: one for every run.
+
+        Parameters
+        ----------
+        members : tuple of DoubleIntegrator
+            One model per run.
+        """
         return members[0]
 
     def batch_key(self) -> tuple:
@@ -83,19 +129,47 @@ class DoubleIntegrator:
         return (self.kind,)
 
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
-        """The state is the earth-frame position and velocity themselves."""
+        """The state is the earth-frame position and velocity themselves.
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            theta(0), each shaped (..., agent, axis).
+        """
         return (np.array(position, dtype=float), np.array(velocity, dtype=float))
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """(position, velocity)."""
+        """(position, velocity).
+
+        Parameters
+        ----------
+        state : State
+            The vehicle's state tuple.
+        """
         return state[0], state[1]
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
-        """(v, u)."""
+        """The state's rate (v, u): the commanded acceleration acts directly.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
+        """
         return (state[1], command)
 
     def fast_path(self, n_axes: int) -> FastPath:
-        """The compiled twin: packed state [x, v], no parameters, no forcing."""
+        """The compiled twin: packed state [x, v], no parameters, no forcing.
+
+        Parameters
+        ----------
+        n_axes : int
+            The formation's axes (2 for the plane).
+        """
         return FastPath(
             kind="double_integrator",
             width=2 * n_axes,

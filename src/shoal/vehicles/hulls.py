@@ -43,6 +43,9 @@ class Hull:
     rated_speed : float or None
         A published top speed (m/s), capping the thrust-balance speed.
     source : str
+        Where the coefficients come from.
+    notes : tuple of str
+        Assumptions and corrections, shown by ``shoal design``.
     """
 
     name: str
@@ -60,7 +63,17 @@ class Hull:
         return mass_matrix(np.add(self.rigid_mass, self.added_mass))
 
     def scaled(self, mass: float = 1.0, added_mass: float = 1.0, damping: float = 1.0) -> Hull:
-        """The same hull with rigid-body mass, added mass and damping scaled (plant uncertainty)."""
+        """The same hull with rigid-body mass, added mass and damping scaled (plant uncertainty).
+
+        Parameters
+        ----------
+        mass : float
+            Factor on the rigid-body mass and inertia.
+        added_mass : float
+            Factor on the added mass.
+        damping : float
+            Factor on every damping coefficient.
+        """
         return replace(
             self,
             rigid_mass=tuple(mass * v for v in self.rigid_mass),  # type: ignore[arg-type]
@@ -78,7 +91,13 @@ class Hull:
 
 
 def mass_matrix(m: np.ndarray) -> np.ndarray:
-    """[[m11, 0, 0], [0, m22, m23], [0, m23, m33]] from (m11, m22, m33, m23)."""
+    """[[m11, 0, 0], [0, m22, m23], [0, m23, m33]] from (m11, m22, m33, m23).
+
+    Parameters
+    ----------
+    m : numpy.ndarray
+        The four entries (m11, m22, m33, m23).
+    """
     m11, m22, m33, m23 = m
     return np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, m33]])
 
@@ -153,6 +172,13 @@ def hull_from_table(values: dict[str, Any], where: str) -> Hull:
 
     Inline masses are totals (treated as rigid-body). Each damping entry is a number (its
     constant term) or a table of the terms c0, cu, cv, cr, cuu.
+
+    Parameters
+    ----------
+    values : dict
+        A ``[vehicle.hull]`` table.
+    where : str
+        Its key path, for errors.
     """
     known = {"m11", "m22", "m33", "m23", *DAMPING_ENTRIES, "rated_speed"}
     for key in values:
@@ -204,7 +230,15 @@ def hull_from_table(values: dict[str, Any], where: str) -> Hull:
 
 
 def check_hull(hull: Hull, where: str) -> None:
-    """Refuse a hull whose mass matrix is not symmetric positive definite."""
+    """Refuse a hull whose mass matrix is not symmetric positive definite.
+
+    Parameters
+    ----------
+    hull : Hull
+        The hull checked.
+    where : str
+        Its key path, for errors.
+    """
     masses = np.add(hull.rigid_mass, hull.added_mass)
     for k, name in enumerate(("m11", "m22", "m33")):
         if masses[k] <= 0:
@@ -218,7 +252,13 @@ def check_hull(hull: Hull, where: str) -> None:
 
 
 def hull(name: str) -> Hull:
-    """A packaged parameter set by name: remus100, cybership2 or diag185."""
+    """A packaged parameter set by name: remus100, cybership2 or diag185.
+
+    Parameters
+    ----------
+    name : str
+        A packaged hull's name, such as ``remus100``.
+    """
     if name not in HULLS:
         raise ScenarioError(
             "vehicle.parameters", f"unknown parameter set {name!r} (known: {', '.join(HULLS)})"

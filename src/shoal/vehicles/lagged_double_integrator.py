@@ -37,7 +37,25 @@ PARALLEL_MIN_VALUES = 48_000
 
 @njit(cache=True, nogil=True, inline="always")
 def lagged_rates(y, u, p, f, k, s, aux, dy):
-    """d/dt [x, v, a] = [v, a, (u - a) / tau] for every run and agent, tau = p[run, 0]."""
+    """d/dt [x, v, a] = [v, a, (u - a) / tau] for every run and agent, tau = p[run, 0].
+
+    Parameters
+    ----------
+    y : (B, N, W)
+        The stage state, packed.
+    u : (B, N, A)
+        The commanded acceleration (the protocol's output).
+    p : (1 or B, P)
+        The vehicle's parameters.
+    f : (1 or B, K, 3, F)
+        External forcing per step and stage (F may be 0).
+    k, s : int
+        The step and its stage time (0 start, 1 midpoint, 2 end).
+    aux : (B, N, aux_width)
+        What ``view`` left for this stage.
+    dy : (B, N, W)
+        Receives d/dt y.
+    """
     n_axes = u.shape[2]
     for b in range(y.shape[0]):
         tau = p[b if p.shape[0] > 1 else 0, 0]
@@ -82,14 +100,28 @@ class LaggedDoubleIntegrator:
 
     @classmethod
     def from_scenario(cls, options: dict, context: BuildContext) -> LaggedDoubleIntegrator:
-        """Build from a ``[vehicle]`` table (without its ``model`` key)."""
+        """Build from a ``[vehicle]`` table (without its ``model`` key).
+
+        Parameters
+        ----------
+        options : dict
+            The ``[vehicle]`` table without its ``model`` key.
+        context : BuildContext
+            Fleet size, axes, duration and environment.
+        """
         spec = validated(LaggedOptions, options, "vehicle")
         refuse_current(context, "lagged double integrator")
         return cls(spec.time_constant)
 
     @classmethod
     def stack(cls, members: tuple[LaggedDoubleIntegrator, ...]) -> LaggedDoubleIntegrator:
-        """One model whose run b has ``members[b]``'s time constant."""
+        """One model whose run b has ``members[b]``'s time constant.
+
+        Parameters
+        ----------
+        members : tuple of LaggedDoubleIntegrator
+            One model per run.
+        """
         return cls(np.concatenate([m._tau for m in members]))
 
     @property
@@ -112,22 +144,50 @@ class LaggedDoubleIntegrator:
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
-        """(x, v, a) with the actuators at rest: a(0) = 0."""
+        """(x, v, a) with the actuators at rest: a(0) = 0.
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            theta(0), each shaped (..., agent, axis).
+        """
         position = np.array(position, dtype=float)
         velocity = np.array(velocity, dtype=float)
         return (position, velocity, np.zeros(np.broadcast_shapes(position.shape, velocity.shape)))
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """(position, velocity)."""
+        """(position, velocity).
+
+        Parameters
+        ----------
+        state : State
+            The vehicle's state tuple.
+        """
         return state[0], state[1]
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
-        """(v, a, (u - a) / tau)."""
+        """(v, a, (u - a) / tau).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        state : State
+            The vehicle's state tuple.
+        command : numpy.ndarray
+            The commanded acceleration u, shaped (..., agent, axis).
+        """
         _, v, a = state
         return (v, a, (command - a) / self._tau_against_runs())
 
     def fast_path(self, n_axes: int) -> FastPath:
-        """The compiled twin: packed state [x, v, a], parameters [tau] per run."""
+        """The compiled twin: packed state [x, v, a], parameters [tau] per run.
+
+        Parameters
+        ----------
+        n_axes : int
+            The formation's axes (2 for the plane).
+        """
         return FastPath(
             kind="lagged_double_integrator",
             width=3 * n_axes,
@@ -144,7 +204,17 @@ class LaggedDoubleIntegrator:
     def extra_outputs(
         self, times: np.ndarray, states: State, command: np.ndarray
     ) -> dict[str, tuple]:
-        """Dataset variables: the acceleration the actuators deliver."""
+        """Dataset variables: the acceleration the actuators deliver.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Output times (s), shaped (T,).
+        states : State
+            The saved states, each part with a leading time axis.
+        command : numpy.ndarray
+            The commanded acceleration at those times, (T, ..., agent, axis).
+        """
         return {
             "actual_acceleration": (
                 ("time", "agent", "axis"),
