@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 
-from shoal import graph, theory
+from shoal import center, formation_feasibility, graph
 from shoal.errors import ScenarioError
 from shoal.formation import (
     CallableFormation,
@@ -154,14 +154,14 @@ def test_callable_formation_feeds_the_same_theory():
         return np.sin(tt + phase), np.cos(tt + phase), -np.sin(tt + phase)
 
     form = CallableFormation(func, 4, 2)
-    rep = theory.feasibility(form, graph.cycle(4), 20)
+    rep = formation_feasibility.feasibility(form, graph.cycle(4), 20)
     assert rep.feasible and rep.max_residual < 1e-9
     expr = formation_from_expressions(4, ["sin(t + i - 1)", "sin(t + i - 1)"])
     t = np.linspace(0, 5, 11)
     u = graph.cycle(4).left_null_vector()
     x0 = np.ones((4, 2))
-    a = theory.formation_center(t, x0, x0, form, [-1, -1], u)
-    b = theory.formation_center(t, x0, x0, expr, [-1, -1], u)
+    a = center.formation_center(t, x0, x0, form, [-1, -1], u)
+    b = center.formation_center(t, x0, x0, expr, [-1, -1], u)
     assert np.allclose(a[0], b[0], atol=1e-12) and np.allclose(a[1], b[1], atol=1e-12)
 
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import shoal
 from shoal.errors import ScenarioError
 from shoal.formation import formation_from_expressions
-from shoal.formation.core import check_formation_values
+from shoal.formation.building import check_formation_values
 from shoal.scenario import build_scenario, packaged_text, parse_scenario
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]

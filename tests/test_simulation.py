@@ -5,7 +5,7 @@ import pytest
 
 import shoal
 from conftest import engine_args
-from shoal import graph, theory
+from shoal import center, graph, theory
 from shoal.formation import formation_from_expressions
 from shoal.io import atomic_write, read_result, write_netcdf
 from shoal.metrics import minimum_distance, minimum_distances, settling_time
@@ -71,7 +71,7 @@ def test_random_digraph_centre_and_convergence(seed):
     for integ, tol in (("rk4", 1e-6), ("adaptive", 1e-8)):
         r = run(topo, form, k1, k2, x0, v0, 60.0, 0.01, 0.05, integ)
         f = form.evaluate(r.times)
-        cx, cv = theory.formation_center(r.times, x0, v0, form, k1, u)
+        cx, cv = center.formation_center(r.times, x0, v0, form, k1, u)
         measured = np.einsum("j,tjk->tk", u, r.position - f.position)
         assert np.abs(measured - cx).max() < tol
         ex = r.position[-1] - f.position[-1] - cx[-1]

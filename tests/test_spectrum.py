@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from shoal import graph, spectral_bounds, spectrum
+from shoal import graph, graph_spectrum, spectral_bounds, spectrum
 from shoal.errors import ScenarioError
 from shoal.graph import Topology
 
@@ -319,7 +319,7 @@ def test_an_expander_gets_the_bound_and_theorem_2_stabilises_every_eigenvalue(mo
     from shoal.theory import stability
 
     monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # as at 10^5 agents: no cheap LU
-    monkeypatch.setattr(graph, "DENSE_SPECTRUM_LIMIT", 500)
+    monkeypatch.setattr(graph_spectrum, "DENSE_SPECTRUM_LIMIT", 500)
     monkeypatch.setattr(design_module, "DENSE_SPECTRUM_LIMIT", 500)
     scenario = load_scenario("paper-sim1")
     topology = graph.random(900, 3.0, (0.5, 1.5), seed=3)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from shoal import graph, theory
+from shoal import center, formation_feasibility, graph, theory
 from shoal.errors import ScenarioError
 from shoal.formation import figure_eight, formation_from_expressions
 
@@ -82,7 +82,7 @@ def test_centre_matches_closed_form_for_ramp_formation(rng):
     u = topo.left_null_vector()
     x0, v0 = rng.normal(size=(n, 1)), rng.normal(size=(n, 1))
     t = np.linspace(0, 7, 15)
-    cx, cv = theory.formation_center(t, x0, v0, form, k1, u)
+    cx, cv = center.formation_center(t, x0, v0, form, k1, u)
     # f(s) = m_v' - k11 m_x - k12 m_v = alpha + beta s
     dbar = u @ d
     alpha = -k1[0] * dbar - k1[1] * a
@@ -107,7 +107,7 @@ def test_centre_across_breakpoints_matches_fine_convolution():
     A = theory.center_matrix(k1)
     zeros = np.zeros((5, 2))
     t_end = 8.0  # after the first breakpoint 2 pi / (5 omega) = 5.872 s
-    cx, _ = theory.formation_center(np.array([t_end]), zeros, zeros, form, k1, u)
+    cx, _ = center.formation_center(np.array([t_end]), zeros, zeros, form, k1, u)
     s = np.linspace(0, t_end, 200_001)
     mid = 0.5 * (s[1:] + s[:-1])
     st = form.evaluate(mid)
@@ -123,14 +123,14 @@ def test_feasibility_of_common_mismatch_is_exact():
     topo = graph.cycle(5)
     # velocity off by the same function for every agent: feasible (only the centre moves)
     form = formation_from_expressions(5, ["sin(t) + i"], ["cos(t) + 0.3*t"])
-    rep = theory.feasibility(form, topo, 60)
+    rep = formation_feasibility.feasibility(form, topo, 60)
     assert rep.feasible and rep.method == "symbolic" and rep.max_residual == 0
 
 
 def test_feasibility_residual_of_agent_dependent_mismatch():
     topo = graph.cycle(5)
     form = formation_from_expressions(5, ["sin(t)"], ["cos(t) + 0.1*i"])
-    rep = theory.feasibility(form, topo, 60)
+    rep = formation_feasibility.feasibility(form, topo, 60)
     assert not rep.feasible and rep.method == "sampled"
     # neighbours differ by 0.1 except the pair (1 hears 5): 0.4
     assert rep.max_residual == pytest.approx(0.4, abs=1e-9)
@@ -139,13 +139,13 @@ def test_feasibility_residual_of_agent_dependent_mismatch():
 
 def test_decaying_mismatch_is_feasible_on_final_window():
     form = formation_from_expressions(3, ["0*t"], ["i*exp(-t)"])
-    rep = theory.feasibility(form, graph.cycle(3), 60)
+    rep = formation_feasibility.feasibility(form, graph.cycle(3), 60)
     assert rep.feasible and rep.max_residual < 1e-18
 
 
 def test_centre_prefix_scan_equals_the_interval_by_interval_recursion():
     # the vectorised scan that propagates the Lemma-5 centre, against the plain loop
-    from shoal.theory import _affine_prefix_scan
+    from shoal.center import _affine_prefix_scan
 
     rng = np.random.default_rng(5)
     steps = np.eye(2) + 0.05 * rng.standard_normal((777, 2, 2))

@@ -20,6 +20,7 @@ from typing import Any
 
 from shoal import graph
 from shoal._version import __version__
+from shoal.center import formation_center
 from shoal.design import Design, design
 from shoal.errors import ArgumentError, InternalConsistencyError, ScenarioError, ShoalError
 from shoal.formation import (
@@ -29,12 +30,11 @@ from shoal.formation import (
     FormationState,
     formation_from_expressions,
 )
+from shoal.formation_feasibility import feasibility
 from shoal.graph import Topology
 from shoal.scenario import Scenario, load_scenario, packaged_names, parse_scenario
 from shoal.theory import (
     center_modes,
-    feasibility,
-    formation_center,
     hurwitz_conditions,
     k1_from_modes,
     stability,

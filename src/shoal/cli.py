@@ -22,9 +22,9 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
-from shoal.design import Design, design
+from shoal.design import design
+from shoal.design_table import print_design
 from shoal.errors import (
     DiskFullError,
     ScenarioError,
@@ -76,7 +76,7 @@ def design_command(
     if as_json:
         sys.stdout.write(json.dumps(cert.to_dict(), indent=2) + "\n")
     else:
-        _print_design(cert)
+        print_design(cert, _out)
     raise typer.Exit(0 if cert.ok else 1)
 
 
@@ -179,7 +179,7 @@ def animate_command(
     ] = 120,
 ) -> None:
     """An animated GIF of the fleet with trails and the formation polygon."""
-    from shoal import io, plots
+    from shoal import animation, io
 
     try:
         if output.suffix.lower() != ".gif":
@@ -190,7 +190,7 @@ def animate_command(
             raise ScenarioError("-o", f"{output} exists (use --force to overwrite)")
         io.check_writable(output)
         ds = io.read_result(result)
-        plots.animate(ds, output, frames=frames)
+        animation.animate(ds, output, frames=frames)
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"wrote {for_terminal(output)}", highlight=False)
@@ -270,7 +270,7 @@ def sweep_command(
     except ShoalError as exc:
         raise _fail(exc) from None
     # matplotlib takes about half a second to import: a thread does it while the sweep runs
-    threading.Thread(target=importlib.import_module, args=("shoal.plots",)).start()
+    threading.Thread(target=importlib.import_module, args=("shoal.sweep_plots",)).start()
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -292,9 +292,9 @@ def sweep_command(
 
         def write_outputs(outcome: Outcome) -> None:
             finish(sweep, folder, outcome, scheduler)
-            from shoal import plots  # waits for the thread's import, if it is still going
+            from shoal import sweep_plots  # waits for the thread's import, if still going
 
-            plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
+            sweep_plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
 
         try:
             outcome = execute(
@@ -314,74 +314,6 @@ def sweep_command(
     )
     _out.print(f"wrote {for_terminal(folder.path / 'runs.csv')}", highlight=False)
     raise typer.Exit(0 if outcome.counts.get("ok", 0) == len(outcome.rows) else 1)
-
-
-def _print_design(cert: Design) -> None:
-    d = cert.to_dict()
-    table = Table(
-        title=f"shoal design: {for_terminal(cert.name)}", show_header=False, title_justify="left"
-    )
-    table.add_column("item", style="bold")
-    table.add_column("value")
-    topo = d["topology"]
-    table.add_row("agents / axes", f"{cert.n_agents} / {cert.dimension}")
-    table.add_row("spanning tree", for_terminal(cert.tree.describe()))
-    if topo["re_lambda2"] is not None:
-        bound = topo["re_lambda2_is_lower_bound"]
-        table.add_row(
-            "Re(lambda_2)",
-            (">= " if bound else "")
-            + f"{topo['re_lambda2']:.6f}"
-            + (" (certified bound)" if bound else ""),
-        )
-    if cert.left_vector is not None and cert.n_agents <= 12:
-        table.add_row("u1~", _vec(cert.left_vector))
-    table.add_row("K1", _vec(cert.K1))
-    table.add_row("centre modes", ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in cert.modes))
-    table.add_row("K2", ("-" if cert.K2 is None else _vec(cert.K2)) + f"  ({cert.K2_source})")
-    f = cert.feasibility
-    table.add_row(
-        "feasibility",
-        ("[green]feasible[/]" if f.feasible else "[red]INFEASIBLE[/]")
-        + f"  max residual {f.max_residual:.3g} ({f.method})",
-    )
-    if cert.stability is not None:
-        st = cert.stability
-        worst = float(st.max_real_part.max()) if st.max_real_part.size else float("nan")
-        table.add_row(
-            "stability",
-            ("[green]stable[/]" if st.stable else "[red]UNSTABLE[/]") + f"  max Re {worst:.4g}",
-        )
-        for lam, c1, c2, mr in list(
-            zip(st.eigenvalues, st.c1, st.c2, st.max_real_part, strict=True)
-        )[:8]:
-            table.add_row(
-                "",
-                f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
-            )
-    if cert.capability is not None:
-        c = cert.capability
-        table.add_row(
-            "capability",
-            ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
-            + f"  peak speed {c.peak_speed.max():.3g}/{c.max_speed:.3g} m/s, "
-            f"accel {c.peak_acceleration.max():.3g}/{c.max_acceleration:.3g} m/s^2, "
-            f"turn {c.peak_turn_rate.max():.3g}/{c.max_turn_rate:.3g} rad/s",
-        )
-    _out.print(table)
-    for w in cert.warnings:
-        _out.print(f"[yellow]warning:[/] {for_terminal(w)}", highlight=False)
-    for line in cert.failures:
-        _out.print(f"[red]fails:[/] {for_terminal(line)}", highlight=False)
-    _out.print(
-        "[bold green]formation achievable[/]"
-        if cert.ok
-        else "[bold red]formation NOT achievable[/]"
-    )
-
-
-def _vec(v: object) -> str:
-    return for_terminal("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
 
 
 def _one_line(exc: BaseException) -> str:

@@ -14,21 +14,20 @@ from typing import Any
 import numpy as np
 
 from shoal.blas import one_blas_thread
-from shoal.formation.core import check_formation_values
+from shoal.center import formation_center
+from shoal.formation.building import check_formation_values
+from shoal.formation_feasibility import FeasibilityReport, feasibility
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport, Topology
 from shoal.scenario import Scenario
 from shoal.sim.integrators import integrator_named
 from shoal.spectrum import SmallestRealPart
 from shoal.stability_region import stable_over_region
 from shoal.theory import (
-    FeasibilityReport,
     StabilityReport,
     Theorem2Gain,
     UnstableCenterWarning,
     center_modes,
     fastest_mode,
-    feasibility,
-    formation_center,
     lyapunov_margins,
     stability,
     theorem2_gain,

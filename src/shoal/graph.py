@@ -18,17 +18,8 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
-from shoal.limits import MAX_AGENTS, MAX_EDGES, MAX_GAIN
-from shoal.spectral_bounds import stationary_left_vector
-from shoal.spectrum import (
-    SmallestRealPart,
-    estimated_smallest_real,
-    smallest_real,
-    smallest_real_part,
-)
-
-#: Above this many agents the spectrum is not computed densely.
-DENSE_SPECTRUM_LIMIT = 3000
+from shoal.graph_spectrum import DENSE_SPECTRUM_LIMIT, LaplacianSpectrum
+from shoal.limits import MAX_AGENTS, MAX_GAIN
 
 
 @dataclass(frozen=True)
@@ -79,7 +70,7 @@ def _ids(agents: Sequence[int]) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class Topology:
+class Topology(LaplacianSpectrum):
     """A weighted directed communication graph over N agents.
 
     Parameters
@@ -321,153 +312,6 @@ class Topology:
         self._cache["tree"] = report
         return report
 
-    # ------------------------------------------------------------------ spectrum
-    def eigenvalues(self) -> np.ndarray:
-        """All eigenvalues of L, sorted by real part then imaginary part (dense).
-
-        The zero eigenvalue is set to exactly 0 when a spanning tree makes it simple.
-
-        Raises
-        ------
-        ScenarioError
-            For more than :data:`DENSE_SPECTRUM_LIMIT` agents (use :meth:`re_lambda2`).
-        """
-        if "eig" not in self._cache:
-            if self.n_agents > DENSE_SPECTRUM_LIMIT:
-                raise ScenarioError(
-                    "topology",
-                    f"{self.n_agents} agents is beyond the dense spectrum limit "
-                    f"({DENSE_SPECTRUM_LIMIT}); use the sparse Re(lambda_2)",
-                )
-            values = np.linalg.eigvals(self.laplacian().toarray())
-            # Gershgorin: every eigenvalue lies in [0, 2 d_max]; clean the rounding of the
-            # guaranteed zero eigenvalue (rows of L sum to zero exactly).
-            k = int(np.argmin(np.abs(values)))
-            values[k] = 0.0
-            values = np.where(
-                np.abs(values.imag) < 1e-12 * (1 + np.abs(values)), values.real + 0j, values
-            )
-            order = np.lexsort((values.imag, values.real))
-            self._cache["eig"] = values[order]
-        return self._cache["eig"]
-
-    def nonzero_eigenvalues(self) -> np.ndarray:
-        """lambda_2..lambda_N: the spectrum less the (simple) zero eigenvalue (dense)."""
-        values = self.eigenvalues()
-        k = int(np.argmin(np.abs(values)))
-        return np.delete(values, k)
-
-    def lambda2(self) -> complex:
-        """The non-zero eigenvalue with the smallest real part (Theorem 2's lambda_2).
-
-        Dense up to :data:`DENSE_SPECTRUM_LIMIT` agents; above, by the routes of
-        :func:`shoal.spectrum.smallest_real_part`. Where those prove only a lower bound
-        (large random digraphs), this is ARPACK's estimate, which is not certified:
-        :meth:`lambda2_real_part` says which.
-
-        Raises
-        ------
-        ScenarioError
-            With fewer than two agents, or when no route answers in its time budget.
-        """
-        if "lambda2" in self._cache:
-            return self._cache["lambda2"]
-        part = self.lambda2_real_part()
-        if part.eigenvalue is not None:
-            value = part.eigenvalue
-        else:
-            unproven = self._cache["unproven_blocks"]
-            estimates = [estimated_smallest_real(block, deflate) for block, deflate in unproven]
-            proven = [p.eigenvalue for p in self._cache["block_parts"] if p.eigenvalue is not None]
-            value = smallest_real(np.array(estimates + proven))
-        self._cache["lambda2"] = value
-        return value
-
-    def re_lambda2(self) -> float:
-        """Re(lambda_2), the smallest real part of a non-zero Laplacian eigenvalue."""
-        return float(self.lambda2().real)
-
-    def lambda2_real_part(self) -> SmallestRealPart:
-        """What is proven about Re(lambda_2): the eigenvalue, or a certified lower bound.
-
-        Theorem 2's gain needs only a lower bound c <= Re(lambda_2): ``K2 = B2^T P / c``
-        stabilises every eigenvalue with real part at least c.
-
-        Raises
-        ------
-        ScenarioError
-            With fewer than two agents, or when no route answers in its time budget.
-        """
-        if "lambda2_part" in self._cache:
-            return self._cache["lambda2_part"]
-        if self.n_agents < 2:
-            raise ScenarioError("topology", "lambda_2 needs at least two agents")
-        if self.n_agents <= DENSE_SPECTRUM_LIMIT:
-            part = SmallestRealPart.exact(smallest_real(self.nonzero_eigenvalues()), "dense")
-        else:
-            part = self._sparse_lambda2_part()
-        self._cache["lambda2_part"] = part
-        return part
-
-    def _sparse_lambda2_part(self) -> SmallestRealPart:
-        # In the condensation order L is block triangular, so its spectrum is the union of
-        # the spectra of the diagonal blocks L_CC of the strongly connected components.
-        # A singleton block is its in-degree; a non-root block is a nonsingular M-matrix
-        # whose smallest-real-part eigenvalue is real; only the root block holds lambda_1.
-        tree = self.spanning_tree()
-        n_comp, labels = self._strong_components()
-        sizes = np.bincount(labels, minlength=n_comp)
-        lap = self.laplacian()
-        degree = self.in_degree
-        root_label = int(labels[tree.roots[0]]) if tree.has_spanning_tree else -1
-        parts: list[SmallestRealPart] = []
-        unproven: list[tuple[sp.csr_array, bool]] = []
-        single = (sizes[labels] == 1) & (labels != root_label)
-        if single.any():
-            parts.append(SmallestRealPart.exact(complex(degree[single].min()), "in-degree"))
-        for c in np.flatnonzero(sizes > 1):
-            members = np.flatnonzero(labels == c)
-            block = sp.csr_array(lap[members][:, members])
-            part = smallest_real_part(block, deflate=(c == root_label))
-            parts.append(part)
-            if part.eigenvalue is None:
-                unproven.append((block, c == root_label))
-        if not parts:
-            raise ScenarioError("topology", "no non-zero eigenvalue")
-        self._cache["block_parts"], self._cache["unproven_blocks"] = parts, unproven
-        # the smallest bound is the graph's; it is the eigenvalue when its block proved one
-        return min(parts, key=lambda p: (p.lower_bound, p.eigenvalue is None))
-
-    def left_null_vector(self) -> np.ndarray:
-        """u1~: the left eigenvector of L for eigenvalue 0 with ``u1~^T 1 = 1`` (Lemma 5).
-
-        Non-negative, zero outside the root component. Computed on the root component only
-        (which no outside agent influences) by a sparse solve with one equation replaced by
-        the normalisation, or by power iteration of the reversed random walk for large
-        components, so no dense eigendecomposition is needed.
-
-        Raises
-        ------
-        ScenarioError
-            Without a spanning tree (then the zero eigenvalue is not simple).
-        """
-        if "u1" in self._cache:
-            return self._cache["u1"]
-        tree = self.spanning_tree()
-        if not tree.has_spanning_tree:
-            raise ScenarioError(
-                "topology", "u1~ is defined only with a spanning tree: " + tree.describe()
-            )
-        n = self.n_agents
-        roots = np.asarray(tree.roots, dtype=np.int64)
-        u = np.zeros(n)
-        if roots.size == 1:
-            u[roots[0]] = 1.0
-        else:
-            u[roots] = stationary_left_vector(self.laplacian()[roots][:, roots])
-        self._cache["u1"] = u
-        return u
-
     # ------------------------------------------------------------------ presentation
     def __repr__(self) -> str:
         return f"Topology(agents={self.n_agents}, edges={self.weights.nnz})"
@@ -503,142 +347,18 @@ def _check_weights(
         )
 
 
-# ---------------------------------------------------------------------- builders
-def cycle(n: int, weight: float = 1.0) -> Topology:
-    """Directed cycle 1 -> 2 -> ... -> N -> 1: agent i hears agent i-1 (agent 1 hears N).
+# The families users build (receiver rows throughout) construct a Topology, so they live in
+# their own module, imported after Topology is defined; ``shoal.graph.cycle`` etc. stay.
+from shoal.graph_families import complete, cycle, path, random, star  # noqa: E402
 
-    Parameters
-    ----------
-    n : int
-        Number of agents.
-    weight : float
-        Weight of every edge (> 0).
-    """
-    _check_count(n, 2)
-    i = np.arange(n)
-    return _build(n, i, (i - 1) % n, weight)
-
-
-def path(n: int, weight: float = 1.0) -> Topology:
-    """Directed path 1 -> 2 -> ... -> N: agent i hears agent i-1; agent 1 is the root.
-
-    Parameters
-    ----------
-    n : int
-        Number of agents.
-    weight : float
-        Weight of every edge (> 0).
-    """
-    _check_count(n, 1)
-    i = np.arange(1, n)
-    return _build(n, i, i - 1, weight)
-
-
-def star(n: int, weight: float = 1.0) -> Topology:
-    """Directed star: every agent 2..N hears agent 1 (the root).
-
-    Parameters
-    ----------
-    n : int
-        Number of agents.
-    weight : float
-        Weight of every edge (> 0).
-    """
-    _check_count(n, 1)
-    i = np.arange(1, n)
-    return _build(n, i, np.zeros_like(i), weight)
-
-
-def complete(n: int, weight: float = 1.0) -> Topology:
-    """Complete digraph: every agent hears every other.
-
-    Parameters
-    ----------
-    n : int
-        Number of agents.
-    weight : float
-        Weight of every edge (> 0).
-    """
-    _check_count(n, 1)
-    _check_edge_count(n * (n - 1), "topology.agents", f"a complete digraph of {n} agents")
-    r, s = np.nonzero(~np.eye(n, dtype=bool))
-    return _build(n, r, s, weight)
-
-
-def random(
-    n: int,
-    mean_in_degree: float = 2.0,
-    weights: tuple[float, float] = (1.0, 1.0),
-    seed: int | None = None,
-) -> Topology:
-    """Random digraph that always has a spanning tree.
-
-    A random spanning tree comes first (in a random order, each agent hears one agent
-    placed before it), then extra edges drawn uniformly until the mean in-degree is met.
-
-    Parameters
-    ----------
-    n : int
-        Number of agents.
-    mean_in_degree : float
-        Target mean number of agents each agent hears, at least ``(n-1)/n`` (the tree) and
-        at most ``n - 1``.
-    weights : (low, high)
-        Weights are uniform on [low, high], low > 0.
-    seed : int, optional
-        Seed of numpy's default generator.
-    """
-    _check_count(n, 1)
-    low, high = float(weights[0]), float(weights[1])
-    if not (np.isfinite(low) and np.isfinite(high) and 0 < low <= high):
-        raise ScenarioError("topology.weights", f"expected 0 < low <= high, got [{low}, {high}]")
-    if not (np.isfinite(mean_in_degree) and 0 <= mean_in_degree <= max(n - 1, 0)):
-        raise ScenarioError("topology.mean_in_degree", f"expected 0..{n - 1}, got {mean_in_degree}")
-    _check_edge_count(
-        round(mean_in_degree * n), "topology.mean_in_degree", f"mean in-degree {mean_in_degree:g}"
-    )
-    rng = np.random.default_rng(seed)
-    order = rng.permutation(n)
-    rec = order[1:]
-    snd = order[(rng.random(n - 1) * np.arange(1, n)).astype(np.int64)]
-    target = max(round(mean_in_degree * n), n - 1)
-    codes = set((rec * n + snd).tolist())
-    while len(codes) < target:
-        need = target - len(codes)
-        r = rng.integers(0, n, size=2 * need + 16)
-        s = rng.integers(0, n, size=2 * need + 16)
-        ok = r != s
-        for code in (r[ok] * n + s[ok]).tolist():
-            codes.add(code)
-            if len(codes) >= target:
-                break
-    code_arr = np.fromiter(codes, dtype=np.int64)
-    code_arr.sort()
-    w = rng.uniform(low, high, size=code_arr.size) if high > low else np.full(code_arr.size, low)
-    return _build(n, code_arr // n, code_arr % n, w)
-
-
-def _check_count(n: int, minimum: int) -> None:
-    if not _is_int(n) or n < minimum:
-        raise ScenarioError("topology.agents", f"expected an integer >= {minimum}, got {n!r}")
-    if n > MAX_AGENTS:
-        raise ScenarioError("topology.agents", f"at most {MAX_AGENTS} agents, got {n}")
-
-
-def _check_edge_count(count: int, where: str, what: str) -> None:
-    """Refuse, before allocating them, more edges than :data:`~shoal.limits.MAX_EDGES`."""
-    if count > MAX_EDGES:
-        raise ScenarioError(
-            where, f"{what} has {count} edges, more than {MAX_EDGES} (memory); use a sparser graph"
-        )
-
-
-def _build(
-    n: int, receivers: np.ndarray, senders: np.ndarray, weight: float | np.ndarray
-) -> Topology:
-    data = np.broadcast_to(np.asarray(weight, dtype=float), np.shape(receivers)).copy()
-    if data.size and (not np.all(np.isfinite(data)) or np.any(data <= 0)):
-        raise ScenarioError("topology.weight", "weights must be finite and > 0")
-    if data.size and data.max() > MAX_GAIN:
-        raise ScenarioError("topology.weight", f"weights must be at most {MAX_GAIN:g}")
-    return Topology(sp.csr_array((data, (receivers, senders)), shape=(n, n)))
+__all__ = [
+    "DENSE_SPECTRUM_LIMIT",
+    "LISTED_AGENTS",
+    "SpanningTreeReport",
+    "Topology",
+    "complete",
+    "cycle",
+    "path",
+    "random",
+    "star",
+]

@@ -27,14 +27,13 @@ from shoal.options import validated
 from shoal.scenario_build import (
     Gains,
     SimulationSettings,
-    build_channel,
     build_formation,
     build_gains,
     build_initial,
     build_simulation,
     build_topology,
-    build_vehicle,
 )
+from shoal.scenario_registry import build_channel, build_vehicle
 from shoal.scenario_schema import ScenarioSpec
 from shoal.sim.channel import IDEAL
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel

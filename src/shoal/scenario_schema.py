@@ -2,7 +2,7 @@
 
 Unknown keys are errors, a string is not a number (``duration = "60"``), a float is not an
 integer (``agents = 4.0``). The ``[vehicle]`` table is validated by its kind's own options
-(the registry in :mod:`shoal.scenario_build`); ``[environment]`` by
+(the registry in :mod:`shoal.scenario_registry`); ``[environment]`` by
 :class:`~shoal.vehicles.currents.EnvironmentSpec`. The schema is documented in
 ``docs/scenarios.md``.
 """

@@ -1,7 +1,7 @@
-"""Theorems 1 and 2, K1 from the centre's modes, and the Lemma 5 centre (MATH.md §3-5).
+"""K1 from the centre's modes, Theorem 1's stability condition and Theorem 2's gain.
 
-Theorem 1 (feasibility, stability), Theorem 2 (gain design), K1 from the centre's motion
-modes, and the formation centre of Lemma 5, as corrected in MATH.md §3-5.
+Theorem 1's feasibility condition is in :mod:`shoal.formation_feasibility` and the formation
+centre of Lemma 5 in :mod:`shoal.center`.
 
 Notation: per axis each agent is a double integrator with theta_i = [x_i, v_i];
 B1 = [1, 0]^T, B2 = [0, 1]^T; K1 = [k11, k12], K2 = [k21, k22] act identically on every
@@ -11,27 +11,17 @@ Graphs are in the receiver-row convention (W[i, j] > 0: agent i hears agent j).
 
 from __future__ import annotations
 
-import itertools
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-import sympy
 
 from shoal.errors import InternalConsistencyError, ScenarioError
-from shoal.formation.batch import weighted_sums
-from shoal.formation.core import ExpressionFormation, Formation, position_derivative
-from shoal.graph import Topology
 
 B1 = np.array([[1.0], [0.0]])
 B2 = np.array([[0.0], [1.0]])
-
-#: Gauss-Legendre nodes per quadrature interval of the centre integral.
-CENTER_GAUSS_NODES = 8
-#: Longest quadrature interval of the centre integral (s).
-CENTER_MAX_INTERVAL = 0.1
 
 
 class UnstableCenterWarning(UserWarning):
@@ -367,254 +357,3 @@ def lyapunov_margins(
     Ai = subsystem_matrices(K1, K2, np.atleast_1d(eigenvalues))
     sym = np.conj(np.swapaxes(Ai, -1, -2)) @ P + P @ Ai
     return np.linalg.eigvalsh(sym).max(axis=-1)
-
-
-# ---------------------------------------------------------------------------- Theorem 1 (1)
-@dataclass(frozen=True)
-class FeasibilityReport:
-    """Theorem 1, condition 1: delta_i - delta_j -> 0 along every edge.
-
-    Attributes
-    ----------
-    feasible : bool
-    max_residual : float
-        Largest |delta_i - delta_j| over the final window, every edge and axis.
-    worst : tuple (receiver, sender, axis) or None
-        0-based; where ``max_residual`` occurs.
-    method : str
-        "symbolic" (delta_i identical for all agents by algebra) or "sampled".
-    window : (float, float)
-        The final window sampled.
-    tolerance : float
-        The residual below which a sampled check passes.
-    peak_residual : float
-        Largest |delta_i - delta_j| over the whole of [0, T] (evidence, not the test).
-    """
-
-    feasible: bool
-    max_residual: float
-    worst: tuple[int, int, int] | None
-    method: str
-    window: tuple[float, float]
-    tolerance: float
-    peak_residual: float = 0.0
-
-
-def mismatch(formation: Formation, t: np.ndarray, velocity: np.ndarray | None = None) -> np.ndarray:
-    """delta_i(t) = m_iv - d/dt m_ix, shaped (T, agent, axis) (Theorem 1).
-
-    ``velocity`` is m_v at ``t`` when the caller has already evaluated it.
-
-    Parameters
-    ----------
-    formation : Formation
-        The formation checked.
-    t : numpy.ndarray
-        Times (s), shaped (T,).
-    velocity : numpy.ndarray, optional
-        m_v at ``t`` when already evaluated.
-    """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    if velocity is None:
-        velocity = formation.evaluate(t).velocity
-    return velocity - position_derivative(formation, t)
-
-
-def feasibility(
-    formation: Formation,
-    topology: Topology,
-    horizon: float,
-    window_fraction: float = 0.25,
-    samples: int = 2001,
-    tolerance: float = 1e-6,
-) -> FeasibilityReport:
-    """Theorem 1, condition 1 (MATH.md §3), exact where algebra settles it, else sampled.
-
-    Exact: when delta = m_v - m_x' of an expression formation simplifies to something free
-    of the agent index, of per-agent parameters and of agent-dependent switches, every
-    delta_i is the same function and every neighbour residual is identically zero.
-    Otherwise |delta_i - delta_j| is sampled on the final window
-    [horizon (1 - window_fraction), horizon] along every edge.
-
-    Parameters
-    ----------
-    formation : Formation
-    topology : Topology
-        Receiver-row convention; only neighbour pairs (w_ij > 0) are compared.
-    horizon : float
-        T, the end of the time span of interest (s).
-    window_fraction : float
-        Share of [0, T] at its end that is sampled.
-    samples : int
-        Sample count on the window (reduced for very large graphs).
-    tolerance : float
-        Relative to max(1, max |m_v|): a sampled residual below it passes.
-    """
-    t0 = horizon * (1.0 - window_fraction)
-    window = (float(t0), float(horizon))
-    if isinstance(formation, ExpressionFormation) and _mismatch_is_common(formation):
-        return FeasibilityReport(True, 0.0, None, "symbolic", window, tolerance)
-    receivers, senders, _ = topology.edges
-    n_axes = formation.dimension
-    if receivers.size == 0:
-        return FeasibilityReport(True, 0.0, None, "sampled", window, tolerance)
-    samples = int(max(64, min(samples, 2e7 // max(receivers.size * n_axes, 1))))
-    scale = 1.0
-
-    def largest(t: np.ndarray) -> np.ndarray:
-        nonlocal scale
-        best = np.zeros((receivers.size, n_axes))
-        for chunk in np.array_split(t, max(1, t.size // 256)):
-            velocity = formation.evaluate(chunk).velocity
-            delta = mismatch(formation, chunk, velocity)
-            scale = max(scale, float(np.abs(velocity).max()))
-            best = np.maximum(best, np.abs(delta[:, receivers] - delta[:, senders]).max(axis=0))
-        return best
-
-    best = largest(np.linspace(t0, horizon, samples))
-    peak = float(largest(np.linspace(0.0, horizon, samples)).max())
-    e, axis = np.unravel_index(int(np.argmax(best)), best.shape)
-    worst_value = float(best[e, axis])
-    tol = tolerance * scale
-    return FeasibilityReport(
-        worst_value <= tol,
-        worst_value,
-        (int(receivers[e]), int(senders[e]), int(axis)),
-        "sampled",
-        window,
-        tol,
-        max(peak, worst_value),
-    )
-
-
-#: Longest mismatch (in sympy operations) that the symbolic feasibility test simplifies.
-MAX_SIMPLIFY_OPS = 400
-
-
-def _mismatch_is_common(formation: ExpressionFormation) -> bool:
-    dependent = formation.agent_dependent_symbols()
-    for delta in formation.mismatch:
-        if sympy.count_ops(delta) > MAX_SIMPLIFY_OPS:
-            return False  # simplify() can take minutes on a long expression: sample instead
-        simplified = sympy.simplify(delta)
-        if simplified.free_symbols & dependent:
-            return False
-    return True
-
-
-# ---------------------------------------------------------------------------- Lemma 5
-def _affine_prefix_scan(matrices: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Compose the affine maps y -> y M_k^T + c_k for k = 0..K-1 (Hillis-Steele scan).
-
-    Parameters
-    ----------
-    matrices : array (K, 2, 2)
-        M_k.
-    offsets : array (K, ..., 2)
-        c_k (any middle axes, e.g. the formation's axes).
-
-    Returns
-    -------
-    through, offset : arrays (K, 2, 2) and (K, ..., 2)
-        The map y0 -> y_{k+1} of the recursion y_{k+1} = y_k M_k^T + c_k is
-        y0 -> y0 through_k^T + offset_k.
-    """
-    through = matrices.copy()
-    offset = offsets.copy()
-    step = 1
-    while step < through.shape[0]:
-        # composing the map ending at k - step, then the one ending at k:
-        # y (M_k M_j)^T + c_j M_k^T + c_k
-        later = through[step:]
-        offset[step:] = offset[step:] + np.einsum("k...d,ked->k...e", offset[:-step], later)
-        through[step:] = np.einsum("kab,kbc->kac", later, through[:-step])
-        step *= 2
-    return through, offset
-
-
-def formation_center(
-    t: np.ndarray,
-    initial_position: np.ndarray,
-    initial_velocity: np.ndarray,
-    formation: Formation,
-    K1: Sequence[float],
-    left_vector: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The formation centre c(t) by the corrected Lemma 5 (MATH.md §5), per axis.
-
-        c(t) = e^{At} (u^T (x) I_2) theta(0)
-             + int_0^t e^{A(t-s)} B2 u^T (m_v'(s) - k11 m_x(s) - k12 m_v(s)) ds
-             - (u^T (x) I_2) m(t)
-
-    with u = u1~ (``left_vector``). The integral is propagated interval by interval,
-    y(b) = e^{A(b-a)} y(a) + int_a^b e^{A(b-s)} B2 f(s) ds, with Gauss-Legendre quadrature
-    (:data:`CENTER_GAUSS_NODES` nodes, intervals at most :data:`CENTER_MAX_INTERVAL` s) on
-    intervals split at the formation's breakpoints, each evaluated with its own piece's
-    switch values. Never uses e^{-As}, which overflows for a stable A.
-
-    Parameters
-    ----------
-    t : array (T,)
-        Non-negative, non-decreasing times (s).
-    initial_position, initial_velocity : arrays (..., N, n)
-        theta(0); leading batch axes give a centre per run (the formation part is shared).
-    formation : Formation
-    K1 : two numbers
-    left_vector : array (N,)
-        u1~ of the Laplacian (u1~^T L = 0, u1~^T 1 = 1).
-
-    Returns
-    -------
-    center_position, center_velocity : arrays (T, ..., n)
-    """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    if t.size == 0:
-        return np.empty((0, formation.dimension)), np.empty((0, formation.dimension))
-    if t[0] < 0 or np.any(np.diff(t) < 0):
-        raise ScenarioError("time", "centre times must be non-negative and non-decreasing")
-    k11, k12 = _gain(K1, "K1")
-    A = center_matrix(K1)
-    u = np.asarray(left_vector, dtype=float)
-    x0 = np.einsum("j,...jk->...k", u, np.asarray(initial_position, dtype=float))
-    v0 = np.einsum("j,...jk->...k", u, np.asarray(initial_velocity, dtype=float))
-    batch = np.broadcast_shapes(x0.shape, v0.shape)[:-1]
-    t_end = float(t[-1])
-    knots = np.unique(np.concatenate([[0.0], t, formation.breakpoints(0.0, t_end)]))
-    # split long intervals so the quadrature stays at machine precision
-    pieces = []
-    for a, b in itertools.pairwise(knots):
-        m = max(1, int(np.ceil((b - a) / CENTER_MAX_INTERVAL)))
-        pieces.append(np.linspace(a, b, m + 1)[:-1])
-    grid = np.append(np.concatenate(pieces), t_end) if pieces else np.array([0.0])
-    lo, hi = grid[:-1], grid[1:]
-    n_axes = formation.dimension
-    y = np.empty((grid.size, *batch, n_axes, 2))
-    y[0, ..., 0], y[0, ..., 1] = x0, v0
-    if lo.size:
-        nodes, weights = np.polynomial.legendre.leggauss(CENTER_GAUSS_NODES)
-        half = 0.5 * (hi - lo)
-        mid = 0.5 * (hi + lo)
-        s = mid[:, None] + half[:, None] * nodes[None, :]
-        ux, uv, ua = weighted_sums(formation, u, s.ravel(), np.repeat(mid, CENTER_GAUSS_NODES))
-        forcing = (ua - k11 * ux - k12 * uv).reshape(lo.size, CENTER_GAUSS_NODES, n_axes)
-        # e^{A (b - s)} B2 at every node: the second column of the matrix exponential
-        kernel = sla.expm(A[None, :, :] * (hi[:, None] - s).ravel()[:, None, None])[:, :, 1]
-        kernel = kernel.reshape(lo.size, CENTER_GAUSS_NODES, 2)
-        increments = np.einsum(
-            "q,kq,kqd,kqa->kad", weights, np.broadcast_to(half[:, None], s.shape), kernel, forcing
-        )
-        steps = sla.expm(A[None, :, :] * (hi - lo)[:, None, None])
-        # y[k+1] = y[k] S_k^T + b_k for every k at once: the composed maps y0 -> y[k+1]
-        # by a prefix scan, in log2(K) vectorised steps (no per-interval matrix product,
-        # whose BLAS calls fight other processes for the cores)
-        through, offset = _affine_prefix_scan(steps, increments)
-        y[1:] = np.einsum("...ad,ked->k...ae", y[0], through) + offset.reshape(
-            (lo.size, *(1,) * len(batch), n_axes, 2)
-        )
-    index = np.searchsorted(grid, t)
-    index = np.minimum(index, grid.size - 1)
-    mean_x, mean_v, _ = weighted_sums(formation, u, t)
-    shape = (t.size, *(1,) * len(batch), n_axes)
-    cx = y[index, ..., 0] - mean_x.reshape(shape)
-    cv = y[index, ..., 1] - mean_v.reshape(shape)
-    return cx, cv

@@ -1,11 +1,11 @@
 """Time-varying formations: expressions, callables and a shape library (MATH.md §2)."""
 
+from shoal.formation.building import formation_from_expressions
+from shoal.formation.callable_formation import CallableFormation
 from shoal.formation.core import (
-    CallableFormation,
     ExpressionFormation,
     Formation,
     FormationState,
-    formation_from_expressions,
     position_derivative,
 )
 from shoal.formation.shapes import (

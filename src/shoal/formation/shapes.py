@@ -6,7 +6,8 @@ the plane (axes x, y), the same object a scenario file's expressions would give.
 
 from __future__ import annotations
 
-from shoal.formation.core import ExpressionFormation, formation_from_expressions
+from shoal.formation.building import formation_from_expressions
+from shoal.formation.core import ExpressionFormation
 
 # phi_i = omega t + 2 pi (i - 1)/N: agents evenly spaced in phase (MATH.md §6).
 _PHASE = "w*t + 2*pi*(i-1)/N"

@@ -24,6 +24,7 @@ import numpy as np
 from shoal import roles
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
+from shoal.center import formation_center
 from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
@@ -34,7 +35,6 @@ from shoal.scenario import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
-from shoal.theory import formation_center
 from shoal.vehicles.base import kind_of
 
 #: The metric columns of runs.csv, in order (see :func:`shoal.metrics.run_metrics`).

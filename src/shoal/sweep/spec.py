@@ -32,21 +32,18 @@ import hashlib
 import itertools
 import json
 import math
-import types
-import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from shoal._version import __version__
 from shoal.errors import ScenarioError
 from shoal.scenario import build_scenario, packaged_names, packaged_text, read_toml
-from shoal.scenario_build import vehicle_table_model
-from shoal.scenario_schema import ScenarioSpec
+from shoal.sweep.checks import check_each_value, check_key
 
 #: More runs than this in one sweep are refused (grid products grow fast).
 MAX_RUNS = 1_000_000
@@ -94,7 +91,7 @@ class Axis:
 
         Every listed value up to :data:`MAX_PROBES`; beyond that both ends and values spread
         evenly over the list (every value is also checked against its field's type and
-        bounds, see :func:`_check_each_value`).
+        bounds, see :func:`~shoal.sweep.checks.check_each_value`).
         """
         if self.kind == "values":
             if len(self.values) <= MAX_PROBES:
@@ -230,13 +227,13 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
         raise ScenarioError("vary", "no keys to vary")
     axes = tuple(_axis(key, value, spec.mode) for key, value in spec.vary.items())
     for axis in axes:
-        _check_key(axis.key, base_data)
+        check_key(axis.key, base_data)
     runs = _runs(spec, axes)
     sweep = Sweep(
         spec.base, base_data, base_text, spec.mode, spec.samples, spec.seed,
         spec.chunk_size, axes, runs, text,
     )  # fmt: skip
-    _check_each_value(sweep)
+    check_each_value(sweep)
     _check_values(sweep)
     return sweep
 
@@ -338,48 +335,6 @@ def _axis(key: str, spec: Any, mode: str) -> Axis:
     raise ScenarioError(where, f"unknown kind {kind!r} (range, linspace, uniform, normal)")
 
 
-def _check_key(key: str, base: dict[str, Any]) -> None:
-    """A dotted key must name a field of the scenario schema (or an existing parameter)."""
-    where = f"vary.{key}"
-    model: Any = ScenarioSpec
-    data: Any = base
-    parts = key.split(".")
-    for k, part in enumerate(parts):
-        if k == 1 and parts[0] == "vehicle":  # the table of the base's vehicle kind
-            model = _vehicle_model(base)
-        if model is dict:
-            # free-form tables (formation.parameters): only names the base already has
-            if not isinstance(data, dict) or part not in data:
-                known = ", ".join(sorted(data)) if isinstance(data, dict) else "none"
-                raise ScenarioError(
-                    where, f"unknown key: {'.'.join(parts[: k + 1])!r} (known: {known})"
-                )
-            model = None
-        elif model is None or part not in model.model_fields:
-            known = ", ".join(model.model_fields) if model not in (None, dict) else "none"
-            raise ScenarioError(
-                where, f"unknown key: {'.'.join(parts[: k + 1])!r} (known here: {known})"
-            )
-        else:
-            model = _inner_model(model.model_fields[part].annotation)
-        data = data.get(part) if isinstance(data, dict) else None
-
-
-def _inner_model(annotation: Any) -> Any:
-    """The model (or dict, for free-form tables) a field's annotation leads into, else None."""
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    origin = typing.get_origin(annotation)
-    if origin is dict:
-        return dict
-    if origin in (typing.Union, types.UnionType):
-        found = [_inner_model(a) for a in typing.get_args(annotation)]
-        for candidate in found:
-            if candidate is not None:
-                return candidate
-    return None
-
-
 def _runs(spec: _SweepFile, axes: tuple[Axis, ...]) -> list[dict[str, Any]]:
     if spec.mode == "grid":
         if spec.samples is not None:
@@ -408,68 +363,6 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.floating):
         return float(value)
     return value
-
-
-def _vehicle_model(base: dict[str, Any]) -> Any:
-    """The schema of the base scenario's ``[vehicle]`` table (its kind's options)."""
-    table = base.get("vehicle", {})
-    try:
-        return vehicle_table_model(table if isinstance(table, dict) else {})
-    except ScenarioError as exc:
-        raise exc.within("base") from None
-
-
-def _field_type(key: str, base: dict[str, Any]) -> Any:
-    """The pydantic type (annotation and bounds) of a dotted scenario key."""
-    model: Any = ScenarioSpec
-    parts = key.split(".")
-    annotation: Any = None
-    for k, part in enumerate(parts):
-        if k == 1 and parts[0] == "vehicle":
-            model = _vehicle_model(base)
-        if model is dict:  # a free-form table: formation.parameters.NAME
-            return float | list[float]
-        info = model.model_fields[part]
-        annotation = (
-            Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
-        )
-        model = _inner_model(info.annotation)
-    return annotation
-
-
-def _check_each_value(sweep: Sweep) -> None:
-    """Check every distinct value each run gives a key against that key's type and bounds.
-
-    Cheap (microseconds a value), so it covers every run: a negative seed at index 150 of
-    a list, or ``agents = 10**9`` in the middle of one, is refused here with its index,
-    before any scenario is built or any worker started.
-    """
-    config = ConfigDict(strict=True)
-    for axis in sweep.axes:
-        adapter = TypeAdapter(_field_type(axis.key, sweep.base_data), config=config)
-        if isinstance(axis.values, range):
-            # integers, and every bound of the schema is an interval: the ends decide
-            candidates = [(0, axis.values[0]), (len(axis.values) - 1, axis.values[-1])]
-        elif axis.kind == "values":
-            candidates = list(enumerate(axis.values))
-        else:
-            candidates = list(enumerate(run[axis.key] for run in sweep.runs))
-        seen: set[str] = set()
-        for index, value in candidates:
-            token = json.dumps(value, sort_keys=True, default=str)
-            if token in seen:
-                continue
-            seen.add(token)
-            try:
-                adapter.validate_python(value)
-            except ValidationError as exc:
-                err = exc.errors()[0]
-                what = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].lower()
-                place = "run" if axis.kind != "values" else "value"
-                raise ScenarioError(
-                    f"vary.{axis.key}",
-                    f"{place} {index} ({json.dumps(value, default=str)[:60]}): {what}",
-                ) from None
 
 
 def _check_values(sweep: Sweep) -> None:

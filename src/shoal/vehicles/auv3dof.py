@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
 
 from shoal import roles
 from shoal.errors import ShoalError
@@ -40,9 +39,9 @@ from shoal.vehicles.auv_equations import (
     pack_model,
     pack_settings,
 )
-from shoal.vehicles.auv_equations import ssa as _ssa
 from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
 from shoal.vehicles.currents import Current, GaussMarkov
+from shoal.vehicles.frames import current_values, ssa, to_body, to_earth
 from shoal.vehicles.hulls import Hull
 
 __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
@@ -51,56 +50,6 @@ __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
 #: run, 384 vehicles (a vehicle's rates cost about ten times a double integrator's;
 #: measured with 2 threads: 0.77x at 128 agents, 1.1x at 256, 1.4x at 512, 1.2-1.6x at 1000).
 PARALLEL_MIN_VALUES = 384 * 6
-
-
-@njit(cache=True)
-def _ssa_flat(angle, out):
-    for k in range(angle.size):
-        out[k] = _ssa(angle[k])
-
-
-def ssa(angle: np.ndarray) -> np.ndarray:
-    """Smallest signed angle: wrap to [-pi, pi) (the kernel's own, on arrays).
-
-    Parameters
-    ----------
-    angle : numpy.ndarray
-        Angles (rad).
-    """
-    a = np.asarray(angle, dtype=float)
-    out = np.empty(a.size)
-    _ssa_flat(np.ascontiguousarray(a.ravel()), out)
-    return out.reshape(a.shape)
-
-
-def _current_values(
-    current: Current | None, t: float | np.ndarray, shape: tuple[int, ...]
-) -> tuple[np.ndarray, np.ndarray]:
-    """One current's earth-frame velocity and rate at ``t``, each broadcast to shape + (2,)."""
-    if current is None:
-        zero = np.zeros((*shape, 2))
-        return zero, zero
-    tt = np.asarray(t, dtype=float)
-    extra = len(shape) - tt.ndim  # time-shaped values broadcast over the vehicle axes
-    parts = []
-    for values in (current.velocity(tt), current.acceleration(tt)):
-        values = values.reshape(tt.shape + (1,) * extra + (2,))
-        parts.append(np.ascontiguousarray(np.broadcast_to(values, (*shape, 2))))
-    return parts[0], parts[1]
-
-
-def _to_body(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """J(psi)^T applied to the planar part of ``vec`` (..., 2)."""
-    c, s = np.cos(psi), np.sin(psi)
-    return np.stack(
-        [c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1
-    )
-
-
-def _to_earth(psi: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """J(psi) applied to a planar body vector (..., 2)."""
-    c, s = np.cos(psi), np.sin(psi)
-    return np.stack([c * vec[..., 0] - s * vec[..., 1], s * vec[..., 0] + c * vec[..., 1]], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -211,7 +160,7 @@ class AUV3DOF:
         """
         parts = []
         for current in self._currents:
-            vc, ac = _current_values(current, times, times.shape)
+            vc, ac = current_values(current, times, times.shape)
             parts.append(np.concatenate([vc, ac], axis=-1))
         return np.stack(parts)
 
@@ -274,7 +223,7 @@ class AUV3DOF:
             given = np.broadcast_to(given, psi.shape)
             psi = np.where(np.isnan(given), psi, given)
         eta = np.concatenate([position, psi[..., None]], axis=-1)
-        nu = np.concatenate([_to_body(psi, velocity), np.zeros_like(psi)[..., None]], axis=-1)
+        nu = np.concatenate([to_body(psi, velocity), np.zeros_like(psi)[..., None]], axis=-1)
         return (eta, nu)
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +235,7 @@ class AUV3DOF:
             The vehicle's state tuple.
         """
         eta, nu = state
-        return eta[..., :2], _to_earth(eta[..., 2], nu[..., :2])
+        return eta[..., :2], to_earth(eta[..., 2], nu[..., :2])
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """d/dt (eta, nu) with the inner loop following ``command`` (NED acceleration).
@@ -373,13 +322,13 @@ class AUV3DOF:
             The shape the current is broadcast to (..., agent).
         """
         if self.runs == 1:
-            return _current_values(self._currents[0], t, shape)
+            return current_values(self._currents[0], t, shape)
         self._check_runs(shape)
         tt = np.asarray(t, dtype=float)
         parts = []
         for b, current in enumerate(self._currents):
             tb = tt[..., b if tt.shape[-2] > 1 else 0, :] if tt.ndim >= 2 else tt
-            parts.append(_current_values(current, tb, (*shape[:-2], shape[-1])))
+            parts.append(current_values(current, tb, (*shape[:-2], shape[-1])))
         return (
             np.stack([p[0] for p in parts], axis=-3),
             np.stack([p[1] for p in parts], axis=-3),

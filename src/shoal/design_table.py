@@ -1,0 +1,86 @@
+"""``shoal design`` on a terminal: the certificate as a table (rich), scenario text escaped."""
+
+from __future__ import annotations
+
+from rich.console import Console
+from rich.table import Table
+
+from shoal.design import Design
+from shoal.text import for_terminal
+
+
+def print_design(cert: Design, console: Console) -> None:
+    """Print a certificate as a table, then its warnings, failures and verdict.
+
+    Parameters
+    ----------
+    cert : Design
+        The certificate of :func:`shoal.design`.
+    console : rich.console.Console
+        Where to print (the CLI's standard output).
+    """
+    d = cert.to_dict()
+    table = Table(
+        title=f"shoal design: {for_terminal(cert.name)}", show_header=False, title_justify="left"
+    )
+    table.add_column("item", style="bold")
+    table.add_column("value")
+    topo = d["topology"]
+    table.add_row("agents / axes", f"{cert.n_agents} / {cert.dimension}")
+    table.add_row("spanning tree", for_terminal(cert.tree.describe()))
+    if topo["re_lambda2"] is not None:
+        bound = topo["re_lambda2_is_lower_bound"]
+        table.add_row(
+            "Re(lambda_2)",
+            (">= " if bound else "")
+            + f"{topo['re_lambda2']:.6f}"
+            + (" (certified bound)" if bound else ""),
+        )
+    if cert.left_vector is not None and cert.n_agents <= 12:
+        table.add_row("u1~", _vec(cert.left_vector))
+    table.add_row("K1", _vec(cert.K1))
+    table.add_row("centre modes", ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in cert.modes))
+    table.add_row("K2", ("-" if cert.K2 is None else _vec(cert.K2)) + f"  ({cert.K2_source})")
+    f = cert.feasibility
+    table.add_row(
+        "feasibility",
+        ("[green]feasible[/]" if f.feasible else "[red]INFEASIBLE[/]")
+        + f"  max residual {f.max_residual:.3g} ({f.method})",
+    )
+    if cert.stability is not None:
+        st = cert.stability
+        worst = float(st.max_real_part.max()) if st.max_real_part.size else float("nan")
+        table.add_row(
+            "stability",
+            ("[green]stable[/]" if st.stable else "[red]UNSTABLE[/]") + f"  max Re {worst:.4g}",
+        )
+        for lam, c1, c2, mr in list(
+            zip(st.eigenvalues, st.c1, st.c2, st.max_real_part, strict=True)
+        )[:8]:
+            table.add_row(
+                "",
+                f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
+            )
+    if cert.capability is not None:
+        c = cert.capability
+        table.add_row(
+            "capability",
+            ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
+            + f"  peak speed {c.peak_speed.max():.3g}/{c.max_speed:.3g} m/s, "
+            f"accel {c.peak_acceleration.max():.3g}/{c.max_acceleration:.3g} m/s^2, "
+            f"turn {c.peak_turn_rate.max():.3g}/{c.max_turn_rate:.3g} rad/s",
+        )
+    console.print(table)
+    for w in cert.warnings:
+        console.print(f"[yellow]warning:[/] {for_terminal(w)}", highlight=False)
+    for line in cert.failures:
+        console.print(f"[red]fails:[/] {for_terminal(line)}", highlight=False)
+    console.print(
+        "[bold green]formation achievable[/]"
+        if cert.ok
+        else "[bold red]formation NOT achievable[/]"
+    )
+
+
+def _vec(v: object) -> str:
+    return for_terminal("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
