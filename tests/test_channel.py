@@ -24,9 +24,18 @@ class _Scaled:
         self.gain = gain
         self._knots = np.asarray(knots, dtype=float)
 
-    def heard(self, ex, ev, edges):
+    def heard(self, ex, ev, edges, t=0.0, history=None):
         # per edge: what each receiver holds of its sender
         return self.gain * edges.held(ex), self.gain * edges.held(ev)
+
+    def history(self, ex, ev):
+        return None  # it holds only the present
+
+    def max_step(self):
+        return None
+
+    def describe(self):
+        return f"scaled by {self.gain}"
 
     def knots(self, duration):
         return self._knots

@@ -15,6 +15,7 @@ import numpy as np
 
 from shoal.blas import one_blas_thread
 from shoal.center import formation_center
+from shoal.channel_certificate import ChannelCertificate, channel_certificate
 from shoal.formation.building import check_formation_values
 from shoal.formation_feasibility import FeasibilityReport, feasibility
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport, Topology
@@ -69,6 +70,8 @@ class Design:
     warnings : list of str
     capability : Capability or None
         For 3-DOF AUV fleets: what the formation demands against what the hull delivers.
+    channel : ChannelCertificate or None
+        Stability over the scenario's channel and its delay margin (None without K2).
     """
 
     name: str
@@ -89,6 +92,7 @@ class Design:
     stability: StabilityReport | None
     warnings: list[str] = field(default_factory=list)
     capability: Capability | None = None
+    channel: ChannelCertificate | None = None
 
     @property
     def ok(self) -> bool:
@@ -98,6 +102,7 @@ class Design:
             and self.feasibility.feasible
             and self.stability is not None
             and self.stability.stable
+            and (self.channel is None or self.channel.stable is not False)
         )
 
     @property
@@ -117,6 +122,13 @@ class Design:
             out.append(
                 f"unstable: A - lambda B2 K2 has an eigenvalue with real part "
                 f"{self.stability.max_real_part[k]:.4g} at lambda = {_fmt_complex(self.stability.eigenvalues[k])}"
+            )
+        c = self.channel
+        stable_ideal = self.stability is not None and self.stability.stable
+        if c is not None and c.stable is False and stable_ideal and c.delay_margin is not None:
+            out.append(
+                f"unstable over the channel: the delay {c.delay:g} s passes the delay margin "
+                f"{c.delay_margin:.6g} s (a root crosses at {c.crossing_frequency:.4g} rad/s)"
             )
         return out
 
@@ -167,6 +179,7 @@ class Design:
                 "window": list(self.feasibility.window),
                 "tolerance": self.feasibility.tolerance,
             },
+            "channel": None if self.channel is None else self.channel.to_dict(),
             "capability": None
             if self.capability is None
             else {
@@ -313,6 +326,14 @@ def design(scenario: Scenario) -> Design:
             if warning is not None:
                 notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
+        channel = None
+        if K2 is not None:
+            channel = channel_certificate(
+                scenario.channel, np.asarray(K1, float), np.asarray(K2, float), topology,
+                topology.nonzero_eigenvalues() if eigenvalues is not None else None,
+                None if stab is None else stab.stable,
+            )  # fmt: skip
+            notes += [f"channel: {note}" for note in channel.notes]
         cap = _capability(scenario, K1, left)
         if cap is not None:
             notes += cap.warnings()
@@ -335,6 +356,7 @@ def design(scenario: Scenario) -> Design:
             stability=stab,
             warnings=notes,
             capability=cap,
+            channel=channel,
         )
 
 

@@ -61,6 +61,20 @@ def print_design(cert: Design, console: Console) -> None:
                 "",
                 f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
             )
+    if cert.channel is not None:
+        ch = cert.channel
+        verdict = {True: "[green]stable[/]", False: "[red]UNSTABLE[/]", None: "not certified"}
+        margin = (
+            "stable for every delay"
+            if ch.delay_independent
+            else ("" if ch.delay_margin is None else f"delay margin {ch.delay_margin:.4g} s")
+        )
+        table.add_row(
+            "channel",
+            f"{for_terminal(ch.description)}: {verdict[ch.stable]}"
+            + (f", {margin}" if margin else "")
+            + (f" ({ch.information})" if ch.kind == "ideal" and margin else ""),
+        )
     if cert.capability is not None:
         c = cert.capability
         table.add_row(

@@ -235,6 +235,13 @@ def build_scenario(
         lambda: build_vehicle(spec.vehicle, context),
     )  # fmt: skip
     channel = build_channel(spec.channel, context)
+    longest = channel.max_step()
+    if longest is not None and simulation.dt > longest * (1.0 + 1e-12):
+        raise ScenarioError(
+            "simulation.dt",
+            f"{simulation.dt:g} s is too long for the channel ({channel.describe()}): "
+            f"at most {longest:g} s",
+        )
     formation = built(
         ("formation", spec.formation.model_dump_json(), n, dim),
         lambda: build_formation(spec.formation, n, dim),

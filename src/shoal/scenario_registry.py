@@ -15,6 +15,7 @@ from pydantic import BaseModel, create_model
 
 from shoal.errors import ScenarioError
 from shoal.sim.channel import Ideal, IdealOptions
+from shoal.sim.delay_channel import Delay, DelayOptions
 from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
@@ -50,6 +51,7 @@ DEFAULT_VEHICLE = "double-integrator"
 #: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
 CHANNELS: dict[str, Kind] = {
     "ideal": Kind(IdealOptions, Ideal.from_scenario),
+    "delay": Kind(DelayOptions, Delay.from_scenario),
 }
 
 

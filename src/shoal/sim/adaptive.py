@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.sim.trajectory import ClosedLoop, StepGrid, Trajectory, diverged, stack, stop
 from shoal.vehicles.base import State
@@ -84,6 +85,13 @@ def adaptive(
         DOP853's relative and absolute tolerances.
     """
     from scipy.integrate import solve_ivp  # 0.2 s to import: only when it is used
+
+    if closed_loop.channel.max_step() is not None:
+        raise ScenarioError(
+            "integrator",
+            f"the adaptive integrator cannot follow a channel with a past "
+            f"({closed_loop.channel.describe()}); use rk4",
+        )
 
     shapes = [part.shape for part in initial]
     sizes = [part.size for part in initial]

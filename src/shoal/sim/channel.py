@@ -93,7 +93,12 @@ class Ideal:
         return IDEAL
 
     def heard(
-        self, ex: np.ndarray, ev: np.ndarray, edges: Any
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        t: float | np.ndarray = 0.0,
+        history: Any = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """What each edge's receiver holds of its sender, (..., edge, axis) each.
 
@@ -105,8 +110,26 @@ class Ideal:
             The senders' errors, (..., agent, axis).
         edges : EdgeList
             The graph's edges.
+        t : float or numpy.ndarray
+            The time (s); unused by ideal links.
+        history : object, optional
+            The run's history (:meth:`history`); ideal links keep none.
         """
         return None, None
+
+    def history(self, ex: np.ndarray, ev: np.ndarray) -> None:
+        """The run's history of past errors: none, ideal links hold only the present.
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            The errors at t = 0.
+        """
+        return None
+
+    def max_step(self) -> float | None:
+        """The longest integrator step the channel allows: any (None)."""
+        return None
 
     def knots(self, duration: float) -> np.ndarray:
         """Times the channel adds to the step grid (none).

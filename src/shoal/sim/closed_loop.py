@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -36,8 +37,10 @@ class ClosedLoop:
     weights: np.ndarray | None = None
     channel: Ideal = IDEAL
 
-    def command(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """The protocol's u for every agent (paper Eq. 14) over the channel.
+    def errors(
+        self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The formation errors x_i - m_ix and v_i - m_iv, (..., agent, axis) each.
 
         Parameters
         ----------
@@ -47,9 +50,43 @@ class ClosedLoop:
             m_x, m_v and m_v' at that time, (..., agent, axis) each.
         """
         position, velocity = self.vehicle.outer_state(state)
-        ex = position - m[0]
-        ev = velocity - m[1]
-        held_x, held_v = self.channel.heard(ex, ev, self.edges)
+        return position - m[0], velocity - m[1]
+
+    def start_history(self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]) -> Any:
+        """The channel's history of the run, started from theta(0) (None if it keeps none).
+
+        Parameters
+        ----------
+        state : State
+            The fleet's state at t = 0.
+        m : tuple of numpy.ndarray
+            The formation at t = 0.
+        """
+        return self.channel.history(*self.errors(state, m))
+
+    def command(
+        self,
+        state: State,
+        m: tuple[np.ndarray, np.ndarray, np.ndarray],
+        t: float | np.ndarray = 0.0,
+        history: Any = None,
+    ) -> np.ndarray:
+        """The protocol's u for every agent (paper Eq. 14) over the channel.
+
+        Parameters
+        ----------
+        state : State
+            The fleet's state tuple.
+        m : tuple of numpy.ndarray
+            m_x, m_v and m_v' at that time, (..., agent, axis) each.
+        t : float or numpy.ndarray
+            The time (s), or the output times of a time-stacked state.
+        history : object, optional
+            The channel's history of the run (:meth:`start_history`), for channels that
+            hold the past.
+        """
+        ex, ev = self.errors(state, m)
+        held_x, held_v = self.channel.heard(ex, ev, self.edges, t, history)
         return formation_control(
             ex,
             ev,
@@ -63,10 +100,26 @@ class ClosedLoop:
         )
 
     def __call__(
-        self, t: float, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
+        self,
+        t: float,
+        state: State,
+        m: tuple[np.ndarray, np.ndarray, np.ndarray],
+        history: Any = None,
     ) -> tuple[State, np.ndarray]:
-        """Return the state derivative and the command u at time t, given formation values m."""
-        u = self.command(state, m)
+        """Return the state derivative and the command u at time t, given formation values m.
+
+        Parameters
+        ----------
+        t : float
+            The time (s).
+        state : State
+            The fleet's state tuple.
+        m : tuple of numpy.ndarray
+            m_x, m_v and m_v' at ``t``.
+        history : object, optional
+            The channel's history of the run.
+        """
+        u = self.command(state, m, t, history)
         return self.vehicle.derivative(t, state, u), u
 
 

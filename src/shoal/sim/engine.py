@@ -139,6 +139,12 @@ def run(
                 "topology", f"expected a shoal Topology, got {type(topology).__name__}"
             )
         check_steps(duration, dt, output_dt)
+        longest = channel.max_step()
+        if longest is not None and dt > longest * (1.0 + 1e-12):
+            raise ScenarioError(
+                "dt",
+                f"{dt:g} s is too long for the channel ({channel.describe()}): at most {longest:g} s",
+            )
         if getattr(integrator, "dt", dt) != dt:
             raise ScenarioError(
                 "integrator",
@@ -189,7 +195,7 @@ def run(
             _time_first(f.velocity, position),
             _time_first(f.acceleration, position),
         )
-        control = loop.command(trajectory.states, m)
+        control = loop.command(trajectory.states, m, trajectory.times, trajectory.channel_history)
         extra_outputs = getattr(vehicle, "extra_outputs", None)
         extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
         return SimulationResult(

@@ -133,6 +133,7 @@ def rk4(
     is_output[grid.output_knot] = True
     saved: list[State] = [initial] if is_output[0] else []
     y = initial
+    history = None  # the channel's past, for channels that keep one (delays)
     diverged_time = np.full(np.broadcast_shapes(*(part.shape[:-2] for part in y)), np.nan)
     for lo in range(0, starts.size, RK4_BLOCK):
         raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
@@ -146,22 +147,29 @@ def rk4(
             m_a = tuple(arr[k] for arr in m_all)
             m_mid = tuple(arr[k_count + k] for arr in m_all)
             m_b = tuple(arr[2 * k_count + k] for arr in m_all)
-            d1, _ = closed_loop(float(a[k]), y, m_a)
-            d2, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d1), m_mid)
-            d3, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d2), m_mid)
-            d4, _ = closed_loop(float(b[k]), axpy(y, h, d3), m_b)
+            if lo + k == 0:
+                history = closed_loop.start_history(y, m_a)
+            d1, _ = closed_loop(float(a[k]), y, m_a, history)
+            d2, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d1), m_mid, history)
+            d3, _ = closed_loop(float(mid[k]), axpy(y, 0.5 * h, d2), m_mid, history)
+            d4, _ = closed_loop(float(b[k]), axpy(y, h, d3), m_b, history)
             y = tuple(
                 yi + (h / 6.0) * (p + 2.0 * q + 2.0 * r + s)
                 for yi, p, q, r, s in zip(y, d1, d2, d3, d4, strict=True)
             )
+            if history is not None:
+                history.add(float(b[k]), *closed_loop.errors(y, m_b))
             if is_output[lo + k + 1]:
                 y, stopped = freeze_diverged(y, float(b[k]), diverged_time)
                 if stopped:
                     trajectory = stop(grid, saved, float(b[k]))
                     trajectory.diverged_time = diverged_time
+                    trajectory.channel_history = history
                     return trajectory
                 saved.append(y)
-    return Trajectory(grid.output_times, stack(saved), diverged_time=diverged_time)
+    return Trajectory(
+        grid.output_times, stack(saved), diverged_time=diverged_time, channel_history=history
+    )
 
 
 def fast_paths(loop: ClosedLoop, n_axes: int) -> tuple[FastPath, ChannelFastPath] | None:

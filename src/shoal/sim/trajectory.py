@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -86,6 +87,9 @@ class Trajectory:
         for runs that did not; a diverged run's later states are NaN, and the batch stops
         (``partial``) only when every run has diverged. None when the integrator stops the
         whole batch at the first divergence (the adaptive path).
+    channel_history : object or None
+        The channel's record of the past (a delay's history), for the commands at the
+        output times; None for channels that keep none.
     """
 
     times: np.ndarray
@@ -93,6 +97,7 @@ class Trajectory:
     partial: bool = False
     reason: str = ""
     diverged_time: np.ndarray | None = None
+    channel_history: Any = None
 
 
 def runs_out_of_bounds(state: State) -> np.ndarray:

@@ -1,0 +1,167 @@
+"""The certificate over the scenario's channel: whether the design holds over these links.
+
+For ideal links it is Theorem 1's stability, and beside it the delay this design tolerates
+on message links (the delay margin of ``messages`` information). For a constant delay it is
+the exact delay margin of the scenario's information model (:mod:`shoal.delay_margin`),
+whether the scenario's delay is below it (stability switches counted), and what the delay
+does to the formation centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shoal.delay_margin import DelayMargin, centre_modes_with_delay, delay_margin
+from shoal.graph import Topology
+from shoal.theory import center_matrix
+
+#: A centre mode with |Re| below this (1/s) is on the imaginary axis (an oscillating centre).
+MARGINAL_MODE = 1e-9
+
+
+@dataclass(frozen=True)
+class ChannelCertificate:
+    """What ``shoal design`` certifies about the scenario's channel.
+
+    Attributes
+    ----------
+    kind : str
+        The channel's kind (``ideal``, ``delay``).
+    description : str
+        One line, as in summaries.
+    information : str or None
+        The information model the margin is for (``messages`` for ideal links).
+    delay : float
+        The channel's delay (s; 0 for ideal links).
+    stable : bool or None
+        Whether the formation is stable over the channel; None when not certified.
+    delay_margin : float or None
+        The smallest delay (s) at which a closed-loop root reaches the imaginary axis;
+        None when it never does (or when not certified: see ``method``).
+    delay_independent : bool or None
+        Stable for every delay; None when not certified.
+    crossing_frequency : float or None
+        |w| (rad/s) of the root at the margin.
+    method : str
+        ``per-mode``, ``whole-system`` or ``not certified``.
+    notes : tuple of str
+        What else the certificate found (the centre's motion, why it is not certified).
+    """
+
+    kind: str
+    description: str
+    information: str | None
+    delay: float
+    stable: bool | None
+    delay_margin: float | None
+    delay_independent: bool | None
+    crossing_frequency: float | None
+    method: str
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``channel`` section of ``shoal design --json``."""
+        return {
+            "kind": self.kind,
+            "description": self.description,
+            "information": self.information,
+            "delay": self.delay,
+            "stable": self.stable,
+            "delay_margin": self.delay_margin,
+            "delay_independent": self.delay_independent,
+            "crossing_frequency": self.crossing_frequency,
+            "method": self.method,
+            "notes": list(self.notes),
+        }
+
+
+def channel_certificate(
+    channel: Any,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    topology: Topology,
+    eigenvalues: np.ndarray | None,
+    stable_without_delay: bool | None,
+) -> ChannelCertificate:
+    """Certify the design over ``channel`` (module docstring).
+
+    Parameters
+    ----------
+    channel : channel value
+        The scenario's channel (:mod:`shoal.sim.channel`, :mod:`shoal.sim.delay_channel`).
+    K1, K2 : numpy.ndarray
+        The gains.
+    topology : Topology
+        The communication graph.
+    eigenvalues : numpy.ndarray or None
+        Every non-zero Laplacian eigenvalue (None above the dense limit: not certified).
+    stable_without_delay : bool or None
+        Theorem 1's stability over ideal links.
+
+    Returns
+    -------
+    ChannelCertificate
+    """
+    delay = float(getattr(channel, "delay", 0.0))
+    information = getattr(channel, "information", "messages")
+    notes: list[str] = []
+    margin: DelayMargin | None = None
+    if eigenvalues is not None and topology.n_agents >= 2:
+        margin = delay_margin(K1, K2, topology.laplacian().toarray(), eigenvalues, information)
+    if margin is None:
+        why = (
+            f"{topology.n_agents} agents: beyond the dense spectrum"
+            if eigenvalues is None
+            else "messages on unequal in-degrees: the whole-system analysis needs at most "
+            "12 agents and stable centre modes"
+        )
+        notes.append(f"delay margin not certified ({why})")
+        stable = stable_without_delay if delay == 0.0 else None
+        return ChannelCertificate(
+            channel.kind, channel.describe(), information, delay, stable, None, None, None,
+            "not certified", tuple(notes),
+        )  # fmt: skip
+    stable = margin.stable_at(delay) if delay > 0 else stable_without_delay
+    first = margin.crossings[0] if margin.crossings else None
+    if delay > 0:
+        notes += _centre_note(K1, K2, topology, information, delay)
+    return ChannelCertificate(
+        channel.kind,
+        channel.describe(),
+        information,
+        delay,
+        stable,
+        margin.margin,
+        margin.delay_independent,
+        None if first is None else abs(first.frequency),
+        margin.method,
+        tuple(notes),
+    )
+
+
+def _centre_note(
+    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float
+) -> list[str]:
+    """What the delay does to the formation centre's motion, in words."""
+    if information == "relative":
+        return ["the centre moves as without the delay (its mode has no delayed term)"]
+    degree = topology.in_degree
+    if np.ptp(degree) > 1e-12 * max(1.0, float(degree.max())):
+        return [
+            "the centre's motion changes with the delay (unequal in-degrees: the whole "
+            "system was analysed, centre modes included)"
+        ]
+    before = np.linalg.eigvals(center_matrix(K1))
+    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay)
+    shift = float(np.max(after.real) - np.max(before.real))
+    text = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in after)
+    if np.all(np.abs(before.real) < MARGINAL_MODE):
+        trend = "decays" if shift < 0 else "grows"
+        return [
+            f"the delay moves the centre modes off the imaginary axis to {text}: the centre's "
+            f"oscillation {trend} at {abs(shift):.3g} 1/s"
+        ]
+    return [f"the delay moves the centre modes to {text} (real part {shift:+.3g} 1/s)"]

@@ -1,0 +1,205 @@
+"""A channel that delays what each receiver holds by one constant delay tau.
+
+Two information models (the names a scenario uses):
+
+- ``messages``: a packet carries the sender's navigation state and the time it was
+  measured; the receiver, which knows the formation, forms the sender's formation errors
+  at that time and holds them (zero-order hold): held_ij(t) = e_j(t - tau). Its own state
+  is current.
+- ``relative``: the receiver senses the relative state to the neighbour, delayed as a
+  whole (ranging): the protocol's term is e_j(t - tau) - e_i(t - tau), its own part
+  delayed too.
+
+Before the first packet arrives (t < tau) a receiver holds the sender's errors at t = 0
+(the constant initial history of a delay equation). The engine keeps the senders' errors
+at every step end and interpolates them at t - tau by a cubic through the four nearest
+step ends, fourth order like RK4, which needs steps of at most tau / 3; the certificate is
+:mod:`shoal.delay_margin`.
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from shoal.errors import ScenarioError
+from shoal.limits import MAX_DURATION
+from shoal.options import STRICT, validated
+
+#: Step ends the interpolation reads (a cubic).
+HISTORY_POINTS = 4
+#: Steps per delay at least (the interpolation's four nodes must all be in the past).
+STEPS_PER_DELAY = 3
+
+
+class DelayOptions(BaseModel):
+    """``[channel]`` with ``kind = "delay"``."""
+
+    model_config = STRICT
+    delay: float = Field(ge=0, le=MAX_DURATION, allow_inf_nan=False)
+    information: Literal["messages", "relative"] = "messages"
+    hold: Literal["zero-order", "first-order"] = "zero-order"
+
+
+class DelayHistory:
+    """The senders' formation errors at past step ends, interpolated at any past time.
+
+    Parameters
+    ----------
+    ex, ev : numpy.ndarray
+        The errors at t = 0, (..., agent, axis); they are also the history before it.
+    """
+
+    def __init__(self, ex: np.ndarray, ev: np.ndarray) -> None:
+        self.first = (ex, ev)
+        self.times: list[float] = [0.0]
+        self.values: list[tuple[np.ndarray, np.ndarray]] = [(ex, ev)]
+
+    def add(self, t: float, ex: np.ndarray, ev: np.ndarray) -> None:
+        """Remember the errors at a step end.
+
+        All of them are kept: the commands at the output times are formed from this
+        history after the run (about 32 bytes per agent and axis per step).
+
+        Parameters
+        ----------
+        t : float
+            The step end (s).
+        ex, ev : numpy.ndarray
+            The errors there, (..., agent, axis).
+        """
+        self.times.append(t)
+        self.values.append((ex, ev))
+
+    def at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The errors at time ``s`` (s): the initial ones before 0, else the cubic.
+
+        Parameters
+        ----------
+        s : float
+            A past time (s), at most the last step end.
+        """
+        if s <= 0.0:
+            return self.first
+        k = bisect.bisect_right(self.times, s) - 1
+        lo = min(max(k - 1, 0), max(len(self.times) - HISTORY_POINTS, 0))
+        nodes = self.times[lo : lo + HISTORY_POINTS]
+        weights = [
+            np.prod([(s - b) / (a - b) for b in nodes if b != a]) if len(nodes) > 1 else 1.0
+            for a in nodes
+        ]
+        picked = self.values[lo : lo + HISTORY_POINTS]
+        ex = sum(w * v[0] for w, v in zip(weights, picked, strict=True))
+        ev = sum(w * v[1] for w, v in zip(weights, picked, strict=True))
+        return ex, ev
+
+
+@dataclass(frozen=True)
+class Delay:
+    """Links that deliver every packet after ``delay`` seconds (module docstring).
+
+    Attributes
+    ----------
+    delay : float
+        tau (s), at least 0.
+    information : str
+        ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` (``first-order`` is refused: not yet simulated or certified).
+    """
+
+    delay: float
+    information: str = "messages"
+    hold: str = "zero-order"
+
+    #: The registry name.
+    kind = "delay"
+
+    @classmethod
+    def from_scenario(cls, options: dict, context: Any) -> Delay:
+        """Build from a ``[channel]`` table (without its ``kind`` key).
+
+        Parameters
+        ----------
+        options : dict
+            The ``[channel]`` table without its ``kind`` key.
+        context : BuildContext
+            Fleet size, axes, duration and environment.
+        """
+        spec = validated(DelayOptions, options, "channel")
+        if spec.hold != "zero-order":
+            raise ScenarioError(
+                "channel.hold",
+                "first-order hold is not available yet (neither simulated nor certified); "
+                'use hold = "zero-order"',
+            )
+        return cls(spec.delay, spec.information, spec.hold)
+
+    def max_step(self) -> float | None:
+        """The longest RK4 step the interpolation allows (None: any), in seconds."""
+        return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
+
+    def history(self, ex: np.ndarray, ev: np.ndarray) -> DelayHistory | None:
+        """A fresh history starting from the errors at t = 0 (None for no delay).
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            The errors at t = 0, (..., agent, axis).
+        """
+        return None if self.delay == 0.0 else DelayHistory(ex, ev)
+
+    def heard(
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        t: float = 0.0,
+        history: DelayHistory | None = None,
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What each edge's receiver holds of its sender at ``t``, (..., edge, axis) each.
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            Every agent's current errors, (..., agent, axis).
+        edges : EdgeList
+            The graph's edges.
+        t : float
+            The time (s).
+        history : DelayHistory or None
+            The run's history (None: no delay, the current errors).
+        """
+        if history is None:
+            return None, None
+        if np.ndim(t) == 0:
+            dx, dv = history.at(float(t) - self.delay)
+        else:  # the output times of a time-stacked state (the commands after the run)
+            past = [history.at(float(s) - self.delay) for s in np.asarray(t)]
+            dx, dv = np.stack([p[0] for p in past]), np.stack([p[1] for p in past])
+        senders = edges.senders
+        if self.information == "messages":
+            return dx[..., senders, :], dv[..., senders, :]
+        receivers = np.repeat(np.arange(edges.n_agents), np.diff(edges.indptr))
+        return (
+            dx[..., senders, :] - dx[..., receivers, :] + ex[..., receivers, :],
+            dv[..., senders, :] - dv[..., receivers, :] + ev[..., receivers, :],
+        )
+
+    def knots(self, duration: float) -> np.ndarray:
+        """Times the channel adds to the step grid (none).
+
+        Parameters
+        ----------
+        duration : float
+            The run's duration (s).
+        """
+        return np.empty(0)
+
+    def describe(self) -> str:
+        """One line for summaries."""
+        return f"delay {self.delay:g} s ({self.information}, {self.hold} hold)"

@@ -1,0 +1,229 @@
+"""A constant delay on every link (issue 12): the certified delay margin against simulation,
+both information models, the paper's graph and random digraphs; zero delay is ideal; bad
+channel input is refused with the key."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import shoal
+from shoal import delay_margin as dm
+from shoal import graph
+from shoal.formation import formation_from_expressions
+from shoal.sim import run
+from shoal.sim.delay_channel import Delay
+
+K1 = np.array([-2.0, -1.2])
+THEOREM2_K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
+#: Gains whose message links have a finite delay margin on most graphs (Theorem 2's own
+#: K2 is delay-independent there: the receiver's own state is current).
+STIFF_K2 = np.array([4.0, 0.5])
+
+
+def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=False):
+    """Slope (1/s) of log |e| between [T - 60, T - 40] and [T - 20, T]: the slowest mode's
+    real part once the others have decayed (the formation is at rest: e is the state).
+
+    Without ``whole``, e less its u1~-weighted mean (the formation's shape, which the
+    per-mode certificate covers); with it, the whole state (the whole-system one)."""
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(1).normal(size=(n, 2))
+    dt = min(0.05, delay / 4)
+    r = run(topology, still, k1, K2, x0, np.zeros((n, 2)), duration, dt, 0.5,
+            channel=Delay(delay, information))  # fmt: skip
+    e = np.concatenate([r.position, r.velocity], axis=-1)
+    if not whole:
+        e = e - np.einsum("j,tjk->tk", topology.left_null_vector(), e)[:, None, :]
+    size = np.log(np.abs(e).max(axis=(1, 2)))
+    late, mid = r.times >= duration - 20, (r.times >= duration - 60) & (r.times < duration - 40)
+    return (size[late].mean() - size[mid].mean()) / 40.0
+
+
+def margin_of(topology, K2, information, k1=K1):
+    return dm.delay_margin(
+        k1, K2, topology.laplacian().toarray(), topology.nonzero_eigenvalues(), information
+    )
+
+
+def assert_margin_matches_simulation(topology, K2, information, k1=K1):
+    certified = margin_of(topology, K2, information, k1)
+    assert certified is not None and certified.margin is not None
+    assert certified.unstable_at_zero == 0  # stable without delay: the margin destabilises
+    whole = certified.method == "whole-system"
+    below = growth_rate(topology, K2, 0.95 * certified.margin, information, k1=k1, whole=whole)
+    above = growth_rate(topology, K2, 1.05 * certified.margin, information, k1=k1, whole=whole)
+    # measured: -0.002 to -0.09 below and +0.007 to +0.07 above on these graphs
+    assert below < 0 < above, (certified.margin, below, above)
+    assert certified.stable_at(0.95 * certified.margin)
+    assert not certified.stable_at(1.05 * certified.margin)
+
+
+def test_the_paper_graph_margins_agree_with_simulation_for_both_models():
+    cycle = graph.cycle(5)
+    relative = margin_of(cycle, THEOREM2_K2, "relative")
+    assert relative.method == "per-mode" and relative.margin == pytest.approx(1.0728282, abs=1e-6)
+    assert_margin_matches_simulation(cycle, THEOREM2_K2, "relative")
+    assert margin_of(cycle, THEOREM2_K2, "messages").delay_independent
+    # Theorem 2's gains tolerate every delay on message links here; these do not
+    slow_k1, k2 = np.array([-1.0, -0.5]), np.array([2.0, 1.2])
+    assert margin_of(cycle, k2, "messages", slow_k1).margin == pytest.approx(0.349, abs=1e-3)
+    assert_margin_matches_simulation(cycle, k2, "messages", slow_k1)
+
+
+RANDOM_RELATIVE = list(range(10))
+#: Seeds whose 7-agent digraphs have a finite message margin with STIFF_K2 (the others are
+#: delay-independent, checked below); unequal in-degrees: the whole-system route.
+RANDOM_MESSAGES = [2, 3, 5, 8, 9, 10, 11, 13, 15, 16]
+
+
+@pytest.mark.parametrize("seed", RANDOM_RELATIVE)
+def test_relative_margins_on_random_digraphs_agree_with_simulation(seed):
+    assert_margin_matches_simulation(
+        graph.random(7, 2.0, (0.5, 1.5), seed=seed), THEOREM2_K2, "relative"
+    )
+
+
+@pytest.mark.parametrize("seed", RANDOM_MESSAGES)
+def test_message_margins_on_random_digraphs_agree_with_simulation(seed):
+    topology = graph.random(7, 2.0, (0.5, 1.5), seed=seed)
+    assert margin_of(topology, STIFF_K2, "messages").method == "whole-system"
+    assert_margin_matches_simulation(topology, STIFF_K2, "messages")
+
+
+def test_a_delay_independent_verdict_holds_at_a_long_delay():
+    topology = graph.random(7, 2.0, (0.5, 1.5), seed=0)
+    verdict = margin_of(topology, STIFF_K2, "messages")
+    assert verdict.delay_independent and verdict.stable_at(3.0)
+    assert growth_rate(topology, STIFF_K2, 3.0, "messages", whole=True) < 0
+
+
+def test_a_delay_can_stabilise_a_design_unstable_without_it():
+    # on the 5-cycle these gains fail Theorem 1 (two roots at +0.009 +- 2.44j); the first
+    # crossing (0.3453 s) takes them back: unstable below it, stable just above
+    cycle = graph.cycle(5)
+    verdict = margin_of(cycle, STIFF_K2, "messages")
+    assert verdict.unstable_at_zero == 2 and verdict.crossings[0].direction == -1
+    assert not verdict.stable_at(0.95 * verdict.margin) and verdict.stable_at(1.05 * verdict.margin)
+    assert growth_rate(cycle, STIFF_K2, 0.95 * verdict.margin, "messages") > 0
+    assert growth_rate(cycle, STIFF_K2, 1.05 * verdict.margin, "messages") < 0
+
+
+def test_the_two_routes_agree_where_both_apply():
+    # equal in-degrees: the per-mode split, and the whole-system eigenproblem (which never
+    # uses the split) must find the same first crossing, the consensus mode included
+    rng = np.random.default_rng(3)
+    cycle = graph.cycle(5)
+    lap = cycle.laplacian().toarray()
+    every = np.linalg.eigvals(lap)
+    found = 0
+    for _ in range(12):
+        k1 = [-rng.uniform(0.2, 3.0), -rng.uniform(0.2, 3.0)]
+        k2 = [rng.uniform(0.5, 6.0), rng.uniform(-0.5, 3.0)]
+        split = dm.delay_margin(k1, k2, lap, every, "messages")
+        whole = sorted(dm._full_crossings(k1, k2, lap), key=lambda c: c.delay)
+        if split.margin is None:
+            assert not whole
+            continue
+        found += 1
+        assert whole[0].delay == pytest.approx(split.margin, rel=1e-8)
+        assert whole[0].direction == split.crossings[0].direction
+        assert split.unstable_at_zero == int(
+            np.sum(np.linalg.eigvals(np.asarray(dm._delay_matrices(k1, k2, lap)).sum(0)).real > 0)
+        )
+    assert found >= 1  # the comparison ran on a finite margin
+
+
+@pytest.mark.parametrize("information", ["messages", "relative"])
+def test_zero_delay_is_the_ideal_channel_exactly(information):
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
+            sc.initial_velocity, 10.0, 0.01, 0.5)  # fmt: skip
+    ideal, zero = run(*args), run(*args, channel=Delay(0.0, information))
+    assert np.array_equal(ideal.position, zero.position)
+    assert np.array_equal(ideal.control, zero.control)
+
+
+def test_a_small_delay_converges_to_the_ideal_run():
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
+            sc.initial_velocity, 10.0, 0.005, 0.5)  # fmt: skip
+    ideal = run(*args)
+    gaps = [
+        np.abs(run(*args, channel=Delay(tau, "relative")).position - ideal.position).max()
+        for tau in (0.08, 0.04, 0.02)
+    ]
+    # first order in tau: each halving about halves the gap (measured ratios near 2)
+    assert gaps[0] > gaps[1] > gaps[2] > 0
+    assert 1.6 < gaps[0] / gaps[1] < 2.4 and 1.6 < gaps[1] / gaps[2] < 2.4
+
+
+def scenario_with(tmp_path: Path, channel: str) -> Path:
+    text = shoal.scenario.packaged_text("paper-sim1").replace(
+        "[simulation]", channel + "\n[simulation]"
+    )
+    path = tmp_path / "s.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def cli(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "shoal.cli", *args], capture_output=True, text=True, cwd=cwd,
+        timeout=120,
+    )  # fmt: skip
+
+
+def test_design_certifies_the_channel_and_fails_past_the_margin(tmp_path):
+    below = scenario_with(
+        tmp_path, '[channel]\nkind = "delay"\ndelay = 1.0\ninformation = "relative"\n'
+    )
+    proc = cli("design", str(below), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    channel = json.loads(proc.stdout)["channel"]
+    assert channel["stable"] is True and channel["delay_independent"] is False
+    assert channel["delay_margin"] == pytest.approx(1.0728282, abs=1e-6)
+    above = scenario_with(
+        tmp_path, '[channel]\nkind = "delay"\ndelay = 1.2\ninformation = "relative"\n'
+    )
+    proc = cli("design", str(above), "--json", cwd=tmp_path)
+    assert proc.returncode == 1
+    out = json.loads(proc.stdout)
+    assert out["channel"]["stable"] is False
+    assert any("delay margin 1.07283" in line for line in out["failures"])
+    ideal = json.loads(cli("design", "paper-sim1", "--json", cwd=tmp_path).stdout)["channel"]
+    assert ideal["kind"] == "ideal" and ideal["stable"] is True
+    assert ideal["delay_independent"] is True and ideal["delay_margin"] is None
+
+
+@pytest.mark.parametrize(
+    ("table", "key"),
+    [
+        ('kind = "delay"\ndelay = -1.0', "channel.delay"),
+        ('kind = "delay"\ndelay = 0.5\ninformation = "rumour"', "channel.information"),
+        ('kind = "delay"\ndelay = 0.5\nhold = "first-order"', "channel.hold"),
+        ('kind = "delay"', "channel.delay"),
+        ('kind = "delay"\ndelay = 0.02', "simulation.dt"),  # dt = 0.01 > 0.02 / 3
+        ('kind = "radio"', "channel.kind"),
+    ],
+)
+def test_bad_channel_input_names_its_key(tmp_path, table, key):
+    proc = cli("design", str(scenario_with(tmp_path, "[channel]\n" + table + "\n")), cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {key}"), lines
+
+
+def test_the_adaptive_integrator_refuses_a_delay():
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    with pytest.raises(shoal.errors.ScenarioError, match="adaptive integrator cannot follow"):
+        run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
+            sc.initial_velocity, 1.0, 0.01, 0.5, integrator="adaptive",
+            channel=Delay(0.5, "messages"))  # fmt: skip
