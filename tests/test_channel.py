@@ -28,7 +28,7 @@ class _Scaled:
         # per edge: what each receiver holds of its sender
         return self.gain * edges.held(ex), self.gain * edges.held(ev)
 
-    def history(self, ex, ev):
+    def history(self, ex, ev, edges):
         return None  # it holds only the present
 
     def max_step(self):

@@ -133,7 +133,7 @@ def test_the_two_routes_agree_where_both_apply():
         assert whole[0].delay == pytest.approx(split.margin, rel=1e-8)
         assert whole[0].direction == split.crossings[0].direction
         assert split.unstable_at_zero == int(
-            np.sum(np.linalg.eigvals(np.asarray(dm._delay_matrices(k1, k2, lap)).sum(0)).real > 0)
+            np.sum(np.linalg.eigvals(np.asarray(dm.message_matrices(k1, k2, lap)).sum(0)).real > 0)
         )
     assert found >= 1  # the comparison ran on a finite margin
 
@@ -227,3 +227,20 @@ def test_the_adaptive_integrator_refuses_a_delay():
         run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
             sc.initial_velocity, 1.0, 0.01, 0.5, integrator="adaptive",
             channel=Delay(0.5, "messages"))  # fmt: skip
+
+
+def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
+    # paper Simulation 2: centre modes +-0.5j (an oscillating centre); a 0.3 s message
+    # delay moves them to -0.117 +- 0.355j (continuation), and the simulated centre decays
+    sc = shoal.load_scenario("paper-sim2")
+    cert = shoal.design(sc)
+    modes = dm.centre_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
+    assert np.all(modes.real < 0)
+    r = run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
+            sc.initial_velocity, 70.0, 0.02, 0.1, channel=Delay(0.3))  # fmt: skip
+    centre = np.linalg.norm(
+        (r.position - sc.formation.evaluate(r.times).position).mean(axis=1), axis=1
+    )
+    peak = [centre[(r.times > t - 10) & (r.times <= t)].max() for t in (30.0, 50.0)]
+    rate = np.log(peak[1] / peak[0]) / 20.0
+    assert rate == pytest.approx(modes.real.max(), rel=0.15)  # measured -0.105 against -0.117

@@ -49,6 +49,9 @@ class ChannelCertificate:
         ``per-mode``, ``whole-system`` or ``not certified``.
     notes : tuple of str
         What else the certificate found (the centre's motion, why it is not certified).
+    extra : dict
+        Kind-specific figures (TDMA: the monodromy's spectral radius, the convergence rate,
+        the longest stable slot and round), merged into :meth:`to_dict`.
     """
 
     kind: str
@@ -61,6 +64,7 @@ class ChannelCertificate:
     crossing_frequency: float | None
     method: str
     notes: tuple[str, ...] = field(default_factory=tuple)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``channel`` section of ``shoal design --json``."""
@@ -75,10 +79,11 @@ class ChannelCertificate:
             "crossing_frequency": self.crossing_frequency,
             "method": self.method,
             "notes": list(self.notes),
+            **self.extra,
         }
 
 
-def channel_certificate(
+def delay_certificate(
     channel: Any,
     K1: np.ndarray,
     K2: np.ndarray,
@@ -86,7 +91,7 @@ def channel_certificate(
     eigenvalues: np.ndarray | None,
     stable_without_delay: bool | None,
 ) -> ChannelCertificate:
-    """Certify the design over ``channel`` (module docstring).
+    """Certify the design over ideal or delayed links (module docstring).
 
     Parameters
     ----------
@@ -165,3 +170,72 @@ def _centre_note(
             f"oscillation {trend} at {abs(shift):.3g} 1/s"
         ]
     return [f"the delay moves the centre modes to {text} (real part {shift:+.3g} 1/s)"]
+
+
+def tdma_certificate(
+    channel: Any,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    topology: Topology,
+    eigenvalues: np.ndarray | None,
+    stable_without_delay: bool | None,
+) -> ChannelCertificate:
+    """Certify the design over TDMA links by the monodromy over one round.
+
+    Parameters
+    ----------
+    channel : Tdma
+        The scenario's channel (its slot and order).
+    K1, K2 : numpy.ndarray
+        The gains.
+    topology : Topology
+        The communication graph.
+    eigenvalues : numpy.ndarray or None
+        Every non-zero Laplacian eigenvalue (unused: the monodromy needs none).
+    stable_without_delay : bool or None
+        Theorem 1's stability over ideal links (unused: the round decides).
+
+    Returns
+    -------
+    ChannelCertificate
+    """
+    from shoal.tdma_certificate import MONODROMY_AGENTS, tdma_verdict
+
+    def uncertified(why: str) -> ChannelCertificate:
+        return ChannelCertificate(
+            channel.kind, channel.describe(), channel.information, 0.0, None, None, None,
+            None, "not certified", (f"not certified ({why})",),
+        )  # fmt: skip
+
+    if topology.n_agents > MONODROMY_AGENTS:
+        return uncertified(f"{topology.n_agents} agents, more than {MONODROMY_AGENTS}")
+    verdict = tdma_verdict(
+        K1, K2, topology.laplacian().toarray(), channel.slot, channel.order, channel.information
+    )
+    if verdict is None:
+        return uncertified("the centre modes are not stable: the whole-fleet verdict needs them")
+    n = topology.n_agents
+    notes = []
+    if verdict.time_to_hundredth is not None:
+        notes.append(
+            f"the formation error divides by 100 every {verdict.time_to_hundredth:.4g} s at worst"
+        )
+    if verdict.scanned and verdict.longest_stable_slot is not None:
+        notes.append(
+            f"stability is first lost at a slot of {verdict.longest_stable_slot:.6g} s "
+            f"(a round of {n * verdict.longest_stable_slot:.6g} s)"
+        )
+    longest = verdict.longest_stable_slot
+    return ChannelCertificate(
+        channel.kind, channel.describe(), channel.information, 0.0,
+        verdict.spectral_radius < 1.0, None, None, None, "monodromy", tuple(notes),
+        {
+            "slot": channel.slot,
+            "round": channel.round,
+            "spectral_radius": verdict.spectral_radius,
+            "convergence_rate": verdict.convergence_rate,
+            "time_to_hundredth": verdict.time_to_hundredth,
+            "longest_stable_slot": longest,
+            "longest_stable_round": None if longest is None else n * longest,
+        },
+    )  # fmt: skip

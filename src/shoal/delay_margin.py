@@ -220,7 +220,7 @@ def delay_margin(
         ):
             return None
         crossings = _full_crossings(K1, K2, laplacian)
-        M0, M1 = _delay_matrices(K1, K2, laplacian)
+        M0, M1 = message_matrices(K1, K2, laplacian)
         unstable = int(np.sum(np.linalg.eigvals(M0 + M1).real > 0))
         method = "whole-system"
     crossings.sort(key=lambda c: c.delay)
@@ -239,7 +239,7 @@ def _full_crossings(
     exactly (Chen, Gu and Nett's construction), and the eigenvalues of M0 + z M1 on the
     imaginary axis give w.
     """
-    M0, M1 = _delay_matrices(K1, K2, laplacian)
+    M0, M1 = message_matrices(K1, K2, laplacian)
     n = M0.shape[0]
     eye = np.eye(n)
     A2, A1, A0 = np.kron(M1, eye), np.kron(M0, eye) + np.kron(eye, M0), np.kron(eye, M1)
@@ -277,10 +277,23 @@ def _full_crossings(
     return out
 
 
-def _delay_matrices(
+def message_matrices(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """M0 = I (x) A - D (x) G and M1 = W (x) G of ``messages``: e' = M0 e + M1 e(t - tau)."""
+    """M0 = I (x) A - D (x) G and M1 = W (x) G of ``messages``: e' = M0 e + M1 e(t - tau).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L (receiver rows), dense (N, N).
+
+    Returns
+    -------
+    M0, M1 : numpy.ndarray
+        (2N, 2N) each, agent-major (agent i's position and velocity errors at 2i, 2i + 1).
+    """
     degree = np.diag(np.diag(laplacian))
     G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
     M0 = np.kron(np.eye(laplacian.shape[0]), center_matrix(K1)) - np.kron(degree, G)

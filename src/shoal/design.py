@@ -15,7 +15,7 @@ import numpy as np
 
 from shoal.blas import one_blas_thread
 from shoal.center import formation_center
-from shoal.channel_certificate import ChannelCertificate, channel_certificate
+from shoal.channel_certificate import ChannelCertificate
 from shoal.formation.building import check_formation_values
 from shoal.formation_feasibility import FeasibilityReport, feasibility
 from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport, Topology
@@ -328,8 +328,8 @@ def design(scenario: Scenario) -> Design:
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
         channel = None
         if K2 is not None:
-            channel = channel_certificate(
-                scenario.channel, np.asarray(K1, float), np.asarray(K2, float), topology,
+            channel = scenario.channel.certify(
+                np.asarray(K1, float), np.asarray(K2, float), topology,
                 topology.nonzero_eigenvalues() if eigenvalues is not None else None,
                 None if stab is None else stab.stable,
             )  # fmt: skip

@@ -16,6 +16,7 @@ from pydantic import BaseModel, create_model
 from shoal.errors import ScenarioError
 from shoal.sim.channel import Ideal, IdealOptions
 from shoal.sim.delay_channel import Delay, DelayOptions
+from shoal.sim.tdma_channel import Tdma, TdmaOptions
 from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
@@ -52,6 +53,7 @@ DEFAULT_VEHICLE = "double-integrator"
 CHANNELS: dict[str, Kind] = {
     "ideal": Kind(IdealOptions, Ideal.from_scenario),
     "delay": Kind(DelayOptions, Delay.from_scenario),
+    "tdma": Kind(TdmaOptions, Tdma.from_scenario),
 }
 
 

@@ -117,19 +117,41 @@ class Ideal:
         """
         return None, None
 
-    def history(self, ex: np.ndarray, ev: np.ndarray) -> None:
+    def history(self, ex: np.ndarray, ev: np.ndarray, edges: Any) -> None:
         """The run's history of past errors: none, ideal links hold only the present.
 
         Parameters
         ----------
         ex, ev : numpy.ndarray
             The errors at t = 0.
+        edges : EdgeList
+            The graph's edges.
         """
         return None
 
     def max_step(self) -> float | None:
         """The longest integrator step the channel allows: any (None)."""
         return None
+
+    def certify(
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
+    ) -> Any:
+        """Theorem 1's verdict, and the delay this design tolerates on message links.
+
+        Parameters
+        ----------
+        K1, K2 : numpy.ndarray
+            The gains.
+        topology : Topology
+            The communication graph.
+        eigenvalues : numpy.ndarray or None
+            The non-zero Laplacian eigenvalues (None above the dense limit).
+        stable : bool or None
+            Theorem 1's stability.
+        """
+        from shoal.channel_certificate import delay_certificate
+
+        return delay_certificate(self, K1, K2, topology, eigenvalues, stable)
 
     def knots(self, duration: float) -> np.ndarray:
         """Times the channel adds to the step grid (none).

@@ -62,7 +62,7 @@ class ClosedLoop:
         m : tuple of numpy.ndarray
             The formation at t = 0.
         """
-        return self.channel.history(*self.errors(state, m))
+        return self.channel.history(*self.errors(state, m), self.edges)
 
     def command(
         self,

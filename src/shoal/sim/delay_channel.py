@@ -143,13 +143,35 @@ class Delay:
         """The longest RK4 step the interpolation allows (None: any), in seconds."""
         return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
 
-    def history(self, ex: np.ndarray, ev: np.ndarray) -> DelayHistory | None:
+    def certify(
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
+    ) -> Any:
+        """The exact delay margin and the verdict at this delay (:mod:`shoal.delay_margin`).
+
+        Parameters
+        ----------
+        K1, K2 : numpy.ndarray
+            The gains.
+        topology : Topology
+            The communication graph.
+        eigenvalues : numpy.ndarray or None
+            The non-zero Laplacian eigenvalues (None above the dense limit).
+        stable : bool or None
+            Theorem 1's stability (without delay).
+        """
+        from shoal.channel_certificate import delay_certificate
+
+        return delay_certificate(self, K1, K2, topology, eigenvalues, stable)
+
+    def history(self, ex: np.ndarray, ev: np.ndarray, edges: Any) -> DelayHistory | None:
         """A fresh history starting from the errors at t = 0 (None for no delay).
 
         Parameters
         ----------
         ex, ev : numpy.ndarray
             The errors at t = 0, (..., agent, axis).
+        edges : EdgeList
+            The graph's edges (unused: the history is per sender).
         """
         return None if self.delay == 0.0 else DelayHistory(ex, ev)
 

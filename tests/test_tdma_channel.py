@@ -1,0 +1,166 @@
+"""Time-slotted links (TDMA, issue 12): the round's monodromy against simulation (the
+convergence rate it predicts and the first slot at which stability is lost), both
+information models, the paper's graph and random digraphs; short slots tend to ideal links;
+bad channel input names its key."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import shoal
+from shoal import graph
+from shoal.formation import formation_from_expressions
+from shoal.sim import run
+from shoal.sim.tdma_channel import Tdma
+from shoal.tdma_certificate import round_monodromy, tdma_verdict
+
+K1 = np.array([-2.0, -1.2])
+K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
+
+
+def simulated_rate(topology, slot, information, duration=120.0):
+    """Slope (1/s) of log max |e| over the run's second half, sampled once per round."""
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(1).normal(size=(n, 2))
+    channel = Tdma(slot, tuple(range(n)), information)
+    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), duration, min(0.05, slot / 2),
+            slot * n, channel=channel)  # fmt: skip
+    size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
+    half = size.size // 2
+    return np.polyfit(r.times[half:], size[half:], 1)[0]
+
+
+def verdict(topology, slot, information):
+    return tdma_verdict(K1, K2, topology.laplacian().toarray(), slot,
+                        list(range(topology.n_agents)), information)  # fmt: skip
+
+
+GRAPHS = [("cycle", lambda: graph.cycle(5))] + [
+    (f"random {s}", lambda s=s: graph.random(6, 2.0, (0.5, 1.5), seed=s)) for s in range(10)
+]
+
+
+@pytest.mark.parametrize("information", ["messages", "relative"])
+@pytest.mark.parametrize(("name", "build"), GRAPHS, ids=[g[0] for g in GRAPHS])
+def test_the_monodromy_predicts_the_simulated_convergence_rate(name, build, information):
+    topology = build()
+    certified = verdict(topology, 0.5, information)
+    assert certified.spectral_radius < 1.0
+    simulated = simulated_rate(topology, 0.5, information)
+    # measured: within 0.006 1/s of -ln(rho) / round on these graphs (rates 0.02 to 0.6)
+    assert simulated == pytest.approx(-certified.convergence_rate, abs=0.01), (
+        simulated, certified.convergence_rate,
+    )  # fmt: skip
+
+
+def growth_rate(topology, slot, information, duration=120.0):
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(1).normal(size=(n, 2))
+    steps = int(np.ceil(slot / 0.05))  # steps per slot: the output (once a slot) is a multiple
+    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), duration, slot / steps, slot,
+            channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
+    late, mid = r.times >= duration - 20, (r.times >= duration - 60) & (r.times < duration - 40)
+    return (size[late].mean() - size[mid].mean()) / 40.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_first_unstable_slot_agrees_with_simulation(seed):
+    # relative information on these digraphs loses stability as the slot grows from zero
+    topology = graph.random(6, 2.0, (0.5, 1.5), seed=seed)
+    first = verdict(topology, 0.5, "relative").longest_stable_slot
+    assert first is not None and 0.1 < first < 0.3
+    assert (
+        growth_rate(topology, 0.95 * first, "relative")
+        < 0
+        < growth_rate(topology, 1.05 * first, "relative")
+    )
+
+
+def test_messages_over_slots_on_the_paper_graph_hold_for_every_slot_scanned():
+    # Theorem 2's gains: each vehicle's own loop is stable and the held values only feed
+    # it, so longer rounds only slow the coupling (rho = 0.22 at 0.5 s, 0.0097 at 5 s)
+    result = verdict(graph.cycle(5), 0.5, "messages")
+    assert result.scanned and result.longest_stable_slot is None
+    assert result.spectral_radius == pytest.approx(0.2243, abs=1e-4)
+
+
+def test_the_monodromy_of_a_short_slot_is_the_ideal_flow_over_a_round():
+    # as the slot shrinks, what is held is what is current: the round's map of e tends to
+    # exp((I (x) A - L (x) G) N T_s), at first order in T_s
+    cycle = graph.cycle(5)
+    lap = cycle.laplacian().toarray()
+    import scipy.linalg
+
+    G = np.array([[0.0, 0.0], K2])
+    ideal = np.kron(np.eye(5), shoal.theory.center_matrix(K1)) - np.kron(lap, G)
+    gaps = []
+    for slot in (0.02, 0.01, 0.005):
+        m = round_monodromy(K1, K2, lap, slot, range(5))[:10, :10]
+        gaps.append(np.abs(m - scipy.linalg.expm(ideal * 5 * slot)).max())
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert 1.6 < gaps[0] / gaps[1] < 2.5 and 1.6 < gaps[1] / gaps[2] < 2.5
+
+
+def test_a_short_slot_converges_to_the_ideal_run():
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
+            sc.initial_velocity, 10.0, 0.005, 0.5)  # fmt: skip
+    ideal = run(*args)
+    gaps = [
+        np.abs(run(*args, channel=Tdma(slot, tuple(range(5)))).position - ideal.position).max()
+        for slot in (0.04, 0.02, 0.01)
+    ]
+    assert gaps[0] > gaps[1] > gaps[2] > 0
+    assert 1.5 < gaps[0] / gaps[1] < 2.5 and 1.5 < gaps[1] / gaps[2] < 2.5
+
+
+def cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)  # fmt: skip
+
+
+def scenario_with(tmp_path, table):
+    text = shoal.scenario.packaged_text("paper-sim1").replace(
+        "[simulation]", "[channel]\n" + table + "\n\n[simulation]"
+    )
+    path = tmp_path / "s.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_design_reports_the_round_and_its_convergence(tmp_path):
+    table = 'kind = "tdma"\npacket_bytes = 32\nbit_rate = 80.0\nguard = 0.3'  # 3.5 s slots
+    proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    channel = json.loads(proc.stdout)["channel"]
+    assert channel["kind"] == "tdma" and channel["stable"] is True
+    assert channel["slot"] == pytest.approx(3.5) and channel["round"] == pytest.approx(17.5)
+    want = verdict(graph.cycle(5), 3.5, "messages")
+    # another process, another LAPACK path: the eigenvalues agree to rounding, not bits
+    assert channel["spectral_radius"] == pytest.approx(want.spectral_radius, rel=1e-9)
+    assert channel["time_to_hundredth"] == pytest.approx(want.time_to_hundredth, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("table", "key"),
+    [
+        ('kind = "tdma"', "channel.slot"),
+        ('kind = "tdma"\nslot = 1.0\nbit_rate = 80.0', "channel.slot"),
+        ('kind = "tdma"\nslot = -1.0', "channel.slot"),
+        ('kind = "tdma"\nslot = 1.0\norder = [1, 2, 3, 4, 4]', "channel.order"),
+        ('kind = "tdma"\nslot = 1.0\norder = [1, 2, 3]', "channel.order"),
+        ('kind = "tdma"\nslot = 1.0\ninformation = "gossip"', "channel.information"),
+    ],
+)
+def test_bad_tdma_input_names_its_key(tmp_path, table, key):
+    proc = cli("design", str(scenario_with(tmp_path, table)), cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {key}"), lines
