@@ -86,7 +86,7 @@ def test_messages_over_slots_on_the_paper_graph_hold_for_every_slot_scanned():
     # Theorem 2's gains: each vehicle's own loop is stable and the held values only feed
     # it, so longer rounds only slow the coupling (rho = 0.22 at 0.5 s, 0.0097 at 5 s)
     result = verdict(graph.cycle(5), 0.5, "messages")
-    assert result.scanned and result.longest_stable_slot is None
+    assert result.scanned and result.longest_stable_slot is None and result.every_slot_stable
     assert result.spectral_radius == pytest.approx(0.2243, abs=1e-4)
 
 
@@ -146,6 +146,45 @@ def test_design_reports_the_round_and_its_convergence(tmp_path):
     # another process, another LAPACK path: the eigenvalues agree to rounding, not bits
     assert channel["spectral_radius"] == pytest.approx(want.spectral_radius, rel=1e-9)
     assert channel["time_to_hundredth"] == pytest.approx(want.time_to_hundredth, rel=1e-9)
+    assert channel["every_slot_stable"] is True
+
+
+def test_an_unstable_round_fails_design_with_its_growth(tmp_path):
+    # relative links on this digraph lose stability past a 0.18 s slot (see above): at
+    # 0.2 s slots shoal design must say so and exit 1
+    topology = graph.random(6, 2.0, (0.5, 1.5), seed=0)
+    receivers, senders, weights = topology.edges
+    rows = ", ".join(
+        f"[{s + 1}, {r + 1}, {float(w)!r}]"
+        for r, s, w in zip(receivers, senders, weights, strict=True)
+    )
+    text = f"""name = "slots"
+dimension = 2
+[topology]
+kind = "edges"
+agents = 6
+edges = [{rows}]
+[formation]
+position = ["0", "0"]
+velocity = ["0", "0"]
+[gains]
+K1 = [-2.0, -1.2]
+K2 = [{float(K2[0])!r}, {float(K2[1])!r}]
+[initial.random]
+seed = 1
+[channel]
+kind = "tdma"
+slot = 0.2
+information = "relative"
+"""
+    path = tmp_path / "slots.toml"
+    path.write_text(text, encoding="utf-8")
+    assert not verdict(topology, 0.2, "relative").spectral_radius < 1.0
+    proc = cli("design", str(path), "--json", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["channel"]["stable"] is False and out["stability"]["stable"] is True
+    assert any("the round's map grows errors by" in line for line in out["failures"])
 
 
 @pytest.mark.parametrize(

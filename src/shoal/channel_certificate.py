@@ -199,7 +199,7 @@ def tdma_certificate(
     -------
     ChannelCertificate
     """
-    from shoal.tdma_certificate import MONODROMY_AGENTS, tdma_verdict
+    from shoal.tdma_certificate import MONODROMY_AGENTS, SCAN_RANGE, tdma_verdict
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
@@ -225,6 +225,9 @@ def tdma_certificate(
             f"stability is first lost at a slot of {verdict.longest_stable_slot:.6g} s "
             f"(a round of {n * verdict.longest_stable_slot:.6g} s)"
         )
+    if verdict.every_slot_stable:
+        low, high = SCAN_RANGE
+        notes.append(f"stable at every slot scanned, {low:g} s to {high:g} s")
     longest = verdict.longest_stable_slot
     return ChannelCertificate(
         channel.kind, channel.describe(), channel.information, 0.0,
@@ -237,5 +240,6 @@ def tdma_certificate(
             "time_to_hundredth": verdict.time_to_hundredth,
             "longest_stable_slot": longest,
             "longest_stable_round": None if longest is None else n * longest,
+            "every_slot_stable": verdict.every_slot_stable,
         },
     )  # fmt: skip

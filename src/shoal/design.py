@@ -125,11 +125,18 @@ class Design:
             )
         c = self.channel
         stable_ideal = self.stability is not None and self.stability.stable
-        if c is not None and c.stable is False and stable_ideal and c.delay_margin is not None:
-            out.append(
-                f"unstable over the channel: the delay {c.delay:g} s passes the delay margin "
-                f"{c.delay_margin:.6g} s (a root crosses at {c.crossing_frequency:.4g} rad/s)"
-            )
+        if c is not None and c.stable is False and stable_ideal:
+            if c.delay_margin is not None:
+                out.append(
+                    f"unstable over the channel: the delay {c.delay:g} s passes the delay margin "
+                    f"{c.delay_margin:.6g} s (a root crosses at {c.crossing_frequency:.4g} rad/s)"
+                )
+            else:
+                rho = c.extra.get("spectral_radius")
+                out.append(
+                    f"unstable over the channel ({c.description})"
+                    + ("" if rho is None else f": the round's map grows errors by {rho:.4g}")
+                )
         return out
 
     def to_dict(self) -> dict[str, Any]:

@@ -73,7 +73,12 @@ def print_design(cert: Design, console: Console) -> None:
             "channel",
             f"{for_terminal(ch.description)}: {verdict[ch.stable]}"
             + (f", {margin}" if margin else "")
-            + (f" ({ch.information})" if ch.kind == "ideal" and margin else ""),
+            + (f" ({ch.information})" if ch.kind == "ideal" and margin else "")
+            + (
+                f", rho {ch.extra['spectral_radius']:.4g} per round"
+                if "spectral_radius" in ch.extra
+                else ""
+            ),
         )
     if cert.capability is not None:
         c = cert.capability

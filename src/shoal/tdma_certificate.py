@@ -57,6 +57,8 @@ class TdmaVerdict:
         to the scan's end, or not scanned).
     scanned : bool
         Whether that scan ran (at most :data:`SCAN_AGENTS` agents).
+    every_slot_stable : bool or None
+        The scan found stability at every slot of :data:`SCAN_RANGE`; None when not scanned.
     """
 
     spectral_radius: float
@@ -64,6 +66,7 @@ class TdmaVerdict:
     time_to_hundredth: float | None
     longest_stable_slot: float | None
     scanned: bool
+    every_slot_stable: bool | None = None
 
 
 def round_monodromy(
@@ -183,11 +186,14 @@ def tdma_verdict(
     rho = spectral_radius(K1, K2, laplacian, slot, order, information)
     rate = -math.log(rho) / (n * slot) if rho > 0 else math.inf
     hundredth = math.log(100.0) / rate if rate > 0 else None
-    longest = None
+    longest, every = None, None
     scanned = n <= SCAN_AGENTS
     if scanned:
         longest = _first_unstable_slot(K1, K2, laplacian, order, information)
-    return TdmaVerdict(rho, rate, hundredth, longest, scanned)
+        every = longest is None and (
+            spectral_radius(K1, K2, laplacian, SCAN_RANGE[0], order, information) < 1.0
+        )
+    return TdmaVerdict(rho, rate, hundredth, longest, scanned, every)
 
 
 def _first_unstable_slot(
