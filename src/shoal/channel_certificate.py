@@ -90,6 +90,7 @@ def delay_certificate(
     topology: Topology,
     eigenvalues: np.ndarray | None,
     stable_without_delay: bool | None,
+    whole_system: bool = True,
 ) -> ChannelCertificate:
     """Certify the design over ideal or delayed links (module docstring).
 
@@ -105,6 +106,9 @@ def delay_certificate(
         Every non-zero Laplacian eigenvalue (None above the dense limit: not certified).
     stable_without_delay : bool or None
         Theorem 1's stability over ideal links.
+    whole_system : bool
+        Allow the whole-system analysis (ideal links skip it: their margin is a bonus, and
+        it costs seconds at 12 agents).
 
     Returns
     -------
@@ -115,7 +119,9 @@ def delay_certificate(
     notes: list[str] = []
     margin: DelayMargin | None = None
     if eigenvalues is not None and topology.n_agents >= 2:
-        margin = delay_margin(K1, K2, topology.laplacian().toarray(), eigenvalues, information)
+        margin = delay_margin(
+            K1, K2, topology.laplacian().toarray(), eigenvalues, information, whole_system
+        )
     if margin is None:
         why = (
             f"{topology.n_agents} agents: beyond the dense spectrum"
@@ -123,7 +129,8 @@ def delay_certificate(
             else "messages on unequal in-degrees: the whole-system analysis needs at most "
             "12 agents and stable centre modes"
         )
-        notes.append(f"delay margin not certified ({why})")
+        if delay > 0:
+            notes.append(f"delay margin not certified ({why})")
         stable = stable_without_delay if delay == 0.0 else None
         return ChannelCertificate(
             channel.kind, channel.describe(), information, delay, stable, None, None, None,

@@ -174,6 +174,7 @@ def delay_margin(
     laplacian: np.ndarray,
     eigenvalues: np.ndarray,
     information: str,
+    whole_system: bool = True,
 ) -> DelayMargin | None:
     """The crossings and the delay margin of the protocol over a uniform delay.
 
@@ -187,6 +188,9 @@ def delay_margin(
         The non-zero eigenvalues lambda_2..lambda_N of L.
     information : str
         ``messages`` or ``relative`` (module docstring).
+    whole_system : bool
+        Whether ``messages`` on unequal in-degrees may take the whole-system route (a dense
+        eigenproblem: about 1-4 s at 12 agents); when False it gives None there.
 
     Returns
     -------
@@ -215,8 +219,10 @@ def delay_margin(
             unstable += int(np.sum(np.roots([1.0, p1 + q1, p0 + q0]).real > 0))
         method = "per-mode"
     else:
-        if laplacian.shape[0] > FULL_SYSTEM_AGENTS or not np.all(
-            np.linalg.eigvals(center_matrix(K1)).real < 0
+        if (
+            not whole_system
+            or laplacian.shape[0] > FULL_SYSTEM_AGENTS
+            or not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0)
         ):
             return None
         crossings = _full_crossings(K1, K2, laplacian)

@@ -151,7 +151,7 @@ class Ideal:
         """
         from shoal.channel_certificate import delay_certificate
 
-        return delay_certificate(self, K1, K2, topology, eigenvalues, stable)
+        return delay_certificate(self, K1, K2, topology, eigenvalues, stable, whole_system=False)
 
     def knots(self, duration: float) -> np.ndarray:
         """Times the channel adds to the step grid (none).
