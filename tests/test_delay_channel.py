@@ -244,3 +244,24 @@ def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
     peak = [centre[(r.times > t - 10) & (r.times <= t)].max() for t in (30.0, 50.0)]
     rate = np.log(peak[1] / peak[0]) / 20.0
     assert rate == pytest.approx(modes.real.max(), rel=0.15)  # measured -0.105 against -0.117
+
+
+def test_a_sweep_varies_channel_keys_and_checks_them_against_the_kind(tmp_path):
+    from shoal.errors import ScenarioError
+    from shoal.sweep.runner import run_chunk
+    from shoal.sweep.spec import parse_sweep
+
+    base = scenario_with(
+        tmp_path, '[channel]\nkind = "delay"\ndelay = 0.5\ninformation = "relative"\n'
+    )
+    text = f'base = "{base.name}"\n[vary]\n"channel.delay" = [0.5, 1.2]\n'
+    sweep = parse_sweep(text, folder=tmp_path)
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    # 1.2 s passes the relative margin 1.0728 s: Theorems 1-2 over the channel fail there
+    assert [r["conditions_met"] for r in rows] == [True, False]
+    for bad, named in [
+        ('"channel.delay" = [0.5, -1.0]', "vary.channel.delay"),
+        ('"channel.slot" = [1.0]', "vary.channel.slot"),  # not a key of the delay kind
+    ]:
+        with pytest.raises(ScenarioError, match=named.replace(".", r"\.")):
+            parse_sweep(f'base = "{base.name}"\n[vary]\n{bad}\n', folder=tmp_path)

@@ -109,6 +109,21 @@ def vehicle_table_model(table: dict[str, Any]) -> type[BaseModel]:
     )
 
 
+def channel_table_model(table: dict[str, Any]) -> type[BaseModel]:
+    """The schema of a whole ``[channel]`` table: ``kind`` plus its kind's options.
+
+    Parameters
+    ----------
+    table : dict
+        The ``[channel]`` table (may be empty).
+    """
+    return create_model(
+        "ChannelTable",
+        __base__=_registered(CHANNELS, table, "channel", "kind", "ideal").options,
+        kind=(Literal[tuple(CHANNELS)], "ideal"),  # type: ignore[valid-type]
+    )
+
+
 def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:
     """The ``[vehicle]`` table's model, built by its kind (the double integrator by default).
 

@@ -1,7 +1,8 @@
 """A sweep's keys and values, checked against the scenario schema before any run.
 
-Every dotted key of ``[vary]`` must name a field of the schema (the vehicle's table by the
-base's vehicle kind; a free-form table only by the names the base has), and every value a
+Every dotted key of ``[vary]`` must name a field of the schema (the vehicle's and the
+channel's tables by the base's kinds; a free-form table only by the names the base has), and
+every value a
 run gives it must pass that field's type and bounds.
 """
 
@@ -15,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError
 
 from shoal.errors import ScenarioError
-from shoal.scenario_registry import vehicle_table_model
+from shoal.scenario_registry import channel_table_model, vehicle_table_model
 from shoal.scenario_schema import ScenarioSpec
 
 if TYPE_CHECKING:
@@ -37,8 +38,8 @@ def check_key(key: str, base: dict[str, Any]) -> None:
     data: Any = base
     parts = key.split(".")
     for k, part in enumerate(parts):
-        if k == 1 and parts[0] == "vehicle":  # the table of the base's vehicle kind
-            model = _vehicle_model(base)
+        if k == 1 and parts[0] in KIND_TABLES:  # the table of the base's vehicle/channel kind
+            model = _kind_model(base, parts[0])
         if model is dict:
             # free-form tables (formation.parameters): only names the base already has
             if not isinstance(data, dict) or part not in data:
@@ -72,11 +73,15 @@ def _inner_model(annotation: Any) -> Any:
     return None
 
 
-def _vehicle_model(base: dict[str, Any]) -> Any:
-    """The schema of the base scenario's ``[vehicle]`` table (its kind's options)."""
-    table = base.get("vehicle", {})
+#: Tables whose schema is their kind's options, by the key that names the kind.
+KIND_TABLES = {"vehicle": vehicle_table_model, "channel": channel_table_model}
+
+
+def _kind_model(base: dict[str, Any], section: str) -> Any:
+    """The schema of the base scenario's ``[vehicle]`` or ``[channel]`` table."""
+    table = base.get(section, {})
     try:
-        return vehicle_table_model(table if isinstance(table, dict) else {})
+        return KIND_TABLES[section](table if isinstance(table, dict) else {})
     except ScenarioError as exc:
         raise exc.within("base") from None
 
@@ -87,8 +92,8 @@ def _field_type(key: str, base: dict[str, Any]) -> Any:
     parts = key.split(".")
     annotation: Any = None
     for k, part in enumerate(parts):
-        if k == 1 and parts[0] == "vehicle":
-            model = _vehicle_model(base)
+        if k == 1 and parts[0] in KIND_TABLES:
+            model = _kind_model(base, parts[0])
         if model is dict:  # a free-form table: formation.parameters.NAME
             return float | list[float]
         info = model.model_fields[part]

@@ -112,12 +112,21 @@ def run_chunk(
 
 
 def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
-    """design() of the scenario, shared by runs that differ only in their initial states."""
+    """design() of the scenario, shared by runs that differ only in their initial states.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The run's scenario.
+    designs : dict
+        The chunk's designs so far, by what they depend on.
+    """
     gains = sc.gains
     key = (
         id(sc.topology),
         id(sc.formation),
         id(sc.vehicle),
+        _channel_key(sc.channel),  # the certificate covers the channel too
         tuple(gains.K1),
         None if gains.K2 is None else tuple(gains.K2),
         sc.simulation,
