@@ -38,6 +38,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_engine.py
 	$(BIN)/python benchmarks/bench_auv.py
 	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_channels.py
 	$(BIN)/python benchmarks/bench_sweep.py
 
 # The engine of an earlier commit against this one, alternating: make bench-trees REV=abc123

@@ -41,8 +41,6 @@ REAL_ROOT_TOLERANCE = 1e-7
 #: Most agents for the whole-system analysis of ``messages`` with unequal in-degrees (a
 #: generalised eigenproblem of 8 N^2 unknowns: 1,152 at 12 agents, about 2 s).
 FULL_SYSTEM_AGENTS = 12
-#: Crossings are listed up to this many multiples of the first one (stability switches).
-CROSSINGS_PER_FREQUENCY = 64
 
 
 @dataclass(frozen=True)
@@ -107,8 +105,7 @@ class DelayMargin:
         for c in self.crossings:
             period = 2.0 * math.pi / abs(c.frequency)
             if delay > c.delay:
-                passed = min(int((delay - c.delay) // period) + 1, CROSSINGS_PER_FREQUENCY)
-                count += c.direction * passed
+                count += c.direction * (int((delay - c.delay) // period) + 1)
         return count
 
     def stable_at(self, delay: float) -> bool:
