@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from shoal.protocol import EdgeList, formation_control
-from shoal.sim.channel import IDEAL, Ideal
+from shoal.sim.channel import IDEAL
 from shoal.vehicles import VehicleModel
 from shoal.vehicles.base import State
 
@@ -26,8 +26,9 @@ class ClosedLoop:
         (2,) shared by every run, or (batch, 2).
     weights : numpy.ndarray or None
         Per-run edge weights (batch, edge); the topology's own when None.
-    channel : Ideal
-        What each receiver holds of each sender.
+    channel : channel value
+        What each receiver holds of each sender (:mod:`shoal.sim.channel`: ideal, delay,
+        tdma).
     """
 
     vehicle: VehicleModel
@@ -35,7 +36,7 @@ class ClosedLoop:
     K1: np.ndarray
     K2: np.ndarray
     weights: np.ndarray | None = None
-    channel: Ideal = IDEAL
+    channel: Any = IDEAL
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
