@@ -16,7 +16,11 @@ with unit eigenvector v satisfies Re(lambda) = v* S v with S = (M + M^T)/2, henc
 of a symmetric matrix (S is R^-1 (XI L + L^T XI)/2 R^-1, a scaled undirected Laplacian, so
 that eigenvalue is positive). Its value is the "generalised algebraic connectivity" of a
 digraph. LOBPCG finds it; its Ritz value less the residual norm is the bound. On random
-digraphs it is 2 to 4 times below Re(lambda_2) (1,369 agents: 0.237 against 0.598).
+digraphs it is 2 to 4 times below Re(lambda_2) (1,369 agents: 0.237 against 0.598). Like
+every iterative route here it holds to solver tolerance, assuming LOBPCG's lowest Ritz value
+belongs to the lowest eigenvalue (a block of four from a seeded random start; were it a
+higher one, the bound would be too high) and that xi is the null vector (its residual is
+checked before any bound is given).
 
 A non-root block is an irreducible nonsingular M-matrix A = s I - B with B >= 0. Its
 eigenvalue of smallest real part is real, tau = s - rho(B), and for every positive x the
