@@ -155,6 +155,8 @@ def smallest_real_part(
             lower, upper = m_matrix_bracket(block, deadline)
             if upper - lower <= BRACKET_TOLERANCE * float(diag.max()):
                 return SmallestRealPart.exact(complex(0.5 * (lower + upper)), "Collatz-Wielandt")
+            if lower <= 0.0:  # out of time before the bracket says anything
+                raise OutOfTimeError
             return SmallestRealPart(lower, None, "Collatz-Wielandt bound")
         if fill <= MAX_FILL:  # a ring, chain or lattice: a cheap LU, and a crowded spectrum
             share = time.perf_counter() + FIRST_SHARE * budget
