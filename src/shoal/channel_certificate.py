@@ -119,9 +119,7 @@ def delay_certificate(
     notes: list[str] = []
     margin: DelayMargin | None = None
     if eigenvalues is not None and topology.n_agents >= 2:
-        margin = delay_margin(
-            K1, K2, topology.laplacian().toarray(), eigenvalues, information, whole_system
-        )
+        margin = delay_margin(K1, K2, topology.laplacian(), eigenvalues, information, whole_system)
     if margin is None:
         why = (
             f"{topology.n_agents} agents: beyond the dense spectrum"

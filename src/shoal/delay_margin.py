@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
 
 from shoal.theory import center_matrix
 
@@ -179,8 +180,9 @@ def delay_margin(
     ----------
     K1, K2 : two numbers each
         The gains.
-    laplacian : numpy.ndarray
-        L (receiver rows), dense, (N, N).
+    laplacian : numpy.ndarray or scipy.sparse array
+        L (receiver rows), (N, N); only its diagonal is read unless the whole-system
+        route runs (at most :data:`FULL_SYSTEM_AGENTS` agents, densified there).
     eigenvalues : numpy.ndarray
         The non-zero eigenvalues lambda_2..lambda_N of L.
     information : str
@@ -197,7 +199,7 @@ def delay_margin(
     """
     k11, k12 = (float(k) for k in K1)
     k21, k22 = (float(k) for k in K2)
-    degree = np.diag(laplacian).astype(float)
+    degree = np.asarray(laplacian.diagonal(), dtype=float)  # dense or sparse L
     crossings: list[Crossing] = []
     unstable = 0
     if information == "relative" or np.ptp(degree) <= 1e-12 * max(1.0, degree.max()):
@@ -222,8 +224,9 @@ def delay_margin(
             or not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0)
         ):
             return None
-        crossings = _full_crossings(K1, K2, laplacian)
-        M0, M1 = message_matrices(K1, K2, laplacian)
+        dense = laplacian.toarray() if sp.issparse(laplacian) else np.asarray(laplacian)
+        crossings = _full_crossings(K1, K2, dense)
+        M0, M1 = message_matrices(K1, K2, dense)
         unstable = int(np.sum(np.linalg.eigvals(M0 + M1).real > 0))
         method = "whole-system"
     crossings.sort(key=lambda c: c.delay)

@@ -35,7 +35,7 @@ from shoal.scenario_build import (
 )
 from shoal.scenario_registry import build_channel, build_vehicle
 from shoal.scenario_schema import ScenarioSpec
-from shoal.sim.channel import IDEAL
+from shoal.sim.channel import IDEAL, check_channel_step
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.hulls import Hull
@@ -235,13 +235,7 @@ def build_scenario(
         lambda: build_vehicle(spec.vehicle, context),
     )  # fmt: skip
     channel = build_channel(spec.channel, context)
-    longest = channel.max_step()
-    if longest is not None and simulation.dt > longest * (1.0 + 1e-12):
-        raise ScenarioError(
-            "simulation.dt",
-            f"{simulation.dt:g} s is too long for the channel ({channel.describe()}): "
-            f"at most {longest:g} s",
-        )
+    check_channel_step(channel, simulation.dt, "simulation.dt")
     formation = built(
         ("formation", spec.formation.model_dump_json(), n, dim),
         lambda: build_formation(spec.formation, n, dim),

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel
 
+from shoal.errors import ScenarioError
 from shoal.options import STRICT, validated
 
 
@@ -35,6 +36,26 @@ def ideal_heard(ex, ev, channel_state):
         The channel's state arrays (none for ideal links).
     """
     return ex, ev
+
+
+def check_channel_step(channel: Any, dt: float, where: str) -> None:
+    """Refuse a step longer than the channel allows (its ``max_step()``), naming ``where``.
+
+    Parameters
+    ----------
+    channel : channel value
+        The channel of the run.
+    dt : float
+        The integrator's step (s).
+    where : str
+        The key named in the error (``simulation.dt`` in a scenario, ``dt`` in the API).
+    """
+    longest = channel.max_step()
+    if longest is not None and dt > longest * (1.0 + 1e-12):
+        raise ScenarioError(
+            where,
+            f"{dt:g} s is too long for the channel ({channel.describe()}): at most {longest:g} s",
+        )
 
 
 @dataclass(frozen=True)

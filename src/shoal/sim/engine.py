@@ -28,7 +28,7 @@ from shoal.graph import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
 from shoal.sim.adaptive import Adaptive
-from shoal.sim.channel import IDEAL
+from shoal.sim.channel import IDEAL, check_channel_step
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import integrator_named
 from shoal.sim.rk4 import RK4
@@ -139,12 +139,7 @@ def run(
                 "topology", f"expected a shoal Topology, got {type(topology).__name__}"
             )
         check_steps(duration, dt, output_dt)
-        longest = channel.max_step()
-        if longest is not None and dt > longest * (1.0 + 1e-12):
-            raise ScenarioError(
-                "dt",
-                f"{dt:g} s is too long for the channel ({channel.describe()}): at most {longest:g} s",
-            )
+        check_channel_step(channel, dt, "dt")
         if getattr(integrator, "dt", dt) != dt:
             raise ScenarioError(
                 "integrator",
