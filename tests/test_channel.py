@@ -28,8 +28,11 @@ class _Scaled:
         # per edge: what each receiver holds of its sender
         return self.gain * edges.held(ex), self.gain * edges.held(ev)
 
-    def history(self, ex, ev, edges):
+    def history(self, ex, ev, edges, position=None, velocity=None):
         return None  # it holds only the present
+
+    def memoryless(self):
+        return True
 
     def max_step(self):
         return None

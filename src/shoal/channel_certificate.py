@@ -214,16 +214,18 @@ def tdma_certificate(
 
     if topology.n_agents > MONODROMY_AGENTS:
         return uncertified(f"{topology.n_agents} agents, more than {MONODROMY_AGENTS}")
-    verdict = tdma_verdict(
-        K1, K2, topology.laplacian().toarray(), channel.slot, channel.order, channel.information
-    )
+    laplacian = topology.laplacian().toarray()
+    info, hold = channel.information, channel.hold
+    verdict = tdma_verdict(K1, K2, laplacian, channel.slot, channel.order, info, hold)
     if verdict is None:
         return uncertified("the centre modes are not stable: the whole-fleet verdict needs them")
     n = topology.n_agents
+    lossless = channel.loss.lossless
     notes = []
     if verdict.time_to_hundredth is not None:
         notes.append(
-            f"the formation error divides by 100 every {verdict.time_to_hundredth:.4g} s at worst"
+            f"{'' if lossless else 'without losses, '}the formation error divides by 100 every "
+            f"{verdict.time_to_hundredth:.4g} s at worst"
         )
     if verdict.scanned and verdict.longest_stable_slot is not None:
         notes.append(
@@ -234,17 +236,83 @@ def tdma_certificate(
         low, high = SCAN_RANGE
         notes.append(f"stable at every slot scanned, {low:g} s to {high:g} s")
     longest = verdict.longest_stable_slot
+    extra: dict[str, Any] = {
+        "slot": channel.slot,
+        "round": channel.round,
+        "hold": hold,
+        "spectral_radius": verdict.spectral_radius,
+        "convergence_rate": verdict.convergence_rate,
+        "time_to_hundredth": verdict.time_to_hundredth,
+        "longest_stable_slot": longest,
+        "longest_stable_round": None if longest is None else n * longest,
+        "every_slot_stable": verdict.every_slot_stable,
+    }
+    stable: bool | None = verdict.spectral_radius < 1.0
+    extra.update(_age_figures(K1, K2, laplacian, channel, notes))
+    if not lossless:
+        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra)
+    if channel.quantizer is not None:
+        q = channel.quantizer
+        notes.append(
+            f"quantised to {q.bits} bits a value ({q.step(q.position_span):.3g} m, "
+            f"{q.step(q.velocity_span):.3g} m/s): a bounded error the certificate does not cover"
+        )
     return ChannelCertificate(
-        channel.kind, channel.describe(), channel.information, 0.0,
-        verdict.spectral_radius < 1.0, None, None, None, "monodromy", tuple(notes),
-        {
-            "slot": channel.slot,
-            "round": channel.round,
-            "spectral_radius": verdict.spectral_radius,
-            "convergence_rate": verdict.convergence_rate,
-            "time_to_hundredth": verdict.time_to_hundredth,
-            "longest_stable_slot": longest,
-            "longest_stable_round": None if longest is None else n * longest,
-            "every_slot_stable": verdict.every_slot_stable,
-        },
+        channel.kind, channel.describe(), info, 0.0, stable, None, None, None, "monodromy",
+        tuple(notes), extra,
     )  # fmt: skip
+
+
+def _age_figures(
+    K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str]
+) -> dict[str, Any]:
+    """The proven age tolerance and the losses in a row it covers (:mod:`shoal.age_tolerance`)."""
+    from shoal.age_tolerance import AGE_AGENTS, age_tolerance, losses_tolerated
+
+    if laplacian.shape[0] > AGE_AGENTS:
+        return {"age_tolerance": None, "losses_in_a_row_tolerated": None}
+    tolerance = age_tolerance(K1, K2, laplacian, channel.information, channel.hold)
+    tolerated = losses_tolerated(tolerance, channel.round)
+    if tolerance is not None:
+        text = (
+            f"proven: any information up to {tolerance:.4g} s old keeps the fleet stable "
+            f"(small gain, any delays and losses)"
+        )
+        if tolerated is not None:
+            text += f"; so {tolerated} packet(s) lost in a row on every link"
+        else:
+            text += f"; a round of {channel.round:g} s is longer, so no loss run is proven"
+        notes.append(text)
+    return {"age_tolerance": tolerance, "losses_in_a_row_tolerated": tolerated}
+
+
+def _loss_verdict(
+    K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str],
+    extra: dict[str, Any],
+) -> bool | None:  # fmt: skip
+    """The Monte Carlo estimate over the loss model (:mod:`shoal.loss_estimate`)."""
+    from shoal.loss_estimate import ESTIMATE_AGENTS, estimate_loss
+
+    extra["stable_is_estimate"] = True
+    if laplacian.shape[0] > ESTIMATE_AGENTS:
+        notes.append(f"losses not estimated: more than {ESTIMATE_AGENTS} agents")
+        extra["loss_estimate"] = None
+        return None
+    estimate = estimate_loss(
+        K1, K2, laplacian, channel.slot, channel.order, channel.information, channel.hold,
+        channel.loss,
+    )  # fmt: skip
+    extra["loss_estimate"] = estimate.to_dict()
+    low, high = estimate.rate_interval
+    notes.append(
+        f"estimated over the losses ({estimate.runs} Monte Carlo runs of {estimate.rounds} "
+        f"rounds): convergence rate {estimate.rate:.4g} 1/s (95 % interval {low:.4g} to "
+        f"{high:.4g}), {100 * estimate.converging:.0f} % of the runs converge"
+    )
+    if channel.loss.range_model is not None:
+        notes.append("range-dependent losses are not in the estimate: they are simulated")
+    if low > 0:
+        return True
+    if high < 0:
+        return False
+    return None

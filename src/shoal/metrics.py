@@ -191,6 +191,37 @@ def summary(ds: xr.Dataset) -> dict[str, Any]:
     }
     if roles.in_dataset(ds, roles.ACTUATOR) is not None:
         out.update(vehicle_summary(ds))
+    if "information_age" in ds:
+        out["channel"] = channel_summary(ds)
+    return out
+
+
+def channel_summary(ds: xr.Dataset) -> dict[str, Any]:
+    """Packets received and lost, the information's age, and the live graph's status.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result over a packet channel (with ``information_age`` per edge).
+    """
+    age = ds["information_age"].values
+    received = int(ds["packets_received"].values[-1].sum())
+    lost = int(ds["packets_lost"].values[-1].sum())
+    out: dict[str, Any] = {
+        "packets_received": received,
+        "packets_lost": lost,
+        "loss_fraction": lost / (received + lost) if received + lost else 0.0,
+        "mean_information_age": float(age.mean()),
+        "max_information_age": float(age.max()),
+    }
+    if "live_spanning_tree" in ds:
+        tree = ds["live_spanning_tree"].values.astype(bool)
+        out["spanning_tree_fraction"] = float(tree.mean())
+        out["spanning_tree_lost_at"] = (
+            None if tree.all() else float(ds["time"].values[np.argmin(tree)])
+        )
+    if "link_in_range" in ds:
+        out["links_in_range_fraction"] = float(ds["link_in_range"].values.mean())
     return out
 
 

@@ -366,6 +366,10 @@ def _save_figures(ds: xr.Dataset, folder: Path, formats: Iterable[str]) -> list[
     drawers = dict(FIGURES)
     if roles.in_dataset(ds, roles.ACTUATOR) is not None:
         drawers["forces"] = forces
+    if "information_age" in ds:  # a packet channel
+        from shoal.link_plots import links
+
+        drawers["links"] = links
     for name, draw in drawers.items():
         fig = draw(ds)
         for fmt in formats:

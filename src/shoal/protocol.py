@@ -60,6 +60,11 @@ class EdgeList:
             indptr,
         )
 
+    @property
+    def receivers(self) -> np.ndarray:
+        """0-based receiver of each edge e (the CSR row it lies in)."""
+        return np.repeat(np.arange(self.n_agents, dtype=np.int64), np.diff(self.indptr))
+
     def held(self, state: np.ndarray) -> np.ndarray:
         """What each receiver holds of its sender over an ideal channel: (..., edge, axis).
 

@@ -16,7 +16,8 @@ from pydantic import BaseModel, create_model
 from shoal.errors import ScenarioError
 from shoal.sim.channel import Ideal, IdealOptions
 from shoal.sim.delay_channel import Delay, DelayOptions
-from shoal.sim.tdma_channel import Tdma, TdmaOptions
+from shoal.sim.tdma_channel import Tdma
+from shoal.sim.tdma_options import TdmaOptions
 from shoal.vehicles import DoubleIntegrator, VehicleModel
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext

@@ -71,7 +71,7 @@ class TdmaVerdict:
 
 def round_monodromy(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages",
+    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
 ) -> np.ndarray:  # fmt: skip
     """The map of [e; h] over one round (module docstring), per axis.
 
@@ -88,6 +88,9 @@ def round_monodromy(
     information : str
         ``messages`` (h: each sender's errors, 2N) or ``relative`` (h: each edge's sensed
         relative errors e_j - e_i, 2E; the protocol's term is then K2 sum_j w_ij h_ij).
+    hold : str
+        ``zero-order`` (h' = 0 between packets) or ``first-order`` (each held position
+        error moves with its held velocity error: h_x' = h_v).
 
     Returns
     -------
@@ -117,6 +120,9 @@ def round_monodromy(
             edges = np.flatnonzero(senders == j)
             rows = [n + 2 * e + c for e in edges for c in (0, 1)]
             jumps[j] = (rows, edges, receivers[edges])
+    if hold == "first-order":
+        for row in range(n, flow.shape[0], 2):
+            flow[row, row + 1] = 1.0  # h_x' = h_v
     phi = scipy.linalg.expm(flow * slot)
     monodromy = np.eye(flow.shape[0])
     for sender in order:
@@ -135,7 +141,7 @@ def round_monodromy(
 
 def spectral_radius(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages",
+    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
 ) -> float:  # fmt: skip
     """Rho of the round's monodromy (see :func:`round_monodromy` for the parameters).
 
@@ -151,14 +157,16 @@ def spectral_radius(
         The slots' senders.
     information : str
         ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
     """
-    monodromy = round_monodromy(K1, K2, laplacian, slot, order, information)
+    monodromy = round_monodromy(K1, K2, laplacian, slot, order, information, hold)
     return float(np.abs(np.linalg.eigvals(monodromy)).max())
 
 
 def tdma_verdict(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages",
+    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
 ) -> TdmaVerdict | None:  # fmt: skip
     """Stability at ``slot``, the convergence it implies, and the first unstable slot.
 
@@ -174,6 +182,8 @@ def tdma_verdict(
         The slots' senders (0-based).
     information : str
         ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
 
     Returns
     -------
@@ -183,35 +193,39 @@ def tdma_verdict(
     if not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0):
         return None
     n = laplacian.shape[0]
-    rho = spectral_radius(K1, K2, laplacian, slot, order, information)
+    rho = spectral_radius(K1, K2, laplacian, slot, order, information, hold)
     rate = -math.log(rho) / (n * slot) if rho > 0 else math.inf
     hundredth = math.log(100.0) / rate if rate > 0 else None
     longest, every = None, None
     scanned = n <= SCAN_AGENTS
     if scanned:
-        longest = _first_unstable_slot(K1, K2, laplacian, order, information)
+        longest = _first_unstable_slot(K1, K2, laplacian, order, information, hold)
         every = longest is None and (
-            spectral_radius(K1, K2, laplacian, SCAN_RANGE[0], order, information) < 1.0
+            spectral_radius(K1, K2, laplacian, SCAN_RANGE[0], order, information, hold) < 1.0
         )
     return TdmaVerdict(rho, rate, hundredth, longest, scanned, every)
 
 
 def _first_unstable_slot(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, order: Sequence[int],
-    information: str,
+    information: str, hold: str,
 ) -> float | None:  # fmt: skip
     """Scan the slot upward by :data:`SCAN_FACTOR`, then bisect the first loss to 1e-9."""
+
+    def radius(slot: float) -> float:
+        return spectral_radius(K1, K2, laplacian, slot, order, information, hold)
+
     low = SCAN_RANGE[0]
-    if spectral_radius(K1, K2, laplacian, low, order, information) >= 1.0:
+    if radius(low) >= 1.0:
         return None  # unstable even at the shortest slot: no stable range to report
     high = low * SCAN_FACTOR
-    while spectral_radius(K1, K2, laplacian, high, order, information) < 1.0:
+    while radius(high) < 1.0:
         low, high = high, high * SCAN_FACTOR
         if high > SCAN_RANGE[1]:
             return None
     while high - low > 1e-9 * high:
         mid = 0.5 * (low + high)
-        if spectral_radius(K1, K2, laplacian, mid, order, information) < 1.0:
+        if radius(mid) < 1.0:
             low = mid
         else:
             high = mid

@@ -86,7 +86,7 @@ def adaptive(
     """
     from scipy.integrate import solve_ivp  # 0.2 s to import: only when it is used
 
-    if closed_loop.channel.max_step() is not None:
+    if not closed_loop.channel.memoryless():
         raise ScenarioError(
             "integrator",
             f"the adaptive integrator cannot follow a channel with a past "

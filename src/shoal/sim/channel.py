@@ -138,7 +138,10 @@ class Ideal:
         """
         return None, None
 
-    def history(self, ex: np.ndarray, ev: np.ndarray, edges: Any) -> None:
+    def history(
+        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
         """The run's history of past errors: none, ideal links hold only the present.
 
         Parameters
@@ -147,8 +150,14 @@ class Ideal:
             The errors at t = 0.
         edges : EdgeList
             The graph's edges.
+        position, velocity : numpy.ndarray, optional
+            The vehicles' states at t = 0.
         """
         return None
+
+    def memoryless(self) -> bool:
+        """Whether what is heard depends only on the present (always, for ideal links)."""
+        return True
 
     def max_step(self) -> float | None:
         """The longest integrator step the channel allows: any (None)."""

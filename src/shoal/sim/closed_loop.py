@@ -63,7 +63,29 @@ class ClosedLoop:
         m : tuple of numpy.ndarray
             The formation at t = 0.
         """
-        return self.channel.history(*self.errors(state, m), self.edges)
+        position, velocity = self.vehicle.outer_state(state)
+        return self.channel.history(
+            position - m[0], velocity - m[1], self.edges, position, velocity
+        )
+
+    def record(
+        self, history: Any, t: float, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> None:
+        """Give the channel's history the fleet at a step end (packets sent there).
+
+        Parameters
+        ----------
+        history : object
+            The channel's history of the run (:meth:`start_history`).
+        t : float
+            The step end (s).
+        state : State
+            The fleet's state there.
+        m : tuple of numpy.ndarray
+            The formation there.
+        """
+        position, velocity = self.vehicle.outer_state(state)
+        history.add(t, position - m[0], velocity - m[1], position, velocity)
 
     def command(
         self,

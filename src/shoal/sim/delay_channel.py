@@ -59,7 +59,10 @@ class DelayHistory:
         self.times: list[float] = [0.0]
         self.values: list[tuple[np.ndarray, np.ndarray]] = [(ex, ev)]
 
-    def add(self, t: float, ex: np.ndarray, ev: np.ndarray) -> None:
+    def add(
+        self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
         """Remember the errors at a step end.
 
         All of them are kept: the commands at the output times are formed from this
@@ -71,6 +74,8 @@ class DelayHistory:
             The step end (s).
         ex, ev : numpy.ndarray
             The errors there, (..., agent, axis).
+        position, velocity : numpy.ndarray, optional
+            The vehicles' states there (unused: a constant delay needs only the errors).
         """
         self.times.append(t)
         self.values.append((ex, ev))
@@ -139,6 +144,10 @@ class Delay:
             )
         return cls(spec.delay, spec.information, spec.hold)
 
+    def memoryless(self) -> bool:
+        """Whether what is heard depends only on the present (a delay of zero)."""
+        return self.delay == 0.0
+
     def max_step(self) -> float | None:
         """The longest RK4 step the interpolation allows (None: any), in seconds."""
         return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
@@ -163,7 +172,10 @@ class Delay:
 
         return delay_certificate(self, K1, K2, topology, eigenvalues, stable)
 
-    def history(self, ex: np.ndarray, ev: np.ndarray, edges: Any) -> DelayHistory | None:
+    def history(
+        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> DelayHistory | None:  # fmt: skip
         """A fresh history starting from the errors at t = 0 (None for no delay).
 
         Parameters
@@ -172,6 +184,8 @@ class Delay:
             The errors at t = 0, (..., agent, axis).
         edges : EdgeList
             The graph's edges (unused: the history is per sender).
+        position, velocity : numpy.ndarray, optional
+            The vehicles' states at t = 0 (unused).
         """
         return None if self.delay == 0.0 else DelayHistory(ex, ev)
 
@@ -206,7 +220,7 @@ class Delay:
         senders = edges.senders
         if self.information == "messages":
             return dx[..., senders, :], dv[..., senders, :]
-        receivers = np.repeat(np.arange(edges.n_agents), np.diff(edges.indptr))
+        receivers = edges.receivers
         return (
             dx[..., senders, :] - dx[..., receivers, :] + ex[..., receivers, :],
             dv[..., senders, :] - dv[..., receivers, :] + ev[..., receivers, :],

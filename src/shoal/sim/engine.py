@@ -61,6 +61,9 @@ class SimulationResult:
     diverged_time : numpy.ndarray or None
         Per run of a batch, when its state diverged (NaN for runs that did not); see
         :class:`shoal.sim.trajectory.Trajectory`.
+    edge_pairs : numpy.ndarray or None
+        (edge, 2): each edge's receiver and sender, numbered from 1 (the ``edge``
+        dimension of channel outputs).
     """
 
     times: np.ndarray
@@ -76,6 +79,7 @@ class SimulationResult:
     duration: float
     extra: dict[str, tuple] = field(default_factory=dict)
     diverged_time: np.ndarray | None = None
+    edge_pairs: np.ndarray | None = None
 
 
 def run(
@@ -193,6 +197,9 @@ def run(
         control = loop.command(trajectory.states, m, trajectory.times, trajectory.channel_history)
         extra_outputs = getattr(vehicle, "extra_outputs", None)
         extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
+        channel_outputs = getattr(trajectory.channel_history, "outputs", None)
+        if channel_outputs is not None:  # information age, packets, live links
+            extra.update(channel_outputs(trajectory.times, position))
         return SimulationResult(
             times=trajectory.times,
             position=position,
@@ -207,6 +214,7 @@ def run(
             duration=duration,
             extra=extra,
             diverged_time=trajectory.diverged_time,
+            edge_pairs=np.stack([edges.receivers + 1, edges.senders + 1], axis=1),
         )
 
 

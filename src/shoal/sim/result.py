@@ -133,6 +133,11 @@ def assemble(
     )
     for name, (dims, values, meta) in result.extra.items():
         ds[name] = (dims, values, meta)
+    if "edge" in ds.dims and result.edge_pairs is not None:
+        ds = ds.assign_coords(
+            edge_receiver=("edge", result.edge_pairs[:, 0], _meta("1", "receiving agent")),
+            edge_sender=("edge", result.edge_pairs[:, 1], _meta("1", "sending agent")),
+        )
     if "dof" in ds.dims:
         ds = ds.assign_coords(
             dof=(

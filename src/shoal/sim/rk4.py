@@ -158,7 +158,7 @@ def rk4(
                 for yi, p, q, r, s in zip(y, d1, d2, d3, d4, strict=True)
             )
             if history is not None:
-                history.add(float(b[k]), *closed_loop.errors(y, m_b))
+                closed_loop.record(history, float(b[k]), y, m_b)
             if is_output[lo + k + 1]:
                 y, stopped = freeze_diverged(y, float(b[k]), diverged_time)
                 if stopped:

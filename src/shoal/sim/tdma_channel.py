@@ -18,67 +18,95 @@ piecewise-constant held values exactly at its order; the certificate is
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, Field
 
 from shoal.errors import ScenarioError
-from shoal.limits import MAX_DURATION
-from shoal.options import STRICT, validated
+from shoal.sim.packet_loss import LossModel, Quantizer
+from shoal.sim.tdma_options import loss_model, quantizer, validated_tdma
 
 #: Most slot starts a run may have (each is a step-grid knot).
 MAX_SLOTS = 2_000_000
-
-
-class TdmaOptions(BaseModel):
-    """``[channel]`` with ``kind = "tdma"``."""
-
-    model_config = STRICT
-    slot: float | None = Field(default=None, gt=0, le=MAX_DURATION, allow_inf_nan=False)
-    packet_bytes: int | None = Field(default=None, gt=0, le=1_000_000)
-    bit_rate: float | None = Field(default=None, gt=0, le=1e9, allow_inf_nan=False)
-    guard: float = Field(default=0.0, ge=0, le=MAX_DURATION, allow_inf_nan=False)
-    order: list[int] | None = None
-    information: Literal["messages", "relative"] = "messages"
-    hold: Literal["zero-order"] = "zero-order"
+#: Most agents for the live graph's spanning-tree status at every output time.
+LIVE_GRAPH_AGENTS = 2_000
 
 
 class TdmaHistory:
     """What each edge's receiver last got from its sender, and every packet of the run.
 
-    Per edge e (receiver i, sender j) it holds e_j at j's last slot (``messages``) or the
-    relative errors e_j - e_i sensed then (``relative``).
+    Per edge e (receiver i, sender j) it holds e_j at j's last packet that arrived
+    (``messages``) or the relative errors e_j - e_i sensed then (``relative``), the time
+    that packet was measured, and the counts of packets received and lost.
 
     Parameters
     ----------
     ex, ev : numpy.ndarray
         The errors at t = 0, (..., agent, axis): what every receiver holds at first.
     channel : Tdma
-        The channel (its slot, order and information model).
+        The channel (its slot, order, information model, losses and quantiser).
     edges : EdgeList
         The graph's edges.
+    position, velocity : numpy.ndarray, optional
+        The vehicles' positions and velocities at t = 0 (needed for range limits and
+        quantisation).
     """
 
-    def __init__(self, ex: np.ndarray, ev: np.ndarray, channel: Tdma, edges: Any) -> None:
+    def __init__(
+        self, ex: np.ndarray, ev: np.ndarray, channel: Tdma, edges: Any,
+        position: np.ndarray | None = None, velocity: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
         self.channel = channel
         self.senders = edges.senders
-        self.receivers = np.repeat(np.arange(edges.n_agents), np.diff(edges.indptr))
-        self.first = (self._sensed(ex), self._sensed(ev))
+        self.receivers = edges.receivers
+        leading = ex.shape[:-2]
+        n_edges = self.senders.size
+        self.runs = np.arange(int(np.prod(leading, dtype=np.int64))).reshape((*leading, 1))
+        self.first = self._sensed(ex, ev, position, velocity)
         self.held = (self.first[0].copy(), self.first[1].copy())
-        self.packets: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.measured = np.zeros((*leading, n_edges))  # when each held packet was measured
+        self.received = np.zeros((*leading, n_edges), dtype=np.int64)
+        self.lost = np.zeros((*leading, n_edges), dtype=np.int64)
+        self.sent = np.zeros(edges.n_agents, dtype=np.int64)
+        self.burst = (
+            np.zeros((*leading, n_edges), dtype=bool)
+            if channel.loss.kind == "gilbert-elliott"
+            else None
+        )
+        self.packets: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
 
-    def _sensed(self, e: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
-        """Per edge (all, or ``edges``): e_j, or e_j - e_i for relative information."""
+    def _sensed(
+        self, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None,
+        velocity: np.ndarray | None, edges: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Per edge (all, or ``edges``): e_j, or e_j - e_i for relative information.
+
+        With a quantiser the sensed navigation state (p_j, or p_j - p_i) is rounded to its
+        fields and the errors shift by the rounding.
+        """
         index = slice(None) if edges is None else edges
-        value = e[..., self.senders[index], :]
-        if self.channel.information == "relative":
-            value = value - e[..., self.receivers[index], :]
-        return np.array(value, dtype=float)
+        senders, receivers = self.senders[index], self.receivers[index]
+        relative = self.channel.information == "relative"
+        out = []
+        for e, p, span in (
+            (ex, position, "position_span"), (ev, velocity, "velocity_span"),
+        ):  # fmt: skip
+            value = e[..., senders, :]
+            if relative:
+                value = value - e[..., receivers, :]
+            q = self.channel.quantizer
+            if q is not None and p is not None:
+                sensed = p[..., senders, :] - (p[..., receivers, :] if relative else 0.0)
+                value = value + (q.apply(sensed, getattr(q, span)) - sensed)
+            out.append(np.array(value, dtype=float))
+        return out[0], out[1]
 
-    def add(self, t: float, ex: np.ndarray, ev: np.ndarray) -> None:
-        """At a step end that starts a slot, the slot's sender is heard by its receivers.
+    def add(
+        self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """At a step end that starts a slot, the slot's sender broadcasts to its receivers.
 
         Parameters
         ----------
@@ -86,17 +114,31 @@ class TdmaHistory:
             The step end (s).
         ex, ev : numpy.ndarray
             Every agent's errors there, (..., agent, axis).
+        position, velocity : numpy.ndarray, optional
+            Every vehicle's position and velocity there (range limits, quantisation).
         """
         sender = self.channel.sender_at(t)
         if sender is None:
             return
         edges = np.flatnonzero(self.senders == sender)
-        px, pv = self._sensed(ex, edges), self._sensed(ev, edges)
-        self.held[0][..., edges, :] = px
-        self.held[1][..., edges, :] = pv
-        self.packets.append((t, edges, px, pv))
+        packet = int(self.sent[sender])
+        self.sent[sender] += 1
+        px, pv = self._sensed(ex, ev, position, velocity, edges)
+        distance = None
+        if self.channel.loss.range_model is not None and position is not None:
+            gap = position[..., self.senders[edges], :] - position[..., self.receivers[edges], :]
+            distance = np.sqrt((gap**2).sum(axis=-1))
+        got = self.channel.loss.received(self.runs, edges, packet, self.burst, distance)
+        got = np.broadcast_to(got, self.measured.shape[:-1] + edges.shape)
+        take = got[..., None]
+        self.held[0][..., edges, :] = np.where(take, px, self.held[0][..., edges, :])
+        self.held[1][..., edges, :] = np.where(take, pv, self.held[1][..., edges, :])
+        self.measured[..., edges] = np.where(got, t, self.measured[..., edges])
+        self.received[..., edges] += got
+        self.lost[..., edges] += ~got
+        self.packets.append((t, edges, px, pv, got.copy()))
 
-    def held_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def held_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What was held at each of ``times`` (the output times, after the run).
 
         Parameters
@@ -108,18 +150,123 @@ class TdmaHistory:
         -------
         hx, hv : numpy.ndarray
             (T, ..., edge, axis) each.
+        measured : numpy.ndarray
+            (T, ..., edge): when each held packet was measured (s).
         """
         hx, hv = self.first[0].copy(), self.first[1].copy()
-        out_x, out_v = [], []
+        measured = np.zeros_like(self.measured)
+        out_x, out_v, out_t = [], [], []
         k = 0
         for t in np.asarray(times, dtype=float):
             while k < len(self.packets) and self.packets[k][0] <= t + 1e-12:
-                _, edges, px, pv = self.packets[k]
-                hx[..., edges, :], hv[..., edges, :] = px, pv
+                when, edges, px, pv, got = self.packets[k]
+                take = got[..., None]
+                hx[..., edges, :] = np.where(take, px, hx[..., edges, :])
+                hv[..., edges, :] = np.where(take, pv, hv[..., edges, :])
+                measured[..., edges] = np.where(got, when, measured[..., edges])
                 k += 1
             out_x.append(hx.copy())
             out_v.append(hv.copy())
-        return np.stack(out_x), np.stack(out_v)
+            out_t.append(measured.copy())
+        return np.stack(out_x), np.stack(out_v), np.stack(out_t)
+
+    def counts_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Packets each edge received and lost up to each of ``times``, (T, ..., edge) each.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Non-decreasing times (s), (T,).
+        """
+        received = np.zeros(self.measured.shape, dtype=np.int64)
+        lost = np.zeros(self.measured.shape, dtype=np.int64)
+        out_r, out_l = [], []
+        k = 0
+        for t in np.asarray(times, dtype=float):
+            while k < len(self.packets) and self.packets[k][0] <= t + 1e-12:
+                _, edges, _, _, got = self.packets[k]
+                received[..., edges] += got
+                lost[..., edges] += ~got
+                k += 1
+            out_r.append(received.copy())
+            out_l.append(lost.copy())
+        return np.stack(out_r), np.stack(out_l)
+
+    def outputs(self, times: np.ndarray, position: np.ndarray) -> dict[str, Any]:
+        """Dataset variables of the channel: information age, packets, live links.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            The output times (s), (T,).
+        position : numpy.ndarray
+            The vehicles' positions at those times, (T, ..., agent, axis).
+
+        Returns
+        -------
+        dict
+            name -> (dims, values, attributes), time first (the engine's ``extra``).
+        """
+        _, _, measured = self.held_at(times)
+        received, lost = self.counts_at(times)
+        t = np.asarray(times, dtype=float).reshape((-1,) + (1,) * (measured.ndim - 1))
+        dims = ("time", "edge")  # one run's dimensions; a batch's run axes follow time
+        out: dict[str, Any] = {
+            "information_age": (
+                dims, t - measured, {"units": "s", "long_name": "age of the information held"},
+            ),
+            "packets_received": (
+                dims, received, {"units": "1", "long_name": "packets received so far"},
+            ),
+            "packets_lost": (dims, lost, {"units": "1", "long_name": "packets lost so far"}),
+        }  # fmt: skip
+        model = self.channel.loss.range_model
+        if model is not None:
+            gap = position[..., self.senders, :] - position[..., self.receivers, :]
+            in_range = np.sqrt((gap**2).sum(axis=-1)) <= model.max_range
+            out["link_in_range"] = (
+                dims, in_range.astype(np.int8),
+                {"units": "1", "long_name": "link within the maximum range (1) or not (0)"},
+            )  # fmt: skip
+            n_agents = position.shape[-2]
+            if n_agents <= LIVE_GRAPH_AGENTS:
+                tree = _spanning_tree_over_time(in_range, self.senders, self.receivers, n_agents)
+                out["live_spanning_tree"] = (
+                    dims[:-1], tree.astype(np.int8),
+                    {"units": "1", "long_name": "the in-range graph has a spanning tree"},
+                )  # fmt: skip
+        return out
+
+
+def _spanning_tree_over_time(
+    in_range: np.ndarray, senders: np.ndarray, receivers: np.ndarray, n_agents: int
+) -> np.ndarray:
+    """Whether the graph of in-range edges has a spanning tree, per (time, run).
+
+    A digraph has a spanning tree exactly when its condensation (the graph of its strongly
+    connected components) has one source: in a finite DAG every node is reached from some
+    source, so a single one reaches all.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    flat = in_range.reshape(-1, in_range.shape[-1])
+    verdicts = np.zeros(flat.shape[0], dtype=bool)
+    cache: dict[bytes, bool] = {}
+    for k, row in enumerate(flat):
+        key = np.packbits(row).tobytes()
+        if key not in cache:
+            up = np.flatnonzero(row)  # information flows sender -> receiver
+            reach = coo_matrix(
+                (np.ones(up.size), (senders[up], receivers[up])), shape=(n_agents, n_agents)
+            ).tocsr()
+            count, labels = connected_components(reach, directed=True, connection="strong")
+            entered = np.zeros(count, dtype=bool)
+            cross = labels[senders[up]] != labels[receivers[up]]
+            entered[labels[receivers[up]][cross]] = True
+            cache[key] = int((~entered).sum()) == 1
+        verdicts[k] = cache[key]
+    return verdicts.reshape(in_range.shape[:-1])
 
 
 @dataclass(frozen=True)
@@ -134,11 +281,21 @@ class Tdma:
         0-based: ``order[k]`` sends in slot k of every round.
     information : str
         ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` (keep the packet's errors) or ``first-order`` (extrapolate the
+        position errors with the sent velocity errors to now).
+    loss : LossModel
+        Which packets are lost (none by default).
+    quantizer : Quantizer or None
+        The packet's fixed-point fields (None: exact values).
     """
 
     slot: float
     order: tuple[int, ...]
     information: str = "messages"
+    hold: str = "zero-order"
+    loss: LossModel = field(default_factory=LossModel)
+    quantizer: Quantizer | None = None
 
     #: The registry name.
     kind = "tdma"
@@ -159,32 +316,20 @@ class Tdma:
         context : BuildContext
             Fleet size, axes, duration and environment.
         """
-        spec = validated(TdmaOptions, options, "channel")
-        n = context.n_agents
-        if spec.slot is not None:
-            if spec.packet_bytes is not None or spec.bit_rate is not None:
-                raise ScenarioError(
-                    "channel.slot", "give slot or packet_bytes and bit_rate, not both"
-                )
-            slot = spec.slot + spec.guard
-        elif spec.packet_bytes is not None and spec.bit_rate is not None:
-            slot = 8.0 * spec.packet_bytes / spec.bit_rate + spec.guard
-        else:
-            raise ScenarioError(
-                "channel.slot", "required (or packet_bytes and bit_rate, from which it follows)"
-            )
-        order = list(range(1, n + 1)) if spec.order is None else spec.order
-        if sorted(order) != list(range(1, n + 1)):
-            raise ScenarioError(
-                "channel.order",
-                f"must be a permutation of 1..{n} (each vehicle one slot), got {order}",
-            )
+        spec, slot, order = validated_tdma(options, context)
         if context.duration / slot > MAX_SLOTS:
             raise ScenarioError(
                 "channel.slot",
                 f"{context.duration / slot:.3g} slots in the run, more than {MAX_SLOTS} (each is a step)",
             )
-        return cls(slot, tuple(k - 1 for k in order), spec.information)
+        return cls(
+            slot,
+            order,
+            spec.information,
+            spec.hold,
+            loss_model(spec),
+            quantizer(spec, context.dimension),
+        )
 
     def sender_at(self, t: float) -> int | None:
         """The vehicle whose slot starts at ``t`` (None when no slot starts there).
@@ -198,6 +343,10 @@ class Tdma:
         if abs(t - k * self.slot) > 1e-9 * max(self.slot, 1.0):
             return None
         return self.order[k % len(self.order)]
+
+    def memoryless(self) -> bool:
+        """Whether what is heard depends only on the present: never, packets are held."""
+        return False
 
     def max_step(self) -> float | None:
         """Any step: the slot starts are knots of the step grid."""
@@ -234,7 +383,10 @@ class Tdma:
 
         return tdma_certificate(self, K1, K2, topology, eigenvalues, stable)
 
-    def history(self, ex: np.ndarray, ev: np.ndarray, edges: Any) -> TdmaHistory:
+    def history(
+        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> TdmaHistory:  # fmt: skip
         """The run's held packets, starting from the initial errors.
 
         Parameters
@@ -243,8 +395,10 @@ class Tdma:
             The errors at t = 0, (..., agent, axis).
         edges : EdgeList
             The graph's edges.
+        position, velocity : numpy.ndarray, optional
+            The vehicles' states at t = 0 (range limits, quantisation).
         """
-        return TdmaHistory(ex, ev, self, edges)
+        return TdmaHistory(ex, ev, self, edges, position, velocity)
 
     def heard(
         self,
@@ -269,7 +423,15 @@ class Tdma:
         """
         if history is None:
             return None, None
-        hx, hv = history.held if np.ndim(t) == 0 else history.held_at(np.asarray(t))
+        if np.ndim(t) == 0:
+            (hx, hv), measured = history.held, history.measured
+        else:
+            hx, hv, measured = history.held_at(np.asarray(t))
+        if self.hold == "first-order":  # extrapolate with the sent velocity errors
+            age = np.asarray(t, dtype=float).reshape(
+                np.shape(t) + (1,) * (measured.ndim - np.ndim(t))
+            )
+            hx = hx + (age - measured)[..., None] * hv
         if self.information == "messages":
             return hx, hv
         # the protocol forms held - e_i(t): add the receiver's current errors back
@@ -277,4 +439,17 @@ class Tdma:
 
     def describe(self) -> str:
         """One line for summaries."""
-        return f"tdma slot {self.slot:g} s, round {self.round:g} s ({self.information})"
+        text = f"tdma slot {self.slot:g} s, round {self.round:g} s ({self.information}"
+        if self.hold != "zero-order":
+            text += f", {self.hold} hold"
+        text += ")"
+        if self.loss.kind == "independent":
+            text += f", {self.loss.probability:.3g} loss"
+        elif self.loss.kind == "gilbert-elliott":
+            text += f", bursty loss (mean {self.loss.mean_loss:.3g})"
+        if self.loss.range_model is not None:
+            model = self.loss.range_model
+            text += f", range {model.max_range:g} m ({model.model})"
+        if self.quantizer is not None:
+            text += f", {self.quantizer.bits}-bit fields"
+        return text

@@ -290,6 +290,7 @@ def _member(result: SimulationResult, b: int, diverged: np.ndarray | None) -> Si
         output_dt=result.output_dt,
         duration=result.duration,
         extra=extra,
+        edge_pairs=result.edge_pairs,
     )
 
 

@@ -1,0 +1,193 @@
+"""A Monte Carlo estimate of the convergence over lossy TDMA links (labelled an estimate).
+
+Losses are random, so no single monodromy decides them. Per axis the state [e; h] (e the
+formation errors, 2N; h what each edge's receiver holds, 2E) flows between slot starts by
+the exact matrix exponential Phi = exp(F T_s), as in :mod:`shoal.tdma_certificate`, and in
+the slot of sender j each of j's edges that gets the packet jumps (h_e <- e_j, or
+e_j - e_i for ``relative``). A realisation of the loss process (the channel's own
+:class:`~shoal.sim.packet_loss.LossModel`, with its seed) gives a product of such maps; its
+growth rate per second is the realisation's convergence rate (the top Lyapunov exponent as
+the number of rounds grows). The estimate runs ``runs`` independent realisations from random
+initial states and reports
+
+- the mean rate with a 95 % confidence interval (normal, 1.96 standard errors),
+- the fraction of realisations that converge (rate > 0), with a 95 % Wilson interval.
+
+Range-dependent losses depend on where the fleet is, so they are left to the simulation
+(whose Dataset counts every packet); the estimate covers the loss model alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from shoal.delay_margin import message_matrices
+from shoal.sim.packet_loss import LossModel
+from shoal.theory import center_matrix
+
+#: Realisations of the estimate.
+RUNS = 200
+#: Rounds per realisation (the first fifth is discarded as the transient).
+ROUNDS = 100
+#: Most agents for the estimate (the state is 2N + 2E per axis).
+ESTIMATE_AGENTS = 40
+#: z of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+@dataclass(frozen=True)
+class LossEstimate:
+    """The Monte Carlo estimate (module docstring).
+
+    Attributes
+    ----------
+    rate : float
+        Mean convergence rate (1/s) over the realisations.
+    rate_interval : tuple of float
+        Its 95 % confidence interval.
+    converging : float
+        Fraction of realisations with a positive rate.
+    converging_interval : tuple of float
+        Its 95 % Wilson interval.
+    runs, rounds : int
+        Realisations and rounds per realisation.
+    """
+
+    rate: float
+    rate_interval: tuple[float, float]
+    converging: float
+    converging_interval: tuple[float, float]
+    runs: int
+    rounds: int
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``loss_estimate`` object of ``shoal design --json``."""
+        return {
+            "label": "Monte Carlo estimate, not a proof",
+            "convergence_rate": self.rate,
+            "convergence_rate_95": list(self.rate_interval),
+            "converging_fraction": self.converging,
+            "converging_fraction_95": list(self.converging_interval),
+            "runs": self.runs,
+            "rounds": self.rounds,
+        }
+
+
+def edge_flow(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str,
+    hold: str = "zero-order",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """F of [e; h] with one held value per edge, and the edges (receivers, senders).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    information : str
+        ``messages`` (the receiver's own state is current) or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    """
+    n_agents = laplacian.shape[0]
+    receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
+    weights = -laplacian[receivers, senders]
+    n, m = 2 * n_agents, 2 * receivers.size
+    flow = np.zeros((n + m, n + m))
+    if information == "messages":
+        flow[:n, :n] = message_matrices(K1, K2, laplacian)[0]
+    else:
+        flow[:n, :n] = np.kron(np.eye(n_agents), center_matrix(K1))
+    for e, (i, w) in enumerate(zip(receivers, weights, strict=True)):
+        flow[2 * i + 1, n + 2 * e] += w * float(K2[0])
+        flow[2 * i + 1, n + 2 * e + 1] += w * float(K2[1])
+        if hold == "first-order":
+            flow[n + 2 * e, n + 2 * e + 1] = 1.0
+    return flow, receivers, senders
+
+
+def estimate_loss(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
+    order: Sequence[int], information: str, hold: str, loss: LossModel,
+    runs: int = RUNS, rounds: int = ROUNDS,
+) -> LossEstimate:  # fmt: skip
+    """Estimate the convergence over lossy slots (module docstring).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    slot : float
+        T_s (s).
+    order : sequence of int
+        The slots' senders (0-based).
+    information, hold : str
+        The channel's information model and hold.
+    loss : LossModel
+        The loss process (its seed seeds the realisations; range limits are ignored).
+    runs, rounds : int
+        Realisations, and rounds in each.
+    """
+    flow, receivers, senders = edge_flow(K1, K2, laplacian, information, hold)
+    phi = scipy.linalg.expm(flow * slot)
+    n = 2 * laplacian.shape[0]
+    state = np.random.default_rng(loss.seed).normal(size=(flow.shape[0], runs))
+    state /= np.linalg.norm(state, axis=0)
+    run_index = np.arange(runs)[:, None]
+    burst = np.zeros((runs, receivers.size), dtype=bool) if loss.kind == "gilbert-elliott" else None
+    by_sender = {j: np.flatnonzero(senders == j) for j in set(order)}
+    sent = dict.fromkeys(order, 0)
+    burn = rounds // 5
+    growth = np.zeros(runs)
+    for r in range(rounds):
+        for j in order:
+            edges = by_sender[j]
+            if edges.size:
+                got = loss.received(run_index, edges, sent[j], burst, None)  # (runs, E_j)
+                for c in (0, 1):
+                    rows = n + 2 * edges + c
+                    fresh = state[2 * j + c][None, :] - (
+                        state[2 * receivers[edges] + c] if information == "relative" else 0.0
+                    )
+                    fresh = np.broadcast_to(fresh, (edges.size, runs))
+                    state[rows] = np.where(got.T, fresh, state[rows])
+            sent[j] += 1
+            state = phi @ state
+        size = np.linalg.norm(state, axis=0)
+        if r >= burn:
+            growth += np.log(size)
+        state /= size
+    seconds = (rounds - burn) * len(order) * slot
+    rates = -growth / seconds
+    mean = float(rates.mean())
+    half = Z95 * float(rates.std(ddof=1)) / math.sqrt(runs) if runs > 1 else math.inf
+    converging = float(np.mean(rates > 0))
+    return LossEstimate(
+        mean, (mean - half, mean + half), converging, wilson(converging, runs), runs, rounds
+    )
+
+
+def wilson(fraction: float, count: int) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a binomial fraction.
+
+    Parameters
+    ----------
+    fraction : float
+        The observed fraction.
+    count : int
+        Trials.
+    """
+    z2 = Z95**2
+    centre = (fraction + z2 / (2 * count)) / (1 + z2 / count)
+    half = (
+        Z95 * math.sqrt(fraction * (1 - fraction) / count + z2 / (4 * count**2)) / (1 + z2 / count)
+    )
+    return max(0.0, centre - half), min(1.0, centre + half)
