@@ -57,29 +57,45 @@ def test_the_monodromy_predicts_the_simulated_convergence_rate(name, build, info
     )  # fmt: skip
 
 
-def growth_rate(topology, slot, information, duration=120.0):
+def growth_rate(topology, slot, information, duration=120.0, k2=K2, hold="zero-order"):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     steps = int(np.ceil(slot / 0.05))  # steps per slot: the output (once a slot) is a multiple
-    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), duration, slot / steps, slot,
-            channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    r = run(topology, still, K1, k2, x0, np.zeros((n, 2)), duration, slot / steps, slot,
+            channel=Tdma(slot, tuple(range(n)), information, hold))  # fmt: skip
+    if r.partial:  # passed the divergence bound (1e12) early: growing fast
+        return np.inf
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
     late, mid = r.times >= duration - 20, (r.times >= duration - 60) & (r.times < duration - 40)
     return (size[late].mean() - size[mid].mean()) / 40.0
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_first_unstable_slot_agrees_with_simulation(seed):
-    # relative information on these digraphs loses stability as the slot grows from zero
-    topology = graph.random(6, 2.0, (0.5, 1.5), seed=seed)
-    first = verdict(topology, 0.5, "relative").longest_stable_slot
-    assert first is not None and 0.1 < first < 0.3
-    assert (
-        growth_rate(topology, 0.95 * first, "relative")
-        < 0
-        < growth_rate(topology, 1.05 * first, "relative")
-    )
+# Where the round has a margin (scanned at 0.01 s on each graph): relative information at
+# 3 K2 (zero-order hold) and at K2 (first-order hold) on all eleven graphs; messages only
+# with a first-order hold at 3 K2 on the 5-cycle (at K2, and with a zero-order hold, every
+# slot scanned is stable on all of them).
+MARGIN_CASES = (
+    [("relative", "zero-order", 3.0, name, build) for name, build in GRAPHS]
+    + [("relative", "first-order", 1.0, name, build) for name, build in GRAPHS]
+    + [("messages", "first-order", 3.0, GRAPHS[0][0], GRAPHS[0][1])]
+)
+
+
+@pytest.mark.parametrize(
+    ("information", "hold", "scale", "name", "build"),
+    MARGIN_CASES,
+    ids=[f"{c[0]}-{c[1]}-{c[2]:g}K2-{c[3]}" for c in MARGIN_CASES],
+)
+def test_the_first_unstable_slot_agrees_with_simulation(information, hold, scale, name, build):
+    topology = build()
+    k2 = scale * K2
+    first = tdma_verdict(K1, k2, topology.laplacian().toarray(), 0.01,
+                         list(range(topology.n_agents)), information, hold).longest_stable_slot  # fmt: skip
+    assert first is not None and 0.02 < first < 1.0
+    below = growth_rate(topology, 0.95 * first, information, k2=k2, hold=hold)
+    above = growth_rate(topology, 1.05 * first, information, k2=k2, hold=hold)
+    assert below < 0 < above, (first, below, above)
 
 
 def test_messages_over_slots_on_the_paper_graph_hold_for_every_slot_scanned():
