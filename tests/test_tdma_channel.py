@@ -4,6 +4,7 @@ information models, the paper's graph and random digraphs; short slots tend to i
 bad channel input names its key."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -219,3 +220,61 @@ def test_bad_tdma_input_names_its_key(tmp_path, table, key):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {key}"), lines
+
+
+MARGINAL_K1 = np.array([-0.25, 0.0])  # the paper's Simulations 2 and 3: centre modes +-0.5j
+
+
+@pytest.mark.parametrize(
+    "build", [lambda: graph.cycle(5), lambda: graph.random(6, 2.0, (0.5, 1.5), seed=4)],
+    ids=["cycle", "random 4"],
+)  # fmt: skip
+def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
+    # With centre modes on the imaginary axis the slots move the centre pair of the
+    # monodromy off the unit circle. The simulation, sampled once per round after the
+    # shape's transient, must be Re(b_i mu^k) for that very mu (a wrong mu leaves a large
+    # residual), and the fitted b_i must have the eigenvector's distortion.
+    topology = build()
+    n = topology.n_agents
+    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, topology.lambda2_real_part().lower_bound).K2
+    lap = topology.laplacian().toarray()
+    xi = topology.left_null_vector()
+    slot = 2.0
+    v = tdma_verdict(MARGINAL_K1, k2, lap, slot, list(range(n)), "messages", left_vector=xi)
+    assert v.stable and v.ideal_centre_rate == pytest.approx(0.0, abs=1e-12)
+    assert -0.2 < v.centre_rate < -0.005  # the centre's oscillation decays over the slots
+    mu_all = np.linalg.eigvals(round_monodromy(MARGINAL_K1, k2, lap, slot, range(n)))
+    # the slower centre eigenvalue: the one whose modulus the verdict reports
+    mu = mu_all[np.argmin(np.abs(np.abs(mu_all) - v.spectrum.centre_factor))]
+    assert math.log(abs(mu)) / (n * slot) == pytest.approx(v.centre_rate, rel=1e-9)
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(1).normal(size=(n, 2)) + np.array([3.0, 0.0])
+    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), 250.0, 0.05, n * slot,
+            channel=Tdma(slot, tuple(range(n))))  # fmt: skip
+    late = r.times >= 150.0
+    power = mu ** np.arange(r.times.size)[late]
+    real = abs(mu.imag) < 1e-9  # on random digraphs the slots split the pair on the real axis
+    basis = power.real[:, None] if real else np.stack([power.real, -power.imag], axis=1)
+    fitted = np.linalg.lstsq(basis, r.position[late, :, 0], rcond=None)[0]  # (1 or 2, agent)
+    residual = np.abs(basis @ fitted - r.position[late, :, 0]).max()
+    b = fitted[0] + (0.0 if real else 1j * fitted[1])
+    centre = xi @ b
+    assert residual < 1e-5 * abs(centre)
+    distortion = np.sqrt(np.mean(np.abs(b - centre) ** 2)) / abs(centre)
+    assert distortion == pytest.approx(v.spectrum.centre_distortion, rel=1e-4)
+
+
+def test_relative_links_leave_the_centre_alone_and_can_fail_at_long_rounds():
+    cycle = graph.cycle(5)
+    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
+    v = tdma_verdict(MARGINAL_K1, k2, cycle.laplacian().toarray(), 2.0, range(5), "relative",
+                     left_vector=cycle.left_null_vector())  # fmt: skip
+    # the centre's mode has no held term under relative information: it stays put
+    assert v.centre_rate == pytest.approx(0.0, abs=1e-9)
+    assert v.spectrum.centre_distortion < 1e-8
+    assert not v.stable and v.convergence_rate < -0.5  # a 10 s round is far too long
+    still = formation_from_expressions(5, ["0", "0"])
+    x0 = np.random.default_rng(1).normal(size=(5, 2))
+    r = run(cycle, still, MARGINAL_K1, k2, x0, np.zeros((5, 2)), 60.0, 0.05, 1.0,
+            channel=Tdma(2.0, tuple(range(5)), "relative"))  # fmt: skip
+    assert r.partial or np.abs(r.position[-1]).max() > 1e3

@@ -121,6 +121,8 @@ def hinf_norm(
 
     while not below(high):
         low, high = high, 2.0 * high
+        if high > 1e150:  # A is (numerically) not Hurwitz: no finite norm
+            return math.inf
     while high - low > tolerance * high:
         mid = 0.5 * (low + high)
         if below(mid):
@@ -159,7 +161,8 @@ def age_tolerance(
         h* (s); None when the ideal closed loop M is not Hurwitz (no bound of this kind).
     """
     M, B, C = age_loop(K1, K2, laplacian, information)
-    if not np.all(np.linalg.eigvals(M).real < 0):
+    # a centre mode on the imaginary axis makes M marginal: rounding may put it either side
+    if np.linalg.eigvals(M).real.max() >= -1e-9 * max(1.0, float(np.abs(M).max())):
         return None
     if not np.any(B):
         return math.inf

@@ -216,9 +216,9 @@ def tdma_certificate(
         return uncertified(f"{topology.n_agents} agents, more than {MONODROMY_AGENTS}")
     laplacian = topology.laplacian().toarray()
     info, hold = channel.information, channel.hold
-    verdict = tdma_verdict(K1, K2, laplacian, channel.slot, channel.order, info, hold)
-    if verdict is None:
-        return uncertified("the centre modes are not stable: the whole-fleet verdict needs them")
+    tree = topology.spanning_tree().has_spanning_tree
+    left = topology.left_null_vector() if tree else None
+    verdict = tdma_verdict(K1, K2, laplacian, channel.slot, channel.order, info, hold, left)
     n = topology.n_agents
     lossless = channel.loss.lossless
     notes = []
@@ -235,6 +235,7 @@ def tdma_certificate(
     if verdict.every_slot_stable:
         low, high = SCAN_RANGE
         notes.append(f"stable at every slot scanned, {low:g} s to {high:g} s")
+    notes += _tdma_centre_notes(verdict)
     longest = verdict.longest_stable_slot
     extra: dict[str, Any] = {
         "slot": channel.slot,
@@ -246,11 +247,16 @@ def tdma_certificate(
         "longest_stable_slot": longest,
         "longest_stable_round": None if longest is None else n * longest,
         "every_slot_stable": verdict.every_slot_stable,
+        "shape_spectral_radius": verdict.spectrum.shape_radius,
+        "centre_factor": verdict.spectrum.centre_factor,
+        "centre_rate": verdict.centre_rate,
+        "ideal_centre_rate": verdict.ideal_centre_rate,
+        "centre_distortion": verdict.spectrum.centre_distortion,
     }
-    stable: bool | None = verdict.spectral_radius < 1.0
+    stable: bool | None = verdict.stable
     extra.update(_age_figures(K1, K2, laplacian, channel, notes))
     if not lossless:
-        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra)
+        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra, verdict)
     if channel.quantizer is not None:
         q = channel.quantizer
         notes.append(
@@ -261,6 +267,31 @@ def tdma_certificate(
         channel.kind, channel.describe(), info, 0.0, stable, None, None, None, "monodromy",
         tuple(notes), extra,
     )  # fmt: skip
+
+
+def _tdma_centre_notes(verdict: Any) -> list[str]:
+    """What the slots do to the formation centre's motion, in words."""
+    shift = verdict.centre_rate - verdict.ideal_centre_rate
+    if abs(shift) < 1e-9:
+        return []
+    if abs(verdict.ideal_centre_rate) < MARGINAL_MODE:
+        trend = "decays" if verdict.centre_rate < 0 else "grows"
+        text = (
+            f"the slots move the centre modes off the imaginary axis: the centre's motion "
+            f"{trend} at {abs(verdict.centre_rate):.3g} 1/s"
+        )
+    else:
+        text = (
+            f"the slots change the centre's rate from {verdict.ideal_centre_rate:.4g} to "
+            f"{verdict.centre_rate:.4g} 1/s"
+        )
+    distortion = verdict.spectrum.centre_distortion
+    if distortion is not None and abs(verdict.ideal_centre_rate) < MARGINAL_MODE:
+        text += (
+            f"; while the centre moves, the formation keeps a steady distortion of "
+            f"{100 * distortion:.3g} % of the centre's excursion (RMS over agents)"
+        )
+    return [text]
 
 
 def _age_figures(
@@ -288,9 +319,14 @@ def _age_figures(
 
 def _loss_verdict(
     K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str],
-    extra: dict[str, Any],
+    extra: dict[str, Any], lossless: Any,
 ) -> bool | None:  # fmt: skip
-    """The Monte Carlo estimate over the loss model (:mod:`shoal.loss_estimate`)."""
+    """The Monte Carlo estimate over the loss model (:mod:`shoal.loss_estimate`).
+
+    The estimate is the slowest mode's rate: every error's with stable centre modes (stable
+    when its whole 95 % interval is positive), the moving centre's otherwise (stable when
+    the lossless shape converges and the interval does not show the centre growing).
+    """
     from shoal.loss_estimate import ESTIMATE_AGENTS, estimate_loss
 
     extra["stable_is_estimate"] = True
@@ -311,8 +347,9 @@ def _loss_verdict(
     )
     if channel.loss.range_model is not None:
         notes.append("range-dependent losses are not in the estimate: they are simulated")
-    if low > 0:
-        return True
-    if high < 0:
+    if lossless.ideal_centre_rate < 0:
+        return True if low > 0 else (False if high < 0 else None)
+    notes.append("with a moving centre the estimate is the centre's rate (its decay when positive)")
+    if not lossless.stable or high < -1e-6:
         return False
-    return None
+    return True if low > -1e-6 else None

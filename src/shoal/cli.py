@@ -24,7 +24,7 @@ import typer
 from rich.console import Console
 
 from shoal.design import design
-from shoal.design_table import print_design
+from shoal.design_table import print_design, print_gain_search
 from shoal.errors import (
     DiskFullError,
     ScenarioError,
@@ -67,17 +67,44 @@ def _fail(exc: ShoalError) -> typer.Exit:
 def design_command(
     scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the certificate as JSON.")] = False,
+    search_gains: Annotated[
+        bool,
+        typer.Option(
+            "--search-gains",
+            help="Also search the K2 that converges fastest over the scenario's TDMA channel.",
+        ),
+    ] = False,
 ) -> None:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2 gains."""
     try:
-        cert = design(load_scenario(scenario))
+        sc = load_scenario(scenario)
+        cert = design(sc)
+        found = _search_gains(sc, cert) if search_gains else None
     except ShoalError as exc:
         raise _fail(exc) from None
     if as_json:
-        sys.stdout.write(json.dumps(cert.to_dict(), indent=2) + "\n")
+        data = cert.to_dict()
+        if found is not None:
+            data["gain_search"] = found.to_dict()
+        sys.stdout.write(json.dumps(data, indent=2) + "\n")
     else:
         print_design(cert, _out)
+        if found is not None:
+            print_gain_search(found, _out)
     raise typer.Exit(0 if cert.ok else 1)
+
+
+def _search_gains(sc: Any, cert: Any) -> Any:
+    """The gain search of ``design --search-gains`` (:mod:`shoal.gain_search`)."""
+    from shoal.errors import ScenarioError
+    from shoal.gain_search import search_gains
+
+    if cert.K2 is None or cert.eigenvalues is None:
+        raise ScenarioError("--search-gains", "needs a designed K2 and the dense spectrum")
+    return search_gains(
+        cert.K1, cert.K2, sc.topology.laplacian().toarray(), sc.topology.nonzero_eigenvalues(),
+        sc.channel,
+    )  # fmt: skip
 
 
 def _warned(call: Callable[[], T]) -> T:

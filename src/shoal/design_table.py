@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 from rich.console import Console
 from rich.table import Table
 
@@ -103,3 +106,35 @@ def print_design(cert: Design, console: Console) -> None:
 
 def _vec(v: object) -> str:
     return for_terminal("[" + ", ".join(f"{x:.4f}" for x in v) + "]")  # type: ignore[attr-defined]
+
+
+def print_gain_search(found: Any, console: Console) -> None:
+    """The result of ``shoal design --search-gains``, in two lines.
+
+    Parameters
+    ----------
+    found : GainSearch
+        The search's result (:mod:`shoal.gain_search`).
+    console : rich.console.Console
+        Where to print.
+    """
+    start = f"the scenario's K2 {_vec(found.start_K2)}: {found.start_rate:.4g} 1/s"
+    if found.K2 is None:
+        longest = found.longest_stable_round
+        console.print(
+            "[red]no K2 converges over this channel[/] ("
+            + start
+            + ")"
+            + (
+                f"; the longest round some K2 tolerates is {longest:.4g} s"
+                if longest is not None
+                else ""
+            ),
+            highlight=False,
+        )
+        return
+    console.print(
+        f"gains for the channel: K2 = {_vec(found.K2)}, certified rate {found.rate:.4g} 1/s "
+        f"(divides the error by 100 in {math.log(100.0) / found.rate:.4g} s); {start}",
+        highlight=False,
+    )

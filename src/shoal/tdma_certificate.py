@@ -10,17 +10,25 @@ sets h_ij <- e_j - e_i on each of its edges. Over one round the state maps by th
 
     M = Phi J_{order[N-1]} ... Phi J_{order[0]},   Phi = exp([[M0, M1], [0, 0]] T_s),
 
-exactly (no discretisation: the flow between jumps is a matrix exponential). The fleet
-converges when every eigenvalue of M is inside the unit circle; the spectral radius rho
-gives the worst convergence rate -ln(rho) / (N T_s) and the time to divide the formation
-error by 100. The verdict covers the whole fleet, centre included (as for message delays
-on unequal in-degrees), so it is given for stable centre modes.
+exactly (no discretisation: the flow between jumps is a matrix exponential).
+
+Two of M's eigenvalues per axis continue the centre's modes (exp(s_c N T_s) for the modes
+s_c of K1, which they equal as the slot tends to zero): they are picked as the eigenvalues
+nearest those values, and the rest are the formation's shape. The shape converges when the
+rest lie inside the unit circle; their largest modulus rho_shape gives the shape's worst
+convergence rate -ln(rho_shape) / (N T_s). The centre pair's modulus says how the slots
+change the centre's motion: with centre modes on the imaginary axis (a moving centre) it
+leaves the unit circle, so the centre's oscillation decays or grows; its eigenvector's
+disagreement part is the steady distortion the slots leave in the moving formation. The
+verdict is stable when the shape converges and the slots do not make a centre grow that did
+not grow over ideal links. With stable centre modes every error decays, at the rate of the
+whole spectral radius.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +43,36 @@ SCAN_FACTOR = 1.1
 SCAN_RANGE = (1e-3, 1e3)
 #: Most agents for the scan (about 170 monodromies: 0.2 s at 12 agents, 15 s at 30).
 SCAN_AGENTS = 12
+#: The centre pair is followed from this slot (s) ...
+TRACK_START = 1e-3
+#: ... by steps of this factor.
+TRACK_FACTOR = 1.05
 #: Most agents for the verdict itself (one monodromy of 4N x 4N: about 3 s at 100).
 MONODROMY_AGENTS = 150
+
+
+@dataclass(frozen=True)
+class RoundSpectrum:
+    """The round's monodromy split into the centre pair and the shape (module docstring).
+
+    Attributes
+    ----------
+    spectral_radius : float
+        rho of the whole monodromy.
+    shape_radius : float
+        The largest modulus among the shape's eigenvalues.
+    centre_factor : float
+        The largest modulus of the centre pair (per round).
+    centre_distortion : float or None
+        For the slower of the centre pair's eigenvectors, the agents' position disagreement
+        relative to their centre (RMS over agents over |centre|): the formation's steady
+        distortion while the centre moves. None when not computed.
+    """
+
+    spectral_radius: float
+    shape_radius: float
+    centre_factor: float
+    centre_distortion: float | None = None
 
 
 @dataclass(frozen=True)
@@ -48,7 +84,8 @@ class TdmaVerdict:
     spectral_radius : float
         rho of the round's monodromy at the channel's slot.
     convergence_rate : float
-        -ln(rho) / round (1/s): negative when the fleet diverges.
+        How fast the formation error decays (1/s; negative when it grows): -ln(rho) / round
+        with stable centre modes, else the shape's -ln(rho_shape) / round.
     time_to_hundredth : float or None
         ln(100) / rate (s): how long dividing the formation error by 100 takes; None when
         it never does.
@@ -59,6 +96,14 @@ class TdmaVerdict:
         Whether that scan ran (at most :data:`SCAN_AGENTS` agents).
     every_slot_stable : bool or None
         The scan found stability at every slot of :data:`SCAN_RANGE`; None when not scanned.
+    stable : bool
+        The verdict (module docstring).
+    spectrum : RoundSpectrum or None
+        The split spectrum at the channel's slot.
+    centre_rate : float
+        ln(centre_factor) / round (1/s): the centre's growth (negative: decay) over the slots.
+    ideal_centre_rate : float
+        The centre's over ideal links: the largest real part of K1's modes (1/s).
     """
 
     spectral_radius: float
@@ -67,6 +112,10 @@ class TdmaVerdict:
     longest_stable_slot: float | None
     scanned: bool
     every_slot_stable: bool | None = None
+    stable: bool = True
+    spectrum: RoundSpectrum | None = None
+    centre_rate: float = 0.0
+    ideal_centre_rate: float = 0.0
 
 
 def round_monodromy(
@@ -164,10 +213,114 @@ def spectral_radius(
     return float(np.abs(np.linalg.eigvals(monodromy)).max())
 
 
+def round_spectrum(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
+    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
+    left_vector: np.ndarray | None = None, track: bool = False,
+) -> RoundSpectrum:  # fmt: skip
+    """The round's monodromy split into the centre pair and the shape (module docstring).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    slot : float
+        T_s (s).
+    order : sequence of int
+        The slots' senders.
+    information, hold : str
+        The channel's information model and hold.
+    left_vector : numpy.ndarray, optional
+        u1~ (the centre's weights over ideal links): given, the centre pair's distortion is
+        computed too (from the eigenvectors).
+    track : bool
+        Follow the centre pair from a slot of 1 ms up to ``slot`` (5 % steps) instead of
+        taking the eigenvalues nearest exp(s_c N T_s): needed when the slots move the pair
+        far (it can meet the real axis and split), at about 150 monodromies.
+    """
+    modes = np.linalg.eigvals(center_matrix(K1))
+    targets = np.exp(modes * len(order) * slot)
+    if track and slot > TRACK_START:
+        targets = _tracked_centre(K1, K2, laplacian, slot, order, information, hold, modes)
+    monodromy = round_monodromy(K1, K2, laplacian, slot, order, information, hold)
+    if left_vector is not None:
+        mu, vectors = np.linalg.eig(monodromy)
+    else:
+        mu, vectors = np.linalg.eigvals(monodromy), None
+    picked = _nearest(mu, targets)
+    rest = np.delete(mu, picked)
+    spread = None
+    if vectors is not None:
+        n = laplacian.shape[0]
+        xi = np.asarray(left_vector, dtype=float)
+        k = max(picked, key=lambda j: abs(mu[j]))  # the slower of the pair: it lasts
+        positions = vectors[: 2 * n : 2, k]
+        centre = complex(xi @ positions)
+        gap = positions - centre
+        spread = float(np.sqrt(np.mean(np.abs(gap) ** 2)) / max(abs(centre), 1e-300))
+    return RoundSpectrum(
+        float(np.abs(mu).max()),
+        float(np.abs(rest).max()) if rest.size else 0.0,
+        float(np.abs(mu[picked]).max()),
+        spread,
+    )
+
+
+def _nearest(mu: np.ndarray, targets: np.ndarray) -> list[int]:
+    """Indices of the eigenvalues nearest each target, each used once."""
+    picked: list[int] = []
+    for z in targets:
+        gap = np.abs(mu - z)
+        gap[picked] = np.inf
+        picked.append(int(np.argmin(gap)))
+    return picked
+
+
+def _tracked_centre(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
+    order: Sequence[int], information: str, hold: str, modes: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """The centre pair at ``slot``, followed from :data:`TRACK_START` by 5 % steps.
+
+    Each step predicts the pair's next position by the ideal centre flow over the added
+    round length (exact as the slot tends to zero) and takes the nearest eigenvalues.
+    """
+    n = len(order)
+    previous = TRACK_START
+    current = np.exp(modes * n * previous)
+    while previous < slot:
+        step = min(previous * TRACK_FACTOR, slot)
+        predicted = current * np.exp(modes * n * (step - previous))
+        mu = np.linalg.eigvals(round_monodromy(K1, K2, laplacian, step, order, information, hold))
+        current = mu[_nearest(mu, predicted)]
+        previous = step
+    return current
+
+
+def verdict_of(spectrum: RoundSpectrum, round_length: float, ideal_centre: float) -> bool:
+    """Stable: the shape converges and the slots make no centre grow that did not.
+
+    Parameters
+    ----------
+    spectrum : RoundSpectrum
+        The round's split spectrum.
+    round_length : float
+        N T_s (s).
+    ideal_centre : float
+        The largest real part of K1's modes (1/s).
+    """
+    centre_rate = math.log(max(spectrum.centre_factor, 1e-300)) / round_length
+    grows = centre_rate > max(ideal_centre, 0.0) + 1e-9
+    return spectrum.shape_radius < 1.0 and not grows
+
+
 def tdma_verdict(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
     order: Sequence[int], information: str = "messages", hold: str = "zero-order",
-) -> TdmaVerdict | None:  # fmt: skip
+    left_vector: np.ndarray | None = None,
+) -> TdmaVerdict:  # fmt: skip
     """Stability at ``slot``, the convergence it implies, and the first unstable slot.
 
     Parameters
@@ -184,48 +337,49 @@ def tdma_verdict(
         ``messages`` or ``relative``.
     hold : str
         ``zero-order`` or ``first-order``.
-
-    Returns
-    -------
-    TdmaVerdict or None
-        None when the centre modes are not stable (the whole-fleet verdict does not apply).
+    left_vector : numpy.ndarray, optional
+        u1~, for the centre pair's distortion (not computed without it).
     """
-    if not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0):
-        return None
+    ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
+    centre_stable = ideal_centre < 0
     n = laplacian.shape[0]
-    rho = spectral_radius(K1, K2, laplacian, slot, order, information, hold)
-    rate = -math.log(rho) / (n * slot) if rho > 0 else math.inf
+    round_length = n * slot
+    spectrum = round_spectrum(
+        K1, K2, laplacian, slot, order, information, hold, left_vector, track=n <= SCAN_AGENTS
+    )
+    rho = spectrum.spectral_radius if centre_stable else spectrum.shape_radius
+    rate = -math.log(rho) / round_length if rho > 0 else math.inf
     hundredth = math.log(100.0) / rate if rate > 0 else None
     longest, every = None, None
     scanned = n <= SCAN_AGENTS
+
+    def stable_at(s: float) -> bool:
+        shape = round_spectrum(K1, K2, laplacian, s, order, information, hold)
+        return verdict_of(shape, n * s, ideal_centre)
+
     if scanned:
-        longest = _first_unstable_slot(K1, K2, laplacian, order, information, hold)
-        every = longest is None and (
-            spectral_radius(K1, K2, laplacian, SCAN_RANGE[0], order, information, hold) < 1.0
-        )
-    return TdmaVerdict(rho, rate, hundredth, longest, scanned, every)
+        longest = _first_unstable_slot(stable_at)
+        every = longest is None and stable_at(SCAN_RANGE[0])
+    return TdmaVerdict(
+        spectrum.spectral_radius, rate, hundredth, longest, scanned, every,
+        verdict_of(spectrum, round_length, ideal_centre), spectrum,
+        math.log(max(spectrum.centre_factor, 1e-300)) / round_length, ideal_centre,
+    )  # fmt: skip
 
 
-def _first_unstable_slot(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, order: Sequence[int],
-    information: str, hold: str,
-) -> float | None:  # fmt: skip
+def _first_unstable_slot(stable_at: Callable[[float], bool]) -> float | None:
     """Scan the slot upward by :data:`SCAN_FACTOR`, then bisect the first loss to 1e-9."""
-
-    def radius(slot: float) -> float:
-        return spectral_radius(K1, K2, laplacian, slot, order, information, hold)
-
     low = SCAN_RANGE[0]
-    if radius(low) >= 1.0:
+    if not stable_at(low):
         return None  # unstable even at the shortest slot: no stable range to report
     high = low * SCAN_FACTOR
-    while radius(high) < 1.0:
+    while stable_at(high):
         low, high = high, high * SCAN_FACTOR
         if high > SCAN_RANGE[1]:
             return None
     while high - low > 1e-9 * high:
         mid = 0.5 * (low + high)
-        if radius(mid) < 1.0:
+        if stable_at(mid):
             low = mid
         else:
             high = mid

@@ -1,0 +1,189 @@
+"""Gains for a channel: the K2 that keeps Theorem 1 and converges fastest over the links.
+
+Theorem 2's K2 is designed for ideal links. Over TDMA slots the certified convergence rate
+is -ln(rho) / round, rho the spectral radius of the round's exact monodromy
+(:mod:`shoal.tdma_certificate`), and it depends on K2. ``search_gains`` maximises it over
+K2 = (k21, k22) > 0 among the gains that keep Theorem 1's stability over ideal links (every
+A - lambda_i B2 K2 Hurwitz): a log-spaced grid of factors 10^-2..10^1 around a starting K2
+(the scenario's, or Theorem 2's), then Nelder-Mead in log coordinates from the best grid
+point, within the same factors (a gain ten times the design's already asks ten times the
+control effort). K1 (the centre's modes) is the user's and is kept. Losses do not enter the search:
+the lossless monodromy is the certified figure; the chosen gain's loss estimate comes from
+``shoal design`` like any other.
+
+If no gain converges at the channel's slot, the search bisects the slot for the longest
+round at which some gain on the grid still converges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from shoal.errors import ScenarioError
+from shoal.tdma_certificate import SCAN_AGENTS, round_spectrum, tdma_verdict, verdict_of
+from shoal.theory import center_matrix, stability
+
+#: Grid factors around the starting gain, per component: at most ten times larger (a
+#: larger gain asks more of the actuators than the design was made for; start from a
+#: larger K2 to search higher).
+GRID = np.logspace(-2, 1, 13)
+#: The search's bounds, as factors of the starting gain.
+BOUNDS = (GRID[0], GRID[-1])
+#: Most agents the search accepts (about 200 monodromies).
+SEARCH_AGENTS = 30
+
+
+@dataclass(frozen=True)
+class GainSearch:
+    """The result of :func:`search_gains`.
+
+    Attributes
+    ----------
+    K2 : numpy.ndarray or None
+        The gain found (None: none converges at the channel's slot).
+    rate : float or None
+        Its certified convergence rate over the channel (1/s).
+    start_K2 : numpy.ndarray
+        The starting gain (the scenario's K2).
+    start_rate : float
+        The starting gain's rate (1/s; negative when it diverges over the channel).
+    evaluated : int
+        Monodromies computed.
+    longest_stable_round : float or None
+        When no gain converges: the longest round (s) at which some gain still does.
+    """
+
+    K2: np.ndarray | None
+    rate: float | None
+    start_K2: np.ndarray  # noqa: N815 (the paper's name)
+    start_rate: float
+    evaluated: int
+    longest_stable_round: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``gain_search`` object of ``shoal design --json``."""
+        return {
+            "K2": None if self.K2 is None else [float(k) for k in self.K2],
+            "convergence_rate": self.rate,
+            "time_to_hundredth": (
+                math.log(100.0) / self.rate if self.rate is not None and self.rate > 0 else None
+            ),
+            "start_K2": [float(k) for k in self.start_K2],
+            "start_convergence_rate": self.start_rate,
+            "evaluated": self.evaluated,
+            "longest_stable_round": self.longest_stable_round,
+            "objective": "certified convergence rate over the lossless round (monodromy)",
+        }
+
+
+def search_gains(
+    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
+    channel: Any,
+) -> GainSearch:  # fmt: skip
+    """Search K2 for a TDMA channel (module docstring).
+
+    Parameters
+    ----------
+    K1 : numpy.ndarray
+        The centre gain (kept).
+    start_K2 : numpy.ndarray
+        The starting K2 (components > 0).
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    nonzero : numpy.ndarray
+        The non-zero Laplacian eigenvalues (Theorem 1's condition).
+    channel : Tdma
+        The channel (slot, order, information, hold).
+
+    Raises
+    ------
+    ScenarioError
+        For a channel other than TDMA, unstable centre modes, or more than
+        :data:`SEARCH_AGENTS` agents (naming ``channel.kind``, ``gains.K1`` or ``agents``).
+    """
+    if getattr(channel, "kind", None) != "tdma":
+        raise ScenarioError("channel.kind", 'the gain search is for TDMA links (kind = "tdma")')
+    ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
+    if ideal_centre > 1e-9:
+        raise ScenarioError("gains.K1", "the gain search needs centre modes that do not grow")
+    n = laplacian.shape[0]
+    if n > SEARCH_AGENTS:
+        raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
+    start = np.abs(np.asarray(start_K2, dtype=float))
+    start = np.where(start > 0, start, 1.0)
+    count = [0]
+    # with a moving centre the objective is the shape's rate: follow the centre pair (as the
+    # verdict does) when that is affordable, so that the search and the verdict agree
+    track = ideal_centre >= 0 and n <= SCAN_AGENTS
+
+    def rate(k2: np.ndarray, slot: float) -> float:
+        """The certified rate at ``k2``, or -inf where Theorem 1 fails over ideal links."""
+        if not stability(K1, k2, nonzero).stable:
+            return -math.inf
+        count[0] += 1
+        spectrum = round_spectrum(K1, k2, laplacian, slot, channel.order,
+                                  channel.information, channel.hold, track=track)  # fmt: skip
+        rho = spectrum.spectral_radius if ideal_centre < 0 else spectrum.shape_radius
+        value = -math.log(rho) / (n * slot) if rho > 0 else math.inf
+        if not verdict_of(spectrum, n * slot, ideal_centre):
+            value = min(value, 0.0) - 1e-9  # a growing centre counts as diverging
+        return value
+
+    start_rate = rate(np.asarray(start_K2, float), channel.slot)
+    best_k2, best = _grid(rate, start, channel.slot)
+    if best <= 0:
+        return GainSearch(
+            None, None, np.asarray(start_K2, float), start_rate, count[0],
+            _longest_round(rate, start, channel.slot, n),
+        )  # fmt: skip
+
+    low, high = np.log(start * BOUNDS[0]), np.log(start * BOUNDS[1])
+
+    def cost(logk: np.ndarray) -> float:
+        if np.any(logk < low - 1e-12) or np.any(logk > high + 1e-12):
+            return 1e6
+        value = rate(np.exp(logk), channel.slot)
+        return 1e6 if not math.isfinite(value) else -value
+
+    found = scipy.optimize.minimize(
+        cost, np.log(best_k2), method="Nelder-Mead",
+        options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
+    )  # fmt: skip
+    k2 = np.exp(found.x)
+    if not rate(k2, channel.slot) > best:
+        k2 = best_k2
+    # the reported rate is the verdict's (the centre pair followed, not guessed)
+    final = tdma_verdict(K1, k2, laplacian, channel.slot, channel.order, channel.information,
+                         channel.hold).convergence_rate  # fmt: skip
+    return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
+
+
+def _grid(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, float]:
+    """The best gain of the grid around ``start``, and its rate."""
+    best_k2, best = start, -math.inf
+    for a in GRID:
+        for b in GRID:
+            k2 = start * np.array([a, b])
+            value = rate(k2, slot)
+            if value > best:
+                best_k2, best = k2, value
+    return best_k2, best
+
+
+def _longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float | None:
+    """Bisect the slot for the longest at which some grid gain converges (None: none)."""
+    low, high = 1e-3, slot
+    if _grid(rate, start, low)[1] <= 0:
+        return None
+    while high - low > 1e-3 * high:
+        mid = math.sqrt(low * high)
+        if _grid(rate, start, mid)[1] > 0:
+            low = mid
+        else:
+            high = mid
+    return n * low
