@@ -121,13 +121,13 @@ def search_gains(
     # verdict does) when that is affordable, so that the search and the verdict agree
     track = ideal_centre >= 0 and n <= SCAN_AGENTS
 
-    def rate(k2: np.ndarray, slot: float) -> float:
+    def rate(k2: np.ndarray, slot: float, follow: bool = track) -> float:
         """The certified rate at ``k2``, or -inf where Theorem 1 fails over ideal links."""
         if not stability(K1, k2, nonzero).stable:
             return -math.inf
         count[0] += 1
         spectrum = round_spectrum(K1, k2, laplacian, slot, channel.order,
-                                  channel.information, channel.hold, track=track)  # fmt: skip
+                                  channel.information, channel.hold, track=follow)  # fmt: skip
         rho = spectrum.spectral_radius if ideal_centre < 0 else spectrum.shape_radius
         value = -math.log(rho) / (n * slot) if rho > 0 else math.inf
         if not verdict_of(spectrum, n * slot, ideal_centre):
@@ -139,7 +139,10 @@ def search_gains(
     if best <= 0:
         return GainSearch(
             None, None, np.asarray(start_K2, float), start_rate, count[0],
-            _longest_round(rate, start, channel.slot, n),
+            # stability alone does not need the pair followed (only unit-modulus
+            # eigenvalues depend on which are called the centre's, and those sit exactly
+            # where the ideal centre modes put them)
+            _longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
         )  # fmt: skip
 
     low, high = np.log(start * BOUNDS[0]), np.log(start * BOUNDS[1])

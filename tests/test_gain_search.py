@@ -1,0 +1,133 @@
+"""Gains for a channel (issue 12): the search against brute force and simulation, the
+longest round some gain tolerates, and the CLI."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import shoal
+from shoal import graph
+from shoal.formation import formation_from_expressions
+from shoal.gain_search import GRID, search_gains
+from shoal.sim import run
+from shoal.sim.tdma_channel import Tdma
+from shoal.tdma_certificate import round_spectrum, tdma_verdict, verdict_of
+
+MARGINAL_K1 = np.array([-0.25, 0.0])  # the paper's Simulations 2 and 3
+
+
+def cycle_case():
+    cycle = graph.cycle(5)
+    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
+    return cycle, k2
+
+
+def shape_rate(topology, k2, slot, information, duration=120.0):
+    """Decay rate (1/s) of the agents' disagreement in a simulation, sampled per round."""
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(2).normal(size=(n, 2))
+    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration,
+            slot / math.ceil(slot / 0.05), n * slot, channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    if r.partial:
+        return -np.inf
+    xi = topology.left_null_vector()
+    x = r.position
+    gap = x - np.einsum("j,tjk->tk", xi, x)[:, None, :]
+    size = np.log(np.abs(gap).max(axis=(1, 2)))
+    half = size.size // 2
+    return -np.polyfit(r.times[half:], size[half:], 1)[0]
+
+
+def late_gap(topology, k2, slot, information="messages"):
+    """The agents' largest disagreement from their centre over 40-60 s, over its size then."""
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(2).normal(size=(n, 2)) + np.array([3.0, 0.0])
+    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), 60.0, 0.01, 0.5,
+            channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    xi = topology.left_null_vector()
+    centre = np.einsum("j,tjk->tk", xi, r.position)
+    late = r.times >= 40.0
+    gap = np.abs(r.position[late] - centre[late, None, :]).max()
+    return gap / np.abs(centre[late]).max()
+
+
+def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
+    cycle, k2 = cycle_case()
+    channel = Tdma(2.0, tuple(range(5)))
+    lap = cycle.laplacian().toarray()
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+    assert found.K2 is not None and found.rate > found.start_rate > 0
+    assert shoal.theory.stability(MARGINAL_K1, found.K2, cycle.nonzero_eigenvalues()).stable
+    assert np.all(10 * k2 * (1 + 1e-9) >= found.K2) and np.all(0.01 * k2 * (1 - 1e-9) <= found.K2)
+    # brute force over a coarser grid of its own: nothing beats the search
+    for a in GRID[::4]:
+        for b in GRID[::4]:
+            v = tdma_verdict(MARGINAL_K1, k2 * [a, b], lap, 2.0, range(5))
+            if v.stable and shoal.theory.stability(MARGINAL_K1, k2 * [a, b],
+                                                   cycle.nonzero_eigenvalues()).stable:  # fmt: skip
+                assert v.convergence_rate <= found.rate + 1e-9
+    # in simulation the found gain's transient dies faster and its steady distortion (the
+    # gap the slots leave while the centre moves) is smaller than the design's
+    found_gap, design_gap = late_gap(cycle, found.K2, 2.0), late_gap(cycle, k2, 2.0)
+    assert found_gap < 0.5 * design_gap
+
+
+def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
+    # relative links with a moving centre: no gain in the range converges at 0.5 s slots
+    cycle, k2 = cycle_case()
+    lap = cycle.laplacian().toarray()
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(),
+                         Tdma(0.5, tuple(range(5)), "relative"))  # fmt: skip
+    assert found.K2 is None and found.rate is None
+    longest = found.longest_stable_round
+    assert longest is not None and 1.0 < longest < 2.5
+    # at 0.95 of it the best grid gain converges in simulation; at 1.05 no grid gain is
+    # certified and the best one (by its shape radius) diverges
+    def best(slot):
+        rated = []
+        for a in GRID:
+            for b in GRID:
+                gain = k2 * [a, b]
+                if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+                    spectrum = round_spectrum(MARGINAL_K1, gain, lap, slot, range(5), "relative")
+                    stable = verdict_of(spectrum, 5 * slot, 0.0)
+                    rated.append((spectrum.shape_radius, stable, gain))
+        return min(rated, key=lambda r: r[0])
+
+    _, stable, gain = best(0.95 * longest / 5)
+    assert stable and shape_rate(cycle, gain, 0.95 * longest / 5, "relative") > 0
+    _, stable, gain = best(1.05 * longest / 5)
+    assert not stable and shape_rate(cycle, gain, 1.05 * longest / 5, "relative") < 0
+
+
+def cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=180)  # fmt: skip
+
+
+def test_design_search_gains_on_the_command_line(tmp_path):
+    text = shoal.scenario.packaged_text("paper-sim1").replace(
+        "[simulation]", '[channel]\nkind = "tdma"\nslot = 4.0\ninformation = "relative"\n\n[simulation]'
+    )
+    path = tmp_path / "s.toml"
+    path.write_text(text, encoding="utf-8")
+    proc = cli("design", str(path), "--json", "--search-gains", cwd=tmp_path)
+    assert proc.returncode in (0, 1), proc.stderr
+    data = json.loads(proc.stdout)
+    found = data["gain_search"]
+    assert found["start_K2"] == pytest.approx(data["gains"]["K2"], rel=1e-12)
+    assert found["start_convergence_rate"] == pytest.approx(
+        data["channel"]["convergence_rate"], rel=1e-9
+    )
+    assert found["convergence_rate"] >= found["start_convergence_rate"]
+    plain = cli("design", str(path), "--search-gains", cwd=tmp_path)
+    assert "gains for the channel: K2 = " in plain.stdout
+    # the search is for TDMA links: an ideal channel is refused, naming the key
+    proc = cli("design", "paper-sim1", "--search-gains", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: channel.kind")
