@@ -223,8 +223,13 @@ def tdma_certificate(
     lossless = channel.loss.lossless
     notes = []
     if verdict.time_to_hundredth is not None:
+        what = (
+            "the formation error"
+            if verdict.ideal_centre_rate < 0
+            else "the shape's transient (a moving centre leaves the distortion below)"
+        )
         notes.append(
-            f"{'' if lossless else 'without losses, '}the formation error divides by 100 every "
+            f"{'' if lossless else 'without losses, '}{what} divides by 100 every "
             f"{verdict.time_to_hundredth:.4g} s at worst"
         )
     if verdict.scanned and verdict.longest_stable_slot is not None:
