@@ -4,20 +4,27 @@ Agent-steps per second of a double-integrator fleet over ideal links (the compil
 a 0.6 s delay and 0.5 s TDMA slots (both on the numpy RK4 path: they have no compiled twin
 yet), at 10, 100 and 1000 agents on a directed ring; then the time of the certificates:
 the delay margin (per mode, and the whole-system eigenproblem at 12 agents) and the TDMA
-monodromy at 100 agents. Issue 12's target is at least half the ideal rate at 1000 agents;
-the ratios say how far the numpy path is from it. Prints a table and a JSON line.
+monodromy at 100 agents, the proven age bound at 60 and the Monte Carlo loss estimate at 40;
+then the peak memory of 10^4 vehicles over lossy TDMA slots against the same run over ideal
+links (each in a subprocess of its own). Issue 12's target is at least half the ideal rate at
+1000 agents; the ratios say how far the numpy path is from it. Prints a table and a JSON line.
 Usage: python benchmarks/bench_channels.py
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import time
 
 import numpy as np
 
 from shoal import delay_margin, graph
+from shoal.age_tolerance import age_tolerance
 from shoal.formation import formation_from_expressions
+from shoal.loss_estimate import estimate_loss
+from shoal.packet_loss import LossModel
 from shoal.sim import run
 from shoal.sim.delay_channel import Delay
 from shoal.sim.tdma_channel import Tdma
@@ -79,9 +86,59 @@ def main() -> None:
                 K1, K2, fleet.laplacian().toarray(), 2.0, list(range(100)), info
             )
         )
+    sixty = graph.random(60, 3.0, (0.5, 1.5), seed=1)
+    _, certificates["age_tolerance_60"] = timed(
+        lambda: age_tolerance(K1, K2, sixty.laplacian().toarray(), "relative")
+    )
+    forty = graph.random(40, 3.0, (0.5, 1.5), seed=1)
+    _, certificates["loss_estimate_40"] = timed(
+        lambda: estimate_loss(
+            K1,
+            K2,
+            forty.laplacian().toarray(),
+            1.0,
+            list(range(40)),
+            "messages",
+            "zero-order",
+            LossModel("independent", 0.2),
+        )
+    )
     for name, seconds in certificates.items():
         print(f"certificate {name}: {seconds:.2f} s")
-    print(json.dumps({"rates": rows, "certificates": certificates}))
+    memory = {kind: peak_memory(kind) for kind in ("ideal", "tdma")}
+    print(
+        f"10^4 vehicles, 20 s at dt = 0.01, output every 0.1 s: peak memory {memory['ideal']:.0f} MB "
+        f"(ideal), {memory['tdma']:.0f} MB (lossy TDMA)"
+    )
+    print(json.dumps({"rates": rows, "certificates": certificates, "peak_memory_mb": memory}))
+
+
+MEMORY_RUN = """
+import resource, sys
+import numpy as np
+from shoal import graph
+from shoal.formation import formation_from_expressions
+from shoal.packet_loss import LossModel
+from shoal.sim import run
+from shoal.sim.tdma_channel import Tdma
+n = 10_000
+topology = graph.random(n, 3.0, (0.5, 1.5), seed=1)
+form = formation_from_expressions(n, ["10*cos(0.1*t + 2*pi*i/N)", "10*sin(0.1*t + 2*pi*i/N)"])
+x0 = np.random.default_rng(1).normal(size=(n, 2))
+kwargs = {}
+if sys.argv[1] == "tdma":
+    kwargs["channel"] = Tdma(0.01, tuple(range(n)), loss=LossModel("independent", 0.2))
+run(topology, form, [-2.0, -1.2], [0.34, 0.73], x0, np.zeros((n, 2)), 20.0, 0.01, 0.1, **kwargs)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def peak_memory(kind: str) -> float:
+    """Peak resident memory (MB) of a 10^4-vehicle run in a fresh interpreter."""
+    proc = subprocess.run(
+        [sys.executable, "-c", MEMORY_RUN, kind], capture_output=True, text=True, check=True
+    )
+    return float(proc.stdout.strip().splitlines()[-1])
 
 
 if __name__ == "__main__":

@@ -153,6 +153,23 @@ def test_cli_reproduce_paper(tmp_path):
     limits = tmp_path / "paper" / "remus100" / "paper-sim1-remus100-limits"
     assert (limits / "figures" / "forces.png").is_file()
     assert json.loads((limits / "summary.json").read_text())["metrics"]["saturation_fraction"] > 0.5
+    # the paper at sea: every corrected simulation over both modems and information models
+    rows = [line.split("|") for line in report.splitlines() if line.startswith("| paper-sim")]
+    sea = {(r[1].strip(), r[2].strip(), r[3].strip()): r for r in rows if len(r) == 13}
+    assert len(sea) == 12
+    for base in ("paper-sim1", "paper-sim2", "paper-sim3"):
+        for modem in ("fast", "slow"):
+            messages, relative = sea[(base, modem, "messages")], sea[(base, modem, "relative")]
+            assert messages[4].strip() == "stable" and messages[10].strip() == "yes"
+            if base != "paper-sim1":  # a moving centre: relative links fail at these rounds
+                assert relative[4].strip() == "UNSTABLE" and relative[10].strip() == "no"
+    assert "| paper-sim2 | slow | messages |" in report and "damped at" in sea[
+        ("paper-sim2", "slow", "messages")
+    ][7]
+    at_sea = tmp_path / "paper" / "at-sea" / "paper-sim2-at-sea-slow-messages"
+    assert (at_sea / "figures" / "links.png").is_file()
+    channel = json.loads((at_sea / "summary.json").read_text())["metrics"]["channel"]
+    assert 0.05 < channel["loss_fraction"] < 0.4  # 20 % of about 50 packets
     proc = run("reproduce", "thesis", "-o", tmp_path / "x")
     assert proc.returncode == 2 and "only 'paper'" in proc.stderr
 

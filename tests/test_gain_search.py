@@ -44,7 +44,7 @@ def shape_rate(topology, k2, slot, information, duration=120.0):
 
 
 def late_gap(topology, k2, slot, information="messages"):
-    """The agents' largest disagreement from their centre over 40-60 s, over its size then."""
+    """The agents' largest disagreement from their own centre over 40-60 s (m)."""
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2)) + np.array([3.0, 0.0])
@@ -53,8 +53,7 @@ def late_gap(topology, k2, slot, information="messages"):
     xi = topology.left_null_vector()
     centre = np.einsum("j,tjk->tk", xi, r.position)
     late = r.times >= 40.0
-    gap = np.abs(r.position[late] - centre[late, None, :]).max()
-    return gap / np.abs(centre[late]).max()
+    return np.abs(r.position[late] - centre[late, None, :]).max()
 
 
 def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
@@ -72,8 +71,8 @@ def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
             if v.stable and shoal.theory.stability(MARGINAL_K1, k2 * [a, b],
                                                    cycle.nonzero_eigenvalues()).stable:  # fmt: skip
                 assert v.convergence_rate <= found.rate + 1e-9
-    # in simulation the found gain's transient dies faster and its steady distortion (the
-    # gap the slots leave while the centre moves) is smaller than the design's
+    # in simulation the found gain's shape error (which decays with the centre: the
+    # distortion the slots leave while it moves) is smaller late in the run
     found_gap, design_gap = late_gap(cycle, found.K2, 2.0), late_gap(cycle, k2, 2.0)
     assert found_gap < 0.5 * design_gap
 

@@ -18,8 +18,8 @@ from shoal.age_tolerance import age_loop, age_tolerance, hinf_norm, losses_toler
 from shoal.delay_margin import delay_margin
 from shoal.formation import formation_from_expressions
 from shoal.loss_estimate import estimate_loss, wilson
+from shoal.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
 from shoal.sim import run
-from shoal.sim.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
 from shoal.sim.tdma_channel import Tdma
 from shoal.tdma_certificate import tdma_verdict
 

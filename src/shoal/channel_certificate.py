@@ -226,7 +226,7 @@ def tdma_certificate(
         what = (
             "the formation error"
             if verdict.ideal_centre_rate < 0
-            else "the shape's transient (a moving centre leaves the distortion below)"
+            else "the shape error against the fleet's own centre"
         )
         notes.append(
             f"{'' if lossless else 'without losses, '}{what} divides by 100 every "
@@ -257,6 +257,7 @@ def tdma_certificate(
         "centre_rate": verdict.centre_rate,
         "ideal_centre_rate": verdict.ideal_centre_rate,
         "centre_distortion": verdict.spectrum.centre_distortion,
+        "stable_lossless": verdict.stable,
     }
     stable: bool | None = verdict.stable
     extra.update(_age_figures(K1, K2, laplacian, channel, notes))
@@ -275,27 +276,28 @@ def tdma_certificate(
 
 
 def _tdma_centre_notes(verdict: Any) -> list[str]:
-    """What the slots do to the formation centre's motion, in words."""
-    shift = verdict.centre_rate - verdict.ideal_centre_rate
-    if abs(shift) < 1e-9:
+    """What the slots do to a moving centre (centre modes on the imaginary axis), in words.
+
+    With stable centre modes every error decays and the centre pair is not told apart from
+    the shape's modes in the verdict's rate; nothing is said.
+    """
+    if abs(verdict.ideal_centre_rate) >= MARGINAL_MODE:
         return []
-    if abs(verdict.ideal_centre_rate) < MARGINAL_MODE:
-        trend = "decays" if verdict.centre_rate < 0 else "grows"
-        text = (
-            f"the slots move the centre modes off the imaginary axis: the centre's motion "
-            f"{trend} at {abs(verdict.centre_rate):.3g} 1/s"
-        )
-    else:
-        text = (
-            f"the slots change the centre's rate from {verdict.ideal_centre_rate:.4g} to "
-            f"{verdict.centre_rate:.4g} 1/s"
-        )
+    rate = verdict.centre_rate
+    if abs(rate) < 1e-9:
+        return ["the slots leave the centre's motion as it is (its modes stay on the axis)"]
+    trend = "decays" if rate < 0 else "grows"
+    text = (
+        f"the slots move the centre modes off the imaginary axis: the centre's motion "
+        f"{trend} at {abs(rate):.3g} 1/s"
+    )
     distortion = verdict.spectrum.centre_distortion
-    if distortion is not None and abs(verdict.ideal_centre_rate) < MARGINAL_MODE:
+    if distortion is not None:
         text += (
-            f"; while the centre moves, the formation keeps a steady distortion of "
-            f"{100 * distortion:.3g} % of the centre's excursion (RMS over agents)"
+            f"; while it moves, the formation is distorted by {100 * distortion:.3g} % of the "
+            f"centre's excursion (RMS over agents), a distortion that decays with it"
         )
+    text += "; the fleet's centre leaves Lemma 5's prediction (made for ideal links)"
     return [text]
 
 

@@ -25,7 +25,13 @@ import numpy as np
 import scipy.optimize
 
 from shoal.errors import ScenarioError
-from shoal.tdma_certificate import SCAN_AGENTS, round_spectrum, tdma_verdict, verdict_of
+from shoal.tdma_certificate import (
+    SCAN_AGENTS,
+    formation_rate,
+    round_spectrum,
+    tdma_verdict,
+    verdict_of,
+)
 from shoal.theory import center_matrix, stability
 
 #: Grid factors around the starting gain, per component: at most ten times larger (a
@@ -128,8 +134,7 @@ def search_gains(
         count[0] += 1
         spectrum = round_spectrum(K1, k2, laplacian, slot, channel.order,
                                   channel.information, channel.hold, track=follow)  # fmt: skip
-        rho = spectrum.spectral_radius if ideal_centre < 0 else spectrum.shape_radius
-        value = -math.log(rho) / (n * slot) if rho > 0 else math.inf
+        value = formation_rate(spectrum, n * slot, ideal_centre)
         if not verdict_of(spectrum, n * slot, ideal_centre):
             value = min(value, 0.0) - 1e-9  # a growing centre counts as diverging
         return value

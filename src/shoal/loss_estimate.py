@@ -5,7 +5,7 @@ formation errors, 2N; h what each edge's receiver holds, 2E) flows between slot 
 the exact matrix exponential Phi = exp(F T_s), as in :mod:`shoal.tdma_certificate`, and in
 the slot of sender j each of j's edges that gets the packet jumps (h_e <- e_j, or
 e_j - e_i for ``relative``). A realisation of the loss process (the channel's own
-:class:`~shoal.sim.packet_loss.LossModel`, with its seed) gives a product of such maps; its
+:class:`~shoal.packet_loss.LossModel`, with its seed) gives a product of such maps; its
 growth rate per second is the realisation's convergence rate (the top Lyapunov exponent as
 the number of rounds grows). The estimate runs ``runs`` independent realisations from random
 initial states and reports
@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg
 
 from shoal.delay_margin import message_matrices
-from shoal.sim.packet_loss import LossModel
+from shoal.packet_loss import LossModel
 from shoal.theory import center_matrix
 
 #: Realisations of the estimate.

@@ -22,10 +22,12 @@ from typing import Any
 import xarray as xr
 
 from shoal.design import Design, design
+from shoal.gain_search import GainSearch
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
 from shoal.reproduce_report import paper_report, remus_report
+from shoal.reproduce_sea import channel_gains, sea_report, sea_variants
 from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
 from shoal.sweep.spec import apply_values
@@ -105,11 +107,6 @@ def run_remus_variant(
 ) -> Reproduction:
     """A corrected paper scenario flown by REMUS 100 vehicles (one variant), into ``folder``.
 
-    ``values`` are set on the base scenario with the sweep's
-    :func:`~shoal.sweep.spec.apply_values`; the Dataset's ``scenario`` attribute is the
-    base's text with those values listed above it. ``ideal`` is the double-integrator run
-    of ``base`` when already made (it is reused).
-
     Parameters
     ----------
     base : str
@@ -123,7 +120,36 @@ def run_remus_variant(
     ideal : xarray.Dataset, optional
         The ideal fleet's result, for the error against it.
     """
-    name = f"{base}-remus100-{suffix}"
+    return run_variant(base, "remus100", suffix, values, folder, ideal)
+
+
+def run_variant(
+    base: str, family: str, suffix: str, values: dict[str, Any], folder: Path,
+    ideal: xr.Dataset | None = None,
+) -> Reproduction:  # fmt: skip
+    """A packaged scenario with some values set, designed and simulated into ``folder/family``.
+
+    ``values`` are set on the base scenario with the sweep's
+    :func:`~shoal.sweep.spec.apply_values`; the Dataset's ``scenario`` attribute is the
+    base's text with those values listed above it. ``ideal`` is the double-integrator run
+    of ``base`` when already made (it is reused by vehicle variants).
+
+    Parameters
+    ----------
+    base : str
+        The packaged scenario flown.
+    family : str
+        The subfolder and the name's middle part (``remus100``, ``at-sea``).
+    suffix : str
+        Appended to the name for the variant's folder.
+    values : dict
+        Dotted keys set on the base (as a sweep sets them).
+    folder : pathlib.Path
+        The reproduction's folder.
+    ideal : xarray.Dataset, optional
+        The ideal fleet's result, for the error against it.
+    """
+    name = f"{base}-{family}-{suffix}"
     text = packaged_text(base)
     data = apply_values(read_toml(text, base), {**values, "name": name})
     applied = "".join(f"# {key} = {value!r}\n" for key, value in values.items())
@@ -137,12 +163,48 @@ def run_remus_variant(
             certificate=cert,
             ideal_position=None if ideal is None else ideal["position"].values,
         )
-    out = folder / "remus100" / name
+    out = folder / family / name
     write_netcdf(ds, out / "result.nc")
     metrics = summary(ds)
     write_json({"design": cert.to_dict(), "metrics": metrics}, out / "summary.json")
     save_figures(ds, out / "figures")
     return Reproduction(name, cert, ds, metrics, [str(w.message) for w in caught])
+
+
+def run_sea_variant(
+    base: str, suffix: str, values: dict[str, Any], folder: Path
+) -> tuple[Reproduction, GainSearch | None, Reproduction | None]:
+    """A corrected simulation over a modem; over the slow one also the gains found for it.
+
+    Parameters
+    ----------
+    base : str
+        The corrected paper scenario.
+    suffix : str
+        ``MODEM-INFORMATION`` (:data:`shoal.reproduce_sea.MODEMS`).
+    values : dict
+        The channel table, as dotted keys.
+    folder : pathlib.Path
+        The reproduction's folder.
+
+    Returns
+    -------
+    tuple
+        The run, the gain search (None for the fast modem) and the run with its gains
+        (None when none was found).
+    """
+    run = run_variant(base, "at-sea", suffix, values, folder)
+    if not suffix.startswith("slow"):
+        return run, None, None
+    scenario = build_scenario(
+        apply_values(read_toml(packaged_text(base), base), values), source=packaged_text(base)
+    )
+    search = channel_gains(scenario, run.design)
+    flown = None
+    if search is not None and search.K2 is not None:
+        gains = {**values, "gains.K2": [float(k) for k in search.K2]}
+        flown = run_variant(base, "at-sea", f"{suffix}-found-gains", gains, folder)
+    return run, search, flown
 
 
 @contextmanager
@@ -168,9 +230,10 @@ def _single_threaded_blas() -> Iterator[None]:
 def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     """Run the six paper scenarios into ``folder`` and write ``folder/REPORT.md``.
 
-    The six paper runs, then the twelve REMUS 100 variants (which reuse the paper runs'
-    ideal fleets), are independent jobs: they run in ``workers`` processes (one per core
-    by default).
+    The six paper runs, the twelve REMUS 100 variants (which reuse the paper runs' ideal
+    fleets) and the twelve runs at sea (:mod:`shoal.reproduce_sea`, with a gain search over
+    the slow modem) are independent jobs: they run in ``workers`` processes (one per core by
+    default).
 
     Parameters
     ----------
@@ -187,24 +250,39 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     jobs = [(b, s, a) for b in PAPER_SCENARIOS[:3] for s, a in REMUS_VARIANTS]
+    sea = sea_variants()
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     if workers <= 1:
         runs = {name: run_paper_scenario(name, folder) for name in PAPER_SCENARIOS}
         done = [run_remus_variant(b, s, a, folder, runs[b].result) for b, s, a in jobs]
+        at_sea = [run_sea_variant(b, s, a, folder) for b, s, a in sea]
     else:
         context = multiprocessing.get_context("spawn")
         with (
             _single_threaded_blas(),
             ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
         ):
+            # the slow modem's runs carry a gain search: start them first
+            sea_jobs = sorted(sea, key=lambda job: not job[1].startswith("slow"))
+            sea_futures = [pool.submit(run_sea_variant, b, s, a, folder) for b, s, a in sea_jobs]
             paper = [pool.submit(run_paper_scenario, name, folder) for name in PAPER_SCENARIOS]
             runs = {name: f.result() for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
             variants = [
                 pool.submit(run_remus_variant, b, s, a, folder, runs[b].result) for b, s, a in jobs
             ]
             done = [f.result() for f in variants]
+            by_job = {
+                (b, s): f.result() for (b, s, _), f in zip(sea_jobs, sea_futures, strict=True)
+            }
+            at_sea = [by_job[(b, s)] for b, s, _ in sea]
     remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True)}
-    text = paper_report(runs) + remus_report(remus)
+    sea_runs = {(b, s): r[0] for (b, s, _), r in zip(sea, at_sea, strict=True)}
+    found = {
+        (b, s): (r[1], r[2])
+        for (b, s, _), r in zip(sea, at_sea, strict=True)
+        if s.startswith("slow")
+    }
+    text = paper_report(runs) + remus_report(remus) + sea_report(sea_runs, runs, found)
     target = folder / "REPORT.md"
     atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return target

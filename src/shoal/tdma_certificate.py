@@ -84,8 +84,8 @@ class TdmaVerdict:
     spectral_radius : float
         rho of the round's monodromy at the channel's slot.
     convergence_rate : float
-        How fast the formation error decays (1/s; negative when it grows): -ln(rho) / round
-        with stable centre modes, else the shape's -ln(rho_shape) / round.
+        How fast the formation error decays (1/s; negative when it grows):
+        :func:`formation_rate`.
     time_to_hundredth : float or None
         ln(100) / rate (s): how long dividing the formation error by 100 takes; None when
         it never does.
@@ -299,6 +299,33 @@ def _tracked_centre(
     return current
 
 
+def formation_rate(spectrum: RoundSpectrum, round_length: float, ideal_centre: float) -> float:
+    """How fast the formation error decays over the slots (1/s; negative: it grows).
+
+    With stable centre modes every error decays at -ln(rho) / round. With a moving centre the
+    shape's own modes decay at -ln(rho_shape) / round, and the distortion the slots leave
+    while the centre moves decays with the centre (when the slots damp it): the error
+    against the fleet's own centre decays at the slower of the two.
+
+    Parameters
+    ----------
+    spectrum : RoundSpectrum
+        The round's split spectrum.
+    round_length : float
+        N T_s (s).
+    ideal_centre : float
+        The largest real part of K1's modes (1/s).
+    """
+    if ideal_centre < 0:
+        rho = spectrum.spectral_radius
+        return -math.log(rho) / round_length if rho > 0 else math.inf
+    shape = (
+        -math.log(spectrum.shape_radius) / round_length if spectrum.shape_radius > 0 else math.inf
+    )
+    centre_decay = -math.log(max(spectrum.centre_factor, 1e-300)) / round_length
+    return min(shape, centre_decay) if centre_decay > 1e-9 else shape
+
+
 def verdict_of(spectrum: RoundSpectrum, round_length: float, ideal_centre: float) -> bool:
     """Stable: the shape converges and the slots make no centre grow that did not.
 
@@ -341,14 +368,12 @@ def tdma_verdict(
         u1~, for the centre pair's distortion (not computed without it).
     """
     ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
-    centre_stable = ideal_centre < 0
     n = laplacian.shape[0]
     round_length = n * slot
     spectrum = round_spectrum(
         K1, K2, laplacian, slot, order, information, hold, left_vector, track=n <= SCAN_AGENTS
     )
-    rho = spectrum.spectral_radius if centre_stable else spectrum.shape_radius
-    rate = -math.log(rho) / round_length if rho > 0 else math.inf
+    rate = formation_rate(spectrum, round_length, ideal_centre)
     hundredth = math.log(100.0) / rate if rate > 0 else None
     longest, every = None, None
     scanned = n <= SCAN_AGENTS

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.sim.packet_loss import LossModel, Quantizer
+from shoal.packet_loss import LossModel, Quantizer
 from shoal.sim.tdma_options import loss_model, quantizer, validated_tdma
 
 #: Most slot starts a run may have (each is a step-grid knot).

@@ -4,7 +4,7 @@ Slots (``slot``, or ``packet_bytes`` / ``bit_rate`` plus ``guard``), ``order``,
 ``information``, ``hold``; losses (``loss``, ``loss_probability``, ``burst_start``,
 ``burst_end``, ``loss_in_burst``, ``loss_outside_burst``, ``max_range``, ``range_model`` and
 the sonar-equation keys); quantisation (``quantize``, ``header_bytes``, ``position_span``,
-``velocity_span``); ``seed``. :mod:`shoal.sim.packet_loss` says what each means.
+``velocity_span``); ``seed``. :mod:`shoal.packet_loss` says what each means.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pydantic import BaseModel, Field
 from shoal.errors import ScenarioError
 from shoal.limits import MAX_DURATION
 from shoal.options import STRICT, validated
-from shoal.sim.packet_loss import LossModel, Quantizer, RangeModel
+from shoal.packet_loss import LossModel, Quantizer, RangeModel
 
 #: A probability: finite, in [0, 1].
 PROBABILITY = Field(default=None, ge=0.0, le=1.0, allow_inf_nan=False)
