@@ -357,9 +357,18 @@ def test_design_and_simulate_a_lossy_fleet(tmp_path):
     ],
 )  # fmt: skip
 def test_bad_loss_input_names_its_key(tmp_path, table, key):
+    # in-process: the one-line message starts with the key (the CLI's exit 2 just below)
+    with pytest.raises(shoal.ScenarioError) as caught:
+        shoal.load_scenario(scenario_with(tmp_path, table))
+    assert str(caught.value).startswith(key), str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+def test_bad_loss_input_on_the_command_line_exits_2(tmp_path):
+    table = 'kind = "tdma"\nslot = 1.0\nloss = "independent"\nloss_probability = 1.5'
     proc = cli("design", str(scenario_with(tmp_path, table)), cwd=tmp_path)
     assert proc.returncode == 2
-    assert proc.stderr.startswith(f"error: {key}"), proc.stderr
+    assert proc.stderr.startswith("error: channel.loss_probability"), proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 

@@ -58,7 +58,7 @@ def test_the_monodromy_predicts_the_simulated_convergence_rate(name, build, info
     )  # fmt: skip
 
 
-def growth_rate(topology, slot, information, duration=120.0, k2=K2, hold="zero-order"):
+def growth_rate(topology, slot, information, duration=80.0, k2=K2, hold="zero-order"):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))

@@ -26,7 +26,6 @@ import scipy.optimize
 
 from shoal.errors import ScenarioError
 from shoal.tdma_certificate import (
-    SCAN_AGENTS,
     formation_rate,
     round_spectrum,
     tdma_verdict,
@@ -123,9 +122,11 @@ def search_gains(
     start = np.abs(np.asarray(start_K2, dtype=float))
     start = np.where(start > 0, start, 1.0)
     count = [0]
-    # with a moving centre the objective is the shape's rate: follow the centre pair (as the
-    # verdict does) when that is affordable, so that the search and the verdict agree
-    track = ideal_centre >= 0 and n <= SCAN_AGENTS
+    # The objective needs no centre pair followed: when the slots damp a moving centre the
+    # rate is the slower of the shape's and the centre's, -ln(rho) / round of the whole
+    # spectrum, whichever eigenvalues are called the centre's; when they leave it on the
+    # unit circle the pair sits exactly at exp(s_c N T_s), where the nearest ones are it.
+    track = False
 
     def rate(k2: np.ndarray, slot: float, follow: bool = track) -> float:
         """The certified rate at ``k2``, or -inf where Theorem 1 fails over ideal links."""

@@ -93,19 +93,19 @@ def shape_fraction(ds: xr.Dataset, t0: float) -> float:
     return float(gap / size)
 
 
-def centre_shift(ds: xr.Dataset, ideal: xr.Dataset, t0: float) -> float:
-    """Largest distance over [t0, T] between the fleet's mean position and the ideal run's (m).
+def centre_shift(ds: xr.Dataset, ideal: xr.Dataset) -> float:
+    """Largest distance between the fleet's mean position and the ideal run's (m).
+
+    Over the last 20 s that both ran (the paper's runs last 60 s).
 
     Parameters
     ----------
     ds, ideal : xarray.Dataset
         The run over the channel and the corrected simulation over ideal links.
-    t0 : float
-        Start of the window (s).
     """
     n = min(ds.sizes["time"], ideal.sizes["time"])
     t = ds["time"].values[:n]
-    late = t >= t0
+    late = t >= t[-1] - 20.0
     a = ds["position"].values[:n].mean(axis=1)
     b = ideal["position"].values[:n].mean(axis=1)
     if not late.any():
@@ -142,8 +142,8 @@ def sea_report(
         "the centre's decay); 'centre' what the slots do to the centre's motion; 'shape' the",
         "largest shape error over the last 20 s against the run's own centre, as a fraction of the",
         f"formation's size (the formation holds below {HOLDS_FRACTION:g}); 'centre shift' the",
-        "largest distance over the last 20 s between the fleet's mean position and the ideal",
-        "fleet's.\n",
+        "largest distance between the fleet's mean position and the ideal fleet's over 40-60 s",
+        "(the ideal runs last 60 s; those at sea 180 s, ten rounds of the slow modem).\n",
         "| scenario | modem | information | certified | rate (1/s) | estimate (1/s) | centre | shape | centre shift (m) | holds | lost / sent |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -223,6 +223,6 @@ def _row(base: str, suffix: str, r: Reproduction, ideal: xr.Dataset) -> str:
     sent = channel.get("packets_received", 0) + channel.get("packets_lost", 0)
     return (
         f"| {base} | {modem} | {information} | {certified} | {rate} | {estimate} | {centre} | "
-        f"{_fraction(shape)} | {centre_shift(r.result, ideal, _end(r) - 20.0):.3g} | "
+        f"{_fraction(shape)} | {centre_shift(r.result, ideal):.3g} | "
         f"{'yes' if shape < HOLDS_FRACTION else 'no'} | {channel.get('packets_lost', 0)} / {sent} |"
     )

@@ -319,6 +319,8 @@ def formation_rate(spectrum: RoundSpectrum, round_length: float, ideal_centre: f
     if ideal_centre < 0:
         rho = spectrum.spectral_radius
         return -math.log(rho) / round_length if rho > 0 else math.inf
+    # (when the centre decays this is -ln(rho) / round of the whole spectrum, whichever
+    # eigenvalues were called the centre's; only a pair left on the axis needs telling apart)
     shape = (
         -math.log(spectrum.shape_radius) / round_length if spectrum.shape_radius > 0 else math.inf
     )
