@@ -163,9 +163,10 @@ def test_cli_reproduce_paper(tmp_path):
             assert messages[4].strip() == "stable" and messages[10].strip() == "yes"
             if base != "paper-sim1":  # a moving centre: relative links fail at these rounds
                 assert relative[4].strip() == "UNSTABLE" and relative[10].strip() == "no"
-    assert "| paper-sim2 | slow | messages |" in report and "damped at" in sea[
-        ("paper-sim2", "slow", "messages")
-    ][7]
+    assert (
+        "| paper-sim2 | slow | messages |" in report
+        and "damped at" in sea[("paper-sim2", "slow", "messages")][7]
+    )
     at_sea = tmp_path / "paper" / "at-sea" / "paper-sim2-at-sea-slow-messages"
     assert (at_sea / "figures" / "links.png").is_file()
     channel = json.loads((at_sea / "summary.json").read_text())["metrics"]["channel"]

@@ -86,6 +86,7 @@ def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
     assert found.K2 is None and found.rate is None
     longest = found.longest_stable_round
     assert longest is not None and 1.0 < longest < 2.5
+
     # at 0.95 of it the best grid gain converges in simulation; at 1.05 no grid gain is
     # certified and the best one (by its shape radius) diverges
     def best(slot):
@@ -112,7 +113,8 @@ def cli(*args, cwd):
 
 def test_design_search_gains_on_the_command_line(tmp_path):
     text = shoal.scenario.packaged_text("paper-sim1").replace(
-        "[simulation]", '[channel]\nkind = "tdma"\nslot = 4.0\ninformation = "relative"\n\n[simulation]'
+        "[simulation]",
+        '[channel]\nkind = "tdma"\nslot = 4.0\ninformation = "relative"\n\n[simulation]',
     )
     path = tmp_path / "s.toml"
     path.write_text(text, encoding="utf-8")

@@ -40,9 +40,34 @@ class DelayOptions(BaseModel):
     """``[channel]`` with ``kind = "delay"``."""
 
     model_config = STRICT
-    delay: float = Field(ge=0, le=MAX_DURATION, allow_inf_nan=False)
+    delay: float | None = Field(default=None, ge=0, le=MAX_DURATION, allow_inf_nan=False)
     information: Literal["messages", "relative"] = "messages"
     hold: Literal["zero-order", "first-order"] = "zero-order"
+    edge_delays: list[list[int | float]] | None = None
+    sound_speed: float | None = Field(default=None, gt=0, le=1e6, allow_inf_nan=False)
+
+
+def _edge_delays(
+    rows: list[list[int | float]], n_agents: int
+) -> tuple[tuple[int, int, float], ...]:
+    """``edge_delays`` as 0-based (sender, receiver, seconds), each row checked."""
+    out = []
+    for k, row in enumerate(rows):
+        where = f"channel.edge_delays[{k}]"
+        if len(row) != 3:
+            raise ScenarioError(where, f"expected [sender, receiver, seconds], got {row}")
+        sender, receiver, seconds = row
+        for agent in (sender, receiver):
+            if isinstance(agent, bool) or not isinstance(agent, int) or not 1 <= agent <= n_agents:
+                raise ScenarioError(where, f"agents are integers 1..{n_agents}, got {agent!r}")
+        if sender == receiver:
+            raise ScenarioError(where, f"agent {sender} cannot hear itself")
+        if not (isinstance(seconds, int | float) and 0 <= seconds <= MAX_DURATION):
+            raise ScenarioError(
+                where, f"the delay must be in [0, {MAX_DURATION:g}] s, got {seconds!r}"
+            )
+        out.append((sender - 1, receiver - 1, float(seconds)))
+    return tuple(out)
 
 
 class DelayHistory:
@@ -125,8 +150,12 @@ class Delay:
     kind = "delay"
 
     @classmethod
-    def from_scenario(cls, options: dict, context: Any) -> Delay:
+    def from_scenario(cls, options: dict, context: Any) -> Any:
         """Build from a ``[channel]`` table (without its ``kind`` key).
+
+        With ``edge_delays`` or ``sound_speed`` the delays differ from edge to edge: an
+        :class:`~shoal.sim.edge_delay_channel.EdgeDelay` (``delay``, 0 by default, is then
+        every other edge's constant part).
 
         Parameters
         ----------
@@ -141,6 +170,15 @@ class Delay:
                 "channel.hold",
                 "first-order hold is not available yet (neither simulated nor certified); "
                 'use hold = "zero-order"',
+            )
+        if spec.edge_delays is not None or spec.sound_speed is not None:
+            from shoal.sim.edge_delay_channel import EdgeDelay
+
+            rows = _edge_delays(spec.edge_delays or [], context.n_agents)
+            return EdgeDelay(spec.delay or 0.0, rows, spec.sound_speed, spec.information)
+        if spec.delay is None:
+            raise ScenarioError(
+                "channel.delay", "required (or edge_delays, or sound_speed for propagation)"
             )
         return cls(spec.delay, spec.information, spec.hold)
 
