@@ -96,15 +96,9 @@ def design_command(
 
 def _search_gains(sc: Any, cert: Any) -> Any:
     """The gain search of ``design --search-gains`` (:mod:`shoal.gain_search`)."""
-    from shoal.errors import ScenarioError
-    from shoal.gain_search import search_gains
+    from shoal.gain_search import search_scenario_gains
 
-    if cert.K2 is None or cert.eigenvalues is None:
-        raise ScenarioError("--search-gains", "needs a designed K2 and the dense spectrum")
-    return search_gains(
-        cert.K1, cert.K2, sc.topology.laplacian().toarray(), sc.topology.nonzero_eigenvalues(),
-        sc.channel,
-    )  # fmt: skip
+    return search_scenario_gains(sc, cert)
 
 
 def _warned(call: Callable[[], T]) -> T:

@@ -196,3 +196,26 @@ def _longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float |
         else:
             high = mid
     return n * low
+
+
+def search_scenario_gains(scenario: Any, cert: Any) -> GainSearch:
+    """The search over a scenario's channel, from its certificate's gains.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A scenario over TDMA links.
+    cert : Design
+        Its certificate (K1, the designed K2, the dense spectrum).
+
+    Raises
+    ------
+    ScenarioError
+        Without a designed K2 or the dense spectrum, or as :func:`search_gains`.
+    """
+    if cert.K2 is None or cert.eigenvalues is None:
+        raise ScenarioError("--search-gains", "needs a designed K2 and the dense spectrum")
+    return search_gains(
+        cert.K1, cert.K2, scenario.topology.laplacian().toarray(),
+        scenario.topology.nonzero_eigenvalues(), scenario.channel,
+    )  # fmt: skip

@@ -22,12 +22,12 @@ from typing import Any
 import xarray as xr
 
 from shoal.design import Design, design
-from shoal.gain_search import GainSearch
+from shoal.gain_search import GainSearch, search_scenario_gains
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
 from shoal.reproduce_report import paper_report, remus_report
-from shoal.reproduce_sea import channel_gains, sea_report, sea_variants
+from shoal.reproduce_sea import sea_report, sea_variants
 from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
 from shoal.sweep.spec import apply_values
@@ -199,7 +199,7 @@ def run_sea_variant(
     scenario = build_scenario(
         apply_values(read_toml(packaged_text(base), base), values), source=packaged_text(base)
     )
-    search = channel_gains(scenario, run.design)
+    search = search_scenario_gains(scenario, run.design)
     flown = None
     if search is not None and search.K2 is not None:
         gains = {**values, "gains.K2": [float(k) for k in search.K2]}

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shoal.gain_search import GainSearch, search_gains
+from shoal.gain_search import GainSearch
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -51,24 +51,6 @@ def sea_variants() -> list[tuple[str, str, dict[str, Any]]]:
                 }
                 out.append((base, f"{modem}-{information}", values))
     return out
-
-
-def channel_gains(scenario: Any, cert: Any) -> GainSearch | None:
-    """The gain search over the scenario's channel (None when it does not apply).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A scenario over TDMA links.
-    cert : Design
-        Its certificate.
-    """
-    if cert.K2 is None or cert.eigenvalues is None:
-        return None
-    return search_gains(
-        cert.K1, cert.K2, scenario.topology.laplacian().toarray(),
-        scenario.topology.nonzero_eigenvalues(), scenario.channel,
-    )  # fmt: skip
 
 
 def shape_fraction(ds: xr.Dataset, t0: float) -> float:

@@ -86,7 +86,10 @@ def adaptive(
     """
     from scipy.integrate import solve_ivp  # 0.2 s to import: only when it is used
 
-    if not closed_loop.channel.memoryless():
+    channel = closed_loop.channel
+    # a channel without memoryless() is judged by its step limit, as before the method
+    memoryless = getattr(channel, "memoryless", lambda: channel.max_step() is None)
+    if not memoryless():
         raise ScenarioError(
             "integrator",
             f"the adaptive integrator cannot follow a channel with a past "
