@@ -207,7 +207,7 @@ def test_design_certifies_the_channel_and_fails_past_the_margin(tmp_path):
     [
         ('kind = "delay"\ndelay = -1.0', "channel.delay"),
         ('kind = "delay"\ndelay = 0.5\ninformation = "rumour"', "channel.information"),
-        ('kind = "delay"\ndelay = 0.5\nhold = "first-order"', "channel.hold"),
+        ('kind = "delay"\ndelay = 0.5\nhold = "third-order"', "channel.hold"),
         ('kind = "delay"', "channel.delay"),
         ('kind = "delay"\ndelay = 0.02', "simulation.dt"),  # dt = 0.01 > 0.02 / 3
         ('kind = "radio"', "channel.kind"),

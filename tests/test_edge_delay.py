@@ -39,7 +39,7 @@ def test_one_delay_on_every_edge_is_the_uniform_channel(information):
     assert np.abs(per_edge.control - uniform.control).max() < 1e-11
 
 
-def chain_reference(tau, x0, v0, duration, times, gap=None):
+def chain_reference(tau, x0, v0, duration, times, gap=None, first_order=False):
     """Agent 2 hears agent 1 (a root) tau (or tau + gap(t) / c) late: the leader's error is
     exp(A t) e1(0) in closed form, so the follower's ODE has a known forcing; solved by
     scipy to 1e-11 (an independent route: no history, no interpolation)."""
@@ -52,7 +52,10 @@ def chain_reference(tau, x0, v0, duration, times, gap=None):
 
     def rhs(t, e2):
         delay = tau if gap is None else gap(t, e2)
-        return A @ e2 - G @ e2 + G @ leader(t - delay)
+        held = leader(t - delay)
+        if first_order:  # the sent position extrapolated with the sent velocity
+            held = np.array([held[0] + delay * held[1], held[1]])
+        return A @ e2 - G @ e2 + G @ held
 
     sol = scipy.integrate.solve_ivp(rhs, (0.0, duration), [x0[1], v0[1]], t_eval=times,
                                     rtol=1e-11, atol=1e-12, method="DOP853")  # fmt: skip
@@ -68,6 +71,18 @@ def test_a_delay_on_one_edge_of_a_chain_matches_the_delay_equation():
     reference = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times)
     # RK4 at dt = 0.01 with a fourth-order history: measured 4e-10
     assert np.abs(r.position[:, 1, 0] - reference).max() < 1e-8
+
+
+def test_a_first_order_hold_over_a_delay_matches_the_delay_equation():
+    chain = graph.Topology.from_edges([[1, 2]])
+    still = formation_from_expressions(2, ["0"])
+    x0, v0 = np.array([[1.0], [-0.5]]), np.array([[0.3], [0.0]])
+    channel = Delay(0.7, "messages", "first-order")
+    r = run(chain, still, K1, K2, x0, v0, 15.0, 0.01, 0.1, channel=channel)
+    reference = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times, first_order=True)
+    assert np.abs(r.position[:, 1, 0] - reference).max() < 1e-8
+    zero = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times)
+    assert np.abs(r.position[:, 1, 0] - zero).max() > 1e-3  # the hold changes the run
 
 
 def test_propagation_delays_follow_the_distance():
@@ -129,6 +144,24 @@ def test_design_proves_edge_and_propagation_delays_below_the_age_bound(tmp_path)
     assert proc.returncode == 0, proc.stderr
 
 
+def test_design_proves_a_first_order_hold_over_a_delay(tmp_path):
+    table = 'kind = "delay"\ndelay = 0.5\nhold = "first-order"'
+    proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    channel = json.loads(proc.stdout)["channel"]
+    assert channel["method"] == "age bound" and channel["stable"] is True
+    assert channel["age_tolerance"] == pytest.approx(0.8144, abs=1e-3)  # below: 0.5 s proven
+    # and the simulation at 0.95 of the bound converges on the paper's fleet
+    sc = shoal.load_scenario("paper-sim1")
+    cert = shoal.design(sc)
+    r = run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity,
+            60.0, 0.01, 0.5, channel=Delay(0.95 * channel["age_tolerance"], hold="first-order"))  # fmt: skip
+    f = sc.formation.evaluate(r.times)
+    shape = r.position - f.position
+    shape = shape - shape.mean(axis=1, keepdims=True)
+    assert np.abs(shape[-1]).max() < 1e-3 * np.abs(shape[0]).max()
+
+
 @pytest.mark.parametrize(
     ("table", "key"),
     [
@@ -138,6 +171,7 @@ def test_design_proves_edge_and_propagation_delays_below_the_age_bound(tmp_path)
         ('kind = "delay"\nedge_delays = [[1.5, 2, 0.5]]', "channel.edge_delays[0]"),
         ('kind = "delay"\nsound_speed = 0.0', "channel.sound_speed"),
         ('kind = "delay"', "channel.delay"),
+        ('kind = "delay"\nsound_speed = 1500.0\nhold = "first-order"', "channel.hold"),
     ],
 )
 def test_bad_edge_delay_input_names_its_key(tmp_path, table, key):

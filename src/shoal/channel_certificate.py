@@ -116,6 +116,8 @@ def delay_certificate(
     """
     delay = float(getattr(channel, "delay", 0.0))
     information = getattr(channel, "information", "messages")
+    if getattr(channel, "hold", "zero-order") == "first-order" and delay > 0:
+        return _first_order_delay_certificate(channel, K1, K2, topology, stable_without_delay)
     notes: list[str] = []
     margin: DelayMargin | None = None
     if eigenvalues is not None and topology.n_agents >= 2:
@@ -150,6 +152,42 @@ def delay_certificate(
         margin.method,
         tuple(notes),
     )
+
+
+def _first_order_delay_certificate(
+    channel: Any, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
+) -> ChannelCertificate:
+    """A constant delay with a first-order hold, against the proven age bound.
+
+    The exact margin's crossing equations assume a delayed term with constant coefficients;
+    the extrapolation makes them depend on the delay, so the certificate is the age bound of
+    :mod:`shoal.age_tolerance` for the first-order hold: stable for every delay below h*.
+    """
+    from shoal.age_tolerance import AGE_AGENTS, age_tolerance
+
+    delay = float(channel.delay)
+    tolerance = None
+    if topology.n_agents <= AGE_AGENTS:
+        tolerance = age_tolerance(
+            K1, K2, topology.laplacian().toarray(), channel.information, "first-order"
+        )
+    verdict: bool | None = False if stable is False else None
+    if tolerance is None:
+        notes = (
+            "not certified: the first-order hold's age bound needs stable centre modes, "
+            f"Theorem 1 and at most {AGE_AGENTS} agents",
+        )
+    else:
+        if delay < tolerance and stable:
+            verdict = True
+        notes = (
+            f"proven (first-order hold): every delay below {tolerance:.4g} s keeps the fleet "
+            f"stable (small gain; the exact margin is for the zero-order hold)",
+        )
+    return ChannelCertificate(
+        channel.kind, channel.describe(), channel.information, delay, verdict, None, None,
+        None, "age bound", notes, {"age_tolerance": tolerance},
+    )  # fmt: skip
 
 
 def _centre_note(

@@ -4,7 +4,9 @@ Two information models (the names a scenario uses):
 
 - ``messages``: a packet carries the sender's navigation state and the time it was
   measured; the receiver, which knows the formation, forms the sender's formation errors
-  at that time and holds them (zero-order hold): held_ij(t) = e_j(t - tau). Its own state
+  at that time and holds them (zero-order hold): held_ij(t) = e_j(t - tau), or extrapolates
+  the position part with the sent velocity to now (``hold = "first-order"``):
+  held_ij,x(t) = e_j,x(t - tau) + tau e_j,v(t - tau). Its own state
   is current.
 - ``relative``: the receiver senses the relative state to the neighbour, delayed as a
   whole (ranging): the protocol's term is e_j(t - tau) - e_i(t - tau), its own part
@@ -139,7 +141,8 @@ class Delay:
     information : str
         ``messages`` or ``relative``.
     hold : str
-        ``zero-order`` (``first-order`` is refused: not yet simulated or certified).
+        ``zero-order`` or ``first-order`` (certified by the proven age bound, not by the exact
+        margin).
     """
 
     delay: float
@@ -165,13 +168,12 @@ class Delay:
             Fleet size, axes, duration and environment.
         """
         spec = validated(DelayOptions, options, "channel")
-        if spec.hold != "zero-order":
-            raise ScenarioError(
-                "channel.hold",
-                "first-order hold is not available yet (neither simulated nor certified); "
-                'use hold = "zero-order"',
-            )
         if spec.edge_delays is not None or spec.sound_speed is not None:
+            if spec.hold != "zero-order":
+                raise ScenarioError(
+                    "channel.hold",
+                    'per-edge and propagation delays take hold = "zero-order" only',
+                )
             from shoal.sim.edge_delay_channel import EdgeDelay
 
             rows = _edge_delays(spec.edge_delays or [], context.n_agents)
@@ -255,6 +257,8 @@ class Delay:
         else:  # the output times of a time-stacked state (the commands after the run)
             past = [history.at(float(s) - self.delay) for s in np.asarray(t)]
             dx, dv = np.stack([p[0] for p in past]), np.stack([p[1] for p in past])
+        if self.hold == "first-order":  # the sent position moved on with the sent velocity
+            dx = dx + self.delay * dv
         senders = edges.senders
         if self.information == "messages":
             return dx[..., senders, :], dv[..., senders, :]
