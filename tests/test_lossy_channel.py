@@ -354,6 +354,7 @@ def test_design_and_simulate_a_lossy_fleet(tmp_path):
          "velocity_span = 5.0", "channel.packet_bytes"),
         ('kind = "tdma"\nslot = 1.0\nhold = "third-order"', "channel.hold"),
         ('kind = "tdma"\nslot = 1.0\nseed = -1', "channel.seed"),
+        ('kind = "tdma"\nslot = 1.0\npacket_bytes = 32', "channel.packet_bytes"),
     ],
 )  # fmt: skip
 def test_bad_loss_input_names_its_key(tmp_path, table, key):

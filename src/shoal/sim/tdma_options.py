@@ -69,6 +69,12 @@ def slot_length(spec: TdmaOptions) -> float:
     if spec.slot is not None:
         if spec.bit_rate is not None:
             raise ScenarioError("channel.slot", "give slot or packet_bytes and bit_rate, not both")
+        if spec.packet_bytes is not None and not spec.quantize:
+            raise ScenarioError(
+                "channel.packet_bytes",
+                "with slot given it only sizes the quantised fields (quantize = true); "
+                "to size the slot, give bit_rate instead of slot",
+            )
         return spec.slot + spec.guard
     if spec.packet_bytes is not None and spec.bit_rate is not None:
         return 8.0 * spec.packet_bytes / spec.bit_rate + spec.guard
