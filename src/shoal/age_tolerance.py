@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from shoal.delay_margin import message_matrices
+from shoal.delay_margin import dense_edges, message_matrices
 
 #: Most agents for the bound (an H-infinity norm of a 2N-state, 2E-input system).
 AGE_AGENTS = 60
@@ -67,8 +67,7 @@ def age_loop(
     """
     M0, M1 = message_matrices(K1, K2, laplacian)
     n = laplacian.shape[0]
-    receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
-    weights = -laplacian[receivers, senders]
+    receivers, senders, weights = dense_edges(laplacian)
     G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
     B = np.zeros((2 * n, 2 * receivers.size))
     C = np.zeros((2 * receivers.size, 2 * n))

@@ -306,6 +306,18 @@ def message_matrices(
     return M0, np.kron(degree - laplacian, G)
 
 
+def dense_edges(laplacian: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges of a dense Laplacian: receivers, senders and weights (receiver-row order).
+
+    Parameters
+    ----------
+    laplacian : numpy.ndarray
+        L (receiver rows), dense (N, N).
+    """
+    receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
+    return receivers, senders, -laplacian[receivers, senders]
+
+
 def centre_modes_with_delay(
     K1: Sequence[float], K2: Sequence[float], degree: float, delay: float
 ) -> np.ndarray:

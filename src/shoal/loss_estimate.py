@@ -2,7 +2,7 @@
 
 Losses are random, so no single monodromy decides them. Per axis the state [e; h] (e the
 formation errors, 2N; h what each edge's receiver holds, 2E) flows between slot starts by
-the exact matrix exponential Phi = exp(F T_s), as in :mod:`shoal.tdma_certificate`, and in
+the exact matrix exponential Phi = exp(F T_s) (:func:`shoal.tdma_certificate.edge_flow`), and in
 the slot of sender j each of j's edges that gets the packet jumps (h_e <- e_j, or
 e_j - e_i for ``relative``). A realisation of the loss process (the channel's own
 :class:`~shoal.packet_loss.LossModel`, with its seed) gives a product of such maps; its
@@ -26,9 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from shoal.delay_margin import message_matrices
 from shoal.packet_loss import LossModel
-from shoal.theory import center_matrix
+from shoal.tdma_certificate import edge_flow
 
 #: Realisations of the estimate.
 RUNS = 200
@@ -76,40 +75,6 @@ class LossEstimate:
             "runs": self.runs,
             "rounds": self.rounds,
         }
-
-
-def edge_flow(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str,
-    hold: str = "zero-order",
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """F of [e; h] with one held value per edge, and the edges (receivers, senders).
-
-    Parameters
-    ----------
-    K1, K2 : two numbers each
-        The gains.
-    laplacian : numpy.ndarray
-        L, dense (N, N).
-    information : str
-        ``messages`` (the receiver's own state is current) or ``relative``.
-    hold : str
-        ``zero-order`` or ``first-order``.
-    """
-    n_agents = laplacian.shape[0]
-    receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
-    weights = -laplacian[receivers, senders]
-    n, m = 2 * n_agents, 2 * receivers.size
-    flow = np.zeros((n + m, n + m))
-    if information == "messages":
-        flow[:n, :n] = message_matrices(K1, K2, laplacian)[0]
-    else:
-        flow[:n, :n] = np.kron(np.eye(n_agents), center_matrix(K1))
-    for e, (i, w) in enumerate(zip(receivers, weights, strict=True)):
-        flow[2 * i + 1, n + 2 * e] += w * float(K2[0])
-        flow[2 * i + 1, n + 2 * e + 1] += w * float(K2[1])
-        if hold == "first-order":
-            flow[n + 2 * e, n + 2 * e + 1] = 1.0
-    return flow, receivers, senders
 
 
 def estimate_loss(

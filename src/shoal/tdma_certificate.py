@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from shoal.delay_margin import message_matrices
+from shoal.delay_margin import dense_edges, message_matrices
 from shoal.theory import center_matrix
 
 #: The slot scan for the first loss of stability grows the slot by this factor.
@@ -118,6 +118,39 @@ class TdmaVerdict:
     ideal_centre_rate: float = 0.0
 
 
+def edge_flow(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str,
+    hold: str = "zero-order",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """F of [e; h] with one held value per edge, and the edges (receivers, senders).
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    information : str
+        ``messages`` (the receiver's own state is current) or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    """
+    n_agents = laplacian.shape[0]
+    receivers, senders, weights = dense_edges(laplacian)
+    n, m = 2 * n_agents, 2 * receivers.size
+    flow = np.zeros((n + m, n + m))
+    if information == "messages":
+        flow[:n, :n] = message_matrices(K1, K2, laplacian)[0]
+    else:
+        flow[:n, :n] = np.kron(np.eye(n_agents), center_matrix(K1))
+    for e, (i, w) in enumerate(zip(receivers, weights, strict=True)):
+        flow[2 * i + 1, n + 2 * e] += w * float(K2[0])
+        flow[2 * i + 1, n + 2 * e + 1] += w * float(K2[1])
+        if hold == "first-order":
+            flow[n + 2 * e, n + 2 * e + 1] = 1.0
+    return flow, receivers, senders
+
+
 def round_monodromy(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
     order: Sequence[int], information: str = "messages", hold: str = "zero-order",
@@ -153,25 +186,16 @@ def round_monodromy(
         flow[:n, :n], flow[:n, n:] = M0, M1
         jumps = {j: ([n + 2 * j, n + 2 * j + 1], [(2 * j, 1.0)], [(2 * j + 1, 1.0)]) for j in order}
     else:
-        n_agents = laplacian.shape[0]
-        receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
-        weights = -laplacian[receivers, senders]
-        n, m = 2 * n_agents, 2 * receivers.size
-        flow = np.zeros((n + m, n + m))
-        flow[:n, :n] = np.kron(np.eye(n_agents), center_matrix(K1))
-        k21, k22 = float(K2[0]), float(K2[1])
-        for e, (i, w) in enumerate(zip(receivers, weights, strict=True)):
-            # v_i' += w (k21 h_e,x + k22 h_e,v)
-            flow[2 * i + 1, n + 2 * e] += w * k21
-            flow[2 * i + 1, n + 2 * e + 1] += w * k22
+        flow, receivers, senders = edge_flow(K1, K2, laplacian, "relative", hold)
+        n = 2 * laplacian.shape[0]
         jumps = {}
         for j in order:
             edges = np.flatnonzero(senders == j)
             rows = [n + 2 * e + c for e in edges for c in (0, 1)]
             jumps[j] = (rows, edges, receivers[edges])
-    if hold == "first-order":
+    if hold == "first-order" and information == "messages":
         for row in range(n, flow.shape[0], 2):
-            flow[row, row + 1] = 1.0  # h_x' = h_v
+            flow[row, row + 1] = 1.0  # h_x' = h_v (edge_flow sets it for relative)
     phi = scipy.linalg.expm(flow * slot)
     monodromy = np.eye(flow.shape[0])
     for sender in order:

@@ -153,44 +153,40 @@ class TdmaHistory:
         measured : numpy.ndarray
             (T, ..., edge): when each held packet was measured (s).
         """
-        hx, hv = self.first[0].copy(), self.first[1].copy()
-        measured = np.zeros_like(self.measured)
-        out_x, out_v, out_t = [], [], []
+        replay = self._replay(times, values=True)
+        return replay["hx"], replay["hv"], replay["measured"]
+
+    def _replay(self, times: np.ndarray, values: bool) -> dict[str, np.ndarray]:
+        """Replay the run's packets up to each of ``times`` (non-decreasing, s).
+
+        Always: when each held packet was measured, and the packets each edge received and
+        lost so far, (T, ..., edge) each; with ``values`` also the held errors ``hx``, ``hv``
+        (T, ..., edge, axis).
+        """
+        state = {
+            "measured": np.zeros_like(self.measured),
+            "received": np.zeros(self.measured.shape, dtype=np.int64),
+            "lost": np.zeros(self.measured.shape, dtype=np.int64),
+        }
+        if values:
+            state["hx"], state["hv"] = self.first[0].copy(), self.first[1].copy()
+        out: dict[str, list[np.ndarray]] = {name: [] for name in state}
         k = 0
         for t in np.asarray(times, dtype=float):
             while k < len(self.packets) and self.packets[k][0] <= t + 1e-12:
                 when, edges, px, pv, got = self.packets[k]
-                take = got[..., None]
-                hx[..., edges, :] = np.where(take, px, hx[..., edges, :])
-                hv[..., edges, :] = np.where(take, pv, hv[..., edges, :])
+                if values:
+                    take = got[..., None]
+                    state["hx"][..., edges, :] = np.where(take, px, state["hx"][..., edges, :])
+                    state["hv"][..., edges, :] = np.where(take, pv, state["hv"][..., edges, :])
+                measured = state["measured"]
                 measured[..., edges] = np.where(got, when, measured[..., edges])
+                state["received"][..., edges] += got
+                state["lost"][..., edges] += ~got
                 k += 1
-            out_x.append(hx.copy())
-            out_v.append(hv.copy())
-            out_t.append(measured.copy())
-        return np.stack(out_x), np.stack(out_v), np.stack(out_t)
-
-    def counts_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Packets each edge received and lost up to each of ``times``, (T, ..., edge) each.
-
-        Parameters
-        ----------
-        times : numpy.ndarray
-            Non-decreasing times (s), (T,).
-        """
-        received = np.zeros(self.measured.shape, dtype=np.int64)
-        lost = np.zeros(self.measured.shape, dtype=np.int64)
-        out_r, out_l = [], []
-        k = 0
-        for t in np.asarray(times, dtype=float):
-            while k < len(self.packets) and self.packets[k][0] <= t + 1e-12:
-                _, edges, _, _, got = self.packets[k]
-                received[..., edges] += got
-                lost[..., edges] += ~got
-                k += 1
-            out_r.append(received.copy())
-            out_l.append(lost.copy())
-        return np.stack(out_r), np.stack(out_l)
+            for name, value in state.items():
+                out[name].append(value.copy())
+        return {name: np.stack(parts) for name, parts in out.items()}
 
     def outputs(self, times: np.ndarray, position: np.ndarray) -> dict[str, Any]:
         """Dataset variables of the channel: information age, packets, live links.
@@ -207,8 +203,8 @@ class TdmaHistory:
         dict
             name -> (dims, values, attributes), time first (the engine's ``extra``).
         """
-        _, _, measured = self.held_at(times)
-        received, lost = self.counts_at(times)
+        replay = self._replay(times, values=False)  # one pass: ages and counts
+        measured, received, lost = replay["measured"], replay["received"], replay["lost"]
         t = np.asarray(times, dtype=float).reshape((-1,) + (1,) * (measured.ndim - 1))
         dims = ("time", "edge")  # one run's dimensions; a batch's run axes follow time
         out: dict[str, Any] = {
