@@ -1,13 +1,15 @@
 """Benchmark: fleets over delayed and time-slotted links, and their certificates.
 
-Agent-steps per second of a double-integrator fleet over ideal links (the compiled loop),
-a 0.6 s delay and 0.5 s TDMA slots (both on the numpy RK4 path: they have no compiled twin
-yet), at 10, 100 and 1000 agents on a directed ring; then the time of the certificates:
+Agent-steps per second of a double-integrator fleet over ideal links, a 0.6 s delay, 0.5 s
+TDMA slots and 0.05 s slots (relative information, first-order hold, 20 % loss: five steps
+between packets, the per-slot numpy packet update's cost), all on the compiled loop (the
+channels' compiled twins), at 10, 100 and 1000 agents on a directed ring; then the time of
+the certificates:
 the delay margin (per mode, and the whole-system eigenproblem at 12 agents) and the TDMA
 monodromy at 100 agents, the proven age bound at 60 and the Monte Carlo loss estimate at 40;
 then the peak memory of 10^4 vehicles over lossy TDMA slots against the same run over ideal
 links (each in a subprocess of its own). Issue 12's target is at least half the ideal rate at
-1000 agents; the ratios say how far the numpy path is from it. Prints a table and a JSON line.
+1000 agents. Prints a table and a JSON line.
 Usage: python benchmarks/bench_channels.py
 """
 
@@ -31,6 +33,13 @@ from shoal.sim.tdma_channel import Tdma
 from shoal.tdma_certificate import tdma_verdict
 
 K1 = np.array([-2.0, -1.2])
+
+
+def short_slots(n: int) -> Tdma:
+    """0.05 s slots, relative information, first-order hold, 20 % independent loss."""
+    return Tdma(0.05, tuple(range(n)), "relative", "first-order", LossModel("independent", 0.2))
+
+
 K2 = np.array([0.34164079, 0.73301102])
 
 
@@ -40,9 +49,12 @@ def rate(n: int, channel, duration: float) -> float:
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     kwargs = {} if channel is None else {"channel": channel}
     run(topology, form, K1, K2, x0, np.zeros((n, 2)), 0.2, 0.01, 0.1, **kwargs)  # warm up
-    start = time.perf_counter()
-    run(topology, form, K1, K2, x0, np.zeros((n, 2)), duration, 0.01, 0.1, **kwargs)
-    return n * duration / 0.01 / (time.perf_counter() - start)
+    best = np.inf  # the best of three: a busy machine only ever slows a run down
+    for _ in range(3):
+        start = time.perf_counter()
+        run(topology, form, K1, K2, x0, np.zeros((n, 2)), duration, 0.01, 0.1, **kwargs)
+        best = min(best, time.perf_counter() - start)
+    return n * duration / 0.01 / best
 
 
 def timed(func):
@@ -57,14 +69,17 @@ def main() -> None:
         ideal = rate(n, None, duration)
         delayed = rate(n, Delay(0.6, "messages"), duration)
         slotted = rate(n, Tdma(0.5, tuple(range(n))), duration)
-        rows.append({"N": n, "ideal": ideal, "delay": delayed, "tdma": slotted})
+        short = rate(n, short_slots(n), duration)
+        rows.append({"N": n, "ideal": ideal, "delay": delayed, "tdma": slotted, "short": short})
     print(
-        f"{'N':>6} {'ideal':>10} {'delay':>10} {'tdma':>10}  delay/ideal tdma/ideal (agent-steps/s)"
+        f"{'N':>6} {'ideal':>10} {'delay':>10} {'tdma':>10} {'short':>10}  "
+        "delay/ideal tdma/ideal short/ideal (agent-steps/s)"
     )
     for r in rows:
         print(
-            f"{r['N']:>6} {r['ideal']:10.3g} {r['delay']:10.3g} {r['tdma']:10.3g}  "
-            f"{r['delay'] / r['ideal']:10.3f} {r['tdma'] / r['ideal']:10.3f}"
+            f"{r['N']:>6} {r['ideal']:10.3g} {r['delay']:10.3g} {r['tdma']:10.3g} "
+            f"{r['short']:10.3g}  {r['delay'] / r['ideal']:10.3f} {r['tdma'] / r['ideal']:10.3f} "
+            f"{r['short'] / r['ideal']:10.3f}"
         )
     certificates = {}
     ring = graph.cycle(1000)

@@ -12,7 +12,7 @@ from shoal.vehicles import DoubleIntegrator
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _scaled_heard(ex, ev, state):
+def _scaled_heard(ex, ev, state, t):
     """Receivers hold the senders' errors scaled by state[0] (a lossy gain, for the test)."""
     return ex * state[0], ev * state[0]
 

@@ -250,3 +250,23 @@ def test_integrators_are_values_that_answer_for_their_own_stability():
         ScenarioError, match=r"integrator: its step 0\.02 s differs from dt = 0\.01 s"
     ):
         run(*args, 0.01, 0.05, RK4(0.02))
+
+
+def test_a_formation_at_rest_at_the_origin_runs_on_the_compiled_path():
+    # "0" on every axis has no time basis at all: the compiled loop's stage tables once
+    # stacked an empty list and crashed; the fleet must instead reach consensus at rest
+    from shoal.formation import formation_from_expressions
+    from shoal.vehicles import DoubleIntegrator
+
+    class NumpyIntegrator(DoubleIntegrator):
+        def fast_path(self, n_axes):
+            return None
+
+    still = formation_from_expressions(3, ["0", "0"])
+    args = (shoal.graph.cycle(3), still, [-2.0, -1.2], [0.3, 0.7])
+    x0 = np.arange(6.0).reshape(3, 2)
+    fast = shoal.sim.run(*args, x0, np.zeros((3, 2)), 30.0, 0.05, 0.5)
+    slow = shoal.sim.run(*args, x0, np.zeros((3, 2)), 30.0, 0.05, 0.5, vehicle=NumpyIntegrator())
+    assert np.abs(fast.position - slow.position).max() <= 1e-12
+    # K1 = [-2, -1.2] pulls every state to the origin (e ~ exp(-t) at least): far below 1e-6
+    assert np.abs(fast.position[-1]).max() < 1e-6

@@ -54,6 +54,8 @@ class SeparableFormation:
             Times (s), shaped (T,).
         """
         t = np.asarray(t, dtype=float)
+        if not self.basis_exprs:  # a formation at rest at the origin: no basis functions
+            return np.zeros((*t.shape, 0))
         values = self._basis(t)
         return np.stack([np.broadcast_to(np.asarray(v, float), t.shape) for v in values], axis=-1)
 

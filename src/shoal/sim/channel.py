@@ -13,6 +13,7 @@ state (buffers, last-received values, random generators) through the loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +26,7 @@ from shoal.options import STRICT, validated
 
 
 @njit(cache=True, nogil=True, inline="always")
-def ideal_heard(ex, ev, channel_state):
+def ideal_heard(ex, ev, channel_state, t):
     """Every receiver holds the senders' current errors.
 
     Parameters
@@ -34,8 +35,26 @@ def ideal_heard(ex, ev, channel_state):
         The senders' current errors.
     channel_state : tuple
         The channel's state arrays (none for ideal links).
+    t : float
+        The stage time (s); unused.
     """
     return ex, ev
+
+
+@njit(cache=True, nogil=True, inline="always")
+def no_record(t, ex, ev, channel_state):
+    """A channel that keeps nothing at the step ends.
+
+    Parameters
+    ----------
+    t : float
+        The step end (s).
+    ex, ev : (B, N, A)
+        The errors there.
+    channel_state : tuple
+        The channel's state arrays.
+    """
+    return None
 
 
 def check_channel_step(channel: Any, dt: float, where: str) -> None:
@@ -62,28 +81,50 @@ def check_channel_step(channel: Any, dt: float, where: str) -> None:
 class ChannelFastPath:
     """A channel's compiled twin.
 
+    A channel without memory gives its ``state`` directly. A channel with memory (its
+    ``history`` is not None) gives ``bind``: the loop starts the run's history in numpy
+    (:meth:`~shoal.sim.closed_loop.ClosedLoop.start_history`) and ``bind`` turns it into
+    the arrays the compiled functions read and write, views of the history itself, so
+    that the history after the run is the one the numpy path would have kept. Two ways
+    for the history to take the fleet's state at step ends: ``record``, compiled and
+    called after every step (a delay's buffer), or ``stops``: the compiled blocks end at
+    the channel's :meth:`knots`, where the history's own numpy ``add`` runs (TDMA packets,
+    with their losses and quantisation, once per slot).
+
     Attributes
     ----------
     kind : str
         A short identifier, part of the generated loop's name.
     heard : numba function
-        ``heard(ex, ev, state) -> (hx, hv)``: the errors each receiver holds of each
-        sender, each (batch, agent, axis).
-    state : numpy.ndarray
-        The channel's state, carried through the loop.
+        ``heard(ex, ev, state, t) -> (hx, hv)``: the errors each receiver holds of each
+        sender at stage time t, each (batch, agent, axis), or (batch, edge, axis) when
+        ``per_edge``.
+    state : object
+        The channel's state (an array or a tuple of arrays), carried through the loop;
+        ignored when ``bind`` is given.
     per_edge : bool
         Whether ``heard`` gives one value per edge (batch, edge, axis) rather than one per
         sender (batch, agent, axis).
     holds_own : bool
         Whether every receiver holds the senders' own current errors (``heard`` returns
         its arguments): the loop then passes them to the protocol directly.
+    record : numba function or None
+        ``record(t, ex, ev, state)`` after every step, with the errors at its end.
+    bind : callable or None
+        ``bind(history, steps, edges) -> state`` for a run of ``steps`` steps over the
+        graph's :class:`~shoal.protocol.EdgeList`.
+    stops : bool
+        Whether the blocks end at the channel's knots for the history's ``add``.
     """
 
     kind: str
     heard: Any
-    state: np.ndarray
+    state: Any
     per_edge: bool = False
     holds_own: bool = False
+    record: Any = None
+    bind: Callable[[Any, int, Any], Any] | None = None
+    stops: bool = False
 
 
 class IdealOptions(BaseModel):

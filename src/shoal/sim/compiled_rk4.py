@@ -4,7 +4,8 @@ numpy cannot reach the engine's throughput target (benchmarks/bench_engine.py me
 fused limit), so the block of RK4 steps is compiled with numba. It is written once, here,
 over four values: the vehicle's :class:`~shoal.vehicles.base.FastPath` (its state width,
 ``view`` and ``rates``), the channel's compiled ``heard`` (what each receiver holds of each
-sender), the formation's stage tables and the protocol's arrays. :func:`compiled_loop`
+sender at a stage time) and ``record`` (what it keeps of the errors at each step end), the
+formation's stage tables and the protocol's arrays. :func:`compiled_loop`
 binds the loop's code to one vehicle kind and one channel kind (a fresh globals dict, as
 :func:`compile_twice` does for the serial and parallel variants), so that numba inlines
 their functions and keeps one on-disk cache per combination.
@@ -29,6 +30,7 @@ from numba import njit, prange
 
 from shoal.limits import DIVERGENCE_BOUND
 from shoal.protocol import protocol_agent
+from shoal.sim.channel import no_record
 
 
 class FormationTables(NamedTuple):
@@ -120,6 +122,8 @@ VEHICLE_RATES: Any = None
 AUX_WIDTH: int = 0
 CHANNEL_HEARD: Any = None
 CHANNEL_HOLDS_OWN: bool = False
+CHANNEL_RECORD: Any = None
+CHANNEL_RECORDS: bool = False
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -257,7 +261,7 @@ def save_output(y, when, diverged_time, out, saved):
     return saved + 1, False
 
 
-def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output):
+def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, channel, output):
     """Advance the fleet by classical RK4 over a block of steps (paper Eq. 14 as the outer loop).
 
     Parameters
@@ -266,13 +270,15 @@ def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output
         The packed fleet state, advanced in place.
     steps : (K,)
         Step lengths h_k.
+    stage_times : (K, 3)
+        Each step's start, midpoint and end (s), the times the channel is read at.
     save : (K,) bool
         Whether the state after step k is an output.
     formation : FormationTables
     protocol : ProtocolArrays
     vehicle : VehicleArrays
-    channel : array
-        The channel's own state (read by its ``heard``).
+    channel : array or tuple of arrays
+        The channel's own state (read by its ``heard``, written by its ``record``).
     output : Outputs
 
     Returns
@@ -333,7 +339,7 @@ def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output
                             b, i, ex, ev, ex, ev, held_index, indptr, weights, k1, k2, ma, u
                         )
             else:
-                hx, hv = CHANNEL_HEARD(ex, ev, channel)
+                hx, hv = CHANNEL_HEARD(ex, ev, channel, stage_times[k, s])
                 for b in range(n_batch):
                     for i in prange(n_agents):
                         protocol_agent(
@@ -341,6 +347,10 @@ def _rk4_block(state, steps, save, formation, protocol, vehicle, channel, output
                         )
             VEHICLE_RATES(y, u, params, forcing, k, s, aux, slope)
         rk4_update(state, acc, slope, h)
+        if CHANNEL_RECORDS:
+            # the errors at the step's end (the last stage's formation values are the end's)
+            VEHICLE_VIEW(state, params, mx, mv, ex, ev, aux)
+            CHANNEL_RECORD(stage_times[k, 2], ex, ev, channel)
         if save[k]:
             saved, stopped = save_output(state, ends[k], diverged_time, out, saved)
             if stopped:
@@ -387,6 +397,7 @@ def compiled_loop(
     channel_kind: str,
     heard: Any,
     holds_own: bool = False,
+    record: Any = None,
 ) -> tuple:
     """The RK4 block loop for one vehicle kind and one channel kind: (serial, parallel).
 
@@ -407,6 +418,8 @@ def compiled_loop(
         The channel's compiled ``heard``.
     holds_own : bool
         Whether receivers hold each sender's current value (one held value per sender).
+    record : numba function or None
+        The channel's compiled ``record``, called after every step (None: it keeps nothing).
     """
     key = (vehicle_kind, channel_kind)
     if key not in _LOOPS:
@@ -419,6 +432,8 @@ def compiled_loop(
                 "AUX_WIDTH": aux_width,
                 "CHANNEL_HEARD": heard,
                 "CHANNEL_HOLDS_OWN": holds_own,
+                "CHANNEL_RECORD": no_record if record is None else record,
+                "CHANNEL_RECORDS": record is not None,
             },
         )
     return _LOOPS[key]

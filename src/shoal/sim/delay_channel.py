@@ -21,16 +21,17 @@ step ends, fourth order like RK4, which needs steps of at most tau / 3; the cert
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+from numba import njit, prange
 from pydantic import BaseModel, Field
 
 from shoal.errors import ScenarioError
 from shoal.limits import MAX_DURATION
 from shoal.options import STRICT, validated
+from shoal.sim.channel import IDEAL, ChannelFastPath
 
 #: Step ends the interpolation reads (a cubic).
 HISTORY_POINTS = 4
@@ -75,6 +76,10 @@ def _edge_delays(
 class DelayHistory:
     """The senders' formation errors at past step ends, interpolated at any past time.
 
+    The step ends are kept in arrays (``times``, and ``values`` (step end, 2, ..., agent,
+    axis)) that grow by doubling, ``count`` of them filled; the compiled loop writes into
+    the same arrays (:func:`delay_record`).
+
     Parameters
     ----------
     ex, ev : numpy.ndarray
@@ -83,8 +88,25 @@ class DelayHistory:
 
     def __init__(self, ex: np.ndarray, ev: np.ndarray) -> None:
         self.first = (ex, ev)
-        self.times: list[float] = [0.0]
-        self.values: list[tuple[np.ndarray, np.ndarray]] = [(ex, ev)]
+        self.times = np.zeros(HISTORY_POINTS)
+        self.values = np.empty((HISTORY_POINTS, 2, *np.broadcast_shapes(ex.shape, ev.shape)))
+        self.values[0] = ex, ev
+        self.count = np.ones(1, dtype=np.int64)  # an array: the compiled loop advances it
+
+    def reserve(self, size: int) -> None:
+        """Make room for ``size`` step ends in all.
+
+        Parameters
+        ----------
+        size : int
+            The step ends to hold (those kept so far included).
+        """
+        if size <= self.times.size:
+            return
+        n = int(self.count[0])
+        times, values = np.zeros(size), np.empty((size, *self.values.shape[1:]))
+        times[:n], values[:n] = self.times[:n], self.values[:n]
+        self.times, self.values = times, values
 
     def add(
         self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
@@ -93,7 +115,7 @@ class DelayHistory:
         """Remember the errors at a step end.
 
         All of them are kept: the commands at the output times are formed from this
-        history after the run (about 32 bytes per agent and axis per step).
+        history after the run (32 bytes per agent and axis per step).
 
         Parameters
         ----------
@@ -104,8 +126,12 @@ class DelayHistory:
         position, velocity : numpy.ndarray, optional
             The vehicles' states there (unused: a constant delay needs only the errors).
         """
-        self.times.append(t)
-        self.values.append((ex, ev))
+        n = int(self.count[0])
+        if n == self.times.size:
+            self.reserve(2 * n)
+        self.times[n] = t
+        self.values[n] = ex, ev
+        self.count[0] = n + 1
 
     def at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """The errors at time ``s`` (s): the initial ones before 0, else the cubic.
@@ -117,17 +143,141 @@ class DelayHistory:
         """
         if s <= 0.0:
             return self.first
-        k = bisect.bisect_right(self.times, s) - 1
-        lo = min(max(k - 1, 0), max(len(self.times) - HISTORY_POINTS, 0))
-        nodes = self.times[lo : lo + HISTORY_POINTS]
-        weights = [
-            np.prod([(s - b) / (a - b) for b in nodes if b != a]) if len(nodes) > 1 else 1.0
-            for a in nodes
-        ]
-        picked = self.values[lo : lo + HISTORY_POINTS]
-        ex = sum(w * v[0] for w, v in zip(weights, picked, strict=True))
-        ev = sum(w * v[1] for w, v in zip(weights, picked, strict=True))
-        return ex, ev
+        n = int(self.count[0])
+        k = int(np.searchsorted(self.times[:n], s, side="right")) - 1
+        lo = min(max(k - 1, 0), max(n - HISTORY_POINTS, 0))
+        nodes = self.times[lo : min(lo + HISTORY_POINTS, n)]
+        ex = ev = 0.0
+        for q, node in enumerate(nodes):
+            weight = 1.0
+            for other in nodes:
+                if other != node:
+                    weight *= (s - other) / (node - other)
+            ex = ex + weight * self.values[lo + q, 0]
+            ev = ev + weight * self.values[lo + q, 1]
+        return ex, ev  # type: ignore[return-value]
+
+    def compiled_state(self, steps: int, edges: Any, channel: Delay) -> tuple:
+        """The arrays :func:`delay_heard` and :func:`delay_record` read and write.
+
+        Views of this history, with room for ``steps`` more step ends, runs flattened to
+        one batch axis; then the delay, the hold and the model as numbers, the edges, and
+        the buffers ``heard`` fills.
+
+        Parameters
+        ----------
+        steps : int
+            The steps of the run.
+        edges : EdgeList
+            The graph's edges.
+        channel : Delay
+            The channel.
+        """
+        self.reserve(int(self.count[0]) + steps)
+        n_agents, n_axes = self.values.shape[-2:]
+        values = self.values.reshape(self.times.size, 2, -1, n_agents, n_axes)
+        n_batch = values.shape[2]
+        flags = np.array(
+            [
+                channel.delay,
+                float(channel.hold == "first-order"),
+                float(channel.information == "relative"),
+            ]
+        )
+        return (
+            self.times,
+            values,
+            self.count,
+            flags,
+            edges.senders,
+            edges.receivers,
+            np.empty((2, n_batch, n_agents, n_axes)),
+            np.empty((2, n_batch, edges.senders.size, n_axes)),
+        )
+
+
+@njit(cache=True, nogil=True, inline="always")
+def delay_heard(ex, ev, state, t):
+    """What each receiver holds at stage time t: :meth:`Delay.heard`, compiled.
+
+    The cubic through the four step ends nearest t - tau (the same nodes and the same
+    order of operations as :meth:`DelayHistory.at`); per sender for ``messages``, per edge
+    for ``relative``.
+
+    Parameters
+    ----------
+    ex, ev : (B, N, A)
+        Every agent's current errors.
+    state : tuple
+        :meth:`DelayHistory.compiled_state`.
+    t : float
+        The stage time (s).
+    """
+    times, values, count, flags, senders, receivers, held, per_edge = state
+    tau = flags[0]
+    s = t - tau
+    n = count[0]
+    lo = 0
+    m = 1
+    if s > 0.0:
+        left, right = 0, n  # bisect_right over the filled step ends
+        while left < right:
+            middle = (left + right) // 2
+            if s < times[middle]:
+                right = middle
+            else:
+                left = middle + 1
+        lo = min(max(left - 2, 0), max(n - 4, 0))
+        m = min(4, n - lo)
+    weights = np.ones(4)
+    if s > 0.0:
+        for q in range(m):
+            for r in range(m):
+                if times[lo + r] != times[lo + q]:
+                    weights[q] *= (s - times[lo + r]) / (times[lo + q] - times[lo + r])
+    n_batch, n_agents, n_axes = ex.shape
+    for b in range(n_batch):
+        for j in prange(n_agents):
+            for a in range(n_axes):
+                px = 0.0
+                pv = 0.0
+                for q in range(m):
+                    px += weights[q] * values[lo + q, 0, b, j, a]
+                    pv += weights[q] * values[lo + q, 1, b, j, a]
+                if flags[1] != 0.0:  # first-order: the sent position moved on
+                    px = px + tau * pv
+                held[0, b, j, a] = px
+                held[1, b, j, a] = pv
+    if flags[2] == 0.0:
+        return held[0], held[1]
+    for b in range(n_batch):
+        for e in prange(senders.size):
+            i, j = receivers[e], senders[e]
+            for a in range(n_axes):
+                per_edge[0, b, e, a] = held[0, b, j, a] - held[0, b, i, a] + ex[b, i, a]
+                per_edge[1, b, e, a] = held[1, b, j, a] - held[1, b, i, a] + ev[b, i, a]
+    return per_edge[0], per_edge[1]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def delay_record(t, ex, ev, state):
+    """Keep the errors at a step end: :meth:`DelayHistory.add`, compiled.
+
+    Parameters
+    ----------
+    t : float
+        The step end (s).
+    ex, ev : (B, N, A)
+        The errors there.
+    state : tuple
+        :meth:`DelayHistory.compiled_state`.
+    """
+    times, values, count = state[0], state[1], state[2]
+    n = count[0]
+    times[n] = t
+    values[n, 0] = ex
+    values[n, 1] = ev
+    count[0] = n + 1
 
 
 @dataclass(frozen=True)
@@ -266,6 +416,22 @@ class Delay:
         return (
             dx[..., senders, :] - dx[..., receivers, :] + ex[..., receivers, :],
             dv[..., senders, :] - dv[..., receivers, :] + ev[..., receivers, :],
+        )
+
+    def fast_path(self) -> ChannelFastPath:
+        """The compiled twin: the cubic of the history, read and written in the loop.
+
+        A delay of zero holds the present: the ideal channel's twin.
+        """
+        if self.delay == 0.0:
+            return IDEAL.fast_path()
+        return ChannelFastPath(
+            "delay",
+            delay_heard,
+            None,
+            per_edge=self.information == "relative",
+            record=delay_record,
+            bind=lambda history, steps, edges: history.compiled_state(steps, edges, self),
         )
 
     def knots(self, duration: float) -> np.ndarray:

@@ -202,7 +202,12 @@ def _rk4_compiled(
     vehicle: FastPath,
     channel: ChannelFastPath,
 ) -> Trajectory:
-    """RK4 of a fleet in compiled blocks of steps: the vehicle's packed state (B, N, W)."""
+    """RK4 of a fleet in compiled blocks of steps: the vehicle's packed state (B, N, W).
+
+    A channel with memory starts its history here, in numpy, and hands the compiled loop
+    views of it (:class:`~shoal.sim.channel.ChannelFastPath`); a channel that ``stops``
+    ends the blocks at its knots, where the history's numpy ``add`` takes the fleet.
+    """
     packed = vehicle.pack(initial)
     shape = packed.shape
     n_agents, width = shape[-2:]
@@ -225,6 +230,12 @@ def _rk4_compiled(
         np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
         np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
     )
+    history = None
+    channel_state = channel.state
+    if channel.bind is not None and steps.size:
+        history = loop.start_history(initial, _formation_at(formation, knots, 0))
+        channel_state = channel.bind(history, steps.size, edges)
+    stops = _stop_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
     diverged_time = np.full(state.shape[0], np.nan)
     parallel = numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
     serial_loop, parallel_loop = compiled_loop(
@@ -235,6 +246,7 @@ def _rk4_compiled(
         channel.kind,
         channel.heard,
         channel.holds_own,
+        channel.record,
     )
     block_loop = parallel_loop if parallel else serial_loop
     separable = all(separable_form(f) is not None for f in members(formation))
@@ -243,22 +255,31 @@ def _rk4_compiled(
         if separable
         else max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
     )
-    for lo in range(0, steps.size, block):
+    lo = 0
+    next_stop = 0
+    while lo < steps.size:
         raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
         hi = min(lo + block, steps.size)
+        while next_stop < len(stops) and stops[next_stop] <= lo:
+            next_stop += 1
+        stopping = next_stop < len(stops) and stops[next_stop] <= hi
+        if stopping:
+            hi = stops[next_stop]
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
-        values = stage_values(formation, a, 0.5 * (a + b), b)
+        mid = 0.5 * (a + b)
+        values = stage_values(formation, a, mid, b)
         count, stopped = block_loop(
             state,
             steps[lo:hi],
+            np.stack([a, mid, b], axis=1),
             is_output[lo + 1 : hi + 1],
             FormationTables(values.table, values.coefficients, values.basis, values.tabular),
             protocol,
             VehicleArrays(
                 vehicle.parameters,
-                np.ascontiguousarray(vehicle.forcing(np.stack([a, 0.5 * (a + b), b], axis=1))),
+                np.ascontiguousarray(vehicle.forcing(np.stack([a, mid, b], axis=1))),
             ),
-            channel.state,
+            channel_state,
             Outputs(out[saved:], b, diverged_time),
         )
         saved += count
@@ -266,9 +287,42 @@ def _rk4_compiled(
             states = vehicle.unpack(out[:saved].reshape((saved, *shape)))
             trajectory = stop_stacked(grid, states, saved, float(np.nanmax(diverged_time)))
             trajectory.diverged_time = diverged_time.reshape(shape[:-2])
+            trajectory.channel_history = history
             return trajectory
+        if stopping:  # a packet at the block's end: the history's own numpy update
+            fleet = vehicle.unpack(state.reshape(shape))
+            loop.record(history, float(knots[hi]), fleet, _formation_at(formation, knots, hi))
+        lo = hi
     return Trajectory(
         grid.output_times,
         vehicle.unpack(out.reshape((out.shape[0], *shape))),
         diverged_time=diverged_time.reshape(shape[:-2]),
+        channel_history=history,
     )
+
+
+def _formation_at(
+    formation: Formation, knots: np.ndarray, index: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """m_x, m_v, m_v' at ``knots[index]`` as the numpy RK4 evaluates them.
+
+    With the switch values of the step the knot ends (or, at the first knot, begins).
+    """
+    step = max(index, 1)
+    switch = 0.5 * (knots[step - 1] + knots[step])
+    f = formation.evaluate(knots[index : index + 1], np.array([switch]))
+    return f.position[0], f.velocity[0], f.acceleration[0]
+
+
+def _stop_knots(knots: np.ndarray, channel_knots: np.ndarray) -> list[int]:
+    """Indices of the step-grid knots nearest the channel's own knots.
+
+    :func:`~shoal.sim.trajectory.step_grid` merges a channel knot within 1e-9 of a step
+    into its grid time; the nearest knot is that time.
+    """
+    if channel_knots.size == 0 or knots.size < 2:
+        return []
+    index = np.clip(np.searchsorted(knots, channel_knots), 1, knots.size - 1)
+    closer = np.abs(knots[index - 1] - channel_knots) < np.abs(knots[index] - channel_knots)
+    index = np.where(closer, index - 1, index)
+    return sorted({int(i) for i in index if i > 0})

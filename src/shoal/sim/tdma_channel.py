@@ -13,7 +13,10 @@ errors.
 
 The slot starts are step-grid knots, so RK4 steps never straddle an update and integrate the
 piecewise-constant held values exactly at its order; the certificate is
-:mod:`shoal.tdma_certificate` (the monodromy over one round).
+:mod:`shoal.tdma_certificate` (the monodromy over one round). In the compiled loop the
+blocks of steps end at the slot starts, where :meth:`TdmaHistory.add` (losses, range,
+quantisation) runs in numpy once per slot; between them :func:`tdma_heard` reads the held
+packets.
 """
 
 from __future__ import annotations
@@ -22,9 +25,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit, prange
 
 from shoal.errors import ScenarioError
 from shoal.packet_loss import LossModel, Quantizer
+from shoal.sim.channel import ChannelFastPath
 from shoal.sim.tdma_options import loss_model, quantizer, validated_tdma
 
 #: Most slot starts a run may have (each is a step-grid knot).
@@ -138,6 +143,31 @@ class TdmaHistory:
         self.lost[..., edges] += ~got
         self.packets.append((t, edges, px, pv, got.copy()))
 
+    def compiled_state(self, steps: int, edges: Any, channel: Tdma) -> tuple:
+        """The arrays :func:`tdma_heard` reads: views of the held packets, and buffers.
+
+        Parameters
+        ----------
+        steps : int
+            The steps of the run (unused: a packet replaces what was held).
+        edges : EdgeList
+            The graph's edges.
+        channel : Tdma
+            The channel.
+        """
+        n_edges, n_axes = self.held[0].shape[-2:]
+        flags = np.array(
+            [int(channel.hold == "first-order"), int(channel.information == "relative")]
+        )
+        return (
+            self.held[0].reshape(-1, n_edges, n_axes),  # views: add() writes in place
+            self.held[1].reshape(-1, n_edges, n_axes),
+            self.measured.reshape(-1, n_edges),
+            edges.receivers,
+            flags,
+            np.empty((2, self.measured.size // max(n_edges, 1), n_edges, n_axes)),
+        )
+
     def held_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What was held at each of ``times`` (the output times, after the run).
 
@@ -232,6 +262,40 @@ class TdmaHistory:
                     {"units": "1", "long_name": "the in-range graph has a spanning tree"},
                 )  # fmt: skip
         return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def tdma_heard(ex, ev, state, t):
+    """What each edge's receiver holds at stage time t: :meth:`Tdma.heard`, compiled.
+
+    Parameters
+    ----------
+    ex, ev : (B, N, A)
+        Every agent's current errors.
+    state : tuple
+        :meth:`TdmaHistory.compiled_state`.
+    t : float
+        The stage time (s).
+    """
+    held_x, held_v, measured, receivers, flags, out = state
+    first_order, relative = flags[0] != 0, flags[1] != 0
+    if not (first_order or relative):
+        return held_x, held_v
+    n_batch, n_edges, n_axes = held_x.shape
+    for b in range(n_batch):
+        for e in prange(n_edges):
+            i = receivers[e]
+            for a in range(n_axes):
+                hx = held_x[b, e, a]
+                hv = held_v[b, e, a]
+                if first_order:  # extrapolate with the sent velocity errors
+                    hx = hx + (t - measured[b, e]) * hv
+                if relative:  # the protocol forms held - e_i(t): add e_i back
+                    hx = hx + ex[b, i, a]
+                    hv = hv + ev[b, i, a]
+                out[0, b, e, a] = hx
+                out[1, b, e, a] = hv
+    return out[0], out[1]
 
 
 def _spanning_tree_over_time(
@@ -339,6 +403,17 @@ class Tdma:
         if abs(t - k * self.slot) > 1e-9 * max(self.slot, 1.0):
             return None
         return self.order[k % len(self.order)]
+
+    def fast_path(self) -> ChannelFastPath:
+        """The compiled twin: blocks end at the slot starts, the packets are taken in numpy."""
+        return ChannelFastPath(
+            "tdma",
+            tdma_heard,
+            None,
+            per_edge=True,
+            bind=lambda history, steps, edges: history.compiled_state(steps, edges, self),
+            stops=True,
+        )
 
     def memoryless(self) -> bool:
         """Whether what is heard depends only on the present: never, packets are held."""
