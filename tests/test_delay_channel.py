@@ -24,7 +24,8 @@ THEOREM2_K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the
 STIFF_K2 = np.array([4.0, 0.5])
 
 
-def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=False):
+def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=False,
+                hold="zero-order"):  # fmt: skip
     """Slope (1/s) of log |e| between [T - 60, T - 40] and [T - 20, T]: the slowest mode's
     real part once the others have decayed (the formation is at rest: e is the state).
 
@@ -35,12 +36,16 @@ def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=F
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     dt = min(0.05, delay / 4)
     r = run(topology, still, k1, K2, x0, np.zeros((n, 2)), duration, dt, 0.5,
-            channel=Delay(delay, information))  # fmt: skip
+            channel=Delay(delay, information, hold))  # fmt: skip
     e = np.concatenate([r.position, r.velocity], axis=-1)
     if not whole:
         e = e - np.einsum("j,tjk->tk", topology.left_null_vector(), e)[:, None, :]
     size = np.log(np.abs(e).max(axis=(1, 2)))
-    late, mid = r.times >= duration - 20, (r.times >= duration - 60) & (r.times < duration - 40)
+    # a run that diverged is measured over its last 60 s before the divergence
+    end = r.times[np.isfinite(size)][-1]
+    assert end >= 60.0, end
+    late, mid = r.times >= end - 20, (r.times >= end - 60) & (r.times < end - 40)
+    late &= np.isfinite(size)
     return (size[late].mean() - size[mid].mean()) / 40.0
 
 
@@ -93,6 +98,73 @@ def test_message_margins_on_random_digraphs_agree_with_simulation(seed):
     topology = graph.random(7, 2.0, (0.5, 1.5), seed=seed)
     assert margin_of(topology, STIFF_K2, "messages").method == "whole-system"
     assert_margin_matches_simulation(topology, STIFF_K2, "messages")
+
+
+def first_order_certificate(topology, K2, information, delay=0.1):
+    from shoal.channel_certificate import delay_certificate
+
+    return delay_certificate(
+        Delay(delay, information, "first-order"), K1, K2, topology,
+        topology.nonzero_eigenvalues(), True,
+    )  # fmt: skip
+
+
+FIRST_ORDER_CASES = (
+    [("cycle", info) for info in ("relative", "messages")]
+    + [(seed, "relative") for seed in range(10)]
+    + [(seed, "messages") for seed in range(10)]
+)
+
+
+@pytest.mark.parametrize(("graph_name", "information"), FIRST_ORDER_CASES)
+def test_first_order_hold_margins_agree_with_simulation(graph_name, information):
+    # the first-order hold's margin from the roots themselves (collocation refined by
+    # Newton's method on the exact equation), at 0.95 and 1.05 of it in simulation
+    if graph_name == "cycle":
+        topology = graph.cycle(5)
+    else:  # messages on unequal in-degrees take the whole-system route: 5 agents
+        n = 7 if information == "relative" else 5
+        topology = graph.random(n, 2.0, (0.5, 1.5), seed=graph_name)
+    cert = first_order_certificate(topology, THEOREM2_K2, information)
+    margin = cert.delay_margin
+    assert margin is not None and cert.stable
+    # the proven small-gain bound lies below the exact margin
+    assert cert.extra["age_tolerance"] < margin
+    whole = cert.method == "whole-system roots"
+    at = {f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
+          for f in (0.95, 1.05)}  # fmt: skip
+    assert at[0.95].stable and not at[1.05].stable
+    # 300 s: near the margin the other modes decay at 0.01 1/s or slower
+    below, above = (
+        growth_rate(topology, THEOREM2_K2, f * margin, information, duration=300.0,
+                    whole=whole, hold="first-order")
+        for f in (0.95, 1.05)
+    )  # fmt: skip
+    assert below < 0 < above, (margin, below, above)
+    # and the simulated rates are the rightmost roots' real parts: measured within 5 %
+    # on 21 of the 22 cases, 15 % on the slowest (random 8, messages: 0.0077 against 0.0091)
+    assert below == pytest.approx(at[0.95].extra["rightmost_real_part"], rel=0.2)
+    assert above == pytest.approx(at[1.05].extra["rightmost_real_part"], rel=0.2)
+
+
+def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
+    # an independent route to the zero-order hold's margin: the same roots computation
+    # as the first-order hold's, against the crossing equations' closed form
+    from shoal.delay_spectrum import delay_systems, spectrum_margin
+
+    for seed in RANDOM_MESSAGES[:3]:  # finite margins for both models
+        topology = graph.random(7, 2.0, (0.5, 1.5), seed=seed)
+        laplacian = topology.laplacian().toarray()
+        for information in ("relative", "messages"):
+            exact = margin_of(topology, STIFF_K2, information)
+            systems, method = delay_systems(K1, STIFF_K2, laplacian, information, "zero-order", 12)
+            assert method == exact.method
+            found = spectrum_margin(systems, 0.1)
+            # measured: agree to 1e-13 s (both exact up to their root finders)
+            assert found.margin == pytest.approx(exact.margin, rel=1e-9)
+            assert found.crossing_frequency == pytest.approx(
+                abs(exact.crossings[0].frequency), rel=1e-8
+            )
 
 
 def test_a_delay_independent_verdict_holds_at_a_long_delay():

@@ -149,8 +149,12 @@ def test_design_proves_a_first_order_hold_over_a_delay(tmp_path):
     proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     channel = json.loads(proc.stdout)["channel"]
-    assert channel["method"] == "age bound" and channel["stable"] is True
+    assert channel["method"] == "per-mode roots" and channel["stable"] is True
     assert channel["age_tolerance"] == pytest.approx(0.8144, abs=1e-3)  # below: 0.5 s proven
+    # the exact margin from the roots (tests/test_delay_channel.py checks such margins
+    # against simulation) lies above the proven bound
+    assert channel["delay_margin"] == pytest.approx(3.5014, abs=1e-3)
+    assert channel["delay_independent"] is False and channel["rightmost_real_part"] < 0
     # and the simulation at 0.95 of the bound converges on the paper's fleet
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)

@@ -157,42 +157,65 @@ def delay_certificate(
 def _first_order_delay_certificate(
     channel: Any, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
 ) -> ChannelCertificate:
-    """A constant delay with a first-order hold, against the proven age bound.
+    """A constant delay with a first-order hold: its roots, and the proven age bound.
 
-    The exact margin's crossing equations assume a delayed term with constant coefficients;
-    the extrapolation makes them depend on the delay, so the certificate is the age bound of
-    :mod:`shoal.age_tolerance` for the first-order hold: stable for every delay below h*.
+    The closed-form crossing equations assume a delayed term with constant coefficients;
+    the extrapolation makes them depend on the delay. So the roots are computed
+    themselves (:mod:`shoal.delay_spectrum`: collocation, then Newton's method on the
+    exact characteristic equation): the verdict is the rightmost root at the channel's
+    delay, the margin the first delay at which it reaches the axis. Beside it, the age
+    bound of :mod:`shoal.age_tolerance` (every delay below h* is stable, by small gain).
     """
     from shoal.age_tolerance import AGE_AGENTS, age_tolerance
+    from shoal.delay_margin import FULL_SYSTEM_AGENTS
+    from shoal.delay_spectrum import SPECTRUM_MODES, delay_systems, spectrum_margin
 
     delay = float(channel.delay)
+    laplacian = topology.laplacian().toarray() if topology.n_agents <= SPECTRUM_MODES else None
     tolerance = None
-    if topology.n_agents <= AGE_AGENTS:
-        tolerance = age_tolerance(
-            K1, K2, topology.laplacian().toarray(), channel.information, "first-order"
+    if laplacian is not None and topology.n_agents <= AGE_AGENTS:
+        tolerance = age_tolerance(K1, K2, laplacian, channel.information, "first-order")
+    notes: list[str] = []
+    if tolerance is not None:
+        notes.append(
+            f"proven by small gain: every delay below {tolerance:.4g} s keeps the fleet stable"
         )
-    verdict: bool | None = False if stable is False else None
-    if tolerance is None:
-        notes = (
-            "not certified: the first-order hold's age bound needs stable centre modes, "
-            f"Theorem 1 and at most {AGE_AGENTS} agents",
-        )
-    else:
-        if delay < tolerance and stable:
+    centre_stable = bool(np.all(np.linalg.eigvals(center_matrix(K1)).real < 0))
+    routes = None
+    if laplacian is not None and topology.n_agents >= 2 and stable:
+        routes = delay_systems(K1, K2, laplacian, channel.information, "first-order",
+                               FULL_SYSTEM_AGENTS if centre_stable else 0)  # fmt: skip
+    if routes is None:
+        verdict: bool | None = False if stable is False else None
+        if verdict is None and tolerance is not None and delay < tolerance:
             verdict = True
-        notes = (
-            f"proven (first-order hold): every delay below {tolerance:.4g} s keeps the fleet "
-            f"stable (small gain; the exact margin is for the zero-order hold)",
+        notes.append(
+            "roots not computed: they need Theorem 1, at most "
+            f"{SPECTRUM_MODES} agents, and for messages on unequal in-degrees at most "
+            f"{FULL_SYSTEM_AGENTS} agents and stable centre modes"
         )
+        return ChannelCertificate(
+            channel.kind, channel.describe(), channel.information, delay, verdict, None,
+            None, None, "age bound" if tolerance is not None else "not certified",
+            tuple(notes), {"age_tolerance": tolerance, "rightmost_real_part": None},
+        )  # fmt: skip
+    systems, method = routes
+    found = spectrum_margin(systems, delay, start=tolerance or 0.0)
+    if found.margin is None:
+        notes.append(f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s")
+    notes += _centre_note(K1, K2, topology, channel.information, delay, "first-order")
     return ChannelCertificate(
-        channel.kind, channel.describe(), channel.information, delay, verdict, None, None,
-        None, "age bound", notes, {"age_tolerance": tolerance},
+        channel.kind, channel.describe(), channel.information, delay,
+        found.rightmost < 0.0, found.margin, False if found.margin is not None else None,
+        found.crossing_frequency, f"{method} roots", tuple(notes),
+        {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
     )  # fmt: skip
 
 
 def _centre_note(
-    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float
-) -> list[str]:
+    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float,
+    hold: str = "zero-order",
+) -> list[str]:  # fmt: skip
     """What the delay does to the formation centre's motion, in words."""
     if information == "relative":
         return ["the centre moves as without the delay (its mode has no delayed term)"]
@@ -203,7 +226,7 @@ def _centre_note(
             "system was analysed, centre modes included)"
         ]
     before = np.linalg.eigvals(center_matrix(K1))
-    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay)
+    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
     shift = float(np.max(after.real) - np.max(before.real))
     text = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in after)
     if np.all(np.abs(before.real) < MARGINAL_MODE):

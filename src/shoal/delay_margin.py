@@ -319,12 +319,15 @@ def dense_edges(laplacian: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def centre_modes_with_delay(
-    K1: Sequence[float], K2: Sequence[float], degree: float, delay: float
-) -> np.ndarray:
+    K1: Sequence[float], K2: Sequence[float], degree: float, delay: float,
+    hold: str = "zero-order",
+) -> np.ndarray:  # fmt: skip
     """The centre's modes under ``messages`` with in-degree ``degree`` and a delay.
 
-    The consensus mode's equation s^2 - k12 s - k11 + d (1 - e^{-s tau}) (k22 s + k21) = 0
-    has the centre modes of K1 at tau = 0; Newton's method follows each one to ``delay``.
+    The consensus mode's equation s^2 - k12 s - k11 + d (k22 s + k21) - d e^{-s tau}
+    (k22' s + k21) = 0, with k22' = k22 (zero-order hold) or k22 + tau k21 (first-order:
+    the sent position extrapolated over the delay), has the centre modes of K1 at
+    tau = 0; Newton's method follows each one to ``delay``.
 
     Parameters
     ----------
@@ -334,6 +337,8 @@ def centre_modes_with_delay(
         The common in-degree d.
     delay : float
         The channel's delay (s).
+    hold : str
+        ``zero-order`` or ``first-order``.
 
     Returns
     -------
@@ -344,12 +349,13 @@ def centre_modes_with_delay(
     k21, k22 = (float(k) for k in K2)
     roots = np.linalg.eigvals(center_matrix(K1)).astype(complex)
     for tau in np.linspace(0.0, delay, 65)[1:]:
+        sent = k22 + (tau * k21 if hold == "first-order" else 0.0)
         for r in range(roots.size):
             s = roots[r]
             for _ in range(50):
                 e = np.exp(-s * tau)
-                f = s * s - k12 * s - k11 + degree * (1.0 - e) * (k22 * s + k21)
-                df = 2.0 * s - k12 + degree * (tau * e * (k22 * s + k21) + (1.0 - e) * k22)
+                f = s * s - k12 * s - k11 + degree * (k22 * s + k21 - e * (sent * s + k21))
+                df = 2.0 * s - k12 + degree * (k22 + tau * e * (sent * s + k21) - e * sent)
                 step = f / df
                 s = s - step
                 if abs(step) < 1e-14 * (1.0 + abs(s)):
