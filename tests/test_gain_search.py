@@ -14,6 +14,7 @@ from shoal import graph
 from shoal.formation import formation_from_expressions
 from shoal.gain_search import GRID, search_gains
 from shoal.sim import run
+from shoal.sim.delay_channel import Delay
 from shoal.sim.tdma_channel import Tdma
 from shoal.tdma_certificate import round_spectrum, tdma_verdict, verdict_of
 
@@ -129,6 +130,92 @@ def test_design_search_gains_on_the_command_line(tmp_path):
     assert found["convergence_rate"] >= found["start_convergence_rate"]
     plain = cli("design", str(path), "--search-gains", cwd=tmp_path)
     assert "gains for the channel: K2 = " in plain.stdout
-    # the search is for TDMA links: an ideal channel is refused, naming the key
+    # the search is for TDMA links and one constant delay: an ideal channel is refused,
+    # naming the key
     proc = cli("design", "paper-sim1", "--search-gains", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.startswith("error: channel.kind")
+    # over a delay no gain of the grid tolerates 3 s on relative links with a moving
+    # centre (paper-sim2): the longest delay some gain tolerates is reported instead
+    text = shoal.scenario.packaged_text("paper-sim2").replace(
+        "[simulation]",
+        '[channel]\nkind = "delay"\ndelay = 3.0\ninformation = "relative"\n\n[simulation]',
+    )
+    path.write_text(text, encoding="utf-8")
+    proc = cli("design", str(path), "--json", "--search-gains", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # unstable over the delay
+    found = json.loads(proc.stdout)["gain_search"]
+    assert found["K2"] is None and 0.1 < found["longest_stable_delay"] < 3.0
+    assert found["objective"].endswith("(roots)")
+    plain = cli("design", str(path), "--search-gains", cwd=tmp_path)
+    assert "the longest delay some K2 tolerates is" in plain.stdout
+
+
+def delay_shape_rate(topology, k2, channel, duration=200.0):
+    """Decay rate (1/s) of the agents' disagreement over a delay, fitted on the second half."""
+    n = topology.n_agents
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(2).normal(size=(n, 2))
+    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration,
+            min(0.05, channel.delay / 4), 0.5, channel=channel)  # fmt: skip
+    if r.partial:
+        return -np.inf
+    x = np.concatenate([r.position, r.velocity], axis=-1)
+    gap = x - np.einsum("j,tjk->tk", topology.left_null_vector(), x)[:, None, :]
+    size = np.log(np.abs(gap).max(axis=(1, 2)))
+    half = size.size // 2
+    return -np.polyfit(r.times[half:], size[half:], 1)[0]
+
+
+@pytest.mark.parametrize(
+    "channel",
+    [Delay(0.5, "relative"), Delay(1.0, "messages", "first-order")],
+    ids=lambda c: c.describe(),
+)
+def test_the_delay_search_finds_gains_that_converge_at_their_certified_rate(channel):
+    # a moving centre (modes +-0.5j): Theorem 2's K2 diverges over these delays
+    cycle, k2 = cycle_case()
+    lap = cycle.laplacian().toarray()
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+    assert found.start_rate < 0 < found.rate and found.K2 is not None
+    assert "roots" in found.objective
+    # brute force on a coarser grid of its own: nothing beats the search
+    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+
+    for a in GRID[::3]:
+        for b in GRID[::3]:
+            gain = k2 * [a, b]
+            if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+                systems, _ = delay_systems(MARGINAL_K1, gain, lap, channel.information,
+                                           channel.hold, 12)  # fmt: skip
+                assert -rightmost_real_part(systems, channel.delay) <= found.rate + 1e-9
+    # in simulation: the design diverges, the found gain's shape decays at the certified
+    # rate (measured: 0.074340 against 0.074344, and 0.039106 against 0.039106 1/s)
+    assert delay_shape_rate(cycle, k2, channel) < 0
+    assert delay_shape_rate(cycle, found.K2, channel) == pytest.approx(found.rate, rel=1e-3)
+
+
+def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
+    cycle, k2 = cycle_case()
+    lap = cycle.laplacian().toarray()
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), Delay(3.0, "relative"))
+    assert found.K2 is None and found.rate is None and found.longest_stable_round is None
+    longest = found.longest_stable_delay
+    assert longest is not None and 0.5 < longest < 3.0
+    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+
+    def best(delay):
+        rated = []
+        for a in GRID:
+            for b in GRID:
+                gain = k2 * [a, b]
+                if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+                    systems, _ = delay_systems(MARGINAL_K1, gain, lap, "relative", "zero-order", 12)
+                    rated.append((rightmost_real_part(systems, delay), gain))
+        return min(rated, key=lambda r: r[0])
+
+    # at 0.95 of it the best grid gain converges in simulation; at 1.05 none is certified
+    # and the best one diverges
+    rightmost, gain = best(0.95 * longest)
+    assert rightmost < 0 and delay_shape_rate(cycle, gain, Delay(0.95 * longest, "relative")) > 0
+    rightmost, gain = best(1.05 * longest)
+    assert rightmost > 0 and delay_shape_rate(cycle, gain, Delay(1.05 * longest, "relative")) < 0

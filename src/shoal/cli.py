@@ -71,7 +71,8 @@ def design_command(
         bool,
         typer.Option(
             "--search-gains",
-            help="Also search the K2 that converges fastest over the scenario's TDMA channel.",
+            help="Also search the K2 that converges fastest over the scenario's channel "
+            "(TDMA slots or one constant delay).",
         ),
     ] = False,
 ) -> None:

@@ -120,13 +120,15 @@ def print_gain_search(found: Any, console: Console) -> None:
     """
     start = f"the scenario's K2 {_vec(found.start_K2)}: {found.start_rate:.4g} 1/s"
     if found.K2 is None:
-        longest = found.longest_stable_round
+        longest, what = found.longest_stable_round, "round"
+        if found.longest_stable_delay is not None:
+            longest, what = found.longest_stable_delay, "delay"
         console.print(
             "[red]no K2 converges over this channel[/] ("
             + start
             + ")"
             + (
-                f"; the longest round some K2 tolerates is {longest:.4g} s"
+                f"; the longest {what} some K2 tolerates is {longest:.4g} s"
                 if longest is not None
                 else ""
             ),

@@ -13,6 +13,11 @@ the lossless monodromy is the certified figure; the chosen gain's loss estimate 
 
 If no gain converges at the channel's slot, the search bisects the slot for the longest
 round at which some gain on the grid still converges.
+
+Over a constant delay (either hold) the certified rate is -max Re of the characteristic
+roots at the channel's delay (:mod:`shoal.delay_spectrum`: the formation's shape modes, or
+the whole system for messages on unequal in-degrees), searched the same way; if no gain
+converges, the search bisects the delay for the longest some grid gain tolerates.
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ GRID = np.logspace(-2, 1, 13)
 BOUNDS = (GRID[0], GRID[-1])
 #: Most agents the search accepts (about 200 monodromies).
 SEARCH_AGENTS = 30
+#: Most agents of a delay search on the whole system (messages on unequal in-degrees:
+#: each rate is an eigenproblem of 50 N unknowns, about 50 ms at 8 agents).
+WHOLE_SYSTEM_SEARCH_AGENTS = 8
 
 
 @dataclass(frozen=True)
@@ -60,7 +68,12 @@ class GainSearch:
     evaluated : int
         Monodromies computed.
     longest_stable_round : float or None
-        When no gain converges: the longest round (s) at which some gain still does.
+        When no gain converges over TDMA slots: the longest round (s) at which some gain
+        still does.
+    longest_stable_delay : float or None
+        When no gain converges over a delay: the longest delay (s) some gain tolerates.
+    objective : str
+        What was maximised.
     """
 
     K2: np.ndarray | None
@@ -69,6 +82,8 @@ class GainSearch:
     start_rate: float
     evaluated: int
     longest_stable_round: float | None = None
+    longest_stable_delay: float | None = None
+    objective: str = "certified convergence rate over the lossless round (monodromy)"
 
     def to_dict(self) -> dict[str, Any]:
         """The ``gain_search`` object of ``shoal design --json``."""
@@ -82,7 +97,8 @@ class GainSearch:
             "start_convergence_rate": self.start_rate,
             "evaluated": self.evaluated,
             "longest_stable_round": self.longest_stable_round,
-            "objective": "certified convergence rate over the lossless round (monodromy)",
+            "longest_stable_delay": self.longest_stable_delay,
+            "objective": self.objective,
         }
 
 
@@ -90,7 +106,7 @@ def search_gains(
     K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
     channel: Any,
 ) -> GainSearch:  # fmt: skip
-    """Search K2 for a TDMA channel (module docstring).
+    """Search K2 for a TDMA channel or a constant delay (module docstring).
 
     Parameters
     ----------
@@ -102,17 +118,26 @@ def search_gains(
         L, dense (N, N).
     nonzero : numpy.ndarray
         The non-zero Laplacian eigenvalues (Theorem 1's condition).
-    channel : Tdma
-        The channel (slot, order, information, hold).
+    channel : Tdma or Delay
+        The channel (slot, order, information, hold; or delay, information, hold).
 
     Raises
     ------
     ScenarioError
-        For a channel other than TDMA, unstable centre modes, or more than
-        :data:`SEARCH_AGENTS` agents (naming ``channel.kind``, ``gains.K1`` or ``agents``).
+        For a channel other than TDMA or one constant delay, unstable centre modes, or more
+        than :data:`SEARCH_AGENTS` agents (naming ``channel.kind``, ``gains.K1`` or
+        ``agents``).
     """
-    if getattr(channel, "kind", None) != "tdma":
-        raise ScenarioError("channel.kind", 'the gain search is for TDMA links (kind = "tdma")')
+    kind = getattr(channel, "kind", None)
+    uniform_delay = kind == "delay" and not hasattr(channel, "edge_delays")
+    if kind != "tdma" and not uniform_delay:
+        raise ScenarioError(
+            "channel.kind",
+            'the gain search is for TDMA links (kind = "tdma") or one constant delay '
+            '(kind = "delay" without edge_delays or sound_speed)',
+        )
+    if uniform_delay:
+        return _search_delay_gains(K1, start_K2, laplacian, nonzero, channel)
     ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
     if ideal_centre > 1e-9:
         raise ScenarioError("gains.K1", "the gain search needs centre modes that do not grow")
@@ -150,13 +175,23 @@ def search_gains(
             # where the ideal centre modes put them)
             _longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
         )  # fmt: skip
+    k2 = _polish(rate, start, best_k2, best, channel.slot)
+    # the reported rate is the verdict's (the centre pair followed, not guessed)
+    final = tdma_verdict(K1, k2, laplacian, channel.slot, channel.order, channel.information,
+                         channel.hold).convergence_rate  # fmt: skip
+    return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
 
+
+def _polish(
+    rate: Any, start: np.ndarray, best_k2: np.ndarray, best: float, at: float
+) -> np.ndarray:
+    """Nelder-Mead in log coordinates from the best grid gain, within the grid's bounds."""
     low, high = np.log(start * BOUNDS[0]), np.log(start * BOUNDS[1])
 
     def cost(logk: np.ndarray) -> float:
         if np.any(logk < low - 1e-12) or np.any(logk > high + 1e-12):
             return 1e6
-        value = rate(np.exp(logk), channel.slot)
+        value = rate(np.exp(logk), at)
         return 1e6 if not math.isfinite(value) else -value
 
     found = scipy.optimize.minimize(
@@ -164,12 +199,50 @@ def search_gains(
         options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
     )  # fmt: skip
     k2 = np.exp(found.x)
-    if not rate(k2, channel.slot) > best:
-        k2 = best_k2
-    # the reported rate is the verdict's (the centre pair followed, not guessed)
-    final = tdma_verdict(K1, k2, laplacian, channel.slot, channel.order, channel.information,
-                         channel.hold).convergence_rate  # fmt: skip
-    return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
+    return k2 if rate(k2, at) > best else best_k2
+
+
+def _search_delay_gains(
+    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
+    channel: Any,
+) -> GainSearch:  # fmt: skip
+    """The search over one constant delay: the rate is -max Re of the roots there."""
+    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+
+    n = laplacian.shape[0]
+    if n > SEARCH_AGENTS:
+        raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
+    whole = WHOLE_SYSTEM_SEARCH_AGENTS
+    if not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0):
+        whole = 0  # the whole system holds the centre's modes: they must decay
+    if delay_systems(K1, start_K2, laplacian, channel.information, channel.hold, whole) is None:
+        raise ScenarioError(
+            "agents",
+            "the gain search over a delay on unequal in-degrees (messages) takes at most "
+            f"{WHOLE_SYSTEM_SEARCH_AGENTS} agents and stable centre modes",
+        )
+    count = [0]
+
+    def rate(k2: np.ndarray, delay: float) -> float:
+        """-max Re of the roots at ``delay``, or -inf where Theorem 1 fails."""
+        if not stability(K1, k2, nonzero).stable:
+            return -math.inf
+        count[0] += 1
+        systems, _ = delay_systems(K1, k2, laplacian, channel.information, channel.hold, whole)  # type: ignore[misc]
+        return -rightmost_real_part(systems, delay)
+
+    start = np.abs(np.asarray(start_K2, dtype=float))
+    start = np.where(start > 0, start, 1.0)
+    start_rate = rate(np.asarray(start_K2, float), channel.delay)
+    objective = f"certified convergence rate over the {channel.hold} hold's delay (roots)"
+    best_k2, best = _grid(rate, start, channel.delay)
+    if best <= 0:
+        longest = _longest(rate, start, channel.delay)
+        return GainSearch(None, None, np.asarray(start_K2, float), start_rate, count[0],
+                          longest_stable_delay=longest, objective=objective)  # fmt: skip
+    k2 = _polish(rate, start, best_k2, best, channel.delay)
+    return GainSearch(k2, rate(k2, channel.delay), np.asarray(start_K2, float), start_rate,
+                      count[0], objective=objective)  # fmt: skip
 
 
 def _grid(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, float]:
@@ -186,7 +259,16 @@ def _grid(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, float]
 
 def _longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float | None:
     """Bisect the slot for the longest at which some grid gain converges (None: none)."""
-    low, high = 1e-3, slot
+    longest = _longest(rate, start, slot)
+    return None if longest is None else n * longest
+
+
+def _longest(rate: Any, start: np.ndarray, high: float) -> float | None:
+    """The longest slot or delay in (0, ``high``] at which some grid gain converges.
+
+    Bisected to 0.1 %; None when none converges at 1 ms.
+    """
+    low = 1e-3
     if _grid(rate, start, low)[1] <= 0:
         return None
     while high - low > 1e-3 * high:
@@ -195,7 +277,7 @@ def _longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float |
             low = mid
         else:
             high = mid
-    return n * low
+    return low
 
 
 def search_scenario_gains(scenario: Any, cert: Any) -> GainSearch:
