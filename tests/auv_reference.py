@@ -26,7 +26,7 @@ class Model:
     def coriolis_damping(self, nu):
         u, v, r = nu[..., 0], nu[..., 1], nu[..., 2]
         features = np.concatenate(
-            [np.ones_like(u)[..., None], np.abs(nu), (u * u)[..., None]], axis=-1
+            [np.ones_like(u)[..., None], np.abs(nu), (u * u)[..., None], u[..., None]], axis=-1
         )
         d = features @ self.damping_t
         # C(nu) nu with C = [[0, 0, -m22 v - m23 r], [0, 0, m11 u], [m22 v + m23 r, -m11 u, 0]]

@@ -383,3 +383,23 @@ def test_plot_and_animate_draw_a_diverged_result_and_refuse_a_foreign_file(saved
         proc = _shoal(command, tmp_path / "foreign.nc", "-o", tmp_path / out)
         assert proc.returncode == 2 and "no variable 'position'" in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_change_to_a_vehicle_file_renames_the_compiled_loop(tmp_path, monkeypatch):
+    # numba keys a cached function by its own file's time stamp; the generated loop lives
+    # in compiled_rk4.py, so its name carries a digest of the bound functions' files: an
+    # edited vehicle or channel file must give a new name (a stale loop once sliced the
+    # AUV's parameters at their old length and divided by zero)
+    import importlib
+    import sys
+
+    from shoal.sim.compiled_rk4 import _sources_digest
+
+    module = tmp_path / "shoal_test_kernel.py"
+    module.write_text("from numba import njit\n\n@njit\ndef rates(x):\n    return x + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = _sources_digest((importlib.import_module("shoal_test_kernel").rates, None))
+    assert first == _sources_digest((sys.modules["shoal_test_kernel"].rates, None))  # stable
+    module.write_text("from numba import njit\n\n@njit\ndef rates(x):\n    return x + 2.0\n")
+    second = _sources_digest((importlib.reload(sys.modules["shoal_test_kernel"]).rates, None))
+    assert second != first

@@ -230,7 +230,7 @@ def remus_report(remus: dict[tuple[str, str], Reproduction]) -> str:
     lines = [
         "",
         "## Beyond the paper: the corrected simulations flown by REMUS 100 vehicles\n",
-        "Each vehicle is the 3-DOF model of VEHICLES.md with the REMUS 100 coefficients (Prestero 2001),",
+        "Each vehicle is the 3-DOF model of docs/vehicles.md with the REMUS 100 coefficients (Prestero 2001),",
         "driven by the computed-torque inner loop (course heading). Full planar actuation (a sway force) is",
         "the paper's idealisation: a real REMUS 100 has none. Variants: nominal; a 0.3 m/s current towards",
         "45° with and without current feed-forward; actuator limits 40 N, 40 N, 10 N m (assumed).",

@@ -22,7 +22,9 @@ length 1 (shared) or batch.
 
 from __future__ import annotations
 
+import hashlib
 import types
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -389,6 +391,27 @@ def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None
 _LOOPS: dict[tuple[str, str], tuple] = {}
 
 
+def _sources_digest(functions: tuple) -> str:
+    """A digest of the files that define ``functions`` (numba functions or None).
+
+    numba keys a cached function by its own file's time stamp only: the generated loop
+    lives in this file, so a change to a vehicle's or a channel's file (a constant, an
+    equation) would leave a stale loop in the cache. The digest in the loop's name makes
+    such a change a new name, compiled afresh.
+    """
+    digest = hashlib.sha1(usedforsecurity=False)
+    for function in functions:
+        source = getattr(getattr(function, "py_func", function), "__code__", None)
+        if source is None:
+            continue
+        try:
+            digest.update(Path(source.co_filename).read_bytes())
+        except OSError:  # no file (an interactive definition): its name is enough
+            digest.update(source.co_filename.encode())
+        digest.update(source.co_name.encode())
+    return digest.hexdigest()[:10]
+
+
 def compiled_loop(
     vehicle_kind: str,
     view: Any,
@@ -423,9 +446,10 @@ def compiled_loop(
     """
     key = (vehicle_kind, channel_kind)
     if key not in _LOOPS:
+        bound = (view, rates, heard, record)
         _LOOPS[key] = compile_twice(
             _rk4_block,
-            f"rk4_{vehicle_kind}_{channel_kind}",
+            f"rk4_{vehicle_kind}_{channel_kind}_{_sources_digest(bound)}",
             {
                 "VEHICLE_VIEW": view,
                 "VEHICLE_RATES": rates,

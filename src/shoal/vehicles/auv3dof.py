@@ -1,6 +1,6 @@
 """The 3-DOF horizontal-plane AUV under the paper's two-loop scheme (paper §2.2, Figure 2).
 
-Plant (VEHICLES.md), on the velocity relative to the water nu_r = nu - nu_c:
+Plant (docs/vehicles.md), on the velocity relative to the water nu_r = nu - nu_c:
 
     eta' = J(psi) nu,   M nu_r' + C(nu_r) nu_r + D(nu_r) nu_r = tau
 

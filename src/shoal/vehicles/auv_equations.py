@@ -1,4 +1,4 @@
-"""The 3-DOF AUV's inner loop and plant for one vehicle, compiled (VEHICLES.md).
+"""The 3-DOF AUV's inner loop and plant for one vehicle, compiled (docs/vehicles.md).
 
 This is the one implementation of the model's arithmetic: :class:`shoal.vehicles.auv3dof.
 AUV3DOF` calls :func:`auv_rates_rows` for any array of vehicles, and the compiled RK4 loop
@@ -32,8 +32,9 @@ from shoal.vehicles.hulls import Hull
 
 #: Below this earth speed (m/s) the "course" heading holds the current heading.
 COURSE_MIN_SPEED = 0.1
-#: Length of a packed model: m11, m22, m33, m23, then damping (entry, term) row-major.
-MODEL_SIZE = 29
+#: Length of a packed model: m11, m22, m33, m23, then damping (entry, term) row-major
+#: (five entries of six terms).
+MODEL_SIZE = 34
 #: Packed settings: k_p, k_d, max turn rate, three limits, course flag, fixed heading,
 #: feed-forward flag.
 SETTINGS_SIZE = 9
@@ -109,25 +110,26 @@ def ssa(angle):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _damping_entry(model, entry, au, av, ar, uu):
-    """One entry of D(nu): c0 + cu |u| + cv |v| + cr |r| + cuu u^2."""
-    base = 4 + 5 * entry
+def _damping_entry(model, entry, u, au, av, ar, uu):
+    """One entry of D(nu): c0 + cu |u| + cv |v| + cr |r| + cuu u^2 + cu_signed u."""
+    base = 4 + 6 * entry
     return (
         model[base]
         + model[base + 1] * au
         + model[base + 2] * av
         + model[base + 3] * ar
         + model[base + 4] * uu
+        + model[base + 5] * u
     )
 
 
 @njit(cache=True, nogil=True, inline="always")
 def coriolis_damping(model, u, v, r):
-    """C(nu) nu + D(nu) nu for a packed model (VEHICLES.md).
+    """C(nu) nu + D(nu) nu for a packed model (docs/vehicles.md).
 
     C(nu) = [[0, 0, -m22 v - m23 r], [0, 0, m11 u], [m22 v + m23 r, -m11 u, 0]];
     D(nu) = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]], each d = c0 + cu|u| + cv|v| + cr|r|
-    + cuu u^2.
+    + cuu u^2 + cu_signed u.
 
     Parameters
     ----------
@@ -138,11 +140,11 @@ def coriolis_damping(model, u, v, r):
     """
     m11, m22, m23 = model[0], model[1], model[3]
     au, av, ar, uu = abs(u), abs(v), abs(r), u * u
-    d11 = _damping_entry(model, 0, au, av, ar, uu)
-    d22 = _damping_entry(model, 1, au, av, ar, uu)
-    d23 = _damping_entry(model, 2, au, av, ar, uu)
-    d32 = _damping_entry(model, 3, au, av, ar, uu)
-    d33 = _damping_entry(model, 4, au, av, ar, uu)
+    d11 = _damping_entry(model, 0, u, au, av, ar, uu)
+    d22 = _damping_entry(model, 1, u, au, av, ar, uu)
+    d23 = _damping_entry(model, 2, u, au, av, ar, uu)
+    d32 = _damping_entry(model, 3, u, au, av, ar, uu)
+    d33 = _damping_entry(model, 4, u, au, av, ar, uu)
     sway = m22 * v + m23 * r
     return (
         d11 * u - sway * r,

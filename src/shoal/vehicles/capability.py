@@ -95,13 +95,18 @@ def hull_limits(
         Whether the heading follows the course (velocity direction).
     """
     d = dict(zip(DAMPING_ENTRIES, hull.damping_coefficients(), strict=True))
-    c0, cu, _, _, cuu = d["d11"]
-    speed = _positive_root([cuu, cu, c0, -limits[0]]) if np.isfinite(limits[0]) else float("inf")
+    c0, cu, _, _, cuu, cus = d["d11"]
+    # forward (u > 0): |u| = u, so the signed lift term adds to the quadratic one
+    speed = (
+        _positive_root([cuu, cu + cus, c0, -limits[0]]) if np.isfinite(limits[0]) else float("inf")
+    )
     if hull.rated_speed is not None:
         speed = min(speed, hull.rated_speed)
     m11, m22 = np.add(hull.rigid_mass, hull.added_mass)[:2]
     accel = float(limits[0] / m11 if course else min(limits[0] / m11, limits[1] / m22))
-    y0, _, _, yr, _ = d["d33"]
+    y0, yu, _, yr, _, ys = d["d33"]
+    if np.isfinite(speed):  # the yaw damping's speed terms at that speed
+        y0 = y0 + (yu + ys) * speed
     turn = _positive_root([yr, y0, -limits[2]]) if np.isfinite(limits[2]) else float("inf")
     return speed, accel, turn
 

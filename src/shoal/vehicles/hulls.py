@@ -1,11 +1,17 @@
-"""Published parameter sets of the 3-DOF horizontal-plane model (VEHICLES.md).
+"""Published parameter sets of the 3-DOF horizontal-plane model (docs/vehicles.md).
 
     M nu' + C(nu) nu + D(nu) nu = tau,  nu = [u, v, r] (surge, sway, yaw rate)
 
-M = M_RB + M_A is symmetric with entries m11, m22, m33, m23 = m32. C(nu) is the paper's
-Coriolis matrix built from the total m11, m22, m23. Each damping entry d11, d22, d23, d32, d33
-is ``c0 + cu |u| + cv |v| + cr |r| + cuu u^2`` (linear plus speed-dependent terms), acting as
+M = M_RB + M_A is symmetric with entries m11, m22, m33, m23 = m32. C(nu) = C_RB + C_A is the
+Coriolis matrix built from the total m11, m22, m23 (rigid body and added mass). Each
+damping entry d11, d22, d23, d32, d33 is ``c0 + cu |u| + cv |v| + cr |r| + cuu u^2 +
+cu_signed u`` (linear, quadratic and lift terms; a lift force grows with the signed surge
+speed, so it turns round when the vehicle backs), acting as
 D(nu) = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]].
+
+Hydrodynamic tables that give *combined* coefficients (Prestero's Y_ur, N_uv, N_ur, which
+already hold the added-mass Coriolis and Munk terms) enter D with those parts taken out,
+since C_A adds them: only the lift parts stay in D (see :func:`_remus100`).
 
 All three sets describe a vehicle that is fully actuated in the plane (surge force, sway force,
 yaw moment): that is the paper's idealisation. A real torpedo AUV such as the REMUS 100 has
@@ -22,7 +28,7 @@ import numpy as np
 from shoal.errors import ScenarioError
 
 DAMPING_ENTRIES = ("d11", "d22", "d23", "d32", "d33")
-DAMPING_TERMS = ("c0", "cu", "cv", "cr", "cuu")
+DAMPING_TERMS = ("c0", "cu", "cv", "cr", "cuu", "cu_signed")
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,8 @@ class Hull:
     added_mass : tuple (m11, m22, m33, m23)
         M_A entries: -X_udot, -Y_vdot, -N_rdot, -Y_rdot.
     damping : dict
-        ``{entry: {term: coefficient}}`` for entries d11..d33 and terms c0, cu, cv, cr, cuu.
+        ``{entry: {term: coefficient}}`` for entries d11..d33 and terms c0, cu, cv, cr, cuu,
+        cu_signed.
     limits : tuple (surge N, sway N, yaw N m)
         Actuator limits used by the capability check and, when enabled, saturation.
     rated_speed : float or None
@@ -102,27 +109,53 @@ def mass_matrix(m: np.ndarray) -> np.ndarray:
     return np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, m33]])
 
 
-def _remus100(cruise_speed: float = 1.5) -> Hull:
-    u0 = cruise_speed
+#: Prestero's (2001) REMUS 100 coefficients for the horizontal plane (SI units), the
+#: combined ones as he tabulates them: Y_ur = Y_ura + Y_url, N_uv = N_uva + N_uvl,
+#: N_ur = N_ura + N_url.
+PRESTERO_REMUS100 = {
+    "m": 30.48, "Izz": 3.45,
+    "X_udot": -0.93, "Y_vdot": -35.5, "Y_rdot": 1.93, "N_vdot": 1.93, "N_rdot": -4.88,
+    "X_uu": -1.62,
+    "Y_vv": -131.0, "Y_rr": 0.632, "N_vv": -3.18, "N_rr": -9.40,
+    "Y_uv": -28.6, "Y_ur": 5.22, "N_uv": -24.0, "N_ur": -2.0,
+    "Y_uudr": 9.64, "N_uudr": -6.15,
+}  # fmt: skip
+
+
+def _remus100() -> Hull:
+    """Prestero's REMUS 100 in the form M nu' + (C_RB + C_A) nu + D nu = tau.
+
+    C_A already produces the added-mass parts of Prestero's combined coefficients:
+    Y_ura = X_udot (in sway, -C_A gives X_udot u r), N_uva = Y_vdot - X_udot (the Munk
+    moment) and N_ura = Y_rdot. D keeps only the lift parts, scaled with the signed surge
+    speed: Y_uvl = Y_uv, Y_url = Y_ur - X_udot, N_uvl = N_uv - (Y_vdot - X_udot),
+    N_url = N_ur - Y_rdot; with the cross-flow and axial drag terms.
+    """
+    p = PRESTERO_REMUS100
+    lift_y_ur = p["Y_ur"] - p["X_udot"]
+    lift_n_uv = p["N_uv"] - (p["Y_vdot"] - p["X_udot"])
+    lift_n_ur = p["N_ur"] - p["Y_rdot"]
     return Hull(
         name="remus100",
-        rigid_mass=(30.48, 30.48, 3.45, 0.0),
-        added_mass=(0.93, 35.5, 4.88, -1.93),
+        rigid_mass=(p["m"], p["m"], p["Izz"], 0.0),
+        added_mass=(-p["X_udot"], -p["Y_vdot"], -p["N_rdot"], -p["Y_rdot"]),
         damping={
-            "d11": {"cu": 1.62},
-            # lift terms Y_uv, N_uv, Y_ur, N_ur act as damping scheduled at surge speed u0
-            "d22": {"c0": 28.6 * u0, "cv": 131.0},
-            "d23": {"c0": -5.22 * u0, "cr": -0.632},
-            "d32": {"c0": 24.0 * u0, "cv": 3.18},
-            "d33": {"c0": 2.0 * u0, "cr": 94.0},
+            # the force on the right-hand side is -D nu: each entry is minus a coefficient
+            "d11": {"cu": -p["X_uu"]},
+            "d22": {"cu_signed": -p["Y_uv"], "cv": -p["Y_vv"]},
+            "d23": {"cu_signed": -lift_y_ur, "cr": -p["Y_rr"]},
+            "d32": {"cu_signed": -lift_n_uv, "cv": -p["N_vv"]},
+            "d33": {"cu_signed": -lift_n_ur, "cr": -p["N_rr"]},
         },
         limits=(40.0, 40.0, 10.0),
         rated_speed=2.6,
-        source="T. Prestero, MIT/WHOI MSc thesis, 2001 (REMUS 100), as tabulated in public simulators",
+        source="T. Prestero, MIT/WHOI MSc thesis, 2001 (REMUS 100), planar coefficients",
         notes=(
             "limits 40 N, 40 N, 10 N m are assumptions (not in the sources)",
             "rated speed 2.6 m/s (about 5 knots) is the published top speed, an assumption here",
             "the REMUS 100 has no sway actuator; full planar actuation is the paper's idealisation",
+            "cross-flow drag Y_v|v| = -131 kg/m and N_r|r| = -9.40 kg m^2, the order of "
+            "Prestero's cross-flow integral over the hull (copies also carry -1310 and -94.0)",
         ),
     )
 
@@ -215,7 +248,8 @@ def hull_from_table(values: dict[str, Any], where: str) -> Hull:
             damping[entry] = {k: float(c) for k, c in v.items()}
         else:
             raise ScenarioError(
-                f"{where}.{entry}", "expected a number or a table of c0, cu, cv, cr, cuu"
+                f"{where}.{entry}",
+                "expected a number or a table of c0, cu, cv, cr, cuu, cu_signed",
             )
     rated = values.get("rated_speed")
     return Hull(
