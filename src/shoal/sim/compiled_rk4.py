@@ -30,6 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from shoal import limits
 from shoal.limits import DIVERGENCE_BOUND
 from shoal.protocol import protocol_agent
 from shoal.sim.channel import no_record
@@ -391,8 +392,8 @@ def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None
 _LOOPS: dict[tuple[str, str], tuple] = {}
 
 
-def _sources_digest(functions: tuple) -> str:
-    """A digest of the files that define ``functions`` (numba functions or None).
+def _sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:
+    """A digest of the files that define ``functions`` (numba functions or None) and ``files``.
 
     numba keys a cached function by its own file's time stamp only: the generated loop
     lives in this file, so a change to a vehicle's or a channel's file (a constant, an
@@ -409,6 +410,8 @@ def _sources_digest(functions: tuple) -> str:
         except OSError:  # no file (an interactive definition): its name is enough
             digest.update(source.co_filename.encode())
         digest.update(source.co_name.encode())
+    for name in files:
+        digest.update(Path(name).read_bytes())
     return digest.hexdigest()[:10]
 
 
@@ -446,10 +449,11 @@ def compiled_loop(
     """
     key = (vehicle_kind, channel_kind)
     if key not in _LOOPS:
-        bound = (view, rates, heard, record)
+        # and what the loop inlines from elsewhere: the protocol and the divergence bound
+        bound = (view, rates, heard, record, protocol_agent)
         _LOOPS[key] = compile_twice(
             _rk4_block,
-            f"rk4_{vehicle_kind}_{channel_kind}_{_sources_digest(bound)}",
+            f"rk4_{vehicle_kind}_{channel_kind}_{_sources_digest(bound, (limits.__file__,))}",
             {
                 "VEHICLE_VIEW": view,
                 "VEHICLE_RATES": rates,
