@@ -111,3 +111,30 @@ def test_a_slot_shorter_than_the_step_grid_takes_every_packet():
     edges = fast.edge_pairs - 1
     assert np.array_equal(received + lost, per_sender[edges[:, 1]])
     assert np.array_equal(received, slow.extra["packets_received"][1][-1])
+
+
+@pytest.mark.parametrize("kind", ["tabular", "one per run"])
+def test_packets_take_the_formation_the_compiled_block_ended_with(kind):
+    # at a slot start the history takes the fleet with the formation values of the block's
+    # last stage: a tabulated formation (not separable), and a batch of runs each with its
+    # own formation (values per run)
+    topology = shoal.graph.random(N, 2.0, (0.5, 1.5), seed=4)
+    if kind == "tabular":
+        form = formation_from_expressions(N, ["10*cos(0.1*t*(i+1))", "10*sin(0.1*t*(i+1))"])
+    else:
+        form = [
+            formation_from_expressions(
+                N, [f"{r}*cos(0.1*t + 2*pi*i/N)", f"{r}*sin(0.1*t + 2*pi*i/N)"]
+            )
+            for r in (5.0, 8.0, 11.0)
+        ]
+    x0 = np.random.default_rng(0).normal(scale=5.0, size=(3, N, 2))
+    channel = Tdma(0.37, tuple(range(N)), "relative", "first-order",
+                   LossModel("independent", 0.2, range_model=RangeModel(14.0, "linear")))  # fmt: skip
+    args = (topology, form, [-2.0, -1.2], [0.5, 0.9], x0, np.zeros_like(x0), 20.0, 0.01, 0.05)
+    fast = run(*args, channel=channel)
+    slow = run(*args, channel=channel, vehicle=_NumpyIntegrator())
+    # measured: 0 (tabular) and 1.4e-14 m (the separable form's sums in another order)
+    assert np.abs(fast.position - slow.position).max() <= 1e-10
+    for name, (_, values, _) in fast.extra.items():
+        assert np.array_equal(values, slow.extra[name][1]), name

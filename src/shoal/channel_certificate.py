@@ -180,11 +180,10 @@ def _first_order_delay_certificate(
         notes.append(
             f"proven by small gain: every delay below {tolerance:.4g} s keeps the fleet stable"
         )
-    centre_stable = bool(np.all(np.linalg.eigvals(center_matrix(K1)).real < 0))
     routes = None
     if laplacian is not None and topology.n_agents >= 2 and stable:
         routes = delay_systems(K1, K2, laplacian, channel.information, "first-order",
-                               FULL_SYSTEM_AGENTS if centre_stable else 0)  # fmt: skip
+                               FULL_SYSTEM_AGENTS)  # fmt: skip
     if routes is None:
         verdict: bool | None = False if stable is False else None
         if verdict is None and tolerance is not None and delay < tolerance:

@@ -165,7 +165,8 @@ def delay_systems(
     lambda with mu = d - lambda, M0 = A - d G, M1 = mu G T_tau (the consensus mode, the
     centre's, is left to the centre's note). ``messages`` otherwise: the whole system
     M0 = I (x) A - D (x) G, M1 = (W (x) G)(I (x) T_tau), when the graph has at most
-    ``whole_system_agents`` agents. Returns the systems and the method's name, or None.
+    ``whole_system_agents`` agents and the centre's modes (which that system holds) decay.
+    Returns the systems and the method's name, or None.
 
     Parameters
     ----------
@@ -204,8 +205,8 @@ def delay_systems(
             for lam in nonzero
         ]
         return systems, "per-mode"
-    if L.shape[0] > whole_system_agents:
-        return None
+    if L.shape[0] > whole_system_agents or not np.all(np.linalg.eigvals(A).real < 0):
+        return None  # the whole system holds the centre's modes: they must decay
     M0 = np.kron(np.eye(L.shape[0]), A) - np.kron(np.diag(degree), G)
     weights = np.diag(degree) - L
     return [lambda tau: (M0, np.kron(weights, G @ held(tau)))], "whole-system"

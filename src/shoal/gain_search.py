@@ -213,8 +213,6 @@ def _search_delay_gains(
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
     whole = WHOLE_SYSTEM_SEARCH_AGENTS
-    if not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0):
-        whole = 0  # the whole system holds the centre's modes: they must decay
     if delay_systems(K1, start_K2, laplacian, channel.information, channel.hold, whole) is None:
         raise ScenarioError(
             "agents",

@@ -73,6 +73,21 @@ def _edge_delays(
     return tuple(out)
 
 
+def grown(array: np.ndarray, size: int) -> np.ndarray:
+    """``array`` with room for ``size`` rows along its first axis (its rows kept in front).
+
+    Parameters
+    ----------
+    array : numpy.ndarray
+        Rows of a growing record.
+    size : int
+        The rows wanted, at least ``len(array)``.
+    """
+    out = np.empty((size, *array.shape[1:]), dtype=array.dtype)
+    out[: len(array)] = array
+    return out
+
+
 class DelayHistory:
     """The senders' formation errors at past step ends, interpolated at any past time.
 
@@ -101,12 +116,8 @@ class DelayHistory:
         size : int
             The step ends to hold (those kept so far included).
         """
-        if size <= self.times.size:
-            return
-        n = int(self.count[0])
-        times, values = np.zeros(size), np.empty((size, *self.values.shape[1:]))
-        times[:n], values[:n] = self.times[:n], self.values[:n]
-        self.times, self.values = times, values
+        if size > self.times.size:
+            self.times, self.values = grown(self.times, size), grown(self.values, size)
 
     def add(
         self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
@@ -143,18 +154,11 @@ class DelayHistory:
         """
         if s <= 0.0:
             return self.first
-        n = int(self.count[0])
-        k = int(np.searchsorted(self.times[:n], s, side="right")) - 1
-        lo = min(max(k - 1, 0), max(n - HISTORY_POINTS, 0))
-        nodes = self.times[lo : min(lo + HISTORY_POINTS, n)]
+        lo, nodes, weights = cubic_nodes(self.times, int(self.count[0]), s)
         ex = ev = 0.0
-        for q, node in enumerate(nodes):
-            weight = 1.0
-            for other in nodes:
-                if other != node:
-                    weight *= (s - other) / (node - other)
-            ex = ex + weight * self.values[lo + q, 0]
-            ev = ev + weight * self.values[lo + q, 1]
+        for q in range(nodes):
+            ex = ex + weights[q] * self.values[lo + q, 0]
+            ev = ev + weights[q] * self.values[lo + q, 1]
         return ex, ev  # type: ignore[return-value]
 
     def compiled_state(self, steps: int, edges: Any, channel: Delay) -> tuple:
@@ -196,6 +200,42 @@ class DelayHistory:
         )
 
 
+@njit(cache=True, nogil=True)
+def cubic_nodes(times, count, s):
+    """The interpolation at past time s > 0: (first node, nodes, Lagrange weights).
+
+    The nodes are the (up to) :data:`HISTORY_POINTS` step ends nearest s among the first
+    ``count`` of ``times``, from the one before the last step end at or before s; the
+    weights are the Lagrange basis at s, each a product in node order. The one
+    implementation for the numpy history (:meth:`DelayHistory.at`) and the compiled
+    :func:`delay_heard`.
+
+    Parameters
+    ----------
+    times : (C,) array
+        Step-end times, the first ``count`` filled.
+    count : int
+        The filled step ends.
+    s : float
+        The past time (s), > 0.
+    """
+    left, right = 0, count  # bisect_right over the filled step ends
+    while left < right:
+        middle = (left + right) // 2
+        if s < times[middle]:
+            right = middle
+        else:
+            left = middle + 1
+    lo = min(max(left - 2, 0), max(count - HISTORY_POINTS, 0))
+    nodes = min(HISTORY_POINTS, count - lo)
+    weights = np.ones(HISTORY_POINTS)
+    for q in range(nodes):
+        for r in range(nodes):
+            if r != q:
+                weights[q] *= (s - times[lo + r]) / (times[lo + q] - times[lo + r])
+    return lo, nodes, weights
+
+
 @njit(cache=True, nogil=True, inline="always")
 def delay_heard(ex, ev, state, t):
     """What each receiver holds at stage time t: :meth:`Delay.heard`, compiled.
@@ -216,25 +256,10 @@ def delay_heard(ex, ev, state, t):
     times, values, count, flags, senders, receivers, held, per_edge = state
     tau = flags[0]
     s = t - tau
-    n = count[0]
-    lo = 0
-    m = 1
     if s > 0.0:
-        left, right = 0, n  # bisect_right over the filled step ends
-        while left < right:
-            middle = (left + right) // 2
-            if s < times[middle]:
-                right = middle
-            else:
-                left = middle + 1
-        lo = min(max(left - 2, 0), max(n - 4, 0))
-        m = min(4, n - lo)
-    weights = np.ones(4)
-    if s > 0.0:
-        for q in range(m):
-            for r in range(m):
-                if times[lo + r] != times[lo + q]:
-                    weights[q] *= (s - times[lo + r]) / (times[lo + q] - times[lo + r])
+        lo, m, weights = cubic_nodes(times, count[0], s)
+    else:  # the constant initial history: the errors at t = 0
+        lo, m, weights = 0, 1, np.ones(HISTORY_POINTS)
     n_batch, n_agents, n_axes = ex.shape
     for b in range(n_batch):
         for j in prange(n_agents):

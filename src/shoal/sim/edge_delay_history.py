@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.sim.delay_channel import HISTORY_POINTS
+from shoal.sim.delay_channel import HISTORY_POINTS, grown
 
 
 class EdgeDelayHistory:
@@ -47,12 +47,10 @@ class EdgeDelayHistory:
 
     def _append(self, t: float, ex: np.ndarray, ev: np.ndarray, position: Any) -> None:
         if self.count == self.times.size:
-            grow = self.times.size
-            self.times = np.concatenate([self.times, np.empty(grow)])
-            self.x = np.concatenate([self.x, np.empty_like(self.x[:grow])])
-            self.v = np.concatenate([self.v, np.empty_like(self.v[:grow])])
+            size = 2 * self.times.size
+            self.times, self.x, self.v = (grown(a, size) for a in (self.times, self.x, self.v))
             if self.p is not None:
-                self.p = np.concatenate([self.p, np.empty_like(self.p[:grow])])
+                self.p = grown(self.p, size)
         self.times[self.count] = t
         self.x[self.count] = ex.reshape(self.x.shape[1:])
         self.v[self.count] = ev.reshape(self.v.shape[1:])

@@ -268,17 +268,15 @@ def _rk4_compiled(
         a, b = knots[lo:hi], knots[lo + 1 : hi + 1]
         mid = 0.5 * (a + b)
         values = stage_values(formation, a, mid, b)
+        stage_times = np.stack([a, mid, b], axis=1)
         count, stopped = block_loop(
             state,
             steps[lo:hi],
-            np.stack([a, mid, b], axis=1),
+            stage_times,
             is_output[lo + 1 : hi + 1],
             FormationTables(values.table, values.coefficients, values.basis, values.tabular),
             protocol,
-            VehicleArrays(
-                vehicle.parameters,
-                np.ascontiguousarray(vehicle.forcing(np.stack([a, mid, b], axis=1))),
-            ),
+            VehicleArrays(vehicle.parameters, np.ascontiguousarray(vehicle.forcing(stage_times))),
             channel_state,
             Outputs(out[saved:], b, diverged_time),
         )
@@ -291,7 +289,11 @@ def _rk4_compiled(
             return trajectory
         if stopping:  # a packet at the block's end: the history's own numpy update
             fleet = vehicle.unpack(state.reshape(shape))
-            loop.record(history, float(knots[hi]), fleet, _formation_at(formation, knots, hi))
+            m = tuple(
+                part[0] if part.shape[0] == 1 else part.reshape((*shape[:-2], *part.shape[1:]))
+                for part in values.last_end()
+            )
+            loop.record(history, float(knots[hi]), fleet, m)  # type: ignore[arg-type]
         lo = hi
     return Trajectory(
         grid.output_times,
@@ -306,10 +308,9 @@ def _formation_at(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """m_x, m_v, m_v' at ``knots[index]`` as the numpy RK4 evaluates them.
 
-    With the switch values of the step the knot ends (or, at the first knot, begins).
+    With the switch values of the step the knot begins (the run's start).
     """
-    step = max(index, 1)
-    switch = 0.5 * (knots[step - 1] + knots[step])
+    switch = 0.5 * (knots[index] + knots[index + 1])
     f = formation.evaluate(knots[index : index + 1], np.array([switch]))
     return f.position[0], f.velocity[0], f.acceleration[0]
 

@@ -40,6 +40,18 @@ class StageValues:
     coefficients: np.ndarray
     basis: np.ndarray
 
+    def last_end(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """m_x, m_v, m_v' at the end of the block's last step, (batch, agent, axis) each.
+
+        The values the compiled loop's last stage reads (the midpoint's switches), so a
+        channel's history taking the fleet there needs no evaluation of its own.
+        """
+        if self.tabular:
+            end = self.table[-1, 2]
+        else:
+            end = np.einsum("biacq,bq->biac", self.coefficients, self.basis[-1, 2])
+        return end[..., 0], end[..., 1], end[..., 2]
+
 
 def stage_values(
     formation: Formation, starts: np.ndarray, mids: np.ndarray, ends: np.ndarray
