@@ -219,3 +219,55 @@ def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
     assert rightmost < 0 and delay_shape_rate(cycle, gain, Delay(0.95 * longest, "relative")) > 0
     rightmost, gain = best(1.05 * longest)
     assert rightmost > 0 and delay_shape_rate(cycle, gain, Delay(1.05 * longest, "relative")) < 0
+
+
+def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_simulation():
+    # relative links at 0.5 s slots with the paper's moving centre (+-0.5j): no K2 converges
+    # (the test above); letting the centre decay at up to 0.3 1/s, some K1 and K2 do
+    from shoal.gain_search import search_centre_and_gains
+
+    cycle, k2 = cycle_case()
+    lap = cycle.laplacian().toarray()
+    channel = Tdma(0.5, tuple(range(5)), "relative")
+    found = search_centre_and_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel,
+                                    (0.0, 0.3))  # fmt: skip
+    assert found.start_rate < 0 < found.rate and found.K1 is not None
+    modes = shoal.theory.center_modes(found.K1)
+    assert np.allclose(np.sort(modes.imag), [-0.5, 0.5], atol=1e-9)  # the frequency is kept
+    assert np.allclose(modes.real, -found.center_decay, atol=1e-9)
+    assert 0.0 <= found.center_decay <= 0.3
+    # every decay of a coarser grid of its own, with its own K2 search, does no better
+    for sigma in (0.1, 0.2):
+        k1 = shoal.theory.k1_from_modes([-sigma + 0.5j, -sigma - 0.5j])
+        other = search_gains(k1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+        assert other.rate is None or other.rate <= found.rate + 1e-9
+    # in simulation the agents' disagreement decays at the certified rate, the slower of
+    # the shape's and the centre's (measured 0.308 against 0.300 1/s)
+    n = 5
+    still = formation_from_expressions(n, ["0", "0"])
+    x0 = np.random.default_rng(2).normal(size=(n, 2))
+    r = run(cycle, still, found.K1, found.K2, x0, np.zeros((n, 2)), 60.0, 0.05, 2.5,
+            channel=channel)  # fmt: skip
+    gap = r.position - np.einsum("j,tjk->tk", cycle.left_null_vector(), r.position)[:, None, :]
+    size = np.log(np.abs(gap).max(axis=(1, 2)))
+    half = size.size // 2
+    assert -np.polyfit(r.times[half:], size[half:], 1)[0] == pytest.approx(found.rate, rel=0.1)
+
+
+def test_the_centre_decay_option_is_checked_on_the_command_line(tmp_path):
+    proc = cli("design", "paper-sim1", "--center-decay", "0.1", "0.5", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --center-decay")
+    text = shoal.scenario.packaged_text("paper-sim2").replace(
+        "[simulation]",
+        '[channel]\nkind = "tdma"\nslot = 0.5\ninformation = "relative"\n\n[simulation]',
+    )
+    path = tmp_path / "s.toml"
+    path.write_text(text, encoding="utf-8")
+    proc = cli("design", str(path), "--search-gains", "--center-decay", "0.5", "0.1", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --center-decay")
+    proc = cli("design", str(path), "--json", "--search-gains", "--center-decay", "0.2", "0.2",
+               cwd=tmp_path)  # fmt: skip
+    assert proc.returncode in (0, 1), proc.stderr
+    found = json.loads(proc.stdout)["gain_search"]
+    assert found["center_decay"] == pytest.approx(0.2) and len(found["K1"]) == 2
+    assert found["convergence_rate"] > 0

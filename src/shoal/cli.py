@@ -75,12 +75,23 @@ def design_command(
             "(TDMA slots or one constant delay).",
         ),
     ] = False,
+    center_decay: Annotated[
+        tuple[float, float] | None,
+        typer.Option(
+            "--center-decay",
+            metavar="SLOWEST FASTEST",
+            help="With --search-gains, search K1 too: the centre's modes keep their "
+            "frequencies and decay at a rate between SLOWEST and FASTEST (1/s).",
+        ),
+    ] = None,
 ) -> None:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2 gains."""
     try:
+        if center_decay is not None and not search_gains:
+            raise ScenarioError("--center-decay", "searches K1 with --search-gains only")
         sc = load_scenario(scenario)
         cert = design(sc)
-        found = _search_gains(sc, cert) if search_gains else None
+        found = _search_gains(sc, cert, center_decay) if search_gains else None
     except ShoalError as exc:
         raise _fail(exc) from None
     if as_json:
@@ -95,11 +106,11 @@ def design_command(
     raise typer.Exit(0 if cert.ok else 1)
 
 
-def _search_gains(sc: Any, cert: Any) -> Any:
+def _search_gains(sc: Any, cert: Any, center_decay: tuple[float, float] | None) -> Any:
     """The gain search of ``design --search-gains`` (:mod:`shoal.gain_search`)."""
     from shoal.gain_search import search_scenario_gains
 
-    return search_scenario_gains(sc, cert)
+    return search_scenario_gains(sc, cert, center_decay)
 
 
 def _warned(call: Callable[[], T]) -> T:

@@ -135,8 +135,13 @@ def print_gain_search(found: Any, console: Console) -> None:
             highlight=False,
         )
         return
+    centre = (
+        ""
+        if found.K1 is None
+        else f"K1 = {_vec(found.K1)} (centre decay {found.center_decay:.4g} 1/s), "
+    )
     console.print(
-        f"gains for the channel: K2 = {_vec(found.K2)}, certified rate {found.rate:.4g} 1/s "
+        f"gains for the channel: {centre}K2 = {_vec(found.K2)}, certified rate {found.rate:.4g} 1/s "
         f"(divides the error by 100 in {math.log(100.0) / found.rate:.4g} s); {start}",
         highlight=False,
     )

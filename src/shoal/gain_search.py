@@ -14,6 +14,12 @@ the lossless monodromy is the certified figure; the chosen gain's loss estimate 
 If no gain converges at the channel's slot, the search bisects the slot for the longest
 round at which some gain on the grid still converges.
 
+If asked (``center_decay = (slowest, fastest)``), K1 is searched too, within the user's
+constraint on the centre's modes: they keep their imaginary parts (the centre's oscillation,
+part of the mission) and take the real part -sigma, for sigma on
+:data:`CENTRE_DECAY_STEPS` evenly spaced values of [slowest, fastest] (1/s); the K2 search
+runs for each, and the best rate wins.
+
 Over a constant delay (either hold) the certified rate is -max Re of the characteristic
 roots at the channel's delay (:mod:`shoal.delay_spectrum`: the formation's shape modes, or
 the whole system for messages on unequal in-degrees), searched the same way; if no gain
@@ -23,7 +29,7 @@ converges, the search bisects the delay for the longest some grid gain tolerates
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -36,7 +42,7 @@ from shoal.tdma_certificate import (
     tdma_verdict,
     verdict_of,
 )
-from shoal.theory import center_matrix, stability
+from shoal.theory import center_matrix, center_modes, k1_from_modes, stability
 
 #: Grid factors around the starting gain, per component: at most ten times larger (a
 #: larger gain asks more of the actuators than the design was made for; start from a
@@ -46,6 +52,10 @@ GRID = np.logspace(-2, 1, 13)
 BOUNDS = (GRID[0], GRID[-1])
 #: Most agents the search accepts (about 200 monodromies).
 SEARCH_AGENTS = 30
+#: Values of the centre's decay rate sigma tried when K1 is searched too.
+CENTRE_DECAY_STEPS = 7
+#: The fastest centre decay (1/s) a K1 search accepts.
+MAX_CENTRE_DECAY = 100.0
 #: Most agents of a delay search on the whole system (messages on unequal in-degrees:
 #: each rate is an eigenproblem of 50 N unknowns, about 50 ms at 8 agents).
 WHOLE_SYSTEM_SEARCH_AGENTS = 8
@@ -74,6 +84,10 @@ class GainSearch:
         When no gain converges over a delay: the longest delay (s) some gain tolerates.
     objective : str
         What was maximised.
+    K1 : numpy.ndarray or None
+        The centre gain found when K1 was searched too (None: the scenario's K1 kept).
+    center_decay : float or None
+        sigma, the found centre modes' decay rate (1/s), when K1 was searched.
     """
 
     K2: np.ndarray | None
@@ -84,6 +98,8 @@ class GainSearch:
     longest_stable_round: float | None = None
     longest_stable_delay: float | None = None
     objective: str = "certified convergence rate over the lossless round (monodromy)"
+    K1: np.ndarray | None = None
+    center_decay: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``gain_search`` object of ``shoal design --json``."""
@@ -99,6 +115,8 @@ class GainSearch:
             "longest_stable_round": self.longest_stable_round,
             "longest_stable_delay": self.longest_stable_delay,
             "objective": self.objective,
+            "K1": None if self.K1 is None else [float(k) for k in self.K1],
+            "center_decay": self.center_decay,
         }
 
 
@@ -278,15 +296,82 @@ def _longest(rate: Any, start: np.ndarray, high: float) -> float | None:
     return low
 
 
-def search_scenario_gains(scenario: Any, cert: Any) -> GainSearch:
+def search_centre_and_gains(
+    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
+    channel: Any, center_decay: tuple[float, float],
+) -> GainSearch:  # fmt: skip
+    """Search K1 within a range of centre decay rates, and K2 for each (module docstring).
+
+    Parameters
+    ----------
+    K1 : numpy.ndarray
+        The scenario's centre gain: its modes' imaginary parts are kept.
+    start_K2 : numpy.ndarray
+        The starting K2.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    nonzero : numpy.ndarray
+        The non-zero Laplacian eigenvalues.
+    channel : Tdma or Delay
+        The channel.
+    center_decay : (float, float)
+        The slowest and the fastest decay rate sigma the centre's modes may have (1/s).
+
+    Raises
+    ------
+    ScenarioError
+        For a range outside [0, :data:`MAX_CENTRE_DECAY`] or reversed (naming
+        ``--center-decay``), or as :func:`search_gains`.
+    """
+    slowest, fastest = (float(x) for x in center_decay)
+    if not (0.0 <= slowest <= fastest <= MAX_CENTRE_DECAY):
+        raise ScenarioError(
+            "--center-decay",
+            f"expected 0 <= slowest <= fastest <= {MAX_CENTRE_DECAY:g} (1/s), "
+            f"got {slowest:g} and {fastest:g}",
+        )
+    modes = center_modes(K1)
+    # the scenario's own K1 gives the starting rate, and competes when it is in the range
+    kept = search_gains(K1, start_K2, laplacian, nonzero, channel)
+    evaluated = kept.evaluated
+    own_decay = float(-modes.real.max())
+    best = kept if slowest <= own_decay <= fastest else None
+    if best is not None:
+        best = replace(best, K1=np.asarray(K1, dtype=float), center_decay=own_decay)
+    for sigma in np.unique(np.linspace(slowest, fastest, CENTRE_DECAY_STEPS)):
+        k1 = k1_from_modes(-sigma + 1j * modes.imag)
+        found = search_gains(k1, start_K2, laplacian, nonzero, channel)
+        evaluated += found.evaluated
+        if best is None or _better(found, best):
+            best = replace(found, K1=k1, center_decay=float(sigma))
+    assert best is not None  # at least one sigma
+    return replace(best, start_rate=kept.start_rate, evaluated=evaluated)
+
+
+def _better(found: GainSearch, best: GainSearch) -> bool:
+    """Whether ``found`` beats ``best``.
+
+    A faster rate wins; where neither converges, a longer tolerated round or delay.
+    """
+    if found.rate is not None or best.rate is not None:
+        return found.rate is not None and (best.rate is None or found.rate > best.rate)
+    longest = found.longest_stable_round or found.longest_stable_delay or 0.0
+    return longest > (best.longest_stable_round or best.longest_stable_delay or 0.0)
+
+
+def search_scenario_gains(
+    scenario: Any, cert: Any, center_decay: tuple[float, float] | None = None
+) -> GainSearch:
     """The search over a scenario's channel, from its certificate's gains.
 
     Parameters
     ----------
     scenario : Scenario
-        A scenario over TDMA links.
+        A scenario over TDMA links or one constant delay.
     cert : Design
         Its certificate (K1, the designed K2, the dense spectrum).
+    center_decay : (float, float), optional
+        Search K1 too, with centre decay rates in this range (1/s).
 
     Raises
     ------
@@ -295,7 +380,10 @@ def search_scenario_gains(scenario: Any, cert: Any) -> GainSearch:
     """
     if cert.K2 is None or cert.eigenvalues is None:
         raise ScenarioError("--search-gains", "needs a designed K2 and the dense spectrum")
-    return search_gains(
+    args = (
         cert.K1, cert.K2, scenario.topology.laplacian().toarray(),
         scenario.topology.nonzero_eigenvalues(), scenario.channel,
     )  # fmt: skip
+    if center_decay is None:
+        return search_gains(*args)
+    return search_centre_and_gains(*args, center_decay)
