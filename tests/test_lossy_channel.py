@@ -17,7 +17,7 @@ from shoal import graph
 from shoal.age_tolerance import age_loop, age_tolerance, hinf_norm, losses_tolerated
 from shoal.delay_margin import delay_margin
 from shoal.formation import formation_from_expressions
-from shoal.loss_estimate import estimate_loss, wilson
+from shoal.loss_estimate import Z95, estimate_loss, wilson
 from shoal.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
 from shoal.sim import run
 from shoal.sim.tdma_channel import Tdma
@@ -201,6 +201,42 @@ def test_the_estimate_agrees_with_batched_simulations(information, hold, build, 
         (estimate.rate_interval[1] - estimate.rate) / 1.96, rates.std(ddof=1) / math.sqrt(runs)
     )
     assert rates.mean() == pytest.approx(estimate.rate, abs=4 * spread + 0.005)
+
+
+def test_range_losses_enter_the_estimate_at_the_formation_s_spacing():
+    # a pentagon of radius 10 m held still: every link is 11.76 m long, and a linear range
+    # model to 30 m loses 39.2 % of the packets there
+    topology, n, slot = graph.cycle(5), 5, 0.5
+    form = formation_from_expressions(n, ["10*cos(2*pi*i/N)", "10*sin(2*pi*i/N)"])
+    model = RangeModel(30.0, "linear")
+    loss = LossModel("none", seed=7, range_model=model)
+    lap = topology.laplacian().toarray()
+    args = (K1, K2, lap, slot, list(range(n)), "messages", "zero-order")
+    with_range = estimate_loss(*args, loss, formation=form)
+    # the same losses drawn as independent ones: an independent route to the same figure
+    q = 1.0 - model.success(np.array([20.0 * math.sin(math.pi / 5)]))[0]
+    independent = estimate_loss(*args, LossModel("independent", q, seed=3))
+    spread = math.hypot(*(
+        (e.rate_interval[1] - e.rate) / Z95 for e in (with_range, independent)
+    ))  # fmt: skip
+    # measured: 0.3956 and 0.3919 1/s (0.6 combined standard errors)
+    assert with_range.rate == pytest.approx(independent.rate, abs=4 * spread)
+    # without the formation the range limit is left out: a faster, lossless rate
+    assert estimate_loss(*args, loss).rate > with_range.rate + 0.1
+    # and 40 batched runs of the engine, whose losses follow the actual distances,
+    # converge at the estimated rate (measured 0.405 +- 0.011 against 0.396; 60 s keeps
+    # the 10 m formation's errors above rounding)
+    runs = 40
+    start = form.evaluate(np.array([0.0])).position[0]
+    x0 = start + 0.5 * np.random.default_rng(1).normal(size=(runs, n, 2))
+    r = run(topology, form, K1, K2, x0, np.zeros((runs, n, 2)), 60.0, 0.05, slot * n,
+            channel=Tdma(slot, tuple(range(n)), loss=loss))  # fmt: skip
+    error = r.position - form.evaluate(r.times).position[:, None]
+    size = np.log(np.abs(np.concatenate([error, r.velocity], -1)).max(axis=(2, 3)))
+    late = r.times.size // 3
+    rates = np.array([-np.polyfit(r.times[late:], size[late:, b], 1)[0] for b in range(runs)])
+    spread = math.hypot(spread, rates.std(ddof=1) / math.sqrt(runs))
+    assert rates.mean() == pytest.approx(with_range.rate, abs=4 * spread + 0.005)
 
 
 def test_the_wilson_interval():

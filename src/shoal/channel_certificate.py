@@ -244,6 +244,7 @@ def tdma_certificate(
     topology: Topology,
     eigenvalues: np.ndarray | None,
     stable_without_delay: bool | None,
+    formation: Any = None,
 ) -> ChannelCertificate:
     """Certify the design over TDMA links by the monodromy over one round.
 
@@ -259,6 +260,8 @@ def tdma_certificate(
         Every non-zero Laplacian eigenvalue (unused: the monodromy needs none).
     stable_without_delay : bool or None
         Theorem 1's stability over ideal links (unused: the round decides).
+    formation : Formation, optional
+        The formation: its nominal spacing gives the Monte Carlo estimate its range losses.
 
     Returns
     -------
@@ -322,7 +325,7 @@ def tdma_certificate(
     stable: bool | None = verdict.stable
     extra.update(_age_figures(K1, K2, laplacian, channel, notes))
     if not lossless:
-        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra, verdict)
+        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra, verdict, formation)
     if channel.quantizer is not None:
         q = channel.quantizer
         notes.append(
@@ -386,7 +389,7 @@ def _age_figures(
 
 def _loss_verdict(
     K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str],
-    extra: dict[str, Any], lossless: Any,
+    extra: dict[str, Any], lossless: Any, formation: Any = None,
 ) -> bool | None:  # fmt: skip
     """The Monte Carlo estimate over the loss model (:mod:`shoal.loss_estimate`).
 
@@ -403,7 +406,7 @@ def _loss_verdict(
         return None
     estimate = estimate_loss(
         K1, K2, laplacian, channel.slot, channel.order, channel.information, channel.hold,
-        channel.loss,
+        channel.loss, formation=formation,
     )  # fmt: skip
     extra["loss_estimate"] = estimate.to_dict()
     low, high = estimate.rate_interval
@@ -413,7 +416,11 @@ def _loss_verdict(
         f"{high:.4g}), {100 * estimate.converging:.0f} % of the runs converge"
     )
     if channel.loss.range_model is not None:
-        notes.append("range-dependent losses are not in the estimate: they are simulated")
+        notes.append(
+            "range-dependent losses are in the estimate at the formation's nominal spacing"
+            if formation is not None
+            else "range-dependent losses are not in the estimate: they are simulated"
+        )
     if lossless.ideal_centre_rate < 0:
         return True if low > 0 else (False if high < 0 else None)
     notes.append("with a moving centre the estimate is the centre's rate (its decay when positive)")

@@ -338,7 +338,7 @@ def design(scenario: Scenario) -> Design:
             channel = scenario.channel.certify(
                 np.asarray(K1, float), np.asarray(K2, float), topology,
                 topology.nonzero_eigenvalues() if eigenvalues is not None else None,
-                None if stab is None else stab.stable,
+                None if stab is None else stab.stable, formation=scenario.formation,
             )  # fmt: skip
             notes += [f"channel: {note}" for note in channel.notes]
         cap = _capability(scenario, K1, left)

@@ -13,8 +13,11 @@ initial states and reports
 - the mean rate with a 95 % confidence interval (normal, 1.96 standard errors),
 - the fraction of realisations that converge (rate > 0), with a 95 % Wilson interval.
 
-Range-dependent losses depend on where the fleet is, so they are left to the simulation
-(whose Dataset counts every packet); the estimate covers the loss model alone.
+Range-dependent losses depend on where the fleet is. Given the formation, the estimate
+draws them at each packet from the nominal distance |m_j(t) - m_i(t)| between the
+receiver's and the sender's formation positions at the packet's time (the errors, which
+the estimate normalises and which decay when the fleet converges, are left out); without
+it they are left to the simulation, whose Dataset counts every packet.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -80,7 +84,7 @@ class LossEstimate:
 def estimate_loss(
     K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
     order: Sequence[int], information: str, hold: str, loss: LossModel,
-    runs: int = RUNS, rounds: int = ROUNDS,
+    runs: int = RUNS, rounds: int = ROUNDS, formation: Any = None,
 ) -> LossEstimate:  # fmt: skip
     """Estimate the convergence over lossy slots (module docstring).
 
@@ -97,9 +101,12 @@ def estimate_loss(
     information, hold : str
         The channel's information model and hold.
     loss : LossModel
-        The loss process (its seed seeds the realisations; range limits are ignored).
+        The loss process (its seed seeds the realisations).
     runs, rounds : int
         Realisations, and rounds in each.
+    formation : Formation, optional
+        For a range limit: the packets' nominal distances (module docstring); without it
+        the range limit is ignored.
     """
     flow, receivers, senders = edge_flow(K1, K2, laplacian, information, hold)
     phi = scipy.linalg.expm(flow * slot)
@@ -110,13 +117,21 @@ def estimate_loss(
     burst = np.zeros((runs, receivers.size), dtype=bool) if loss.kind == "gilbert-elliott" else None
     by_sender = {j: np.flatnonzero(senders == j) for j in set(order)}
     sent = dict.fromkeys(order, 0)
+    spacing = None
+    if loss.range_model is not None and formation is not None:
+        # order[k] sends at k T_s of each round, as in the simulation (where the first
+        # "packet", at t = 0, is the initial state every receiver holds)
+        times = slot * np.arange(rounds * len(order))
+        nominal = formation.evaluate(times).position  # (time, agent, axis)
+        spacing = np.linalg.norm(nominal[:, senders] - nominal[:, receivers], axis=-1)
     burn = rounds // 5
     growth = np.zeros(runs)
     for r in range(rounds):
-        for j in order:
+        for k, j in enumerate(order):
             edges = by_sender[j]
             if edges.size:
-                got = loss.received(run_index, edges, sent[j], burst, None)  # (runs, E_j)
+                distance = None if spacing is None else spacing[r * len(order) + k, edges]
+                got = loss.received(run_index, edges, sent[j], burst, distance)  # (runs, E_j)
                 for c in (0, 1):
                     rows = n + 2 * edges + c
                     fresh = state[2 * j + c][None, :] - (

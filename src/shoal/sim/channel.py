@@ -205,8 +205,9 @@ class Ideal:
         return None
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
-    ) -> Any:
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        formation: Any = None,
+    ) -> Any:  # fmt: skip
         """Theorem 1's verdict, and the delay this design tolerates on message links.
 
         Parameters
@@ -219,6 +220,8 @@ class Ideal:
             The non-zero Laplacian eigenvalues (None above the dense limit).
         stable : bool or None
             Theorem 1's stability.
+        formation : Formation, optional
+            The scenario's formation (unused).
         """
         from shoal.channel_certificate import delay_certificate
 

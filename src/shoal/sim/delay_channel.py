@@ -368,8 +368,9 @@ class Delay:
         return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
-    ) -> Any:
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        formation: Any = None,
+    ) -> Any:  # fmt: skip
         """The exact delay margin and the verdict at this delay (:mod:`shoal.delay_margin`).
 
         Parameters
@@ -382,6 +383,8 @@ class Delay:
             The non-zero Laplacian eigenvalues (None above the dense limit).
         stable : bool or None
             Theorem 1's stability (without delay).
+        formation : Formation, optional
+            The scenario's formation (unused).
         """
         from shoal.channel_certificate import delay_certificate
 

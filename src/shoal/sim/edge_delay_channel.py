@@ -175,8 +175,9 @@ class EdgeDelay:
         return dx - rx + ex[..., receivers, :], dv - rv + ev[..., receivers, :]
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
-    ) -> Any:
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        formation: Any = None,
+    ) -> Any:  # fmt: skip
         """The proven age bound against the delays (module docstring).
 
         Parameters
@@ -189,6 +190,8 @@ class EdgeDelay:
             The non-zero Laplacian eigenvalues (unused).
         stable : bool or None
             Theorem 1's stability over ideal links.
+        formation : Formation, optional
+            The scenario's formation (unused).
         """
         from shoal.channel_certificate import edge_delay_certificate
 

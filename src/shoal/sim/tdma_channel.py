@@ -435,8 +435,9 @@ class Tdma:
         return np.arange(1, count + 1) * self.slot
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any
-    ) -> Any:
+        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        formation: Any = None,
+    ) -> Any:  # fmt: skip
         """Stability over the slots from the round's monodromy (:mod:`shoal.tdma_certificate`).
 
         Parameters
@@ -449,10 +450,13 @@ class Tdma:
             The non-zero Laplacian eigenvalues (unused).
         stable : bool or None
             Theorem 1's stability over ideal links (unused).
+        formation : Formation, optional
+            The scenario's formation (its nominal spacing sets the range losses of the
+            Monte Carlo estimate).
         """
         from shoal.channel_certificate import tdma_certificate
 
-        return tdma_certificate(self, K1, K2, topology, eigenvalues, stable)
+        return tdma_certificate(self, K1, K2, topology, eigenvalues, stable, formation)
 
     def history(
         self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
