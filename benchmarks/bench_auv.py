@@ -3,7 +3,8 @@
 One vehicle-step is one vehicle (outer-loop protocol, computed-torque inner loop, 3-DOF plant)
 advanced by one RK4 step. N = 1000 on a random digraph (mean in-degree 3) with a rotating
 ring, course-following heading, for three vehicle set-ups (nominal; a Gauss-Markov current
-without feed-forward; actuator limits with an uncertain plant). Beside it, in the same
+without feed-forward; actuator limits with an uncertain plant), and the REMUS 100 torpedo
+(its reference tracker, thrust and rudder limits). Beside it, in the same
 process: the generic RK4 path (numpy stepping with the same compiled vehicle rates, which is
 what any subclass of AUV3DOF takes) and the double-integrator engine on the same fleet.
 
@@ -24,6 +25,7 @@ from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
+from shoal.vehicles.torpedo import TORPEDOES, Torpedo
 
 DT = 0.01
 K1 = np.array([-2.0, -1.2])
@@ -32,6 +34,10 @@ K2 = np.array([0.5, 1.0])
 
 class GenericAUV(AUV3DOF):
     """The same vehicle, stepped by the generic (numpy) RK4 path."""
+
+
+class GenericTorpedo(Torpedo):
+    """The torpedo, stepped by the generic (numpy) RK4 path."""
 
 
 def fleet(n: int):
@@ -84,6 +90,17 @@ def main() -> None:
                 "generic_path": rate(GenericAUV(**kw), n, max(20, steps // 10)),
             }
         )
+    remus = hull("remus100")
+    torpedo = {"plant": remus, "controller": remus, "actuators": TORPEDOES["remus100"]}
+    rows.append(
+        {
+            "setup": "torpedo",
+            "N": n,
+            "steps": steps,
+            "engine": max(rate(Torpedo(**torpedo), n, steps) for _ in range(repeats)),
+            "generic_path": rate(GenericTorpedo(**torpedo), n, max(20, steps // 10)),
+        }
+    )
     double_integrator = max(rate(None, n, steps) for _ in range(repeats))
     print(f"{'setup':>17} {'engine':>10} {'generic':>10} {'ratio':>7}")
     for r in rows:

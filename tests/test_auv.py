@@ -90,11 +90,19 @@ def test_saturation_is_flagged_exactly_where_tau_sits_at_its_limit():
     assert summary["saturation_time"]["sway"] > 10.0 and summary["energy"] > 0
 
 
-def test_capability_flags_paper_sim3_and_passes_paper_sim1(tmp_path):
-    for name, ok in (("paper-sim1", True), ("paper-sim3", False)):
+def test_capability_flags_paper_sim3_and_passes_the_survey(tmp_path):
+    demands = {}
+    for name, ok in (("survey-remus100", True), ("paper-sim3", False)):
+        text = packaged_text(name).split("[vehicle]")[0].split("[environment]")[0]
         path = tmp_path / f"{name}.toml"
         path.write_text(
-            packaged_text(name) + '\n[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'
+            text
+            + '\n[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'
+            + (
+                "[simulation]\nduration = 600.0\ndt = 0.05\noutput_dt = 0.5\n"
+                if "survey" in name
+                else ""
+            )
         )
         proc = subprocess.run(
             [sys.executable, "-m", "shoal.cli", "design", str(path), "--json"],
@@ -103,11 +111,16 @@ def test_capability_flags_paper_sim3_and_passes_paper_sim1(tmp_path):
             timeout=120,
         )
         cap = json.loads(proc.stdout)["capability"]
-        assert cap["ok"] is ok
-        assert cap["max_speed"] == pytest.approx(2.6)
-        assert len(cap["peak_speed"]) == 5
-    # paper-sim3 asks for omega r = 5 m/s plus the centre's motion; sim1 for omega r = 1.5 m/s
-    assert max(cap["peak_speed"]) > 5.0
+        assert cap["ok"] is ok, cap["reasons"]
+        demands[name] = {d["name"]: d for d in cap["demands"]}
+        assert demands[name]["speed"]["limit"] == pytest.approx(2.6)
+        assert len(demands[name]["speed"]["peak"]) == 5
+    # paper-sim3 asks for omega r = 5 m/s plus the centre's motion; the survey for 1.5 m/s
+    # plus the breathing of the line (0.19 m/s across at most)
+    assert max(demands["paper-sim3"]["speed"]["peak"]) > 5.0
+    assert max(demands["survey-remus100"]["speed"]["peak"]) == pytest.approx(
+        np.hypot(1.5, 30 * 0.3 * 0.0209), rel=2e-3
+    )
 
 
 def test_dataset_has_the_vehicle_variables():

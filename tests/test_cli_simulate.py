@@ -146,10 +146,18 @@ def test_cli_reproduce_paper(tmp_path):
     assert "period 12.566 s" in report
     for name in ("paper-sim1", "paper-sim3-as-printed"):
         assert (tmp_path / "paper" / name / "figures" / "trajectories.png").is_file()
-    # the REMUS 100 section: nominal is the ideal fleet; sim3 exceeds the vehicle
+    # the REMUS 100 section: nominal is the ideal fleet, though its start from rest asks
+    # more than the assumed limits; sim3 asks 7.5 m/s of a 2.6 m/s hull
     row = next(line for line in report.splitlines() if line.startswith("| paper-sim1 | nominal |"))
-    assert row.split("|")[3].strip() == "ok" and float(row.split("|")[4]) < 1e-6
-    assert "| paper-sim3 | nominal | exceeds (peak 7.51 m/s) |" in report
+    assert row.split("|")[3].strip().startswith("exceeds: surge force")
+    assert float(row.split("|")[4]) < 1e-6
+    assert "| paper-sim3 | nominal | exceeds: speed," in report
+    # torpedoes: sim1 is refused, first for the minimum speed; the survey holds
+    assert "| paper-sim1 | torpedo | exceeds: minimum speed," in report
+    assert "| torpedo | ok |" in report and "| torpedo-feedforward | ok |" in report
+    survey = next(line for line in report.splitlines() if line.startswith("| torpedo | ok |"))
+    assert survey.rstrip().endswith("| yes |")
+    assert "| full-actuation-limits | exceeds:" in report
     limits = tmp_path / "paper" / "remus100" / "paper-sim1-remus100-limits"
     assert (limits / "figures" / "forces.png").is_file()
     assert json.loads((limits / "summary.json").read_text())["metrics"]["saturation_fraction"] > 0.5

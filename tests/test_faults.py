@@ -403,3 +403,17 @@ def test_a_change_to_a_vehicle_file_renames_the_compiled_loop(tmp_path, monkeypa
     module.write_text("from numba import njit\n\n@njit\ndef rates(x):\n    return x + 2.0\n")
     second = _sources_digest((importlib.reload(sys.modules["shoal_test_kernel"]).rates, None))
     assert second != first
+    # and a change to a compiled helper it calls from another file (the torpedo's kernel
+    # calls the AUV's coriolis_damping) renames it too
+    helper = tmp_path / "shoal_test_helper.py"
+    helper.write_text("from numba import njit\n\n@njit\ndef bump(x):\n    return x + 1.0\n")
+    caller = tmp_path / "shoal_test_caller.py"
+    caller.write_text(
+        "from numba import njit\nfrom shoal_test_helper import bump\n\n"
+        "@njit\ndef rates(x):\n    return bump(x)\n"
+    )
+    before = _sources_digest((importlib.import_module("shoal_test_caller").rates,))
+    helper.write_text("from numba import njit\n\n@njit\ndef bump(x):\n    return x + 3.0\n")
+    importlib.reload(importlib.import_module("shoal_test_helper"))
+    after = _sources_digest((importlib.reload(sys.modules["shoal_test_caller"]).rates,))
+    assert after != before

@@ -84,26 +84,94 @@ def design_command(
             "frequencies and decay at a rate between SLOWEST and FASTEST (1/s).",
         ),
     ] = None,
+    fit: Annotated[
+        Path | None,
+        typer.Option(
+            "--fit",
+            metavar="FILE",
+            help="When the hulls cannot fly the formation, write the scenario slowed down "
+            "(or else rescaled) until they can to FILE.",
+        ),
+    ] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite the --fit file.")] = False,
 ) -> None:
-    """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2 gains."""
+    """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2 gains.
+
+    A fleet of hulls also gets the capability check; when a demand exceeds a hull, the
+    slow-down and the size scale at which every demand fits are searched and reported.
+    Exit 0 when every condition holds, 1 when one fails (or --fit finds nothing that
+    fits), 2 for bad input.
+    """
+    envelope = None
     try:
         if center_decay is not None and not search_gains:
             raise ScenarioError("--center-decay", "searches K1 with --search-gains only")
         sc = load_scenario(scenario)
+        if fit is not None:
+            _check_new_file(fit, force, "--fit")
         cert = design(sc)
         found = _search_gains(sc, cert, center_decay) if search_gains else None
+        envelope = _envelope(sc, cert, fit)
     except ShoalError as exc:
         raise _fail(exc) from None
     if as_json:
         data = cert.to_dict()
         if found is not None:
             data["gain_search"] = found.to_dict()
+        if envelope is not None and data.get("capability") is not None:
+            data["capability"]["fit"] = envelope.as_json()
         sys.stdout.write(json.dumps(data, indent=2) + "\n")
     else:
         print_design(cert, _out)
         if found is not None:
             print_gain_search(found, _out)
+        if envelope is not None:
+            _out.print(f"[yellow]envelope:[/] {for_terminal(envelope.describe())}", highlight=False)
+    if fit is not None and envelope is not None:
+        if envelope.time_factor is None and envelope.size_factor is None:
+            _err.print("no slow-down or size scale fits: nothing written", highlight=False)
+            raise typer.Exit(1)
+        _out.print(f"wrote {for_terminal(fit)}", highlight=False) if not as_json else None
     raise typer.Exit(0 if cert.ok else 1)
+
+
+def _check_new_file(path: Path, force: bool, option: str) -> None:
+    """Refuse to overwrite ``path`` without --force, or to write into a missing folder."""
+    if path.exists() and not force:
+        raise ScenarioError(option, f"{path} exists (use --force to overwrite it)")
+    if not path.parent.is_dir():
+        raise ScenarioError(option, f"no such folder: {path.parent}")
+
+
+def _envelope(sc: Any, cert: Any, target: Path | None) -> Any:
+    """The fit of ``design`` when the capability check fails; writes ``target`` if given."""
+    from shoal import fit as envelope
+    from shoal.io import atomic_write
+    from shoal.scenario import read_toml
+    from shoal.toml_text import dumps
+
+    if cert.capability is None or cert.capability.ok:
+        if target is not None:
+            raise ScenarioError("--fit", "the hulls already fly this formation: nothing to fit")
+        return None
+    data = read_toml(sc.source, sc.name)
+    try:
+        found = envelope.fit_envelope(data, sc, cert)
+    except ScenarioError:
+        if target is not None:
+            raise
+        return None
+    if target is not None and (found.time_factor or found.size_factor):
+        if found.time_factor is not None:
+            values = envelope.time_scaled(data, sc, cert, found.time_factor)
+            how = f"slowed down {found.time_factor:.4g} times"
+        else:
+            values = envelope.size_scaled(data, sc, found.size_factor)
+            how = f"scaled {found.size_factor:.4g} times in size"
+        values["name"] = f"{sc.name}-fitted"
+        text = dumps(values, header=f"{sc.name}, {how} by shoal design --fit: every demand fits")
+        atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return found
 
 
 def _search_gains(sc: Any, cert: Any, center_decay: tuple[float, float] | None) -> Any:
@@ -142,8 +210,10 @@ def simulate_command(
 ) -> None:
     """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
 
-    Exit 0 when the run completes (a failed Theorem-1 condition is a loud warning), 1 when
-    the state diverged (the partial result is kept), 2 for bad input.
+    Exit 0 when the run completes and the fleet holds its formation (a failed Theorem-1
+    condition is a loud warning), 1 when the state diverged (the partial result is kept) or
+    the formation is not reached or saturation dominates over the run's last quarter (a
+    warning says which), 2 for bad input.
     """
     from shoal import io, metrics, plots
     from shoal.simulation import check_output_size, estimated_output_bytes, simulate
@@ -163,9 +233,13 @@ def simulate_command(
             start = time.perf_counter()
             ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
             elapsed = time.perf_counter() - start
+            verdict = metrics.formation_verdict(
+                ds, 0.0 if cert.capability is None else cert.capability.window_start
+            )
             summary = {
                 "design": cert.to_dict(),
                 "metrics": metrics.summary(ds),
+                "formation": verdict,
                 "wall_time_s": elapsed,
             }
             written = io.write_result_folder(ds, summary, stage, kinds)
@@ -179,7 +253,11 @@ def simulate_command(
         highlight=False,
     )
     _out.print(f"wrote {len(written)} files to {for_terminal(folder)}", highlight=False)
-    raise typer.Exit(1 if m["partial"] else 0)
+    for line in verdict["warnings"]:
+        _err.print(
+            f"[bold yellow]warning:[/] {for_terminal(line)}", highlight=False, soft_wrap=True
+        )
+    raise typer.Exit(1 if m["partial"] or not verdict["held"] else 0)
 
 
 @app.command("plot")

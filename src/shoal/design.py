@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 from shoal.blas import one_blas_thread
-from shoal.center import formation_center
 from shoal.channel_certificate import ChannelCertificate
 from shoal.formation.building import check_formation_values
 from shoal.formation_feasibility import FeasibilityReport, feasibility
@@ -27,6 +26,7 @@ from shoal.theory import (
     StabilityReport,
     Theorem2Gain,
     UnstableCenterWarning,
+    center_matrix,
     center_modes,
     fastest_mode,
     lyapunov_margins,
@@ -34,7 +34,7 @@ from shoal.theory import (
     theorem2_gain,
     warn_if_unstable,
 )
-from shoal.vehicles.capability import Capability, capability
+from shoal.vehicles.capability import HOLDS_FRACTION, Capability, IdealPath, peak_gain
 
 
 @dataclass(frozen=True)
@@ -187,27 +187,7 @@ class Design:
                 "tolerance": self.feasibility.tolerance,
             },
             "channel": None if self.channel is None else self.channel.to_dict(),
-            "capability": None
-            if self.capability is None
-            else {
-                "ok": self.capability.ok,
-                "peak_speed": self.capability.peak_speed.tolist(),
-                "max_speed": self.capability.max_speed,
-                "peak_acceleration": self.capability.peak_acceleration.tolist(),
-                "max_acceleration": self.capability.max_acceleration,
-                "peak_turn_rate": self.capability.peak_turn_rate.tolist(),
-                "max_turn_rate": self.capability.max_turn_rate,
-                "window_start": self.capability.window_start,
-                "transient_peak_speed": None
-                if self.capability.transient_peaks is None
-                else self.capability.transient_peaks[0].tolist(),
-                "transient_peak_acceleration": None
-                if self.capability.transient_peaks is None
-                else self.capability.transient_peaks[1].tolist(),
-                "transient_peak_turn_rate": None
-                if self.capability.transient_peaks is None
-                else self.capability.transient_peaks[2].tolist(),
-            },
+            "capability": None if self.capability is None else self.capability.as_json(),
             "stability": {
                 "stable": None if st is None else st.stable,
                 "complete": None if st is None else st.complete,
@@ -341,7 +321,7 @@ def design(scenario: Scenario) -> Design:
                 None if stab is None else stab.stable, formation=scenario.formation,
             )  # fmt: skip
             notes += [f"channel: {note}" for note in channel.notes]
-        cap = _capability(scenario, K1, left)
+        cap = _capability(scenario, K1, K2, left, stab)
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -408,17 +388,90 @@ def _at_the_bound(
     return np.array([estimate])
 
 
-def _capability(scenario: Scenario, K1: np.ndarray, left: np.ndarray | None) -> Capability | None:
-    """The capability check of a 3-DOF AUV fleet along the predicted centre (None otherwise)."""
-    hull = scenario.hull
-    if hull is None or left is None:
+def _capability(
+    scenario: Scenario,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    left: np.ndarray | None,
+    stab: Any,
+) -> Capability | None:
+    """The capability check of a fleet whose vehicles declare one, along the ideal path.
+
+    The ideal fleet (double integrators over ideal links) is simulated with the design's
+    gains; its path, the current and the formation loop's peak-to-peak gain go to the
+    vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). None for a vehicle
+    without one, or without a K2 or a left eigenvector.
+    """
+    check = getattr(scenario.vehicle, "capability", None)
+    if check is None or left is None or K2 is None:
         return None
+    from shoal.sim.engine import run  # the edges may use the engine; the core may not
+
     sim = scenario.simulation
-    t = np.arange(0.0, sim.duration + 1e-9, min(sim.output_dt, 0.05))
+    step = max(sim.output_dt, sim.duration / 20_000)  # the run's own samples, 20,000 at most
+    output = sim.dt * max(1, round(step / sim.dt))
+    ideal = run(
+        scenario.topology, scenario.formation, K1, K2, scenario.initial_position,
+        scenario.initial_velocity, sim.duration, sim.dt, output,
+    )  # fmt: skip
+    t = ideal.times
     f = scenario.formation.evaluate(t)
-    cx, cv = formation_center(
-        t, scenario.initial_position, scenario.initial_velocity, scenario.formation, K1, left
-    )
-    limits = getattr(scenario.vehicle, "limits", None) or hull.limits
-    course = getattr(scenario.vehicle, "heading", "course") == "course"
-    return capability(t, f.velocity, f.acceleration, cx, cv, K1, hull, limits, course)
+    offset = ideal.position - f.position
+    disagreement = offset - np.einsum("j,tjk->tk", left, offset)[:, None, :]
+    spread = np.linalg.norm(disagreement, axis=-1).max(axis=1)
+    m = f.position
+    size = float(np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max())
+    settled = spread <= max(0.01 * float(spread[0]), 1e-3 * size, 1e-9)
+    unsettled = np.flatnonzero(~settled)
+    start = float(t[unsettled[-1] + 1]) if unsettled.size and unsettled[-1] + 1 < t.size else 0.0
+    if unsettled.size and unsettled[-1] + 1 >= t.size:
+        start = float(t[-1])
+    slowest = float(np.max(center_modes(K1).real))
+    if slowest < -1e-12:
+        start = max(start, min(4.0 / abs(slowest), float(t[-1])))
+    current = getattr(scenario.vehicle, "current_at", None)
+    if current is not None:
+        vc, ac = current(t, (t.size,))
+    else:
+        vc = ac = np.zeros((t.size, 2))
+    shape, centre = _drift_gains(scenario, K1, K2, stab, left)
+    path = IdealPath(
+        t, ideal.position, ideal.velocity, ideal.control, vc, ac, start,
+        HOLDS_FRACTION * max(size, 1e-9), shape, centre, np.asarray(left, dtype=float),
+    )  # fmt: skip
+    return check(path)
+
+
+#: The formation loop's peak-to-peak gain is computed up to this many agents.
+DRIFT_GAIN_MAX_AGENTS = 60
+
+
+def _drift_gains(
+    scenario: Scenario, K1: np.ndarray, K2: np.ndarray, stab: Any, left: np.ndarray
+) -> tuple[float | None, float | None]:
+    """Peak-to-peak gains of the formation loop: to the shape, and to the centre.
+
+    From a per-vehicle acceleration disturbance to the shape error (the positions' part
+    off the weighted centre), and from a common one to the centre
+    (:func:`shoal.vehicles.capability.peak_gain`). Each is None when its modes do not
+    decay, and the shape's when the fleet has more than DRIFT_GAIN_MAX_AGENTS vehicles.
+    """
+    n = scenario.n_agents
+    centre_modes_ = center_modes(K1).real
+    centre = None
+    if centre_modes_.max() < -1e-9:
+        centre = peak_gain(
+            center_matrix(K1), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]),
+            12.0 / abs(centre_modes_.max()),
+        )  # fmt: skip
+    if stab is None or not stab.stable or n > DRIFT_GAIN_MAX_AGENTS or n < 2:
+        return None, centre
+    L = scenario.topology.laplacian().toarray()
+    A = np.kron(np.eye(n), center_matrix(K1)) - np.kron(L, np.array([[0.0, 0.0], list(K2)]))
+    slowest = float(np.max(stab.max_real_part)) if stab.max_real_part.size else -1.0
+    B = np.zeros((2 * n, n))
+    B[1::2, :] = np.eye(n)
+    C = np.zeros((n, 2 * n))
+    C[:, 0::2] = np.eye(n)
+    projection = np.eye(n) - np.outer(np.ones(n), left)
+    return peak_gain(A, B, projection @ C, 12.0 / max(abs(slowest), 1e-3)), centre

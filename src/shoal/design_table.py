@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -88,9 +89,13 @@ def print_design(cert: Design, console: Console) -> None:
         table.add_row(
             "capability",
             ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
-            + f"  peak speed {c.peak_speed.max():.3g}/{c.max_speed:.3g} m/s, "
-            f"accel {c.peak_acceleration.max():.3g}/{c.max_acceleration:.3g} m/s^2, "
-            f"turn {c.peak_turn_rate.max():.3g}/{c.max_turn_rate:.3g} rad/s",
+            + "  "
+            + ", ".join(
+                f"{d.name} {(d.peak.min() if d.floor else d.peak.max()):.3g}"
+                f"{'>=' if d.floor else '/'}{d.limit:.3g} {d.unit}"
+                for d in c.demands
+                if np.isfinite(d.limit)
+            ),
         )
     console.print(table)
     for w in cert.warnings:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -251,8 +252,12 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
     if saturation is not None:
         sat = ds[saturation].values.astype(bool)
         per_agent = sat.sum(axis=0) * dt_out  # (agent, channel)
+        limited = names  # the saturation's own channels where it declares them
+        if "channels" in ds[saturation].attrs:
+            labels = roles.channel_labels(ds[saturation].attrs, sat.shape[-1])
+            limited = [roles.channel_name(c) for c in labels]
         result["saturation_time"] = {
-            name: float(per_agent[:, k].max()) for k, name in enumerate(names)
+            name: float(per_agent[:, k].max()) for k, name in enumerate(limited)
         }
         result["saturation_fraction"] = float(sat.any(axis=-1).mean())
     velocity = roles.in_dataset(ds, roles.ACTUATOR_VELOCITY)
@@ -266,3 +271,114 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
         result["ideal_position_error_max"] = float(gap.max())
         result["ideal_position_error_final"] = float(gap[-1])
     return result
+
+
+def shape_fraction(ds: xr.Dataset, t0: float) -> float:
+    """The shape error from ``t0`` on against the fleet's own centre, over the formation's size.
+
+    The shape error is the largest distance of a vehicle's offset x_i - m_i from the
+    weighted mean offset (the left eigenvector's weights); the size is the largest distance
+    of a vehicle from the formation's mean. inf for a partial run.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    t0 : float
+        Start of the window (s).
+    """
+    u = ds["left_eigenvector"].values
+    offset = ds["position"].values - ds["formation_position"].values
+    centre = np.einsum("j,tjk->tk", u, offset)
+    late = ds["time"].values >= t0
+    if not late.any() or bool(ds.attrs.get("partial", 0)):
+        return math.inf
+    gap = np.linalg.norm(offset - centre[:, None, :], axis=-1)[late].max()
+    m = ds["formation_position"].values
+    size = np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max()
+    return float(gap / max(size, 1e-12))
+
+
+def saturation_fraction(ds: xr.Dataset, t0: float) -> float:
+    """The share of (time, vehicle) samples from ``t0`` on with any actuator at its limit.
+
+    0 for a vehicle that declares no saturation.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    t0 : float
+        Start of the window (s).
+    """
+    name = roles.in_dataset(ds, roles.SATURATION)
+    late = ds["time"].values >= t0
+    if name is None or not late.any():
+        return 0.0
+    return float(ds[name].values[late].astype(bool).any(axis=-1).mean())
+
+
+#: Saturation dominates a run when more than this share of its late samples saturate.
+SATURATION_DOMINATES = 0.5
+
+
+def formation_verdict(ds: xr.Dataset, window_start: float = 0.0) -> dict[str, Any]:
+    """Whether the fleet reached and held its formation, over the run's last quarter.
+
+    The window starts at ``window_start`` (when the ideal fleet has settled) or at three
+    quarters of the run, whichever is later. The formation is not reached when its shape
+    error there exceeds ``HOLDS_FRACTION`` of its size, and not where it was designed when
+    its weighted centre is farther from the predicted centre c(t) than that fraction of its
+    size (1 m at least); saturation dominates when more than
+    SATURATION_DOMINATES of the vehicle samples there have an actuator at its limit.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    window_start : float
+        The capability check's window start (s), 0 when there is none.
+
+    Returns
+    -------
+    dict
+        ``held`` (bool), ``window_start``, ``shape_fraction``, ``centre_error`` (m),
+        ``saturation_fraction`` and ``warnings`` (one line each).
+    """
+    from shoal.vehicles.capability import HOLDS_FRACTION
+
+    t = ds["time"].values
+    start = float(min(max(window_start, 0.75 * t[-1]), t[-1]))
+    shape = shape_fraction(ds, start)
+    saturation = saturation_fraction(ds, start)
+    late = t >= start
+    m = ds["formation_position"].values
+    size = max(float(np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max()), 1.0)
+    offset = ds["position"].values - m
+    measured = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, offset)
+    centre = float(np.linalg.norm(measured - ds["center_position"].values, axis=-1)[late].max())
+    out = []
+    if not shape <= HOLDS_FRACTION:
+        out.append(
+            f"the formation is not reached: from t = {start:g} s its shape error is "
+            f"{shape:.3g} of its size (at most {HOLDS_FRACTION:g} holds)"
+        )
+    if not centre <= HOLDS_FRACTION * size:
+        out.append(
+            f"the formation is not where it was designed: from t = {start:g} s the fleet's "
+            f"centre is up to {centre:.3g} m from the predicted centre c(t) (the formation "
+            f"spans {size:.3g} m)"
+        )
+    if saturation > SATURATION_DOMINATES:
+        out.append(
+            f"saturation dominates: {100 * saturation:.0f} % of the vehicle samples from "
+            f"t = {start:g} s have an actuator at its limit"
+        )
+    return {
+        "held": not out,
+        "window_start": start,
+        "shape_fraction": shape if math.isfinite(shape) else None,
+        "centre_error": centre if math.isfinite(centre) else None,
+        "saturation_fraction": saturation,
+        "warnings": out,
+    }

@@ -26,7 +26,7 @@ from shoal.gain_search import GainSearch, search_scenario_gains
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
-from shoal.reproduce_report import paper_report, remus_report
+from shoal.reproduce_report import paper_report, remus_report, survey_report
 from shoal.reproduce_sea import sea_report, sea_variants
 from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
@@ -99,7 +99,20 @@ REMUS_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("current-ff", {**_REMUS, **_CURRENT, "environment.current_feedforward": True}),
     ("current", {**_REMUS, **_CURRENT}),
     ("limits", {**_REMUS, "vehicle.limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0}}),
+    ("torpedo", {"vehicle.model": "torpedo", "vehicle.parameters": "remus100"}),
 )
+#: The real mission flown beside the paper: torpedoes as packaged, and the same formation
+#: flown by fully actuated REMUS 100 hulls under the assumed limits (which do not know the
+#: current: the capability check refuses them).
+SURVEY = "survey-remus100"
+SURVEY_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("torpedo", {}),
+    ("torpedo-feedforward", {"environment.current_feedforward": True}),
+    ("full-actuation-limits", {
+        "vehicle": {"model": "auv3dof", "parameters": "remus100",
+                    "limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0}},
+    }),
+)  # fmt: skip
 
 
 def run_remus_variant(
@@ -120,7 +133,8 @@ def run_remus_variant(
     ideal : xarray.Dataset, optional
         The ideal fleet's result, for the error against it.
     """
-    return run_variant(base, "remus100", suffix, values, folder, ideal)
+    family = "mission" if base == SURVEY else "remus100"
+    return run_variant(base, family, suffix, values, folder, ideal)
 
 
 def run_variant(
@@ -227,6 +241,11 @@ def _single_threaded_blas() -> Iterator[None]:
                 os.environ[name] = value
 
 
+def _ideal(runs: dict[str, Reproduction], base: str) -> xr.Dataset | None:
+    """The ideal fleet's run of ``base`` when the paper runs made it."""
+    return runs[base].result if base in runs else None
+
+
 def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     """Run the six paper scenarios into ``folder`` and write ``folder/REPORT.md``.
 
@@ -250,11 +269,12 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     jobs = [(b, s, a) for b in PAPER_SCENARIOS[:3] for s, a in REMUS_VARIANTS]
+    jobs += [(SURVEY, s, a) for s, a in SURVEY_VARIANTS]
     sea = sea_variants()
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     if workers <= 1:
         runs = {name: run_paper_scenario(name, folder) for name in PAPER_SCENARIOS}
-        done = [run_remus_variant(b, s, a, folder, runs[b].result) for b, s, a in jobs]
+        done = [run_remus_variant(b, s, a, folder, _ideal(runs, b)) for b, s, a in jobs]
         at_sea = [run_sea_variant(b, s, a, folder) for b, s, a in sea]
     else:
         context = multiprocessing.get_context("spawn")
@@ -268,21 +288,25 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
             paper = [pool.submit(run_paper_scenario, name, folder) for name in PAPER_SCENARIOS]
             runs = {name: f.result() for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
             variants = [
-                pool.submit(run_remus_variant, b, s, a, folder, runs[b].result) for b, s, a in jobs
+                pool.submit(run_remus_variant, b, s, a, folder, _ideal(runs, b)) for b, s, a in jobs
             ]
             done = [f.result() for f in variants]
             by_job = {
                 (b, s): f.result() for (b, s, _), f in zip(sea_jobs, sea_futures, strict=True)
             }
             at_sea = [by_job[(b, s)] for b, s, _ in sea]
-    remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True)}
+    remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True) if b != SURVEY}
+    survey = {s: r for (b, s, _), r in zip(jobs, done, strict=True) if b == SURVEY}
     sea_runs = {(b, s): r[0] for (b, s, _), r in zip(sea, at_sea, strict=True)}
     found = {
         (b, s): (r[1], r[2])
         for (b, s, _), r in zip(sea, at_sea, strict=True)
         if s.startswith("slow")
     }
-    text = paper_report(runs) + remus_report(remus) + sea_report(sea_runs, runs, found)
+    text = (
+        paper_report(runs) + remus_report(remus) + survey_report(survey)
+        + sea_report(sea_runs, runs, found)
+    )  # fmt: skip
     target = folder / "REPORT.md"
     atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return target

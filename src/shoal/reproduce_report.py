@@ -245,7 +245,9 @@ def remus_report(remus: dict[tuple[str, str], Reproduction]) -> str:
         cap_text = (
             "-"
             if cap is None
-            else ("ok" if cap.ok else f"exceeds (peak {cap.peak_speed.max():.2f} m/s)")
+            else (
+                "ok" if cap.ok else "exceeds: " + ", ".join(d.name for d in cap.demands if not d.ok)
+            )
         )
         t_end = float(r.result["time"].values[-1])
         partial = " (diverged)" if m["partial"] else ""
@@ -259,5 +261,59 @@ def remus_report(remus: dict[tuple[str, str], Reproduction]) -> str:
         "Nominal and with feed-forward the inner loop linearises exactly: the AUV fleet is the ideal fleet to",
         "integrator accuracy. Without feed-forward the current is an unmodelled disturbance. With the assumed",
         "limits the sway and yaw channels saturate and the formation is not held.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def survey_report(survey: dict[str, Any]) -> str:
+    """The section on the survey-remus100 mission (Markdown).
+
+    Parameters
+    ----------
+    survey : dict
+        The mission's reproductions, by variant suffix.
+    """
+    from shoal.metrics import formation_verdict, shape_fraction
+
+    lines = [
+        "",
+        "## A real mission: five REMUS 100 torpedoes on a survey transect\n",
+        "The packaged `survey-remus100`: five REMUS 100 torpedoes (propeller and rudder, no sway thruster;",
+        "thrust 10.1 N, rudder 15 deg at 30 deg/s) run north at 1.5 m/s in a line abreast whose 15 m spacing",
+        "breathes by 30 %, across a 0.2 m/s current towards the east, for 600 s. Each hull tracks the",
+        "reference the outer loop drives (docs/vehicles.md). Flown as packaged (the current unknown to the",
+        "trackers), with the current's feed-forward, and by fully actuated REMUS 100 hulls under the",
+        "assumed limits 40 N, 40 N, 10 N m without feed-forward.",
+        "'shape' is the largest distance from the fleet's own centre after the check's window start, over",
+        "the formation's size; 'tracking' the largest distance of a hull from its reference.\n",
+        "| variant | capability | shape / size | saturated samples | tracking, max / after 60 s (m) | held |",
+        "|---|---|---|---|---|---|",
+    ]
+    for suffix, r in survey.items():
+        cap = r.design.capability
+        start = 0.0 if cap is None else cap.window_start
+        verdict = formation_verdict(r.result, start)
+        ds = r.result
+        if "tracking_error" in ds:
+            track = ds["tracking_error"].values
+            late = ds["time"].values >= 60.0
+            tracking = f"{track.max():.3g} / {track[late].max():.3g}"
+        else:
+            tracking = "-"
+        cap_text = (
+            "ok"
+            if cap is not None and cap.ok
+            else ("exceeds: " + ", ".join(d.name for d in cap.demands if not d.ok) if cap else "-")
+        )
+        lines.append(
+            f"| {suffix} | {cap_text} | {shape_fraction(ds, start):.3g} | "
+            f"{100 * r.metrics.get('saturation_fraction', 0.0):.1f}% | {tracking} | "
+            f"{'yes' if verdict['held'] else 'no: ' + '; '.join(w.split(':')[0] for w in verdict['warnings'])} |"
+        )
+    lines += [
+        "",
+        "The torpedoes hold the formation with their limits on; without the current's feed-forward the",
+        "hulls drift until the trackers' integral takes the current up, then track within centimetres.",
+        "The fully actuated hulls, whose computed torque reads the cross current as sideslip, saturate.",
     ]
     return "\n".join(lines) + "\n"

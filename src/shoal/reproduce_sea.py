@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from shoal.gain_search import GainSearch
+from shoal.metrics import shape_fraction
+from shoal.vehicles.capability import HOLDS_FRACTION
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -34,9 +36,6 @@ MODEMS: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 #: Seconds flown at sea: ten rounds of the slow modem (the paper's runs last 60 s).
 DURATION = 180.0
-#: A formation holds when its shape error over the last 20 s stays below this fraction
-#: of its size (the largest distance of a vehicle from the formation's centre).
-HOLDS_FRACTION = 0.1
 
 
 def sea_variants() -> list[tuple[str, str, dict[str, Any]]]:
@@ -51,28 +50,6 @@ def sea_variants() -> list[tuple[str, str, dict[str, Any]]]:
                 }
                 out.append((base, f"{modem}-{information}", values))
     return out
-
-
-def shape_fraction(ds: xr.Dataset, t0: float) -> float:
-    """The shape error over [t0, T] against the run's own centre, over the formation's size.
-
-    Parameters
-    ----------
-    ds : xarray.Dataset
-        A run.
-    t0 : float
-        Start of the window (s).
-    """
-    u = ds["left_eigenvector"].values
-    offset = ds["position"].values - ds["formation_position"].values
-    centre = np.einsum("j,tjk->tk", u, offset)
-    late = ds["time"].values >= t0
-    if not late.any() or bool(ds.attrs.get("partial", 0)):
-        return math.inf
-    gap = np.linalg.norm(offset - centre[:, None, :], axis=-1)[late].max()
-    m = ds["formation_position"].values
-    size = np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max()
-    return float(gap / size)
 
 
 def centre_shift(ds: xr.Dataset, ideal: xr.Dataset) -> float:

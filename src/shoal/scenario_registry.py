@@ -23,6 +23,7 @@ from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.double_integrator import DoubleIntegratorOptions
 from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator, LaggedOptions
+from shoal.vehicles.torpedo import TorpedoOptions, torpedo_from_scenario
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ VEHICLES: dict[str, Kind] = {
     "double-integrator": Kind(DoubleIntegratorOptions, DoubleIntegrator.from_scenario),
     "auv3dof": Kind(AUVOptions, auv_from_scenario),
     "lagged-double-integrator": Kind(LaggedOptions, LaggedDoubleIntegrator.from_scenario),
+    "torpedo": Kind(TorpedoOptions, torpedo_from_scenario),
 }
 #: The kind of a ``[vehicle]`` table without a ``model`` key.
 DEFAULT_VEHICLE = "double-integrator"

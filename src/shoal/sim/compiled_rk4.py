@@ -393,7 +393,9 @@ _LOOPS: dict[tuple[str, str], tuple] = {}
 
 
 def _sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:
-    """A digest of the files that define ``functions`` (numba functions or None) and ``files``.
+    """A digest of the files of ``functions``, of the compiled functions they call, and of ``files``.
+
+    ``functions`` are numba functions or None.
 
     numba keys a cached function by its own file's time stamp only: the generated loop
     lives in this file, so a change to a vehicle's or a channel's file (a constant, an
@@ -401,10 +403,19 @@ def _sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:
     such a change a new name, compiled afresh.
     """
     digest = hashlib.sha1(usedforsecurity=False)
-    for function in functions:
-        source = getattr(getattr(function, "py_func", function), "__code__", None)
+    seen: set[str] = set()
+    pending = list(functions)
+    while pending:  # the functions and the compiled functions they call, file by file
+        function = pending.pop()
+        python = getattr(function, "py_func", function)
+        source = getattr(python, "__code__", None)
         if source is None:
             continue
+        called = getattr(python, "__globals__", {})
+        pending += [called[n] for n in source.co_names if hasattr(called.get(n), "py_func")]
+        if source.co_filename in seen:
+            continue
+        seen.add(source.co_filename)
         try:
             digest.update(Path(source.co_filename).read_bytes())
         except OSError:  # no file (an interactive definition): its name is enough

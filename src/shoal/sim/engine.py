@@ -187,7 +187,10 @@ def run(
         grid: StepGrid = step_grid(duration, dt, output_dt, knots)
         initial = vehicle.initial_state(initial_position, initial_velocity)
         trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
-        position, velocity = vehicle.outer_state(trajectory.states)
+        # what the dataset records: the hulls (a vehicle whose outer loop sees something
+        # else, such as a reference it tracks, says so by declaring ``recorded_state``)
+        recorded = getattr(vehicle, "recorded_state", vehicle.outer_state)
+        position, velocity = recorded(trajectory.states)
         f = formation.evaluate(trajectory.times)
         m = (
             _time_first(f.position, position),

@@ -24,12 +24,11 @@ The arithmetic of the inner loop and the plant lives in one compiled kernel,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from shoal import roles
-from shoal.errors import ShoalError
 from shoal.vehicles.auv_equations import (
     COURSE_MIN_SPEED,
     LIMITS_OFFSET,
@@ -40,8 +39,10 @@ from shoal.vehicles.auv_equations import (
     pack_settings,
 )
 from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
+from shoal.vehicles.capability import Capability, IdealPath, auv3dof_demands
 from shoal.vehicles.currents import Current, GaussMarkov
-from shoal.vehicles.frames import current_values, ssa, to_body, to_earth
+from shoal.vehicles.frames import ssa, to_body, to_earth
+from shoal.vehicles.hull_fleet import HullFleet
 from shoal.vehicles.hulls import Hull
 
 __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
@@ -53,7 +54,7 @@ PARALLEL_MIN_VALUES = 384 * 6
 
 
 @dataclass(frozen=True, eq=False)
-class AUV3DOF:
+class AUV3DOF(HullFleet):
     """A fleet of planar AUVs driven by computed torque; state (eta, nu), each (..., agent, 3).
 
     Parameters
@@ -125,9 +126,7 @@ class AUV3DOF:
         members : tuple of AUV3DOF
             One model per run.
         """
-        stacked = replace(members[0])
-        object.__setattr__(stacked, "_parameters", np.concatenate([m.parameters for m in members]))
-        object.__setattr__(stacked, "_currents", tuple(c for m in members for c in m._currents))
+        stacked = members[0]._stacked(members)
         if any(m._headings is not None for m in members):
             width = next(m._headings.shape[1] for m in members if m._headings is not None)
             rows = [
@@ -136,33 +135,9 @@ class AUV3DOF:
             object.__setattr__(stacked, "_headings", np.concatenate(rows))
         return stacked
 
-    @property
-    def runs(self) -> int:
-        """How many runs the parameters describe (1: one vehicle shared by every run)."""
-        return int(self._parameters.shape[0])
-
-    @property
-    def parameters(self) -> np.ndarray:
-        """(runs, PARAMETERS_SIZE): packed plant, controller and settings of each run."""
-        return self._parameters
-
     def batch_key(self) -> tuple:
         """What runs must share to be integrated as one batch: limits given or not."""
         return (self.kind, self.limits is None)
-
-    def forcing(self, times: np.ndarray) -> np.ndarray:
-        """Each run's current velocity and rate at ``times``: (runs, *times.shape, 4).
-
-        Parameters
-        ----------
-        times : numpy.ndarray
-            Stage times (s), (K, 3).
-        """
-        parts = []
-        for current in self._currents:
-            vc, ac = current_values(current, times, times.shape)
-            parts.append(np.concatenate([vc, ac], axis=-1))
-        return np.stack(parts)
 
     def fast_path(self, n_axes: int) -> FastPath | None:
         """The compiled twin: one parameter row and forcing per run (or one for all).
@@ -199,6 +174,25 @@ class AUV3DOF:
         if self.plant is not self.controller:
             parts.append("plant differs from the controller's model")
         return "; ".join(parts)
+
+    def capability(self, path: IdealPath) -> Capability:
+        """The hull's demands along the ideal fleet's path (:func:`auv3dof_demands`).
+
+        Limits that are not set are the hull's published or assumed ones.
+
+        Parameters
+        ----------
+        path : IdealPath
+            The ideal fleet's path, the current and the formation loop's gains.
+        """
+        limits = self.limits or self.controller.limits
+        feedforward = self.feedforward and self.current is not None
+        return auv3dof_demands(
+            path, self.controller, limits, self.heading == "course", feedforward,
+            (self.heading_natural_frequency**2, 2 * self.heading_damping
+             * self.heading_natural_frequency, self.max_turn_rate,
+             0.0 if self.heading == "course" else float(self.heading)),
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
@@ -305,50 +299,6 @@ class AUV3DOF:
         )
         out = out.reshape((*shape, 12))
         return out[..., 0:3], out[..., 3:6], out[..., 6:9], out[..., 9:12]
-
-    def current_at(
-        self, t: float | np.ndarray, shape: tuple[int, ...]
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Earth-frame current velocity and rate at ``t`` for every vehicle, each shape + (2,).
-
-        With one parameter row per run, ``shape`` is (..., runs, agent) and times shaped
-        against it may have a run axis (length 1 or runs) before the agent axis.
-
-        Parameters
-        ----------
-        t : float or numpy.ndarray
-            Time (s), or times.
-        shape : tuple of int
-            The shape the current is broadcast to (..., agent).
-        """
-        if self.runs == 1:
-            return current_values(self._currents[0], t, shape)
-        self._check_runs(shape)
-        tt = np.asarray(t, dtype=float)
-        parts = []
-        for b, current in enumerate(self._currents):
-            tb = tt[..., b if tt.shape[-2] > 1 else 0, :] if tt.ndim >= 2 else tt
-            parts.append(current_values(current, tb, (*shape[:-2], shape[-1])))
-        return (
-            np.stack([p[0] for p in parts], axis=-3),
-            np.stack([p[1] for p in parts], axis=-3),
-        )
-
-    def _rows(self, shape: tuple[int, ...]) -> np.ndarray:
-        """The parameter row of each vehicle of an array shaped ``shape`` (..., agent)."""
-        if self.runs == 1:
-            return np.zeros(shape, dtype=np.int64)
-        self._check_runs(shape)
-        return np.ascontiguousarray(
-            np.broadcast_to(np.arange(self.runs)[:, None], shape), dtype=np.int64
-        )
-
-    def _check_runs(self, shape: tuple[int, ...]) -> None:
-        if len(shape) < 2 or shape[-2] != self.runs:
-            raise ShoalError(
-                f"an AUV model of {self.runs} runs got vehicles shaped {shape}; expected "
-                "(..., runs, agent)"
-            )
 
     # ---------------------------------------------------------------- outputs
     def extra_outputs(

@@ -153,6 +153,23 @@ def coriolis_damping(model, u, v, r):
     )
 
 
+@njit(cache=True, nogil=True)
+def coriolis_damping_rows(model, u, v, r, out):
+    """:func:`coriolis_damping` for flat arrays of u, v, r into ``out`` (M, 3).
+
+    Parameters
+    ----------
+    model : numpy.ndarray
+        The packed hull (:func:`pack_model`).
+    u, v, r : (M,) arrays
+        Surge, sway and yaw rates.
+    out : (M, 3) array
+        Receives C(nu) nu + D(nu) nu.
+    """
+    for m in range(u.size):
+        out[m, 0], out[m, 1], out[m, 2] = coriolis_damping(model, u[m], v[m], r[m])
+
+
 @njit(cache=True, nogil=True, inline="always")
 def auv_rates(c, s, psi, u, v, r, ax, ay, vcx, vcy, acx, acy, plant, controller, settings):
     """One vehicle's d/dt (eta, nu), applied tau and commanded tau (module docstring).

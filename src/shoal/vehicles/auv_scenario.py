@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
-import numpy as np
 from pydantic import BaseModel, Field
 
 from shoal.errors import ScenarioError
@@ -13,6 +11,7 @@ from shoal.options import STRICT, validated
 from shoal.vehicles.auv3dof import AUV3DOF
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.currents import current_from
+from shoal.vehicles.hull_fleet import initial_headings
 from shoal.vehicles.hulls import check_hull, hull, hull_from_table
 
 
@@ -97,17 +96,7 @@ def auv_from_scenario(options: dict, context: BuildContext) -> AUV3DOF:
     plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
     check_hull(plant, "vehicle.uncertainty")
     heading: str | float = "course" if spec.heading == "course" else spec.heading.fixed  # type: ignore[union-attr]
-    initial = None
-    if spec.initial_heading is not None:
-        n = context.n_agents
-        if len(spec.initial_heading) != n:
-            raise ScenarioError(
-                "vehicle.initial_heading",
-                f"expected {n} headings (one per agent), got {len(spec.initial_heading)}",
-            )
-        if not all(math.isfinite(h) for h in spec.initial_heading):
-            raise ScenarioError("vehicle.initial_heading", "expected finite numbers (radians)")
-        initial = np.asarray(spec.initial_heading, dtype=float)
+    initial = initial_headings(spec.initial_heading, context.n_agents)
     current = current_from(context.environment, context.duration)
     limits = None if spec.limits is None else (spec.limits.surge, spec.limits.sway, spec.limits.yaw)
     loop = spec.inner_loop

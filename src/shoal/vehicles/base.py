@@ -29,7 +29,10 @@ class VehicleModel(Protocol):
     ``describe()`` (one line for summaries), ``fast_path(n_axes)`` (a :class:`FastPath`),
     ``extra_outputs(times, states, command)`` (dataset variables: name -> (dims, values,
     attributes)), ``runs`` and a classmethod ``stack(members)`` (parameters per run), and
-    ``batch_key()`` (what runs must share to be integrated together).
+    ``batch_key()`` (what runs must share to be integrated together), and
+    ``recorded_state(state)`` (the earth position and velocity the dataset records, when
+    they are not what the outer loop sees: a torpedo's outer loop sees the reference it
+    tracks).
     """
 
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:

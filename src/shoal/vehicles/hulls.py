@@ -49,6 +49,8 @@ class Hull:
         Actuator limits used by the capability check and, when enabled, saturation.
     rated_speed : float or None
         A published top speed (m/s), capping the thrust-balance speed.
+    length : float or None
+        Hull length (m), for the closest-approach check (None: not published).
     source : str
         Where the coefficients come from.
     notes : tuple of str
@@ -61,6 +63,7 @@ class Hull:
     damping: dict[str, dict[str, float]]
     limits: tuple[float, float, float]
     rated_speed: float | None = None
+    length: float | None = None
     source: str = ""
     notes: tuple[str, ...] = field(default=())
 
@@ -149,6 +152,7 @@ def _remus100() -> Hull:
         },
         limits=(40.0, 40.0, 10.0),
         rated_speed=2.6,
+        length=1.33,
         source="T. Prestero, MIT/WHOI MSc thesis, 2001 (REMUS 100), planar coefficients",
         notes=(
             "limits 40 N, 40 N, 10 N m are assumptions (not in the sources)",
@@ -173,6 +177,7 @@ def _cybership2() -> Hull:
             "d33": {"c0": 1.90, "cv": -0.08, "cr": 0.75},
         },
         limits=(2.0, 1.5, 1.5),
+        length=1.255,
         source="R. Skjetne, O. Smogeli, T. I. Fossen, Modeling, Identification and Control 25(1), 2004",
         notes=("limits 2 N, 1.5 N, 1.5 N m are assumptions for the 1:70 model ship",),
     )
