@@ -176,3 +176,55 @@ def test_the_packaged_remus100_torpedo_cites_its_numbers():
     speed = np.roots([d11["cu"] + d11["cuu"], d11["c0"], -remus.thrust_max]).real.max()
     assert speed == pytest.approx(2.5, abs=1e-9)
     assert len(remus.sources) >= 4
+
+
+def test_a_torpedo_given_by_numbers_flies_as_the_packaged_one():
+    import tomllib
+
+    from shoal.scenario import build_scenario
+    from shoal.vehicles.hulls import hull
+
+    remus = hull("remus100")
+    masses = np.add(remus.rigid_mass, remus.added_mass)
+    table = dict(zip(("m11", "m22", "m33", "m23"), masses.tolist(), strict=True))
+    table |= {e: dict(t) for e, t in remus.damping.items()}
+    table |= {"rudder_force": 9.64, "rudder_moment": -6.15, "length": 1.33}
+    data = tomllib.loads(packaged_text("survey-remus100"))
+    data["simulation"]["duration"] = 60.0
+    packaged = shoal.simulate(build_scenario(data))
+    data["vehicle"] = {
+        "model": "torpedo", "parameters": table, "thrust_lag": 1.0,
+        "limits": {"surge": 10.125, "rudder": math.radians(15.0), "rudder_rate": math.radians(30.0)},
+    }  # fmt: skip
+    inline = shoal.simulate(build_scenario(data))
+    assert np.abs(inline["position"].values - packaged["position"].values).max() < 1e-12
+    # without the packaged actuators, the limits must be given
+    del data["vehicle"]["limits"]["rudder"]
+    with pytest.raises(shoal.ScenarioError, match=r"vehicle\.limits\.rudder"):
+        build_scenario(data)
+
+
+def test_a_batch_of_torpedo_runs_each_in_its_own_current_equals_separate_runs():
+    import tomllib
+
+    from shoal.scenario import build_scenario
+    from shoal.sim import run
+
+    runs = []
+    for speed in (0.1, 0.4):
+        data = tomllib.loads(packaged_text("survey-remus100"))
+        data["simulation"]["duration"] = 40.0
+        data["environment"]["current"]["speed"] = speed
+        runs.append(build_scenario(data))
+    sc = runs[0]
+    cert = shoal.design(sc)
+    args = (sc.topology, sc.formation, cert.K1, cert.K2)
+    both = run(*args, np.stack([sc.initial_position] * 2), np.stack([sc.initial_velocity] * 2),
+               40.0, 0.05, 0.5, vehicle=[r.vehicle for r in runs])  # fmt: skip
+    for b, r in enumerate(runs):
+        alone = run(
+            *args, sc.initial_position, sc.initial_velocity, 40.0, 0.05, 0.5, vehicle=r.vehicle
+        )
+        assert np.abs(both.position[:, b] - alone.position).max() < 1e-9
+    # the two currents do differ: the runs part
+    assert np.abs(both.position[:, 0] - both.position[:, 1]).max() > 0.1

@@ -32,7 +32,7 @@ from shoal.vehicles.capability import Capability, IdealPath, torpedo_demands
 from shoal.vehicles.currents import Current, current_from
 from shoal.vehicles.frames import to_body, to_earth
 from shoal.vehicles.hull_fleet import HullFleet, initial_headings
-from shoal.vehicles.hulls import PRESTERO_REMUS100, Hull, check_hull, hull
+from shoal.vehicles.hulls import PRESTERO_REMUS100, Hull, check_hull, hull, hull_from_table
 
 from shoal.vehicles.torpedo_equations import (  # isort: skip
     OUT_WIDTH, PARAMETERS_SIZE, RUDDER_MAX, RUDDER_RATE, SETTINGS_SIZE, STATE_WIDTH,
@@ -79,7 +79,7 @@ class TorpedoSet:
     rudder_rate: float
     rudder_lag: float
     min_speed: float
-    length: float
+    length: float | None
     sources: tuple[str, ...]
 
 
@@ -463,7 +463,7 @@ class TorpedoOptions(BaseModel):
     """``[vehicle]`` with ``model = "torpedo"`` (the ``model`` key taken out)."""
 
     model_config = STRICT
-    parameters: str | None = None
+    parameters: str | dict[str, float | dict[str, float]] | None = None
     heading: str = "course"
     thrust_lag: float | None = Field(default=None, ge=0, allow_inf_nan=False)
     rudder_lag: float | None = Field(default=None, gt=0, allow_inf_nan=False)
@@ -495,10 +495,15 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
             "dimension",
             f"a torpedo moves in the horizontal plane: needs 2, got {context.dimension}",
         )
-    if spec.parameters is None or spec.parameters not in TORPEDOES:
+    if spec.parameters is None:
         raise ScenarioError(
             "vehicle.parameters",
-            f"expected a packaged torpedo ({', '.join(TORPEDOES)}), got {spec.parameters!r}",
+            f"required for model = 'torpedo' ({', '.join(TORPEDOES)}, or a table)",
+        )
+    if isinstance(spec.parameters, str) and spec.parameters not in TORPEDOES:
+        raise ScenarioError(
+            "vehicle.parameters",
+            f"unknown torpedo {spec.parameters!r} (known: {', '.join(TORPEDOES)}, or a table)",
         )
     if spec.heading != "course":
         raise ScenarioError(
@@ -514,7 +519,10 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
             "vehicle.limits.yaw",
             "a torpedo's yaw moment is the rudder's: limit vehicle.limits.rudder (rad) instead",
         )
-    base = TORPEDOES[spec.parameters]
+    if isinstance(spec.parameters, str):
+        base, nominal = TORPEDOES[spec.parameters], hull(TORPEDOES[spec.parameters].hull)
+    else:
+        base, nominal = _torpedo_from_table(dict(spec.parameters), spec.limits)
     changes = {
         "thrust_max": spec.limits.surge,
         "rudder_max": spec.limits.rudder,
@@ -524,7 +532,7 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
         "min_speed": spec.min_speed,
     }
     actuators = replace(base, **{k: v for k, v in changes.items() if v is not None})
-    nominal = hull(base.hull)
+    check_hull(nominal, "vehicle.parameters")
     unc = spec.uncertainty
     plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
     check_hull(plant, "vehicle.uncertainty")
@@ -544,6 +552,55 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
         feedforward=context.environment.current_feedforward,
         initial_heading=initial,
     )
+
+
+#: Keys of a ``vehicle.parameters`` table of a torpedo besides the hull's.
+TORPEDO_TABLE_KEYS = ("rudder_force", "rudder_moment", "length")
+
+
+def _torpedo_from_table(values: dict, limits: TorpedoLimitsSpec) -> tuple[TorpedoSet, Hull]:
+    """A torpedo from inline numbers: the hull's table plus rudder_force, rudder_moment, length.
+
+    The actuator limits have no default then: ``vehicle.limits`` must give surge (the
+    thrust), rudder and rudder_rate. The lags default to none (thrust) and 0.1 s (rudder),
+    the minimum speed to 0.5 m/s.
+    """
+    where = "vehicle.parameters"
+    for key in ("rudder_force", "rudder_moment"):
+        if key not in values:
+            raise ScenarioError(
+                f"{where}.{key}", "required key is missing (a torpedo steers by it)"
+            )
+    numbers = {}
+    for key in TORPEDO_TABLE_KEYS:
+        if key not in values:
+            continue
+        v = values.pop(key)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ScenarioError(f"{where}.{key}", f"expected a finite number, got {v!r}")
+        numbers[key] = float(v)
+    if numbers.get("length", 1.0) <= 0:
+        raise ScenarioError(f"{where}.length", f"must be > 0, got {numbers['length']}")
+    for key in ("surge", "rudder", "rudder_rate"):
+        if getattr(limits, key) is None:
+            raise ScenarioError(
+                f"vehicle.limits.{key}", "required for a torpedo given by a table of numbers"
+            )
+    hull_values = hull_from_table(values, where)
+    actuators = TorpedoSet(
+        hull="inline",
+        rudder_force=numbers["rudder_force"],
+        rudder_moment=numbers["rudder_moment"],
+        thrust_max=float(limits.surge),  # type: ignore[arg-type]
+        thrust_lag=0.0,
+        rudder_max=float(limits.rudder),  # type: ignore[arg-type]
+        rudder_rate=float(limits.rudder_rate),  # type: ignore[arg-type]
+        rudder_lag=0.1,
+        min_speed=0.5,
+        length=numbers.get("length"),
+        sources=("inline values",),
+    )
+    return actuators, hull_values
 
 
 __all__ = ["PARAMETERS_SIZE", "TORPEDOES", "Torpedo", "TorpedoSet", "torpedo_from_scenario"]
