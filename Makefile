@@ -3,7 +3,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint bench bench-trees clean
+.PHONY: demo test docs lint bench bench-trees clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,12 +24,19 @@ demo: $(VENV)/.installed
 	$(BIN)/shoal reproduce paper -o results/paper --force
 
 test: $(VENV)/.installed-test
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
+	# the documentation, warnings as errors
+	$(BIN)/python -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
 	# two workers, one BLAS thread each (two cores; BLAS threads on top oversubscribe them)
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist worksteal
 
+# The documentation site (theory, vehicles, scenarios, architecture, API) into docs/_build/html.
+docs: $(VENV)/.installed-test
+	$(BIN)/python -m sphinx -E -W --keep-going -q -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
 lint: $(VENV)/.installed-test
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/ruff format --check src tests benchmarks
 
 # Benchmarks: each prints a table and a JSON line; about 27 minutes in all.

@@ -61,11 +61,11 @@ def formation_center(
     K1: Sequence[float],
     left_vector: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The formation centre c(t) by the corrected Lemma 5 (MATH.md §5), per axis.
+    """The formation centre c(t) by the corrected Lemma 5 (docs/theory.md §5), per axis.
 
-        c(t) = e^{At} (u^T (x) I_2) theta(0)
-             + int_0^t e^{A(t-s)} B2 u^T (m_v'(s) - k11 m_x(s) - k12 m_v(s)) ds
-             - (u^T (x) I_2) m(t)
+        c(t) = e^{At} (u^T (x) I_2) theta(0) +
+               int_0^t e^{A(t-s)} B2 u^T (m_v'(s) - k11 m_x(s) - k12 m_v(s)) ds -
+               (u^T (x) I_2) m(t)
 
     with u = u1~ (``left_vector``). The integral is propagated interval by interval,
     y(b) = e^{A(b-a)} y(a) + int_a^b e^{A(b-s)} B2 f(s) ds, with Gauss-Legendre quadrature

@@ -75,7 +75,7 @@ def feasibility(
     samples: int = 2001,
     tolerance: float = 1e-6,
 ) -> FeasibilityReport:
-    """Theorem 1, condition 1 (MATH.md §3), exact where algebra settles it, else sampled.
+    """Theorem 1, condition 1 (docs/theory.md §3), exact where algebra settles it, else sampled.
 
     Exact: when delta = m_v - m_x' of an expression formation simplifies to something free
     of the agent index, of per-agent parameters and of agent-dependent switches, every

@@ -2,7 +2,7 @@
 
 ``reproduce_paper(folder)`` designs and simulates the six packaged paper scenarios, draws
 their figures, and writes ``REPORT.md``: each claim of the paper beside the reproduced
-number, each correction with its reason (MATH.md §6-7), and the failure evidence of the
+number, each correction with its reason (docs/theory.md §6-7), and the failure evidence of the
 as-printed variants. Every reproduced number is computed here from a design or a run;
 only the paper's own quoted values (the claims being checked) are written in as text.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -246,7 +246,11 @@ def _ideal(runs: dict[str, Reproduction], base: str) -> xr.Dataset | None:
     return runs[base].result if base in runs else None
 
 
-def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
+def reproduce_paper(
+    folder: str | Path,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
     """Run the six paper scenarios into ``folder`` and write ``folder/REPORT.md``.
 
     The six paper runs, the twelve REMUS 100 variants (which reuse the paper runs' ideal
@@ -260,6 +264,8 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
         Output folder (created; the caller checks it may be written).
     workers : int, optional
         Worker processes (1 runs every job here, in order).
+    progress : callable(done, total), optional
+        Called as runs finish.
 
     Returns
     -------
@@ -272,10 +278,18 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
     jobs += [(SURVEY, s, a) for s, a in SURVEY_VARIANTS]
     sea = sea_variants()
     workers = workers or min(len(jobs), os.cpu_count() or 1)
+    total = len(PAPER_SCENARIOS) + len(jobs) + len(sea)
+    count = iter(range(1, total + 1))
+
+    def tick(value: Any) -> Any:
+        if progress is not None:
+            progress(next(count), total)
+        return value
+
     if workers <= 1:
-        runs = {name: run_paper_scenario(name, folder) for name in PAPER_SCENARIOS}
-        done = [run_remus_variant(b, s, a, folder, _ideal(runs, b)) for b, s, a in jobs]
-        at_sea = [run_sea_variant(b, s, a, folder) for b, s, a in sea]
+        runs = {name: tick(run_paper_scenario(name, folder)) for name in PAPER_SCENARIOS}
+        done = [tick(run_remus_variant(b, s, a, folder, _ideal(runs, b))) for b, s, a in jobs]
+        at_sea = [tick(run_sea_variant(b, s, a, folder)) for b, s, a in sea]
     else:
         context = multiprocessing.get_context("spawn")
         with (
@@ -286,13 +300,13 @@ def reproduce_paper(folder: str | Path, workers: int | None = None) -> Path:
             sea_jobs = sorted(sea, key=lambda job: not job[1].startswith("slow"))
             sea_futures = [pool.submit(run_sea_variant, b, s, a, folder) for b, s, a in sea_jobs]
             paper = [pool.submit(run_paper_scenario, name, folder) for name in PAPER_SCENARIOS]
-            runs = {name: f.result() for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
+            runs = {name: tick(f.result()) for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
             variants = [
                 pool.submit(run_remus_variant, b, s, a, folder, _ideal(runs, b)) for b, s, a in jobs
             ]
-            done = [f.result() for f in variants]
+            done = [tick(f.result()) for f in variants]
             by_job = {
-                (b, s): f.result() for (b, s, _), f in zip(sea_jobs, sea_futures, strict=True)
+                (b, s): tick(f.result()) for (b, s, _), f in zip(sea_jobs, sea_futures, strict=True)
             }
             at_sea = [by_job[(b, s)] for b, s, _ in sea]
     remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True) if b != SURVEY}

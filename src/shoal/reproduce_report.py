@@ -95,9 +95,7 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
     add(
         "Every reproduced number below comes from a design or a simulation run by `shoal reproduce paper`;"
     )
-    add(
-        "the corrections are those of the project's MATH.md (§6-7). Integrator: rk4, dt = 0.01 s, 60 s.\n"
-    )
+    add("the corrections are those of docs/theory.md (§6-7). Integrator: rk4, dt = 0.01 s, 60 s.\n")
     add("## The graph (Figure 5)\n")
     add(f"Directed 5-cycle, 0/1 weights. Laplacian eigenvalues: {', '.join(_c(z) for z in lam)}.")
     add(
@@ -187,7 +185,9 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
     add(
         "Corrections: m_xY = r cos(φ_i) so that m_vY = -ωr sin(φ_i) is its derivative; K1 = [-0.25, 0]."
     )
-    add("Initial states of Simulations 2 and 3: the paper gives no seed; MATH.md fixes one draw.\n")
+    add(
+        "Initial states of Simulations 2 and 3: the paper gives no seed; shoal fixes one draw (docs/theory.md §6).\n"
+    )
 
     st_printed_k1 = stability(printed_k1_sim3, [1.57, 4.32], s1.design.stability.eigenvalues)
     add("## Other errata\n")

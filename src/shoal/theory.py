@@ -136,7 +136,7 @@ def warn_if_unstable(K1: Sequence[float]) -> bool:
 def hurwitz_conditions(
     K1: Sequence[float], K2: Sequence[float], eigenvalue: complex | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """c1 and c2 of the complex Hurwitz test of A - lambda B2 K2 (MATH.md §3, Lemma 4).
+    """c1 and c2 of the complex Hurwitz test of A - lambda B2 K2 (docs/theory.md §3, Lemma 4).
 
     The characteristic polynomial is s^2 + a1 s + a2 with a1 = -k12 + lambda k22 and
     a2 = -k11 + lambda k21. It is Hurwitz iff
@@ -257,7 +257,7 @@ def stability(
     ----------
     K1, K2 : two numbers each
     eigenvalues : array of complex
-        lambda_2..lambda_N (the zero eigenvalue excluded: MATH.md §3).
+        lambda_2..lambda_N (the zero eigenvalue excluded: docs/theory.md §3).
     complete : bool
         Whether ``eigenvalues`` is the whole non-zero spectrum.
 

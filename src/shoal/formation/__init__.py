@@ -1,4 +1,4 @@
-"""Time-varying formations: expressions, callables and a shape library (MATH.md §2)."""
+"""Time-varying formations: expressions, callables and a shape library (docs/theory.md §2)."""
 
 from shoal.formation.building import formation_from_expressions
 from shoal.formation.callable_formation import CallableFormation

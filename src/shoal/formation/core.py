@@ -1,4 +1,4 @@
-"""Time-varying formations m_i(t) = [m_ix, m_iv] per axis (paper §2.3, MATH.md §2).
+"""Time-varying formations m_i(t) = [m_ix, m_iv] per axis (paper §2.3, docs/theory.md §2).
 
 A formation is anything that returns m_x, m_v and m_v' for all agents at time t, as arrays
 shaped (..., agent, axis), and the breakpoints on [t0, t1] where m_v' may jump. Two kinds
@@ -6,7 +6,7 @@ live in this package: :class:`ExpressionFormation` here (text expressions, exact
 derivatives; :mod:`shoal.formation.building` makes one from text and checks its values)
 and :class:`~shoal.formation.callable_formation.CallableFormation` (Python functions).
 
-Evaluating a smooth piece (MATH.md §6): an integrator step lands on the breakpoints and
+Evaluating a smooth piece (docs/theory.md §6): an integrator step lands on the breakpoints and
 passes ``reference`` = a time inside the current piece (the step's midpoint); every switch
 (``sign``, ``abs``, ``min``, ``max``, piecewise conditions) then takes that piece's value at
 both ends of the step. Without ``reference`` a switch is right-continuous at t.

@@ -7,7 +7,7 @@ parses the text). Constants whose evaluation would explode (``9**9**9**9``) are 
 before they are computed.
 
 Discontinuous primitives become *switches*: ``sign(g)`` is replaced by a symbol ``s`` that is
-piecewise constant in time, the right-continuous sign of ``g`` (MATH.md §6). ``abs(g)`` is
+piecewise constant in time, the right-continuous sign of ``g`` (docs/theory.md §6). ``abs(g)`` is
 ``g * s``, ``min``/``max`` and the comparisons of ``piecewise`` are written with switches too.
 Symbolic derivatives then hold exactly on every smooth piece, and the zeros of each ``g``
 are the breakpoints where ``m_v'`` may jump.

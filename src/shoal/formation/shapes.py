@@ -9,7 +9,7 @@ from __future__ import annotations
 from shoal.formation.building import formation_from_expressions
 from shoal.formation.core import ExpressionFormation
 
-# phi_i = omega t + 2 pi (i - 1)/N: agents evenly spaced in phase (MATH.md §6).
+# phi_i = omega t + 2 pi (i - 1)/N: agents evenly spaced in phase (docs/theory.md §6).
 _PHASE = "w*t + 2*pi*(i-1)/N"
 
 
@@ -33,7 +33,7 @@ def regular_polygon(n_agents: int, radius: float) -> ExpressionFormation:
 def rotating_polygon(n_agents: int, radius: float, omega: float) -> ExpressionFormation:
     """A regular N-gon of circumradius ``radius`` (m) rotating at ``omega`` (rad/s).
 
-    The corrected paper Simulation 3 with N = 5, r = 50, omega = 0.1 (MATH.md §6) has
+    The corrected paper Simulation 3 with N = 5, r = 50, omega = 0.1 (docs/theory.md §6) has
     m_ixX = r sin(phi_i), m_ixY = r cos(phi_i), i.e. this shape in clockwise form.
 
     Parameters

@@ -1,4 +1,4 @@
-"""The engine: integrators, the simulator and result assembly (DESIGN.md, engine layer).
+"""The engine: integrators, the simulator and result assembly (docs/architecture.md, the engine layer).
 
 ``run``, ``ClosedLoop`` and ``SimulationResult`` load on first use, so that importing one
 engine module (``shoal.design`` asks :mod:`shoal.sim.integrators` for a stability bound)
