@@ -3,6 +3,7 @@ public function is documented in it."""
 
 import inspect
 import re
+import typing
 
 import pytest
 
@@ -84,6 +85,15 @@ def public_objects():
                         yield f"{info.name}.{name}.{attr}", function
 
 
+def _cli_help(function, name: str) -> bool:
+    """Whether ``name`` is a typer option or argument with a help text (an alias too)."""
+    try:
+        hint = typing.get_type_hints(function, include_extras=True).get(name)
+    except Exception:  # annotations that do not resolve here: not a CLI option
+        return False
+    return any(getattr(m, "help", None) for m in getattr(hint, "__metadata__", ()))
+
+
 def undocumented(qualname: str, obj) -> list[str]:
     from pydantic import BaseModel
 
@@ -105,6 +115,7 @@ def undocumented(qualname: str, obj) -> list[str]:
             or parameter.kind in (parameter.VAR_POSITIONAL, parameter.VAR_KEYWORD)
             or parameter.name in have
             or "help=" in str(parameter.annotation)  # a CLI option: its --help documents it
+            or _cli_help(obj, parameter.name)
         ):
             continue
         missing.append(f"{qualname}: parameter {parameter.name!r} has no `name : type` entry")

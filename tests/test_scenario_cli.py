@@ -80,7 +80,9 @@ def test_design_json_contract_and_exit_code_zero():
 def test_design_exits_one_for_a_failed_condition(name):
     proc = run("design", name)
     assert proc.returncode == 1
-    assert "fails:" in proc.stdout and "Traceback" not in proc.stderr
+    # the verdict on stdout, the failed condition on stderr (one unwrapped line each)
+    assert "NOT achievable" in proc.stdout and "fails:" in proc.stderr
+    assert "Traceback" not in proc.stderr
 
 
 BASE = packaged_text("paper-sim1")
@@ -219,7 +221,9 @@ def test_random_initial_and_shape_formation():
     text = variant(
         "[initial]\n", "[initial]\nrandom = { seed = 3, scale = 2.0, scale_by_index = true }\n"
     )
-    text = text.replace(text[text.index("# MATH.md §6: minus") : text.index("[simulation]")], "\n")
+    text = text.replace(
+        text[text.index("# docs/theory.md §6: minus") : text.index("[simulation]")], "\n"
+    )
     text = text.replace(
         text[text.index("parameters = { r = 7.0") : text.index("[gains]")],
         'shape = "figure_eight"\nparameters = { radius = 7.0, omega = 0.214 }\n\n',

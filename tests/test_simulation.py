@@ -11,7 +11,7 @@ from shoal.io import atomic_write, read_result, write_netcdf
 from shoal.metrics import minimum_distance, minimum_distances, settling_time
 from shoal.scenario import Gains, Scenario, SimulationSettings
 from shoal.sim import run
-from shoal.simulation import DivergenceWarning, FailedConditionWarning, simulate
+from shoal.simulation import DivergenceWarning, FailedConditionWarning, StepSizeWarning, simulate
 
 
 def measured_center(ds):
@@ -206,13 +206,18 @@ def test_rk4_step_warning_predicts_divergence():
     flagged = shoal.parse_scenario(text.replace("DT", "0.01"))
     cert = shoal.design(flagged)
     (note,) = [w for w in cert.warnings if "rk4 at dt" in w]
-    limit = float(note.rsplit("below ", 1)[1].split()[0])
+    assert "is unstable" in note and "a divergence is numerical" in note
+    limit = float(note.rsplit("stable below ", 1)[1].split()[0])
     assert 0.001 < limit < 0.01
-    with pytest.warns(DivergenceWarning):
-        assert simulate(flagged).attrs["partial"] == 1
+    with pytest.warns(DivergenceWarning, match="the divergence is numerical"):
+        with pytest.warns(StepSizeWarning, match="is unstable"):
+            assert simulate(flagged).attrs["partial"] == 1
     fine = shoal.parse_scenario(text.replace("DT", "0.004"))
-    assert limit > 0.004 and not any("rk4 at dt" in w for w in shoal.design(fine).warnings)
-    ds = simulate(fine)
+    # stable at 0.004 s (|s| dt = 1.2: coarse for the fastest mode, which the warning says)
+    notes = [w for w in shoal.design(fine).warnings if "rk4 at dt" in w]
+    assert limit > 0.004 and notes and all("is coarse" in w for w in notes)
+    with pytest.warns(StepSizeWarning, match="is coarse"):
+        ds = simulate(fine)
     assert ds.attrs["partial"] == 0 and float(ds["formation_error"].values[-1]) < 1e-6
 
 
@@ -230,12 +235,15 @@ def test_integrators_are_values_that_answer_for_their_own_stability():
     from shoal.errors import ScenarioError
     from shoal.sim.adaptive import Adaptive
     from shoal.sim.integrators import integrator_named
-    from shoal.sim.rk4 import RK4, STABILITY_RADIUS
+    from shoal.sim.rk4 import ACCURACY_RADIUS, RK4, STABILITY_RADIUS
 
-    # RK4's region reaches |s| dt = 2.785 on the negative real axis; the bound is 2.5
-    assert RK4(0.1).stability_warning(24.0) is None
+    # RK4's region reaches |s| dt = 2.785 on the negative real axis; the bound is 2.5, and
+    # from |s| dt = 0.2 on the step is coarse (the warning says so, with the dt to use)
+    assert RK4(0.1).stability_warning(1.9) is None
+    coarse = RK4(0.1).stability_warning(24.0)
+    assert "is coarse" in coarse and f"use dt below {ACCURACY_RADIUS / 24.0:.3g} s" in coarse
     warning = RK4(0.1).stability_warning(26.0)
-    assert warning is not None and f"use dt below {STABILITY_RADIUS / 26.0:.3g} s" in warning
+    assert "is unstable" in warning and f"stable below {STABILITY_RADIUS / 26.0:.3g} s" in warning
     assert Adaptive().stability_warning(1e9) is None
     assert integrator_named("rk4", 0.02) == RK4(0.02)
     with pytest.raises(ScenarioError, match=r"simulation\.integrator: unknown integrator 'euler'"):

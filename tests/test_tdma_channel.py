@@ -249,7 +249,9 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
     assert math.log(abs(mu)) / (n * slot) == pytest.approx(v.centre_rate, rel=1e-9)
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2)) + np.array([3.0, 0.0])
-    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), 250.0, 0.05, n * slot,
+    # a whole number of rounds: one sample per round (the run also saves its last instant)
+    duration = n * slot * round(250.0 / (n * slot))
+    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration, 0.05, n * slot,
             channel=Tdma(slot, tuple(range(n))))  # fmt: skip
     late = r.times >= 150.0
     power = mu ** np.arange(r.times.size)[late]

@@ -2,7 +2,7 @@
 
 The method is consensus-based time-varying formation control over directed graphs
 (Shao, Wan, Xu, Appl. Sci. 2024, 14, 6377; Dong et al., IEEE TCST 2015), as corrected in
-the project's MATH.md. Graphs use the receiver-row convention: W[i, j] > 0 means agent i
+docs/theory.md. Graphs use the receiver-row convention: W[i, j] > 0 means agent i
 hears agent j.
 
 Examples
@@ -32,7 +32,13 @@ from shoal.formation import (
 )
 from shoal.formation_feasibility import feasibility
 from shoal.graph import Topology
-from shoal.scenario import Scenario, load_scenario, packaged_names, parse_scenario
+from shoal.scenario import (
+    Scenario,
+    load_scenario,
+    make_scenario,
+    packaged_names,
+    parse_scenario,
+)
 from shoal.theory import (
     center_modes,
     hurwitz_conditions,
@@ -49,6 +55,14 @@ def __getattr__(name: str) -> Any:
         from shoal.simulation import simulate
 
         return simulate
+    if name == "read_result":  # a saved result.nc, as simulate returned it
+        from shoal.io import read_result
+
+        return read_result
+    if name == "save_figures":  # the figures simulate draws, from any result
+        from shoal.plots import save_figures
+
+        return save_figures
     raise AttributeError(f"module 'shoal' has no attribute {name!r}")
 
 
@@ -74,8 +88,11 @@ __all__ = [
     "hurwitz_conditions",
     "k1_from_modes",
     "load_scenario",
+    "make_scenario",
     "packaged_names",
     "parse_scenario",
+    "read_result",
+    "save_figures",
     "simulate",
     "stability",
     "theorem2_gain",

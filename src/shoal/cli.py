@@ -20,6 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
+import numpy as np
 import typer
 from rich.console import Console
 
@@ -40,16 +41,152 @@ from shoal.text import for_terminal
 
 T = TypeVar("T")
 
+#: Exit codes, the same for every command.
+_EXIT = (
+    "Exit codes: 0 when every condition holds; 1 when one fails (reported with its "
+    "evidence) or the run could not finish; 2 for bad input (one line naming what is "
+    "wrong); 130 when interrupted."
+)
+_EPILOG_ROOT = (
+    "\b\nExamples (start here):\n  shoal list\n  shoal init my-fleet.toml\n  shoal design my-fleet.toml\n"
+    "  shoal simulate my-fleet.toml -o runs/my-fleet\n\n" + _EXIT
+)
+_EPILOG_LIST = "\b\nExample:\n  shoal list\n\n" + _EXIT
+_EPILOG_INIT = "\b\nExample:\n  shoal init my-fleet.toml\n  shoal design my-fleet.toml\n\n" + _EXIT
+_EPILOG_DESIGN = (
+    "\b\nExamples:\n  shoal design paper-sim1\n  shoal design my-fleet.toml --json > cert.json\n"
+    "  shoal design paper-sim1-at-sea --search-gains\n"
+    "  shoal design my-remus-fleet.toml --fit slower.toml\n"
+    "  shoal design my-fleet.toml --plot graph.png\n\n" + _EXIT
+)
+_EPILOG_SIMULATE = (
+    "\b\nExamples:\n  shoal simulate paper-sim1 -o runs/sim1\n"
+    "  shoal simulate survey-remus100 -o runs/survey --format netcdf,csv,mat --pdf\n\n" + _EXIT
+)
+_EPILOG_PLOT = (
+    "\b\nExample:\n  shoal plot runs/sim1/result.nc -o runs/sim1/figures --force\n\n" + _EXIT
+)
+_EPILOG_ANIMATE = (
+    "\b\nExample:\n  shoal animate runs/sim1/result.nc -o runs/sim1/fleet.gif\n\n" + _EXIT
+)
+_EPILOG_REPRODUCE = "\b\nExample:\n  shoal reproduce paper -o results/paper\n\n" + _EXIT
+_EPILOG_SWEEP = (
+    "\b\nExamples:\n  shoal sweep my-sweep.toml -o sweeps/gains\n"
+    "  shoal sweep my-sweep.toml -o sweeps/gains --scheduler tcp://127.0.0.1:8786\n\n" + _EXIT
+)
+
 app = typer.Typer(
-    add_completion=False, no_args_is_help=True, help="Design, certify and simulate AUV formations."
+    add_completion=False,
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    help="Design, certify and simulate AUV formations.",
 )
 _out = Console()
 _err = Console(stderr=True)
 
 
-@app.callback()
-def _root() -> None:
+#: ``--quiet`` of the long commands.
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", metavar="", help="No progress on stderr.")]
+
+
+@contextlib.contextmanager
+def _stage(label: str, quiet: bool) -> Any:
+    """A spinner with ``label`` on stderr while the block runs (a terminal only, not quiet)."""
+    if quiet or not _err.is_interactive:
+        yield
+        return
+    with _err.status(f"{label} ...", spinner="dots"):
+        yield
+
+
+@contextlib.contextmanager
+def _counted(label: str, quiet: bool) -> Any:
+    """A progress bar on stderr, as the sweep's: yields ``progress(done, total)``."""
+    if quiet or not _err.is_interactive:
+        yield None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    columns = (label, BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=_err, transient=True) as bar:
+        task = bar.add_task(label, total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield progress
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from shoal._version import __version__
+
+        _out.print(f"shoal {__version__}", highlight=False)
+        raise typer.Exit(0)
+
+
+@app.callback(epilog=_EPILOG_ROOT)
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, metavar="",
+            help="Print the version and exit.",
+        ),
+    ] = False,
+) -> None:  # fmt: skip
     """shoal: design, certify and simulate time-varying formation control for AUV fleets."""
+
+
+@app.command("list", epilog=_EPILOG_LIST)
+def list_command() -> None:
+    """List what shoal ships: scenarios, hulls, torpedoes, shapes, topologies, channels."""
+    from shoal.formation.shapes import SHAPES
+    from shoal.scenario import packaged_names, packaged_text, read_toml
+    from shoal.scenario_registry import CHANNELS, VEHICLES
+    from shoal.vehicles.hulls import HULLS
+    from shoal.vehicles.torpedo import TORPEDOES
+
+    lines = ["scenarios (shoal design NAME, shoal simulate NAME -o DIR):"]
+    for name in packaged_names():
+        about = read_toml(packaged_text(name), name).get("description", "")
+        lines.append(f"  {name:<24} {about}")
+    lines.append(f"vehicle models ([vehicle] model): {', '.join(VEHICLES)}")
+    lines.append("hulls (model = 'auv3dof', parameters):")
+    lines += [f"  {name:<24} {HULLS[name]().source}" for name in HULLS]
+    lines.append("torpedoes (model = 'torpedo', parameters):")
+    lines += [f"  {name:<24} {t.sources[0]}" for name, t in TORPEDOES.items()]
+    lines.append(f"formation shapes ([formation] shape): {', '.join(SHAPES)}")
+    lines.append(
+        "topologies ([topology] kind): cycle (i hears i-1, 1 hears N), path (i hears i-1), "
+        "star (all hear 1), complete, random, edges, adjacency"
+    )
+    lines.append(f"channels ([channel] kind): {', '.join(CHANNELS)}")
+    for line in lines:
+        _out.print(for_terminal(line), highlight=False, soft_wrap=True)
+
+
+@app.command("init", epilog=_EPILOG_INIT)
+def init_command(
+    target: Annotated[Path, typer.Argument(help="The scenario file to write (.toml).")],
+    force: Annotated[bool, typer.Option("--force", help="Overwrite it.", metavar="")] = False,
+) -> None:
+    """Write a commented scenario to start from: four vehicles, a rotating square, a ring."""
+    from importlib import resources
+
+    from shoal.io import atomic_write
+
+    try:
+        if target.suffix.lower() != ".toml":
+            raise ScenarioError("target", f"expected a .toml file name, got {target.name!r}")
+        _check_new_file(target, force, "target")
+        text = (resources.files("shoal") / "templates" / "scenario.toml").read_text("utf-8")
+        atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    _out.print(
+        f"wrote {for_terminal(target)}; next: shoal design {for_terminal(target)}", highlight=False
+    )
 
 
 def _fail(exc: ShoalError) -> typer.Exit:
@@ -63,10 +200,12 @@ def _fail(exc: ShoalError) -> typer.Exit:
     return typer.Exit(1 if isinstance(exc, DiskFullError) else 2)
 
 
-@app.command("design")
+@app.command("design", epilog=_EPILOG_DESIGN)
 def design_command(
     scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print the certificate as JSON.")] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the certificate as JSON.", metavar="")
+    ] = False,
     search_gains: Annotated[
         bool,
         typer.Option(
@@ -93,7 +232,18 @@ def design_command(
             "(or else rescaled) until they can to FILE.",
         ),
     ] = None,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite the --fit file.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite the --fit or --plot file.", metavar="")
+    ] = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot",
+            metavar="FILE",
+            help="Draw the communication graph (who hears whom, roots marked) to FILE (.png, .pdf).",
+        ),
+    ] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2 gains.
 
@@ -109,9 +259,17 @@ def design_command(
         sc = load_scenario(scenario)
         if fit is not None:
             _check_new_file(fit, force, "--fit")
-        cert = design(sc)
-        found = _search_gains(sc, cert, center_decay) if search_gains else None
-        envelope = _envelope(sc, cert, fit)
+        if plot is not None:
+            if plot.suffix.lower() not in (".png", ".pdf"):
+                raise ScenarioError("--plot", f"expected a .png or .pdf file, got {plot.name!r}")
+            _check_new_file(plot, force, "--plot")
+            _draw_graph(sc, plot)
+        with _stage(f"designing {sc.name}", quiet):
+            cert = design(sc)
+        with _stage("searching the gains", quiet):
+            found = _search_gains(sc, cert, center_decay) if search_gains else None
+        with _stage("searching the slow-down and the size the hulls can fly", quiet):
+            envelope = _envelope(sc, cert, fit)
     except ShoalError as exc:
         raise _fail(exc) from None
     if as_json:
@@ -122,17 +280,92 @@ def design_command(
             data["capability"]["fit"] = envelope.as_json()
         sys.stdout.write(json.dumps(data, indent=2) + "\n")
     else:
-        print_design(cert, _out)
+        print_design(cert, _out, _err)
         if found is not None:
             print_gain_search(found, _out)
         if envelope is not None:
-            _out.print(f"[yellow]envelope:[/] {for_terminal(envelope.describe())}", highlight=False)
+            _err.print(
+                f"[yellow]envelope:[/] {for_terminal(envelope.describe())}",
+                highlight=False,
+                soft_wrap=True,
+            )
     if fit is not None and envelope is not None:
         if envelope.time_factor is None and envelope.size_factor is None:
             _err.print("no slow-down or size scale fits: nothing written", highlight=False)
             raise typer.Exit(1)
         _out.print(f"wrote {for_terminal(fit)}", highlight=False) if not as_json else None
     raise typer.Exit(0 if cert.ok else 1)
+
+
+def _closest_allowed(sc: Any, given: float | None) -> float:
+    """The distance under which ``simulate`` warns: given, two hull lengths, or 1 m."""
+    if given is not None:
+        return given
+    length = getattr(getattr(sc.vehicle, "controller", None), "length", None)
+    return 2.0 * length if length else 1.0
+
+
+def _run_report(sc: Any, m: dict[str, Any], min_distance: float | None) -> list[str]:
+    """The key metrics ``simulate`` prints: error, settling, closest approach, control."""
+    settle = m.get("settling_time_1pct")
+    lines = [
+        f"{for_terminal(sc.name)}: simulated {m['final_time']:g} s in {m['wall_time']:.2f} s",
+        f"  final error E = {m['final_error']:.3g}, from E(0) = {m['initial_error']:.3g}"
+        + (
+            f"; below 1 % of E(0) from t = {settle:g} s"
+            if settle is not None and m["initial_error"] > 0
+            else ""
+        ),
+        f"  closest approach {m['min_distance']:.3g} m (agents "
+        f"{' and '.join(str(a) for a in m['min_distance_agents'])}, t = {m['min_distance_time']:g} s)",
+        f"  peak control |u| = {m['peak_control']:.3g} m/s^2",
+    ]
+    if "saturation_fraction" in m:
+        lines.append(
+            f"  actuators saturated in {100 * m['saturation_fraction']:.1f} % of the samples"
+        )
+    return lines
+
+
+def _snapshot_times(text: str | None) -> list[float] | None:
+    """``--snapshots 10,20,30``: one to eight finite times (s), or None."""
+    if text is None:
+        return None
+    try:
+        times = [float(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise ScenarioError(
+            "--snapshots", f"expected times in seconds, such as 10,20,30, got {text!r}"
+        ) from None
+    if not 1 <= len(times) <= 8 or not all(np.isfinite(times)) or min(times) < 0:
+        raise ScenarioError("--snapshots", f"expected one to eight times >= 0 s, got {text!r}")
+    return times
+
+
+def _frame_size(text: str) -> tuple[int, int]:
+    """``--size WxH`` as pixels: each side 100 to 4000."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise ScenarioError(
+            "--size", f"expected WIDTHxHEIGHT in pixels, such as 800x720, got {text!r}"
+        )
+    width, height = (int(p) for p in parts)
+    if not (100 <= width <= 4000 and 100 <= height <= 4000):
+        raise ScenarioError("--size", f"each side from 100 to 4000 pixels, got {text!r}")
+    return width, height
+
+
+def _draw_graph(sc: Any, target: Path) -> None:
+    """The communication graph of ``sc`` into ``target``, atomically."""
+    import matplotlib.pyplot as plt
+
+    from shoal.graph_plot import graph_figure
+    from shoal.io import atomic_write
+
+    fig = graph_figure(sc.topology, f"{sc.name}: communication graph")
+    fmt = target.suffix.lower().lstrip(".")
+    atomic_write(target, lambda tmp: fig.savefig(tmp, format=fmt, dpi=150))
+    plt.close(fig)
 
 
 def _check_new_file(path: Path, force: bool, option: str) -> None:
@@ -195,18 +428,41 @@ def _warned(call: Callable[[], T]) -> T:
     return value
 
 
-@app.command("simulate")
+@app.command("simulate", epilog=_EPILOG_SIMULATE)
 def simulate_command(
     scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
-    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
+    output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
+    ] = False,
     formats: Annotated[
-        str, typer.Option("--format", help="netcdf, csv, mat (comma-separated).")
+        str, typer.Option("--format", metavar="FORMATS", help="netcdf, csv, mat (comma-separated).")
     ] = "netcdf",
     integrator: Annotated[
-        str | None, typer.Option("--integrator", help=f"{' or '.join(INTEGRATORS)}.")
+        str | None,
+        typer.Option("--integrator", metavar="NAME", help=f"{' or '.join(INTEGRATORS)}."),
     ] = None,
-    pdf: Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.")] = False,
+    pdf: Annotated[
+        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
+    ] = False,
+    min_distance: Annotated[
+        float | None,
+        typer.Option(
+            "--min-distance",
+            metavar="METRES",
+            min=0.0,
+            help="Warn when two vehicles come closer (default: two hull lengths, or 1 m).",
+        ),
+    ] = None,
+    snapshots: Annotated[
+        str | None,
+        typer.Option(
+            "--snapshots",
+            metavar="T1,T2,...",
+            help="Times of the snapshots figure (s), comma-separated; four over the last quarter by default.",
+        ),
+    ] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
 
@@ -220,18 +476,25 @@ def simulate_command(
 
     try:
         kinds = io.parse_formats(formats)
+        times = _snapshot_times(snapshots)
         if integrator is not None:
             check_integrator_name(integrator, "--integrator")
         sc = load_scenario(scenario)
         check_output_size(sc)
         folder = io.check_output_folder(output, force)
-        cert = design(sc)
+        with _stage(f"designing {sc.name}", quiet):
+            cert = design(sc)
         with io.staged_folder(folder, force) as stage:
             # result.nc, and about three times as much again as CSV text
             needed = estimated_output_bytes(sc) * (1 + 3 * ("csv" in kinds) + ("mat" in kinds))
             io.check_free_space(stage, needed)
             start = time.perf_counter()
-            ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
+            with _stage(
+                f"simulating {sc.name}: {sc.simulation.duration:g} s at dt = "
+                f"{sc.simulation.dt:g} s, {sc.n_agents} vehicles",
+                quiet,
+            ):
+                ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
             elapsed = time.perf_counter() - start
             verdict = metrics.formation_verdict(
                 ds, 0.0 if cert.capability is None else cert.capability.window_start
@@ -242,16 +505,25 @@ def simulate_command(
                 "formation": verdict,
                 "wall_time_s": elapsed,
             }
-            written = io.write_result_folder(ds, summary, stage, kinds)
-            figures = ("png", "pdf") if pdf else ("png",)
-            written += plots.save_figures(ds, stage / "figures", figures)
+            summary["metrics"]["wall_time"] = elapsed
+            with _stage("writing the result and drawing the figures", quiet):
+                written = io.write_result_folder(ds, summary, stage, kinds)
+                figures = ("png", "pdf") if pdf else ("png",)
+                written += plots.save_figures(ds, stage / "figures", figures, times)
     except ShoalError as exc:
         raise _fail(exc) from None
     m = summary["metrics"]
-    _out.print(
-        f"{for_terminal(sc.name)}: simulated {m['final_time']:g} s in {elapsed:.2f} s; final E = {m['final_error']:.3g}",
-        highlight=False,
-    )
+    for line in _run_report(sc, m, min_distance):
+        _out.print(line, highlight=False, soft_wrap=True)
+    if m["min_distance"] < _closest_allowed(sc, min_distance):
+        pair = " and ".join(str(a) for a in m["min_distance_agents"])
+        _err.print(
+            f"[bold yellow]warning:[/] vehicles {pair} come within {m['min_distance']:.3g} m "
+            f"of each other at t = {m['min_distance_time']:g} s (closer than "
+            f"{_closest_allowed(sc, min_distance):g} m)",
+            highlight=False,
+            soft_wrap=True,
+        )
     _out.print(f"wrote {len(written)} files to {for_terminal(folder)}", highlight=False)
     for line in verdict["warnings"]:
         _err.print(
@@ -260,12 +532,27 @@ def simulate_command(
     raise typer.Exit(1 if m["partial"] or not verdict["held"] else 0)
 
 
-@app.command("plot")
+@app.command("plot", epilog=_EPILOG_PLOT)
 def plot_command(
     result: Annotated[Path, typer.Argument(help="A result.nc written by shoal simulate.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the figures.")],
-    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
-    pdf: Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.")] = False,
+    output: Annotated[
+        Path, typer.Option("-o", "--output", metavar="DIR", help="Folder for the figures.")
+    ],
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
+    ] = False,
+    pdf: Annotated[
+        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
+    ] = False,
+    snapshots: Annotated[
+        str | None,
+        typer.Option(
+            "--snapshots",
+            metavar="T1,T2,...",
+            help="Times of the snapshots figure (s), comma-separated; four over the last quarter by default.",
+        ),
+    ] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Redraw the figures of a saved result."""
     from shoal import io, plots
@@ -273,45 +560,61 @@ def plot_command(
     try:
         ds = io.read_result(result)
         folder = io.check_output_folder(output, force)
-        with io.staged_folder(folder, force) as stage:
-            written = plots.save_figures(ds, stage, ("png", "pdf") if pdf else ("png",))
+        with io.staged_folder(folder, force) as stage, _stage("drawing the figures", quiet):
+            written = plots.save_figures(
+                ds, stage, ("png", "pdf") if pdf else ("png",), _snapshot_times(snapshots)
+            )
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"wrote {len(written)} figures to {for_terminal(folder)}", highlight=False)
 
 
-@app.command("animate")
+@app.command("animate", epilog=_EPILOG_ANIMATE)
 def animate_command(
     result: Annotated[Path, typer.Argument(help="A result.nc written by shoal simulate.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="The GIF to write.")],
-    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
+    output: Annotated[
+        Path, typer.Option("-o", "--output", metavar="FILE", help="The GIF to write.")
+    ],
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite an existing file.", metavar="")
+    ] = False,
     frames: Annotated[
         int, typer.Option("--frames", min=2, max=2000, help="Frames in the GIF.")
     ] = 120,
+    fps: Annotated[int, typer.Option("--fps", min=1, max=60, help="Frames per second.")] = 15,
+    size: Annotated[
+        str, typer.Option("--size", metavar="WxH", help="Frame size in pixels, such as 800x720.")
+    ] = "800x720",
+    quiet: Quiet = False,
 ) -> None:
-    """An animated GIF of the fleet with trails and the formation polygon."""
+    """An animated GIF (or MP4 where ffmpeg is) of the fleet with trails and the polygon."""
     from shoal import animation, io
 
     try:
-        if output.suffix.lower() != ".gif":
-            raise ScenarioError("-o", f"expected a .gif file name, got {output.name!r}")
+        if output.suffix.lower() not in (".gif", ".mp4"):
+            raise ScenarioError("-o", f"expected a .gif or .mp4 file name, got {output.name!r}")
+        pixels = _frame_size(size)
         if output.is_dir():
             raise ScenarioError("-o", f"{output} is a folder, not a .gif file")
         if output.exists() and not force:
             raise ScenarioError("-o", f"{output} exists (use --force to overwrite)")
         io.check_writable(output)
         ds = io.read_result(result)
-        animation.animate(ds, output, frames=frames)
+        with _stage(f"drawing {frames} frames", quiet):
+            animation.animate(ds, output, frames=frames, fps=fps, size=pixels)
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"wrote {for_terminal(output)}", highlight=False)
 
 
-@app.command("reproduce")
+@app.command("reproduce", epilog=_EPILOG_REPRODUCE)
 def reproduce_command(
     what: Annotated[str, typer.Argument(help="What to reproduce: 'paper'.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
-    force: Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.")] = False,
+    output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
+    ] = False,
+    quiet: Quiet = False,
 ) -> None:
     """Reproduce the paper's three simulations, corrected and as printed, with REPORT.md."""
     from shoal import io
@@ -323,7 +626,9 @@ def reproduce_command(
         folder = io.check_output_folder(output, force)
         start = time.perf_counter()
         with io.staged_folder(folder, force) as stage:
-            report = folder / _warned(lambda: reproduce_paper(stage)).relative_to(stage)
+            with _counted("reproducing the paper: runs", quiet) as progress:
+                done = _warned(lambda: reproduce_paper(stage, progress=progress))
+            report = folder / done.relative_to(stage)
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"reproduced the paper in {time.perf_counter() - start:.1f} s", highlight=False)
@@ -331,10 +636,10 @@ def reproduce_command(
     _out.print(f"figures: {for_terminal(folder)}/<scenario>/figures/", highlight=False)
 
 
-@app.command("sweep")
+@app.command("sweep", epilog=_EPILOG_SWEEP)
 def sweep_command(
     sweep_file: Annotated[Path, typer.Argument(help="SWEEP.toml: base scenario and keys to vary.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Output folder.")],
+    output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", help="tcp://HOST:PORT of a running Dask scheduler."),
@@ -344,13 +649,15 @@ def sweep_command(
         typer.Option("--workers", min=1, help="Local worker processes (default: one per core)."),
     ] = None,
     keep_results: Annotated[
-        bool, typer.Option("--keep-results", help="Also write each run's NetCDF result.")
+        bool,
+        typer.Option("--keep-results", help="Also write each run's NetCDF result.", metavar=""),
     ] = False,
     restart: Annotated[
-        bool, typer.Option("--restart", help="Discard finished chunks and start over.")
+        bool, typer.Option("--restart", help="Discard finished chunks and start over.", metavar="")
     ] = False,
     force: Annotated[
-        bool, typer.Option("--force", help="Write into a folder that holds other files.")
+        bool,
+        typer.Option("--force", help="Write into a folder that holds other files.", metavar=""),
     ] = False,
 ) -> None:
     """Run a parameter sweep: DIR/runs.csv, DIR/sweep.json and DIR/figures/.

@@ -69,9 +69,13 @@ class Design:
     stability : StabilityReport or None
     warnings : list of str
     capability : Capability or None
-        For 3-DOF AUV fleets: what the formation demands against what the hull delivers.
+        For fleets of hulls: what the formation demands against what the hull delivers.
     channel : ChannelCertificate or None
         Stability over the scenario's channel and its delay margin (None without K2).
+    fastest_rate : float or None
+        The largest |s| of the closed loop's modes (1/s), which bounds the step dt.
+    reverse_has_tree : bool
+        Without a spanning tree: whether the graph with its edges turned round has one.
     """
 
     name: str
@@ -93,6 +97,8 @@ class Design:
     warnings: list[str] = field(default_factory=list)
     capability: Capability | None = None
     channel: ChannelCertificate | None = None
+    fastest_rate: float | None = None
+    reverse_has_tree: bool = False
 
     @property
     def ok(self) -> bool:
@@ -110,7 +116,15 @@ class Design:
         """One line per failed condition, with its evidence (agents 1-based)."""
         out = []
         if not self.tree.has_spanning_tree:
-            out.append(self.tree.describe())
+            out.append(
+                self.tree.describe()
+                + (
+                    "; its reverse has one: was W written sender-row? shoal reads "
+                    "W[i, j] > 0 as 'agent i hears agent j' (edges as [sender, receiver])"
+                    if self.reverse_has_tree
+                    else ""
+                )
+            )
         if not self.feasibility.feasible:
             r, s, a = self.feasibility.worst or (0, 0, 0)
             out.append(
@@ -306,10 +320,12 @@ def design(scenario: Scenario) -> Design:
                 stab = stability(K1, K2, np.empty(0))
             if gain2 is not None and nonzero is not None:
                 lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
+        fastest = None
         if K2 is not None and nonzero is not None:
             settings = scenario.simulation
             integrator = integrator_named(settings.integrator, settings.dt)
-            warning = integrator.stability_warning(fastest_mode(K1, K2, nonzero))
+            fastest = fastest_mode(K1, K2, nonzero)
+            warning = integrator.stability_warning(fastest)
             if warning is not None:
                 notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
@@ -344,6 +360,9 @@ def design(scenario: Scenario) -> Design:
             warnings=notes,
             capability=cap,
             channel=channel,
+            fastest_rate=fastest,
+            reverse_has_tree=not tree.has_spanning_tree
+            and topology.reversed().spanning_tree().has_spanning_tree,
         )
 
 

@@ -13,8 +13,11 @@ from shoal.design import Design
 from shoal.text import for_terminal
 
 
-def print_design(cert: Design, console: Console) -> None:
-    """Print a certificate as a table, then its warnings, failures and verdict.
+def print_design(cert: Design, console: Console, errors: Console | None = None) -> None:
+    """Print a certificate as a table and its verdict; its warnings and failures to ``errors``.
+
+    Warnings and failures are printed unwrapped (a terminal folds them; a pipe or a log
+    gets one line each).
 
     Parameters
     ----------
@@ -22,6 +25,8 @@ def print_design(cert: Design, console: Console) -> None:
         The certificate of :func:`shoal.design`.
     console : rich.console.Console
         Where to print (the CLI's standard output).
+    errors : rich.console.Console, optional
+        Where the warnings and failures go (the CLI's standard error); ``console`` if None.
     """
     d = cert.to_dict()
     table = Table(
@@ -98,10 +103,11 @@ def print_design(cert: Design, console: Console) -> None:
             ),
         )
     console.print(table)
+    errors = errors or console
     for w in cert.warnings:
-        console.print(f"[yellow]warning:[/] {for_terminal(w)}", highlight=False)
+        errors.print(f"[yellow]warning:[/] {for_terminal(w)}", highlight=False, soft_wrap=True)
     for line in cert.failures:
-        console.print(f"[red]fails:[/] {for_terminal(line)}", highlight=False)
+        errors.print(f"[red]fails:[/] {for_terminal(line)}", highlight=False, soft_wrap=True)
     console.print(
         "[bold green]formation achievable[/]"
         if cert.ok

@@ -1,6 +1,6 @@
 """Communication topology: weighted digraphs in the receiver-row convention (paper §2.1).
 
-Convention (MATH.md §1): ``W[i, j] = w_ij > 0`` means agent *i* RECEIVES information from
+Convention (docs/theory.md §1): ``W[i, j] = w_ij > 0`` means agent *i* RECEIVES information from
 agent *j* (an information edge j -> i). The Laplacian is the in-degree Laplacian
 ``L = diag(W 1) - W``, whose rows sum to zero. networkx's and scipy's directed Laplacians use
 out-degree: transposing silently breaks consensus code, so every conversion here says which
@@ -90,6 +90,10 @@ class Topology(LaplacianSpectrum):
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ construction
+    def reversed(self) -> Topology:
+        """The same graph with every edge turned round (W transposed: i hears j -> j hears i)."""
+        return Topology(sp.csr_array(self.weights.T))
+
     @classmethod
     def from_adjacency(cls, adjacency: Any, where: str = "adjacency") -> Topology:
         """Build from a dense or sparse matrix whose row i lists whom agent i hears.

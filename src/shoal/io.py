@@ -335,7 +335,10 @@ def write_csv(ds: xr.Dataset, target: str | Path) -> Path:
 
 
 def write_mat(ds: xr.Dataset, target: str | Path) -> Path:
-    """MATLAB .mat with one array per variable (time first) and the coordinates.
+    """MATLAB .mat with one array per variable (time first), the coordinates and what they are.
+
+    Beside the arrays: ``units``, ``long_names`` and ``dims`` (structs with a field per
+    variable), ``frame``, and ``scenario`` (the TOML text the run came from).
 
     Parameters
     ----------
@@ -350,6 +353,15 @@ def write_mat(ds: xr.Dataset, target: str | Path) -> Path:
     data.update({name: ds[name].values for name in ("time", "agent")})
     data["axis"] = np.array([str(a) for a in ds["axis"].values], dtype=object)
     data["K1"], data["K2"] = np.asarray(ds.attrs["K1"]), np.asarray(ds.attrs["K2"])
+    # what each array is: units and long names (a struct: units.position = 'm', ...), the
+    # dimensions, the frame, and the scenario it came from
+    data["units"] = {n: str(ds[n].attrs.get("units", "")) for n in ds.data_vars}
+    data["units"]["time"] = "s"
+    data["long_names"] = {n: str(ds[n].attrs.get("long_name", n)) for n in ds.data_vars}
+    data["dims"] = {n: " x ".join(ds[n].dims) for n in ds.data_vars}
+    data["frame"] = "x north, y east (m); headings from north towards east (rad)"
+    data["scenario"] = str(ds.attrs.get("scenario", ""))
+    data["scenario_name"] = str(ds.attrs.get("scenario_name", ""))
     return atomic_write(
         target, lambda tmp: savemat(tmp, data, do_compression=True, appendmat=False)
     )

@@ -124,7 +124,7 @@ def run_metrics(
     ----------
     time : array (T,)
     error : array (T, run)
-        E(t), positions and velocities (MATH.md §5).
+        E(t), positions and velocities (docs/theory.md §5).
     position, control : arrays (T, run, agent, axis)
     saturated : array (T, run, agent, dof) of bool, optional
         Channels at their limit (vehicles with limits).

@@ -48,6 +48,10 @@ def first_error(exc: ValidationError) -> ScenarioError:
     exc : pydantic.ValidationError
         The validation error of a scenario table.
     """
+    missing = [e for e in exc.errors() if e["type"] == "missing"]
+    if len(missing) > 1:  # every missing key at once, not one per run
+        names = [".".join(str(p) for p in e["loc"]) for e in missing]
+        return ScenarioError(names[0], f"required keys are missing: {', '.join(names)}")
     err = exc.errors()[0]
     where = ""
     for part in err["loc"]:

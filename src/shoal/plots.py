@@ -14,7 +14,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -88,7 +88,11 @@ def _draw_hulls(ax: plt.Axes, ds: xr.Dataset, every: int | None = None) -> None:
     every = every or max(1, count // 12)
     for k_t in range(0, count, every):
         for k in range(pos.shape[1]):
-            outline = hull_outline(pos[k_t, k, 0], pos[k_t, k, 1], heading[k_t, k], length)
+            # east across, north up: a heading psi (from north towards east) points the
+            # nose along (sin psi, cos psi), the plot's angle pi/2 - psi
+            outline = hull_outline(
+                pos[k_t, k, 1], pos[k_t, k, 0], np.pi / 2 - heading[k_t, k], length
+            )
             ax.add_patch(
                 Polygon(outline, closed=True, fc=agent_style(k)["color"], ec="k", lw=0.4, alpha=0.8)
             )
@@ -113,21 +117,51 @@ def trajectories(ds: xr.Dataset) -> Figure:
         ax.set(xlabel="time (s)", ylabel="x (m)", title=f"{_label(ds)}: positions")
         ax.legend(fontsize=8)
         return fig
+    east, north = pos[..., 1], pos[..., 0]
     for k in range(pos.shape[1]):
         style = agent_style(k)
-        ax.plot(pos[:, k, 0], pos[:, k, 1], color=style["color"], lw=1.2)
-        ax.plot(pos[0, k, 0], pos[0, k, 1], "o", mfc="none", color=style["color"], ms=7)
-        ax.plot(
-            pos[-1, k, 0], pos[-1, k, 1], linestyle="none", ms=8, label=f"agent {k + 1}", **style
-        )
-    ax.plot(center[:, 0], center[:, 1], "k--", lw=1.0)
-    ax.plot(center[-1, 0], center[-1, 1], CENTER_MARKER, color="k", ms=13, label="centre c(t)")
+        ax.plot(east[:, k], north[:, k], color=style["color"], lw=1.2)
+        ax.plot(east[0, k], north[0, k], "o", mfc="none", color=style["color"], ms=7)
+        ax.plot(east[-1, k], north[-1, k], linestyle="none", ms=8, label=f"agent {k + 1}", **style)
+    # the fleet's centre, measured (the weighted mean of the positions), and the predicted
+    # centre c(t) of the offsets x_i - m_i (where the formation's own motion is not)
+    fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
+    ax.plot(fleet[:, 1], fleet[:, 0], ":", color="0.35", lw=1.0)
+    ax.plot(fleet[-1, 1], fleet[-1, 0], CENTER_MARKER, mfc="none", color="0.2", ms=13,
+            label="fleet centre (measured)")  # fmt: skip
+    ax.plot(center[:, 1], center[:, 0], "k--", lw=1.0)
+    ax.plot(center[-1, 1], center[-1, 0], CENTER_MARKER, color="k", ms=13,
+            label="c(t), offsets' centre (predicted)")  # fmt: skip
     if roles.in_dataset(ds, roles.HEADING) is not None:
         _draw_hulls(ax, ds)
-    ax.set(xlabel="x (m)", ylabel="y (m)", title=f"{_label(ds)}: trajectories")
+    _current_arrow(ax, ds)
+    ax.set(xlabel="east (m)", ylabel="north (m)", title=f"{_label(ds)}: trajectories")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=8, loc="best")
+    _legend_outside(ax)
     return fig
+
+
+def _legend_outside(ax: plt.Axes, **kwargs: object) -> None:
+    """The legend to the right of the axes, off the data."""
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kwargs)
+
+
+def _current_arrow(ax: plt.Axes, ds: xr.Dataset) -> None:
+    """An arrow for the sea current (its mean over the run) in the axes' top-left corner."""
+    name = roles.in_dataset(ds, roles.CURRENT)
+    if name is None:
+        return
+    mean = np.nanmean(ds[name].values, axis=0)  # [north, east]
+    speed = float(np.hypot(*mean))
+    if speed == 0.0:
+        return
+    d_east, d_north = mean[1] / speed, mean[0] / speed
+    ax.annotate(
+        "", xy=(0.1 + 0.08 * d_east, 0.88 + 0.08 * d_north), xytext=(0.1, 0.88),
+        xycoords="axes fraction", arrowprops={"arrowstyle": "-|>", "color": OKABE_ITO[5], "lw": 2},
+    )  # fmt: skip
+    ax.text(0.03, 0.97, f"current {speed:.2g} m/s", transform=ax.transAxes, fontsize=8,
+            va="top", color=OKABE_ITO[5])  # fmt: skip
 
 
 def velocities(ds: xr.Dataset) -> Figure:
@@ -150,7 +184,7 @@ def velocities(ds: xr.Dataset) -> Figure:
             ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1, label=f"agent {k + 1}")
         ax.set_ylabel(f"v_{ds['axis'].values[a]} (m/s)")
     axes[0].set_title(f"{_label(ds)}: velocities")
-    axes[0].legend(fontsize=7, ncol=min(5, vel.shape[1]))
+    _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return fig
 
@@ -181,24 +215,23 @@ def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
     pos = ds["position"].values
     if pos.shape[-1] < 2:
         pos = np.concatenate([pos, np.zeros_like(pos)], axis=-1)
-    center = ds["center_position"].values
+    fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
     for ax, k_t in zip(axes, index, strict=True):
         ring = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
-        ax.plot(ring[:, 0], ring[:, 1], "-", color="0.55", lw=0.9)
+        ax.plot(ring[:, 1], ring[:, 0], "-", color="0.55", lw=0.9)
         for k in range(pos.shape[1]):
-            ax.plot(pos[k_t, k, 0], pos[k_t, k, 1], linestyle="none", ms=7, **agent_style(k))
-        cy = center[k_t, 1] if center.shape[-1] > 1 else 0.0
-        ax.plot(center[k_t, 0], cy, CENTER_MARKER, color="k", ms=11)
+            ax.plot(pos[k_t, k, 1], pos[k_t, k, 0], linestyle="none", ms=7, **agent_style(k))
+        ax.plot(fleet[k_t, 1], fleet[k_t, 0], CENTER_MARKER, mfc="none", color="0.2", ms=11)
         ax.set_title(f"t = {t[k_t]:.1f} s", fontsize=9)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel("x (m)")
-    axes[0].set_ylabel("y (m)")
+        ax.set_xlabel("east (m)")
+    axes[0].set_ylabel("north (m)")
     fig.suptitle(f"{_label(ds)}: formation snapshots", fontsize=10)
     return fig
 
 
 def error(ds: xr.Dataset) -> Figure:
-    """E(t) of MATH.md §5 on a log scale, with the position-only variant.
+    """E(t) of docs/theory.md §5 on a log scale, with the position-only variant.
 
     Parameters
     ----------
@@ -246,7 +279,7 @@ def center_check(ds: xr.Dataset) -> Figure:
         ax.set_ylabel(f"c_{ds['axis'].values[a]} (m)")
     gap = float(np.nanmax(np.abs(measured - predicted))) if t.size else 0.0
     axes[0].set_title(f"{_label(ds)}: centre, max |measured - predicted| = {gap:.2e} m")
-    axes[0].legend(fontsize=8)
+    _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return fig
 
@@ -288,9 +321,28 @@ def forces(ds: xr.Dataset) -> Figure:
     axes[0].set_title(
         f"{_label(ds)}: actuator effort, {share:.0f}% of samples saturated (ticks)", fontsize=10
     )
-    axes[0].legend(fontsize=7, ncol=min(5, tau.shape[1]))
+    _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return fig
+
+
+def graph(ds: xr.Dataset) -> Figure:
+    """The communication graph the run used (:func:`shoal.graph_plot.graph_figure`).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result with ``edge_receiver`` and ``edge_sender`` (1-based).
+    """
+    from shoal.graph import Topology
+    from shoal.graph_plot import graph_figure
+
+    n = ds.sizes["agent"]
+    receivers = ds["edge_receiver"].values.astype(int) - 1
+    senders = ds["edge_sender"].values.astype(int) - 1
+    weights = np.zeros((n, n))
+    weights[receivers, senders] = 1.0  # the run's edges (their weights are the scenario's)
+    return graph_figure(Topology.from_adjacency(weights), f"{_label(ds)}: communication graph")
 
 
 FIGURES = {
@@ -303,7 +355,10 @@ FIGURES = {
 
 
 def save_figures(
-    ds: xr.Dataset, folder: str | Path, formats: Iterable[str] = ("png",)
+    ds: xr.Dataset,
+    folder: str | Path,
+    formats: Iterable[str] = ("png",),
+    snapshot_times: Iterable[float] | None = None,
 ) -> list[Path]:
     """Draw every figure into ``folder`` as ``NAME.png`` (and ``.pdf``), atomically.
 
@@ -317,13 +372,15 @@ def save_figures(
         Where the figures go (created if missing).
     formats : iterable of str
         ``png`` and/or ``pdf``.
+    snapshot_times : iterable of float, optional
+        The times of the snapshots figure (s); four over the last quarter by default.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     ds = drawable(ds)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices of a diverged run
-        return _save_figures(ds, folder, formats)
+        return _save_figures(ds, folder, formats, snapshot_times)
 
 
 def drawable(ds: xr.Dataset) -> xr.Dataset:
@@ -361,15 +418,22 @@ def _finite_span(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(none, -1.0, lo), np.where(none, 1.0, hi)
 
 
-def _save_figures(ds: xr.Dataset, folder: Path, formats: Iterable[str]) -> list[Path]:
+def _save_figures(
+    ds: xr.Dataset, folder: Path, formats: Iterable[str], snapshot_times: Any = None
+) -> list[Path]:
     written = []
     drawers = dict(FIGURES)
+    if snapshot_times is not None:
+        times = list(snapshot_times)
+        drawers["snapshots"] = lambda d: snapshots(d, times)
     if roles.in_dataset(ds, roles.ACTUATOR) is not None:
         drawers["forces"] = forces
     if "information_age" in ds:  # a packet channel
         from shoal.link_plots import links
 
         drawers["links"] = links
+    if "edge_receiver" in ds.coords:  # who hears whom
+        drawers["graph"] = graph
     for name, draw in drawers.items():
         fig = draw(ds)
         for fmt in formats:

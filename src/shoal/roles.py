@@ -19,6 +19,8 @@ ACTUATOR = "actuator"
 SATURATION = "actuator_saturation"
 #: The velocity conjugate to the actuator effort (effort . velocity is power).
 ACTUATOR_VELOCITY = "actuator_velocity"
+#: The sea current's earth-frame velocity (time, axis): figures draw it as an arrow.
+CURRENT = "current"
 
 
 def in_dataset(ds: Any, role: str) -> str | None:

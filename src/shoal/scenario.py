@@ -256,3 +256,83 @@ def build_scenario(
         vehicle=vehicle,
         channel=channel,
     )
+
+
+def make_scenario(
+    name: str,
+    topology: Topology,
+    formation: Formation,
+    initial_position: Any,
+    initial_velocity: Any,
+    K1: Any = None,
+    K2: Any = None,
+    duration: float = 60.0,
+    dt: float = 0.01,
+    output_dt: float | None = None,
+    vehicle: VehicleModel | None = None,
+    channel: Any = None,
+    description: str = "",
+) -> Scenario:
+    """A scenario built in Python, without TOML: the values a file's sections would give.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (in file names and reports).
+    topology : Topology
+        Receiver-row convention: W[i, j] > 0 means agent i hears agent j (for example
+        :func:`shoal.graph.cycle`).
+    formation : Formation
+        The desired offsets m_i(t) (:func:`shoal.formation_from_expressions`, a shape of
+        :mod:`shoal.formation.shapes`, or a :class:`shoal.CallableFormation`).
+    initial_position, initial_velocity : array_like
+        theta(0), shaped (agent, axis).
+    K1 : array_like, optional
+        [k11, k12]; by default the centre's modes both at -0.2 1/s, as a file without
+        ``[gains]`` gets.
+    K2 : array_like, optional
+        [k21, k22]; Theorem 2 designs it when absent.
+    duration, dt : float
+        Seconds simulated and the RK4 step.
+    output_dt : float, optional
+        Spacing of the saved samples (a multiple of dt; 0.1 s or dt by default).
+    vehicle : VehicleModel, optional
+        The double integrator by default.
+    channel : channel value, optional
+        Ideal links by default.
+    description : str
+        One line for reports.
+
+    Raises
+    ------
+    ScenarioError
+        Values that do not fit together (shapes, a formation for another fleet).
+    """
+    from shoal.scenario_build import DEFAULT_CENTER_MODES
+    from shoal.theory import k1_from_modes
+
+    position = np.asarray(initial_position, dtype=float)
+    velocity = np.asarray(initial_velocity, dtype=float)
+    n, dim = topology.n_agents, formation.dimension
+    for label, value in (("initial_position", position), ("initial_velocity", velocity)):
+        if value.shape != (n, dim):
+            raise ScenarioError(label, f"has shape {value.shape}; expected ({n}, {dim})")
+    if formation.n_agents != n:
+        raise ScenarioError(
+            "formation", f"is for {formation.n_agents} agents; the topology has {n}"
+        )
+    k1 = k1_from_modes(list(DEFAULT_CENTER_MODES)) if K1 is None else np.asarray(K1, float)
+    step = output_dt if output_dt is not None else max(dt, round(0.1 / dt) * dt)
+    return Scenario(
+        name=name,
+        dimension=dim,
+        topology=topology,
+        formation=formation,
+        gains=Gains(k1, None if K2 is None else np.asarray(K2, float), "given"),
+        initial_position=position,
+        initial_velocity=velocity,
+        simulation=SimulationSettings(float(duration), float(dt), float(step)),
+        description=description,
+        vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
+        channel=IDEAL if channel is None else channel,
+    )

@@ -23,6 +23,7 @@ from shoal.scenario_schema import (
     FormationSpec,
     GainsSpec,
     InitialSpec,
+    RandomInitialSpec,
     SimulationSpec,
     TopologySpec,
 )
@@ -222,17 +223,30 @@ def _parse_mode(value: Any, where: str) -> complex:
     return z
 
 
+#: The centre's modes when ``[gains]`` gives neither K1 nor center_modes: both at -0.2 1/s
+#: (K1 = [-0.04, -0.4]), so an offset of the centre from the formation decays, critically
+#: damped, within about 20 s and the formation's own motion is the fleet's.
+DEFAULT_CENTER_MODES = (-0.2, -0.2)
+
+
 def build_gains(spec: GainsSpec) -> Gains:
-    """K1 given or placed by the centre's modes, and K2 when given (``[gains]``).
+    """K1 given, placed by the centre's modes or by default, and K2 when given (``[gains]``).
+
+    Without K1 and center_modes the modes are DEFAULT_CENTER_MODES; K2 is then designed by
+    Theorem 2 when absent (:func:`shoal.design`).
 
     Parameters
     ----------
     spec : GainsSpec
         The validated ``[gains]`` section.
     """
-    if (spec.K1 is None) == (spec.center_modes is None):
+    if spec.K1 is not None and spec.center_modes is not None:
         raise ScenarioError("gains.K1", "give exactly one of K1 or center_modes")
-    if spec.K1 is not None:
+    if spec.K1 is None and spec.center_modes is None:
+        # the documented default: the centre's offset decays, critically damped, in ~20 s
+        k1 = k1_from_modes([complex(m) for m in DEFAULT_CENTER_MODES])
+        source = "default center_modes"
+    elif spec.K1 is not None:
         if len(spec.K1) != 2:
             raise ScenarioError("gains.K1", f"expected [k11, k12], got {len(spec.K1)} numbers")
         k1 = _bounded_gain(spec.K1, "gains.K1")
@@ -265,6 +279,9 @@ def _bounded_gain(values: list[float], where: str) -> np.ndarray:
 def build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.ndarray]:
     """theta(0): explicit positions and velocities, or seeded random ones (``[initial]``).
 
+    Without any key, seeded random ones: ``random = { seed = 1 }`` (uniform in [0, 1) m and
+    m/s).
+
     Parameters
     ----------
     spec : InitialSpec
@@ -275,6 +292,9 @@ def build_initial(spec: InitialSpec, n: int, dim: int) -> tuple[np.ndarray, np.n
         Number of axes.
     """
     explicit = spec.position is not None or spec.velocity is not None
+    if spec.random is None and not explicit:
+        # the documented default: seeded uniform positions and velocities in [0, 1)
+        spec = InitialSpec(random=RandomInitialSpec(seed=1))
     if spec.random is not None:
         if explicit:
             raise ScenarioError(

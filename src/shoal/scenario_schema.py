@@ -89,8 +89,8 @@ class ScenarioSpec(BaseModel):
     dimension: int = Field(default=2, ge=1, le=3)
     topology: TopologySpec
     formation: FormationSpec
-    gains: GainsSpec
-    initial: InitialSpec
+    gains: GainsSpec = Field(default_factory=GainsSpec)
+    initial: InitialSpec = Field(default_factory=InitialSpec)
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
     vehicle: dict[str, Any] = Field(default_factory=dict)
     channel: dict[str, Any] = Field(default_factory=dict)

@@ -18,7 +18,9 @@ from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
 from shoal.sim import SimulationResult, run
+from shoal.sim.integrators import integrator_named
 from shoal.sim.result import assemble
+from shoal.sim.rk4 import ACCURACY_RADIUS, STABILITY_RADIUS
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import describe, is_ideal
 
@@ -28,6 +30,10 @@ OUTPUT_LIMIT_BYTES = 2_000_000_000
 
 class FailedConditionWarning(UserWarning):
     """The scenario fails a condition of Theorem 1 (or has no spanning tree)."""
+
+
+class StepSizeWarning(UserWarning):
+    """The step dt is coarse, or unstable, for the closed loop's fastest mode."""
 
 
 class DivergenceWarning(UserWarning):
@@ -96,7 +102,7 @@ def simulate(
 
     Warns
     -----
-    FailedConditionWarning, DivergenceWarning
+    FailedConditionWarning, StepSizeWarning, DivergenceWarning
 
     Examples
     --------
@@ -118,10 +124,23 @@ def simulate(
                 FailedConditionWarning,
                 stacklevel=2,
             )
+        rate = cert.fastest_rate
+        if rate is not None and (integrator or scenario.simulation.integrator) == "rk4":
+            step = integrator_named("rk4", scenario.simulation.dt).stability_warning(rate)
+            if step is not None:
+                warnings.warn(f"{scenario.name}: {step}", StepSizeWarning, stacklevel=2)
         result = _run(scenario, cert, integrator, scenario.vehicle)
         if result.partial:
+            numerical = ""
+            rate, dt = cert.fastest_rate, scenario.simulation.dt
+            if cert.ok and rate is not None and rate * dt > STABILITY_RADIUS:
+                numerical = (
+                    f"; the design is certified stable, so the divergence is numerical: rk4 "
+                    f"at dt = {dt:g} s is unstable for the fastest closed-loop mode (|s| = "
+                    f"{rate:.4g} 1/s), use dt below {ACCURACY_RADIUS / rate:.3g} s"
+                )
             warnings.warn(
-                f"{scenario.name}: {result.reason}; the result is partial",
+                f"{scenario.name}: {result.reason}; the result is partial{numerical}",
                 DivergenceWarning,
                 stacklevel=2,
             )

@@ -4,7 +4,7 @@ The dataset contract (issue 3): coordinates ``time`` (s), ``agent`` (1..N), ``ax
 ``position``, ``velocity``, ``control``, ``formation_position``, ``formation_velocity``
 (time, agent, axis); ``center_position``, ``center_velocity`` (time, axis): c(t) predicted
 by the Lemma 5 formula, not measured from the run; ``formation_error`` and
-``formation_error_position`` (time): E(t) of MATH.md §5 with the predicted centre. CF-style
+``formation_error_position`` (time): E(t) of docs/theory.md §5 with the predicted centre. CF-style
 ``units`` and ``long_name`` on every variable.
 """
 
@@ -28,7 +28,7 @@ AXIS_NAMES = ("x", "y", "z")
 def formation_error(
     position_error: np.ndarray, velocity_error: np.ndarray | None = None
 ) -> np.ndarray:
-    """E(t) = max_i || theta_i - m_i - c ||_2 over (time, ..., agent, axis) arrays (MATH.md §5).
+    """E(t) = max_i || theta_i - m_i - c ||_2 over (time, ..., agent, axis) arrays (docs/theory.md §5).
 
     Parameters
     ----------
@@ -133,7 +133,7 @@ def assemble(
     )
     for name, (dims, values, meta) in result.extra.items():
         ds[name] = (dims, values, meta)
-    if "edge" in ds.dims and result.edge_pairs is not None:
+    if result.edge_pairs is not None:  # who hears whom, for the graph figure
         ds = ds.assign_coords(
             edge_receiver=("edge", result.edge_pairs[:, 0], _meta("1", "receiving agent")),
             edge_sender=("edge", result.edge_pairs[:, 1], _meta("1", "sending agent")),

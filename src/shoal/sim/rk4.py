@@ -49,6 +49,11 @@ TABLE_BUDGET = 4_000_000
 #: |s dt| beyond which classical RK4 is unstable for a mode s near the negative real axis
 #: (the real extent of its stability region is 2.785; 2.5 leaves a margin for complex s).
 STABILITY_RADIUS = 2.5
+#: |s dt| beyond which RK4 is stable but coarse: its error per step grows like
+#: (|s| dt)^5 / 120, so at 0.2 it is 3e-6 of the state per step, and the fastest mode's
+#: decay is resolved (at dt = 1 s one paper run ended at a final error of 0.007 instead of
+#: 5e-11: the error floor of the integration, not of the formation).
+ACCURACY_RADIUS = 0.2
 
 
 @dataclass(frozen=True)
@@ -84,21 +89,32 @@ class RK4:
         return rk4(closed_loop, formation, initial, grid)
 
     def stability_warning(self, fastest_rate: float) -> str | None:
-        """A warning with the dt to use, or None when dt is stable for |s| (1/s).
+        """A warning with the dt to use, or None when dt resolves the mode |s| (1/s).
 
         RK4 is stable for a mode s when |s| dt is inside its region: below
-        :data:`STABILITY_RADIUS` for every direction of s that a closed loop has.
+        :data:`STABILITY_RADIUS` for every direction of s that a closed loop has; it is
+        accurate below :data:`ACCURACY_RADIUS`. Between the two the warning says the result
+        is coarse; beyond, that it is unstable (a divergence there is numerical).
 
         Parameters
         ----------
         fastest_rate : float
             The largest |s| of the closed loop's modes (1/s).
         """
-        if fastest_rate * self.dt <= STABILITY_RADIUS:
+        if fastest_rate * self.dt <= ACCURACY_RADIUS:
             return None
+        if fastest_rate * self.dt <= STABILITY_RADIUS:
+            return (
+                f"rk4 at dt = {self.dt:g} s is coarse for the fastest closed-loop mode "
+                f"(|s| = {fastest_rate:.4g} 1/s, |s| dt = {fastest_rate * self.dt:.2g}): the "
+                f"result carries integration error; use dt below "
+                f"{ACCURACY_RADIUS / fastest_rate:.3g} s"
+            )
         return (
             f"rk4 at dt = {self.dt:g} s is unstable for the fastest closed-loop mode "
-            f"(|s| = {fastest_rate:.4g} 1/s): use dt below {STABILITY_RADIUS / fastest_rate:.3g} s"
+            f"(|s| = {fastest_rate:.4g} 1/s): a divergence is numerical; use dt below "
+            f"{ACCURACY_RADIUS / fastest_rate:.3g} s (stable below "
+            f"{STABILITY_RADIUS / fastest_rate:.3g} s)"
         )
 
 

@@ -42,6 +42,9 @@ class StepGrid:
 def step_grid(duration: float, dt: float, output_dt: float, breakpoints: np.ndarray) -> StepGrid:
     """Build the RK4 step boundaries: k dt (a shorter last step if needed) plus breakpoints.
 
+    The outputs are every ``output_dt`` from 0, and the duration itself when it is not one
+    of them (a duration that is no multiple of dt or output_dt ends exactly there).
+
     Parameters
     ----------
     duration : float
@@ -58,6 +61,8 @@ def step_grid(duration: float, dt: float, output_dt: float, breakpoints: np.ndar
     base[-1] = duration
     stride = round(output_dt / dt)
     outputs = base[::stride]
+    if outputs[-1] < duration:  # the run ends at the duration, saved there too
+        outputs = np.append(outputs, duration)
     bp = np.asarray(breakpoints, dtype=float)
     if bp.size:
         # a breakpoint within 1e-9 dt of a grid time is that grid time

@@ -358,4 +358,5 @@ class AUV3DOF(HullFleet):
                 command,
                 {"units": "m s-2", "long_name": "outer-loop NED acceleration"},
             ),
+            **self._current_output(times, command.ndim),
         }

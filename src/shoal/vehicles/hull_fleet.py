@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from shoal import roles
 from shoal.errors import ScenarioError, ShoalError
 from shoal.vehicles.frames import current_values
 
@@ -57,6 +58,19 @@ class HullFleet:
             vc, ac = current_values(current, times, times.shape)
             parts.append(np.concatenate([vc, ac], axis=-1))
         return np.stack(parts)
+
+    def _current_output(self, times: np.ndarray, ndim: int) -> dict[str, tuple]:
+        """The current as a dataset variable (time, axis) of a single run in a current."""
+        if self.runs != 1 or self._currents[0] is None or ndim != 3:
+            return {}
+        velocity, _ = current_values(self._currents[0], times, times.shape)
+        return {
+            "current_velocity": (
+                ("time", "axis"),
+                velocity,
+                {"units": "m s-1", "long_name": "sea current over ground", "role": roles.CURRENT},
+            )
+        }
 
     def current_at(
         self, t: float | np.ndarray, shape: tuple[int, ...]

@@ -432,6 +432,7 @@ class Torpedo(HullFleet):
                 command,
                 {"units": "m s-2", "long_name": "outer-loop NED acceleration of the reference"},
             ),
+            **self._current_output(times, command.ndim),
         }
 
 
