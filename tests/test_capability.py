@@ -38,7 +38,7 @@ def test_inverse_dynamics_along_the_ideal_path_is_what_the_inner_loop_applies():
         simulated = force[:, :, k].max(axis=0)
         # both sample every 0.05 s, the check's heading loop by Euler steps with the course
         # linear between samples: at the curvature flips (where the peaks are) they part by
-        # up to 1.7 %; the old check (course-aligned, no heading lag) was 20 % off in sway
+        # up to 1.7 %; taking the heading on the course (no loop lag) was 7.7 % off in sway
         assert predicted == pytest.approx(simulated, rel=0.03), name
 
 

@@ -229,3 +229,16 @@ def test_the_graph_figure_and_the_animation_options(tmp_path):
     assert mat["units"]["position"] == "m" and mat["units"]["time"] == "s"
     assert mat["dims"]["position"] == "time x agent x axis"
     assert mat["frame"].startswith("x north, y east") and 'name = "paper-sim1"' in mat["scenario"]
+
+
+def test_sweep_figures_carry_units_and_titles(tmp_path, monkeypatch):
+    from shoal import sweep_plots
+
+    drawn = []
+    monkeypatch.setattr(sweep_plots, "_save_png", lambda fig, path: drawn.append(fig) or path)
+    rows = [{"status": "ok", "gains.K2": [1.0, float(k)], "min_distance": 2.0 + k} for k in range(6)]
+    sweep_plots.sweep_figures(rows, ["gains.K2"], ["min_distance"], tmp_path)
+    hist, scatter = drawn
+    assert hist.axes[0].get_xlabel() == "closest approach between vehicles (m)"
+    assert scatter.axes[0].get_ylabel() == "closest approach between vehicles (m)"
+    assert scatter.axes[0].get_title() == "min_distance against gains.K2"

@@ -182,7 +182,9 @@ def velocities(ds: xr.Dataset) -> Figure:
     for a, ax in enumerate(axes):
         for k in range(vel.shape[1]):
             ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1, label=f"agent {k + 1}")
-        ax.set_ylabel(f"v_{ds['axis'].values[a]} (m/s)")
+        name = str(ds["axis"].values[a])
+        direction = {"x": " north", "y": " east"}.get(name, "") if n_axes >= 2 else ""
+        ax.set_ylabel(f"v_{name}{direction} (m/s)")
     axes[0].set_title(f"{_label(ds)}: velocities")
     _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")

@@ -20,6 +20,28 @@ from shoal.io import atomic_write
 from shoal.plots import OKABE_ITO
 from shoal.text import for_figure
 
+#: Axis labels with units of the metric columns of runs.csv.
+METRIC_LABELS = {
+    "final_error": "final formation error E (m and m/s)",
+    "settling_time_1pct": "settling time, E below 1 % of E(0) (s)",
+    "settling_time_1e-3": "settling time, E below 0.1 % of E(0) (s)",
+    "min_distance": "closest approach between vehicles (m)",
+    "peak_control": "peak control |u| (m/s^2)",
+    "control_energy": "control energy, integral of |u|^2 (m^2/s^3)",
+    "saturation_time": "time at an actuator limit, worst vehicle (s)",
+}
+
+
+def metric_label(metric: str) -> str:
+    """A metric's axis label with its unit (the column name for one not listed).
+
+    Parameters
+    ----------
+    metric : str
+        A column of runs.csv.
+    """
+    return METRIC_LABELS.get(metric, for_figure(metric))
+
 
 def sweep_figures(
     rows: list[dict], keys: list[str], metrics: Iterable[str], folder: str | Path
@@ -54,16 +76,17 @@ def sweep_figures(
         ax.hist(
             values[finite], bins=min(40, max(5, int(np.sqrt(finite.sum())))), color=OKABE_ITO[0]
         )
-        ax.set_xlabel(metric)
+        ax.set_xlabel(metric_label(metric))
         ax.set_ylabel("runs")
-        ax.set_title(f"{metric}: {finite.sum()} of {len(rows)} runs")
+        ax.set_title(f"{metric}: {finite.sum()} of {len(rows)} runs finished")
         written.append(_save_png(fig, folder / f"hist-{metric}.png"))
         for key in keys:
             xs, ticks = _key_values([r.get(key) for r in ok])
             fig, ax = _sweep_axes(bottom=0.15 if ticks is None else 0.22)
             ax.plot(xs[finite], values[finite], "o", ms=3, alpha=0.6, color=OKABE_ITO[2])
             ax.set_xlabel(for_figure(key))
-            ax.set_ylabel(metric)
+            ax.set_ylabel(metric_label(metric))
+            ax.set_title(f"{metric} against {for_figure(key)}", fontsize=9)
             if ticks is not None:
                 labels = [for_figure(t) for t in ticks]
                 ax.set_xticks(range(len(ticks)), labels, rotation=20, fontsize=7)
