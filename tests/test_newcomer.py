@@ -236,7 +236,9 @@ def test_sweep_figures_carry_units_and_titles(tmp_path, monkeypatch):
 
     drawn = []
     monkeypatch.setattr(sweep_plots, "_save_png", lambda fig, path: drawn.append(fig) or path)
-    rows = [{"status": "ok", "gains.K2": [1.0, float(k)], "min_distance": 2.0 + k} for k in range(6)]
+    rows = [
+        {"status": "ok", "gains.K2": [1.0, float(k)], "min_distance": 2.0 + k} for k in range(6)
+    ]
     sweep_plots.sweep_figures(rows, ["gains.K2"], ["min_distance"], tmp_path)
     hist, scatter = drawn
     assert hist.axes[0].get_xlabel() == "closest approach between vehicles (m)"

@@ -209,9 +209,11 @@ def test_rk4_step_warning_predicts_divergence():
     assert "is unstable" in note and "a divergence is numerical" in note
     limit = float(note.rsplit("stable below ", 1)[1].split()[0])
     assert 0.001 < limit < 0.01
-    with pytest.warns(DivergenceWarning, match="the divergence is numerical"):
-        with pytest.warns(StepSizeWarning, match="is unstable"):
-            assert simulate(flagged).attrs["partial"] == 1
+    with (
+        pytest.warns(DivergenceWarning, match="the divergence is numerical"),
+        pytest.warns(StepSizeWarning, match="is unstable"),
+    ):
+        assert simulate(flagged).attrs["partial"] == 1
     fine = shoal.parse_scenario(text.replace("DT", "0.004"))
     # stable at 0.004 s (|s| dt = 1.2: coarse for the fastest mode, which the warning says)
     notes = [w for w in shoal.design(fine).warnings if "rk4 at dt" in w]

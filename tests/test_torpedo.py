@@ -103,7 +103,9 @@ def test_the_survey_fleet_holds_its_formation_with_its_limits_on():
     assert 0.5 < track.max() < 3.0
     assert track[t >= 60.0].max() < 0.1
     assert ds["saturated"].values[t >= cert.capability.window_start].sum() == 0
-    shape = shoal.metrics.shape_fraction(ds, cert.capability.window_start)
+    from shoal.metrics import shape_fraction
+
+    shape = shape_fraction(ds, cert.capability.window_start)
     assert shape < 0.01
     # the rudder and thrust the check predicts along the references' path are what the
     # tracker uses once it has settled (the same physics by two routes: inverse dynamics

@@ -89,6 +89,18 @@ _err = Console(stderr=True)
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", metavar="", help="No progress on stderr.")]
 
 
+#: ``--snapshots`` of simulate and plot.
+Snapshots = Annotated[
+    str | None,
+    typer.Option(
+        "--snapshots",
+        metavar="T1,T2,...",
+        help="Times of the snapshots figure (s), comma-separated; four over the last quarter "
+        "by default.",
+    ),
+]
+
+
 @contextlib.contextmanager
 def _stage(label: str, quiet: bool) -> Any:
     """A spinner with ``label`` on stderr while the block runs (a terminal only, not quiet)."""
@@ -454,14 +466,7 @@ def simulate_command(
             help="Warn when two vehicles come closer (default: two hull lengths, or 1 m).",
         ),
     ] = None,
-    snapshots: Annotated[
-        str | None,
-        typer.Option(
-            "--snapshots",
-            metavar="T1,T2,...",
-            help="Times of the snapshots figure (s), comma-separated; four over the last quarter by default.",
-        ),
-    ] = None,
+    snapshots: Snapshots = None,
     quiet: Quiet = False,
 ) -> None:
     """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
@@ -544,14 +549,7 @@ def plot_command(
     pdf: Annotated[
         bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
     ] = False,
-    snapshots: Annotated[
-        str | None,
-        typer.Option(
-            "--snapshots",
-            metavar="T1,T2,...",
-            help="Times of the snapshots figure (s), comma-separated; four over the last quarter by default.",
-        ),
-    ] = None,
+    snapshots: Snapshots = None,
     quiet: Quiet = False,
 ) -> None:
     """Redraw the figures of a saved result."""

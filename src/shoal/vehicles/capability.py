@@ -58,6 +58,8 @@ class Demand:
         The same before ``window_start`` (None when the window starts at 0).
     floor : bool
         Whether the limit is a minimum (speed for the rudder, separation).
+    advice : str
+        When set, the one line a broken limit reports instead of the numbers.
     """
 
     name: str
@@ -66,6 +68,7 @@ class Demand:
     peak: np.ndarray
     transient: np.ndarray | None = None
     floor: bool = False
+    advice: str = ""
 
     def holds(self, values: np.ndarray | None) -> bool:
         """Whether these values are within the limit (True for None).
@@ -87,6 +90,8 @@ class Demand:
     def reasons(self) -> list[str]:
         """One line per window that breaks the limit (agents 1-based)."""
         out = []
+        if self.advice and not self.ok:
+            return [f"{self.name}: {self.advice}"]
         for label, values in (("", self.peak), (" during the transient", self.transient)):
             if self.holds(values):
                 continue
@@ -461,10 +466,14 @@ def auv3dof_demands(
             # the computed torque then takes the current's cross component for sideslip:
             # its heading settles off the course and the forces off the inverse dynamics
             # (measured: 72 N of sway for 14 N predicted), which this check does not model
+            speed = float(np.linalg.norm(path.current_velocity, axis=-1).max())
             demands.append(
                 Demand(
                     "limits in an unknown current", "m/s", 0.0,
-                    np.full(path.position.shape[1], float(np.abs(path.current_velocity).max())),
+                    np.full(path.position.shape[1], speed),
+                    advice=f"a {speed:.2g} m/s current that the inner loop does not know, under "
+                    "actuator limits, is not predicted by this check (the computed torque reads "
+                    "its cross component as sideslip); set environment.current_feedforward",
                 )
             )  # fmt: skip
     demands += _separation(path, hull.length)
