@@ -28,7 +28,6 @@ myst_heading_anchors = 3
 # links to source files outside the docs tree; re-exports (shoal.Design is shoal.design.Design)
 suppress_warnings = ["myst.xref_missing", "ref.python"]
 html_theme = "alabaster"
-html_static_path = ["_static"]
 
 
 def _plain_bars(app, what, name, obj, options, lines):
