@@ -238,12 +238,19 @@ def _fmt_complex(z: complex) -> str:
     return f"{z.real:.4g}{z.imag:+.4g}j"
 
 
-def design(scenario: Scenario) -> Design:
+def design(scenario: Scenario, capability: bool = True) -> Design:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2.
+
+    For a fleet of hulls it adds the capability check (:mod:`shoal.vehicles.capability`),
+    which simulates the ideal fleet from the scenario's initial state.
 
     Parameters
     ----------
     scenario : Scenario
+        The validated scenario.
+    capability : bool
+        Whether to run the capability check (a sweep, which reuses one design for runs that
+        differ in their initial states only, leaves it out).
 
     Returns
     -------
@@ -337,7 +344,7 @@ def design(scenario: Scenario) -> Design:
                 None if stab is None else stab.stable, formation=scenario.formation,
             )  # fmt: skip
             notes += [f"channel: {note}" for note in channel.notes]
-        cap = _capability(scenario, K1, K2, left, stab)
+        cap = _capability(scenario, K1, K2, left, stab) if capability else None
         if cap is not None:
             notes += cap.warnings()
         return Design(

@@ -134,7 +134,9 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
     if key not in designs:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            designs[key] = design(sc)
+            # the capability check depends on the initial state, which the key leaves out,
+            # and runs.csv does not report it
+            designs[key] = design(sc, capability=False)
     return designs[key]
 
 
