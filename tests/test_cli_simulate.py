@@ -36,6 +36,7 @@ def test_cli_simulate_writes_result_summary_and_figures(simulated):
         "snapshots.png",
         "error.png",
         "center.png",
+        "graph.png",  # who hears whom
     }
     summary = json.loads((out / "summary.json").read_text())
     m = summary["metrics"]
@@ -78,8 +79,8 @@ def test_cli_plot_and_animate_from_saved_result(simulated, tmp_path):
     proc = run("plot", out / "result.nc", "-o", tmp_path / "figs", "--pdf")
     assert proc.returncode == 0, proc.stderr
     assert (
-        len(list((tmp_path / "figs").glob("*.pdf"))) == 5
-        and len(list((tmp_path / "figs").glob("*.png"))) == 5
+        len(list((tmp_path / "figs").glob("*.pdf"))) == 6
+        and len(list((tmp_path / "figs").glob("*.png"))) == 6
     )
     gif = tmp_path / "fleet.gif"
     proc = run("animate", out / "result.nc", "-o", gif, "--frames", "8")
