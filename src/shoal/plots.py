@@ -315,7 +315,10 @@ def forces(ds: xr.Dataset) -> Figure:
             hit = sat[:, k, d]
             if hit.any():
                 ax.plot(t[hit], tau[hit, k, d], "|", color=color, ms=6)
-        if limits.size == len(labels):
+        # limits drawn where they bound these very channels (a torpedo limits its rudder's
+        # angle and rate, not the force channels drawn here)
+        own_channels = saturation is not None and "channels" in ds[saturation].attrs
+        if limits.size == len(labels) and not own_channels:
             for sign in (-1, 1):
                 ax.axhline(sign * limits[d], color="k", ls=":", lw=0.8)
         ax.set_ylabel(label)
