@@ -138,3 +138,29 @@ def test_the_cross_flow_coefficients_are_within_prestero_s_cross_flow_integral()
     body_rr = 0.5 * rho * c_dc * diameter * (x_nose**4 + abs(x_tail) ** 4) / 4.0
     assert abs(P["N_rr"]) <= body_rr + fins * abs(x_fin) ** 3  # 9.40 <= 12.3
     assert abs(10 * P["Y_vv"]) > 5 * (body + fins) and abs(10 * P["N_rr"]) > 5 * (body_rr + fins)
+
+
+def test_cybership2_keeps_its_published_coefficients():
+    # Skjetne, Smogeli and Fossen (2004), the CyberShip II model, transcribed here: mass,
+    # added mass and the damping derivatives (D entries are minus the derivatives)
+    published = {
+        "m": 23.8, "Iz": 1.76, "xg": 0.046, "X_udot": -2.0, "Y_vdot": -10.0, "N_rdot": -1.0,
+        "X_u": -0.7225, "X_uu": -1.3274, "X_uuu": -5.8664,
+        "Y_v": -0.88965, "Y_vv": -36.47287, "Y_rv": -0.805, "Y_r": -7.250, "Y_vr": -0.845,
+        "Y_rr": -3.45, "N_v": 0.0313, "N_vv": 3.95645, "N_rv": 0.130, "N_r": -1.900,
+        "N_vr": 0.08, "N_rr": -0.75,
+    }  # fmt: skip
+    p = published
+    ship = hull("cybership2")
+    assert ship.rigid_mass == pytest.approx((p["m"], p["m"], p["Iz"], p["m"] * p["xg"]))
+    assert ship.added_mass == pytest.approx((-p["X_udot"], -p["Y_vdot"], -p["N_rdot"], 0.0))
+    d = ship.damping
+    assert d["d11"] == pytest.approx({"c0": -p["X_u"], "cu": -p["X_uu"], "cuu": -p["X_uuu"]})
+    assert d["d22"] == pytest.approx(
+        {"c0": -p["Y_v"], "cv": -p["Y_vv"], "cr": -p["Y_rv"]}, rel=1e-3
+    )
+    assert d["d23"] == pytest.approx({"c0": -p["Y_r"], "cv": -p["Y_vr"], "cr": -p["Y_rr"]})
+    assert d["d32"] == pytest.approx(
+        {"c0": -p["N_v"], "cv": -p["N_vv"], "cr": -p["N_rv"]}, rel=1e-3
+    )
+    assert d["d33"] == pytest.approx({"c0": -p["N_r"], "cv": -p["N_vr"], "cr": -p["N_rr"]})
