@@ -149,3 +149,20 @@ def test_toml_text_reads_back_as_written():
     assert back["name"] == data["name"] and back["formation"]["parameters"]["w"] == 0.2
     assert back["vehicle"] == {"limits": {"surge": 40.0}, "initial_heading": [0.1, -2.5e-9]}
     assert back["environment"]["current"] == {"speed": 0.3, "direction": 45.0}
+
+
+def test_simulate_reuses_the_design_s_ideal_fleet_exactly_when_it_is_the_same_run():
+    from shoal import simulation
+    from shoal.vehicles import IDEAL_VEHICLE
+
+    data = tomllib.loads(packaged_text("paper-sim1"))
+    data["vehicle"] = {"model": "auv3dof", "parameters": "remus100"}
+    sc = build_scenario(data)
+    cert = shoal.design(sc)
+    times = shoal.simulate(sc, certificate=cert)["time"].values
+    reused = simulation._ideal_position(sc, cert, None, times)
+    assert reused is cert.ideal_path.position  # the capability check's run, not a second one
+    fresh = simulation._run(sc, cert, None, IDEAL_VEHICLE).position
+    assert np.array_equal(reused, fresh)
+    # another integrator is another run
+    assert simulation._ideal_position(sc, cert, "adaptive", times) is not cert.ideal_path.position

@@ -317,7 +317,7 @@ def _closest_allowed(sc: Any, given: float | None) -> float:
     return 2.0 * length if length else 1.0
 
 
-def _run_report(sc: Any, m: dict[str, Any], min_distance: float | None) -> list[str]:
+def _run_report(sc: Any, m: dict[str, Any]) -> list[str]:
     """The key metrics ``simulate`` prints: error, settling, closest approach, control."""
     settle = m.get("settling_time_1pct")
     lines = [
@@ -518,14 +518,15 @@ def simulate_command(
     except ShoalError as exc:
         raise _fail(exc) from None
     m = summary["metrics"]
-    for line in _run_report(sc, m, min_distance):
+    for line in _run_report(sc, m):
         _out.print(line, highlight=False, soft_wrap=True)
-    if m["min_distance"] < _closest_allowed(sc, min_distance):
+    closest = _closest_allowed(sc, min_distance)
+    if m["min_distance"] < closest:
         pair = " and ".join(str(a) for a in m["min_distance_agents"])
         _err.print(
             f"[bold yellow]warning:[/] vehicles {pair} come within {m['min_distance']:.3g} m "
             f"of each other at t = {m['min_distance_time']:g} s (closer than "
-            f"{_closest_allowed(sc, min_distance):g} m)",
+            f"{closest:g} m)",
             highlight=False,
             soft_wrap=True,
         )

@@ -76,6 +76,9 @@ class Design:
         The largest |s| of the closed loop's modes (1/s), which bounds the step dt.
     reverse_has_tree : bool
         Without a spanning tree: whether the graph with its edges turned round has one.
+    ideal_path : IdealPath or None
+        The ideal fleet over ideal links the capability check simulated (rk4, the
+        scenario's step), which ``simulate`` reuses as its ideal fleet when it can.
     """
 
     name: str
@@ -99,6 +102,7 @@ class Design:
     channel: ChannelCertificate | None = None
     fastest_rate: float | None = None
     reverse_has_tree: bool = False
+    ideal_path: IdealPath | None = field(default=None, repr=False)
 
     @property
     def ok(self) -> bool:
@@ -344,7 +348,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
                 None if stab is None else stab.stable, formation=scenario.formation,
             )  # fmt: skip
             notes += [f"channel: {note}" for note in channel.notes]
-        cap = _capability(scenario, K1, K2, left, stab) if capability else None
+        cap, ideal = _capability(scenario, K1, K2, left, stab) if capability else (None, None)
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -368,6 +372,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             capability=cap,
             channel=channel,
             fastest_rate=fastest,
+            ideal_path=ideal,
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )
@@ -420,17 +425,17 @@ def _capability(
     K2: np.ndarray | None,
     left: np.ndarray | None,
     stab: Any,
-) -> Capability | None:
-    """The capability check of a fleet whose vehicles declare one, along the ideal path.
+) -> tuple[Capability | None, IdealPath | None]:
+    """The capability check of a fleet whose vehicles declare one, and the ideal path.
 
     The ideal fleet (double integrators over ideal links) is simulated with the design's
     gains; its path, the current and the formation loop's peak-to-peak gain go to the
-    vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). None for a vehicle
-    without one, or without a K2 or a left eigenvector.
+    vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). (None, None) for a
+    vehicle without one, or without a K2 or a left eigenvector.
     """
     check = getattr(scenario.vehicle, "capability", None)
     if check is None or left is None or K2 is None:
-        return None
+        return None, None
     from shoal.sim.engine import run  # the edges may use the engine; the core may not
 
     sim = scenario.simulation
@@ -448,10 +453,8 @@ def _capability(
     m = f.position
     size = float(np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max())
     settled = spread <= max(0.01 * float(spread[0]), 1e-3 * size, 1e-9)
-    unsettled = np.flatnonzero(~settled)
-    start = float(t[unsettled[-1] + 1]) if unsettled.size and unsettled[-1] + 1 < t.size else 0.0
-    if unsettled.size and unsettled[-1] + 1 >= t.size:
-        start = float(t[-1])
+    unsettled = np.flatnonzero(~settled)  # settled from the sample after the last of these
+    start = float(t[min(unsettled[-1] + 1, t.size - 1)]) if unsettled.size else 0.0
     slowest = float(np.max(center_modes(K1).real))
     if slowest < -1e-12:
         start = max(start, min(4.0 / abs(slowest), float(t[-1])))
@@ -465,7 +468,7 @@ def _capability(
         t, ideal.position, ideal.velocity, ideal.control, vc, ac, start,
         HOLDS_FRACTION * max(size, 1e-9), shape, centre, np.asarray(left, dtype=float),
     )  # fmt: skip
-    return check(path)
+    return check(path), path
 
 
 #: The formation loop's peak-to-peak gain is computed up to this many agents.

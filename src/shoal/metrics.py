@@ -273,12 +273,11 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
     return result
 
 
-def shape_fraction(ds: xr.Dataset, t0: float) -> float:
-    """The shape error from ``t0`` on against the fleet's own centre, over the formation's size.
+def shape_error(ds: xr.Dataset, t0: float) -> float:
+    """The largest shape error from ``t0`` on (m): a vehicle's offset from the fleet's centre.
 
     The shape error is the largest distance of a vehicle's offset x_i - m_i from the
-    weighted mean offset (the left eigenvector's weights); the size is the largest distance
-    of a vehicle from the formation's mean. inf for a partial run.
+    weighted mean offset (the left eigenvector's weights). NaN when no sample is that late.
 
     Parameters
     ----------
@@ -291,12 +290,28 @@ def shape_fraction(ds: xr.Dataset, t0: float) -> float:
     offset = ds["position"].values - ds["formation_position"].values
     centre = np.einsum("j,tjk->tk", u, offset)
     late = ds["time"].values >= t0
-    if not late.any() or bool(ds.attrs.get("partial", 0)):
+    if not late.any():
+        return math.nan
+    return float(np.linalg.norm(offset - centre[:, None, :], axis=-1)[late].max())
+
+
+def shape_fraction(ds: xr.Dataset, t0: float) -> float:
+    """:func:`shape_error` from ``t0`` on over the formation's size; inf for a partial run.
+
+    The size is the largest distance of a vehicle from the formation's mean.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    t0 : float
+        Start of the window (s).
+    """
+    if not (ds["time"].values >= t0).any() or bool(ds.attrs.get("partial", 0)):
         return math.inf
-    gap = np.linalg.norm(offset - centre[:, None, :], axis=-1)[late].max()
     m = ds["formation_position"].values
     size = np.linalg.norm(m - m.mean(axis=1, keepdims=True), axis=-1).max()
-    return float(gap / max(size, 1e-12))
+    return shape_error(ds, t0) / max(float(size), 1e-12)
 
 
 def saturation_fraction(ds: xr.Dataset, t0: float) -> float:

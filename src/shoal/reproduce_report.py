@@ -11,21 +11,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import xarray as xr
 
+from shoal.metrics import formation_verdict, shape_error, shape_fraction
 from shoal.theory import center_modes, stability, theorem2_gain
 
 if TYPE_CHECKING:
     from shoal.reproduce import Reproduction
-
-
-def _shape_error(ds: xr.Dataset, t0: float) -> float:
-    """Largest position error against the run's own u1~-weighted centre on [t0, T]."""
-    u = ds["left_eigenvector"].values
-    ex = ds["position"].values - ds["formation_position"].values
-    cx = np.einsum("j,tjk->tk", u, ex)
-    late = ds["time"].values >= t0
-    if not late.any():
-        return float("nan")
-    return float(np.linalg.norm(ex - cx[:, None, :], axis=-1).max(axis=-1)[late].max())
 
 
 def _c(z: complex) -> str:
@@ -253,7 +243,7 @@ def remus_report(remus: dict[tuple[str, str], Reproduction]) -> str:
         partial = " (diverged)" if m["partial"] else ""
         lines.append(
             f"| {base} | {suffix}{partial} | {cap_text} | {m.get('ideal_position_error_max', float('nan')):.3g} | "
-            f"{_shape_error(r.result, t_end - 20.0):.3g} | {100 * m.get('saturation_fraction', 0.0):.0f}% | "
+            f"{shape_error(r.result, t_end - 20.0):.3g} | {100 * m.get('saturation_fraction', 0.0):.0f}% | "
             f"{m.get('energy', float('nan')):.4g} |"
         )
     lines += [
@@ -273,8 +263,6 @@ def survey_report(survey: dict[str, Any]) -> str:
     survey : dict
         The mission's reproductions, by variant suffix.
     """
-    from shoal.metrics import formation_verdict, shape_fraction
-
     lines = [
         "",
         "## A real mission: five REMUS 100 torpedoes on a survey transect\n",

@@ -18,6 +18,7 @@ from shoal.design import Design, design
 from shoal.errors import ScenarioError
 from shoal.scenario import Scenario
 from shoal.sim import SimulationResult, run
+from shoal.sim.channel import IDEAL
 from shoal.sim.integrators import integrator_named
 from shoal.sim.result import assemble
 from shoal.sim.rk4 import ACCURACY_RADIUS, STABILITY_RADIUS
@@ -167,7 +168,7 @@ def simulate(
             if limits is not None:
                 ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
             if ideal_position is None:
-                ideal_position = _run(scenario, cert, integrator, IDEAL_VEHICLE).position
+                ideal_position = _ideal_position(scenario, cert, integrator, ds["time"].values)
             n = ds.sizes["time"]
             ds["ideal_position"] = (
                 ("time", "agent", "axis"),
@@ -175,6 +176,26 @@ def simulate(
                 {"units": "m", "long_name": "position of the ideal double-integrator fleet"},
             )
         return ds
+
+
+def _ideal_position(
+    scenario: Scenario, cert: Design, integrator: str | None, times: np.ndarray
+) -> np.ndarray:
+    """The ideal fleet's positions: the design's own run when it is this very run, else a run.
+
+    The capability check already flew the ideal fleet with rk4 over ideal links; over an
+    ideal channel, with rk4 and the same output times, that is the run needed here.
+    """
+    path = cert.ideal_path
+    same = (
+        path is not None
+        and scenario.channel is IDEAL
+        and (integrator or scenario.simulation.integrator) == "rk4"
+        and np.array_equal(path.time, times)
+    )
+    if same:
+        return path.position
+    return _run(scenario, cert, integrator, IDEAL_VEHICLE).position
 
 
 def _run(

@@ -42,7 +42,7 @@ from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
 from shoal.vehicles.capability import Capability, IdealPath, auv3dof_demands
 from shoal.vehicles.currents import Current, GaussMarkov
 from shoal.vehicles.frames import ssa, to_body, to_earth
-from shoal.vehicles.hull_fleet import HullFleet
+from shoal.vehicles.hull_fleet import HullFleet, hull_outputs
 from shoal.vehicles.hulls import Hull
 
 __all__ = ["AUV3DOF", "COURSE_MIN_SPEED", "Current", "GaussMarkov", "ssa"]
@@ -324,20 +324,7 @@ class AUV3DOF(HullFleet):
         saturated = np.abs(wanted) > limits
         dof = ("time", "agent", "dof")
         return {
-            "heading": (
-                ("time", "agent"),
-                eta[..., 2],
-                {"units": "rad", "long_name": "heading psi", "role": roles.HEADING},
-            ),
-            "body_velocity": (
-                dof,
-                nu,
-                {
-                    "units": "m s-1 (u, v); rad s-1 (r)",
-                    "long_name": "body velocity [u, v, r] over ground",
-                    "role": roles.ACTUATOR_VELOCITY,
-                },
-            ),
+            **hull_outputs(eta[..., 2], nu),
             "force": (
                 dof,
                 tau,

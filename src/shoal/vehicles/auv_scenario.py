@@ -11,8 +11,8 @@ from shoal.options import STRICT, validated
 from shoal.vehicles.auv3dof import AUV3DOF
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.currents import current_from
-from shoal.vehicles.hull_fleet import initial_headings
-from shoal.vehicles.hulls import check_hull, hull, hull_from_table
+from shoal.vehicles.hull_fleet import checked_plant, initial_headings, require_plane
+from shoal.vehicles.hulls import hull, hull_from_table
 
 
 class InnerLoopSpec(BaseModel):
@@ -77,11 +77,7 @@ def auv_from_scenario(options: dict, context: BuildContext) -> AUV3DOF:
         With the key path of the first bad value.
     """
     spec = validated(AUVOptions, options, "vehicle")
-    if context.dimension != 2:
-        raise ScenarioError(
-            "dimension",
-            f"the 3-DOF AUV moves in the horizontal plane: needs 2, got {context.dimension}",
-        )
+    require_plane(context.dimension, "the 3-DOF AUV")
     if spec.parameters is None:
         raise ScenarioError(
             "vehicle.parameters",
@@ -91,10 +87,7 @@ def auv_from_scenario(options: dict, context: BuildContext) -> AUV3DOF:
         nominal = hull(spec.parameters)
     else:
         nominal = hull_from_table(dict(spec.parameters), "vehicle.parameters")
-    check_hull(nominal, "vehicle.parameters")
-    unc = spec.uncertainty
-    plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
-    check_hull(plant, "vehicle.uncertainty")
+    plant = checked_plant(nominal, spec.uncertainty)
     heading: str | float = "course" if spec.heading == "course" else spec.heading.fixed  # type: ignore[union-attr]
     initial = initial_headings(spec.initial_heading, context.n_agents)
     current = current_from(context.environment, context.duration)

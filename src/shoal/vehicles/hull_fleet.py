@@ -138,3 +138,65 @@ def initial_headings(values: list[float] | None, n_agents: int) -> np.ndarray | 
     if not np.all(np.isfinite(headings)):
         raise ScenarioError("vehicle.initial_heading", "expected finite numbers (radians)")
     return headings
+
+
+def require_plane(dimension: int, what: str) -> None:
+    """Refuse a scenario that is not planar for a hull that moves in the horizontal plane.
+
+    Parameters
+    ----------
+    dimension : int
+        The scenario's axes.
+    what : str
+        The vehicle named in the error ("the 3-DOF AUV").
+    """
+    if dimension != 2:
+        raise ScenarioError(
+            "dimension", f"{what} moves in the horizontal plane: needs 2, got {dimension}"
+        )
+
+
+def checked_plant(nominal: Any, uncertainty: Any) -> Any:
+    """The plant of a nominal hull scaled by ``vehicle.uncertainty``, both checked.
+
+    Parameters
+    ----------
+    nominal : Hull
+        The inner loop's model (``vehicle.parameters``).
+    uncertainty : UncertaintySpec
+        Scale factors of mass, added mass and damping, applied to the plant only.
+    """
+    from shoal.vehicles.hulls import check_hull
+
+    check_hull(nominal, "vehicle.parameters")
+    plant = nominal.scaled(uncertainty.mass, uncertainty.added_mass, uncertainty.damping)
+    check_hull(plant, "vehicle.uncertainty")
+    return plant
+
+
+def hull_outputs(heading: np.ndarray, body_velocity: np.ndarray) -> dict[str, tuple]:
+    """The dataset variables every hull has: its heading and body velocity over ground.
+
+    Parameters
+    ----------
+    heading : numpy.ndarray
+        psi (rad), (time, agent).
+    body_velocity : numpy.ndarray
+        [u, v, r] over ground, (time, agent, 3).
+    """
+    return {
+        "heading": (
+            ("time", "agent"),
+            heading,
+            {"units": "rad", "long_name": "heading psi", "role": roles.HEADING},
+        ),
+        "body_velocity": (
+            ("time", "agent", "dof"),
+            body_velocity,
+            {
+                "units": "m s-1 (u, v); rad s-1 (r)",
+                "long_name": "body velocity [u, v, r] over ground",
+                "role": roles.ACTUATOR_VELOCITY,
+            },
+        ),
+    }

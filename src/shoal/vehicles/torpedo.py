@@ -31,8 +31,14 @@ from shoal.vehicles.base import BuildContext, FastPath, State
 from shoal.vehicles.capability import Capability, IdealPath, torpedo_demands
 from shoal.vehicles.currents import Current, current_from
 from shoal.vehicles.frames import to_body, to_earth
-from shoal.vehicles.hull_fleet import HullFleet, initial_headings
-from shoal.vehicles.hulls import PRESTERO_REMUS100, Hull, check_hull, hull, hull_from_table
+from shoal.vehicles.hull_fleet import (
+    HullFleet,
+    checked_plant,
+    hull_outputs,
+    initial_headings,
+    require_plane,
+)
+from shoal.vehicles.hulls import PRESTERO_REMUS100, Hull, hull, hull_from_table
 
 from shoal.vehicles.torpedo_equations import (  # isort: skip
     OUT_WIDTH, PARAMETERS_SIZE, RUDDER_MAX, RUDDER_RATE, SETTINGS_SIZE, STATE_WIDTH,
@@ -375,20 +381,7 @@ class Torpedo(HullFleet):
         saturated = np.abs(wanted) > limits
         tracking = np.linalg.norm(y[..., 0:2] - y[..., 6:8], axis=-1)
         return {
-            "heading": (
-                ("time", "agent"),
-                y[..., 8],
-                {"units": "rad", "long_name": "heading psi", "role": roles.HEADING},
-            ),
-            "body_velocity": (
-                ("time", "agent", "dof"),
-                y[..., 9:12],
-                {
-                    "units": "m s-1 (u, v); rad s-1 (r)",
-                    "long_name": "body velocity [u, v, r] over ground",
-                    "role": roles.ACTUATOR_VELOCITY,
-                },
-            ),
+            **hull_outputs(y[..., 8], y[..., 9:12]),
             "force": (
                 ("time", "agent", "dof"),
                 np.stack([thrust, out[..., 18], out[..., 19]], axis=-1),
@@ -491,11 +484,7 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
         With the key path of the first bad value.
     """
     spec = validated(TorpedoOptions, options, "vehicle")
-    if context.dimension != 2:
-        raise ScenarioError(
-            "dimension",
-            f"a torpedo moves in the horizontal plane: needs 2, got {context.dimension}",
-        )
+    require_plane(context.dimension, "a torpedo")
     if spec.parameters is None:
         raise ScenarioError(
             "vehicle.parameters",
@@ -533,10 +522,7 @@ def torpedo_from_scenario(options: dict, context: BuildContext) -> Torpedo:
         "min_speed": spec.min_speed,
     }
     actuators = replace(base, **{k: v for k, v in changes.items() if v is not None})
-    check_hull(nominal, "vehicle.parameters")
-    unc = spec.uncertainty
-    plant = nominal.scaled(unc.mass, unc.added_mass, unc.damping)
-    check_hull(plant, "vehicle.uncertainty")
+    plant = checked_plant(nominal, spec.uncertainty)
     initial = initial_headings(spec.initial_heading, context.n_agents)
     loop = spec.inner_loop
     return Torpedo(
