@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from shoal.delay_margin import DelayMargin, centre_modes_with_delay, delay_margin
+from shoal.delay_margin import DelayMargin, delay_margin
+from shoal.delay_spectrum import centre_modes_with_delay
 from shoal.graph import Topology
-from shoal.theory import center_matrix
+from shoal.theory import center_modes
 
 #: A centre mode with |Re| below this (1/s) is on the imaginary axis (an oscillating centre).
 MARGINAL_MODE = 1e-9
@@ -203,12 +204,45 @@ def _first_order_delay_certificate(
     if found.margin is None:
         notes.append(f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s")
     notes += _centre_note(K1, K2, topology, channel.information, delay, "first-order")
+    stable_here = found.rightmost < 0.0 and not _centre_pushed_right(
+        K1, K2, topology, channel.information, delay, "first-order"
+    )
     return ChannelCertificate(
         channel.kind, channel.describe(), channel.information, delay,
-        found.rightmost < 0.0, found.margin, False if found.margin is not None else None,
+        stable_here, found.margin, False if found.margin is not None else None,
         found.crossing_frequency, f"{method} roots", tuple(notes),
         {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
     )  # fmt: skip
+
+
+def _centre_pushed_right(
+    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float,
+    hold: str,
+) -> bool:  # fmt: skip
+    """Whether the delay moves more centre modes into the right half-plane than K1 puts there.
+
+    Only ``messages`` on equal in-degrees delays the consensus mode apart from the others;
+    when the centre's modes decay the spectrum routes hold that mode already, but an
+    oscillating centre (modes on the axis at no delay) is left out of them, and a delay
+    that pushes it right makes the centre leave c(t) at a growing rate.
+    """
+    degree = topology.in_degree
+    if information != "messages" or np.ptp(degree) > 1e-12 * max(1.0, float(degree.max())):
+        return False
+    before = int(np.sum(center_modes(K1).real > MARGINAL_MODE))
+    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
+    return int(np.sum(after.real > MARGINAL_MODE)) > before
+
+
+def _format_roots(roots: np.ndarray) -> str:
+    """Roots as ``a+bj``, a part below 1e-12 of the root's size printed as 0."""
+    parts = []
+    for z in roots:
+        scale = 1e-12 * max(1.0, abs(z))
+        re = 0.0 if abs(z.real) < scale else z.real
+        im = 0.0 if abs(z.imag) < scale else z.imag
+        parts.append(f"{re:.4g}{im:+.4g}j")
+    return ", ".join(parts)
 
 
 def _centre_note(
@@ -224,17 +258,22 @@ def _centre_note(
             "the centre's motion changes with the delay (unequal in-degrees: the whole "
             "system was analysed, centre modes included)"
         ]
-    before = np.linalg.eigvals(center_matrix(K1))
+    before = center_modes(K1)
     after = centre_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
+    if not np.all(np.isfinite(after)):
+        return ["the centre's modes under this delay could not be computed"]
     shift = float(np.max(after.real) - np.max(before.real))
-    text = ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in after)
+    text = _format_roots(after)
     if np.all(np.abs(before.real) < MARGINAL_MODE):
         trend = "decays" if shift < 0 else "grows"
         return [
-            f"the delay moves the centre modes off the imaginary axis to {text}: the centre's "
-            f"oscillation {trend} at {abs(shift):.3g} 1/s"
+            f"the delay moves the centre's rightmost modes off the imaginary axis to {text}: "
+            f"the centre's oscillation {trend} at {abs(shift):.3g} 1/s"
         ]
-    return [f"the delay moves the centre modes to {text} (real part {shift:+.3g} 1/s)"]
+    return [
+        f"the delay moves the centre's rightmost modes to {text} (their real part moves "
+        f"by {shift:+.3g} 1/s)"
+    ]
 
 
 def tdma_certificate(

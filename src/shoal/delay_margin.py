@@ -12,7 +12,10 @@ receiver holds by tau gives a linear delay equation:
   e' = (I (x) A - D (x) G) e + (W (x) G) e(t - tau), D the in-degrees, W the weights. When
   every in-degree is the same d it splits by the eigenvalues mu = d - lambda of W, with
   P = s^2 + (d k22 - k12) s + (d k21 - k11) and Q = -mu (k22 s + k21). The consensus mode
-  (mu = d) now has a delay: the centre's own motion changes (see :func:`centre_modes_with_delay`).
+  (mu = d) now has a delay: the centre's own motion changes, and its crossings count in the
+  margin like any other mode's (see :func:`shoal.delay_spectrum.centre_modes_with_delay`); the centre modes K1
+  gives at no delay (which may oscillate) are the design's own, and only a crossing that
+  changes their count in the right half-plane makes the design unstable.
   Otherwise the whole 2N-dimensional equation is analysed (:func:`_full_crossings`).
 
 A root crosses the imaginary axis at s = j w exactly when |P(jw)| = |Q(jw)| (a quartic in
@@ -35,10 +38,14 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from shoal.theory import center_matrix
+from shoal.theory import center_matrix, center_modes
 
 #: A quartic root is a real frequency when its imaginary part is below this (relative).
 REAL_ROOT_TOLERANCE = 1e-7
+#: A centre mode whose real part is within this of zero is on the imaginary axis (1/s).
+MARGINAL_REAL_PART = 1e-9
+#: A crossing delay within this share of its period of 0 is the root on the axis at tau = 0.
+AXIS_PHASE_TOLERANCE = 1e-9
 #: Most agents for the whole-system analysis of ``messages`` with unequal in-degrees (a
 #: generalised eigenproblem of 8 N^2 unknowns: 1,152 at 12 agents, about 2 s).
 FULL_SYSTEM_AGENTS = 12
@@ -80,14 +87,20 @@ class DelayMargin:
     method : str
         ``per-mode`` (the equation split by eigenvalues) or ``whole-system``.
     unstable_at_zero : int
-        Roots in the right half-plane without delay (0 when Theorem 1's test passes; a
-        delay may then only destabilise, else it may also stabilise).
+        Roots in the right half-plane without delay (0 when Theorem 1's test passes and the
+        centre's modes do not grow; a delay may then only destabilise, else it may also
+        stabilise).
+    centre_unstable_at_zero : int
+        Of those, the centre's own (``messages`` on equal in-degrees: the consensus mode's
+        roots at no delay are the centre modes of K1, which the user chose): a delay keeps
+        the design stable while the count stays at this number.
     """
 
     margin: float | None
     crossings: tuple[Crossing, ...]
     method: str
     unstable_at_zero: int = 0
+    centre_unstable_at_zero: int = 0
 
     @property
     def delay_independent(self) -> bool:
@@ -122,7 +135,7 @@ class DelayMargin:
             for c in self.crossings
             if delay >= c.delay
         )
-        return not on_axis and self.unstable_roots(delay) == 0
+        return not on_axis and self.unstable_roots(delay) == self.centre_unstable_at_zero
 
 
 def mode_crossings(p1: complex, p0: complex, q1: complex, q0: complex) -> list[Crossing]:
@@ -197,31 +210,33 @@ def delay_margin(
         None when no route applies (``messages`` on unequal in-degrees with more than
         :data:`FULL_SYSTEM_AGENTS` agents, or with centre modes that are not stable).
     """
-    k11, k12 = (float(k) for k in K1)
-    k21, k22 = (float(k) for k in K2)
     degree = np.asarray(laplacian.diagonal(), dtype=float)  # dense or sparse L
     crossings: list[Crossing] = []
     unstable = 0
+    centre_unstable = 0
     if information == "relative" or np.ptp(degree) <= 1e-12 * max(1.0, degree.max()):
         d = float(degree[0]) if information == "messages" else 0.0
-        for lam in np.asarray(eigenvalues, dtype=complex):
-            if information == "relative":
-                coefficients = (-k12, -k11, lam * k22, lam * k21)
+        modes = np.asarray(eigenvalues, dtype=complex)
+        if information == "messages":
+            modes = np.concatenate([[0.0], modes])  # the consensus mode (mu = d) is delayed too
+        for lam in modes:
+            p1, p0, q1, q0 = _mode_coefficients(K1, K2, complex(lam), d, information)
+            found = mode_crossings(p1, p0, q1, q0)
+            roots_at_zero = np.roots([1.0, p1 + q1, p0 + q0])
+            if lam == 0.0:
+                # the centre's own modes: what K1 makes them at no delay is the design's
+                # intent (they may oscillate or grow); a crossing changes their count
+                found = _leaving_the_axis(found)
+                centre_unstable = int(np.sum(roots_at_zero.real > MARGINAL_REAL_PART))
             else:
-                mu = d - lam
-                coefficients = (d * k22 - k12, d * k21 - k11, -mu * k22, -mu * k21)
-            p1, p0, q1, q0 = (complex(x) for x in coefficients)
-            crossings += [
-                Crossing(c.delay, c.frequency, c.direction, complex(lam))
-                for c in mode_crossings(p1, p0, q1, q0)
-            ]
-            unstable += int(np.sum(np.roots([1.0, p1 + q1, p0 + q0]).real > 0))
+                unstable += int(np.sum(roots_at_zero.real > 0))
+            crossings += [Crossing(c.delay, c.frequency, c.direction, complex(lam)) for c in found]
         method = "per-mode"
     else:
         if (
             not whole_system
             or laplacian.shape[0] > FULL_SYSTEM_AGENTS
-            or not np.all(np.linalg.eigvals(center_matrix(K1)).real < 0)
+            or not np.all(center_modes(K1).real < 0)
         ):
             return None
         dense = laplacian.toarray() if sp.issparse(laplacian) else np.asarray(laplacian)
@@ -231,7 +246,38 @@ def delay_margin(
         method = "whole-system"
     crossings.sort(key=lambda c: c.delay)
     margin = crossings[0].delay if crossings else None
-    return DelayMargin(margin, tuple(crossings), method, unstable)
+    return DelayMargin(
+        margin, tuple(crossings), method, unstable + centre_unstable, centre_unstable
+    )
+
+
+def _mode_coefficients(
+    K1: Sequence[float], K2: Sequence[float], lam: complex, degree: float, information: str
+) -> tuple[complex, complex, complex, complex]:
+    """p1, p0, q1, q0 of one Laplacian mode's s^2 + p1 s + p0 + (q1 s + q0) e^{-s tau}."""
+    k11, k12 = (float(k) for k in K1)
+    k21, k22 = (float(k) for k in K2)
+    if information == "relative":
+        return -k12 + 0j, -k11 + 0j, lam * k22, lam * k21
+    mu = degree - lam
+    return degree * k22 - k12 + 0j, degree * k21 - k11 + 0j, -mu * k22, -mu * k21
+
+
+def _leaving_the_axis(found: list[Crossing]) -> list[Crossing]:
+    """The centre mode's crossings, where a root on the axis at no delay starts at tau = 0.
+
+    A centre mode on the imaginary axis without delay (an oscillating centre) is a crossing
+    at tau = 0: into the right half-plane it is kept (the margin is 0), out of it its first
+    crossing is the next one, a period later (the root leaving the axis changes no count).
+    """
+    out = []
+    for c in found:
+        period = 2.0 * math.pi / abs(c.frequency)
+        phase = c.delay % period
+        if min(phase, period - phase) <= AXIS_PHASE_TOLERANCE * period:
+            c = Crossing(0.0 if c.direction > 0 else period, c.frequency, c.direction, c.mode)
+        out.append(c)
+    return out
 
 
 def _full_crossings(
@@ -316,49 +362,3 @@ def dense_edges(laplacian: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     """
     receivers, senders = np.nonzero(np.diag(np.diag(laplacian)) - laplacian)
     return receivers, senders, -laplacian[receivers, senders]
-
-
-def centre_modes_with_delay(
-    K1: Sequence[float], K2: Sequence[float], degree: float, delay: float,
-    hold: str = "zero-order",
-) -> np.ndarray:  # fmt: skip
-    """The centre's modes under ``messages`` with in-degree ``degree`` and a delay.
-
-    The consensus mode's equation s^2 - k12 s - k11 + d (k22 s + k21) - d e^{-s tau}
-    (k22' s + k21) = 0, with k22' = k22 (zero-order hold) or k22 + tau k21 (first-order:
-    the sent position extrapolated over the delay), has the centre modes of K1 at
-    tau = 0; Newton's method follows each one to ``delay``.
-
-    Parameters
-    ----------
-    K1, K2 : two numbers each
-        The gains.
-    degree : float
-        The common in-degree d.
-    delay : float
-        The channel's delay (s).
-    hold : str
-        ``zero-order`` or ``first-order``.
-
-    Returns
-    -------
-    numpy.ndarray
-        The two followed roots (complex), in the order of the centre modes.
-    """
-    k11, k12 = (float(k) for k in K1)
-    k21, k22 = (float(k) for k in K2)
-    roots = np.linalg.eigvals(center_matrix(K1)).astype(complex)
-    for tau in np.linspace(0.0, delay, 65)[1:]:
-        sent = k22 + (tau * k21 if hold == "first-order" else 0.0)
-        for r in range(roots.size):
-            s = roots[r]
-            for _ in range(50):
-                e = np.exp(-s * tau)
-                f = s * s - k12 * s - k11 + degree * (k22 * s + k21 - e * (sent * s + k21))
-                df = 2.0 * s - k12 + degree * (k22 + tau * e * (sent * s + k21) - e * sent)
-                step = f / df
-                s = s - step
-                if abs(step) < 1e-14 * (1.0 + abs(s)):
-                    break
-            roots[r] = s
-    return roots

@@ -160,10 +160,12 @@ def delay_systems(
 ) -> tuple[list[DelaySystem], str] | None:  # fmt: skip
     """The delay equations of the protocol over a constant delay.
 
-    With the zero-order hold T_tau is the identity below. ``relative``: one 2 x 2 system per non-zero Laplacian eigenvalue lambda,
-    M0 = A, M1 = -lambda G T_tau. ``messages`` on equal in-degrees d: one per non-zero
-    lambda with mu = d - lambda, M0 = A - d G, M1 = mu G T_tau (the consensus mode, the
-    centre's, is left to the centre's note). ``messages`` otherwise: the whole system
+    With the zero-order hold T_tau is the identity below. ``relative``: one 2 x 2 system
+    per non-zero Laplacian eigenvalue lambda, M0 = A, M1 = -lambda G T_tau. ``messages`` on
+    equal in-degrees d: one per non-zero lambda with mu = d - lambda, M0 = A - d G,
+    M1 = mu G T_tau, and the consensus mode, the centre's, with M0 = A - d G and
+    M1 = d G T_tau, when the centre's modes decay (an oscillating or growing centre is
+    left to the centre's note). ``messages`` otherwise: the whole system
     M0 = I (x) A - D (x) G, M1 = (W (x) G)(I (x) T_tau), when the graph has at most
     ``whole_system_agents`` agents and the centre's modes (which that system holds) decay.
     Returns the systems and the method's name, or None.
@@ -191,6 +193,7 @@ def delay_systems(
 
     L = np.asarray(laplacian, dtype=float)
     degree = np.diag(L)
+    centre_decays = bool(np.all(np.linalg.eigvals(A).real < 0))
     eigenvalues = np.linalg.eigvals(L)
     nonzero = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(1.0, float(np.abs(eigenvalues).max()))]
     if information == "relative":
@@ -204,12 +207,41 @@ def delay_systems(
             (lambda tau, mu=d - lam: ((A - d * G).astype(complex), mu * G @ held(tau)))
             for lam in nonzero
         ]
+        if centre_decays:  # the consensus mode is delayed too; it must not cross
+            systems.append(consensus_system(K1, K2, d, hold))
         return systems, "per-mode"
-    if L.shape[0] > whole_system_agents or not np.all(np.linalg.eigvals(A).real < 0):
+    if L.shape[0] > whole_system_agents or not centre_decays:
         return None  # the whole system holds the centre's modes: they must decay
     M0 = np.kron(np.eye(L.shape[0]), A) - np.kron(np.diag(degree), G)
     weights = np.diag(degree) - L
     return [lambda tau: (M0, np.kron(weights, G @ held(tau)))], "whole-system"
+
+
+def consensus_system(
+    K1: Sequence[float], K2: Sequence[float], degree: float, hold: str
+) -> DelaySystem:
+    """The consensus (centre) mode of ``messages`` on equal in-degrees ``degree``.
+
+    M0 = A - d G and M1 = d G T_tau: its roots at tau = 0 are the centre modes of K1.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    degree : float
+        The common in-degree d.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    """
+    A = center_matrix(K1).astype(complex)
+    G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
+    extrapolates = hold == "first-order"
+
+    def system(tau: float) -> tuple[np.ndarray, np.ndarray]:
+        held = np.array([[1.0, tau if extrapolates else 0.0], [0.0, 1.0]])
+        return A - degree * G, degree * G @ held
+
+    return system
 
 
 def rightmost_real_part(systems: Sequence[DelaySystem], tau: float) -> float:
@@ -289,3 +321,46 @@ def spectrum_margin(
             previous, last = value, float(tau)
         low, high = high, start + 2.0 * (high - start)
     return SpectrumMargin(None, float(low), at_delay, None)
+
+
+def centre_modes_with_delay(
+    K1: Sequence[float],
+    K2: Sequence[float],
+    degree: float,
+    delay: float,
+    hold: str = "zero-order",
+) -> np.ndarray:
+    """The centre's two rightmost modes under ``messages`` with in-degree ``degree``.
+
+    The consensus mode's equation s^2 - k12 s - k11 + d (k22 s + k21) - d e^{-s tau}
+    (k22' s + k21) = 0, with k22' = k22 (zero-order hold) or k22 + tau k21 (first-order:
+    the sent position extrapolated over the delay), has the centre modes of K1 at
+    tau = 0. Its roots come from the root finder of the delay margins
+    (:func:`shoal.delay_spectrum.rightmost_roots`: collocation, then Newton's method on the
+    exact equation), so a root that a continuation from tau = 0 would never reach (one
+    coming in from the left half-plane's far side) is found, and two roots that have met on
+    the real axis and parted are two roots, not one found twice.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    degree : float
+        The common in-degree d.
+    delay : float
+        The channel's delay (s).
+    hold : str
+        ``zero-order`` or ``first-order``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The two rightmost distinct roots (complex), rightmost first.
+    """
+    M0, M1 = consensus_system(K1, K2, degree, hold)(delay)
+    roots = rightmost_roots(M0, M1, delay)
+    distinct: list[complex] = []
+    for r in roots:
+        if all(abs(r - q) > 1e-8 * (1.0 + abs(r)) for q in distinct):
+            distinct.append(complex(r))
+    return np.array(distinct[:2], dtype=complex)
