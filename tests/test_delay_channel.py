@@ -13,6 +13,7 @@ import pytest
 import shoal
 from shoal import delay_margin as dm
 from shoal import graph
+from shoal.delay_spectrum import centre_modes_with_delay
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.sim.delay_channel import Delay
@@ -283,6 +284,15 @@ def test_design_certifies_the_channel_and_fails_past_the_margin(tmp_path):
         ('kind = "delay"', "channel.delay"),
         ('kind = "delay"\ndelay = 0.02', "simulation.dt"),  # dt = 0.01 > 0.02 / 3
         ('kind = "radio"', "channel.kind"),
+        # issue 21: one row per edge; a sound speed no medium has; a slot past any run
+        ('kind = "delay"\nedge_delays = [[1, 2, 0.5], [1, 2, 0.7]]', "channel.edge_delays[1]"),
+        ('kind = "delay"\nsound_speed = 1e-300', "channel.sound_speed"),
+        ('kind = "tdma"\nbit_rate = 1e-300\npacket_bytes = 1000000', "channel.bit_rate"),
+        (
+            'kind = "tdma"\nslot = 0.5\nquantize = true\npacket_bytes = 20\n'
+            "position_span = 1e-300\nvelocity_span = 1.0",
+            "channel.position_span",
+        ),
     ],
 )
 def test_bad_channel_input_names_its_key(tmp_path, table, key):
@@ -306,7 +316,7 @@ def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
     # delay moves them to -0.117 +- 0.355j (continuation), and the simulated centre decays
     sc = shoal.load_scenario("paper-sim2")
     cert = shoal.design(sc)
-    modes = dm.centre_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
+    modes = centre_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
     assert np.all(modes.real < 0)
     r = run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
             sc.initial_velocity, 70.0, 0.02, 0.1, channel=Delay(0.3))  # fmt: skip

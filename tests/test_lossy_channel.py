@@ -95,6 +95,11 @@ def test_the_quantiser_fits_the_payload_and_rounds_within_half_a_step():
     v = np.random.default_rng(0).uniform(-990, 990, 1000)
     assert np.abs(coarse.apply(v, 1000.0) - v).max() <= coarse.step(1000.0) / 2 + 1e-9
     assert coarse.apply(np.array([5000.0]), 1000.0)[0] == 1000.0  # clipped to the span
+    # 596 bytes of payload over 4 values: 1192-bit fields, as fine as a double (2^-51 span)
+    huge = Quantizer.for_packet(600, 4, 2, 1000.0, 5.0)
+    assert huge.bits == 1192 and huge.step(1000.0) == 2000.0 * 2.0**-52
+    # half a quantum plus the product q * round(v / q)'s rounding (one ulp of 990)
+    assert np.abs(huge.apply(v, 1000.0) - v).max() <= huge.step(1000.0) / 2 + 2.0**-43
 
 
 # ------------------------------------------------------------- the proven age tolerance

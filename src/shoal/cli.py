@@ -427,17 +427,44 @@ def _search_gains(sc: Any, cert: Any, center_decay: tuple[float, float] | None) 
 
 
 def _warned(call: Callable[[], T]) -> T:
-    """Run ``call``; print each warning it raised as one line on stderr."""
+    """Run ``call``; print each kind of warning it raised as one line on stderr.
+
+    A warning raised many times (a numpy overflow in every step of a run) is one line with
+    its count, never a flood; the source path Python would print is left out.
+    """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         value = call()
+    counts: dict[tuple[type, str], int] = {}
     for w in caught:
-        _err.print(
-            f"[bold yellow]warning:[/] {for_terminal(str(w.message))}",
-            highlight=False,
-            soft_wrap=True,
-        )
+        key = (w.category, str(w.message))
+        counts[key] = counts.get(key, 0) + 1
+    for (category, message), count in counts.items():
+        _print_warning(category, message, count)
     return value
+
+
+def _print_warning(category: type, message: str, count: int = 1) -> None:
+    """One warning line on stderr: numpy's arithmetic warnings say they are numerical."""
+    numerical = issubclass(category, RuntimeWarning) and "encountered in" in message
+    text = f"numerical trouble: {message}" if numerical else message
+    if count > 1:
+        text += f" ({count} times)"
+    _err.print(f"[bold yellow]warning:[/] {for_terminal(text)}", highlight=False, soft_wrap=True)
+
+
+_SHOWN_WARNINGS: dict[tuple[type, str], int] = {}
+
+
+def _show_warning(
+    message: Warning | str, category: type[Warning], filename: str, lineno: int,
+    file: Any = None, line: str | None = None,
+) -> None:  # fmt: skip
+    """``warnings.showwarning`` for the CLI: one line, no source path, once per kind."""
+    key = (category, str(message))
+    _SHOWN_WARNINGS[key] = _SHOWN_WARNINGS.get(key, 0) + 1
+    if _SHOWN_WARNINGS[key] == 1:
+        _print_warning(category, str(message))
 
 
 @app.command("simulate", epilog=_EPILOG_SIMULATE)
@@ -792,6 +819,7 @@ def main() -> None:
     signal.signal(signal.SIGTERM, request_termination)
     signal.signal(signal.SIGINT, request_interrupt)
     sys.unraisablehook = _quiet_unraisable
+    warnings.showwarning = _show_warning
     try:
         app()
         code: object = 0
@@ -817,6 +845,9 @@ def main() -> None:
     elif not isinstance(code, int):  # sys.exit("message")
         print(code, file=sys.stderr)
         code = 1
+    for (category, message), count in _SHOWN_WARNINGS.items():
+        if count > 1:  # shown once when first raised; the count at the end
+            _print_warning(category, f"{message} (raised {count} times in all)")
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(OSError, ValueError):  # a closed pipe (| head) hears nothing
             stream.flush()

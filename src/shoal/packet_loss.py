@@ -232,6 +232,11 @@ class LossModel:
         return np.broadcast_to(got, shape)
 
 
+#: Fields wider than this many bits are as fine as a double's mantissa: the quantum is
+#: computed from this many (2^-51 of the span), so a huge packet never overflows 2^bits.
+EXACT_FIELD_BITS = 52
+
+
 @dataclass(frozen=True)
 class Quantizer:
     """Fixed-point fields of a packet (module docstring).
@@ -275,7 +280,7 @@ class Quantizer:
         span : float
             The field's span.
         """
-        return 2.0 * span / math.ldexp(1.0, self.bits)
+        return 2.0 * span / math.ldexp(1.0, min(self.bits, EXACT_FIELD_BITS))
 
     def apply(self, value: np.ndarray, span: float) -> np.ndarray:
         """``value`` as the receiver reads it: rounded to the quantum, clipped to the span.
@@ -288,4 +293,5 @@ class Quantizer:
             The field's span.
         """
         q = self.step(span)
-        return np.clip(q * np.round(np.asarray(value) / q), -span, span)
+        with np.errstate(over="ignore"):  # a value far past a tiny span is clipped to it
+            return np.clip(q * np.round(np.asarray(value) / q), -span, span)

@@ -47,7 +47,8 @@ class DelayOptions(BaseModel):
     information: Literal["messages", "relative"] = "messages"
     hold: Literal["zero-order", "first-order"] = "zero-order"
     edge_delays: list[list[int | float]] | None = None
-    sound_speed: float | None = Field(default=None, gt=0, le=1e6, allow_inf_nan=False)
+    #: At least 1 m/s: the model takes the vehicles' speed as small beside it (water: 1500).
+    sound_speed: float | None = Field(default=None, ge=1.0, le=1e6, allow_inf_nan=False)
 
 
 def _edge_delays(
@@ -55,6 +56,7 @@ def _edge_delays(
 ) -> tuple[tuple[int, int, float], ...]:
     """``edge_delays`` as 0-based (sender, receiver, seconds), each row checked."""
     out = []
+    seen: dict[tuple[int, int], int] = {}
     for k, row in enumerate(rows):
         where = f"channel.edge_delays[{k}]"
         if len(row) != 3:
@@ -69,6 +71,13 @@ def _edge_delays(
             raise ScenarioError(
                 where, f"the delay must be in [0, {MAX_DURATION:g}] s, got {seconds!r}"
             )
+        if (sender, receiver) in seen:
+            raise ScenarioError(
+                where,
+                f"edge {sender} -> {receiver} already has a delay in "
+                f"channel.edge_delays[{seen[sender, receiver]}]: one row per edge",
+            )
+        seen[sender, receiver] = k
         out.append((sender - 1, receiver - 1, float(seconds)))
     return tuple(out)
 

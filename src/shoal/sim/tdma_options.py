@@ -53,8 +53,8 @@ class TdmaOptions(BaseModel):
     snr_width: float = Field(default=2.0, gt=0, le=100, allow_inf_nan=False)
     quantize: bool = False
     header_bytes: int = Field(default=4, ge=0, le=1_000_000)
-    position_span: float | None = Field(default=None, gt=0, le=1e9, allow_inf_nan=False)
-    velocity_span: float | None = Field(default=None, gt=0, le=1e6, allow_inf_nan=False)
+    position_span: float | None = Field(default=None, ge=1e-3, le=1e9, allow_inf_nan=False)
+    velocity_span: float | None = Field(default=None, ge=1e-6, le=1e6, allow_inf_nan=False)
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
 
 
@@ -77,7 +77,14 @@ def slot_length(spec: TdmaOptions) -> float:
             )
         return spec.slot + spec.guard
     if spec.packet_bytes is not None and spec.bit_rate is not None:
-        return 8.0 * spec.packet_bytes / spec.bit_rate + spec.guard
+        slot = 8.0 * spec.packet_bytes / spec.bit_rate + spec.guard
+        if not slot <= MAX_DURATION:
+            raise ScenarioError(
+                "channel.bit_rate",
+                f"{spec.bit_rate:.4g} bit/s gives a {slot:.4g} s slot for {spec.packet_bytes} "
+                f"bytes, longer than any run ({MAX_DURATION:.4g} s): raise bit_rate",
+            )
+        return slot
     raise ScenarioError(
         "channel.slot", "required (or packet_bytes and bit_rate, from which it follows)"
     )
