@@ -420,3 +420,22 @@ def test_the_adaptive_integrator_refuses_tdma():
     with pytest.raises(shoal.ScenarioError, match="adaptive"):
         run(topology, still, K1, K2, np.ones((5, 2)), np.zeros((5, 2)), 10.0, 0.05, 0.5,
             "adaptive", channel=Tdma(0.5, tuple(range(5))))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("table", "why"),
+    [
+        ('kind = "tdma"\nslot = 0.5\nloss = "independent"\nloss_probability = 1.0',
+         "every packet lost"),
+        ('kind = "tdma"\nslot = 0.5\nloss = "gilbert-elliott"\nburst_start = 1.0\n'
+         "burst_end = 0.0", "every packet lost"),  # stuck in a burst that loses all
+        ('kind = "tdma"\nslot = 0.5\nmax_range = 1e-9', "every link out of range"),
+    ],
+)  # fmt: skip
+def test_links_that_carry_nothing_fail_the_design(tmp_path, table, why):
+    # issue 21: no packet ever arrives, so no formation forms, whatever the lossless map says
+    proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["channel"]["stable"] is False
+    assert any(f"the links carry nothing ({why})" in line for line in out["failures"]), out

@@ -439,6 +439,10 @@ def _loss_verdict(
     from shoal.loss_estimate import ESTIMATE_AGENTS, estimate_loss
 
     extra["stable_is_estimate"] = True
+    if channel.loss.mean_loss >= 1.0:
+        notes.append("the links carry nothing: the loss model loses every packet")
+        extra.update(loss_estimate=None, failure="the links carry nothing (every packet lost)")
+        return False
     if laplacian.shape[0] > ESTIMATE_AGENTS:
         notes.append(f"losses not estimated: more than {ESTIMATE_AGENTS} agents")
         extra["loss_estimate"] = None
@@ -454,6 +458,13 @@ def _loss_verdict(
         f"rounds): convergence rate {estimate.rate:.4g} 1/s (95 % interval {low:.4g} to "
         f"{high:.4g}), {100 * estimate.converging:.0f} % of the runs converge"
     )
+    if estimate.delivered == 0.0:
+        notes.append(
+            "the links carry nothing: no packet arrived in the estimate (every link out of "
+            "range at the formation's nominal spacing)"
+        )
+        extra["failure"] = "the links carry nothing (every link out of range)"
+        return False
     if channel.loss.range_model is not None:
         notes.append(
             "range-dependent losses are in the estimate at the formation's nominal spacing"

@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import importlib
-import json
 import os
 import signal
 import sys
@@ -35,6 +34,7 @@ from shoal.errors import (
     request_termination,
     stop_requested,
 )
+from shoal.json_text import json_text
 from shoal.scenario import load_scenario
 from shoal.sim.integrators import INTEGRATORS, check_integrator_name
 from shoal.text import for_terminal
@@ -290,7 +290,7 @@ def design_command(
             data["gain_search"] = found.to_dict()
         if envelope is not None and data.get("capability") is not None:
             data["capability"]["fit"] = envelope.as_json()
-        sys.stdout.write(json.dumps(data, indent=2) + "\n")
+        sys.stdout.write(json_text(data) + "\n")
     else:
         print_design(cert, _out, _err)
         if found is not None:

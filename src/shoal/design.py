@@ -151,9 +151,16 @@ class Design:
                 )
             else:
                 rho = c.extra.get("spectral_radius")
+                why = c.extra.get("failure")
+                if why is None and rho is not None:
+                    why = (
+                        f"the round's map grows errors by {rho:.4g}"
+                        if rho >= 1.0
+                        else "the estimate over the losses does not show the errors decaying"
+                    )
                 out.append(
                     f"unstable over the channel ({c.description})"
-                    + ("" if rho is None else f": the round's map grows errors by {rho:.4g}")
+                    + ("" if why is None else f": {why}")
                 )
         return out
 

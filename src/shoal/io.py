@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import json
 import os
 import shutil
 import sys
@@ -28,6 +27,7 @@ if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
 from shoal.errors import DiskFullError, ScenarioError, raise_if_terminated
+from shoal.json_text import json_text
 
 FORMATS = ("netcdf", "csv", "mat")
 
@@ -301,7 +301,7 @@ def write_json(data: Any, target: str | Path) -> Path:
     target : str or pathlib.Path
         The .json file to write.
     """
-    text = json.dumps(_clean(data), indent=2) + "\n"
+    text = json_text(data) + "\n"
     return atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
@@ -409,17 +409,3 @@ def write_result_folder(
     if "mat" in formats:
         written.append(write_mat(ds, folder / "result.mat"))
     return written
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _clean(value.tolist())
-    if isinstance(value, np.generic):
-        return _clean(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value

@@ -59,6 +59,9 @@ class LossEstimate:
         Its 95 % Wilson interval.
     runs, rounds : int
         Realisations and rounds per realisation.
+    delivered : float
+        Fraction of the packets sent over the edges that arrived (0: the links carry
+        nothing, whatever the rates say).
     """
 
     rate: float
@@ -67,6 +70,7 @@ class LossEstimate:
     converging_interval: tuple[float, float]
     runs: int
     rounds: int
+    delivered: float = 1.0
 
     def to_dict(self) -> dict[str, object]:
         """The ``loss_estimate`` object of ``shoal design --json``."""
@@ -78,6 +82,7 @@ class LossEstimate:
             "converging_fraction_95": list(self.converging_interval),
             "runs": self.runs,
             "rounds": self.rounds,
+            "delivered_fraction": self.delivered,
         }
 
 
@@ -117,6 +122,7 @@ def estimate_loss(
     burst = np.zeros((runs, receivers.size), dtype=bool) if loss.kind == "gilbert-elliott" else None
     by_sender = {j: np.flatnonzero(senders == j) for j in set(order)}
     sent = dict.fromkeys(order, 0)
+    arrived = offered = 0
     spacing = None
     if loss.range_model is not None and formation is not None:
         # order[k] sends at k T_s of each round, as in the simulation (where the first
@@ -132,6 +138,8 @@ def estimate_loss(
             if edges.size:
                 distance = None if spacing is None else spacing[r * len(order) + k, edges]
                 got = loss.received(run_index, edges, sent[j], burst, distance)  # (runs, E_j)
+                arrived += int(np.count_nonzero(got))
+                offered += runs * edges.size
                 for c in (0, 1):
                     rows = n + 2 * edges + c
                     fresh = state[2 * j + c][None, :] - (
@@ -151,8 +159,9 @@ def estimate_loss(
     half = Z95 * float(rates.std(ddof=1)) / math.sqrt(runs) if runs > 1 else math.inf
     converging = float(np.mean(rates > 0))
     return LossEstimate(
-        mean, (mean - half, mean + half), converging, wilson(converging, runs), runs, rounds
-    )
+        mean, (mean - half, mean + half), converging, wilson(converging, runs), runs, rounds,
+        arrived / offered if offered else 0.0,
+    )  # fmt: skip
 
 
 def wilson(fraction: float, count: int) -> tuple[float, float]:
