@@ -220,6 +220,19 @@ BAD_VEHICLE = [
         VEHICLE + 'parameters = "remus100"\n[environment]\ncurrent_feedforward = true\n',
         "environment.current_feedforward: needs environment.current",
     ),
+    # issue 21: limits of 1e308 crashed a figure; a plant scaled by 1e-300 divided by zero
+    (
+        VEHICLE + 'parameters = "remus100"\nlimits = { surge = 1e308, sway = 1.0, yaw = 1.0 }\n',
+        "vehicle.limits.surge: input should be less than or equal to 1000000000",
+    ),
+    (
+        VEHICLE + 'parameters = "remus100"\nuncertainty = { damping = 1e-300 }\n',
+        "vehicle.uncertainty.damping",
+    ),
+    (
+        VEHICLE + 'parameters = "remus100"\ninner_loop = { heading_damping = 1e308 }\n',
+        "vehicle.inner_loop.heading_damping",
+    ),
 ]
 
 

@@ -141,6 +141,12 @@ def test_paper_sim1_on_torpedoes_is_refused_for_the_minimum_speed(tmp_path):
         ("limits = { yaw = 10.0 }", "vehicle.limits.yaw"),
         ("heading = { fixed = 0.0 }", "vehicle.heading"),
         ('parameters = "cybership2"', "vehicle.parameters"),
+        # issue 21: values that overflowed the tracker or divided by zero (exit 70)
+        ("inner_loop = { guidance_gain = 1e308 }", "vehicle.inner_loop.guidance_gain"),
+        ("inner_loop = { max_turn_rate = 1e308 }", "vehicle.inner_loop.max_turn_rate"),
+        ("uncertainty = { mass = 1e-300 }", "vehicle.uncertainty.mass"),
+        ("min_speed = 1e308", "vehicle.min_speed"),
+        ("limits = { surge = 1e308 }", "vehicle.limits.surge"),
     ],
 )
 def test_bad_torpedo_input_is_exit_2_naming_the_key(tmp_path, table, key):

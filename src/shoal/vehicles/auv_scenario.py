@@ -14,32 +14,46 @@ from shoal.vehicles.currents import current_from
 from shoal.vehicles.hull_fleet import checked_plant, initial_headings, require_plane
 from shoal.vehicles.hulls import hull, hull_from_table
 
+#: The largest inner-loop gain or natural frequency (1/s): a loop faster than 1 kHz is no
+#: vehicle's, and gains near 1e308 overflow the first product.
+MAX_GAIN = 1e3
+#: The largest turn or rudder rate (rad/s).
+MAX_RATE = 100.0
+#: The largest actuator limit (N, N m): far past any AUV's thrusters, and small enough that
+#: the figures' limit lines and the saturation's arithmetic stay finite.
+MAX_FORCE = 1e9
+#: The smallest plant scale factor (and 1 / it the largest): a plant a thousand times
+#: heavier or lighter than the model is no uncertainty but another vehicle.
+MIN_SCALE = 1e-3
+#: The longest actuator lag (s) and the highest speed floor (m/s).
+MAX_LAG, MAX_SPEED = 1e4, 100.0
+
 
 class InnerLoopSpec(BaseModel):
     """``vehicle.inner_loop``: the heading loop of the computed-torque inner loop."""
 
     model_config = STRICT
-    heading_natural_frequency: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    heading_damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    max_turn_rate: float = Field(default=0.5, gt=0, allow_inf_nan=False)
+    heading_natural_frequency: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    heading_damping: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    max_turn_rate: float = Field(default=0.5, gt=0, le=MAX_RATE, allow_inf_nan=False)
 
 
 class LimitsSpec(BaseModel):
     """``vehicle.limits``: actuator limits per channel (N, N, N m)."""
 
     model_config = STRICT
-    surge: float = Field(gt=0, allow_inf_nan=False)
-    sway: float = Field(gt=0, allow_inf_nan=False)
-    yaw: float = Field(gt=0, allow_inf_nan=False)
+    surge: float = Field(gt=0, le=MAX_FORCE, allow_inf_nan=False)
+    sway: float = Field(gt=0, le=MAX_FORCE, allow_inf_nan=False)
+    yaw: float = Field(gt=0, le=MAX_FORCE, allow_inf_nan=False)
 
 
 class UncertaintySpec(BaseModel):
     """``vehicle.uncertainty``: scale factors applied to the plant only."""
 
     model_config = STRICT
-    mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    added_mass: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    damping: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    mass: float = Field(default=1.0, ge=MIN_SCALE, le=1 / MIN_SCALE, allow_inf_nan=False)
+    added_mass: float = Field(default=1.0, ge=MIN_SCALE, le=1 / MIN_SCALE, allow_inf_nan=False)
+    damping: float = Field(default=1.0, ge=MIN_SCALE, le=1 / MIN_SCALE, allow_inf_nan=False)
 
 
 class FixedHeadingSpec(BaseModel):

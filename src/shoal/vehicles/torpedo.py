@@ -26,7 +26,14 @@ from shoal import roles
 from shoal.errors import ScenarioError
 from shoal.options import STRICT, validated
 from shoal.vehicles.auv_equations import COURSE_MIN_SPEED, MODEL_SIZE, pack_model
-from shoal.vehicles.auv_scenario import UncertaintySpec
+from shoal.vehicles.auv_scenario import (
+    MAX_FORCE,
+    MAX_GAIN,
+    MAX_LAG,
+    MAX_RATE,
+    MAX_SPEED,
+    UncertaintySpec,
+)
 from shoal.vehicles.base import BuildContext, FastPath, State
 from shoal.vehicles.capability import Capability, IdealPath, torpedo_demands
 from shoal.vehicles.currents import Current, current_from
@@ -434,9 +441,9 @@ class TorpedoLimitsSpec(BaseModel):
     """``vehicle.limits`` of a torpedo: thrust (N), rudder angle (rad), rudder rate (rad/s)."""
 
     model_config = STRICT
-    surge: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    surge: float | None = Field(default=None, gt=0, le=MAX_FORCE, allow_inf_nan=False)
     rudder: float | None = Field(default=None, gt=0, le=math.pi / 2, allow_inf_nan=False)
-    rudder_rate: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    rudder_rate: float | None = Field(default=None, gt=0, le=MAX_RATE, allow_inf_nan=False)
     sway: float | None = None
     yaw: float | None = None
 
@@ -445,12 +452,12 @@ class TorpedoLoopSpec(BaseModel):
     """``vehicle.inner_loop`` of a torpedo: the tracker's gains."""
 
     model_config = STRICT
-    guidance_gain: float = Field(default=0.2, gt=0, allow_inf_nan=False)
-    integral_gain: float = Field(default=0.02, ge=0, allow_inf_nan=False)
-    heading_gain: float = Field(default=0.5, gt=0, allow_inf_nan=False)
-    yaw_rate_gain: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    speed_gain: float = Field(default=1.0, gt=0, allow_inf_nan=False)
-    max_turn_rate: float = Field(default=0.2, gt=0, allow_inf_nan=False)
+    guidance_gain: float = Field(default=0.2, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    integral_gain: float = Field(default=0.02, ge=0, le=MAX_GAIN, allow_inf_nan=False)
+    heading_gain: float = Field(default=0.5, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    yaw_rate_gain: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    speed_gain: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    max_turn_rate: float = Field(default=0.2, gt=0, le=MAX_RATE, allow_inf_nan=False)
 
 
 class TorpedoOptions(BaseModel):
@@ -459,9 +466,9 @@ class TorpedoOptions(BaseModel):
     model_config = STRICT
     parameters: str | dict[str, float | dict[str, float]] | None = None
     heading: str = "course"
-    thrust_lag: float | None = Field(default=None, ge=0, allow_inf_nan=False)
-    rudder_lag: float | None = Field(default=None, gt=0, allow_inf_nan=False)
-    min_speed: float | None = Field(default=None, gt=0, allow_inf_nan=False)
+    thrust_lag: float | None = Field(default=None, ge=0, le=MAX_LAG, allow_inf_nan=False)
+    rudder_lag: float | None = Field(default=None, gt=0, le=MAX_LAG, allow_inf_nan=False)
+    min_speed: float | None = Field(default=None, gt=0, le=MAX_SPEED, allow_inf_nan=False)
     limits: TorpedoLimitsSpec = Field(default_factory=TorpedoLimitsSpec)
     inner_loop: TorpedoLoopSpec = Field(default_factory=TorpedoLoopSpec)
     uncertainty: UncertaintySpec = Field(default_factory=UncertaintySpec)
