@@ -381,11 +381,10 @@ def _draw_graph(sc: Any, target: Path) -> None:
 
 
 def _check_new_file(path: Path, force: bool, option: str) -> None:
-    """Refuse to overwrite ``path`` without --force, or to write into a missing folder."""
-    if path.exists() and not force:
-        raise ScenarioError(option, f"{path} exists (use --force to overwrite it)")
-    if not path.parent.is_dir():
-        raise ScenarioError(option, f"no such folder: {path.parent}")
+    """Refuse, before the work, a file that ``--force`` may not replace (:mod:`shoal.io`)."""
+    from shoal.io import check_new_file
+
+    check_new_file(path, force, option)
 
 
 def _envelope(sc: Any, cert: Any, target: Path | None) -> Any:
@@ -620,11 +619,7 @@ def animate_command(
         if output.suffix.lower() not in (".gif", ".mp4"):
             raise ScenarioError("-o", f"expected a .gif or .mp4 file name, got {output.name!r}")
         pixels = _frame_size(size)
-        if output.is_dir():
-            raise ScenarioError("-o", f"{output} is a folder, not a .gif file")
-        if output.exists() and not force:
-            raise ScenarioError("-o", f"{output} exists (use --force to overwrite)")
-        io.check_writable(output)
+        io.check_new_file(output, force, "-o")
         ds = io.read_result(result)
         with _stage(f"drawing {frames} frames", quiet):
             animation.animate(ds, output, frames=frames, fps=fps, size=pixels)

@@ -98,6 +98,37 @@ def check_writable(path: str | Path, where: str = "-o") -> None:
         raise ScenarioError(where, f"cannot write in {parent}: permission denied")
 
 
+def check_new_file(path: str | Path, force: bool, where: str) -> None:
+    """Check, before any work, that a file may be written at ``path``.
+
+    A missing path needs a writable folder; an existing one needs ``force`` and must be a
+    regular file: ``--force`` never replaces a folder, a device such as ``/dev/full``, a
+    pipe or a symbolic link (the rename would put a file where they were).
+
+    Parameters
+    ----------
+    path : path
+        The file the user named.
+    force : bool
+        Whether the user allowed replacing it.
+    where : str
+        The option's name, for errors.
+    """
+    path = Path(path)
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        kind = "a symbolic link" if path.is_symlink() else (
+            "a folder" if path.is_dir() else "not a regular file"
+        )  # fmt: skip
+        raise ScenarioError(where, f"{path} is {kind}: name a file to write")
+    if path.exists() and not force:
+        raise ScenarioError(where, f"{path} exists (use --force to overwrite it)")
+    if not path.absolute().parent.is_dir():
+        raise ScenarioError(where, f"no such folder: {path.absolute().parent}")
+    check_writable(path, where)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ScenarioError(where, f"cannot overwrite {path}: permission denied")
+
+
 def _written_by_shoal(path: Path, entries: list[Path]) -> bool:
     if (path / MARKER).is_file() or (path / "summary.json").is_file():
         return True
@@ -133,6 +164,7 @@ def staged_folder(folder: str | Path, force: bool, where: str = "-o") -> Iterato
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.incomplete-", dir=target.parent))
+        os.chmod(stage, 0o777 & ~_umask())  # mkdtemp's 0700 would survive the rename
     except OSError as exc:
         raise _os_error(exc, where, target.parent) from None
     try:
