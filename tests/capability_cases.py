@@ -44,7 +44,7 @@ FLEETS: tuple[tuple[str, dict[str, Any], dict[str, Any]], ...] = (
 )
 #: The missions: label -> (packaged scenario, slow-down of its time scale or None). Slowed
 #: 6.5 times, paper-sim1 fits the fully actuated REMUS 100 under its limits (``shoal design
-#: --fit`` finds 6.31) and still starts the torpedoes too slowly to steer.
+#: --fit`` finds 3.39) and still starts the torpedoes too slowly to steer.
 MISSIONS: dict[str, tuple[str, float | None]] = {
     "paper-sim1": ("paper-sim1", None),
     "paper-sim1 x6.5 slower": ("paper-sim1", 6.5),
