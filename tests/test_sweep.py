@@ -305,6 +305,22 @@ def test_an_interrupted_sweep_resumes_without_repeating_finished_chunks(tmp_path
     assert all(r["status"] == "ok" for r in rows)
 
 
+def _scheduler_address(scheduler_file, scheduler, timeout=60.0):
+    """The address in Dask's scheduler file once the file is whole.
+
+    The scheduler creates the file and then writes it: read as soon as it exists, it can be
+    empty or half written (a JSONDecodeError on a busy machine). Poll until it parses.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert scheduler.poll() is None, "the scheduler exited"
+        try:
+            return json.loads(scheduler_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            time.sleep(0.1)
+    raise AssertionError(f"no complete scheduler file after {timeout:g} s")
+
+
 def test_a_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path):
     scheduler_file = tmp_path / "scheduler.json"
     common = {
@@ -331,10 +347,7 @@ def test_a_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path):
     )
     workers = []
     try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
+        address = _scheduler_address(scheduler_file, scheduler)
         assert address.startswith("tcp://127.0.0.1:")
         for _ in range(2):
             workers.append(
