@@ -213,3 +213,38 @@ def m_matrix_bracket(block: sp.csr_array, deadline: float) -> tuple[float, float
         if upper - lower <= BRACKET_TOLERANCE * s or time.perf_counter() > deadline:
             return lower, upper
         x = y / float(y.max())
+
+
+def krylov_m_matrix_bracket(block: sp.csr_array, deadline: float) -> tuple[float, float] | None:
+    """Collatz-Wielandt bounds on a non-root block's smallest eigenvalue, from a Krylov vector.
+
+    The bracket min_i (A x)_i / x_i <= tau <= max_i (A x)_i / x_i holds for every positive
+    x (A an irreducible nonsingular M-matrix); it is tight at the Perron vector of
+    2 s I - A, which ARPACK finds in a few dozen products (0.09 s for the 9,175-agent
+    block of a 10^4-agent random digraph, where a sparse LU took 15.5 s: an expander's
+    factors fill in). None when ARPACK does not converge in time or its vector is not
+    positive; the caller then takes the slower routes.
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        An irreducible nonsingular M-matrix (a non-root strongly connected block).
+    deadline : float
+        A :func:`time.perf_counter` value.
+    """
+    m = block.shape[0]
+    s = float(block.diagonal().max())
+    shifted = sp.csr_array(2.0 * s * sp.eye_array(m) - block)  # nonnegative, primitive
+    try:
+        _, vectors = spla.eigs(
+            timed_operator(m, lambda x: shifted @ x, deadline), k=1, which="LR",
+            ncv=min(40, m - 1), tol=1e-14, maxiter=100 * m,
+        )  # fmt: skip
+    except (spla.ArpackNoConvergence, spla.ArpackError, OutOfTimeError):
+        return None
+    x = vectors[:, 0].real
+    x = x * np.sign(x.sum())
+    if not np.all(x > 0.0):
+        return None
+    ratio = (block @ x) / x
+    return float(ratio.min()), float(ratio.max())

@@ -45,6 +45,7 @@ from shoal.errors import InternalConsistencyError, ScenarioError
 from shoal.spectral_bounds import (
     BRACKET_TOLERANCE,
     OutOfTimeError,
+    krylov_m_matrix_bracket,
     m_matrix_bracket,
     root_block_lower_bound,
 )
@@ -150,6 +151,11 @@ def smallest_real_part(
         if _is_normal(block):
             return SmallestRealPart.exact(_normal(block, deflate, fill), "normal")
         if not deflate:
+            bracket = krylov_m_matrix_bracket(block, deadline)
+            if bracket is not None and bracket[1] - bracket[0] <= BRACKET_TOLERANCE * float(
+                diag.max()
+            ):  # a certified bracket as narrow as an exact answer, without an LU
+                return SmallestRealPart.exact(complex(0.5 * sum(bracket)), "Collatz-Wielandt")
             if fill <= MAX_FILL:  # an M-matrix: the smallest modulus is it
                 return SmallestRealPart.exact(_nearest_zero(block, k=1)[0], "shift-invert")
             lower, upper = m_matrix_bracket(block, deadline)
