@@ -16,6 +16,7 @@ from shoal._version import __version__
 from shoal.blas import one_blas_thread
 from shoal.design import Design, design
 from shoal.errors import ScenarioError
+from shoal.run_memory import check_run_memory
 from shoal.scenario import Scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.channel import IDEAL
@@ -55,7 +56,10 @@ def estimated_output_bytes(scenario: Scenario) -> int:
 
 
 def check_output_size(scenario: Scenario) -> None:
-    """Refuse, before any work, a run whose output would pass about 2 GB.
+    """Refuse, before any work, a run too large for its output or for the process.
+
+    The output may not pass about 2 GB; output and channel history together must fit in
+    the memory the process may use (:mod:`shoal.run_memory`).
 
     Parameters
     ----------
@@ -69,6 +73,7 @@ def check_output_size(scenario: Scenario) -> None:
             f"the output would be about {size / 1e9:.1f} GB; increase output_dt "
             f"(decimate) or shorten duration",
         )
+    check_run_memory(scenario, size)
 
 
 def simulate(
