@@ -443,6 +443,20 @@ def _warned(call: Callable[[], T]) -> T:
     return value
 
 
+def _drawn(call: Callable[[], list[Path]]) -> tuple[list[Path], list[str]]:
+    """The figures ``call`` wrote, and one line for each it could not draw."""
+    from shoal.plots import FigureWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FigureWarning)
+        written = call()
+    failed = [str(w.message) for w in caught if issubclass(w.category, FigureWarning)]
+    for w in caught:  # anything else goes on as it would have
+        if not issubclass(w.category, FigureWarning):
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return written, failed
+
+
 def _print_warning(category: type, message: str, count: int = 1) -> None:
     """One warning line on stderr: numpy's arithmetic warnings say they are numerical."""
     numerical = issubclass(category, RuntimeWarning) and "encountered in" in message
@@ -540,7 +554,10 @@ def simulate_command(
             with _stage("writing the result and drawing the figures", quiet):
                 written = io.write_result_folder(ds, summary, stage, kinds)
                 figures = ("png", "pdf") if pdf else ("png",)
-                written += plots.save_figures(ds, stage / "figures", figures, times)
+                drawn, figures_failed = _drawn(
+                    lambda: plots.save_figures(ds, stage / "figures", figures, times)
+                )
+                written += drawn
     except ShoalError as exc:
         raise _fail(exc) from None
     m = summary["metrics"]
@@ -561,7 +578,9 @@ def simulate_command(
         _err.print(
             f"[bold yellow]warning:[/] {for_terminal(line)}", highlight=False, soft_wrap=True
         )
-    raise typer.Exit(1 if m["partial"] or not verdict["held"] else 0)
+    for line in figures_failed:
+        _print_warning(UserWarning, f"{line}; the result files are written")
+    raise typer.Exit(1 if m["partial"] or not verdict["held"] or figures_failed else 0)
 
 
 @app.command("plot", epilog=_EPILOG_PLOT)
@@ -586,12 +605,18 @@ def plot_command(
         ds = io.read_result(result)
         folder = io.check_output_folder(output, force)
         with io.staged_folder(folder, force) as stage, _stage("drawing the figures", quiet):
-            written = plots.save_figures(
-                ds, stage, ("png", "pdf") if pdf else ("png",), _snapshot_times(snapshots)
+            written, failed = _drawn(
+                lambda: plots.save_figures(
+                    ds, stage, ("png", "pdf") if pdf else ("png",), _snapshot_times(snapshots)
+                )
             )
     except ShoalError as exc:
         raise _fail(exc) from None
     _out.print(f"wrote {len(written)} figures to {for_terminal(folder)}", highlight=False)
+    for line in failed:
+        _print_warning(UserWarning, line)
+    if failed:
+        raise typer.Exit(1)
 
 
 @app.command("animate", epilog=_EPILOG_ANIMATE)

@@ -14,13 +14,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from shoal.graph import Topology
 from shoal.text import for_figure
 
-#: Above this many agents the figure draws no labels and thin arrows.
+#: Above this many agents the figure draws no labels, and lines in one collection.
 LABELLED_AGENTS = 40
+#: At most this many edges are drawn (every k-th past it, said in the title): a figure
+#: never costs more than the run it shows.
+DRAWN_EDGES = 20_000
 
 
 def graph_figure(topology: Topology, title: str = "communication graph") -> Figure:
@@ -45,22 +49,29 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
     fig, ax = plt.subplots(figsize=(5.2, 5.4), layout="constrained")
     labelled = n <= LABELLED_AGENTS
     wmax = float(np.max(weights)) if len(weights) else 1.0
-    for i, j, w in zip(receivers, senders, weights, strict=True):
-        ax.annotate(
-            "", xy=xy[i], xytext=xy[j],
-            arrowprops={
-                "arrowstyle": "-|>", "color": "0.35", "shrinkA": 9, "shrinkB": 9,
-                "lw": (0.6 + 1.6 * w / wmax) if labelled else 0.3,
-                "connectionstyle": "arc3,rad=0.08",
-            },
-        )  # fmt: skip
-    for k in range(n):
-        root = k in roots
-        ax.plot(*xy[k], "o", ms=16 if labelled else 4, mfc=colour if root else "white",
-                mec=colour, mew=1.5)  # fmt: skip
-        if labelled:
-            ax.text(*xy[k], str(k + 1), ha="center", va="center", fontsize=8,
-                    color="white" if root else "black")  # fmt: skip
+    if labelled:  # a few arrows: one annotation each, curved so that i <-> j is two
+        for i, j, w in zip(receivers, senders, weights, strict=True):
+            ax.annotate(
+                "", xy=xy[i], xytext=xy[j],
+                arrowprops={
+                    "arrowstyle": "-|>", "color": "0.35", "shrinkA": 9, "shrinkB": 9,
+                    "lw": 0.6 + 1.6 * w / wmax, "connectionstyle": "arc3,rad=0.08",
+                },
+            )  # fmt: skip
+    else:  # one collection: O(N + E), every STEP-th edge past DRAWN_EDGES
+        step = max(1, -(-len(receivers) // DRAWN_EDGES))
+        drawn = slice(None, None, step)
+        segments = np.stack([xy[senders[drawn]], xy[receivers[drawn]]], axis=1)
+        ax.add_collection(LineCollection(segments, colors="0.35", linewidths=0.2, alpha=0.5))
+    filled = np.zeros(n, dtype=bool)
+    filled[list(roots)] = True
+    for mask, face in ((filled, colour), (~filled, "white")):  # two scatters, not N markers
+        ax.scatter(xy[mask, 0], xy[mask, 1], s=256 if labelled else 6, c=face,
+                   edgecolors=colour, linewidths=1.5 if labelled else 0.4, zorder=3)  # fmt: skip
+    if labelled:
+        for k in range(n):
+            ax.text(*xy[k], str(k + 1), ha="center", va="center", fontsize=8, zorder=4,
+                    color="white" if filled[k] else "black")  # fmt: skip
     if tree.has_spanning_tree:
         status = f"root component (filled): {', '.join(str(a + 1) for a in sorted(roots)[:12])}"
         if len(roots) > 12:
@@ -70,7 +81,12 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
             "{" + ", ".join(str(a + 1) for a in c[:6]) + "}" for c in tree.root_components[:6]
         )
         status = f"NO spanning tree: {len(tree.root_components)} root components (filled) {parts}"
-    ax.set_title(f"{for_figure(title)}\narrow j -> i: agent i hears agent j\n{status}", fontsize=9)
+    how = "arrow j -> i: agent i hears agent j"
+    if not labelled:
+        how = f"line j - i: agent i hears agent j ({len(receivers)} edges"
+        shown = -(-len(receivers) // max(1, -(-len(receivers) // DRAWN_EDGES)))
+        how += f", {shown} drawn)" if shown < len(receivers) else ")"
+    ax.set_title(f"{for_figure(title)}\n{how}\n{status}", fontsize=9)
     ax.set_xlim(-1.25, 1.25)
     ax.set_ylim(-1.25, 1.25)
     ax.set_aspect("equal")

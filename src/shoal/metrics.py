@@ -56,7 +56,8 @@ def settling_times(time: np.ndarray, error: np.ndarray, threshold: np.ndarray) -
 def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]:
     """Smallest distance between any two agents over (time, agent, axis): value, time index, pair.
 
-    The pair is 0-based. Computed time by time to bound memory at N^2 per output time.
+    The pair is 0-based. Pairwise time by time for small fleets (memory N^2 per output
+    time); above 200 agents a k-d tree per time (O(N log N), as :func:`minimum_distances`).
 
     Parameters
     ----------
@@ -67,6 +68,20 @@ def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]
     if n < 2:
         return float("inf"), 0, (0, 0)
     best, when, pair = np.inf, 0, (0, 1)
+    if n > 200:
+        from scipy.spatial import cKDTree
+
+        for k in range(position.shape[0]):
+            finite = np.all(np.isfinite(position[k]), axis=-1)
+            if finite.sum() < 2:
+                continue
+            rows = np.flatnonzero(finite)
+            d, nearest = cKDTree(position[k, rows]).query(position[k, rows], k=2)
+            j = int(np.argmin(d[:, 1]))
+            if d[j, 1] < best:
+                a, b = int(rows[j]), int(rows[nearest[j, 1]])
+                best, when, pair = float(d[j, 1]), k, (min(a, b), max(a, b))
+        return best, when, pair
     iu = np.triu_indices(n, 1)
     for k in range(position.shape[0]):
         d = np.linalg.norm(position[k][:, None, :] - position[k][None, :, :], axis=-1)[iu]

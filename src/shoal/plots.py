@@ -24,6 +24,14 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from shoal import roles
+from shoal.errors import DiskFullError
+from shoal.figure_sampling import (
+    DRAWN_AGENTS,
+    FigureWarning,
+    agent_label,
+    drawn_agents,
+    drawn_note,
+)
 from shoal.io import atomic_write
 from shoal.text import for_figure
 
@@ -87,7 +95,7 @@ def _draw_hulls(ax: plt.Axes, ds: xr.Dataset, every: int | None = None) -> None:
     count = ds.sizes["time"]
     every = every or max(1, count // 12)
     for k_t in range(0, count, every):
-        for k in range(pos.shape[1]):
+        for k in drawn_agents(pos.shape[1]):
             # east across, north up: a heading psi (from north towards east) points the
             # nose along (sin psi, cos psi), the plot's angle pi/2 - psi
             outline = hull_outline(
@@ -111,18 +119,20 @@ def trajectories(ds: xr.Dataset) -> Figure:
     center = ds["center_position"].values
     if not _planar(ds):
         t = ds["time"].values
-        for k in range(pos.shape[1]):
-            ax.plot(t, pos[:, k, 0], color=agent_style(k)["color"], label=f"agent {k + 1}")
+        for place, k in enumerate(drawn_agents(pos.shape[1])):
+            ax.plot(t, pos[:, k, 0], color=agent_style(k)["color"], label=agent_label(k, place))
         ax.plot(t, center[:, 0], "k--", label="centre c(t)")
-        ax.set(xlabel="time (s)", ylabel="x (m)", title=f"{_label(ds)}: positions")
+        title = f"{_label(ds)}: positions{drawn_note(pos.shape[1])}"
+        ax.set(xlabel="time (s)", ylabel="x (m)", title=title)
         ax.legend(fontsize=8)
         return fig
     east, north = pos[..., 1], pos[..., 0]
-    for k in range(pos.shape[1]):
+    for place, k in enumerate(drawn_agents(pos.shape[1])):
         style = agent_style(k)
         ax.plot(east[:, k], north[:, k], color=style["color"], lw=1.2)
         ax.plot(east[0, k], north[0, k], "o", mfc="none", color=style["color"], ms=7)
-        ax.plot(east[-1, k], north[-1, k], linestyle="none", ms=8, label=f"agent {k + 1}", **style)
+        ax.plot(east[-1, k], north[-1, k], linestyle="none", ms=8, label=agent_label(k, place),
+                **style)  # fmt: skip
     # the fleet's centre, measured (the weighted mean of the positions), and the predicted
     # centre c(t) of the offsets x_i - m_i (where the formation's own motion is not)
     fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
@@ -135,7 +145,8 @@ def trajectories(ds: xr.Dataset) -> Figure:
     if roles.in_dataset(ds, roles.HEADING) is not None:
         _draw_hulls(ax, ds)
     _current_arrow(ax, ds)
-    ax.set(xlabel="east (m)", ylabel="north (m)", title=f"{_label(ds)}: trajectories")
+    title = f"{_label(ds)}: trajectories{drawn_note(pos.shape[1])}"
+    ax.set(xlabel="east (m)", ylabel="north (m)", title=title)
     ax.set_aspect("equal", adjustable="datalim")
     _legend_outside(ax)
     return fig
@@ -180,12 +191,13 @@ def velocities(ds: xr.Dataset) -> Figure:
     t = ds["time"].values
     vel = ds["velocity"].values
     for a, ax in enumerate(axes):
-        for k in range(vel.shape[1]):
-            ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1, label=f"agent {k + 1}")
+        for place, k in enumerate(drawn_agents(vel.shape[1])):
+            ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1,
+                    label=agent_label(k, place))  # fmt: skip
         name = str(ds["axis"].values[a])
         direction = {"x": " north", "y": " east"}.get(name, "") if n_axes >= 2 else ""
         ax.set_ylabel(f"v_{name}{direction} (m/s)")
-    axes[0].set_title(f"{_label(ds)}: velocities")
+    axes[0].set_title(f"{_label(ds)}: velocities{drawn_note(vel.shape[1])}")
     _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return fig
@@ -221,8 +233,11 @@ def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
     for ax, k_t in zip(axes, index, strict=True):
         ring = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
         ax.plot(ring[:, 1], ring[:, 0], "-", color="0.55", lw=0.9)
-        for k in range(pos.shape[1]):
-            ax.plot(pos[k_t, k, 1], pos[k_t, k, 0], linestyle="none", ms=7, **agent_style(k))
+        if pos.shape[1] <= DRAWN_AGENTS:
+            for k in range(pos.shape[1]):
+                ax.plot(pos[k_t, k, 1], pos[k_t, k, 0], linestyle="none", ms=7, **agent_style(k))
+        else:  # every agent, as one scatter (O(N), no artist per agent)
+            ax.scatter(pos[k_t, :, 1], pos[k_t, :, 0], s=3, color=OKABE_ITO[0], linewidths=0)
         ax.plot(fleet[k_t, 1], fleet[k_t, 0], CENTER_MARKER, mfc="none", color="0.2", ms=11)
         ax.set_title(f"t = {t[k_t]:.1f} s", fontsize=9)
         ax.set_aspect("equal", adjustable="box")
@@ -309,9 +324,9 @@ def forces(ds: xr.Dataset) -> Figure:
     sat = np.zeros(tau.shape, bool) if saturation is None else ds[saturation].values.astype(bool)
     limits = np.atleast_1d(ds.attrs.get("vehicle_limits", []))
     for d, (ax, label) in enumerate(zip(axes, labels, strict=True)):
-        for k in range(tau.shape[1]):
+        for place, k in enumerate(drawn_agents(tau.shape[1])):
             color = agent_style(k)["color"]
-            ax.plot(t, tau[:, k, d], color=color, lw=1.0, label=f"agent {k + 1}")
+            ax.plot(t, tau[:, k, d], color=color, lw=1.0, label=agent_label(k, place))
             hit = sat[:, k, d]
             if hit.any():
                 ax.plot(t[hit], tau[hit, k, d], "|", color=color, ms=6)
@@ -440,13 +455,24 @@ def _save_figures(
     if "edge_receiver" in ds.coords:  # who hears whom
         drawers["graph"] = graph
     for name, draw in drawers.items():
-        fig = draw(ds)
-        for fmt in formats:
-            written.append(
-                atomic_write(
-                    folder / f"{name}.{fmt}",
-                    lambda tmp, f=fig, fmt=fmt: f.savefig(tmp, format=fmt, dpi=150),
+        fig = None
+        try:
+            fig = draw(ds)
+            for fmt in formats:
+                written.append(
+                    atomic_write(
+                        folder / f"{name}.{fmt}",
+                        lambda tmp, f=fig, fmt=fmt: f.savefig(tmp, format=fmt, dpi=150),
+                    )
                 )
+        except DiskFullError:
+            raise  # the folder cannot take the rest either
+        except Exception as exc:  # a figure never loses the result
+            warnings.warn(
+                FigureWarning(f"figure {name} not drawn ({type(exc).__name__}: {exc})"),
+                stacklevel=2,
             )
-        plt.close(fig)
+        finally:
+            if fig is not None:
+                plt.close(fig)
     return written
