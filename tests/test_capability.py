@@ -48,7 +48,7 @@ def test_the_heading_loop_answers_a_jump_of_the_course_rate_with_a_finite_yaw_ac
     course = np.concatenate(
         [[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t)[:, None], axis=0)[:, 0]]
     )[:, None]
-    _, r, rdot = heading_response(t, course, rate, 2.0, 0.5, 1.0)
+    _, r, rdot, _ = heading_response(t, course, rate, 2.0, 0.5, 1.0)
     # r' = g_r (r_ref - r): at most g_r times the 0.4 rad/s jump, and r settles on the course rate
     assert np.abs(rdot).max() <= 2.0 * 0.4 + 1e-9
     assert r[np.searchsorted(t, 9.9)] == pytest.approx(0.2, abs=1e-3)

@@ -253,8 +253,8 @@ def heading_response(
     rate_gain: float,
     heading_gain: float,
     max_turn_rate: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The heading a course-keeping loop flies: psi, r and r' along a sampled course.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The heading a course-keeping loop flies: psi, r, r' and the rate it asks for.
 
     Integrates r' = g_r (clip(chi' - g_psi ssa(psi - chi), +-max_turn_rate) - r) from
     psi(0) = chi(0), r(0) = 0 (the form of both inner loops' heading: computed torque with
@@ -275,21 +275,28 @@ def heading_response(
 
     Returns
     -------
-    psi, r, r_dot : numpy.ndarray
-        (T, agent) each.
+    psi, r, r_dot, asked : numpy.ndarray
+        (T, agent) each; ``asked`` is the turn rate the loop asks for before its limit,
+        chi' - g_psi ssa(psi - chi): above ``max_turn_rate`` the loop is saturated and the
+        heading falls behind the course (a hull that starts with no yaw rate on a turn at
+        0.995 of the limit catches up at 0.005 of it).
     """
     psi = np.empty_like(course)
     r = np.empty_like(course)
     rdot = np.empty_like(course)
+    asked = np.empty_like(course)
     heading, rate = course[0].astype(float).copy(), np.zeros(course.shape[1])
 
+    def wanted(chi: np.ndarray, chi_rate: np.ndarray) -> np.ndarray:
+        return chi_rate - heading_gain * ((heading - chi + np.pi) % (2 * np.pi) - np.pi)
+
     def accel(chi: np.ndarray, chi_rate: np.ndarray) -> np.ndarray:
-        wrapped = (heading - chi + np.pi) % (2 * np.pi) - np.pi
-        ref = np.clip(chi_rate - heading_gain * wrapped, -max_turn_rate, max_turn_rate)
+        ref = np.clip(wanted(chi, chi_rate), -max_turn_rate, max_turn_rate)
         return rate_gain * (ref - rate)
 
     for k in range(time.size):
         psi[k], r[k], rdot[k] = heading, rate, accel(course[k], course_rate[k])
+        asked[k] = wanted(course[k], course_rate[k])
         if k + 1 == time.size:
             break
         span = time[k + 1] - time[k]
@@ -301,7 +308,7 @@ def heading_response(
             chi_rate = (1 - w) * course_rate[k] + w * course_rate[k + 1]
             rate = rate + h * accel(course[k] + w * turn, chi_rate)
             heading = heading + h * rate
-    return psi, r, rdot
+    return psi, r, rdot, asked
 
 
 def _forces(hull: Hull, u: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -392,7 +399,7 @@ def auv3dof_demands(
         # below 0.1 m/s the loop holds its heading (COURSE_MIN_SPEED)
         chi = np.where(speed > 0.1, chi, np.nan)
         chi = _hold_last(chi)
-        heading, r, rdot = heading_response(
+        heading, r, rdot, _ = heading_response(
             path.time, chi, np.where(speed > 0.1, turn, 0.0), heading_loop[1],
             heading_loop[0] / heading_loop[1], heading_loop[2],
         )  # fmt: skip
@@ -534,7 +541,7 @@ def torpedo_demands(
     u = np.maximum(speed, min_speed)
     m11, _, m33, m23 = np.add(hull.rigid_mass, hull.added_mass)
     chi = _hold_last(np.where(speed > 0.1, np.arctan2(water[..., 1], water[..., 0]), np.nan))
-    _, r, rdot = heading_response(
+    _, r, rdot, asked = heading_response(
         path.time, chi, np.where(speed > 0.1, turn, 0.0), loop[0], loop[1], max_turn_rate
     )
 
@@ -561,7 +568,7 @@ def torpedo_demands(
         _demand(path, "speed", "m/s", _rated(hull), speed),
         _demand(path, "minimum speed", "m/s", min_speed, speed, floor=True),
         _demand(path, "thrust", "N", thrust_max, np.abs(thrust)),
-        _demand(path, "turn rate", "rad/s", max_turn_rate, np.abs(r)),
+        _demand(path, "turn rate", "rad/s", max_turn_rate, np.abs(asked)),
         _demand(path, "rudder angle", "rad", rudder_max, np.abs(rudder)),
         _demand(path, "rudder rate", "rad/s", rudder_rate, rate),
     ]
