@@ -392,3 +392,28 @@ def test_a_sweep_on_a_real_scheduler_survives_a_killed_worker(tmp_path):
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=30)
+
+
+def test_a_run_past_its_delay_margin_is_uncertified_not_ok(tmp_path):
+    """paper-sim1 over a 'relative' delay channel has the margin 1.0728282 s
+    (test_delay_channel): at 0.95 of it the run is ok; at 1.05 it finishes, its error grows,
+    and the row says so instead of ok (the sweep then exits 1)."""
+    margin = 1.0728282
+    text = packaged_text("paper-sim1").replace(
+        "[simulation]",
+        '[channel]\nkind = "delay"\ndelay = 1.0\ninformation = "relative"\n\n[simulation]',
+    )
+    (tmp_path / "base.toml").write_text(text)
+    sweep = parse_sweep(
+        f'base = "base.toml"\n[vary]\n"channel.delay" = [{0.95 * margin}, {1.05 * margin}]\n'
+        '"simulation.duration" = [150.0]\n',
+        folder=tmp_path,
+    )
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    assert rows[0]["status"] == "ok" and rows[0]["conditions_met"] is True
+    assert rows[1]["status"] == "uncertified" and rows[1]["conditions_met"] is False
+    assert "delay margin 1.07283" in rows[1]["failure"]
+    # both finished, so both have their metrics: inside the margin the error dies, past it
+    # it grows (the real part of the crossing root is small: 150 s tell them apart)
+    # measured: 0.0111 against 1.55 after 150 s
+    assert rows[1]["final_error"] > 50 * rows[0]["final_error"]

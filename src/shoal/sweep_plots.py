@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 from shoal.io import atomic_write
 from shoal.plots import OKABE_ITO
+from shoal.sweep.runner import FINISHED
 from shoal.text import for_figure
 
 #: Axis labels with units of the metric columns of runs.csv.
@@ -49,7 +50,7 @@ def sweep_figures(
     """Each metric's distribution, and each metric against each varied key, as PNGs.
 
     Runs that did not finish ("diverged", "failed", "invalid") have no metrics and are
-    left out; list-valued keys (a K1 pair) are shown by their index among the distinct
+    left out (an "uncertified" run finished and is drawn); list-valued keys (a K1 pair) are shown by their index among the distinct
     values.
 
     Parameters
@@ -65,7 +66,7 @@ def sweep_figures(
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    ok = [r for r in rows if r.get("status") == "ok"]
+    ok = [r for r in rows if r.get("status") in FINISHED]
     written: list[Path] = []
     for metric in metrics:
         values = np.array([float(r.get(metric, np.nan)) for r in ok], dtype=float)

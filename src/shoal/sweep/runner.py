@@ -58,6 +58,10 @@ _SECTIONS: dict[Any, Any] = {}
 _SECTION_LIMIT = 512
 
 
+#: Statuses of runs that reached their end (their metrics are numbers).
+FINISHED = ("ok", "uncertified")
+
+
 def run_chunk(
     base: dict[str, Any],
     runs: list[tuple[int, dict[str, Any]]],
@@ -80,7 +84,8 @@ def run_chunk(
     Returns
     -------
     list of dict
-        ``run``, ``status`` ("ok", "diverged", "invalid", "failed"), ``failure``,
+        ``run``, ``status`` ("ok", "uncertified", "diverged", "invalid", "failed"),
+        ``failure``,
         ``conditions_met`` (Theorems 1-2 hold), ``k21``, ``k22`` and the metrics.
     """
     with one_blas_thread():
@@ -258,10 +263,14 @@ def _rows(
             failure = divergence_reason(float(diverged[b]))
         elif result.partial:
             status, failure = "diverged", result.reason
+        elif not cert.ok:
+            # finished, but the design does not achieve the formation (past a delay margin,
+            # unstable, infeasible): its error may grow, and ok would say it holds
+            status, failure = "uncertified", "; ".join(cert.failures)
         row = _row(run_id, status, failure, cert)
         for name, values in metrics.items():
-            row[name] = float(values[b]) if status == "ok" else float("nan")
-        if status != "ok":
+            row[name] = float(values[b]) if status in FINISHED else float("nan")
+        if status not in FINISHED:
             row["peak_control"] = float(np.nanmax(np.linalg.norm(result.control[:, b], axis=-1)))
         out.append((run_id, row))
         if keep is not None:
