@@ -122,9 +122,9 @@ def check_new_file(path: str | Path, force: bool, where: str) -> None:
         raise ScenarioError(where, f"{path} is {kind}: name a file to write")
     if path.exists() and not force:
         raise ScenarioError(where, f"{path} exists (use --force to overwrite it)")
+    check_writable(path, where)  # a parent that is a file: "... is not a folder"
     if not path.absolute().parent.is_dir():
         raise ScenarioError(where, f"no such folder: {path.absolute().parent}")
-    check_writable(path, where)
     if path.exists() and not os.access(path, os.W_OK):
         raise ScenarioError(where, f"cannot overwrite {path}: permission denied")
 
@@ -309,7 +309,27 @@ def read_result(path: str | Path) -> xr.Dataset:
             )
     if ds.sizes["time"] == 0 or ds.sizes["agent"] == 0:
         raise ScenarioError(str(path), "the result has no times or no agents")
+    _check_edges(ds, str(path))
     return ds
+
+
+def _check_edges(ds: xr.Dataset, where: str) -> None:
+    """Refuse edge coordinates that name no agent (a negative index would wrap silently)."""
+    agents = ds.sizes["agent"]
+    for name in ("edge_receiver", "edge_sender"):
+        if name not in ds.coords:
+            continue
+        values = np.asarray(ds[name].values)
+        if values.ndim != 1 or not np.issubdtype(values.dtype, np.number):
+            raise ScenarioError(where, f"not a shoal result: {name!r} is not a list of agents")
+        bad = ~np.isfinite(values) | (values != np.round(values)) | (values < 1) | (values > agents)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ScenarioError(
+                where,
+                f"not a shoal result: {name}[{k}] = {values[k]:g} names no agent "
+                f"(agents are 1 to {agents})",
+            )
 
 
 #: What a result file must hold to be plotted or animated (name: dimensions).
