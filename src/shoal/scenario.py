@@ -22,7 +22,7 @@ import numpy as np
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.graph import Topology
-from shoal.limits import check_agent_steps
+from shoal.limits import check_agent_steps, check_steps
 from shoal.options import validated
 from shoal.scenario_build import (
     Gains,
@@ -308,12 +308,26 @@ def make_scenario(
     ScenarioError
         Values that do not fit together (shapes, a formation for another fleet).
     """
-    from shoal.scenario_build import DEFAULT_CENTER_MODES
+    from shoal.scenario_build import DEFAULT_CENTER_MODES, checked_gain
+    from shoal.sim.engine import checked_states
+    from shoal.text import plain
     from shoal.theory import k1_from_modes
 
-    position = np.asarray(initial_position, dtype=float)
-    velocity = np.asarray(initial_velocity, dtype=float)
+    if not isinstance(name, str) or not name.strip() or plain(name.replace("\n", "\x00")) != name:
+        raise ScenarioError("name", f"expected a name without control characters, got {name!r}")
+    if not isinstance(description, str) or plain(description.replace("\n", "\x00")) != description:
+        raise ScenarioError("description", "expected one line of text without control characters")
+    if not isinstance(topology, Topology):
+        raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")
+    if not isinstance(formation, Formation):
+        raise ScenarioError(
+            "formation", f"expected a shoal Formation, got {type(formation).__name__}"
+        )
+    if vehicle is not None and not isinstance(vehicle, VehicleModel):
+        raise ScenarioError("vehicle", f"expected a VehicleModel, got {type(vehicle).__name__}")
     n, dim = topology.n_agents, formation.dimension
+    position = checked_states("initial_position", initial_position, n)
+    velocity = checked_states("initial_velocity", initial_velocity, n)
     for label, value in (("initial_position", position), ("initial_velocity", velocity)):
         if value.shape != (n, dim):
             raise ScenarioError(label, f"has shape {value.shape}; expected ({n}, {dim})")
@@ -321,17 +335,26 @@ def make_scenario(
         raise ScenarioError(
             "formation", f"is for {formation.n_agents} agents; the topology has {n}"
         )
-    k1 = k1_from_modes(list(DEFAULT_CENTER_MODES)) if K1 is None else np.asarray(K1, float)
-    step = output_dt if output_dt is not None else max(dt, round(0.1 / dt) * dt)
+    k1 = k1_from_modes(list(DEFAULT_CENTER_MODES)) if K1 is None else checked_gain(K1, "K1")
+    k2 = None if K2 is None else checked_gain(K2, "K2")
+    if output_dt is None:
+        check_steps(duration, dt, dt)  # dt first: the default output step is made of it
+        output_dt = min(max(dt, round(0.1 / dt) * dt), duration)
+    check_steps(duration, dt, output_dt)
+    step = output_dt
+    settings = SimulationSettings(float(duration), float(dt), float(step))
+    check_agent_steps(n, settings.duration, settings.dt, "duration")
+    if channel is not None:
+        check_channel_step(channel, settings.dt, "dt")
     return Scenario(
         name=name,
         dimension=dim,
         topology=topology,
         formation=formation,
-        gains=Gains(k1, None if K2 is None else np.asarray(K2, float), "given"),
+        gains=Gains(k1, k2, "given"),
         initial_position=position,
         initial_velocity=velocity,
-        simulation=SimulationSettings(float(duration), float(dt), float(step)),
+        simulation=settings,
         description=description,
         vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
         channel=IDEAL if channel is None else channel,

@@ -247,9 +247,7 @@ def build_gains(spec: GainsSpec) -> Gains:
         k1 = k1_from_modes([complex(m) for m in DEFAULT_CENTER_MODES])
         source = "default center_modes"
     elif spec.K1 is not None:
-        if len(spec.K1) != 2:
-            raise ScenarioError("gains.K1", f"expected [k11, k12], got {len(spec.K1)} numbers")
-        k1 = _bounded_gain(spec.K1, "gains.K1")
+        k1 = checked_gain(spec.K1, "gains.K1")
         source = "given"
     else:
         modes = spec.center_modes or []
@@ -261,14 +259,34 @@ def build_gains(spec: GainsSpec) -> Gains:
         source = "center_modes"
     k2 = None
     if spec.K2 is not None:
-        if len(spec.K2) != 2:
-            raise ScenarioError("gains.K2", f"expected [k21, k22], got {len(spec.K2)} numbers")
-        k2 = _bounded_gain(spec.K2, "gains.K2")
+        k2 = checked_gain(spec.K2, "gains.K2")
     return Gains(k1, k2, source)
 
 
-def _bounded_gain(values: list[float], where: str) -> np.ndarray:
-    gain = np.asarray(values, dtype=float)
+def checked_gain(values: Any, where: str) -> np.ndarray:
+    """A gain pair [k1, k2]: two finite numbers of at most MAX_GAIN in size.
+
+    Parameters
+    ----------
+    values : array_like
+        The pair (K1 or K2).
+    where : str
+        Its key or argument name, for errors.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``where``.
+    """
+    if isinstance(values, str | bytes) or values is None:
+        raise ScenarioError(where, f"expected two numbers, got {values!r}")
+    try:
+        gain = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(where, f"expected two numbers, got {values!r}") from None
+    if gain.shape != (2,):
+        pair = "[k11, k12]" if where.endswith("K1") else "[k21, k22]"
+        raise ScenarioError(where, f"expected {pair}, got {gain.size} numbers")
     if not np.all(np.isfinite(gain)):
         raise ScenarioError(where, "must be finite")
     if np.abs(gain).max() > MAX_GAIN:

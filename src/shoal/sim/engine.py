@@ -152,8 +152,8 @@ def run(
         vehicle = IDEAL_VEHICLE if vehicle is None else stack_runs(vehicle)
         formation = as_formation(formation)
         n_agents = topology.n_agents
-        initial_position = _states("initial_position", initial_position, n_agents)
-        initial_velocity = _states("initial_velocity", initial_velocity, n_agents)
+        initial_position = checked_states("initial_position", initial_position, n_agents)
+        initial_velocity = checked_states("initial_velocity", initial_velocity, n_agents)
         try:
             shape = np.broadcast_shapes(initial_position.shape, initial_velocity.shape)
         except ValueError:
@@ -253,8 +253,23 @@ def _numbers(name: str, value: object) -> np.ndarray:
         raise ScenarioError(name, f"expected an array of numbers ({exc})") from None
 
 
-def _states(name: str, value: object, n_agents: int) -> np.ndarray:
-    """Initial positions or velocities (..., agent, axis): finite, at most MAX_STATE."""
+def checked_states(name: str, value: object, n_agents: int) -> np.ndarray:
+    """Initial positions or velocities (..., agent, axis): finite, at most MAX_STATE.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for errors.
+    value : array_like
+        The states.
+    n_agents : int
+        Agents of the topology.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``name``.
+    """
     arr = _numbers(name, value)
     if arr.ndim < 2 or arr.shape[-2] != n_agents or not 1 <= arr.shape[-1] <= 3:
         raise ScenarioError(
