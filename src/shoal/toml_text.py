@@ -13,6 +13,7 @@ import numbers
 from typing import Any
 
 from shoal.errors import ShoalError
+from shoal.text import plain
 
 
 def _value(value: Any) -> str:
@@ -26,7 +27,7 @@ def _value(value: Any) -> str:
             raise ShoalError(f"cannot write {value!r} as a TOML number")
         return repr(value)
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # JSON's escapes are TOML's
+        return _string(value)
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
     if isinstance(value, dict):
@@ -34,9 +35,14 @@ def _value(value: Any) -> str:
     raise ShoalError(f"cannot write a {type(value).__name__} as TOML")
 
 
+def _string(text: str) -> str:
+    """A TOML basic string: JSON's escapes are TOML's, and DEL (raw in JSON) is escaped."""
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
 def _key(key: str) -> str:
-    bare = key and all(c.isalnum() or c in "-_" for c in key)
-    return key if bare else json.dumps(key)
+    bare = key and all(c.isascii() and (c.isalnum() or c in "-_") for c in key)
+    return key if bare else _string(key)
 
 
 def _table(path: list[str], table: dict[str, Any], out: list[str]) -> None:
@@ -60,6 +66,7 @@ def dumps(data: dict[str, Any], header: str = "") -> str:
     header : str
         Text put first, each line as a ``#`` comment.
     """
-    out = [f"# {line}".rstrip() for line in header.splitlines()]
+    # a comment may hold no control character but tab: they are written as escapes
+    out = [f"# {plain(line)}".rstrip() for line in header.splitlines()]
     _table([], data, out)
     return "\n".join(out).lstrip("\n") + "\n"
