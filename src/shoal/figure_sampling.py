@@ -31,12 +31,26 @@ def drawn_agents(n: int) -> np.ndarray:
 
 
 def agent_label(k: int, place: int) -> str:
-    """The legend entry of agent k, the ``place``-th drawn: named for the first few only."""
+    """The legend entry of an agent: named for the first LEGEND_AGENTS drawn only.
+
+    Parameters
+    ----------
+    k : int
+        The agent (0-based).
+    place : int
+        Its place among the agents drawn (0-based).
+    """
     return f"agent {k + 1}" if place < LEGEND_AGENTS else "_nolegend_"
 
 
 def drawn_note(n: int) -> str:
-    """`` (40 of 10000 agents drawn)`` when the figure leaves agents out, else nothing."""
+    """`` (40 of 10000 agents drawn)`` when the figure leaves agents out, else nothing.
+
+    Parameters
+    ----------
+    n : int
+        Agents in the fleet.
+    """
     shown = drawn_agents(n).size
     return f" ({shown} of {n} agents drawn)" if shown < n else ""
 
