@@ -34,6 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from shoal.certificate_cost import AGE_SECONDS, age_seconds
 from shoal.delay_margin import dense_edges, message_matrices
 
 #: Most agents for the bound (an H-infinity norm of a 2N-state, 2E-input system).
@@ -172,6 +173,44 @@ def age_tolerance(
     gamma = hinf_norm(M, B, out_C[rows], out_D[rows])
     # sqrt(h^4 / 3 + h^2) gamma = 1  ->  h^2 = 1.5 (sqrt(1 + 4 / (3 gamma^2)) - 1)
     return math.sqrt(1.5 * (math.sqrt(1.0 + 4.0 / (3.0 * gamma**2)) - 1.0))
+
+
+def bounded_age_tolerance(
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str = "messages",
+    hold: str = "zero-order",
+) -> tuple[float | None, str]:  # fmt: skip
+    """:func:`age_tolerance` within its bounds, or None and why it was not computed.
+
+    The bounds: at most :data:`AGE_AGENTS` agents, and the norm's counted time
+    (:func:`shoal.certificate_cost.age_seconds`, edges included) within
+    :data:`shoal.certificate_cost.AGE_SECONDS`.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L, dense (N, N).
+    information, hold : str
+        As :func:`age_tolerance`.
+
+    Returns
+    -------
+    (float or None, str)
+        h* (None when it was not computed or does not exist) and, when not computed, the
+        reason (else "").
+    """
+    n = laplacian.shape[0]
+    if n > AGE_AGENTS:
+        return None, f"the age bound takes at most {AGE_AGENTS} agents ({n} here)"
+    edges = int(np.count_nonzero(laplacian) - np.count_nonzero(np.diag(laplacian)))
+    needed = age_seconds(n, edges)
+    if needed > AGE_SECONDS:
+        return None, (
+            f"the age bound is not computed: its norm over {edges} edges ({2 * edges} inputs) "
+            f"needs about {needed:.3g} s, more than {AGE_SECONDS:g} s"
+        )
+    return age_tolerance(K1, K2, laplacian, information, hold), ""
 
 
 def losses_tolerated(tolerance: float | None, round_length: float) -> int | None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from shoal.delay_margin import DelayMargin, delay_margin
 from shoal.delay_spectrum import centre_modes_with_delay
+from shoal.errors import WorkBoundError
 from shoal.graph import Topology
 from shoal.theory import center_modes
 
@@ -167,16 +168,18 @@ def _first_order_delay_certificate(
     delay, the margin the first delay at which it reaches the axis. Beside it, the age
     bound of :mod:`shoal.age_tolerance` (every delay below h* is stable, by small gain).
     """
-    from shoal.age_tolerance import AGE_AGENTS, age_tolerance
+    from shoal.age_tolerance import bounded_age_tolerance
     from shoal.delay_margin import FULL_SYSTEM_AGENTS
     from shoal.delay_spectrum import SPECTRUM_MODES, delay_systems, spectrum_margin
 
     delay = float(channel.delay)
     laplacian = topology.laplacian().toarray() if topology.n_agents <= SPECTRUM_MODES else None
-    tolerance = None
-    if laplacian is not None and topology.n_agents <= AGE_AGENTS:
-        tolerance = age_tolerance(K1, K2, laplacian, channel.information, "first-order")
-    notes: list[str] = []
+    tolerance, why = None, ""
+    if laplacian is not None:
+        tolerance, why = bounded_age_tolerance(
+            K1, K2, laplacian, channel.information, "first-order"
+        )
+    notes: list[str] = [why] if why else []
     if tolerance is not None:
         notes.append(
             f"proven by small gain: every delay below {tolerance:.4g} s keeps the fleet stable"
@@ -186,23 +189,24 @@ def _first_order_delay_certificate(
         routes = delay_systems(K1, K2, laplacian, channel.information, "first-order",
                                FULL_SYSTEM_AGENTS)  # fmt: skip
     if routes is None:
-        verdict: bool | None = False if stable is False else None
-        if verdict is None and tolerance is not None and delay < tolerance:
-            verdict = True
-        notes.append(
+        return _age_bound_only(
+            channel, delay, stable, tolerance, notes,
             "roots not computed: they need Theorem 1, at most "
             f"{SPECTRUM_MODES} agents, and for messages on unequal in-degrees at most "
-            f"{FULL_SYSTEM_AGENTS} agents and stable centre modes"
-        )
-        return ChannelCertificate(
-            channel.kind, channel.describe(), channel.information, delay, verdict, None,
-            None, None, "age bound" if tolerance is not None else "not certified",
-            tuple(notes), {"age_tolerance": tolerance, "rightmost_real_part": None},
+            f"{FULL_SYSTEM_AGENTS} agents and stable centre modes",
         )  # fmt: skip
     systems, method = routes
-    found = spectrum_margin(systems, delay, start=tolerance or 0.0)
+    try:
+        found = spectrum_margin(systems, delay, start=tolerance or 0.0)
+    except WorkBoundError as exc:
+        return _age_bound_only(
+            channel, delay, stable, tolerance, notes, f"roots not computed: {exc}"
+        )
     if found.margin is None:
-        notes.append(f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s")
+        notes.append(
+            f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s"
+            + (" (the scan's time bound)" if found.bounded else "")
+        )
     notes += _centre_note(K1, K2, topology, channel.information, delay, "first-order")
     stable_here = found.rightmost < 0.0 and not _centre_pushed_right(
         K1, K2, topology, channel.information, delay, "first-order"
@@ -212,6 +216,21 @@ def _first_order_delay_certificate(
         stable_here, found.margin, False if found.margin is not None else None,
         found.crossing_frequency, f"{method} roots", tuple(notes),
         {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
+    )  # fmt: skip
+
+
+def _age_bound_only(
+    channel: Any, delay: float, stable: bool | None, tolerance: float | None,
+    notes: list[str], why: str,
+) -> ChannelCertificate:  # fmt: skip
+    """The first-order hold's certificate without its roots: the age bound decides."""
+    verdict: bool | None = False if stable is False else None
+    if verdict is None and tolerance is not None and delay < tolerance:
+        verdict = True
+    return ChannelCertificate(
+        channel.kind, channel.describe(), channel.information, delay, verdict, None,
+        None, None, "age bound" if tolerance is not None else "not certified",
+        (*notes, why), {"age_tolerance": tolerance, "rightmost_real_part": None},
     )  # fmt: skip
 
 
@@ -306,7 +325,8 @@ def tdma_certificate(
     -------
     ChannelCertificate
     """
-    from shoal.tdma_certificate import MONODROMY_AGENTS, SCAN_RANGE, tdma_verdict
+    from shoal.certificate_cost import ROUND_SECONDS, monodromy_size, round_seconds
+    from shoal.tdma_certificate import SCAN_RANGE, tdma_monodromies, tdma_verdict
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
@@ -314,10 +334,18 @@ def tdma_certificate(
             None, "not certified", (f"not certified ({why})",),
         )  # fmt: skip
 
-    if topology.n_agents > MONODROMY_AGENTS:
-        return uncertified(f"{topology.n_agents} agents, more than {MONODROMY_AGENTS}")
-    laplacian = topology.laplacian().toarray()
     info, hold = channel.information, channel.hold
+    n, edges = topology.n_agents, len(topology.edges[0])
+    rounds = 1 + tdma_monodromies(n, channel.slot)
+    needed = rounds * round_seconds(n, edges, info)
+    if needed > ROUND_SECONDS:
+        size = monodromy_size(n, edges, info)
+        return uncertified(
+            f"{n} agents and {edges} edges make the round's monodromy {size} x {size}: "
+            f"{rounds} of them need about {needed:.3g} s, more than {ROUND_SECONDS:g} s"
+            + ("; messages need 4N x 4N only" if info == "relative" else "")
+        )
+    laplacian = topology.laplacian().toarray()
     tree = topology.spanning_tree().has_spanning_tree
     left = topology.left_null_vector() if tree else None
     verdict = tdma_verdict(K1, K2, laplacian, channel.slot, channel.order, info, hold, left)
@@ -407,11 +435,12 @@ def _age_figures(
     K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str]
 ) -> dict[str, Any]:
     """The proven age tolerance and the losses in a row it covers (:mod:`shoal.age_tolerance`)."""
-    from shoal.age_tolerance import AGE_AGENTS, age_tolerance, losses_tolerated
+    from shoal.age_tolerance import bounded_age_tolerance, losses_tolerated
 
-    if laplacian.shape[0] > AGE_AGENTS:
+    tolerance, why = bounded_age_tolerance(K1, K2, laplacian, channel.information, channel.hold)
+    if why:
+        notes.append(why)
         return {"age_tolerance": None, "losses_in_a_row_tolerated": None}
-    tolerance = age_tolerance(K1, K2, laplacian, channel.information, channel.hold)
     tolerated = losses_tolerated(tolerance, channel.round)
     if tolerance is not None:
         text = (
@@ -502,20 +531,22 @@ def edge_delay_certificate(
         design is unstable without delays, None otherwise (not certified: the bound is
         sufficient, not necessary).
     """
-    from shoal.age_tolerance import AGE_AGENTS, age_tolerance
+    from shoal.age_tolerance import AGE_AGENTS, bounded_age_tolerance
 
     receivers, senders, _ = topology.edges
     longest = float(channel.constant_delays(senders, receivers).max(initial=0.0))
     notes: list[str] = []
-    tolerance = None
+    tolerance, why = None, f"more than {AGE_AGENTS} agents"
     if topology.n_agents <= AGE_AGENTS:
-        tolerance = age_tolerance(K1, K2, topology.laplacian().toarray(), channel.information)
+        tolerance, why = bounded_age_tolerance(
+            K1, K2, topology.laplacian().toarray(), channel.information
+        )
     verdict: bool | None = False if stable is False else None
     extra: dict[str, Any] = {"age_tolerance": tolerance, "longest_constant_delay": longest}
     if tolerance is None:
         notes.append(
-            "not certified: the age bound needs stable centre modes, Theorem 1 and at most "
-            f"{AGE_AGENTS} agents"
+            "not certified: the age bound needs stable centre modes, Theorem 1, at most "
+            f"{AGE_AGENTS} agents and its norm within its time bound" + (f" ({why})" if why else "")
         )
     elif channel.sound_speed is None:
         if longest < tolerance and stable:

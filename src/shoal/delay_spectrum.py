@@ -27,12 +27,14 @@ zero-order hold and against simulation at 0.95 and 1.05 of each first-order marg
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
 
+from shoal.certificate_cost import SCAN_SECONDS, DelaySystem, describe_cost, evaluation_seconds
+from shoal.errors import WorkBoundError
 from shoal.theory import center_matrix
 
 #: Chebyshev intervals of the collocation (M): the rightmost roots to about 1e-10 for
@@ -44,12 +46,14 @@ REFINED_ROOTS = 6
 SCAN_POINTS = 160
 #: The scan's range doubles from its start up to this many times before it gives up.
 SCAN_DOUBLINGS = 8
+#: Evaluations counted for the margin's refinement (Brent's method to 1e-12, the crossing's
+#: frequency, the two ends of the scan).
+FIXED_EVALUATIONS = 45
 #: Most agents for the roots of the first-order hold (a mode is a 2 x 2 delay equation,
 #: about 0.1 s each for the scan).
 SPECTRUM_MODES = 100
 
 #: A system: the delay gives (M0, M1) of e' = M0 e + M1 e(t - tau).
-DelaySystem = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
 
 def chebyshev_matrix(m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -272,23 +276,30 @@ class SpectrumMargin:
         The rightmost real part at the channel's delay (1/s): stable when negative.
     crossing_frequency : float or None
         |w| of the root on the axis at the margin (rad/s).
+    bounded : bool
+        Whether the scan stopped short of its SCAN_DOUBLINGS for its time bound.
     """
 
     margin: float | None
     scanned: float
     rightmost: float
     crossing_frequency: float | None
+    bounded: bool = False
 
 
 def spectrum_margin(
-    systems: Sequence[DelaySystem], delay: float, start: float = 0.0
-) -> SpectrumMargin:
+    systems: Sequence[DelaySystem], delay: float, start: float = 0.0,
+    seconds: float = SCAN_SECONDS,
+) -> SpectrumMargin:  # fmt: skip
     """The margin and the rightmost real part at ``delay``.
 
-    The margin is the first delay at which the rightmost root reaches the axis. The scan starts from ``start``, a delay below which stability is known (0, or the
-    proven age bound), over [start, start + max(2 delay, 1 s)], and doubles its range up
-    to :data:`SCAN_DOUBLINGS` times; within a range it samples :data:`SCAN_POINTS` delays
-    and refines the first sign change by Brent's method.
+    The margin is the first delay at which the rightmost root reaches the axis. The scan
+    starts from ``start``, a delay below which stability is known (0, or the proven age
+    bound), over [start, start + max(2 delay, 1 s)], and doubles its range up to
+    :data:`SCAN_DOUBLINGS` times; within a range it samples :data:`SCAN_POINTS` delays
+    and refines the first sign change by Brent's method. Its evaluations are counted
+    first (:mod:`shoal.certificate_cost`): it doubles only as often as ``seconds`` allows, and
+    when not even one range fits it is refused.
 
     Parameters
     ----------
@@ -298,7 +309,24 @@ def spectrum_margin(
         The channel's delay (s).
     start : float
         The scan's first delay (s).
+    seconds : float
+        The scan's time bound (s).
+
+    Raises
+    ------
+    WorkBoundError
+        When one range of the scan would take longer than ``seconds``.
     """
+    each = evaluation_seconds(systems, COLLOCATION_POINTS)
+    ranges = int((seconds / each - FIXED_EVALUATIONS) // SCAN_POINTS)
+    if ranges < 1:
+        needed = each * (SCAN_POINTS + FIXED_EVALUATIONS)
+        raise WorkBoundError(
+            f"the roots' scan needs about {needed:.3g} s ({SCAN_POINTS + FIXED_EVALUATIONS} "
+            f"evaluations of {describe_cost(systems, COLLOCATION_POINTS)}), more than its "
+            f"bound of {seconds:g} s"
+        )
+    doublings = min(SCAN_DOUBLINGS, ranges - 1)
 
     def rightmost(tau: float) -> float:
         return rightmost_real_part(systems, tau)
@@ -306,7 +334,7 @@ def spectrum_margin(
     at_delay = rightmost(delay)
     low, high = start, start + max(2.0 * delay, 1.0)
     previous = rightmost(start)
-    for _ in range(SCAN_DOUBLINGS + 1):
+    for _ in range(doublings + 1):
         grid = np.linspace(low, high, SCAN_POINTS + 1)[1:]
         last = low
         for tau in grid:
@@ -320,7 +348,7 @@ def spectrum_margin(
                 return SpectrumMargin(float(margin), float(tau), at_delay, abs(float(frequency)))
             previous, last = value, float(tau)
         low, high = high, start + 2.0 * (high - start)
-    return SpectrumMargin(None, float(low), at_delay, None)
+    return SpectrumMargin(None, float(low), at_delay, None, doublings < SCAN_DOUBLINGS)
 
 
 def centre_modes_with_delay(

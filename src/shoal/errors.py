@@ -56,6 +56,13 @@ class ArgumentError(ShoalError, ValueError):
     """
 
 
+class WorkBoundError(ShoalError):
+    """A computation whose counted cost passes its bound, refused before it starts.
+
+    The message names the size, the figure and the bound.
+    """
+
+
 class DiskFullError(ShoalError, OSError):
     """A file could not be written for want of space: the input was fine (exit code 1)."""
 

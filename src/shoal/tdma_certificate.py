@@ -47,8 +47,9 @@ SCAN_AGENTS = 12
 TRACK_START = 1e-3
 #: ... by steps of this factor.
 TRACK_FACTOR = 1.05
-#: Most agents for the verdict itself (one monodromy of 4N x 4N: about 3 s at 100).
-MONODROMY_AGENTS = 150
+#: Monodromies of the slot scan, counted for its bound (growth by SCAN_FACTOR over
+#: SCAN_RANGE, then bisection to 1e-9).
+SCAN_MONODROMIES = 170
 
 
 @dataclass(frozen=True)
@@ -416,6 +417,25 @@ def tdma_verdict(
         verdict_of(spectrum, round_length, ideal_centre), spectrum,
         math.log(max(spectrum.centre_factor, 1e-300)) / round_length, ideal_centre,
     )  # fmt: skip
+
+
+def tdma_monodromies(n_agents: int, slot: float) -> int:
+    """Monodromies beyond the verdict's own: the slot scan and the centre pair's tracking.
+
+    Only fleets of at most SCAN_AGENTS scan the slot and follow the centre pair from
+    TRACK_START to ``slot``.
+
+    Parameters
+    ----------
+    n_agents : int
+        Agents.
+    slot : float
+        The channel's slot (s).
+    """
+    if n_agents > SCAN_AGENTS:
+        return 0
+    track = max(0.0, math.log(max(slot, TRACK_START) / TRACK_START) / math.log(TRACK_FACTOR))
+    return SCAN_MONODROMIES + math.ceil(track)
 
 
 def _first_unstable_slot(stable_at: Callable[[float], bool]) -> float | None:
