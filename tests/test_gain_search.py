@@ -12,7 +12,8 @@ import pytest
 import shoal
 from shoal import graph
 from shoal.formation import formation_from_expressions
-from shoal.gain_search import GRID, search_gains
+from shoal.gain_search import search_gains
+from shoal.gain_search_steps import GRID
 from shoal.sim import run
 from shoal.sim.delay_channel import Delay
 from shoal.sim.tdma_channel import Tdma

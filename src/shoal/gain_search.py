@@ -33,9 +33,24 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 
+from shoal.certificate_cost import (
+    SEARCH_SECONDS,
+    describe_cost,
+    evaluation_seconds,
+    monodromy_size,
+    round_seconds,
+)
 from shoal.errors import ScenarioError
+from shoal.gain_search_steps import (
+    LONGEST_EVALUATIONS,
+    SEARCH_EVALUATIONS,
+    grid_best,
+    longest_converging,
+    longest_round,
+    polish,
+    refuse_past,
+)
 from shoal.tdma_certificate import (
     formation_rate,
     round_spectrum,
@@ -44,12 +59,6 @@ from shoal.tdma_certificate import (
 )
 from shoal.theory import center_matrix, center_modes, k1_from_modes, stability
 
-#: Grid factors around the starting gain, per component: at most ten times larger (a
-#: larger gain asks more of the actuators than the design was made for; start from a
-#: larger K2 to search higher).
-GRID = np.logspace(-2, 1, 13)
-#: The search's bounds, as factors of the starting gain.
-BOUNDS = (GRID[0], GRID[-1])
 #: Most agents the search accepts (about 200 monodromies).
 SEARCH_AGENTS = 30
 #: Values of the centre's decay rate sigma tried when K1 is searched too.
@@ -122,7 +131,7 @@ class GainSearch:
 
 def search_gains(
     K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
-    channel: Any,
+    channel: Any, seconds: float = SEARCH_SECONDS,
 ) -> GainSearch:  # fmt: skip
     """Search K2 for a TDMA channel or a constant delay (module docstring).
 
@@ -138,13 +147,16 @@ def search_gains(
         The non-zero Laplacian eigenvalues (Theorem 1's condition).
     channel : Tdma or Delay
         The channel (slot, order, information, hold; or delay, information, hold).
+    seconds : float
+        The search's time bound: its evaluations are counted first
+        (:mod:`shoal.certificate_cost`), and a search that would pass it is refused.
 
     Raises
     ------
     ScenarioError
-        For a channel other than TDMA or one constant delay, unstable centre modes, or more
-        than :data:`SEARCH_AGENTS` agents (naming ``channel.kind``, ``gains.K1`` or
-        ``agents``).
+        For a channel other than TDMA or one constant delay, unstable centre modes, more
+        than :data:`SEARCH_AGENTS` agents, or a search past ``seconds`` (naming
+        ``channel.kind``, ``gains.K1``, ``agents`` or ``--search-gains``).
     """
     kind = getattr(channel, "kind", None)
     uniform_delay = kind == "delay" and not hasattr(channel, "edge_delays")
@@ -155,13 +167,17 @@ def search_gains(
             '(kind = "delay" without edge_delays or sound_speed)',
         )
     if uniform_delay:
-        return _search_delay_gains(K1, start_K2, laplacian, nonzero, channel)
+        return _search_delay_gains(K1, start_K2, laplacian, nonzero, channel, seconds)
     ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
     if ideal_centre > 1e-9:
         raise ScenarioError("gains.K1", "the gain search needs centre modes that do not grow")
     n = laplacian.shape[0]
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
+    edges = int(np.count_nonzero(laplacian) - np.count_nonzero(np.diag(laplacian)))
+    each = round_seconds(n, edges, channel.information)
+    size = monodromy_size(n, edges, channel.information)
+    refuse_past(seconds, SEARCH_EVALUATIONS * each, f"monodromies of {size} x {size}")
     start = np.abs(np.asarray(start_K2, dtype=float))
     start = np.where(start > 0, start, 1.0)
     count = [0]
@@ -184,59 +200,44 @@ def search_gains(
         return value
 
     start_rate = rate(np.asarray(start_K2, float), channel.slot)
-    best_k2, best = _grid(rate, start, channel.slot)
+    best_k2, best = grid_best(rate, start, channel.slot)
     if best <= 0:
+        refuse_past(seconds, LONGEST_EVALUATIONS * each, "monodromies for the longest round")
         return GainSearch(
             None, None, np.asarray(start_K2, float), start_rate, count[0],
             # stability alone does not need the pair followed (only unit-modulus
             # eigenvalues depend on which are called the centre's, and those sit exactly
             # where the ideal centre modes put them)
-            _longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
+            longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
         )  # fmt: skip
-    k2 = _polish(rate, start, best_k2, best, channel.slot)
+    k2 = polish(rate, start, best_k2, best, channel.slot)
     # the reported rate is the verdict's (the centre pair followed, not guessed)
     final = tdma_verdict(K1, k2, laplacian, channel.slot, channel.order, channel.information,
                          channel.hold).convergence_rate  # fmt: skip
     return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
 
 
-def _polish(
-    rate: Any, start: np.ndarray, best_k2: np.ndarray, best: float, at: float
-) -> np.ndarray:
-    """Nelder-Mead in log coordinates from the best grid gain, within the grid's bounds."""
-    low, high = np.log(start * BOUNDS[0]), np.log(start * BOUNDS[1])
-
-    def cost(logk: np.ndarray) -> float:
-        if np.any(logk < low - 1e-12) or np.any(logk > high + 1e-12):
-            return 1e6
-        value = rate(np.exp(logk), at)
-        return 1e6 if not math.isfinite(value) else -value
-
-    found = scipy.optimize.minimize(
-        cost, np.log(best_k2), method="Nelder-Mead",
-        options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
-    )  # fmt: skip
-    k2 = np.exp(found.x)
-    return k2 if rate(k2, at) > best else best_k2
-
-
 def _search_delay_gains(
     K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
-    channel: Any,
+    channel: Any, seconds: float,
 ) -> GainSearch:  # fmt: skip
     """The search over one constant delay: the rate is -max Re of the roots there."""
-    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+    from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
 
     n = laplacian.shape[0]
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
     whole = WHOLE_SYSTEM_SEARCH_AGENTS
-    if delay_systems(K1, start_K2, laplacian, channel.information, channel.hold, whole) is None:
+    routes = delay_systems(K1, start_K2, laplacian, channel.information, channel.hold, whole)
+    if routes is None:
         raise ScenarioError(
             "agents",
             "the gain search over a delay on unequal in-degrees (messages) takes at most "
             f"{WHOLE_SYSTEM_SEARCH_AGENTS} agents and stable centre modes",
         )
+    each = evaluation_seconds(routes[0], COLLOCATION_POINTS)
+    size = describe_cost(routes[0], COLLOCATION_POINTS)
+    refuse_past(seconds, SEARCH_EVALUATIONS * each, f"root evaluations of {size}")
     count = [0]
 
     def rate(k2: np.ndarray, delay: float) -> float:
@@ -251,49 +252,15 @@ def _search_delay_gains(
     start = np.where(start > 0, start, 1.0)
     start_rate = rate(np.asarray(start_K2, float), channel.delay)
     objective = f"certified convergence rate over the {channel.hold} hold's delay (roots)"
-    best_k2, best = _grid(rate, start, channel.delay)
+    best_k2, best = grid_best(rate, start, channel.delay)
     if best <= 0:
-        longest = _longest(rate, start, channel.delay)
+        refuse_past(seconds, LONGEST_EVALUATIONS * each, "root evaluations for the longest delay")
+        longest = longest_converging(rate, start, channel.delay)
         return GainSearch(None, None, np.asarray(start_K2, float), start_rate, count[0],
                           longest_stable_delay=longest, objective=objective)  # fmt: skip
-    k2 = _polish(rate, start, best_k2, best, channel.delay)
+    k2 = polish(rate, start, best_k2, best, channel.delay)
     return GainSearch(k2, rate(k2, channel.delay), np.asarray(start_K2, float), start_rate,
                       count[0], objective=objective)  # fmt: skip
-
-
-def _grid(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, float]:
-    """The best gain of the grid around ``start``, and its rate."""
-    best_k2, best = start, -math.inf
-    for a in GRID:
-        for b in GRID:
-            k2 = start * np.array([a, b])
-            value = rate(k2, slot)
-            if value > best:
-                best_k2, best = k2, value
-    return best_k2, best
-
-
-def _longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float | None:
-    """Bisect the slot for the longest at which some grid gain converges (None: none)."""
-    longest = _longest(rate, start, slot)
-    return None if longest is None else n * longest
-
-
-def _longest(rate: Any, start: np.ndarray, high: float) -> float | None:
-    """The longest slot or delay in (0, ``high``] at which some grid gain converges.
-
-    Bisected to 0.1 %; None when none converges at 1 ms.
-    """
-    low = 1e-3
-    if _grid(rate, start, low)[1] <= 0:
-        return None
-    while high - low > 1e-3 * high:
-        mid = math.sqrt(low * high)
-        if _grid(rate, start, mid)[1] > 0:
-            low = mid
-        else:
-            high = mid
-    return low
 
 
 def search_centre_and_gains(
@@ -331,16 +298,18 @@ def search_centre_and_gains(
             f"got {slowest:g} and {fastest:g}",
         )
     modes = center_modes(K1)
+    decays = np.unique(np.linspace(slowest, fastest, CENTRE_DECAY_STEPS))
+    share = SEARCH_SECONDS / (1 + decays.size)  # one search per decay, and the scenario's
     # the scenario's own K1 gives the starting rate, and competes when it is in the range
-    kept = search_gains(K1, start_K2, laplacian, nonzero, channel)
+    kept = search_gains(K1, start_K2, laplacian, nonzero, channel, share)
     evaluated = kept.evaluated
     own_decay = float(-modes.real.max())
     best = kept if slowest <= own_decay <= fastest else None
     if best is not None:
         best = replace(best, K1=np.asarray(K1, dtype=float), center_decay=own_decay)
-    for sigma in np.unique(np.linspace(slowest, fastest, CENTRE_DECAY_STEPS)):
+    for sigma in decays:
         k1 = k1_from_modes(-sigma + 1j * modes.imag)
-        found = search_gains(k1, start_K2, laplacian, nonzero, channel)
+        found = search_gains(k1, start_K2, laplacian, nonzero, channel, share)
         evaluated += found.evaluated
         if best is None or _better(found, best):
             best = replace(found, K1=k1, center_decay=float(sigma))
