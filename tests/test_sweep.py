@@ -417,3 +417,25 @@ def test_a_run_past_its_delay_margin_is_uncertified_not_ok(tmp_path):
     # it grows (the real part of the crossing root is small: 150 s tell them apart)
     # measured: 0.0111 against 1.55 after 150 s
     assert rows[1]["final_error"] > 50 * rows[0]["final_error"]
+
+
+def test_a_scheduler_that_never_answers_is_refused_and_leaves_no_folder(tmp_path):
+    """Any TCP listener accepts the connection; the Client's own timeout then never fired
+    (the sweep hung for good) and the output folder was left behind."""
+    import socket
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(8)  # accepts into its backlog, says nothing
+    port = listener.getsockname()[1]
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "paper-sim1"\n[vary]\n"gains.K1" = [[-2.0, -1.2]]\n')
+    out = tmp_path / "out"
+    try:  # a hang fails as TimeoutExpired (the deadline is 25 s)
+        proc = _shoal("sweep", sweep, "-o", out, "--scheduler", f"tcp://127.0.0.1:{port}",
+                      timeout=120)  # fmt: skip
+    finally:
+        listener.close()
+    assert proc.returncode == 2, proc.stderr
+    assert "error: --scheduler: no answer from" in proc.stderr
+    assert not out.exists()

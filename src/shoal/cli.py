@@ -10,6 +10,7 @@ import contextlib
 import errno
 import importlib
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -728,6 +729,7 @@ def sweep_command(
         raise _fail(ScenarioError("--workers", "applies to the local cluster, not --scheduler"))
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
         raise _fail(ScenarioError("--scheduler", f"expected tcp://HOST:PORT, got {scheduler!r}"))
+    fresh = not output.exists()  # a folder this command makes is removed if nothing ran
     try:
         sweep = load_sweep(sweep_file)
         folder = open_folder(output, sweep.fingerprint, restart=restart, force=force)
@@ -765,6 +767,9 @@ def sweep_command(
                 sweep, folder, scheduler, workers, keep_results, progress, then=write_outputs
             )
         except ShoalError as exc:
+            if fresh and not any(folder.chunk_folder.glob("*")):
+                folder.release()
+                shutil.rmtree(folder.path, ignore_errors=True)
             raise _fail(exc) from None
         except KeyboardInterrupt:
             _err.print("interrupted: finished chunks are saved; run the same command to resume")

@@ -73,6 +73,43 @@ def default_chunk_size(n_runs: int, workers: int) -> int:
     return max(1, min(256, math.ceil(n_runs / (4 * max(1, workers)))))
 
 
+#: Seconds a scheduler has to connect and answer (a closed port fails sooner).
+CONNECT_SECONDS = 20.0
+
+
+def _connect(scheduler: str) -> Any:
+    """A Client of ``scheduler`` that has answered, within CONNECT_SECONDS, else ScenarioError.
+
+    The Client's own timeout covers opening the connection, not a server that accepts it
+    and never answers (any TCP listener): that hung for good. The attempt runs in a daemon
+    thread, and past the deadline the sweep is refused naming the option.
+    """
+    from dask.distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_SECONDS:g}s")
+            client.scheduler_info()
+            box["client"] = client
+        except Exception as exc:  # reported below, on the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="shoal-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_SECONDS + 5.0)
+    if "client" in box:
+        return box["client"]
+    if thread.is_alive():
+        raise ScenarioError(
+            "--scheduler",
+            f"no answer from {scheduler} within {CONNECT_SECONDS + 5.0:g} s: is a Dask "
+            "scheduler listening there?",
+        )
+    raise ScenarioError("--scheduler", f"cannot reach {scheduler}: {box.get('error')}")
+
+
 def execute(
     sweep: Sweep,
     folder: SweepFolder,
@@ -124,10 +161,7 @@ def execute(
             )
             client = Client(cluster)
         else:
-            try:
-                client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise ScenarioError("--scheduler", f"cannot reach {scheduler}: {exc}") from None
+            client = _connect(scheduler)
         n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
         chunk_size = sweep.chunk_size or default_chunk_size(n_runs, workers or n_workers)
         previous = _stored_chunk_size(folder)
