@@ -13,6 +13,15 @@ wall time. Four settings, in the same run:
   user could do by hand.
 
 The target: loaded shoal within 1.5x of the one-thread time under the same load.
+
+Then a large fleet, for the parallel compiled loop: a 10^4-agent ring (20,000 values, over
+the parallel threshold of the double integrator in 2-D at its 4 floats per agent) for 10 s
+beside two busy neighbours running plain Python loops (no BLAS), as shipped (the loop
+chosen per block by its measured time, :mod:`shoal.sim.loop_choice`), with the parallel
+loop forced (the previous behaviour) and with NUMBA_NUM_THREADS=1. The target: as shipped
+within 1.5x of one thread under load. Measured 2026-12-19 (medians of 3): loaded, 1.58 s
+against 1.54 s on one thread (1.03x), the parallel loop forced 1.89 s (single runs up to
+10.7 s); alone, 0.91 s against 1.12 s on one thread.
 Usage: python benchmarks/bench_load.py [repeats]
 """
 
@@ -67,6 +76,72 @@ while time.monotonic() < end:
 """
 
 
+FLEET = """
+import sys, time, shoal
+from shoal.scenario import build_scenario
+if sys.argv[1] == "forced":
+    import shoal.sim.loop_choice as choice, shoal.sim.rk4 as rk4
+    class Forced(choice.LoopChoice):
+        def next_block(self):
+            return self.parallel_allowed, None, False
+        def finished(self, *args):
+            pass
+    rk4.LoopChoice = Forced
+n = int(sys.argv[2])
+sc = build_scenario({"name": "ring", "topology": {"kind": "cycle", "agents": n},
+    "formation": {"parameters": {"r": 50.0},
+                  "position": [f"r*cos(2*pi*i/{n})", f"r*sin(2*pi*i/{n})"]},
+    "gains": {"K1": [-2.0, -1.2], "K2": [1.0, 1.5]},
+    "initial": {"random": {"seed": 1, "scale": 10.0}},
+    "simulation": {"duration": 10.0, "dt": 0.01, "output_dt": 0.5}})
+shoal.simulate(sc)  # compiles or loads the loops
+start = time.perf_counter()
+shoal.simulate(sc)
+print(time.perf_counter() - start)
+"""
+
+BUSY = "import time, sys\nend = time.monotonic() + float(sys.argv[1])\nwhile time.monotonic() < end: pass\n"
+
+
+def fleet_job(setting: str, agents: int) -> float:
+    env = dict(os.environ)
+    if setting == "one-thread":
+        env["NUMBA_NUM_THREADS"] = "1"
+    proc = subprocess.run(
+        [sys.executable, "-c", FLEET, setting, str(agents)], capture_output=True, text=True,
+        env=env,
+    )  # fmt: skip
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    return float(proc.stdout.split()[-1])
+
+
+def large_fleet(repeats: int, agents: int = 10_000) -> dict[str, float]:
+    """Medians of the large fleet's simulate time: shipped, forced parallel, one thread."""
+    settings = ("shoal", "forced", "one-thread")
+    times: dict[str, list[float]] = {f"{s}, {w}": [] for w in ("alone", "loaded") for s in settings}
+    for _ in range(repeats):
+        for s in settings:
+            times[f"{s}, alone"].append(fleet_job(s, agents))
+    busy = [subprocess.Popen([sys.executable, "-c", BUSY, "3600"]) for _ in range(2)]
+    try:
+        time.sleep(1.0)
+        for _ in range(repeats):
+            for s in settings:
+                times[f"{s}, loaded"].append(fleet_job(s, agents))
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    medians = {k: statistics.median(v) for k, v in times.items()}
+    print(f"\n{agents}-agent ring, 10 s, beside two busy Python loops")
+    for k, v in times.items():
+        print(f"{k:>22} {medians[k]:9.2f}  {', '.join(f'{x:.2f}' for x in v)}")
+    ratio = medians["shoal, loaded"] / medians["one-thread, loaded"]
+    print(f"loaded shoal / loaded one-thread: {ratio:.2f}x (target <= 1.5x)")
+    return {**medians, "ratio": ratio}
+
+
 def job(setting: str) -> float:
     env = dict(os.environ)
     if setting == "one-thread":
@@ -112,7 +187,9 @@ def main() -> None:
     before = medians["unlimited, loaded"] / medians["one-thread, loaded"]
     print(f"loaded shoal / loaded one-thread: {ratio:.2f}x (target <= 1.5x)")
     print(f"loaded without the limit / loaded one-thread: {before:.2f}x")
-    print(json.dumps({"times": times, "medians": medians, "ratio": ratio, "unlimited": before}))
+    fleet = large_fleet(repeats)
+    summary = {"times": times, "medians": medians, "ratio": ratio, "unlimited": before}
+    print(json.dumps({**summary, "large_fleet": fleet}))
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ here in numpy, the same arithmetic in the same order.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numba
@@ -27,6 +28,7 @@ from shoal.sim.compiled_rk4 import (
     VehicleArrays,
     compiled_loop,
 )
+from shoal.sim.loop_choice import LoopChoice
 from shoal.sim.stage_tables import stage_table_size, stage_values
 from shoal.sim.trajectory import (
     ClosedLoop,
@@ -253,7 +255,9 @@ def _rk4_compiled(
         channel_state = channel.bind(history, steps.size, edges)
     stops = _stop_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
     diverged_time = np.full(state.shape[0], np.nan)
-    parallel = numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
+    choice = LoopChoice(
+        numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
+    )
     serial_loop, parallel_loop = compiled_loop(
         vehicle.kind,
         vehicle.view,
@@ -264,7 +268,6 @@ def _rk4_compiled(
         channel.holds_own,
         channel.record,
     )
-    block_loop = parallel_loop if parallel else serial_loop
     separable = all(separable_form(f) is not None for f in members(formation))
     block = (
         RK4_BLOCK
@@ -275,7 +278,8 @@ def _rk4_compiled(
     next_stop = 0
     while lo < steps.size:
         raise_if_terminated()  # in case a SIGTERM's exception was swallowed by a callback
-        hi = min(lo + block, steps.size)
+        parallel, cap, probe = choice.next_block()
+        hi = min(lo + (block if cap is None else min(cap, block)), steps.size)
         while next_stop < len(stops) and stops[next_stop] <= lo:
             next_stop += 1
         stopping = next_stop < len(stops) and stops[next_stop] <= hi
@@ -285,7 +289,8 @@ def _rk4_compiled(
         mid = 0.5 * (a + b)
         values = stage_values(formation, a, mid, b)
         stage_times = np.stack([a, mid, b], axis=1)
-        count, stopped = block_loop(
+        started = time.perf_counter()
+        count, stopped = (parallel_loop if parallel else serial_loop)(
             state,
             steps[lo:hi],
             stage_times,
@@ -296,6 +301,7 @@ def _rk4_compiled(
             channel_state,
             Outputs(out[saved:], b, diverged_time),
         )
+        choice.finished(parallel, time.perf_counter() - started, hi - lo, probe)
         saved += count
         if stopped:
             states = vehicle.unpack(out[:saved].reshape((saved, *shape)))
