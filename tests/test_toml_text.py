@@ -25,5 +25,5 @@ def test_any_text_reads_back_as_written(name, key, header):
 
 def test_control_characters_and_del_are_escaped_not_written():
     text = dumps({"name": "a\x07b\x7fc\x1b[31m"}, header="from a\x07b\x7f")
-    assert not any(ord(c) < 32 and c != "\n" or ord(c) == 127 for c in text), repr(text)
+    assert not any((ord(c) < 32 and c != "\n") or ord(c) == 127 for c in text), repr(text)
     assert tomllib.loads(text)["name"] == "a\x07b\x7fc\x1b[31m"
