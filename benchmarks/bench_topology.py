@@ -2,7 +2,8 @@
 
 Random digraphs (four seeds), then the families users build at the same size: a directed
 ring, a path, a star, an undirected lattice, a directed torus, a small-world and a
-scale-free graph (both undirected, from networkx), and random digraphs at 10^5 and 2x10^4
+scale-free graph (both undirected, from networkx), random digraphs at 10^5 and 2x10^4, and
+the whole ``shoal design`` of random digraphs at 10^4 over five seeds
 (on those only a certified lower bound on Re(lambda_2) is proven; ARPACK's estimate of
 lambda_2 itself is timed too). Prints tables and JSON. The baselines,
 measured in the same run, are the straightforward routes: a dense eigendecomposition of L
@@ -97,9 +98,14 @@ def main() -> None:
             f"{r['family']:>20} {r['N']:>7} {r['re_lambda2_s']:7.3f} {r['u1_s']:6.3f}  {r['lambda2']}"
         )
     print(f"baseline plain ARPACK on the ring: {t_ring_plain}")
+    designs = random_designs(10_000, range(1, 6))
+    print(f"{'shoal design, random 10^4 (mean 3)':>36} {'s':>6}  achieved")
+    for r in designs:
+        print(f"{'seed ' + str(r['seed']):>36} {r['design_s']:6.2f}  {r['ok']}")
     print(
         json.dumps(
             {
+                "random_designs": designs,
                 "runs": rows,
                 "families": families,
                 "dense_3000_s": t_dense,
@@ -119,6 +125,28 @@ def torus(side: int) -> Topology:
     senders = np.concatenate([r * side + (c - 1) % side, ((r - 1) % side) * side + c])
     m = side * side
     return Topology(sp.csr_array((np.ones(receivers.size), (receivers, senders)), shape=(m, m)))
+
+
+def random_designs(n: int, seeds) -> list[dict]:
+    """``shoal.design`` of a random digraph (mean in-degree 3) per seed: the whole design,
+    as a user runs it (the issue's 10^4 case took 14 s quiet, 58 s on a busy machine,
+    before the non-root blocks got their Krylov bracket)."""
+    import shoal
+    from shoal.scenario import build_scenario
+
+    out = []
+    for seed in seeds:
+        sc = build_scenario(
+            {
+                "name": "random",
+                "topology": {"kind": "random", "agents": n, "mean_in_degree": 3.0, "seed": seed},
+                "formation": {"position": ["0", "0"]},
+            }
+        )
+        start = time.perf_counter()
+        cert = shoal.design(sc)
+        out.append({"seed": seed, "design_s": time.perf_counter() - start, "ok": cert.ok})
+    return out
 
 
 def family_rows(n: int) -> tuple[list[dict], str]:

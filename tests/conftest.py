@@ -24,8 +24,19 @@ def engine_args(name, duration, formation=None):
 
 
 def count_parallel_calls(monkeypatch):
-    """Count the calls of the compiled loop's multi-core variant (a list that grows)."""
-    from shoal.sim import rk4
+    """Count the calls of the compiled loop's multi-core variant (a list that grows).
+
+    Every block of a fleet allowed the parallel loop runs it: the loop choice
+    (:mod:`shoal.sim.loop_choice`) would otherwise take the serial loop on a busy machine,
+    or where it times faster, and the test would not exercise the multi-core kernel.
+    """
+    from shoal.sim import loop_choice, rk4
+
+    class AlwaysParallel(loop_choice.LoopChoice):
+        def next_block(self):
+            return self.parallel_allowed, None, False
+
+    monkeypatch.setattr(rk4, "LoopChoice", AlwaysParallel)
 
     calls = []
     generate = rk4.compiled_loop

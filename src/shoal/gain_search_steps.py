@@ -30,7 +30,17 @@ LONGEST_EVALUATIONS = 14 * 13 * 13
 
 
 def refuse_past(seconds: float, needed: float, what: str) -> None:
-    """Refuse a search whose counted time passes its bound (ScenarioError, --search-gains)."""
+    """Refuse a search whose counted time passes its bound (ScenarioError, --search-gains).
+
+    Parameters
+    ----------
+    seconds : float
+        The bound (s).
+    needed : float
+        The counted time (s).
+    what : str
+        What is counted, for the message.
+    """
     if needed > seconds:
         raise ScenarioError(
             "--search-gains",
@@ -40,7 +50,22 @@ def refuse_past(seconds: float, needed: float, what: str) -> None:
 
 
 def polish(rate: Any, start: np.ndarray, best_k2: np.ndarray, best: float, at: float) -> np.ndarray:
-    """Nelder-Mead in log coordinates from the best grid gain, within the grid's bounds."""
+    """Nelder-Mead in log coordinates from the best grid gain, within the grid's bounds.
+
+    Parameters
+    ----------
+    rate : callable
+        (k2, slot or delay) -> the certified convergence rate (1/s; -inf where Theorem 1
+        fails).
+    start : numpy.ndarray
+        The starting gain (the grid's centre).
+    best_k2 : numpy.ndarray
+        The best grid gain.
+    best : float
+        Its rate.
+    at : float
+        The slot or delay (s).
+    """
     low, high = np.log(start * BOUNDS[0]), np.log(start * BOUNDS[1])
 
     def cost(logk: np.ndarray) -> float:
@@ -58,7 +83,18 @@ def polish(rate: Any, start: np.ndarray, best_k2: np.ndarray, best: float, at: f
 
 
 def grid_best(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, float]:
-    """The best gain of the grid around ``start``, and its rate."""
+    """The best gain of the grid around ``start``, and its rate.
+
+    Parameters
+    ----------
+    rate : callable
+        (k2, slot or delay) -> the certified convergence rate (1/s; -inf where Theorem 1
+        fails).
+    start : numpy.ndarray
+        The starting gain (the grid's centre).
+    slot : float
+        The slot or delay (s).
+    """
     best_k2, best = start, -math.inf
     for a in GRID:
         for b in GRID:
@@ -70,7 +106,20 @@ def grid_best(rate: Any, start: np.ndarray, slot: float) -> tuple[np.ndarray, fl
 
 
 def longest_round(rate: Any, start: np.ndarray, slot: float, n: int) -> float | None:
-    """Bisect the slot for the longest at which some grid gain converges (None: none)."""
+    """Bisect the slot for the longest at which some grid gain converges (None: none).
+
+    Parameters
+    ----------
+    rate : callable
+        (k2, slot or delay) -> the certified convergence rate (1/s; -inf where Theorem 1
+        fails).
+    start : numpy.ndarray
+        The starting gain (the grid's centre).
+    slot : float
+        The channel's slot (s), the bisection's upper end.
+    n : int
+        Slots per round: the result is a round (s).
+    """
     longest = longest_converging(rate, start, slot)
     return None if longest is None else n * longest
 
@@ -79,6 +128,16 @@ def longest_converging(rate: Any, start: np.ndarray, high: float) -> float | Non
     """The longest slot or delay in (0, ``high``] at which some grid gain converges.
 
     Bisected to 0.1 %; None when none converges at 1 ms.
+
+    Parameters
+    ----------
+    rate : callable
+        (k2, slot or delay) -> the certified convergence rate (1/s; -inf where Theorem 1
+        fails).
+    start : numpy.ndarray
+        The starting gain (the grid's centre).
+    high : float
+        The bisection's upper end (s).
     """
     low = 1e-3
     if grid_best(rate, start, low)[1] <= 0:
