@@ -99,7 +99,7 @@ def main() -> None:
         )
     print(f"baseline plain ARPACK on the ring: {t_ring_plain}")
     designs = random_designs(10_000, range(1, 6))
-    print(f"{'shoal design, random 10^4 (mean 3)':>36} {'s':>6}  achieved")
+    print(f"{'shoal design, random 10^4 (mean 3)':>36} {'s':>6}  verdict")
     for r in designs:
         print(f"{'seed ' + str(r['seed']):>36} {r['design_s']:6.2f}  {r['ok']}")
     print(
@@ -130,7 +130,9 @@ def torus(side: int) -> Topology:
 def random_designs(n: int, seeds) -> list[dict]:
     """``shoal.design`` of a random digraph (mean in-degree 3) per seed: the whole design,
     as a user runs it (the issue's 10^4 case took 14 s quiet, 58 s on a busy machine,
-    before the non-root blocks got their Krylov bracket)."""
+    before the non-root blocks got their Krylov bracket). Measured 2026-12-19, seeds 1-5:
+    0.38 s, refused after 24 s, refused after 20 s, 18.0 s, 12.9 s: where the large block
+    is the root's, its Lyapunov bound is still too slow (issue 21 stays open on it)."""
     import shoal
     from shoal.scenario import build_scenario
 
@@ -144,8 +146,11 @@ def random_designs(n: int, seeds) -> list[dict]:
             }
         )
         start = time.perf_counter()
-        cert = shoal.design(sc)
-        out.append({"seed": seed, "design_s": time.perf_counter() - start, "ok": cert.ok})
+        try:
+            verdict = "achieved" if shoal.design(sc).ok else "not achieved"
+        except ScenarioError as exc:  # the root block's bound out of time (seeds 2, 3)
+            verdict = f"refused: {str(exc)[:70]}..."
+        out.append({"seed": seed, "design_s": time.perf_counter() - start, "ok": verdict})
     return out
 
 
