@@ -138,6 +138,24 @@ def test_cli_simulate_bad_options(tmp_path):
     assert proc.returncode == 2 and "--integrator" in proc.stderr
 
 
+def test_ctrl_c_during_reproduce_ends_its_workers_at_once(tmp_path):
+    """The process pool's shutdown waited for the running jobs: 18-31 s after Ctrl-C."""
+    import signal
+    import time
+
+    proc = subprocess.Popen(
+        [*SHOAL, "reproduce", "paper", "-o", str(tmp_path / "paper")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(10.0)  # the workers have started their jobs
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=15)  # TimeoutExpired is the bug
+    assert proc.returncode == 130
+    assert "Traceback" not in err and "leaked semaphore" not in err, err
+    assert not (tmp_path / "paper" / "REPORT.md").exists()
+
+
 def test_cli_reproduce_paper(tmp_path):
     proc = run("reproduce", "paper", "-o", tmp_path / "paper")
     assert proc.returncode == 0, proc.stderr

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import warnings
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -292,22 +292,40 @@ def reproduce_paper(
         at_sea = [tick(run_sea_variant(b, s, a, folder)) for b, s, a in sea]
     else:
         context = multiprocessing.get_context("spawn")
-        with (
-            _single_threaded_blas(),
-            ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
-        ):
-            # the slow modem's runs carry a gain search: start them first
-            sea_jobs = sorted(sea, key=lambda job: not job[1].startswith("slow"))
-            sea_futures = [pool.submit(run_sea_variant, b, s, a, folder) for b, s, a in sea_jobs]
-            paper = [pool.submit(run_paper_scenario, name, folder) for name in PAPER_SCENARIOS]
-            runs = {name: tick(f.result()) for name, f in zip(PAPER_SCENARIOS, paper, strict=True)}
-            variants = [
-                pool.submit(run_remus_variant, b, s, a, folder, _ideal(runs, b)) for b, s, a in jobs
-            ]
-            done = [tick(f.result()) for f in variants]
-            by_job = {
-                (b, s): tick(f.result()) for (b, s, _), f in zip(sea_jobs, sea_futures, strict=True)
-            }
+        # workers stopped by terminate() leave their queue semaphores registered: the
+        # resource tracker (started with this interpreter's -W options) would print a
+        # "leaked semaphore" warning after an interrupted run
+        quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
+        if quiet not in sys.warnoptions:
+            sys.warnoptions.append(quiet)
+        with _single_threaded_blas():
+            pool = context.Pool(processes=workers)
+            try:
+                # the slow modem's runs carry a gain search: start them first
+                sea_jobs = sorted(sea, key=lambda job: not job[1].startswith("slow"))
+                sea_results = [
+                    pool.apply_async(run_sea_variant, (b, s, a, folder)) for b, s, a in sea_jobs
+                ]
+                paper = [pool.apply_async(run_paper_scenario, (name, folder))
+                         for name in PAPER_SCENARIOS]  # fmt: skip
+                runs = {name: tick(r.get()) for name, r in zip(PAPER_SCENARIOS, paper, strict=True)}
+                variants = [
+                    pool.apply_async(run_remus_variant, (b, s, a, folder, _ideal(runs, b)))
+                    for b, s, a in jobs
+                ]
+                done = [tick(r.get()) for r in variants]
+                by_job = {
+                    (b, s): tick(r.get())
+                    for (b, s, _), r in zip(sea_jobs, sea_results, strict=True)
+                }
+            except BaseException:
+                # Ctrl-C or SIGTERM (or a failed job): stop the workers now; waiting for
+                # the running jobs, as the executor's shutdown did, took 18-31 s
+                pool.terminate()
+                pool.join()
+                raise
+            pool.close()
+            pool.join()
             at_sea = [by_job[(b, s)] for b, s, _ in sea]
     remus = {(b, s): r for (b, s, _), r in zip(jobs, done, strict=True) if b != SURVEY}
     survey = {s: r for (b, s, _), r in zip(jobs, done, strict=True) if b == SURVEY}
