@@ -21,6 +21,7 @@ import numpy as np
 from shoal import graph
 from shoal.age_tolerance import age_tolerance
 from shoal.certificate_cost import age_seconds, evaluation_seconds, round_seconds
+from shoal.delay_margin import dense_edges
 from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
 from shoal.tdma_certificate import round_monodromy
 
@@ -39,7 +40,7 @@ def timed(work, repeat: int = 3) -> float:
 
 
 def edges_of(laplacian: np.ndarray) -> int:
-    return int(np.count_nonzero(laplacian) - np.count_nonzero(np.diag(laplacian)))
+    return dense_edges(laplacian)[0].size
 
 
 def main() -> None:

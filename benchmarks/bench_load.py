@@ -103,17 +103,20 @@ print(time.perf_counter() - start)
 BUSY = "import time, sys\nend = time.monotonic() + float(sys.argv[1])\nwhile time.monotonic() < end: pass\n"
 
 
-def fleet_job(setting: str, agents: int) -> float:
-    env = dict(os.environ)
-    if setting == "one-thread":
-        env["NUMBA_NUM_THREADS"] = "1"
+def timed_script(script: str, args: list[str], **env: str) -> float:
+    """The seconds a fresh process running ``script`` prints last (``env`` added)."""
     proc = subprocess.run(
-        [sys.executable, "-c", FLEET, setting, str(agents)], capture_output=True, text=True,
-        env=env,
+        [sys.executable, "-c", script, *args], capture_output=True, text=True,
+        env={**os.environ, **env},
     )  # fmt: skip
     if proc.returncode != 0:
         raise RuntimeError(proc.stderr)
     return float(proc.stdout.split()[-1])
+
+
+def fleet_job(setting: str, agents: int) -> float:
+    env = {"NUMBA_NUM_THREADS": "1"} if setting == "one-thread" else {}
+    return timed_script(FLEET, [setting, str(agents)], **env)
 
 
 def large_fleet(repeats: int, agents: int = 10_000) -> dict[str, float]:
@@ -143,16 +146,9 @@ def large_fleet(repeats: int, agents: int = 10_000) -> dict[str, float]:
 
 
 def job(setting: str) -> float:
-    env = dict(os.environ)
-    if setting == "one-thread":
-        env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    one = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     mode = "unlimited" if setting == "unlimited" else "shoal"
-    proc = subprocess.run(
-        [sys.executable, "-c", JOB, mode, RING], capture_output=True, text=True, env=env
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(proc.stderr)
-    return float(proc.stdout.split()[-1])
+    return timed_script(JOB, [mode, RING], **(one if setting == "one-thread" else {}))
 
 
 def neighbours(seconds: float) -> list[subprocess.Popen]:

@@ -91,19 +91,24 @@ def scenario_of(mission: str, fleet: str) -> Any:
     return build_scenario(data)
 
 
-def run_case(mission: str, fleet: str) -> Outcome:
-    """Design and simulate one case."""
-    sc = scenario_of(mission, fleet)
+def check_and_fly(sc: Any) -> tuple[bool, tuple[str, ...], float, float, float]:
+    """The check's verdict and reasons, its window's start, and the limited simulation's
+    shape error and saturation from that start."""
     cert = shoal.design(sc)
     cap = cert.capability
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ds = shoal.simulate(sc, certificate=cert)
     start = cap.window_start
-    return Outcome(
-        mission, fleet, cap.ok, tuple(cap.warnings()), start,
+    return (
+        cap.ok, tuple(cap.warnings()), start,
         shape_fraction(ds, start), saturation_fraction(ds, start),
     )  # fmt: skip
+
+
+def run_case(mission: str, fleet: str) -> Outcome:
+    """Design and simulate one case."""
+    return Outcome(mission, fleet, *check_and_fly(scenario_of(mission, fleet)))
 
 
 def markdown(outcomes: list[Outcome]) -> str:

@@ -9,14 +9,16 @@ contract (tests/capability_cases.py): never "ok" and then lost.
 """
 
 import math
-import warnings
+import sys
+from pathlib import Path
 
 import pytest
 
-import shoal
-from shoal.metrics import saturation_fraction, shape_fraction
 from shoal.scenario import build_scenario
 from shoal.vehicles.capability import HOLDS_FRACTION
+
+sys.path.insert(0, str(Path(__file__).parent))
+from capability_cases import check_and_fly
 
 #: The packaged torpedo's tracker limit (rad/s).
 LIMIT = 0.2
@@ -49,18 +51,6 @@ def rotating_triangle(radius: float, rate: float, current: float | None = None) 
     return data
 
 
-def check_and_fly(data: dict) -> tuple[bool, list[str], float, float]:
-    """The check's verdict and reasons, the shape error and the saturation after its window."""
-    sc = build_scenario(data)
-    cert = shoal.design(sc)
-    cap = cert.capability
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ds = shoal.simulate(sc, certificate=cert)
-    start = cap.window_start
-    return cap.ok, cap.warnings(), shape_fraction(ds, start), saturation_fraction(ds, start)
-
-
 @pytest.mark.parametrize(
     ("radius", "share", "current"),
     [
@@ -72,7 +62,8 @@ def check_and_fly(data: dict) -> tuple[bool, list[str], float, float]:
     ],
 )
 def test_a_turn_at_the_limit_is_not_ok_or_it_holds(radius, share, current):
-    ok, reasons, shape, saturated = check_and_fly(rotating_triangle(radius, share * LIMIT, current))
+    data = rotating_triangle(radius, share * LIMIT, current)
+    ok, reasons, _, shape, saturated = check_and_fly(build_scenario(data))
     held = shape <= HOLDS_FRACTION and saturated < 0.01
     assert held or not ok, (shape, saturated)
     if not ok:
@@ -86,6 +77,6 @@ def test_a_turn_at_the_limit_is_not_ok_or_it_holds(radius, share, current):
 
 def test_a_gentle_turn_is_ok_and_holds():
     """The check is not vacuous: a triangle turning at a quarter of the limit, 1.5 m/s."""
-    ok, reasons, shape, saturated = check_and_fly(rotating_triangle(30.0, 0.05))
+    ok, reasons, _, shape, saturated = check_and_fly(build_scenario(rotating_triangle(30.0, 0.05)))
     assert ok, reasons
     assert shape <= HOLDS_FRACTION and saturated < 0.01

@@ -203,7 +203,7 @@ def bounded_age_tolerance(
     n = laplacian.shape[0]
     if n > AGE_AGENTS:
         return None, f"the age bound takes at most {AGE_AGENTS} agents ({n} here)"
-    edges = int(np.count_nonzero(laplacian) - np.count_nonzero(np.diag(laplacian)))
+    edges = dense_edges(laplacian)[0].size
     needed = age_seconds(n, edges)
     if needed > AGE_SECONDS:
         return None, (

@@ -41,6 +41,7 @@ from shoal.certificate_cost import (
     monodromy_size,
     round_seconds,
 )
+from shoal.delay_margin import dense_edges
 from shoal.errors import ScenarioError
 from shoal.gain_search_steps import (
     LONGEST_EVALUATIONS,
@@ -174,7 +175,7 @@ def search_gains(
     n = laplacian.shape[0]
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
-    edges = int(np.count_nonzero(laplacian) - np.count_nonzero(np.diag(laplacian)))
+    edges = dense_edges(laplacian)[0].size
     each = round_seconds(n, edges, channel.information)
     size = monodromy_size(n, edges, channel.information)
     refuse_past(seconds, SEARCH_EVALUATIONS * each, f"monodromies of {size} x {size}")

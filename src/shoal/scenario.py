@@ -313,9 +313,12 @@ def make_scenario(
     from shoal.text import plain
     from shoal.theory import k1_from_modes
 
-    if not isinstance(name, str) or not name.strip() or plain(name.replace("\n", "\x00")) != name:
+    def one_line(text: object) -> bool:  # no newline, no control character
+        return isinstance(text, str) and "\n" not in text and plain(text) == text
+
+    if not one_line(name) or not name.strip():
         raise ScenarioError("name", f"expected a name without control characters, got {name!r}")
-    if not isinstance(description, str) or plain(description.replace("\n", "\x00")) != description:
+    if not one_line(description):
         raise ScenarioError("description", "expected one line of text without control characters")
     if not isinstance(topology, Topology):
         raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")

@@ -110,7 +110,9 @@ class LoopChoice:
         """
         if not self.parallel_allowed:
             return False, None, False
-        taken = self._cores - self._busy() < 2
+        # /proc is read only when a parallel block (or probe) could come next
+        could = self._plan[0] if self._plan else self.current or True not in self._seconds_per_step
+        taken = could and self._cores - self._busy() < 2
         # the other cores are taken now: a parallel block (even a probe: 8 steps took
         # 0.4-1.2 s beside two busy loops) would wait at every stage's barrier
         while taken and self._plan and self._plan[0]:

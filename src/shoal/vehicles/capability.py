@@ -290,13 +290,12 @@ def heading_response(
     def wanted(chi: np.ndarray, chi_rate: np.ndarray) -> np.ndarray:
         return chi_rate - heading_gain * ((heading - chi + np.pi) % (2 * np.pi) - np.pi)
 
-    def accel(chi: np.ndarray, chi_rate: np.ndarray) -> np.ndarray:
-        ref = np.clip(wanted(chi, chi_rate), -max_turn_rate, max_turn_rate)
-        return rate_gain * (ref - rate)
+    def accel(ask: np.ndarray) -> np.ndarray:
+        return rate_gain * (np.clip(ask, -max_turn_rate, max_turn_rate) - rate)
 
     for k in range(time.size):
-        psi[k], r[k], rdot[k] = heading, rate, accel(course[k], course_rate[k])
         asked[k] = wanted(course[k], course_rate[k])
+        psi[k], r[k], rdot[k] = heading, rate, accel(asked[k])
         if k + 1 == time.size:
             break
         span = time[k + 1] - time[k]
@@ -306,7 +305,7 @@ def heading_response(
         for j in range(steps):
             w = (j + 0.5) / steps  # the course and its rate, linear between the samples
             chi_rate = (1 - w) * course_rate[k] + w * course_rate[k + 1]
-            rate = rate + h * accel(course[k] + w * turn, chi_rate)
+            rate = rate + h * accel(wanted(course[k] + w * turn, chi_rate))
             heading = heading + h * rate
     return psi, r, rdot, asked
 
