@@ -130,9 +130,9 @@ def torus(side: int) -> Topology:
 def random_designs(n: int, seeds) -> list[dict]:
     """``shoal.design`` of a random digraph (mean in-degree 3) per seed: the whole design,
     as a user runs it (the issue's 10^4 case took 14 s quiet, 58 s on a busy machine,
-    before the non-root blocks got their Krylov bracket). Measured 2026-12-19, seeds 1-5:
-    0.38 s, refused after 24 s, refused after 20 s, 18.0 s, 12.9 s: where the large block
-    is the root's, its Lyapunov bound is still too slow (issue 21 stays open on it)."""
+    before the non-root blocks got their Krylov bracket; seeds 2-5, whose large block is
+    the root's, took 13-18 s or were refused before expanders skipped the LU). Measured
+    2026-12-19, seeds 1-5: 0.47, 0.35, 0.64, 0.45, 0.44 s."""
     import shoal
     from shoal.scenario import build_scenario
 
@@ -148,7 +148,7 @@ def random_designs(n: int, seeds) -> list[dict]:
         start = time.perf_counter()
         try:
             verdict = "achieved" if shoal.design(sc).ok else "not achieved"
-        except ScenarioError as exc:  # the root block's bound out of time (seeds 2, 3)
+        except ScenarioError as exc:  # a block no route answered in its budget
             verdict = f"refused: {str(exc)[:70]}..."
         out.append({"seed": seed, "design_s": time.perf_counter() - start, "ok": verdict})
     return out

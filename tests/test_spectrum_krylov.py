@@ -1,15 +1,18 @@
-"""The Krylov Collatz-Wielandt route of a non-root block (issue 21: a 10^4-agent random
-digraph spent 17 s of its design in one sparse LU; the bracket takes 0.1 s)."""
+"""Large random digraphs without a sparse LU (issue 21): a 10^4-agent random digraph spent
+17 s of its design in one LU of a non-root block (the Krylov Collatz-Wielandt bracket takes
+0.1 s), and where the large block is the root's (seeds 2-5) 13-18 s refactorising it for a
+disk certificate that never held (the bound alone takes 0.2-0.5 s)."""
 
 import time
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from shoal import graph
+from shoal import graph, spectrum
 from shoal.spectral_bounds import BRACKET_TOLERANCE, krylov_m_matrix_bracket
-from shoal.spectrum import smallest_real_part
+from shoal.spectrum import estimated_smallest_real, smallest_real_part
 
 
 def _non_root_blocks(topology):
@@ -48,3 +51,64 @@ def test_the_design_route_agrees_with_the_lu_route_on_a_large_block():
     answer = smallest_real_part(big, deflate=False, budget=60.0)
     assert answer.method == "Collatz-Wielandt"
     assert abs(answer.eigenvalue - 0.00895131483255085) < 1e-12
+
+
+def _root_block(topology):
+    L = sp.csr_array(topology.laplacian())
+    _, label = csgraph.connected_components(L, directed=True, connection="strong")
+    idx = np.flatnonzero(label == label[topology.spanning_tree().roots[0]])
+    return sp.csr_array(L[idx][:, idx])
+
+
+def _ring_with_shortcuts(n, share, seed):
+    """A directed ring (weights 0.5-1.5) with ``share * n`` random one-way shortcuts."""
+    rng = np.random.default_rng(seed)
+    i, extra = np.arange(n), int(share * n)
+    receivers = np.concatenate([i, rng.integers(0, n, extra)])
+    senders = np.concatenate([(i - 1) % n, rng.integers(0, n, extra)])
+    keep = receivers != senders
+    weights = np.concatenate([rng.uniform(0.5, 1.5, n), np.ones(extra)])[keep]
+    adjacency = sp.csr_array((weights, (receivers[keep], senders[keep])), shape=(n, n))
+    adjacency.sum_duplicates()
+    return sp.csr_array(sp.diags_array(np.asarray(adjacency.sum(axis=1)).ravel()) - adjacency)
+
+
+def test_an_expander_root_block_gets_its_bound_without_an_lu(monkeypatch):
+    # seed 2 at 10^4: the root block is the 9,184-agent one (RCM band 0.54 of it)
+    block = _root_block(graph.random(10_000, 3.0, (1.0, 1.0), seed=2))
+    assert block.shape[0] == 9184
+    assert spectrum._rcm_bandwidth(block) > spectrum.EXPANDER_BAND * block.shape[0]
+
+    def no_lu(_block):
+        raise AssertionError("an expander's LU was attempted")
+
+    monkeypatch.setattr(spectrum, "_shifted_inverse", no_lu)
+    answer = smallest_real_part(block, deflate=True)
+    assert answer.method == "Lyapunov bound" and answer.eigenvalue is None
+    # below ARPACK's (uncertified) look at lambda_2 and within the 2-4x seen on random blocks
+    look = estimated_smallest_real(block, deflate=True).real
+    assert look / 5.0 < answer.lower_bound < look, (answer, look)
+
+
+@pytest.mark.parametrize(("n", "share", "seed"), [(1000, 0.01, 1), (1500, 0.01, 2)])
+def test_the_certified_shift_invert_factorises_once_and_matches_the_dense_spectrum(
+    n, share, seed, monkeypatch
+):
+    monkeypatch.setattr(spectrum, "DENSE_BLOCK", 400)
+    block = _ring_with_shortcuts(n, share, seed)
+    assert spectrum._rcm_bandwidth(block) <= spectrum.EXPANDER_BAND * n  # not an expander
+    factorised, asked = [], []
+    inverse, nearest = spectrum._shifted_inverse, spectrum._nearest_zero
+    monkeypatch.setattr(spectrum, "_shifted_inverse", lambda b: factorised.append(1) or inverse(b))
+    monkeypatch.setattr(
+        spectrum, "_nearest_zero", lambda b, k, i=None: asked.append(k) or nearest(b, k, i)
+    )
+    answer = smallest_real_part(block, deflate=True)
+    assert answer.method == "certified shift-invert"
+    assert len(factorised) == 1 and len(asked) >= 3  # k = 8, 16, 32, ... on one LU
+    values = np.linalg.eigvals(block.toarray())
+    values = np.delete(values, np.argmin(np.abs(values)))
+    want = values[np.argmin(values.real)]
+    # shift-invert Arnoldi at tol 1e-12 on an LU: agreement to 1e-9 of the value
+    assert abs(answer.eigenvalue.real - want.real) <= 1e-9 * abs(want)
+    assert abs(answer.eigenvalue.imag - abs(want.imag)) <= 1e-9 * abs(want)

@@ -19,7 +19,8 @@ answer is not proven the smallest. So, in order:
    cheap, a Collatz-Wielandt bracket where it is not;
 5. any other root block whose LU is cheap (rings, chains, lattices: a small bandwidth)
    gets shift-invert Arnoldi around zero, its answer certified by a disk bound (below);
-6. then, or at once for an expander (a random digraph), only a certified lower bound is
+6. then, or at once for an expander (a random digraph: its RCM band a large share of its
+   size, see :data:`EXPANDER_BAND`), only a certified lower bound is
    given (:mod:`shoal.spectral_bounds`), which is what Theorem 2's gain needs; past the
    time budget, a clear error.
 
@@ -65,6 +66,15 @@ FIRST_SHARE = 0.6
 LOBPCG_ITERATIONS = 2000
 #: Most LU entries (an RCM-bandwidth estimate) for which shift-invert is tried.
 MAX_FILL = 100_000_000
+#: A root block whose RCM bandwidth exceeds this share of its size has no small separator
+#: (an expander): its LU fills in and the disk certificate would need its whole bulk. At
+#: 10^4 and 10^5 agents, random digraphs (mean in-degree 3) measured 0.54, scale-free
+#: graphs 0.52, small-world (4, 0.1) 0.21; lattices 0.01 and 0.003, directed tori 0.02
+#: and 0.006, small-world (4, 0.01) 0.035. The 9,184-agent root block of a random digraph
+#: took 9.0 s per LU (11.5 million entries) and never certified; smaller ones (2,283 and
+#: 3,201 agents) took 2.5 s and 4.8 s to fail. A directed ring with 20 % random shortcuts
+#: (0.15) did not certify either (3,000 and 10^4 agents).
+EXPANDER_BAND = 0.1
 #: A block is normal when ||L L^T - L^T L||_max <= this times ||L||_max^2 (exact
 #: arithmetic gives 0 on rings and tori with equal weights; rounding gives about 1e-16).
 NORMAL_TOLERANCE = 1e-13
@@ -143,7 +153,8 @@ def smallest_real_part(
     if cycle is not None:
         return SmallestRealPart.exact(cycle, "closed form (uniform cycle)")
     deadline = time.perf_counter() + budget
-    fill = _fill_estimate(block)
+    bandwidth = _rcm_bandwidth(block)
+    fill = m * bandwidth
     symmetric = abs(block - block.T).max() == 0
     try:
         if symmetric:
@@ -164,7 +175,9 @@ def smallest_real_part(
             if lower <= 0.0:  # out of time before the bracket says anything
                 raise OutOfTimeError
             return SmallestRealPart(lower, None, "Collatz-Wielandt bound")
-        if fill <= MAX_FILL:  # a ring, chain or lattice: a cheap LU, and a crowded spectrum
+        if (
+            fill <= MAX_FILL and bandwidth <= EXPANDER_BAND * m
+        ):  # a ring, chain or lattice: a cheap LU
             share = time.perf_counter() + FIRST_SHARE * budget
             answer = _certified_shift_invert(block, diag, share)
             if answer is not None:
@@ -254,12 +267,12 @@ def _uniform_cycle(block: sp.csr_array, diag: np.ndarray, deflate: bool) -> comp
     return complex(d - w0 * math.cos(angle), w0 * math.sin(angle))
 
 
-def _fill_estimate(block: sp.csr_array) -> int:
-    """An upper estimate of the LU's entries: size times bandwidth after an RCM ordering."""
+def _rcm_bandwidth(block: sp.csr_array) -> int:
+    """The bandwidth after an RCM ordering: times the size, an upper estimate of the LU's entries."""
     pattern = sp.csr_array(abs(block) + abs(block.T))
     order = csgraph.reverse_cuthill_mckee(pattern, symmetric_mode=True)
     rows, cols = pattern[order][:, order].nonzero()
-    return int(block.shape[0] * (np.abs(rows - cols).max() + 1))
+    return int(np.abs(rows - cols).max() + 1)
 
 
 def _delta(block: sp.csr_array) -> float:
@@ -362,14 +375,23 @@ def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
     )
 
 
-def _nearest_zero(block: sp.csr_array, k: int) -> np.ndarray:
-    """The k eigenvalues nearest zero (nearest -delta), by shift-invert Arnoldi on an LU."""
+def _shifted_inverse(block: sp.csr_array) -> spla.LinearOperator:
+    """(L + delta I)^-1 by one sparse LU (the slow step: factor once, apply many times)."""
     m = block.shape[0]
-    delta = _delta(block)
-    lu = spla.splu(sp.csc_array(block + delta * sp.eye_array(m)), permc_spec="COLAMD")
-    op = spla.LinearOperator((m, m), matvec=lu.solve, dtype=float)
+    lu = spla.splu(sp.csc_array(block + _delta(block) * sp.eye_array(m)), permc_spec="COLAMD")
+    return spla.LinearOperator((m, m), matvec=lu.solve, dtype=float)
+
+
+def _nearest_zero(
+    block: sp.csr_array, k: int, inverse: spla.LinearOperator | None = None
+) -> np.ndarray:
+    """The k eigenvalues nearest zero (nearest -delta), by shift-invert Arnoldi on an LU.
+
+    ``inverse`` is :func:`_shifted_inverse` of the block, when the caller has it already.
+    """
+    op = _shifted_inverse(block) if inverse is None else inverse
     mu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-12, maxiter=5000)
-    values = 1.0 / mu - delta
+    values = 1.0 / mu - _delta(block)
     return values[np.argsort(np.abs(values))]
 
 
@@ -408,9 +430,10 @@ def _certified_shift_invert(
     lies beyond the ones found.
     """
     d_max = float(diag.max())
+    inverse = _shifted_inverse(block)
     k = 8
     while time.perf_counter() < deadline and k < min(block.shape[0] - 2, CERTIFY_MAX_K + 1):
-        values = _nearest_zero(block, k)
+        values = _nearest_zero(block, k, inverse)
         rest = values[1:]  # the first is the zero eigenvalue
         best = smallest_real(rest)
         reach = float(np.abs(values).max())
