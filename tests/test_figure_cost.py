@@ -1,9 +1,7 @@
 """Figures never cost more than the run, and a figure that fails loses nothing (issue 21)."""
 
-import io
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -37,15 +35,31 @@ def test_a_small_graph_keeps_one_arrow_per_edge_and_its_labels():
     assert len(ax.texts) - len(arrows) == topology.n_agents  # and the agents' numbers
 
 
-def test_the_graph_figure_scales_with_edges_not_agents_squared():
-    # drawn in the same run: 10^5 agents cost at most a few times 10^4 (linear, not N^2)
-    seconds = []
-    for n in (10_000, 100_000):
-        start = time.perf_counter()
-        graph_figure(graph.cycle(n)).savefig(io.BytesIO(), format="png", dpi=60)
-        seconds.append(time.perf_counter() - start)
-    # N^2 would be 100x; the collection measured 2-3x here (10^4: 0.5 s, 10^5: 1.1 s)
-    assert seconds[1] < 20 * seconds[0] + 1.0, seconds
+def test_the_result_graph_figure_of_10_5_agents_is_drawn_in_memory_linear_in_edges():
+    # the result's graph figure rebuilt the topology from a dense N x N array: 74.5 GiB at
+    # 10^5 agents, so `shoal simulate` of a 10^5 ring lost that figure to MemoryError
+    import tracemalloc
+
+    import xarray as xr
+
+    n = 100_000
+    receivers = np.arange(1, n + 1)
+    ds = xr.Dataset(
+        {"edge_receiver": ("edge", receivers), "edge_sender": ("edge", receivers % n + 1)},
+        coords={"agent": np.arange(1, n + 1)},
+        attrs={"scenario_name": "ring"},
+    )
+    tracemalloc.start()
+    try:
+        fig = plots.graph(ds)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    lines = [c for c in fig.axes[0].collections if isinstance(c, LineCollection)]
+    assert len(lines) == 1 and f"{n} edges" in fig.axes[0].get_title()
+    # O(N + E): a few hundred bytes per agent (positions, masks, the sparse matrix), not
+    # the 8 N^2 bytes of a dense one
+    assert peak < 2_000 * n, peak
 
 
 def test_a_figure_that_fails_is_one_warning_and_the_others_are_written(tmp_path, monkeypatch):
@@ -108,3 +122,24 @@ def test_the_closest_approach_of_a_large_fleet_is_the_brute_force_one():
             if d[i, j] < best[0]:
                 best = (float(d[i, j]), k, (int(min(i, j)), int(max(i, j))))
         assert minimum_distance(p) == (pytest.approx(best[0], rel=1e-15), best[1], best[2])
+
+
+def test_a_library_warning_while_drawing_is_one_line_without_its_source_path(capsys):
+    # matplotlib's layout engine warned on crowded figures with its own source path and
+    # line (the figures were drawn outside the CLI's warning summary)
+    import warnings
+
+    from shoal import cli
+
+    def draw():
+        for _ in range(3):
+            warnings.warn("constrained_layout not applied: axes sizes collapse", stacklevel=1)
+        warnings.warn("figure links not drawn (MemoryError)", FigureWarning, stacklevel=1)
+        return []
+
+    written, failed = cli._drawn(draw)
+    err = capsys.readouterr().err
+    assert written == [] and failed == ["figure links not drawn (MemoryError)"]
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == ["warning: constrained_layout not applied: axes sizes collapse (3 times)"]
+    assert ".py" not in err

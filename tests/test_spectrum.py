@@ -3,8 +3,6 @@ dense eigendecomposition, the certificate's need, and an answer that always ends
 
 import dataclasses
 import math
-import subprocess
-import sys
 import time
 
 import networkx as nx
@@ -234,16 +232,16 @@ def test_a_crowded_spectrum_ends_in_a_clear_error_within_its_budget(monkeypatch)
     assert time.perf_counter() - start < 5.0  # the budget, not minutes
 
 
-def test_design_of_a_5000_ring_answers_quickly():
-    # it ran past 200 s inside ARPACK before; the closed form needs no iteration
-    code = (
-        "import shoal, time; from shoal import graph; t = time.perf_counter(); "
-        "v = graph.cycle(5000).re_lambda2(); print(v, time.perf_counter() - t)"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    value, seconds = map(float, proc.stdout.split())
-    assert value == pytest.approx(1 - math.cos(2 * math.pi / 5000), rel=1e-12)
-    assert seconds < 10
+def test_a_5000_ring_is_answered_by_its_closed_form(monkeypatch):
+    # it ran past 200 s inside ARPACK before; the closed form needs no iteration at all
+    def no_iteration(*_args, **_kwargs):
+        raise AssertionError("an iterative eigensolver ran on a uniform ring")
+
+    monkeypatch.setattr(spectrum.spla, "eigs", no_iteration)
+    monkeypatch.setattr(spectrum.spla, "splu", no_iteration)
+    ring = graph.cycle(5000)
+    assert ring.lambda2_real_part().method == "closed form (uniform cycle)"
+    assert ring.re_lambda2() == pytest.approx(1 - math.cos(2 * math.pi / 5000), rel=1e-12)
 
 
 def dense_left_vector(topology):
@@ -252,12 +250,17 @@ def dense_left_vector(topology):
     return v / v.sum()
 
 
-def test_u1_of_a_balanced_graph_is_uniform_at_once():
+def test_u1_of_a_balanced_graph_is_uniform_at_once(monkeypatch):
     # undirected lattices, rings and tori: 1^T L = 0; power iteration took 146 s here
     lattice = Topology.from_networkx(nx.convert_node_labels_to_integers(nx.grid_2d_graph(41, 50)))
-    start = time.perf_counter()
+
+    def no_solve(*_args, **_kwargs):
+        raise AssertionError("a balanced graph's u1 was solved for")
+
+    monkeypatch.setattr(spectral_bounds, "POWER_ITERATIONS", 0)  # no power iteration either
+    monkeypatch.setattr(spectral_bounds.spla, "splu", no_solve)
+    monkeypatch.setattr(spectral_bounds.np.linalg, "solve", no_solve)
     u = lattice.left_null_vector()
-    assert time.perf_counter() - start < 1.0
     assert np.abs(u - 1 / 2050).max() < 1e-18
     assert np.abs(u @ lattice.laplacian()).max() < 1e-15
     assert np.abs(u - dense_left_vector(lattice)).max() < 1e-12

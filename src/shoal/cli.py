@@ -435,26 +435,33 @@ def _warned(call: Callable[[], T]) -> T:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         value = call()
+    _print_counted(caught)
+    return value
+
+
+def _print_counted(caught: list[warnings.WarningMessage]) -> None:
+    """Each kind of recorded warning as one line, with how many times it was raised."""
     counts: dict[tuple[type, str], int] = {}
     for w in caught:
         key = (w.category, str(w.message))
         counts[key] = counts.get(key, 0) + 1
     for (category, message), count in counts.items():
         _print_warning(category, message, count)
-    return value
 
 
 def _drawn(call: Callable[[], list[Path]]) -> tuple[list[Path], list[str]]:
-    """The figures ``call`` wrote, and one line for each it could not draw."""
+    """The figures ``call`` wrote, and one line for each it could not draw.
+
+    Any other warning (matplotlib's layout engine on a crowded figure) is printed once per
+    kind, as by :func:`_warned`, without the library's source path.
+    """
     from shoal.plots import FigureWarning
 
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", FigureWarning)
+        warnings.simplefilter("always")
         written = call()
     failed = [str(w.message) for w in caught if issubclass(w.category, FigureWarning)]
-    for w in caught:  # anything else goes on as it would have
-        if not issubclass(w.category, FigureWarning):
-            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    _print_counted([w for w in caught if not issubclass(w.category, FigureWarning)])
     return written, failed
 
 

@@ -21,6 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import scipy.sparse as sp
 from matplotlib.figure import Figure
 
 from shoal import roles
@@ -358,10 +359,13 @@ def graph(ds: xr.Dataset) -> Figure:
     from shoal.graph_plot import graph_figure
 
     n = ds.sizes["agent"]
-    receivers = ds["edge_receiver"].values.astype(int) - 1
-    senders = ds["edge_sender"].values.astype(int) - 1
-    weights = np.zeros((n, n))
-    weights[receivers, senders] = 1.0  # the run's edges (their weights are the scenario's)
+    receivers = ds["edge_receiver"].values.astype(np.int64) - 1
+    senders = ds["edge_sender"].values.astype(np.int64) - 1
+    # sparse: O(N + E) (a dense N x N array was 74.5 GiB at 10^5 agents); the run's edges,
+    # their weights the scenario's
+    weights = sp.csr_array((np.ones(receivers.size), (receivers, senders)), shape=(n, n))
+    weights.sum_duplicates()
+    weights.data[:] = 1.0
     return graph_figure(Topology.from_adjacency(weights), f"{_label(ds)}: communication graph")
 
 
