@@ -2,12 +2,12 @@
 
 Each certificate bound in :mod:`shoal.certificate_cost` refuses work from a model of its
 time, counted before the work starts. This measures, in the same run, one evaluation of the
-delay roots (per mode and whole system), one TDMA round's monodromy and its spectrum, and
-the age bound's norm, each beside the model's figure. Measured on the 2-core machine
-(2026-12-19): ratios measured / modelled of 0.47 to 2.1 (the small monodromies' per-slot
-Python overhead is above the model, the large ones below it); a graph whose norm ends early
-(a cycle of 60: 7 ms) is far below it. A bound set from the model is then right within a
-factor of about two.
+delay roots (per mode and whole system), one TDMA round's monodromy and its spectrum, the
+age bound's norm and the Monte Carlo loss estimate, each beside the model's figure.
+Measured on the 2-core machine (2026-12-19): ratios measured / modelled of 0.33 to 1.6 (the
+small monodromies' per-slot Python overhead is above the model, the large ones below it;
+the loss estimate 0.52-0.53); a graph whose norm ends early (a cycle of 60: 3 ms) is far
+below it. A bound set from the model is then right within a factor of about two.
 Usage: python benchmarks/bench_certificate_cost.py
 """
 
@@ -20,9 +20,16 @@ import numpy as np
 
 from shoal import graph
 from shoal.age_tolerance import age_tolerance
-from shoal.certificate_cost import age_seconds, evaluation_seconds, round_seconds
+from shoal.certificate_cost import (
+    age_seconds,
+    evaluation_seconds,
+    loss_estimate_seconds,
+    round_seconds,
+)
 from shoal.delay_margin import dense_edges
 from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
+from shoal.loss_estimate import ROUNDS, RUNS, estimate_loss
+from shoal.packet_loss import LossModel
 from shoal.tdma_certificate import round_monodromy
 
 K1 = np.array([-0.04, -0.4])
@@ -74,6 +81,19 @@ def main() -> None:
         L = topology.laplacian().toarray()
         measured = timed(lambda L=L: age_tolerance(K1, K2, L, "messages"), 1)
         rows.append((label, measured, age_seconds(L.shape[0], edges_of(L))))
+    for label, topology in (
+        ("loss estimate, complete 20", graph.complete(20)),
+        ("loss estimate, cycle 40", graph.cycle(40)),
+    ):
+        L = topology.laplacian().toarray()
+        n = L.shape[0]
+        loss = LossModel(kind="independent", probability=0.1, seed=1)
+
+        def estimate(L=L, n=n, loss=loss) -> None:
+            estimate_loss(K1, K2, L, 0.05, list(range(n)), "messages", "zero-order", loss)
+
+        measured = timed(estimate, 1)
+        rows.append((label, measured, loss_estimate_seconds(n, edges_of(L), n, RUNS, ROUNDS)))
     print(f"{'computation':32s} {'measured s':>11s} {'model s':>9s} {'ratio':>6s}")
     for label, measured, model in rows:
         print(f"{label:32s} {measured:11.4f} {model:9.4f} {measured / model:6.2f}")

@@ -136,3 +136,31 @@ def test_a_gain_search_past_its_bound_is_refused_naming_the_option(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error: --search-gains: the search needs about")
     assert "monodromies of 1800 x 1800" in lines[0]
     assert not proc.stdout or json.loads(proc.stdout) is not None
+
+
+def test_the_loss_estimate_is_counted_by_its_edges_and_refused_past_its_budget(monkeypatch):
+    """A complete graph of 40 on messages: 40 agents passed the old 40-agent cap, but its
+    estimate steps 3200 states (one held value per edge) through 4000 slots of 200 runs,
+    about 450 s. It is refused up front, naming the size; a ring of 50 (200 states) is estimated,
+    which the old cap did not allow."""
+    from shoal import loss_estimate
+    from shoal.certificate_cost import LOSS_SECONDS, loss_estimate_seconds
+
+    assert loss_estimate_seconds(40, 1560, 40, 200, 100) > 10 * LOSS_SECONDS
+    assert loss_estimate_seconds(50, 50, 50, 200, 100) < LOSS_SECONDS
+    lossy = {"kind": "tdma", "slot": 0.05, "loss": "independent", "loss_probability": 0.1}
+    estimated = []
+    original = loss_estimate.estimate_loss
+
+    def counted(*args, **kwargs):
+        estimated.append(args[2].shape[0])
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(loss_estimate, "estimate_loss", counted)
+    big = shoal.design(build_scenario(scenario(40, {"kind": "complete", "agents": 40}, lossy)))
+    note = next(n for n in big.channel.notes if n.startswith("losses not estimated"))
+    assert "3200 states: 40 agents, 1560 edges" in note and f"{LOSS_SECONDS:g} s" in note
+    assert big.channel.stable is None and big.channel.extra["loss_estimate"] is None
+    assert estimated == []  # refused before any of it ran
+    ring = shoal.design(build_scenario(scenario(50, {"kind": "cycle", "agents": 50}, lossy)))
+    assert estimated == [50] and ring.channel.extra["loss_estimate"]["runs"] == 200

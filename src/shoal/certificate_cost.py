@@ -24,6 +24,12 @@ the agents); its spectrum is one more eigenvalue problem of d. Modelled as
 model: 1.9 s) and 0.26 s for a cycle of 100 on messages (d = 400; the model: 0.9 s). A
 complete graph of 40 on relative information (d = 3200) needs about 160 s per round, of
 150 about 10^6 s and 16 GB per matrix: refused.
+
+**The loss estimate** (:mod:`shoal.loss_estimate`) steps R realisations of the same
+2 N + 2 E states through every slot of every round: one product of d x d by d x R per
+slot, and a few array operations per slot and sender (measured: a complete graph of 20
+agents, d = 800, 2000 slots of 200 realisations, 8.6 s, the model 14 s; a ring of 40, d =
+160, 1.1-1.7 s, the model 2.0 s). A complete graph of 40 needs about 450 s: refused.
 """
 
 from __future__ import annotations
@@ -50,6 +56,10 @@ AGE_SECONDS = 20.0
 SECONDS_PER_SVD_CUBE = 2.5e-9
 #: Bisection steps of the norm, counted (doubling up, then to NORM_TOLERANCE).
 NORM_STEPS = 40
+#: The loss estimate may take this long (s).
+LOSS_SECONDS = 20.0
+#: Seconds of fixed array work per slot of the loss estimate (loss draws, the held values).
+SECONDS_PER_SLOT = 2.5e-4
 #: The scan for a delay margin may take this long (s).
 SCAN_SECONDS = 60.0
 #: A gain search over a delay may take this long (s).
@@ -120,6 +130,23 @@ def age_seconds(n_agents: int, n_edges: int) -> float:
     return (2 * n_agents + 1) * SECONDS_PER_SVD_CUBE * k**3 + NORM_STEPS * per_step
 
 
+def loss_estimate_seconds(n_agents: int, n_edges: int, slots: int, runs: int, rounds: int) -> float:
+    """The modelled time of the Monte Carlo loss estimate (s).
+
+    Parameters
+    ----------
+    n_agents, n_edges : int
+        The graph's agents and edges (the state is 2 N + 2 E per axis).
+    slots : int
+        Slots per round.
+    runs, rounds : int
+        Realisations, and rounds in each.
+    """
+    d = 2.0 * n_agents + 2.0 * n_edges
+    per_slot = SECONDS_PER_PRODUCT * d * d * runs + SECONDS_PER_SLOT
+    return rounds * slots * per_slot + EXPONENTIAL_PRODUCTS * SECONDS_PER_PRODUCT * d**3
+
+
 def describe_cost(systems: Sequence[DelaySystem], collocation_points: int) -> str:
     """``39 systems of 2 states`` or ``1 system of 24 states (1176 unknowns)``: the size.
 
@@ -139,6 +166,7 @@ def describe_cost(systems: Sequence[DelaySystem], collocation_points: int) -> st
 
 __all__ = [
     "AGE_SECONDS",
+    "LOSS_SECONDS",
     "ROUND_SECONDS",
     "SCAN_SECONDS",
     "SEARCH_SECONDS",
@@ -146,6 +174,7 @@ __all__ = [
     "age_seconds",
     "describe_cost",
     "evaluation_seconds",
+    "loss_estimate_seconds",
     "monodromy_size",
     "round_seconds",
 ]

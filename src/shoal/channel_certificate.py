@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.delay_margin import DelayMargin, delay_margin
+from shoal.delay_margin import DelayMargin, delay_margin, dense_edges
 from shoal.delay_spectrum import centre_modes_with_delay
 from shoal.errors import WorkBoundError
 from shoal.graph import Topology
@@ -465,15 +465,25 @@ def _loss_verdict(
     when its whole 95 % interval is positive), the moving centre's otherwise (stable when
     the lossless shape converges and the interval does not show the centre growing).
     """
-    from shoal.loss_estimate import ESTIMATE_AGENTS, estimate_loss
+    from shoal.certificate_cost import LOSS_SECONDS, loss_estimate_seconds
+    from shoal.loss_estimate import ROUNDS, RUNS, estimate_loss
 
     extra["stable_is_estimate"] = True
     if channel.loss.mean_loss >= 1.0:
         notes.append("the links carry nothing: the loss model loses every packet")
         extra.update(loss_estimate=None, failure="the links carry nothing (every packet lost)")
         return False
-    if laplacian.shape[0] > ESTIMATE_AGENTS:
-        notes.append(f"losses not estimated: more than {ESTIMATE_AGENTS} agents")
+    n_agents = laplacian.shape[0]
+    n_edges = dense_edges(laplacian)[0].size
+    slots = len(channel.order)
+    needed = loss_estimate_seconds(n_agents, n_edges, slots, RUNS, ROUNDS)
+    if needed > LOSS_SECONDS:  # counted with the edges: 2 N + 2 E states per realisation
+        notes.append(
+            f"losses not estimated: the Monte Carlo estimate ({RUNS} runs of {ROUNDS} rounds "
+            f"of {slots} slots, {2 * n_agents + 2 * n_edges} states: {n_agents} agents, "
+            f"{n_edges} edges) needs about {needed:.3g} s, over its {LOSS_SECONDS:g} s "
+            "budget; simulate the scenario to see the losses"
+        )
         extra["loss_estimate"] = None
         return None
     estimate = estimate_loss(

@@ -37,8 +37,6 @@ from shoal.tdma_certificate import edge_flow
 RUNS = 200
 #: Rounds per realisation (the first fifth is discarded as the transient).
 ROUNDS = 100
-#: Most agents for the estimate (the state is 2N + 2E per axis).
-ESTIMATE_AGENTS = 40
 #: z of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 
