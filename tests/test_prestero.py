@@ -164,3 +164,43 @@ def test_cybership2_keeps_its_published_coefficients():
         {"c0": -p["N_v"], "cv": -p["N_vv"], "cr": -p["N_rv"]}, rel=1e-3
     )
     assert d["d33"] == pytest.approx({"c0": -p["N_r"], "cv": -p["N_vr"], "cr": -p["N_rr"]})
+
+
+def steady_turn(rates, rudder_deg, duration=300.0):
+    """Diameter (m) and speed (m/s) of the steady turn from 1.5 m/s, thrust held at the
+    straight-run drag, the rudder stepped to ``rudder_deg`` (Y_uudr, N_uudr: Prestero)."""
+    delta = math.radians(rudder_deg)
+    thrust = -P["X_uu"] * 1.5**2
+
+    def f(t, y):
+        psi, nu = y[2], y[3:]
+        u = nu[0]
+        tau = (thrust, 9.64 * u * u * delta, -6.15 * u * u * delta)
+        c, s = math.cos(psi), math.sin(psi)
+        return [c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2], *rates(nu, tau)]
+
+    times = np.linspace(0.6 * duration, duration, 2001)
+    sol = solve_ivp(f, (0.0, duration), [0.0, 0.0, 0.0, 1.5, 0.0, 0.0], method="DOP853",
+                    rtol=1e-10, atol=1e-10, t_eval=times)  # fmt: skip
+    x, y = sol.y[0], sol.y[1]
+    # the circle through the last 40 %: x^2 + y^2 = 2 a x + 2 b y + c
+    a, b, c = np.linalg.lstsq(np.column_stack([2 * x, 2 * y, np.ones_like(x)]), x * x + y * y,
+                              rcond=None)[0]  # fmt: skip
+    return 2.0 * math.sqrt(c + a * a + b * b), float(np.hypot(sol.y[3][-1], sol.y[4][-1]))
+
+
+def test_the_turning_circle_docs_vehicles_md_quotes_is_the_model_s():
+    # docs/vehicles.md: with Y_v|v| = -131 and N_r|r| = -9.40 the bare hull falls into a
+    # 2.2-2.5 m spiral at about 0.42 m/s whatever the rudder (5-15 deg): the signature of
+    # a directionally unstable hull, which no published REMUS turning circle shows
+    remus = hull("remus100")
+    model, mass = pack_model(remus), remus.mass_matrix
+    diameters = []
+    for rudder in (5.0, 10.0, 15.0):
+        d_shoal, speed = steady_turn(lambda nu, tau: shoal_rates(model, mass, nu, tau), rudder)
+        d_prestero, _ = steady_turn(prestero_rates, rudder)
+        assert d_shoal == pytest.approx(d_prestero, rel=1e-6)  # two routes, one model
+        diameters.append(d_shoal)
+        assert 0.38 < speed < 0.46
+    assert diameters[1] == pytest.approx(2.35, abs=0.02)
+    assert max(diameters) - min(diameters) < 0.3  # the rudder hardly matters
