@@ -31,7 +31,6 @@ from shoal.formation import (
     formation_from_expressions,
 )
 from shoal.formation_feasibility import feasibility
-from shoal.graph import Topology
 from shoal.scenario import (
     Scenario,
     load_scenario,
@@ -46,6 +45,7 @@ from shoal.theory import (
     stability,
     theorem2_gain,
 )
+from shoal.topology import Topology
 
 
 def __getattr__(name: str) -> Any:

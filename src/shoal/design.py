@@ -17,7 +17,7 @@ from shoal.blas import one_blas_thread
 from shoal.channel_certificate import ChannelCertificate
 from shoal.formation.building import check_formation_values
 from shoal.formation_feasibility import FeasibilityReport, feasibility
-from shoal.graph import DENSE_SPECTRUM_LIMIT, SpanningTreeReport, Topology
+from shoal.graph_spectrum import DENSE_SPECTRUM_LIMIT
 from shoal.scenario import Scenario
 from shoal.sim.integrators import integrator_named
 from shoal.spectrum import SmallestRealPart
@@ -34,6 +34,7 @@ from shoal.theory import (
     theorem2_gain,
     warn_if_unstable,
 )
+from shoal.topology import SpanningTreeReport, Topology
 from shoal.vehicles.capability import HOLDS_FRACTION, Capability, IdealPath, peak_gain
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import sympy
 
 from shoal.formation.core import ExpressionFormation, Formation, position_derivative
-from shoal.graph import Topology
+from shoal.topology import Topology
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from shoal.errors import ArgumentError
-from shoal.graph import Topology
+from shoal.topology import Topology
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,19 +15,19 @@ import sys
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import xarray as xr
 
-from shoal.design import Design, design
+from shoal.design import design
 from shoal.gain_search import GainSearch, search_scenario_gains
 from shoal.io import atomic_write, write_json, write_netcdf
 from shoal.metrics import summary
 from shoal.plots import save_figures
 from shoal.reproduce_report import paper_report, remus_report, survey_report
 from shoal.reproduce_sea import sea_report, sea_variants
+from shoal.reproduction import Reproduction
 from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
 from shoal.sweep.spec import apply_values
@@ -40,31 +40,6 @@ PAPER_SCENARIOS = (
     "paper-sim2-as-printed",
     "paper-sim3-as-printed",
 )
-
-
-@dataclass(frozen=True)
-class Reproduction:
-    """One packaged paper scenario, designed and simulated.
-
-    Attributes
-    ----------
-    name : str
-        The packaged scenario's name.
-    design : Design
-        Its certificate.
-    result : xarray.Dataset
-        Its simulation.
-    metrics : dict
-        Its summary metrics.
-    warnings : list of str
-        Design and run warnings.
-    """
-
-    name: str
-    design: Design
-    result: xr.Dataset
-    metrics: dict[str, Any]
-    warnings: list[str]
 
 
 def run_paper_scenario(name: str, folder: Path) -> Reproduction:

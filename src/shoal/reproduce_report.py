@@ -15,7 +15,7 @@ from shoal.metrics import formation_verdict, shape_error, shape_fraction
 from shoal.theory import center_modes, stability, theorem2_gain
 
 if TYPE_CHECKING:
-    from shoal.reproduce import Reproduction
+    from shoal.reproduction import Reproduction
 
 
 def _c(z: complex) -> str:

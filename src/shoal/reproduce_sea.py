@@ -21,7 +21,7 @@ from shoal.vehicles.capability import HOLDS_FRACTION
 if TYPE_CHECKING:
     import xarray as xr
 
-    from shoal.reproduce import Reproduction
+    from shoal.reproduction import Reproduction
 
 #: The two modems: name -> the channel table (without the information model).
 MODEMS: dict[str, dict[str, Any]] = {

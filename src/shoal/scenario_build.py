@@ -17,7 +17,6 @@ import numpy as np
 from shoal import graph
 from shoal.errors import ScenarioError
 from shoal.formation import SHAPES, Formation, formation_from_expressions
-from shoal.graph import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_steps
 from shoal.scenario_schema import (
     FormationSpec,
@@ -28,6 +27,7 @@ from shoal.scenario_schema import (
     TopologySpec,
 )
 from shoal.theory import k1_from_modes
+from shoal.topology import Topology
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,8 @@ from pydantic import BaseModel, create_model
 
 from shoal.errors import ScenarioError
 from shoal.sim.channel import Ideal, IdealOptions
-from shoal.sim.delay_channel import Delay, DelayOptions
+from shoal.sim.delay_channel import DelayOptions
+from shoal.sim.edge_delay_channel import delay_from_scenario
 from shoal.sim.tdma_channel import Tdma
 from shoal.sim.tdma_options import TdmaOptions
 from shoal.vehicles import DoubleIntegrator, VehicleModel
@@ -55,7 +56,7 @@ DEFAULT_VEHICLE = "double-integrator"
 #: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
 CHANNELS: dict[str, Kind] = {
     "ideal": Kind(IdealOptions, Ideal.from_scenario),
-    "delay": Kind(DelayOptions, Delay.from_scenario),
+    "delay": Kind(DelayOptions, delay_from_scenario),
     "tdma": Kind(TdmaOptions, Tdma.from_scenario),
 }
 

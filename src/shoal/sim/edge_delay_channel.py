@@ -26,7 +26,9 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ScenarioError
-from shoal.sim.delay_channel import STEPS_PER_DELAY
+from shoal.options import validated
+from shoal.sim.delay_channel import Delay, DelayOptions, edge_delay_rows
+from shoal.sim.delay_history import STEPS_PER_DELAY
 from shoal.sim.edge_delay_history import EdgeDelayHistory
 
 
@@ -205,3 +207,28 @@ class EdgeDelay:
         if self.sound_speed is not None:
             text += f", plus distance / {self.sound_speed:g} m/s"
         return text + f" ({self.information}, {self.hold} hold)"
+
+
+def delay_from_scenario(options: dict, context: Any) -> Delay | EdgeDelay:
+    """The ``kind = "delay"`` channel of a ``[channel]`` table (without its ``kind`` key).
+
+    With ``edge_delays`` or ``sound_speed`` the delays differ from edge to edge: an
+    :class:`EdgeDelay` (``delay``, 0 by default, is then every other edge's constant part);
+    otherwise one :class:`~shoal.sim.delay_channel.Delay`.
+
+    Parameters
+    ----------
+    options : dict
+        The ``[channel]`` table without its ``kind`` key.
+    context : BuildContext
+        Fleet size, axes, duration and environment.
+    """
+    spec = validated(DelayOptions, options, "channel")
+    if spec.edge_delays is None and spec.sound_speed is None:
+        return Delay.from_scenario(options, context)
+    if spec.hold != "zero-order":
+        raise ScenarioError(
+            "channel.hold", 'per-edge and propagation delays take hold = "zero-order" only'
+        )
+    rows = edge_delay_rows(spec.edge_delays or [], context.n_agents)
+    return EdgeDelay(spec.delay or 0.0, rows, spec.sound_speed, spec.information)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.sim.delay_channel import HISTORY_POINTS, grown
+from shoal.sim.delay_history import HISTORY_POINTS, grown
 
 
 class EdgeDelayHistory:

@@ -20,7 +20,7 @@ from shoal.scenario_registry import channel_table_model, vehicle_table_model
 from shoal.scenario_schema import ScenarioSpec
 
 if TYPE_CHECKING:
-    from shoal.sweep.spec import Sweep
+    from shoal.sweep.model import Sweep
 
 
 def check_key(key: str, base: dict[str, Any]) -> None:

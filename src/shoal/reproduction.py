@@ -1,0 +1,40 @@
+"""One reproduced scenario: its certificate, its run and its metrics.
+
+The value :mod:`shoal.reproduce` produces and the report writers
+(:mod:`shoal.reproduce_report`, :mod:`shoal.reproduce_sea`) read, in a module of its own
+so that neither side imports the other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import xarray as xr
+
+from shoal.design import Design
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """One packaged paper scenario, designed and simulated.
+
+    Attributes
+    ----------
+    name : str
+        The packaged scenario's name.
+    design : Design
+        Its certificate.
+    result : xarray.Dataset
+        Its simulation.
+    metrics : dict
+        Its summary metrics.
+    warnings : list of str
+        Design and run warnings.
+    """
+
+    name: str
+    design: Design
+    result: xr.Dataset
+    metrics: dict[str, Any]
+    warnings: list[str]

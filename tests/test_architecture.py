@@ -1,0 +1,128 @@
+"""The layout holds (issue 22): no import circle, no module over 400 lines.
+
+Every import is read from the source, at module level and inside functions (and under
+``TYPE_CHECKING``: a type-only circle is still a circle for a reader), and resolved to the
+shoal module it names; ``from shoal import graph`` is an import of ``shoal.graph``.
+"""
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import shoal
+
+SOURCE = Path(shoal.__file__).parent
+#: Modules still past the size limit, each with its reason: issue 22 splits them, and this
+#: list may only shrink (a module that grows past the limit fails; one listed here that
+#: has shrunk below it fails too, so the list stays true).
+LONG_MODULES: dict[str, str] = {
+    "shoal.cli": "one module per command: the cli package of issue 22",
+    "shoal.vehicles.torpedo": "the torpedo's capability demands move to the hull (issue 22)",
+    "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
+    "shoal.channel_certificate": "the channel section of a certificate: shoal/certify/",
+    "shoal.sim.tdma_channel": "its loss and range models become their own modules",
+    "shoal.design": "the capability check's engine run leaves the certificate",
+    "shoal.plots": "figures register with their kinds (issue 22)",
+    "shoal.sim.compiled_rk4": "the stage tables split from the loops",
+    "shoal.io": "files and their checks split (the output package)",
+    "shoal.tdma_certificate": "monodromy and verdict split (shoal/certify/)",
+    "shoal.formation.core": "the formation's evaluation and its checks split",
+    "shoal.formation.expressions": "the parser and the compiled evaluator split",
+}
+MAX_LINES = 400
+
+
+def modules() -> dict[str, Path]:
+    found = {}
+    for path in SOURCE.rglob("*.py"):
+        parts = ("shoal", *path.relative_to(SOURCE).with_suffix("").parts)
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        found[name] = path
+    return found
+
+
+def imports(found: dict[str, Path]) -> dict[str, set[str]]:
+    """module -> the shoal modules it imports (anywhere in its file)."""
+    graph: dict[str, set[str]] = defaultdict(set)
+    for name, path in found.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    prefix = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    prefix = node.module or ""
+                for alias in node.names:
+                    sub = f"{prefix}.{alias.name}"
+                    targets.append(sub if sub in found else prefix)
+            for target in targets:
+                while target not in found and "." in target:
+                    target = target.rpartition(".")[0]
+                if target in found and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan, iteratively)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    group = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        group.append(member)
+                        if member == node:
+                            break
+                    if len(group) > 1:
+                        found.append(sorted(group))
+            elif child not in index:
+                index[child] = low[child] = len(index)
+                stack.append(child)
+                on_stack.add(child)
+                work.append((child, iter(sorted(graph.get(child, ())))))
+            elif child in on_stack:
+                low[node] = min(low[node], index[child])
+    return found
+
+
+def test_the_reader_finds_a_circle_it_is_shown():
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_circle():
+    assert circles(imports(modules())) == []
+
+
+def test_no_module_over_400_lines():
+    long = {
+        name: len(path.read_text(encoding="utf-8").splitlines())
+        for name, path in modules().items()
+    }
+    over = {name: n for name, n in long.items() if n > MAX_LINES and name not in LONG_MODULES}
+    assert over == {}, over
+    shrunk = [name for name in LONG_MODULES if long.get(name, 0) <= MAX_LINES]
+    assert shrunk == [], f"no longer over {MAX_LINES} lines: drop from LONG_MODULES {shrunk}"
