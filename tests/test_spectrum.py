@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from shoal import graph, graph_spectrum, spectral_bounds, spectrum
+from shoal import graph, graph_spectrum, spectral_bounds, spectrum, spectrum_normal
 from shoal.errors import ScenarioError
 from shoal.graph import Topology
 
@@ -91,7 +91,7 @@ def test_the_directed_torus_needs_the_certificate(monkeypatch):
     # its smallest real part is not its smallest modulus: the eigenvalue nearest zero is
     # 2 - 2 cos(2 pi / 31) (real), the one of smallest real part 1 - cos(2 pi / 31) + 0.2j;
     # the normal-block route answers tori first, so it is turned off to test this one
-    monkeypatch.setattr(spectrum, "_is_normal", lambda block: False)
+    monkeypatch.setattr(spectrum, "is_normal", lambda block: False)
     topology = torus(31)
     nearest = spectrum._nearest_zero(topology.laplacian(), 3)[1]
     assert nearest.real == pytest.approx(2 - 2 * math.cos(2 * math.pi / 31), rel=1e-9)
@@ -160,8 +160,8 @@ def test_a_normal_block_is_answered_from_its_symmetric_part(name, build, want, l
     if not lu:
         monkeypatch.setattr(spectrum, "MAX_FILL", 0)
     calls = []
-    normal = spectrum._normal
-    monkeypatch.setattr(spectrum, "_normal", lambda *a: calls.append(a) or normal(*a))
+    normal = spectrum.normal_smallest
+    monkeypatch.setattr(spectrum, "normal_smallest", lambda *a: calls.append(a) or normal(*a))
     got = sparse_lambda2(build())
     assert len(calls) == 1
     exact = want()
@@ -174,14 +174,14 @@ def test_a_normal_block_whose_lanczos_missed_copies_of_its_eigenvalue_is_complet
     # single-vector Lanczos returns some copies of a repeated eigenvalue and not others,
     # depending on its random start (it failed so in one full-suite run): keep only two of
     # the 4-torus's eight lowest eigenvectors, and the answer must still be exact
-    lowest = spectrum._lowest_symmetric
+    lowest = spectrum_normal.lowest_symmetric
 
-    def partial(sym, k, deflate, fill):
-        values, vectors = lowest(sym, k, deflate, fill)
+    def partial(sym, k, deflate, cheap_lu):
+        values, vectors = lowest(sym, k, deflate, cheap_lu)
         keep = np.r_[0, 1, np.flatnonzero(values > values[0] + 1e-6)]
         return values[keep], vectors[:, keep]
 
-    monkeypatch.setattr(spectrum, "_lowest_symmetric", partial)
+    monkeypatch.setattr(spectrum_normal, "lowest_symmetric", partial)
     got = sparse_lambda2(torus_nd(5, 4))
     assert abs(got - torus_lambda2(5)) <= 1e-12, got
 
@@ -198,7 +198,7 @@ def test_a_normal_non_root_block_and_a_non_normal_one_are_told_apart():
     weights = np.concatenate([-base.data, np.full(n - 1, 0.5)])
     fed = Topology(sp.csr_array((weights, (receivers, senders)), (n, n)))
     block = sp.csr_array(fed.laplacian()[1:, 1:])
-    assert spectrum._is_normal(block)
+    assert spectrum.is_normal(block)
     assert spectrum.smallest_real_part(block, deflate=False).eigenvalue == pytest.approx(
         0.5, abs=1e-12
     )
@@ -207,7 +207,7 @@ def test_a_normal_non_root_block_and_a_non_normal_one_are_told_apart():
     adjacency = sp.csr_array(torus(side).weights, copy=True)
     adjacency.data[0] = 3.0
     skewed = Topology(adjacency)
-    assert not spectrum._is_normal(skewed.laplacian())
+    assert not spectrum.is_normal(skewed.laplacian())
     assert sparse_lambda2(skewed) == pytest.approx(dense_lambda2(skewed), rel=1e-8)
 
 
@@ -224,7 +224,7 @@ def test_non_root_blocks_are_answered_by_their_smallest_modulus():
 
 def test_a_crowded_spectrum_ends_in_a_clear_error_within_its_budget(monkeypatch):
     monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # no LU: only the bounded ARPACK route
-    monkeypatch.setattr(spectrum, "_is_normal", lambda block: False)  # (tori are normal)
+    monkeypatch.setattr(spectrum, "is_normal", lambda block: False)  # (tori are normal)
     monkeypatch.setattr(spectrum, "TIME_BUDGET", 0.5)
     start = time.perf_counter()
     with pytest.raises(ScenarioError, match=r"did not converge in 0.5 s.*give K2"):

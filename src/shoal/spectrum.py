@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,13 +41,20 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
-from shoal.errors import InternalConsistencyError, ScenarioError
+from shoal.errors import ScenarioError
 from shoal.spectral_bounds import (
     BRACKET_TOLERANCE,
     OutOfTimeError,
     krylov_m_matrix_bracket,
     m_matrix_bracket,
     root_block_lower_bound,
+)
+from shoal.spectrum_normal import (
+    is_normal,
+    normal_smallest,
+    shift_delta,
+    smallest_real,
+    symmetric_smallest,
 )
 
 #: Blocks up to this size are solved densely: numpy's eigvals takes 0.9 s at 1200 agents
@@ -62,8 +68,6 @@ CERTIFY_MAX_K = 128
 TIME_BUDGET = 20.0
 #: Share of the budget the certified shift-invert may take before the bound is given.
 FIRST_SHARE = 0.6
-#: Most LOBPCG iterations (each a few products with the block; 10^5 agents: about 5 ms).
-LOBPCG_ITERATIONS = 2000
 #: Most LU entries (an RCM-bandwidth estimate) for which shift-invert is tried.
 MAX_FILL = 100_000_000
 #: A root block whose RCM bandwidth exceeds this share of its size has no small separator
@@ -75,13 +79,6 @@ MAX_FILL = 100_000_000
 #: 3,201 agents) took 2.5 s and 4.8 s to fail. A directed ring with 20 % random shortcuts
 #: (0.15) did not certify either (3,000 and 10^4 agents).
 EXPANDER_BAND = 0.1
-#: A block is normal when ||L L^T - L^T L||_max <= this times ||L||_max^2 (exact
-#: arithmetic gives 0 on rings and tori with equal weights; rounding gives about 1e-16).
-NORMAL_TOLERANCE = 1e-13
-#: Eigenvalues of the symmetric part within this (times d_max) of the lowest are one cluster.
-CLUSTER_TOLERANCE = 1e-9
-#: Rounds of completing that eigenspace by L's image (each adds the missing directions).
-CLOSURE_ROUNDS = 8
 
 
 @dataclass(frozen=True)
@@ -158,9 +155,13 @@ def smallest_real_part(
     symmetric = abs(block - block.T).max() == 0
     try:
         if symmetric:
-            return SmallestRealPart.exact(_symmetric(block, deflate, fill), "symmetric")
-        if _is_normal(block):
-            return SmallestRealPart.exact(_normal(block, deflate, fill), "normal")
+            return SmallestRealPart.exact(
+                symmetric_smallest(block, deflate, fill <= MAX_FILL), "symmetric"
+            )
+        if is_normal(block):
+            return SmallestRealPart.exact(
+                normal_smallest(block, deflate, fill <= MAX_FILL), "normal"
+            )
         if not deflate:
             bracket = krylov_m_matrix_bracket(block, deadline)
             if bracket is not None and bracket[1] - bracket[0] <= BRACKET_TOLERANCE * float(
@@ -234,18 +235,6 @@ def _no_answer(m: int, budget: float) -> ScenarioError:
     )
 
 
-def smallest_real(values: np.ndarray) -> complex:
-    """The value of smallest real part (then smallest |imaginary part|), imaginary part >= 0.
-
-    Parameters
-    ----------
-    values : numpy.ndarray
-        Eigenvalues (complex), non-empty.
-    """
-    best = values[np.lexsort((np.abs(values.imag), values.real))][0]
-    return complex(best.real, abs(best.imag))
-
-
 def _dense(block: sp.csr_array, deflate: bool) -> complex:
     """Brauer's shift moves the root block's zero past the Gershgorin bound 2 d_max."""
     m = block.shape[0]
@@ -275,110 +264,10 @@ def _rcm_bandwidth(block: sp.csr_array) -> int:
     return int(np.abs(rows - cols).max() + 1)
 
 
-def _delta(block: sp.csr_array) -> float:
-    return 1e-6 * float(block.diagonal().max())
-
-
-def _symmetric(block: sp.csr_array, deflate: bool, fill: int) -> complex:
-    """Real spectrum: the smallest eigenvalue, the root block's zero left out."""
-    values, _ = _lowest_symmetric(block, 1, deflate, fill)
-    return complex(values[0])
-
-
-def _lowest_symmetric(
-    sym: sp.csr_array, k: int, deflate: bool, fill: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """The k lowest eigenpairs of a symmetric block: shift-invert Lanczos or LOBPCG.
-
-    The root block's zero eigenvector is the vector of ones and is left out: Lanczos
-    finds it and drops it, LOBPCG searches orthogonally to it.
-
-    Returns
-    -------
-    values : numpy.ndarray
-        Ascending, shape (k,).
-    vectors : numpy.ndarray
-        Orthonormal columns, shape (m, k).
-    """
-    m = sym.shape[0]
-    diag = np.asarray(sym.diagonal(), dtype=float)
-    if fill <= MAX_FILL:
-        values, vectors = spla.eigsh(
-            sp.csc_array(sym), k=k + deflate, sigma=-_delta(sym), which="LM"
-        )
-        order = np.argsort(values)[int(deflate) :]
-        return values[order], vectors[:, order]
-    # hubs (scale-free graphs) make the LU fill in; Jacobi-preconditioned LOBPCG took 1 s
-    # on a 10^5-agent Barabasi-Albert graph where Lanczos took 27 s
-    start = np.random.default_rng(0).standard_normal((m, k))
-    constraint = np.ones((m, 1)) if deflate else None
-    with warnings.catch_warnings():  # its own accuracy warning; the residual is checked here
-        warnings.simplefilter("ignore", UserWarning)
-        values, vectors = spla.lobpcg(
-            sym, start, M=sp.diags_array(1.0 / diag), Y=constraint, largest=False,
-            tol=1e-9 * float(diag.max()), maxiter=LOBPCG_ITERATIONS,
-        )  # fmt: skip
-    residual = np.linalg.norm(sym @ vectors - vectors * values, axis=0)
-    if residual.max() > 1e-6 * float(diag.max()):
-        raise OutOfTimeError
-    order = np.argsort(values)
-    return values[order], vectors[:, order]
-
-
-def _is_normal(block: sp.csr_array) -> bool:
-    """Whether L commutes with its transpose (to rounding): rings, tori, circulants."""
-    commutator = sp.csr_array(block @ block.T - block.T @ block)
-    scale = float(abs(block).max()) ** 2
-    return commutator.nnz == 0 or float(abs(commutator).max()) <= NORMAL_TOLERANCE * scale
-
-
-def _normal(block: sp.csr_array, deflate: bool, fill: int) -> complex:
-    """A normal block: Re(lambda) are the eigenvalues of its symmetric part.
-
-    A normal L = U diag(lambda) U* has the symmetric part (L + L^T)/2 = U diag(Re lambda) U*
-    on the same eigenvectors, so the lowest eigenvalue mu of that symmetric part is the
-    smallest real part, and its eigenspace is invariant under L. The eigenvalues of L's
-    restriction to it (a small matrix V^T L V) give the imaginary parts. The search widens
-    until one eigenvalue above the cluster at mu is seen, and the eigenspace found is
-    completed by L's image until it is invariant (Lanczos may miss copies of a repeated
-    eigenvalue).
-    """
-    sym = sp.csr_array(0.5 * (block + block.T))
-    scale = float(block.diagonal().max())
-    k = 8
-    while True:
-        values, vectors = _lowest_symmetric(sym, k, deflate, fill)
-        cluster = values <= values[0] + CLUSTER_TOLERANCE * scale
-        if not cluster.all() or k >= block.shape[0] - 2:
-            break
-        k *= 2
-    mu = float(values[0])
-    basis = vectors[:, cluster]
-    # a single-vector Lanczos may return only some copies of a repeated eigenvalue: the
-    # part of L V outside span V still lies in the eigenspace (it is L-invariant), so it
-    # is added until span V is invariant (at most the multiplicity's worth of vectors)
-    for _ in range(CLOSURE_ROUNDS):
-        image = block @ basis
-        restricted = basis.T @ image
-        outside = image - basis @ restricted
-        outside -= basis @ (basis.T @ outside)
-        if np.linalg.norm(outside, axis=0).max() <= 1e-8 * scale:
-            return smallest_real(np.linalg.eigvals(restricted))
-        q, r = np.linalg.qr(outside)
-        fresh = q[:, np.abs(np.diag(r)) > 1e-6 * scale]
-        drift = np.linalg.norm(sym @ fresh - mu * fresh, axis=0)
-        if fresh.shape[1] == 0 or drift.max() > 1e-7 * scale:
-            break
-        basis = np.hstack([basis, fresh])
-    raise InternalConsistencyError(
-        "the lowest eigenspace of a normal block's symmetric part is not invariant under L"
-    )
-
-
 def _shifted_inverse(block: sp.csr_array) -> spla.LinearOperator:
     """(L + delta I)^-1 by one sparse LU (the slow step: factor once, apply many times)."""
     m = block.shape[0]
-    lu = spla.splu(sp.csc_array(block + _delta(block) * sp.eye_array(m)), permc_spec="COLAMD")
+    lu = spla.splu(sp.csc_array(block + shift_delta(block) * sp.eye_array(m)), permc_spec="COLAMD")
     return spla.LinearOperator((m, m), matvec=lu.solve, dtype=float)
 
 
@@ -391,7 +280,7 @@ def _nearest_zero(
     """
     op = _shifted_inverse(block) if inverse is None else inverse
     mu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-12, maxiter=5000)
-    values = 1.0 / mu - _delta(block)
+    values = 1.0 / mu - shift_delta(block)
     return values[np.argsort(np.abs(values))]
 
 
