@@ -53,7 +53,17 @@ def shift_delta(block: sp.csr_array) -> float:
 
 
 def symmetric_smallest(block: sp.csr_array, deflate: bool, cheap_lu: bool) -> complex:
-    """Real spectrum: the smallest eigenvalue, the root block's zero left out."""
+    """Real spectrum: the smallest eigenvalue, the root block's zero left out.
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        A Laplacian block (receiver rows).
+    deflate : bool
+        Whether it is the root block (its zero eigenvalue left out).
+    cheap_lu : bool
+        Whether a sparse LU is affordable (shift-invert Lanczos; else LOBPCG).
+    """
     values, _ = lowest_symmetric(block, 1, deflate, cheap_lu)
     return complex(values[0])
 
@@ -65,6 +75,17 @@ def lowest_symmetric(
 
     The root block's zero eigenvector is the vector of ones and is left out: Lanczos
     finds it and drops it, LOBPCG searches orthogonally to it.
+
+    Parameters
+    ----------
+    sym : scipy.sparse.csr_array
+        A symmetric block.
+    k : int
+        How many eigenpairs.
+    deflate : bool
+        Whether it is the root block (its zero eigenvalue left out).
+    cheap_lu : bool
+        Whether a sparse LU is affordable (shift-invert Lanczos; else LOBPCG).
 
     Returns
     -------
@@ -99,7 +120,13 @@ def lowest_symmetric(
 
 
 def is_normal(block: sp.csr_array) -> bool:
-    """Whether L commutes with its transpose (to rounding): rings, tori, circulants."""
+    """Whether L commutes with its transpose (to rounding): rings, tori, circulants.
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        A Laplacian block.
+    """
     commutator = sp.csr_array(block @ block.T - block.T @ block)
     scale = float(abs(block).max()) ** 2
     return commutator.nnz == 0 or float(abs(commutator).max()) <= NORMAL_TOLERANCE * scale
@@ -115,6 +142,15 @@ def normal_smallest(block: sp.csr_array, deflate: bool, cheap_lu: bool) -> compl
     until one eigenvalue above the cluster at mu is seen, and the eigenspace found is
     completed by L's image until it is invariant (Lanczos may miss copies of a repeated
     eigenvalue).
+
+    Parameters
+    ----------
+    block : scipy.sparse.csr_array
+        A Laplacian block (receiver rows).
+    deflate : bool
+        Whether it is the root block (its zero eigenvalue left out).
+    cheap_lu : bool
+        Whether a sparse LU is affordable (shift-invert Lanczos; else LOBPCG).
     """
     sym = sp.csr_array(0.5 * (block + block.T))
     scale = float(block.diagonal().max())

@@ -50,7 +50,15 @@ class DelayOptions(BaseModel):
 def edge_delay_rows(
     rows: list[list[int | float]], n_agents: int
 ) -> tuple[tuple[int, int, float], ...]:
-    """``edge_delays`` as 0-based (sender, receiver, seconds), each row checked."""
+    """``edge_delays`` as 0-based (sender, receiver, seconds), each row checked.
+
+    Parameters
+    ----------
+    rows : list of [sender, receiver, seconds]
+        The scenario's ``channel.edge_delays`` (agents from 1).
+    n_agents : int
+        The fleet's size.
+    """
     out = []
     seen: dict[tuple[int, int], int] = {}
     for k, row in enumerate(rows):
