@@ -16,7 +16,6 @@ SOURCE = Path(shoal.__file__).parent
 #: list may only shrink (a module that grows past the limit fails; one listed here that
 #: has shrunk below it fails too, so the list stays true).
 LONG_MODULES: dict[str, str] = {
-    "shoal.cli": "one module per command: the cli package of issue 22",
     "shoal.vehicles.torpedo": "the torpedo's capability demands move to the hull (issue 22)",
     "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
     "shoal.channel_certificate": "the channel section of a certificate: shoal/certify/",

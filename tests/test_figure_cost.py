@@ -129,7 +129,7 @@ def test_a_library_warning_while_drawing_is_one_line_without_its_source_path(cap
     # line (the figures were drawn outside the CLI's warning summary)
     import warnings
 
-    from shoal import cli
+    from shoal.cli import common
 
     def draw():
         for _ in range(3):
@@ -137,7 +137,7 @@ def test_a_library_warning_while_drawing_is_one_line_without_its_source_path(cap
         warnings.warn("figure links not drawn (MemoryError)", FigureWarning, stacklevel=1)
         return []
 
-    written, failed = cli._drawn(draw)
+    written, failed = common._drawn(draw)
     err = capsys.readouterr().err
     assert written == [] and failed == ["figure links not drawn (MemoryError)"]
     lines = [line for line in err.splitlines() if line.strip()]

@@ -1,0 +1,5 @@
+"""``python -m shoal.cli``: the console script."""
+
+from shoal.cli.entry import main
+
+main()

@@ -1,0 +1,164 @@
+"""``shoal simulate``: design, run, write the result and draw the figures."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from shoal.cli.common import (
+    _EPILOG_SIMULATE,
+    Quiet,
+    Snapshots,
+    _drawn,
+    _err,
+    _fail,
+    _out,
+    _print_warning,
+    _snapshot_times,
+    _stage,
+    _warned,
+    app,
+)
+from shoal.design import design
+from shoal.errors import (
+    ShoalError,
+)
+from shoal.scenario import load_scenario
+from shoal.sim.integrators import INTEGRATORS, check_integrator_name
+from shoal.text import for_terminal
+
+
+@app.command("simulate", epilog=_EPILOG_SIMULATE)
+def simulate_command(
+    scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
+    output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
+    force: Annotated[
+        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
+    ] = False,
+    formats: Annotated[
+        str, typer.Option("--format", metavar="FORMATS", help="netcdf, csv, mat (comma-separated).")
+    ] = "netcdf",
+    integrator: Annotated[
+        str | None,
+        typer.Option("--integrator", metavar="NAME", help=f"{' or '.join(INTEGRATORS)}."),
+    ] = None,
+    pdf: Annotated[
+        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
+    ] = False,
+    min_distance: Annotated[
+        float | None,
+        typer.Option(
+            "--min-distance",
+            metavar="METRES",
+            min=0.0,
+            help="Warn when two vehicles come closer (default: two hull lengths, or 1 m).",
+        ),
+    ] = None,
+    snapshots: Snapshots = None,
+    quiet: Quiet = False,
+) -> None:
+    """Simulate a scenario: DIR/result.nc, DIR/summary.json and DIR/figures/.
+
+    Exit 0 when the run completes and the fleet holds its formation (a failed Theorem-1
+    condition is a loud warning), 1 when the state diverged (the partial result is kept) or
+    the formation is not reached or saturation dominates over the run's last quarter (a
+    warning says which), 2 for bad input.
+    """
+    from shoal import io, metrics, plots
+    from shoal.simulation import check_output_size, estimated_output_bytes, simulate
+
+    try:
+        kinds = io.parse_formats(formats)
+        times = _snapshot_times(snapshots)
+        if integrator is not None:
+            check_integrator_name(integrator, "--integrator")
+        sc = load_scenario(scenario)
+        check_output_size(sc)
+        folder = io.check_output_folder(output, force)
+        with _stage(f"designing {sc.name}", quiet):
+            cert = design(sc)
+        with io.staged_folder(folder, force) as stage:
+            # result.nc, and about three times as much again as CSV text
+            needed = estimated_output_bytes(sc) * (1 + 3 * ("csv" in kinds) + ("mat" in kinds))
+            io.check_free_space(stage, needed)
+            start = time.perf_counter()
+            with _stage(
+                f"simulating {sc.name}: {sc.simulation.duration:g} s at dt = "
+                f"{sc.simulation.dt:g} s, {sc.n_agents} vehicles",
+                quiet,
+            ):
+                ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
+            elapsed = time.perf_counter() - start
+            verdict = metrics.formation_verdict(
+                ds, 0.0 if cert.capability is None else cert.capability.window_start
+            )
+            summary = {
+                "design": cert.to_dict(),
+                "metrics": metrics.summary(ds),
+                "formation": verdict,
+                "wall_time_s": elapsed,
+            }
+            summary["metrics"]["wall_time"] = elapsed
+            with _stage("writing the result and drawing the figures", quiet):
+                written = io.write_result_folder(ds, summary, stage, kinds)
+                figures = ("png", "pdf") if pdf else ("png",)
+                drawn, figures_failed = _drawn(
+                    lambda: plots.save_figures(ds, stage / "figures", figures, times)
+                )
+                written += drawn
+    except ShoalError as exc:
+        raise _fail(exc) from None
+    m = summary["metrics"]
+    for line in _run_report(sc, m):
+        _out.print(line, highlight=False, soft_wrap=True)
+    closest = _closest_allowed(sc, min_distance)
+    if m["min_distance"] < closest:
+        pair = " and ".join(str(a) for a in m["min_distance_agents"])
+        _err.print(
+            f"[bold yellow]warning:[/] vehicles {pair} come within {m['min_distance']:.3g} m "
+            f"of each other at t = {m['min_distance_time']:g} s (closer than "
+            f"{closest:g} m)",
+            highlight=False,
+            soft_wrap=True,
+        )
+    _out.print(f"wrote {len(written)} files to {for_terminal(folder)}", highlight=False)
+    for line in verdict["warnings"]:
+        _err.print(
+            f"[bold yellow]warning:[/] {for_terminal(line)}", highlight=False, soft_wrap=True
+        )
+    for line in figures_failed:
+        _print_warning(UserWarning, f"{line}; the result files are written")
+    raise typer.Exit(1 if m["partial"] or not verdict["held"] or figures_failed else 0)
+
+
+def _closest_allowed(sc: Any, given: float | None) -> float:
+    """The distance under which ``simulate`` warns: given, two hull lengths, or 1 m."""
+    if given is not None:
+        return given
+    length = getattr(getattr(sc.vehicle, "controller", None), "length", None)
+    return 2.0 * length if length else 1.0
+
+
+def _run_report(sc: Any, m: dict[str, Any]) -> list[str]:
+    """The key metrics ``simulate`` prints: error, settling, closest approach, control."""
+    settle = m.get("settling_time_1pct")
+    lines = [
+        f"{for_terminal(sc.name)}: simulated {m['final_time']:g} s in {m['wall_time']:.2f} s",
+        f"  final error E = {m['final_error']:.3g}, from E(0) = {m['initial_error']:.3g}"
+        + (
+            f"; below 1 % of E(0) from t = {settle:g} s"
+            if settle is not None and m["initial_error"] > 0
+            else ""
+        ),
+        f"  closest approach {m['min_distance']:.3g} m (agents "
+        f"{' and '.join(str(a) for a in m['min_distance_agents'])}, t = {m['min_distance_time']:g} s)",
+        f"  peak control |u| = {m['peak_control']:.3g} m/s^2",
+    ]
+    if "saturation_fraction" in m:
+        lines.append(
+            f"  actuators saturated in {100 * m['saturation_fraction']:.1f} % of the samples"
+        )
+    return lines
