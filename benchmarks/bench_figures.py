@@ -46,8 +46,7 @@ output_dt = 0.5
 def simulate_row(agents: int, duration: float) -> dict[str, float]:
     """Design, simulate, write and draw, as `shoal simulate` does, each step timed."""
     import shoal
-    from shoal import io as shoal_io
-    from shoal import metrics, plots
+    from shoal import figure_files, metrics, result_files
     from shoal.scenario import load_scenario
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -61,10 +60,10 @@ def simulate_row(agents: int, duration: float) -> dict[str, float]:
     summary = {"design": certificate.to_dict(), "metrics": metrics.summary(ds)}
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        shoal_io.write_result_folder(ds, summary, Path(tmp), ())
+        result_files.write_result_folder(ds, summary, Path(tmp), ())
         written = time.perf_counter() - start
         start = time.perf_counter()
-        figures = plots.save_figures(ds, Path(tmp) / "figures")
+        figures = figure_files.save_figures(ds, Path(tmp) / "figures")
         drawn = time.perf_counter() - start
     return {
         "agents": agents, "simulation_s": simulation, "write_s": written, "figures_s": drawn,

@@ -21,9 +21,7 @@ LONG_MODULES: dict[str, str] = {
     "shoal.channel_certificate": "the channel section of a certificate: shoal/certify/",
     "shoal.sim.tdma_channel": "its loss and range models become their own modules",
     "shoal.design": "the capability check's engine run leaves the certificate",
-    "shoal.plots": "figures register with their kinds (issue 22)",
     "shoal.sim.compiled_rk4": "the stage tables split from the loops",
-    "shoal.io": "files and their checks split (the output package)",
     "shoal.tdma_certificate": "monodromy and verdict split (shoal/certify/)",
     "shoal.formation.core": "the formation's evaluation and its checks split",
     "shoal.formation.expressions": "the parser and the compiled evaluator split",
@@ -118,10 +116,35 @@ def test_no_import_circle():
 
 def test_no_module_over_400_lines():
     long = {
-        name: len(path.read_text(encoding="utf-8").splitlines())
-        for name, path in modules().items()
+        name: len(path.read_text(encoding="utf-8").splitlines()) for name, path in modules().items()
     }
     over = {name: n for name, n in long.items() if n > MAX_LINES and name not in LONG_MODULES}
     assert over == {}, over
     shrunk = [name for name in LONG_MODULES if long.get(name, 0) <= MAX_LINES]
     assert shrunk == [], f"no longer over {MAX_LINES} lines: drop from LONG_MODULES {shrunk}"
+
+
+def test_every_import_inside_a_function_names_what_its_module_has():
+    # a lazy import is only run when its function is: a name that moved away fails here,
+    # not in a user's run (shoal.plots lost FigureWarning to a move once)
+    import importlib
+
+    found = modules()
+    missing = []
+    for name, path in found.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if not target.startswith("shoal"):
+                continue
+            module = importlib.import_module(target)
+            for alias in node.names:
+                if not hasattr(module, alias.name) and f"{target}.{alias.name}" not in found:
+                    missing.append(f"{name}: from {target} import {alias.name}")
+    assert missing == [], missing

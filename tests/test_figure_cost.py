@@ -9,7 +9,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.text import Annotation
 
 import shoal
-from shoal import graph, plots
+from shoal import figure_files, graph, plots
 from shoal.figure_sampling import DRAWN_AGENTS, FigureWarning, drawn_agents
 from shoal.graph_plot import DRAWN_EDGES, LABELLED_AGENTS, graph_figure
 
@@ -68,9 +68,9 @@ def test_a_figure_that_fails_is_one_warning_and_the_others_are_written(tmp_path,
     def broken(_ds):
         raise MemoryError("a figure too large")
 
-    monkeypatch.setitem(plots.FIGURES, "velocities", broken)
+    monkeypatch.setitem(figure_files.FIGURES, "velocities", broken)
     with pytest.warns(FigureWarning, match="figure velocities not drawn \\(MemoryError"):
-        written = plots.save_figures(ds, tmp_path)
+        written = figure_files.save_figures(ds, tmp_path)
     names = {p.stem for p in written}
     assert "velocities" not in names and {"trajectories", "snapshots"} <= names
     assert not (tmp_path / "velocities.png").exists()

@@ -4,7 +4,7 @@ by name (issue 11): renaming the variables of an AUV result changes nothing down
 import numpy as np
 
 import shoal
-from shoal import metrics, plots, roles
+from shoal import figure_files, metrics, plots, roles
 from shoal.scenario import packaged_text, parse_scenario
 
 LIMITED_REMUS = (
@@ -26,7 +26,7 @@ def test_renamed_variables_give_the_same_summary_and_figures(tmp_path):
     for key in ("saturation_time", "saturation_fraction", "energy", "peak_force"):
         assert got[key] == want[key], key
     assert set(got["peak_force"]) == {"surge", "sway", "yaw"}  # from the declared channels
-    written = {p.name for p in plots.save_figures(renamed, tmp_path, ["png"])}
+    written = {p.name for p in figure_files.save_figures(renamed, tmp_path, ["png"])}
     assert "forces.png" in written  # the effort is found by its role
     fig = plots.forces(renamed)
     assert [ax.get_ylabel() for ax in fig.axes] == ["surge (N)", "sway (N)", "yaw (N m)"]

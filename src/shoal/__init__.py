@@ -60,7 +60,7 @@ def __getattr__(name: str) -> Any:
 
         return read_result
     if name == "save_figures":  # the figures simulate draws, from any result
-        from shoal.plots import save_figures
+        from shoal.figure_files import save_figures
 
         return save_figures
     raise AttributeError(f"module 'shoal' has no attribute {name!r}")

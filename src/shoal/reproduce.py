@@ -21,13 +21,14 @@ from typing import Any
 import xarray as xr
 
 from shoal.design import design
+from shoal.figure_files import save_figures
 from shoal.gain_search import GainSearch, search_scenario_gains
-from shoal.io import atomic_write, write_json, write_netcdf
+from shoal.io import atomic_write, write_netcdf
 from shoal.metrics import summary
-from shoal.plots import save_figures
 from shoal.reproduce_report import paper_report, remus_report, survey_report
 from shoal.reproduce_sea import sea_report, sea_variants
 from shoal.reproduction import Reproduction
+from shoal.result_files import write_json
 from shoal.scenario import build_scenario, load_scenario, packaged_text, read_toml
 from shoal.simulation import simulate
 from shoal.sweep.spec import apply_values

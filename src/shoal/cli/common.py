@@ -203,7 +203,7 @@ def _drawn(call: Callable[[], list[Path]]) -> tuple[list[Path], list[str]]:
     Any other warning (matplotlib's layout engine on a crowded figure) is printed once per
     kind, as by :func:`_warned`, without the library's source path.
     """
-    from shoal.plots import FigureWarning
+    from shoal.figure_sampling import FigureWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

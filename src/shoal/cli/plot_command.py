@@ -41,14 +41,14 @@ def plot_command(
     quiet: Quiet = False,
 ) -> None:
     """Redraw the figures of a saved result."""
-    from shoal import io, plots
+    from shoal import figure_files, io
 
     try:
         ds = io.read_result(result)
         folder = io.check_output_folder(output, force)
         with io.staged_folder(folder, force) as stage, _stage("drawing the figures", quiet):
             written, failed = _drawn(
-                lambda: plots.save_figures(
+                lambda: figure_files.save_figures(
                     ds, stage, ("png", "pdf") if pdf else ("png",), _snapshot_times(snapshots)
                 )
             )

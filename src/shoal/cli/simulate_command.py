@@ -67,11 +67,11 @@ def simulate_command(
     the formation is not reached or saturation dominates over the run's last quarter (a
     warning says which), 2 for bad input.
     """
-    from shoal import io, metrics, plots
+    from shoal import figure_files, io, metrics, result_files
     from shoal.simulation import check_output_size, estimated_output_bytes, simulate
 
     try:
-        kinds = io.parse_formats(formats)
+        kinds = result_files.parse_formats(formats)
         times = _snapshot_times(snapshots)
         if integrator is not None:
             check_integrator_name(integrator, "--integrator")
@@ -103,10 +103,10 @@ def simulate_command(
             }
             summary["metrics"]["wall_time"] = elapsed
             with _stage("writing the result and drawing the figures", quiet):
-                written = io.write_result_folder(ds, summary, stage, kinds)
+                written = result_files.write_result_folder(ds, summary, stage, kinds)
                 figures = ("png", "pdf") if pdf else ("png",)
                 drawn, figures_failed = _drawn(
-                    lambda: plots.save_figures(ds, stage / "figures", figures, times)
+                    lambda: figure_files.save_figures(ds, stage / "figures", figures, times)
                 )
                 written += drawn
     except ShoalError as exc:
