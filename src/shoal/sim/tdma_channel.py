@@ -454,7 +454,7 @@ class Tdma:
             The scenario's formation (its nominal spacing sets the range losses of the
             Monte Carlo estimate).
         """
-        from shoal.channel_certificate import tdma_certificate
+        from shoal.tdma_channel_certificate import tdma_certificate
 
         return tdma_certificate(self, K1, K2, topology, eigenvalues, stable, formation)
 
