@@ -21,7 +21,8 @@ from typing import Any
 from shoal import graph
 from shoal._version import __version__
 from shoal.center import formation_center
-from shoal.design import Design, design
+from shoal.design import design
+from shoal.design_result import Design
 from shoal.errors import ArgumentError, InternalConsistencyError, ScenarioError, ShoalError
 from shoal.formation import (
     CallableFormation,

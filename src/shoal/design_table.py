@@ -9,7 +9,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from shoal.design import Design
+from shoal.design_result import Design
 from shoal.text import for_terminal
 
 

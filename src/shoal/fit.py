@@ -26,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from shoal.design import Design, design
+from shoal.design import design
+from shoal.design_result import Design
 from shoal.errors import ScenarioError
 from shoal.scenario import Scenario, build_scenario
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import xarray as xr
 
-from shoal.design import Design
+from shoal.design_result import Design
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ import xarray as xr
 
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
-from shoal.design import Design, design
+from shoal.design import design
+from shoal.design_result import Design
 from shoal.errors import ScenarioError
 from shoal.run_memory import check_run_memory
 from shoal.scenario import Scenario

@@ -25,7 +25,8 @@ from shoal import roles
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
 from shoal.center import formation_center
-from shoal.design import Design, design
+from shoal.design import design
+from shoal.design_result import Design
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
 from shoal.io import write_netcdf
