@@ -30,7 +30,7 @@ from shoal.delay_margin import dense_edges
 from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
 from shoal.loss_estimate import ROUNDS, RUNS, estimate_loss
 from shoal.packet_loss import LossModel
-from shoal.tdma_certificate import round_monodromy
+from shoal.tdma_monodromy import round_monodromy
 
 K1 = np.array([-0.04, -0.4])
 K2 = np.array([1.0, 1.5])

@@ -16,7 +16,8 @@ from shoal import graph
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.sim.tdma_channel import Tdma
-from shoal.tdma_certificate import round_monodromy, tdma_verdict
+from shoal.tdma_certificate import tdma_verdict
+from shoal.tdma_monodromy import round_monodromy
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle

@@ -16,7 +16,7 @@ budget before they start, and what would not fit is refused with the figure.
 **The age bound** (:mod:`shoal.age_tolerance`) is an H-infinity norm of 2N states and 2E
 inputs: its SVDs of 2E x 2E count the edges (:func:`age_seconds`).
 
-**TDMA rounds.** One round's monodromy (:func:`shoal.tdma_certificate.round_monodromy`) is
+**TDMA rounds.** One round's monodromy (:func:`shoal.tdma_monodromy.round_monodromy`) is
 a matrix exponential and one product per slot of d x d matrices, d = 4 N for messages and
 2 N + 2 E for relative information (one held value per edge: the edges count, not only
 the agents); its spectrum is one more eigenvalue problem of d. Modelled as

@@ -52,12 +52,7 @@ from shoal.gain_search_steps import (
     polish,
     refuse_past,
 )
-from shoal.tdma_certificate import (
-    formation_rate,
-    round_spectrum,
-    tdma_verdict,
-    verdict_of,
-)
+from shoal.tdma_certificate import formation_rate, round_spectrum, tdma_verdict, verdict_of
 from shoal.theory import center_matrix, center_modes, k1_from_modes, stability
 
 #: Most agents the search accepts (about 200 monodromies).

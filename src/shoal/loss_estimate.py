@@ -2,7 +2,7 @@
 
 Losses are random, so no single monodromy decides them. Per axis the state [e; h] (e the
 formation errors, 2N; h what each edge's receiver holds, 2E) flows between slot starts by
-the exact matrix exponential Phi = exp(F T_s) (:func:`shoal.tdma_certificate.edge_flow`), and in
+the exact matrix exponential Phi = exp(F T_s) (:func:`shoal.tdma_monodromy.edge_flow`), and in
 the slot of sender j each of j's edges that gets the packet jumps (h_e <- e_j, or
 e_j - e_i for ``relative``). A realisation of the loss process (the channel's own
 :class:`~shoal.packet_loss.LossModel`, with its seed) gives a product of such maps; its
@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg
 
 from shoal.packet_loss import LossModel
-from shoal.tdma_certificate import edge_flow
+from shoal.tdma_monodromy import edge_flow
 
 #: Realisations of the estimate.
 RUNS = 200
