@@ -20,8 +20,6 @@ LONG_MODULES: dict[str, str] = {
     "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
     "shoal.sim.tdma_channel": "its loss and range models become their own modules",
     "shoal.sim.compiled_rk4": "the stage tables split from the loops",
-    "shoal.formation.core": "the formation's evaluation and its checks split",
-    "shoal.formation.expressions": "the parser and the compiled evaluator split",
 }
 MAX_LINES = 400
 

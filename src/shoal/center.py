@@ -14,8 +14,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from shoal.errors import ScenarioError
+from shoal.formation.base import Formation
 from shoal.formation.batch import weighted_sums
-from shoal.formation.core import Formation
 from shoal.theory import center_matrix
 
 #: Gauss-Legendre nodes per quadrature interval of the centre integral.

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
-from shoal.formation.core import ExpressionFormation, Formation, position_derivative
+from shoal.formation.base import Formation
+from shoal.formation.core import ExpressionFormation, position_derivative
 from shoal.topology import Topology
 
 

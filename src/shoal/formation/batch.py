@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from shoal.errors import ArgumentError
-from shoal.formation.core import ExpressionFormation, Formation, FormationState
+from shoal.formation.base import Formation, FormationState
+from shoal.formation.core import ExpressionFormation
 from shoal.formation.separable import SeparableFormation, separate
 
 

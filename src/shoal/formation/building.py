@@ -17,8 +17,10 @@ import numpy as np
 import sympy
 
 from shoal.errors import ScenarioError
-from shoal.formation.core import ExpressionFormation, Formation
-from shoal.formation.expressions import RESERVED, TIME, ExpressionCompiler
+from shoal.formation.base import Formation
+from shoal.formation.core import ExpressionFormation
+from shoal.formation.expressions import ExpressionCompiler
+from shoal.formation.grammar import RESERVED, TIME
 from shoal.limits import MAX_FORMATION
 
 
@@ -115,7 +117,7 @@ def formation_from_expressions(
 
 
 def _function_names() -> frozenset[str]:
-    from shoal.formation.expressions import FUNCTIONS
+    from shoal.formation.grammar import FUNCTIONS
 
     return FUNCTIONS
 

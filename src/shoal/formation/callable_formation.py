@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from shoal.formation.core import FormationState
+from shoal.formation.base import FormationState
 
 
 @dataclass(frozen=True, eq=False)

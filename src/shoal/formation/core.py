@@ -16,13 +16,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 import sympy
 
 from shoal.errors import ScenarioError
-from shoal.formation.expressions import AGENT, COUNT, TIME, Switch
+from shoal.formation.base import Formation, FormationState
+from shoal.formation.grammar import AGENT, COUNT, TIME, Switch
 
 #: Time step of the scan for switch zero crossings (s); a crossing pair closer than this
 #: in time may be missed.
@@ -33,55 +34,6 @@ MAX_SCAN_TIMES = 20_000_000
 MAX_SCAN_VALUES = 2_000_000_000
 #: Most breakpoints on the simulated span (each is an extra integrator step).
 MAX_BREAKPOINTS = 1_000_000
-
-
-@dataclass(frozen=True)
-class FormationState:
-    """m_x, m_v and m_v' of every agent at one or more times.
-
-    Attributes
-    ----------
-    position, velocity, acceleration : numpy.ndarray
-        Shaped (..., agent, axis): m_x, m_v and d/dt m_v.
-    """
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-
-
-@runtime_checkable
-class Formation(Protocol):
-    """What the simulator and the theory need of a formation."""
-
-    n_agents: int
-    dimension: int
-
-    def evaluate(self, t: Any, reference: Any = None) -> FormationState:
-        """m_x, m_v, m_v' at times ``t`` (scalar -> (agent, axis); (T,) -> (T, agent, axis)).
-
-        ``reference`` (same shape as ``t``) is a time inside the smooth piece to evaluate:
-        discontinuous parts take their value there.
-
-        Parameters
-        ----------
-        t : float or array_like
-            Time (s) or times shaped (T,).
-        reference : array_like, optional
-            A time inside the smooth piece to evaluate, shaped like ``t``: switches take
-            their sign there (right-continuous at ``t`` without it).
-        """
-        ...
-
-    def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """Sorted times in the open interval (t0, t1) where m_v' may jump.
-
-        Parameters
-        ----------
-        t0, t1 : float
-            The open interval of time searched (s).
-        """
-        ...
 
 
 def position_derivative(

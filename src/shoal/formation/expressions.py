@@ -25,60 +25,24 @@ from __future__ import annotations
 
 import ast
 import math
-from dataclasses import dataclass
 
 import sympy
 
 from shoal.errors import ScenarioError
+from shoal.formation.grammar import (
+    _UNARY,
+    AGENT,
+    COUNT,
+    FUNCTIONS,
+    MAX_CONSTANT_DIGITS,
+    MAX_DEPTH,
+    MAX_LENGTH,
+    MAX_NODES,
+    TIME,
+    Switch,
+    _describe,
+)
 from shoal.limits import MAX_SYMBOLIC_POWER
-
-#: Longest accepted expression, in characters.
-MAX_LENGTH = 2000
-#: Deepest accepted syntax tree.
-MAX_DEPTH = 40
-#: Most accepted syntax-tree nodes.
-MAX_NODES = 1000
-#: Largest accepted decimal exponent of a constant (|x| < 10**MAX_CONSTANT_DIGITS).
-MAX_CONSTANT_DIGITS = 300
-
-TIME = sympy.Symbol("t", real=True)
-AGENT = sympy.Symbol("i", real=True, positive=True)
-COUNT = sympy.Symbol("N", real=True, positive=True)
-
-RESERVED = frozenset({"t", "i", "N", "pi", "e"})
-
-_UNARY = {
-    "sin": sympy.sin,
-    "cos": sympy.cos,
-    "tan": sympy.tan,
-    "asin": sympy.asin,
-    "acos": sympy.acos,
-    "atan": sympy.atan,
-    "sinh": sympy.sinh,
-    "cosh": sympy.cosh,
-    "tanh": sympy.tanh,
-    "exp": sympy.exp,
-    "log": sympy.log,
-    "sqrt": sympy.sqrt,
-}
-FUNCTIONS = frozenset({*_UNARY, "atan2", "abs", "sign", "min", "max", "piecewise"})
-
-
-@dataclass(frozen=True)
-class Switch:
-    """A piecewise-constant symbol: the right-continuous sign of ``argument``.
-
-    Attributes
-    ----------
-    symbol : sympy.Symbol
-        Stands for the switch value (+1, -1, or 0 where ``argument`` vanishes identically).
-    argument : sympy.Expr
-        The function of t (and of the agent) whose zeros are the breakpoints. It may contain
-        earlier switches (never later ones).
-    """
-
-    symbol: sympy.Symbol
-    argument: sympy.Expr
 
 
 class ExpressionCompiler:
@@ -384,30 +348,3 @@ def _check_power(
         return
     if abs(x * math.log10(b)) > MAX_CONSTANT_DIGITS:
         raise compiler._fail(node, "constant too large")
-
-
-def _describe(node: ast.AST) -> str:
-    names = {
-        ast.Attribute: "attribute access",
-        ast.Subscript: "subscript",
-        ast.Lambda: "lambda",
-        ast.ListComp: "comprehension",
-        ast.GeneratorExp: "comprehension",
-        ast.SetComp: "comprehension",
-        ast.DictComp: "comprehension",
-        ast.List: "list",
-        ast.Tuple: "tuple",
-        ast.Dict: "dict",
-        ast.Set: "set",
-        ast.IfExp: "if-expression (use piecewise)",
-        ast.NamedExpr: "assignment",
-        ast.JoinedStr: "string",
-        ast.Await: "await",
-        ast.Yield: "yield",
-        ast.Starred: "starred expression",
-        ast.Slice: "slice",
-    }
-    for kind, label in names.items():
-        if isinstance(node, kind):
-            return label
-    return type(node).__name__

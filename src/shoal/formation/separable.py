@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from shoal.formation.core import ExpressionFormation
-from shoal.formation.expressions import AGENT, COUNT, TIME
+from shoal.formation.grammar import AGENT, COUNT, TIME
 
 #: More basis functions than this and the direct evaluation is as cheap.
 MAX_BASIS = 16
