@@ -39,7 +39,7 @@ from scipy.integrate import solve_ivp
 from shoal import graph, theory
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
-from shoal.sim.compiled_rk4 import compile_twice
+from shoal.sim.loop_compiler import compile_twice
 
 DT = 0.01
 K1 = np.array([-2.0, -1.2])

@@ -19,7 +19,6 @@ LONG_MODULES: dict[str, str] = {
     "shoal.vehicles.torpedo": "the torpedo's capability demands move to the hull (issue 22)",
     "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
     "shoal.sim.tdma_channel": "its loss and range models become their own modules",
-    "shoal.sim.compiled_rk4": "the stage tables split from the loops",
 }
 MAX_LINES = 400
 

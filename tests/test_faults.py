@@ -393,15 +393,15 @@ def test_a_change_to_a_vehicle_file_renames_the_compiled_loop(tmp_path, monkeypa
     import importlib
     import sys
 
-    from shoal.sim.compiled_rk4 import _sources_digest
+    from shoal.sim.loop_compiler import sources_digest
 
     module = tmp_path / "shoal_test_kernel.py"
     module.write_text("from numba import njit\n\n@njit\ndef rates(x):\n    return x + 1.0\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    first = _sources_digest((importlib.import_module("shoal_test_kernel").rates, None))
-    assert first == _sources_digest((sys.modules["shoal_test_kernel"].rates, None))  # stable
+    first = sources_digest((importlib.import_module("shoal_test_kernel").rates, None))
+    assert first == sources_digest((sys.modules["shoal_test_kernel"].rates, None))  # stable
     module.write_text("from numba import njit\n\n@njit\ndef rates(x):\n    return x + 2.0\n")
-    second = _sources_digest((importlib.reload(sys.modules["shoal_test_kernel"]).rates, None))
+    second = sources_digest((importlib.reload(sys.modules["shoal_test_kernel"]).rates, None))
     assert second != first
     # and a change to a compiled helper it calls from another file (the torpedo's kernel
     # calls the AUV's coriolis_damping) renames it too
@@ -412,8 +412,8 @@ def test_a_change_to_a_vehicle_file_renames_the_compiled_loop(tmp_path, monkeypa
         "from numba import njit\nfrom shoal_test_helper import bump\n\n"
         "@njit\ndef rates(x):\n    return bump(x)\n"
     )
-    before = _sources_digest((importlib.import_module("shoal_test_caller").rates,))
+    before = sources_digest((importlib.import_module("shoal_test_caller").rates,))
     helper.write_text("from numba import njit\n\n@njit\ndef bump(x):\n    return x + 3.0\n")
     importlib.reload(importlib.import_module("shoal_test_helper"))
-    after = _sources_digest((importlib.reload(sys.modules["shoal_test_caller"]).rates,))
+    after = sources_digest((importlib.reload(sys.modules["shoal_test_caller"]).rates,))
     assert after != before

@@ -22,10 +22,7 @@ length 1 (shared) or batch.
 
 from __future__ import annotations
 
-import hashlib
-import types
-from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -34,90 +31,7 @@ from shoal import limits
 from shoal.limits import DIVERGENCE_BOUND
 from shoal.protocol import protocol_agent
 from shoal.sim.channel import no_record
-
-
-class FormationTables(NamedTuple):
-    """The formation at each step's start, midpoint and end (see :func:`formation_agent`).
-
-    Attributes
-    ----------
-    table : numpy.ndarray
-        Tabular values (step, stage, batch, agent, axis, component), or empty.
-    coefficients : numpy.ndarray
-        Separable coefficients (batch, agent, axis, component, q), or empty.
-    basis : numpy.ndarray
-        Separable basis values (step, stage, batch, q), or empty.
-    tabular : bool
-        Which of the two forms is used.
-    """
-
-    table: np.ndarray
-    coefficients: np.ndarray
-    basis: np.ndarray
-    tabular: bool
-
-
-class ProtocolArrays(NamedTuple):
-    """Receiver-row edges and the gains.
-
-    Receiver i's edges are ``indptr[i]:indptr[i + 1]``; edge e reads the held values at
-    ``held_index[e]`` (its sender for a channel that holds one value per sender, e itself
-    for one that holds one per edge); per-run ``weights``, ``k1``, ``k2``.
-
-    Attributes
-    ----------
-    indptr : (N + 1,) int
-        Receiver i's edges are ``indptr[i]:indptr[i + 1]``.
-    held_index : (E,) int
-        Where edge e reads its held values.
-    weights : (1 or B, E)
-        w_ij per edge.
-    k1, k2 : (1 or B, 2)
-        [k11, k12] and [k21, k22].
-    """
-
-    indptr: np.ndarray
-    held_index: np.ndarray
-    weights: np.ndarray
-    k1: np.ndarray
-    k2: np.ndarray
-
-
-class VehicleArrays(NamedTuple):
-    """The vehicle's ``parameters`` (1 or B, P) and ``forcing`` (1 or B, K, 3, F).
-
-    Attributes
-    ----------
-    parameters : (1 or B, P)
-        The vehicle's parameters.
-    forcing : (1 or B, K, 3, F)
-        External forcing per step and stage.
-    """
-
-    parameters: np.ndarray
-    forcing: np.ndarray
-
-
-class Outputs(NamedTuple):
-    """Where a block's saved states go, and each run's divergence time.
-
-    ``states`` (n_saves, B, N, W) receive the saved states; ``ends`` (K,) are the step end
-    times; ``diverged_time`` (B,) is NaN for a live run.
-
-    Attributes
-    ----------
-    states : (n_saves, B, N, W)
-        Receive the saved states.
-    ends : (K,)
-        The step end times (s).
-    diverged_time : (B,)
-        NaN for a live run, else when it diverged (s).
-    """
-
-    states: np.ndarray
-    ends: np.ndarray
-    diverged_time: np.ndarray
-
+from shoal.sim.loop_compiler import compile_twice, sources_digest
 
 # Bound by compiled_loop, per generated loop, to one vehicle's and one channel's functions.
 VEHICLE_VIEW: Any = None
@@ -361,69 +275,7 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
     return saved, False
 
 
-def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None) -> tuple:
-    """``source`` compiled under its own names, on one core and spread over the cores.
-
-    One source, two machine codes (``prange`` runs as ``range`` on one core); distinct
-    names keep numba's on-disk caches apart. ``bindings`` replace globals of ``source``
-    (the vehicle's and channel's functions). Returns (serial, parallel).
-
-    Parameters
-    ----------
-    source : function
-        A Python function whose globals name the numba functions it calls.
-    name : str
-        The generated functions' name (numba's cache is keyed by it).
-    bindings : dict, optional
-        Globals to rebind in the copies (the vehicle's and the channel's functions).
-    """
-    namespace = dict(source.__globals__)
-    namespace.update(bindings or {})
-    variants = []
-    for suffix, parallel in (("serial", False), ("parallel", True)):
-        qualname = f"{name}_{suffix}"
-        func = types.FunctionType(source.__code__, namespace, qualname, source.__defaults__)
-        func.__qualname__ = qualname
-        func.__doc__ = source.__doc__
-        variants.append(njit(cache=True, nogil=True, parallel=parallel)(func))
-    return variants[0], variants[1]
-
-
 _LOOPS: dict[tuple[str, str], tuple] = {}
-
-
-def _sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:
-    """A digest of the files of ``functions``, of the compiled functions they call, and of ``files``.
-
-    ``functions`` are numba functions or None.
-
-    numba keys a cached function by its own file's time stamp only: the generated loop
-    lives in this file, so a change to a vehicle's or a channel's file (a constant, an
-    equation) would leave a stale loop in the cache. The digest in the loop's name makes
-    such a change a new name, compiled afresh.
-    """
-    digest = hashlib.sha1(usedforsecurity=False)
-    seen: set[str] = set()
-    pending = list(functions)
-    while pending:  # the functions and the compiled functions they call, file by file
-        function = pending.pop()
-        python = getattr(function, "py_func", function)
-        source = getattr(python, "__code__", None)
-        if source is None:
-            continue
-        called = getattr(python, "__globals__", {})
-        pending += [called[n] for n in source.co_names if hasattr(called.get(n), "py_func")]
-        if source.co_filename in seen:
-            continue
-        seen.add(source.co_filename)
-        try:
-            digest.update(Path(source.co_filename).read_bytes())
-        except OSError:  # no file (an interactive definition): its name is enough
-            digest.update(source.co_filename.encode())
-        digest.update(source.co_name.encode())
-    for name in files:
-        digest.update(Path(name).read_bytes())
-    return digest.hexdigest()[:10]
 
 
 def compiled_loop(
@@ -464,7 +316,7 @@ def compiled_loop(
         bound = (view, rates, heard, record, protocol_agent)
         _LOOPS[key] = compile_twice(
             _rk4_block,
-            f"rk4_{vehicle_kind}_{channel_kind}_{_sources_digest(bound, (limits.__file__,))}",
+            f"rk4_{vehicle_kind}_{channel_kind}_{sources_digest(bound, (limits.__file__,))}",
             {
                 "VEHICLE_VIEW": view,
                 "VEHICLE_RATES": rates,

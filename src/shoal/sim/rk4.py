@@ -21,13 +21,8 @@ from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form
 from shoal.sim.channel import ChannelFastPath
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
-from shoal.sim.compiled_rk4 import (
-    FormationTables,
-    Outputs,
-    ProtocolArrays,
-    VehicleArrays,
-    compiled_loop,
-)
+from shoal.sim.compiled_rk4 import compiled_loop
+from shoal.sim.loop_arrays import FormationTables, Outputs, ProtocolArrays, VehicleArrays
 from shoal.sim.loop_choice import LoopChoice
 from shoal.sim.stage_tables import stage_table_size, stage_values
 from shoal.sim.trajectory import (
