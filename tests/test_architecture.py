@@ -18,7 +18,6 @@ SOURCE = Path(shoal.__file__).parent
 LONG_MODULES: dict[str, str] = {
     "shoal.vehicles.torpedo": "the torpedo's capability demands move to the hull (issue 22)",
     "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
-    "shoal.sim.tdma_channel": "its loss and range models become their own modules",
 }
 MAX_LINES = 400
 

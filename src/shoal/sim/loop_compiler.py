@@ -50,9 +50,16 @@ def sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:
     ``functions`` are numba functions or None.
 
     numba keys a cached function by its own file's time stamp only: the generated loop
-    lives in this file, so a change to a vehicle's or a channel's file (a constant, an
+    lives in shoal/sim/compiled_rk4.py, so a change to a vehicle's or a channel's file (a constant, an
     equation) would leave a stale loop in the cache. The digest in the loop's name makes
     such a change a new name, compiled afresh.
+
+    Parameters
+    ----------
+    functions : tuple
+        The numba functions the loop inlines (None entries are skipped).
+    files : tuple of str
+        Further files whose text the loop depends on.
     """
     digest = hashlib.sha1(usedforsecurity=False)
     seen: set[str] = set()
