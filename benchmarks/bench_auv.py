@@ -25,7 +25,8 @@ from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
-from shoal.vehicles.torpedo import TORPEDOES, Torpedo
+from shoal.vehicles.torpedo import Torpedo
+from shoal.vehicles.torpedo_sets import TORPEDOES
 
 DT = 0.01
 K1 = np.array([-2.0, -1.2])

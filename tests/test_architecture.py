@@ -12,13 +12,10 @@ from pathlib import Path
 import shoal
 
 SOURCE = Path(shoal.__file__).parent
-#: Modules still past the size limit, each with its reason: issue 22 splits them, and this
-#: list may only shrink (a module that grows past the limit fails; one listed here that
-#: has shrunk below it fails too, so the list stays true).
-LONG_MODULES: dict[str, str] = {
-    "shoal.vehicles.torpedo": "the torpedo's capability demands move to the hull (issue 22)",
-    "shoal.vehicles.capability": "keeps the shared machinery only (issue 22)",
-}
+#: Modules allowed past the size limit, each with its reason (none today). A module that
+#: grows past the limit fails; one listed here that has shrunk below it fails too, so the
+#: list stays true.
+LONG_MODULES: dict[str, str] = {}
 MAX_LINES = 400
 
 

@@ -13,8 +13,9 @@ import shoal
 from shoal.scenario import packaged_text
 from shoal.vehicles.auv_equations import MODEL_SIZE
 from shoal.vehicles.hulls import PRESTERO_REMUS100
-from shoal.vehicles.torpedo import TORPEDOES, Torpedo
+from shoal.vehicles.torpedo import Torpedo
 from shoal.vehicles.torpedo_equations import OUT_WIDTH, STATE_WIDTH, torpedo_rates
+from shoal.vehicles.torpedo_sets import TORPEDOES
 
 P = PRESTERO_REMUS100
 

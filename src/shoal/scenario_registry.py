@@ -24,7 +24,7 @@ from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.double_integrator import DoubleIntegratorOptions
 from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator, LaggedOptions
-from shoal.vehicles.torpedo import TorpedoOptions, torpedo_from_scenario
+from shoal.vehicles.torpedo_scenario import TorpedoOptions, torpedo_from_scenario
 
 
 @dataclass(frozen=True)

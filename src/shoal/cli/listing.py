@@ -13,7 +13,7 @@ def list_command() -> None:
     from shoal.scenario import packaged_names, packaged_text, read_toml
     from shoal.scenario_registry import CHANNELS, VEHICLES
     from shoal.vehicles.hulls import HULLS
-    from shoal.vehicles.torpedo import TORPEDOES
+    from shoal.vehicles.torpedo_sets import TORPEDOES
 
     lines = ["scenarios (shoal design NAME, shoal simulate NAME -o DIR):"]
     for name in packaged_names():

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoal import roles
+from shoal.vehicles.auv3dof_demands import auv3dof_demands
 from shoal.vehicles.auv_equations import (
     COURSE_MIN_SPEED,
     LIMITS_OFFSET,
@@ -39,7 +40,7 @@ from shoal.vehicles.auv_equations import (
     pack_settings,
 )
 from shoal.vehicles.base import FastPath, State, pack_parts, unpack_parts
-from shoal.vehicles.capability import Capability, IdealPath, auv3dof_demands
+from shoal.vehicles.capability import Capability, IdealPath
 from shoal.vehicles.currents import Current, GaussMarkov
 from shoal.vehicles.frames import ssa, to_body, to_earth
 from shoal.vehicles.hull_fleet import HullFleet, hull_outputs

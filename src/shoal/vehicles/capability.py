@@ -7,12 +7,12 @@ that path, the forces, moments, rudder angle, speeds and turn rates following it
 would take, with the Coriolis, Munk and added-mass terms of the hull's model, and compares
 them with the limits (docs/vehicles.md, "The capability check"):
 
-- a fully actuated hull (:func:`auv3dof_demands`): tau = M (nu' - nu_c') + C(nu_r) nu_r +
+- a fully actuated hull (:func:`shoal.vehicles.auv3dof_demands.auv3dof_demands`): tau = M (nu' - nu_c') + C(nu_r) nu_r +
   D(nu_r) nu_r with nu = [U, 0, chi'] on its course (or J^T v, r = 0 at a fixed heading);
   without a known current the inner loop commands C(nu) nu + D(nu) nu instead, and the
   difference is an acceleration the outer loop must reject, turned into a predicted shape
   error by the formation loop's peak-to-peak gain (:func:`shape_gain`);
-- a torpedo (:func:`torpedo_demands`): along the path through the water w = v - V_c at speed
+- a torpedo (:func:`shoal.vehicles.torpedo_demands.torpedo_demands`): along the path through the water w = v - V_c at speed
   |w| turning at chi_w', the sideslip v_r and rudder angle that balance the sway and yaw
   equations, the thrust that balances surge, the rudder's rate, and the speed against the
   rudder's minimum.
@@ -364,128 +364,6 @@ def peak_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, horizon: float) -> fl
     return float(total)
 
 
-def auv3dof_demands(
-    path: IdealPath,
-    hull: Hull,
-    limits: tuple[float, float, float],
-    course: bool,
-    feedforward: bool,
-    heading_loop: tuple[float, float, float, float] = (1.0, 2.0, 0.5, 0.0),
-) -> Capability:
-    """The check of a fully actuated hull under computed torque (module docstring).
-
-    Parameters
-    ----------
-    path : IdealPath
-        The ideal fleet's path and the current.
-    hull : Hull
-        The hull (the plant is taken equal to the model).
-    limits : tuple of three floats
-        Surge (N), sway (N) and yaw (N m) limits (inf for none).
-    course : bool
-        Course-keeping heading (else a fixed heading).
-    feedforward : bool
-        Whether the inner loop knows the current.
-    heading_loop : tuple of four floats
-        k_p, k_d and the turn-rate limit of the heading loop, and the fixed heading (rad)
-        when ``course`` is False.
-    """
-    speed, _, turn, _ = course_rates(path.time, path.velocity, path.acceleration)
-    vc = path.current_velocity[:, None, :]
-    ac = path.current_acceleration[:, None, :]
-    if course:
-        chi = np.arctan2(path.velocity[..., 1], path.velocity[..., 0])
-        # below 0.1 m/s the loop holds its heading (COURSE_MIN_SPEED)
-        chi = np.where(speed > 0.1, chi, np.nan)
-        chi = _hold_last(chi)
-        heading, r, rdot, _ = heading_response(
-            path.time, chi, np.where(speed > 0.1, turn, 0.0), heading_loop[1],
-            heading_loop[0] / heading_loop[1], heading_loop[2],
-        )  # fmt: skip
-    else:
-        heading = np.full_like(speed, heading_loop[3])
-        r = rdot = np.zeros_like(speed)
-    c, s = np.cos(heading), np.sin(heading)
-    # nu = J(psi)^T v over ground and nu' = J^T a - S(r) nu: the heading may lag the course
-    ax, ay = path.acceleration[..., 0], path.acceleration[..., 1]
-    vx, vy = path.velocity[..., 0], path.velocity[..., 1]
-    u, v = c * vx + s * vy, -s * vx + c * vy
-    udot, vdot = (c * ax + s * ay) + r * v, (-s * ax + c * ay) - r * u
-    bc0, bc1 = c * vc[..., 0] + s * vc[..., 1], -s * vc[..., 0] + c * vc[..., 1]
-    ba0, ba1 = c * ac[..., 0] + s * ac[..., 1], -s * ac[..., 0] + c * ac[..., 1]
-    cd0, cd1 = r * bc1 + ba0, -r * bc0 + ba1  # nu_c' in the body frame
-    m11, m22, m33, m23 = np.add(hull.rigid_mass, hull.added_mass)
-    acc = np.stack([udot - cd0, vdot - cd1, rdot], axis=-1)
-    inertia = np.stack(
-        [
-            m11 * acc[..., 0],
-            m22 * acc[..., 1] + m23 * acc[..., 2],
-            m23 * acc[..., 1] + m33 * acc[..., 2],
-        ],
-        axis=-1,
-    )
-    needed = inertia + _forces(hull, u - bc0, v - bc1, r)
-    demands = [
-        _demand(path, "speed", "m/s", _rated(hull), np.linalg.norm(path.velocity - vc, axis=-1)),
-        _demand(path, "surge force", "N", limits[0], np.abs(needed[..., 0])),
-        _demand(path, "sway force", "N", limits[1], np.abs(needed[..., 1])),
-        _demand(path, "yaw moment", "N m", limits[2], np.abs(needed[..., 2])),
-    ]
-    notes = ["inverse dynamics along the ideal fleet's path, the plant taken as the model"]
-    if not feedforward and np.abs(path.current_velocity).max() > 0:
-        commanded = np.stack(
-            [m11 * udot, m22 * vdot + m23 * rdot, m23 * vdot + m33 * rdot], axis=-1
-        ) + _forces(hull, u, v, r)
-        miss = commanded - needed  # what the unknown current adds, as a body force
-        det = m22 * m33 - m23 * m23
-        ab = np.stack(
-            [
-                miss[..., 0] / m11,
-                (m33 * miss[..., 1] - m23 * miss[..., 2]) / det,
-            ],
-            axis=-1,
-        )
-        earth = np.stack([c * ab[..., 0] - s * ab[..., 1], s * ab[..., 0] + c * ab[..., 1]], -1)
-        n = path.position.shape[1]
-        u = np.full(n, 1.0 / n) if path.weights is None else path.weights
-        common = np.einsum("j,tjk->tk", u, earth)[:, None, :]
-        spread = np.linalg.norm(earth - common, axis=-1).max(axis=1, keepdims=True)
-        # per axis |e| <= gain sup |w - w_mean| (the common part only moves the centre),
-        # and the centre moves by at most its own gain times the common part
-        for name, gain, size in (
-            ("current drift (shape)", path.shape_gain, spread),
-            (
-                "current drift (centre)",
-                path.centre_gain,
-                np.linalg.norm(common[:, 0], axis=-1)[:, None],
-            ),
-        ):
-            bound = np.inf if gain is None else np.sqrt(2.0) * gain
-            values = np.broadcast_to(bound * size, (size.shape[0], n))
-            demands.append(_demand(path, name, "m", DRIFT_SHARE * path.tolerance, values))
-        notes.append(
-            "an unknown current: the inner loop's error, as an acceleration, times the "
-            "formation loop's peak-to-peak gains bound the shape error and the centre's "
-            "drift it causes"
-        )
-        if np.isfinite(limits).any():
-            # the computed torque then takes the current's cross component for sideslip:
-            # its heading settles off the course and the forces off the inverse dynamics
-            # (measured: 72 N of sway for 14 N predicted), which this check does not model
-            speed = float(np.linalg.norm(path.current_velocity, axis=-1).max())
-            demands.append(
-                Demand(
-                    "limits in an unknown current", "m/s", 0.0,
-                    np.full(path.position.shape[1], speed),
-                    advice=f"a {speed:.2g} m/s current that the inner loop does not know, under "
-                    "actuator limits, is not predicted by this check (the computed torque reads "
-                    "its cross component as sideslip); set environment.current_feedforward",
-                )
-            )  # fmt: skip
-    demands += _separation(path, hull.length)
-    return Capability(tuple(demands), path.window_start, tuple(notes))
-
-
 def _hold_last(values: np.ndarray) -> np.ndarray:
     """NaN samples replaced by the last number before them (0 before any)."""
     out = values.copy()
@@ -499,92 +377,10 @@ def _rated(hull: Hull) -> float:
     return float(hull.rated_speed) if hull.rated_speed is not None else float("inf")
 
 
-def torpedo_demands(
-    path: IdealPath,
-    hull: Hull,
-    rudder_force: float,
-    rudder_moment: float,
-    thrust_max: float,
-    rudder_max: float,
-    rudder_rate: float,
-    min_speed: float,
-    max_turn_rate: float,
-    length: float,
-    loop: tuple[float, float] = (1.0, 0.5),
-) -> Capability:
-    """The check of a torpedo tracking the ideal path (module docstring).
-
-    Parameters
-    ----------
-    path : IdealPath
-        The references' path and the current.
-    hull : Hull
-        The hull (the plant is taken equal to the model).
-    rudder_force, rudder_moment : float
-        Y_d and N_d.
-    thrust_max, rudder_max, rudder_rate : float
-        Thrust (N), rudder angle (rad) and rudder rate (rad/s) limits.
-    min_speed : float
-        The slowest speed through the water at which the rudder steers (m/s).
-    max_turn_rate : float
-        The tracker's turn-rate limit (rad/s).
-    length : float
-        Hull length (m).
-    loop : tuple of two floats
-        The tracker's yaw-rate and heading gains k_r, k_psi (1/s).
-    """
-    water = path.velocity - path.current_velocity[:, None, :]
-    water_accel = path.acceleration - path.current_acceleration[:, None, :]
-    speed, along, turn, _ = course_rates(path.time, water, water_accel)
-    # below the rudder's minimum speed its angle means nothing: that demand speaks there
-    u = np.maximum(speed, min_speed)
-    m11, _, m33, m23 = np.add(hull.rigid_mass, hull.added_mass)
-    chi = _hold_last(np.where(speed > 0.1, np.arctan2(water[..., 1], water[..., 0]), np.nan))
-    _, r, rdot, asked = heading_response(
-        path.time, chi, np.where(speed > 0.1, turn, 0.0), loop[0], loop[1], max_turn_rate
-    )
-
-    def mismatch(v: np.ndarray) -> np.ndarray:
-        f = _forces(hull, u, v, r)
-        sway = m23 * rdot + f[..., 1]
-        yaw = m33 * rdot + f[..., 2]
-        return rudder_moment * sway - rudder_force * yaw
-
-    # the sideslip that lets one rudder angle balance sway and yaw: a scalar root per
-    # sample, by the secant method from a straight run
-    v0, v1 = np.zeros_like(u), np.full_like(u, 0.01)
-    f0, f1 = mismatch(v0), mismatch(v1)
-    for _ in range(30):
-        step = np.where(np.abs(f1 - f0) > 1e-14, f1 * (v1 - v0) / (f1 - f0 + 1e-300), 0.0)
-        v0, f0 = v1, f1
-        v1 = np.clip(v1 - step, -u, u)
-        f1 = mismatch(v1)
-    forces = _forces(hull, u, v1, r)
-    rudder = (m23 * rdot + forces[..., 1]) / (rudder_force * u * u)
-    thrust = m11 * along + forces[..., 0]
-    rate = np.abs(np.gradient(rudder, path.time, axis=0)) if path.time.size > 1 else 0 * rudder
-    demands = [
-        _demand(path, "speed", "m/s", _rated(hull), speed),
-        _demand(path, "minimum speed", "m/s", min_speed, speed, floor=True),
-        _demand(path, "thrust", "N", thrust_max, np.abs(thrust)),
-        _demand(path, "turn rate", "rad/s", max_turn_rate, np.abs(asked)),
-        _demand(path, "rudder angle", "rad", rudder_max, np.abs(rudder)),
-        _demand(path, "rudder rate", "rad/s", rudder_rate, rate),
-    ]
-    demands += _separation(path, length)
-    notes = (
-        "inverse dynamics along the references' path through the water, the plant taken as "
-        "the model; the sideslip balances the sway and yaw equations with one rudder angle",
-    )
-    return Capability(tuple(demands), path.window_start, notes)
-
-
 __all__ = [
     "HOLDS_FRACTION",
     "Capability",
     "Demand",
     "IdealPath",
-    "auv3dof_demands",
     "peak_gain",
-    "torpedo_demands",
 ]
