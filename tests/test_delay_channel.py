@@ -102,12 +102,8 @@ def test_message_margins_on_random_digraphs_agree_with_simulation(seed):
 
 
 def first_order_certificate(topology, K2, information, delay=0.1):
-    from shoal.channel_certificate import delay_certificate
-
-    return delay_certificate(
-        Delay(delay, information, "first-order"), K1, K2, topology,
-        topology.nonzero_eigenvalues(), True,
-    )  # fmt: skip
+    channel = Delay(delay, information, "first-order")
+    return channel.certify(K1, K2, topology, topology.nonzero_eigenvalues(), True)
 
 
 FIRST_ORDER_CASES = (

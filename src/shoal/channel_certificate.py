@@ -25,6 +25,34 @@ MARGINAL_MODE = 1e-9
 
 
 @dataclass(frozen=True)
+class DelayLinks:
+    """What the delay certificate reads of a channel: plain values, never the channel.
+
+    Ideal links are ``DelayLinks("ideal", ...)`` with no delay; a constant delay gives its
+    own. The certificate layer never imports a channel class: each channel hands this.
+
+    Attributes
+    ----------
+    kind : str
+        The channel's registry name.
+    description : str
+        Its one-line description.
+    delay : float
+        The delay (s); 0 for ideal links.
+    information : str
+        ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    """
+
+    kind: str
+    description: str
+    delay: float = 0.0
+    information: str = "messages"
+    hold: str = "zero-order"
+
+
+@dataclass(frozen=True)
 class ChannelCertificate:
     """What ``shoal design`` certifies about the scenario's channel.
 
@@ -86,7 +114,7 @@ class ChannelCertificate:
 
 
 def delay_certificate(
-    channel: Any,
+    links: DelayLinks,
     K1: np.ndarray,
     K2: np.ndarray,
     topology: Topology,
@@ -98,8 +126,8 @@ def delay_certificate(
 
     Parameters
     ----------
-    channel : channel value
-        The scenario's channel (:mod:`shoal.sim.channel`, :mod:`shoal.sim.delay_channel`).
+    links : DelayLinks
+        The channel's delay, information model and hold.
     K1, K2 : numpy.ndarray
         The gains.
     topology : Topology
@@ -116,10 +144,9 @@ def delay_certificate(
     -------
     ChannelCertificate
     """
-    delay = float(getattr(channel, "delay", 0.0))
-    information = getattr(channel, "information", "messages")
-    if getattr(channel, "hold", "zero-order") == "first-order" and delay > 0:
-        return _first_order_delay_certificate(channel, K1, K2, topology, stable_without_delay)
+    delay, information = float(links.delay), links.information
+    if links.hold == "first-order" and delay > 0:
+        return _first_order_delay_certificate(links, K1, K2, topology, stable_without_delay)
     notes: list[str] = []
     margin: DelayMargin | None = None
     if eigenvalues is not None and topology.n_agents >= 2:
@@ -135,7 +162,7 @@ def delay_certificate(
             notes.append(f"delay margin not certified ({why})")
         stable = stable_without_delay if delay == 0.0 else None
         return ChannelCertificate(
-            channel.kind, channel.describe(), information, delay, stable, None, None, None,
+            links.kind, links.description, information, delay, stable, None, None, None,
             "not certified", tuple(notes),
         )  # fmt: skip
     stable = margin.stable_at(delay) if delay > 0 else stable_without_delay
@@ -143,8 +170,8 @@ def delay_certificate(
     if delay > 0:
         notes += _centre_note(K1, K2, topology, information, delay)
     return ChannelCertificate(
-        channel.kind,
-        channel.describe(),
+        links.kind,
+        links.description,
         information,
         delay,
         stable,
@@ -157,7 +184,7 @@ def delay_certificate(
 
 
 def _first_order_delay_certificate(
-    channel: Any, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
+    links: DelayLinks, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
 ) -> ChannelCertificate:
     """A constant delay with a first-order hold: its roots, and the proven age bound.
 
@@ -172,13 +199,11 @@ def _first_order_delay_certificate(
     from shoal.delay_margin import FULL_SYSTEM_AGENTS
     from shoal.delay_spectrum import SPECTRUM_MODES, delay_systems, spectrum_margin
 
-    delay = float(channel.delay)
+    delay = float(links.delay)
     laplacian = topology.laplacian().toarray() if topology.n_agents <= SPECTRUM_MODES else None
     tolerance, why = None, ""
     if laplacian is not None:
-        tolerance, why = bounded_age_tolerance(
-            K1, K2, laplacian, channel.information, "first-order"
-        )
+        tolerance, why = bounded_age_tolerance(K1, K2, laplacian, links.information, "first-order")
     notes: list[str] = [why] if why else []
     if tolerance is not None:
         notes.append(
@@ -186,11 +211,11 @@ def _first_order_delay_certificate(
         )
     routes = None
     if laplacian is not None and topology.n_agents >= 2 and stable:
-        routes = delay_systems(K1, K2, laplacian, channel.information, "first-order",
+        routes = delay_systems(K1, K2, laplacian, links.information, "first-order",
                                FULL_SYSTEM_AGENTS)  # fmt: skip
     if routes is None:
         return _age_bound_only(
-            channel, delay, stable, tolerance, notes,
+            links, delay, stable, tolerance, notes,
             "roots not computed: they need Theorem 1, at most "
             f"{SPECTRUM_MODES} agents, and for messages on unequal in-degrees at most "
             f"{FULL_SYSTEM_AGENTS} agents and stable centre modes",
@@ -199,20 +224,18 @@ def _first_order_delay_certificate(
     try:
         found = spectrum_margin(systems, delay, start=tolerance or 0.0)
     except WorkBoundError as exc:
-        return _age_bound_only(
-            channel, delay, stable, tolerance, notes, f"roots not computed: {exc}"
-        )
+        return _age_bound_only(links, delay, stable, tolerance, notes, f"roots not computed: {exc}")
     if found.margin is None:
         notes.append(
             f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s"
             + (" (the scan's time bound)" if found.bounded else "")
         )
-    notes += _centre_note(K1, K2, topology, channel.information, delay, "first-order")
+    notes += _centre_note(K1, K2, topology, links.information, delay, "first-order")
     stable_here = found.rightmost < 0.0 and not _centre_pushed_right(
-        K1, K2, topology, channel.information, delay, "first-order"
+        K1, K2, topology, links.information, delay, "first-order"
     )
     return ChannelCertificate(
-        channel.kind, channel.describe(), channel.information, delay,
+        links.kind, links.description, links.information, delay,
         stable_here, found.margin, False if found.margin is not None else None,
         found.crossing_frequency, f"{method} roots", tuple(notes),
         {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
@@ -220,7 +243,7 @@ def _first_order_delay_certificate(
 
 
 def _age_bound_only(
-    channel: Any, delay: float, stable: bool | None, tolerance: float | None,
+    links: DelayLinks, delay: float, stable: bool | None, tolerance: float | None,
     notes: list[str], why: str,
 ) -> ChannelCertificate:  # fmt: skip
     """The first-order hold's certificate without its roots: the age bound decides."""
@@ -228,7 +251,7 @@ def _age_bound_only(
     if verdict is None and tolerance is not None and delay < tolerance:
         verdict = True
     return ChannelCertificate(
-        channel.kind, channel.describe(), channel.information, delay, verdict, None,
+        links.kind, links.description, links.information, delay, verdict, None,
         None, None, "age bound" if tolerance is not None else "not certified",
         (*notes, why), {"age_tolerance": tolerance, "rightmost_real_part": None},
     )  # fmt: skip

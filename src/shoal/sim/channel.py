@@ -223,9 +223,10 @@ class Ideal:
         formation : Formation, optional
             The scenario's formation (unused).
         """
-        from shoal.channel_certificate import delay_certificate
+        from shoal.channel_certificate import DelayLinks, delay_certificate
 
-        return delay_certificate(self, K1, K2, topology, eigenvalues, stable, whole_system=False)
+        links = DelayLinks(self.kind, self.describe())
+        return delay_certificate(links, K1, K2, topology, eigenvalues, stable, whole_system=False)
 
     def knots(self, duration: float) -> np.ndarray:
         """Times the channel adds to the step grid (none).

@@ -231,9 +231,10 @@ class Delay:
         formation : Formation, optional
             The scenario's formation (unused).
         """
-        from shoal.channel_certificate import delay_certificate
+        from shoal.channel_certificate import DelayLinks, delay_certificate
 
-        return delay_certificate(self, K1, K2, topology, eigenvalues, stable)
+        links = DelayLinks(self.kind, self.describe(), self.delay, self.information, self.hold)
+        return delay_certificate(links, K1, K2, topology, eigenvalues, stable)
 
     def history(
         self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
