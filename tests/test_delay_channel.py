@@ -149,8 +149,11 @@ def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
     # as the first-order hold's, against the crossing equations' closed form
     from shoal.delay_spectrum import delay_systems, spectrum_margin
 
-    for seed in RANDOM_MESSAGES[:3]:  # finite margins for both models
-        topology = graph.random(7, 2.0, (0.5, 1.5), seed=seed)
+    # 5-agent digraphs, seeds 0-2: finite margins for both models, messages on unequal
+    # in-degrees (the whole-system route); 7 agents took 170 s of the suite for the same
+    # check (the whole system's collocation grows as its states cubed), 5 take about 18 s
+    for seed in (0, 1, 2):
+        topology = graph.random(5, 2.0, (0.5, 1.5), seed=seed)
         laplacian = topology.laplacian().toarray()
         for information in ("relative", "messages"):
             exact = margin_of(topology, STIFF_K2, information)
