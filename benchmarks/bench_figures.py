@@ -66,9 +66,13 @@ def simulate_row(agents: int, duration: float) -> dict[str, float]:
         figures = figure_files.save_figures(ds, Path(tmp) / "figures")
         drawn = time.perf_counter() - start
     return {
-        "agents": agents, "simulation_s": simulation, "write_s": written, "figures_s": drawn,
-        "figures": len(figures), "ratio": (written + drawn) / simulation,
-    }  # fmt: skip
+        "agents": agents,
+        "simulation_s": simulation,
+        "write_s": written,
+        "figures_s": drawn,
+        "figures": len(figures),
+        "ratio": (written + drawn) / simulation,
+    }
 
 
 def graph_figure_seconds(agents: int) -> float:
@@ -81,11 +85,15 @@ def main() -> None:
     rows = [simulate_row(10_000, 20.0), simulate_row(100_000, 4.0)]
     print(f"{'agents':>8} {'simulate s':>11} {'write s':>8} {'figures s':>10} {'ratio':>6}")
     for r in rows:
-        print(f"{r['agents']:>8} {r['simulation_s']:>11.2f} {r['write_s']:>8.2f} "
-              f"{r['figures_s']:>10.2f} {r['ratio']:>6.2f}  ({r['figures']} figures)")  # fmt: skip
+        print(
+            f"{r['agents']:>8} {r['simulation_s']:>11.2f} {r['write_s']:>8.2f} "
+            f"{r['figures_s']:>10.2f} {r['ratio']:>6.2f}  ({r['figures']} figures)"
+        )
     graph_s = {n: graph_figure_seconds(n) for n in (10_000, 100_000)}
-    print(f"graph figure: 10^4 {graph_s[10_000]:.2f} s, 10^5 {graph_s[100_000]:.2f} s "
-          f"({graph_s[100_000] / graph_s[10_000]:.1f}x for 10x the agents)")  # fmt: skip
+    print(
+        f"graph figure: 10^4 {graph_s[10_000]:.2f} s, 10^5 {graph_s[100_000]:.2f} s "
+        f"({graph_s[100_000] / graph_s[10_000]:.1f}x for 10x the agents)"
+    )
     print(json.dumps({"simulate": rows, "graph_figure_s": graph_s}))
 
 

@@ -106,9 +106,11 @@ BUSY = "import time, sys\nend = time.monotonic() + float(sys.argv[1])\nwhile tim
 def timed_script(script: str, args: list[str], **env: str) -> float:
     """The seconds a fresh process running ``script`` prints last (``env`` added)."""
     proc = subprocess.run(
-        [sys.executable, "-c", script, *args], capture_output=True, text=True,
+        [sys.executable, "-c", script, *args],
+        capture_output=True,
+        text=True,
         env={**os.environ, **env},
-    )  # fmt: skip
+    )
     if proc.returncode != 0:
         raise RuntimeError(proc.stderr)
     return float(proc.stdout.split()[-1])

@@ -26,7 +26,11 @@ SATURATION_ALLOWED = 0.01
 
 _REMUS = {"model": "auv3dof", "parameters": "remus100"}
 _REMUS_LIMITS = {**_REMUS, "limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0}}
-_SHIP_LIMITS = {"model": "auv3dof", "parameters": "cybership2", "limits": {"surge": 2.0, "sway": 1.5, "yaw": 1.5}}  # fmt: skip
+_SHIP_LIMITS = {
+    "model": "auv3dof",
+    "parameters": "cybership2",
+    "limits": {"surge": 2.0, "sway": 1.5, "yaw": 1.5},
+}
 _TORPEDO = {"model": "torpedo", "parameters": "remus100"}
 _CURRENT = {"current": {"speed": 0.3, "direction": 60.0}}
 _FEEDFORWARD = {**_CURRENT, "current_feedforward": True}
@@ -101,9 +105,12 @@ def check_and_fly(sc: Any) -> tuple[bool, tuple[str, ...], float, float, float]:
         ds = shoal.simulate(sc, certificate=cert)
     start = cap.window_start
     return (
-        cap.ok, tuple(cap.warnings()), start,
-        shape_fraction(ds, start), saturation_fraction(ds, start),
-    )  # fmt: skip
+        cap.ok,
+        tuple(cap.warnings()),
+        start,
+        shape_fraction(ds, start),
+        saturation_fraction(ds, start),
+    )
 
 
 def run_case(mission: str, fleet: str) -> Outcome:

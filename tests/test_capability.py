@@ -17,8 +17,10 @@ from shoal.vehicles.capability import heading_response
 def _cli(*args, timeout=300):
     return subprocess.run(
         [sys.executable, "-m", "shoal.cli", *map(str, args)],
-        capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def test_inverse_dynamics_along_the_ideal_path_is_what_the_inner_loop_applies():
@@ -140,11 +142,16 @@ def test_design_fit_says_when_nothing_fits(tmp_path):
 
 def test_toml_text_reads_back_as_written():
     data = {
-        "name": 'a "quoted" name\twith tab', "dimension": 2, "flag": True,
-        "formation": {"position": ["x*(t/2.5)", "0"], "parameters": {"r": 7.0, "w": np.float64(0.2)}},
+        "name": 'a "quoted" name\twith tab',
+        "dimension": 2,
+        "flag": True,
+        "formation": {
+            "position": ["x*(t/2.5)", "0"],
+            "parameters": {"r": 7.0, "w": np.float64(0.2)},
+        },
         "vehicle": {"limits": {"surge": 40.0}, "initial_heading": [0.1, -2.5e-9]},
         "environment": {"current": {"speed": 0.3, "direction": 45.0}},
-    }  # fmt: skip
+    }
     back = tomllib.loads(dumps(data, header="first line\nsecond"))
     assert back["name"] == data["name"] and back["formation"]["parameters"]["w"] == 0.2
     assert back["vehicle"] == {"limits": {"surge": 40.0}, "initial_heading": [0.1, -2.5e-9]}

@@ -129,8 +129,10 @@ def test_a_gain_search_past_its_bound_is_refused_naming_the_option(tmp_path):
     path.write_text(dumps(data))
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "design", str(path), "--search-gains", "--json"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --search-gains: the search needs about")

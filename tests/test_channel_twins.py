@@ -78,9 +78,18 @@ def test_the_compiled_twin_steps_as_the_numpy_path(channel, batch, monkeypatch):
     fast = run(topology, form, k1, k2, x0, v0, 20.0, 0.01, 0.05, channel=channel)
     assert compiled_calls == [channel.kind]  # the compiled loop ran, for this channel
     slow = run(
-        topology, form, k1, k2, x0, v0, 20.0, 0.01, 0.05, channel=channel,
+        topology,
+        form,
+        k1,
+        k2,
+        x0,
+        v0,
+        20.0,
+        0.01,
+        0.05,
+        channel=channel,
         vehicle=_NumpyIntegrator(),
-    )  # fmt: skip
+    )
     assert compiled_calls == [channel.kind]  # and the numpy path did not call it
     # measured: 0 for one run, 1e-11 for a batch with per-run gains (errors reach 15 m)
     assert np.abs(fast.position - slow.position).max() <= 1e-10
@@ -99,8 +108,9 @@ def test_a_slot_shorter_than_the_step_grid_takes_every_packet():
     topology, form, k1, k2, x0, v0 = _fleet(())
     channel = Tdma(0.013, tuple(range(N)), loss=LossModel("independent", 0.2))
     fast = run(topology, form, k1, k2, x0, v0, 3.0, 0.01, 0.05, channel=channel)
-    slow = run(topology, form, k1, k2, x0, v0, 3.0, 0.01, 0.05, channel=channel,
-               vehicle=_NumpyIntegrator())  # fmt: skip
+    slow = run(
+        topology, form, k1, k2, x0, v0, 3.0, 0.01, 0.05, channel=channel, vehicle=_NumpyIntegrator()
+    )
     assert np.abs(fast.position - slow.position).max() <= 1e-12
     received = fast.extra["packets_received"][1][-1]
     lost = fast.extra["packets_lost"][1][-1]
@@ -129,8 +139,13 @@ def test_packets_take_the_formation_the_compiled_block_ended_with(kind):
             for r in (5.0, 8.0, 11.0)
         ]
     x0 = np.random.default_rng(0).normal(scale=5.0, size=(3, N, 2))
-    channel = Tdma(0.37, tuple(range(N)), "relative", "first-order",
-                   LossModel("independent", 0.2, range_model=RangeModel(14.0, "linear")))  # fmt: skip
+    channel = Tdma(
+        0.37,
+        tuple(range(N)),
+        "relative",
+        "first-order",
+        LossModel("independent", 0.2, range_model=RangeModel(14.0, "linear")),
+    )
     args = (topology, form, [-2.0, -1.2], [0.5, 0.9], x0, np.zeros_like(x0), 20.0, 0.01, 0.05)
     fast = run(*args, channel=channel)
     slow = run(*args, channel=channel, vehicle=_NumpyIntegrator())

@@ -145,8 +145,10 @@ def test_ctrl_c_during_reproduce_ends_its_workers_at_once(tmp_path):
 
     proc = subprocess.Popen(
         [*SHOAL, "reproduce", "paper", "-o", str(tmp_path / "paper")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(10.0)  # the workers have started their jobs
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)

@@ -75,10 +75,17 @@ def test_simulation_decays_below_and_grows_above_a_centre_first_margin():
     L, k1, k2, split = _centre_first_designs(1, seed=2)[0]
     topology = Topology.from_adjacency(np.diag(np.diag(L)) - L)
     rates = [
-        growth_rate(topology, np.array(k2), f * split.margin, "messages", duration=400.0,
-                    k1=np.array(k1), whole=True)
+        growth_rate(
+            topology,
+            np.array(k2),
+            f * split.margin,
+            "messages",
+            duration=400.0,
+            k1=np.array(k1),
+            whole=True,
+        )
         for f in (0.95, 1.05)
-    ]  # fmt: skip
+    ]
     assert rates[0] < 0 < rates[1], rates
 
 
@@ -99,8 +106,10 @@ def test_an_oscillating_centre_pushed_into_the_right_half_plane_is_unstable():
             assert split.margin == 0.0 and not split.stable_at(tau)
         else:
             assert split.margin is None or split.margin > tau
-        assert _centre_pushed_right([-0.25, 0.0], k2, graph.cycle(5), "messages", tau,
-                                    "zero-order") == moves_right  # fmt: skip
+        assert (
+            _centre_pushed_right([-0.25, 0.0], k2, graph.cycle(5), "messages", tau, "zero-order")
+            == moves_right
+        )
     assert seen == {True, False}
 
 
@@ -138,8 +147,11 @@ def test_design_of_the_issue_example_says_unstable_with_the_crossing_root(tmp_pa
     )
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "design", str(scenario), "--json"],
-        capture_output=True, text=True, cwd=tmp_path, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 1, proc.stderr
     channel = json.loads(proc.stdout)["channel"]
     assert channel["stable"] is False

@@ -25,8 +25,9 @@ THEOREM2_K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the
 STIFF_K2 = np.array([4.0, 0.5])
 
 
-def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=False,
-                hold="zero-order"):  # fmt: skip
+def growth_rate(
+    topology, K2, delay, information, duration=120.0, k1=K1, whole=False, hold="zero-order"
+):
     """Slope (1/s) of log |e| between [T - 60, T - 40] and [T - 20, T]: the slowest mode's
     real part once the others have decayed (the formation is at rest: e is the state).
 
@@ -36,8 +37,18 @@ def growth_rate(topology, K2, delay, information, duration=120.0, k1=K1, whole=F
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     dt = min(0.05, delay / 4)
-    r = run(topology, still, k1, K2, x0, np.zeros((n, 2)), duration, dt, 0.5,
-            channel=Delay(delay, information, hold))  # fmt: skip
+    r = run(
+        topology,
+        still,
+        k1,
+        K2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        dt,
+        0.5,
+        channel=Delay(delay, information, hold),
+    )
     e = np.concatenate([r.position, r.velocity], axis=-1)
     if not whole:
         e = e - np.einsum("j,tjk->tk", topology.left_null_vector(), e)[:, None, :]
@@ -128,15 +139,24 @@ def test_first_order_hold_margins_agree_with_simulation(graph_name, information)
     # the proven small-gain bound lies below the exact margin
     assert cert.extra["age_tolerance"] < margin
     whole = cert.method == "whole-system roots"
-    at = {f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
-          for f in (0.95, 1.05)}  # fmt: skip
+    at = {
+        f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
+        for f in (0.95, 1.05)
+    }
     assert at[0.95].stable and not at[1.05].stable
     # 300 s: near the margin the other modes decay at 0.01 1/s or slower
     below, above = (
-        growth_rate(topology, THEOREM2_K2, f * margin, information, duration=300.0,
-                    whole=whole, hold="first-order")
+        growth_rate(
+            topology,
+            THEOREM2_K2,
+            f * margin,
+            information,
+            duration=300.0,
+            whole=whole,
+            hold="first-order",
+        )
         for f in (0.95, 1.05)
-    )  # fmt: skip
+    )
     assert below < 0 < above, (margin, below, above)
     # and the simulated rates are the rightmost roots' real parts: measured within 5 %
     # on 21 of the 22 cases, 15 % on the slowest (random 8, messages: 0.0077 against 0.0091)
@@ -214,8 +234,17 @@ def test_the_two_routes_agree_where_both_apply():
 def test_zero_delay_is_the_ideal_channel_exactly(information):
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
-            sc.initial_velocity, 10.0, 0.01, 0.5)  # fmt: skip
+    args = (
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        10.0,
+        0.01,
+        0.5,
+    )
     ideal, zero = run(*args), run(*args, channel=Delay(0.0, information))
     assert np.array_equal(ideal.position, zero.position)
     assert np.array_equal(ideal.control, zero.control)
@@ -224,8 +253,17 @@ def test_zero_delay_is_the_ideal_channel_exactly(information):
 def test_a_small_delay_converges_to_the_ideal_run():
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
-            sc.initial_velocity, 10.0, 0.005, 0.5)  # fmt: skip
+    args = (
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        10.0,
+        0.005,
+        0.5,
+    )
     ideal = run(*args)
     gaps = [
         np.abs(run(*args, channel=Delay(tau, "relative")).position - ideal.position).max()
@@ -247,9 +285,12 @@ def scenario_with(tmp_path: Path, channel: str) -> Path:
 
 def cli(*args, cwd):
     return subprocess.run(
-        [sys.executable, "-m", "shoal.cli", *args], capture_output=True, text=True, cwd=cwd,
+        [sys.executable, "-m", "shoal.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
         timeout=120,
-    )  # fmt: skip
+    )
 
 
 def test_design_certifies_the_channel_and_fails_past_the_margin(tmp_path):
@@ -305,9 +346,19 @@ def test_the_adaptive_integrator_refuses_a_delay():
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
     with pytest.raises(shoal.errors.ScenarioError, match="adaptive integrator cannot follow"):
-        run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
-            sc.initial_velocity, 1.0, 0.01, 0.5, integrator="adaptive",
-            channel=Delay(0.5, "messages"))  # fmt: skip
+        run(
+            sc.topology,
+            sc.formation,
+            cert.K1,
+            cert.K2,
+            sc.initial_position,
+            sc.initial_velocity,
+            1.0,
+            0.01,
+            0.5,
+            integrator="adaptive",
+            channel=Delay(0.5, "messages"),
+        )
 
 
 def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
@@ -317,8 +368,18 @@ def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
     cert = shoal.design(sc)
     modes = centre_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
     assert np.all(modes.real < 0)
-    r = run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
-            sc.initial_velocity, 70.0, 0.02, 0.1, channel=Delay(0.3))  # fmt: skip
+    r = run(
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        70.0,
+        0.02,
+        0.1,
+        channel=Delay(0.3),
+    )
     centre = np.linalg.norm(
         (r.position - sc.formation.evaluate(r.times).position).mean(axis=1), axis=1
     )

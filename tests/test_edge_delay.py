@@ -57,8 +57,9 @@ def chain_reference(tau, x0, v0, duration, times, gap=None, first_order=False):
             held = np.array([held[0] + delay * held[1], held[1]])
         return A @ e2 - G @ e2 + G @ held
 
-    sol = scipy.integrate.solve_ivp(rhs, (0.0, duration), [x0[1], v0[1]], t_eval=times,
-                                    rtol=1e-11, atol=1e-12, method="DOP853")  # fmt: skip
+    sol = scipy.integrate.solve_ivp(
+        rhs, (0.0, duration), [x0[1], v0[1]], t_eval=times, rtol=1e-11, atol=1e-12, method="DOP853"
+    )
     return sol.y[0]
 
 
@@ -101,8 +102,14 @@ def test_propagation_delays_follow_the_distance():
     def leader_position(t):
         return (scipy.linalg.expm(A * t) @ np.array([1.0, 0.3]))[0]
 
-    reference = chain_reference(None, np.array([1.0, -0.5]), np.array([0.3, 0.0]), 15.0,
-                                r.times, gap=lambda t, e2: delay(t, e2))  # fmt: skip
+    reference = chain_reference(
+        None,
+        np.array([1.0, -0.5]),
+        np.array([0.3, 0.0]),
+        15.0,
+        r.times,
+        gap=lambda t, e2: delay(t, e2),
+    )
     follower_error = r.position[:, 1, 0] - 300.0
     # the engine measures the distance at the last step end (quasi-static): the flight
     # time is off by up to dt v / c = 0.01 * 0.3 / 1500 = 2e-6 s; measured 1.8e-6 m
@@ -113,8 +120,13 @@ def test_propagation_delays_follow_the_distance():
 
 
 def cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=180)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "shoal.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=180,
+    )
 
 
 def scenario_with(tmp_path, table):
@@ -158,8 +170,18 @@ def test_design_proves_a_first_order_hold_over_a_delay(tmp_path):
     # and the simulation at 0.95 of the bound converges on the paper's fleet
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    r = run(sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity,
-            60.0, 0.01, 0.5, channel=Delay(0.95 * channel["age_tolerance"], hold="first-order"))  # fmt: skip
+    r = run(
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        60.0,
+        0.01,
+        0.5,
+        channel=Delay(0.95 * channel["age_tolerance"], hold="first-order"),
+    )
     f = sc.formation.evaluate(r.times)
     shape = r.position - f.position
     shape = shape - shape.mean(axis=1, keepdims=True)

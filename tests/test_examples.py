@@ -18,8 +18,11 @@ def test_there_are_the_four_documented_examples():
 def test_an_example_runs_and_says_what_it_found(script, tmp_path):
     proc = subprocess.run(
         [sys.executable, str(script), str(tmp_path)],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     if script.stem == "fleet_from_python":

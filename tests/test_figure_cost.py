@@ -100,8 +100,11 @@ def test_simulate_of_a_large_fleet_keeps_its_result_and_draws_every_figure(tmp_p
     )
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "simulate", str(scenario), "-o", "out", "-q"],
-        capture_output=True, text=True, cwd=tmp_path, timeout=600,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=600,
+    )
     assert (tmp_path / "out" / "result.nc").exists(), proc.stderr
     figures = {p.stem for p in (tmp_path / "out" / "figures").glob("*.png")}
     assert {"graph", "trajectories", "velocities", "snapshots"} <= figures, figures

@@ -33,8 +33,18 @@ def shape_rate(topology, k2, slot, information, duration=120.0):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
-    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration,
-            slot / math.ceil(slot / 0.05), n * slot, channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    r = run(
+        topology,
+        still,
+        MARGINAL_K1,
+        k2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        slot / math.ceil(slot / 0.05),
+        n * slot,
+        channel=Tdma(slot, tuple(range(n)), information),
+    )
     if r.partial:
         return -np.inf
     xi = topology.left_null_vector()
@@ -50,8 +60,18 @@ def late_gap(topology, k2, slot, information="messages"):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2)) + np.array([3.0, 0.0])
-    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), 60.0, 0.01, 0.5,
-            channel=Tdma(slot, tuple(range(n)), information))  # fmt: skip
+    r = run(
+        topology,
+        still,
+        MARGINAL_K1,
+        k2,
+        x0,
+        np.zeros((n, 2)),
+        60.0,
+        0.01,
+        0.5,
+        channel=Tdma(slot, tuple(range(n)), information),
+    )
     xi = topology.left_null_vector()
     centre = np.einsum("j,tjk->tk", xi, r.position)
     late = r.times >= 40.0
@@ -70,8 +90,12 @@ def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
     for a in GRID[::4]:
         for b in GRID[::4]:
             v = tdma_verdict(MARGINAL_K1, k2 * [a, b], lap, 2.0, range(5))
-            if v.stable and shoal.theory.stability(MARGINAL_K1, k2 * [a, b],
-                                                   cycle.nonzero_eigenvalues()).stable:  # fmt: skip
+            if (
+                v.stable
+                and shoal.theory.stability(
+                    MARGINAL_K1, k2 * [a, b], cycle.nonzero_eigenvalues()
+                ).stable
+            ):
                 assert v.convergence_rate <= found.rate + 1e-9
     # in simulation the found gain's shape error (which decays with the centre: the
     # distortion the slots leave while it moves) is smaller late in the run
@@ -83,8 +107,9 @@ def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
     # relative links with a moving centre: no gain in the range converges at 0.5 s slots
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
-    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(),
-                         Tdma(0.5, tuple(range(5)), "relative"))  # fmt: skip
+    found = search_gains(
+        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), Tdma(0.5, tuple(range(5)), "relative")
+    )
     assert found.K2 is None and found.rate is None
     longest = found.longest_stable_round
     assert longest is not None and 1.0 < longest < 2.5
@@ -109,8 +134,13 @@ def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
 
 
 def cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=180)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "shoal.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=180,
+    )
 
 
 def test_design_search_gains_on_the_command_line(tmp_path):
@@ -156,8 +186,18 @@ def delay_shape_rate(topology, k2, channel, duration=200.0):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
-    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration,
-            min(0.05, channel.delay / 4), 0.5, channel=channel)  # fmt: skip
+    r = run(
+        topology,
+        still,
+        MARGINAL_K1,
+        k2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        min(0.05, channel.delay / 4),
+        0.5,
+        channel=channel,
+    )
     if r.partial:
         return -np.inf
     x = np.concatenate([r.position, r.velocity], axis=-1)
@@ -186,8 +226,9 @@ def test_the_delay_search_finds_gains_that_converge_at_their_certified_rate(chan
         for b in GRID[::3]:
             gain = k2 * [a, b]
             if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
-                systems, _ = delay_systems(MARGINAL_K1, gain, lap, channel.information,
-                                           channel.hold, 12)  # fmt: skip
+                systems, _ = delay_systems(
+                    MARGINAL_K1, gain, lap, channel.information, channel.hold, 12
+                )
                 assert -rightmost_real_part(systems, channel.delay) <= found.rate + 1e-9
     # in simulation: the design diverges, the found gain's shape decays at the certified
     # rate (measured: 0.074340 against 0.074344, and 0.039106 against 0.039106 1/s)
@@ -230,8 +271,9 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
     channel = Tdma(0.5, tuple(range(5)), "relative")
-    found = search_centre_and_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel,
-                                    (0.0, 0.3))  # fmt: skip
+    found = search_centre_and_gains(
+        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel, (0.0, 0.3)
+    )
     assert found.start_rate < 0 < found.rate and found.K1 is not None
     modes = shoal.theory.center_modes(found.K1)
     assert np.allclose(np.sort(modes.imag), [-0.5, 0.5], atol=1e-9)  # the frequency is kept
@@ -247,8 +289,9 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
     n = 5
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
-    r = run(cycle, still, found.K1, found.K2, x0, np.zeros((n, 2)), 60.0, 0.05, 2.5,
-            channel=channel)  # fmt: skip
+    r = run(
+        cycle, still, found.K1, found.K2, x0, np.zeros((n, 2)), 60.0, 0.05, 2.5, channel=channel
+    )
     gap = r.position - np.einsum("j,tjk->tk", cycle.left_null_vector(), r.position)[:, None, :]
     size = np.log(np.abs(gap).max(axis=(1, 2)))
     half = size.size // 2
@@ -266,8 +309,16 @@ def test_the_centre_decay_option_is_checked_on_the_command_line(tmp_path):
     path.write_text(text, encoding="utf-8")
     proc = cli("design", str(path), "--search-gains", "--center-decay", "0.5", "0.1", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.startswith("error: --center-decay")
-    proc = cli("design", str(path), "--json", "--search-gains", "--center-decay", "0.2", "0.2",
-               cwd=tmp_path)  # fmt: skip
+    proc = cli(
+        "design",
+        str(path),
+        "--json",
+        "--search-gains",
+        "--center-decay",
+        "0.2",
+        "0.2",
+        cwd=tmp_path,
+    )
     assert proc.returncode in (0, 1), proc.stderr
     found = json.loads(proc.stdout)["gain_search"]
     assert found["center_decay"] == pytest.approx(0.2) and len(found["K1"]) == 2

@@ -142,8 +142,14 @@ def test_work_too_large_is_refused_before_it_is_allocated():
 @pytest.mark.parametrize(
     ("text", "where"),
     [
-        (edit('kind = "cycle"', 'kind = "random"', edit("agents = 5", "agents = 5\nseed = -1")), "topology.seed"),
-        (edit("position = [[0.16", "random = { seed = -3 }\n#", edit("velocity = [[0.03", "#")), "initial.random.seed"),
+        (
+            edit('kind = "cycle"', 'kind = "random"', edit("agents = 5", "agents = 5\nseed = -1")),
+            "topology.seed",
+        ),
+        (
+            edit("position = [[0.16", "random = { seed = -3 }\n#", edit("velocity = [[0.03", "#")),
+            "initial.random.seed",
+        ),
         (
             BASE + '[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n[environment]\n'
             "current = { speed = 0.3, direction = 45.0, gauss_markov = "
@@ -151,7 +157,7 @@ def test_work_too_large_is_refused_before_it_is_allocated():
             "environment.current.gauss_markov.seed",
         ),
     ],
-)  # fmt: skip
+)
 def test_negative_seeds_are_refused(text, where):
     err = refused(text)
     assert err.where == where and "greater than or equal to 0" in err.what
@@ -386,15 +392,23 @@ def engine_call(**change):
         ({"initial_position": np.zeros((0, 5, 2))}, "initial_position", "empty batch"),
         ({"initial_position": np.full((5, 2), np.nan)}, "initial_position", "finite"),
         ({"initial_velocity": np.full((5, 2), np.inf)}, "initial_velocity", "finite"),
-        ({"initial_position": np.zeros((2, 5, 2)), "initial_velocity": np.zeros((3, 5, 2))}, "initial_velocity", "does not match"),
-        ({"initial_position": np.zeros((5, 1)), "initial_velocity": np.zeros((5, 1))}, "formation", "2 axes"),
+        (
+            {"initial_position": np.zeros((2, 5, 2)), "initial_velocity": np.zeros((3, 5, 2))},
+            "initial_velocity",
+            "does not match",
+        ),
+        (
+            {"initial_position": np.zeros((5, 1)), "initial_velocity": np.zeros((5, 1))},
+            "formation",
+            "2 axes",
+        ),
         ({"K1": [-2.0]}, "K1", "shape"),
         ({"K2": [np.nan, 1.0]}, "K2", "finite"),
         ({"K2": [1e300, 1.0]}, "K2", "magnitude"),
         ({"weights": np.full(5, -1.0)}, "weights", ">= 0"),
         ({"weights": np.ones(4)}, "weights", "shape"),
     ],
-)  # fmt: skip
+)
 def test_engine_arguments_are_checked_by_name(change, name, message):
     with pytest.raises(ScenarioError) as info:
         engine_call(**change)

@@ -27,9 +27,13 @@ def test_non_finite_numbers_become_null_and_numpy_values_plain():
     }
     out = _strict(json_text(data))
     assert out == {
-        "margin": None, "rate": None, "roots": [1.5, None], "count": 3,
-        "nested": [{"x": None}], "7": "key made a string",
-    }  # fmt: skip
+        "margin": None,
+        "rate": None,
+        "roots": [1.5, None],
+        "count": 3,
+        "nested": [{"x": None}],
+        "7": "key made a string",
+    }
     assert json_ready([np.float32(0.25)]) == [0.25]
 
 

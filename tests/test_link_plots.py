@@ -101,8 +101,10 @@ def test_a_result_whose_edge_names_no_agent_is_refused(tmp_path, value):
         io.read_result(path)
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "plot", str(path), "-o", str(tmp_path / "f")],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "names no agent" in lines[0], proc.stderr

@@ -102,10 +102,17 @@ def test_the_fleet_is_the_same_to_the_bit_whichever_loop_runs_each_block(tmp_pat
         "import runpy, sys; sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')"
     )
     env_one = {**os.environ, "NUMBA_NUM_THREADS": "1"}
-    subprocess.run([sys.executable, "-c", mixed, str(script), str(tmp_path / "mixed.npy")],
-                   check=True, timeout=600)  # fmt: skip
-    subprocess.run([sys.executable, str(script), str(tmp_path / "one.npy")], check=True,
-                   timeout=600, env=env_one)  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-c", mixed, str(script), str(tmp_path / "mixed.npy")],
+        check=True,
+        timeout=600,
+    )
+    subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "one.npy")],
+        check=True,
+        timeout=600,
+        env=env_one,
+    )
     mixed_run, one_thread = np.load(tmp_path / "mixed.npy"), np.load(tmp_path / "one.npy")
     assert mixed_run.shape == one_thread.shape == (25, 20000, 2)
     assert np.isfinite(one_thread).all()

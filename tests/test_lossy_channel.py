@@ -104,8 +104,9 @@ def test_the_quantiser_fits_the_payload_and_rounds_within_half_a_step():
 
 # ------------------------------------------------------------- the proven age tolerance
 def test_the_hinf_norm_bounds_a_frequency_sweep_from_above():
-    M, B, C = age_loop(K1, K2, graph.random(6, 2.0, (0.5, 1.5), seed=2).laplacian().toarray(),
-                       "relative")  # fmt: skip
+    M, B, C = age_loop(
+        K1, K2, graph.random(6, 2.0, (0.5, 1.5), seed=2).laplacian().toarray(), "relative"
+    )
     norm = hinf_norm(M, B, C @ M, C @ B)
     sweep = max(
         np.linalg.norm(C @ M @ np.linalg.solve(1j * w * np.eye(M.shape[0]) - M, B) + C @ B, 2)
@@ -130,8 +131,9 @@ def test_the_age_tolerance_stays_below_every_exact_margin(name, build):
                 margin = delay_margin(K1, K2, topology.laplacian(), nonzero, information, True)
                 if margin.margin is not None:
                     assert bound < margin.margin
-            first = tdma_verdict(K1, K2, lap, 0.01, list(range(topology.n_agents)),
-                                 information, hold).longest_stable_slot  # fmt: skip
+            first = tdma_verdict(
+                K1, K2, lap, 0.01, list(range(topology.n_agents)), information, hold
+            ).longest_stable_slot
             if first is not None:
                 assert bound <= topology.n_agents * first
 
@@ -149,10 +151,25 @@ def random_ages_run(topology, information, hold, oldest, seed=0):
     n = topology.n_agents
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(seed).normal(size=(n, 2))
-    channel = Tdma(oldest / (2 * n), tuple(range(n)), information, hold,
-                   LossModel("gilbert-elliott", burst_start=0.7, burst_end=1.0, seed=seed))  # fmt: skip
-    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), 80.0, oldest / (2 * n) / 4, oldest,
-            channel=channel)  # fmt: skip
+    channel = Tdma(
+        oldest / (2 * n),
+        tuple(range(n)),
+        information,
+        hold,
+        LossModel("gilbert-elliott", burst_start=0.7, burst_end=1.0, seed=seed),
+    )
+    r = run(
+        topology,
+        still,
+        K1,
+        K2,
+        x0,
+        np.zeros((n, 2)),
+        80.0,
+        oldest / (2 * n) / 4,
+        oldest,
+        channel=channel,
+    )
     return r
 
 
@@ -172,8 +189,9 @@ def test_information_younger_than_the_tolerance_keeps_the_fleet_converging(infor
 def test_the_estimate_without_losses_is_the_monodromy_rate():
     lap = graph.cycle(5).laplacian().toarray()
     exact = tdma_verdict(K1, K2, lap, 0.5, list(range(5)))
-    estimate = estimate_loss(K1, K2, lap, 0.5, list(range(5)), "messages", "zero-order",
-                             LossModel(), runs=50, rounds=60)  # fmt: skip
+    estimate = estimate_loss(
+        K1, K2, lap, 0.5, list(range(5)), "messages", "zero-order", LossModel(), runs=50, rounds=60
+    )
     assert estimate.rate == pytest.approx(exact.convergence_rate, rel=2e-3)
     assert estimate.converging == 1.0
 
@@ -190,14 +208,25 @@ def test_the_estimate_agrees_with_batched_simulations(information, hold, build, 
     topology = build()
     n = topology.n_agents
     loss = LossModel("independent", 0.3, seed=7)
-    estimate = estimate_loss(K1, K2, topology.laplacian().toarray(), slot, list(range(n)),
-                             information, hold, loss)  # fmt: skip
+    estimate = estimate_loss(
+        K1, K2, topology.laplacian().toarray(), slot, list(range(n)), information, hold, loss
+    )
     runs = 40
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(runs, n, 2))
     channel = Tdma(slot, tuple(range(n)), information, hold, loss)
-    r = run(topology, still, K1, K2, x0, np.zeros((runs, n, 2)), 150.0,
-            slot / math.ceil(slot / 0.05), slot * n, channel=channel)  # fmt: skip
+    r = run(
+        topology,
+        still,
+        K1,
+        K2,
+        x0,
+        np.zeros((runs, n, 2)),
+        150.0,
+        slot / math.ceil(slot / 0.05),
+        slot * n,
+        channel=channel,
+    )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(2, 3)))
     late = r.times.size // 3
     rates = np.array([-np.polyfit(r.times[late:], size[late:, b], 1)[0] for b in range(runs)])
@@ -221,9 +250,7 @@ def test_range_losses_enter_the_estimate_at_the_formation_s_spacing():
     # the same losses drawn as independent ones: an independent route to the same figure
     q = 1.0 - model.success(np.array([20.0 * math.sin(math.pi / 5)]))[0]
     independent = estimate_loss(*args, LossModel("independent", q, seed=3))
-    spread = math.hypot(*(
-        (e.rate_interval[1] - e.rate) / Z95 for e in (with_range, independent)
-    ))  # fmt: skip
+    spread = math.hypot(*((e.rate_interval[1] - e.rate) / Z95 for e in (with_range, independent)))
     # measured: 0.3956 and 0.3919 1/s (0.6 combined standard errors)
     assert with_range.rate == pytest.approx(independent.rate, abs=4 * spread)
     # without the formation the range limit is left out: a faster, lossless rate
@@ -234,8 +261,18 @@ def test_range_losses_enter_the_estimate_at_the_formation_s_spacing():
     runs = 40
     start = form.evaluate(np.array([0.0])).position[0]
     x0 = start + 0.5 * np.random.default_rng(1).normal(size=(runs, n, 2))
-    r = run(topology, form, K1, K2, x0, np.zeros((runs, n, 2)), 60.0, 0.05, slot * n,
-            channel=Tdma(slot, tuple(range(n)), loss=loss))  # fmt: skip
+    r = run(
+        topology,
+        form,
+        K1,
+        K2,
+        x0,
+        np.zeros((runs, n, 2)),
+        60.0,
+        0.05,
+        slot * n,
+        channel=Tdma(slot, tuple(range(n)), loss=loss),
+    )
     error = r.position - form.evaluate(r.times).position[:, None]
     size = np.log(np.abs(np.concatenate([error, r.velocity], -1)).max(axis=(2, 3)))
     late = r.times.size // 3
@@ -257,8 +294,18 @@ def simulated_rate(topology, slot, information, hold, duration=120.0):
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     channel = Tdma(slot, tuple(range(n)), information, hold)
-    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), duration,
-            slot / math.ceil(slot / 0.05), slot * n, channel=channel)  # fmt: skip
+    r = run(
+        topology,
+        still,
+        K1,
+        K2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        slot / math.ceil(slot / 0.05),
+        slot * n,
+        channel=channel,
+    )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
     half = size.size // 2
     return np.polyfit(r.times[half:], size[half:], 1)[0]
@@ -269,12 +316,12 @@ def simulated_rate(topology, slot, information, hold, duration=120.0):
 def test_the_first_order_hold_monodromy_predicts_the_simulated_rate(information, seed):
     topology = graph.random(6, 2.0, (0.5, 1.5), seed=seed)
     slot = 0.1
-    certified = tdma_verdict(K1, K2, topology.laplacian().toarray(), slot, list(range(6)),
-                             information, "first-order")  # fmt: skip
+    certified = tdma_verdict(
+        K1, K2, topology.laplacian().toarray(), slot, list(range(6)), information, "first-order"
+    )
     simulated = simulated_rate(topology, slot, information, "first-order")
     assert simulated == pytest.approx(-certified.convergence_rate, abs=0.01)
-    zero = tdma_verdict(K1, K2, topology.laplacian().toarray(), slot, list(range(6)),
-                        information)  # fmt: skip
+    zero = tdma_verdict(K1, K2, topology.laplacian().toarray(), slot, list(range(6)), information)
     # the hold matters: for the rate on message links; on relative ones the rate is the
     # centre's (0.6 1/s either way) and the hold moves the first unstable slot
     if information == "messages":
@@ -314,8 +361,18 @@ def test_a_lossy_run_counts_its_packets_and_ages():
     gaps = np.diff(age, axis=0)
     assert np.allclose(gaps[gaps > 0], 0.05)
     # the channel's run 0 of a batch of 3 is the single run, bit for bit
-    batch = run(topology, still, K1, K2, np.stack([x0, 2 * x0, x0]), np.zeros((3, 5, 2)), 100.0,
-                0.05, 0.05, channel=channel)  # fmt: skip
+    batch = run(
+        topology,
+        still,
+        K1,
+        K2,
+        np.stack([x0, 2 * x0, x0]),
+        np.zeros((3, 5, 2)),
+        100.0,
+        0.05,
+        0.05,
+        channel=channel,
+    )
     assert np.array_equal(batch.position[:, 0], r.position)
     assert np.array_equal(batch.extra["packets_lost"][1][:, 0], r.extra["packets_lost"][1])
     assert not np.array_equal(batch.extra["packets_lost"][1][:, 2], r.extra["packets_lost"][1])
@@ -326,8 +383,18 @@ def test_a_range_limit_switches_the_live_graph():
     topology = graph.Topology.from_edges([[1, 2], [2, 1]])
     apart = formation_from_expressions(2, ["20*(2*i - 3)*min(t/20, 1)"])
     channel = Tdma(0.5, (0, 1), loss=LossModel(range_model=RangeModel(30.0)))
-    r = run(topology, apart, K1, K2, np.zeros((2, 1)), np.zeros((2, 1)), 40.0, 0.05, 0.5,
-            channel=channel)  # fmt: skip
+    r = run(
+        topology,
+        apart,
+        K1,
+        K2,
+        np.zeros((2, 1)),
+        np.zeros((2, 1)),
+        40.0,
+        0.05,
+        0.5,
+        channel=channel,
+    )
     tree = r.extra["live_spanning_tree"][1]
     in_range = r.extra["link_in_range"][1]
     gap = np.abs(r.position[:, 1, 0] - r.position[:, 0, 0])
@@ -337,8 +404,13 @@ def test_a_range_limit_switches_the_live_graph():
 
 
 def cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=180)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "shoal.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=180,
+    )
 
 
 def scenario_with(tmp_path, table, duration="60.0"):
@@ -352,8 +424,9 @@ def scenario_with(tmp_path, table, duration="60.0"):
 
 
 def test_design_and_simulate_a_lossy_fleet(tmp_path):
-    table = ('kind = "tdma"\nslot = 2.0\nloss = "independent"\nloss_probability = 0.1\n'
-             "max_range = 40.0")  # fmt: skip
+    table = (
+        'kind = "tdma"\nslot = 2.0\nloss = "independent"\nloss_probability = 0.1\nmax_range = 40.0'
+    )
     path = scenario_with(tmp_path, table, "30.0")
     proc = cli("design", str(path), "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -381,23 +454,34 @@ def test_design_and_simulate_a_lossy_fleet(tmp_path):
 @pytest.mark.parametrize(
     ("table", "key"),
     [
-        ('kind = "tdma"\nslot = 1.0\nloss = "independent"\nloss_probability = 1.5',
-         "channel.loss_probability"),
+        (
+            'kind = "tdma"\nslot = 1.0\nloss = "independent"\nloss_probability = 1.5',
+            "channel.loss_probability",
+        ),
         ('kind = "tdma"\nslot = 1.0\nloss = "independent"', "channel.loss_probability"),
         ('kind = "tdma"\nslot = 1.0\nloss_probability = 0.1', "channel.loss_probability"),
-        ('kind = "tdma"\nslot = 1.0\nloss = "gilbert-elliott"\nburst_start = 0.1', "channel.burst_end"),
+        (
+            'kind = "tdma"\nslot = 1.0\nloss = "gilbert-elliott"\nburst_start = 0.1',
+            "channel.burst_end",
+        ),
         ('kind = "tdma"\nslot = 1.0\nloss = "bursty"', "channel.loss"),
         ('kind = "tdma"\nslot = 1.0\nmax_range = -5.0', "channel.max_range"),
         ('kind = "tdma"\nslot = 1.0\nrange_model = "linear"', "channel.range_model"),
-        ('kind = "tdma"\nslot = 1.0\nmax_range = 100.0\nsource_level = 170.0', "channel.source_level"),
+        (
+            'kind = "tdma"\nslot = 1.0\nmax_range = 100.0\nsource_level = 170.0',
+            "channel.source_level",
+        ),
         ('kind = "tdma"\nslot = 1.0\nquantize = true', "channel.packet_bytes"),
-        ('kind = "tdma"\nslot = 1.0\nquantize = true\npacket_bytes = 4\nposition_span = 1000.0\n'
-         "velocity_span = 5.0", "channel.packet_bytes"),
+        (
+            'kind = "tdma"\nslot = 1.0\nquantize = true\npacket_bytes = 4\nposition_span = 1000.0\n'
+            "velocity_span = 5.0",
+            "channel.packet_bytes",
+        ),
         ('kind = "tdma"\nslot = 1.0\nhold = "third-order"', "channel.hold"),
         ('kind = "tdma"\nslot = 1.0\nseed = -1', "channel.seed"),
         ('kind = "tdma"\nslot = 1.0\npacket_bytes = 32', "channel.packet_bytes"),
     ],
-)  # fmt: skip
+)
 def test_bad_loss_input_names_its_key(tmp_path, table, key):
     # in-process: the one-line message starts with the key (the CLI's exit 2 just below)
     with pytest.raises(shoal.ScenarioError) as caught:
@@ -418,20 +502,36 @@ def test_the_adaptive_integrator_refuses_tdma():
     topology = graph.cycle(5)
     still = formation_from_expressions(5, ["0", "0"])
     with pytest.raises(shoal.ScenarioError, match="adaptive"):
-        run(topology, still, K1, K2, np.ones((5, 2)), np.zeros((5, 2)), 10.0, 0.05, 0.5,
-            "adaptive", channel=Tdma(0.5, tuple(range(5))))  # fmt: skip
+        run(
+            topology,
+            still,
+            K1,
+            K2,
+            np.ones((5, 2)),
+            np.zeros((5, 2)),
+            10.0,
+            0.05,
+            0.5,
+            "adaptive",
+            channel=Tdma(0.5, tuple(range(5))),
+        )
 
 
 @pytest.mark.parametrize(
     ("table", "why"),
     [
-        ('kind = "tdma"\nslot = 0.5\nloss = "independent"\nloss_probability = 1.0',
-         "every packet lost"),
-        ('kind = "tdma"\nslot = 0.5\nloss = "gilbert-elliott"\nburst_start = 1.0\n'
-         "burst_end = 0.0", "every packet lost"),  # stuck in a burst that loses all
+        (
+            'kind = "tdma"\nslot = 0.5\nloss = "independent"\nloss_probability = 1.0',
+            "every packet lost",
+        ),
+        (
+            'kind = "tdma"\nslot = 0.5\nloss = "gilbert-elliott"\nburst_start = 1.0\n'
+            "burst_end = 0.0",
+            "every packet lost",
+        ),  # stuck in a burst that loses all
         ('kind = "tdma"\nslot = 0.5\nmax_range = 1e-9', "every link out of range"),
     ],
-)  # fmt: skip
+)
 def test_links_that_carry_nothing_fail_the_design(tmp_path, table, why):
     # issue 21: no packet ever arrives, so no formation forms, whatever the lossless map says
     proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)

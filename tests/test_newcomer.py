@@ -19,17 +19,28 @@ ROOT = Path(__file__).parent.parent
 def cli(*args, cwd=None, env=None, timeout=300):
     return subprocess.run(
         [sys.executable, "-m", "shoal.cli", *map(str, args)],
-        capture_output=True, text=True, timeout=timeout, cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
         env=None if env is None else {**os.environ, **env},
-    )  # fmt: skip
+    )
 
 
 def test_version_list_and_help_explain_themselves():
     proc = cli("--version")
     assert proc.returncode == 0 and proc.stdout.strip() == f"shoal {shoal.__version__}"
     listing = cli("list").stdout
-    for name in ("survey-remus100", "paper-sim1", "remus100", "cybership2", "torpedo",
-                 "rotating_polygon", "cycle (i hears i-1, 1 hears N)", "tdma"):  # fmt: skip
+    for name in (
+        "survey-remus100",
+        "paper-sim1",
+        "remus100",
+        "cybership2",
+        "torpedo",
+        "rotating_polygon",
+        "cycle (i hears i-1, 1 hears N)",
+        "tdma",
+    ):
         assert name in listing, name
     for command in (
         "",
@@ -95,8 +106,10 @@ def test_missing_sections_are_reported_at_once_and_defaults_fill_the_rest(tmp_pa
     proc = cli("design", path)
     assert proc.returncode == 2
     assert "required keys are missing: name, topology, formation" in proc.stderr
-    path.write_text('name = "minimal"\n[topology]\nkind = "cycle"\nagents = 4\n'
-                    '[formation]\nshape = "rotating_polygon"\nparameters = { radius = 5.0, omega = 0.1 }\n')  # fmt: skip
+    path.write_text(
+        'name = "minimal"\n[topology]\nkind = "cycle"\nagents = 4\n'
+        '[formation]\nshape = "rotating_polygon"\nparameters = { radius = 5.0, omega = 0.1 }\n'
+    )
     sc = shoal.load_scenario(path)
     # the documented defaults: centre modes at -0.2 (K1 = [-0.04, -0.4]), seeded random theta(0)
     assert pytest.approx([-0.04, -0.4]) == sc.gains.K1
@@ -146,7 +159,7 @@ def test_a_reversed_graph_is_named_as_such(tmp_path):
     path.write_text(
         'name = "reversed"\n[topology]\nkind = "adjacency"\nadjacency = [[0, 1, 1], [0, 0, 0], [0, 0, 0]]\n'
         '[formation]\nshape = "regular_polygon"\nparameters = { radius = 5.0 }\n[gains]\nK2 = [1.0, 1.0]\n'
-    )  # fmt: skip
+    )
     failures = json.loads(cli("design", path, "--json").stdout)["failures"]
     assert "its reverse has one: was W written sender-row?" in failures[0]
     fine = shoal.load_scenario("paper-sim1")

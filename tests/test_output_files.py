@@ -20,9 +20,13 @@ SHOAL = [sys.executable, "-m", "shoal.cli"]
 
 def shoal(*args, cwd, umask=None):
     return subprocess.run(
-        [*SHOAL, *args], capture_output=True, text=True, timeout=180, cwd=cwd,
+        [*SHOAL, *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=cwd,
         preexec_fn=None if umask is None else (lambda: os.umask(umask)),
-    )  # fmt: skip
+    )
 
 
 def _one_line_exit_2(proc, key):

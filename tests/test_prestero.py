@@ -40,12 +40,19 @@ def prestero_rates(nu, tau):
     rhs = np.array(
         [
             m * v * r + P["X_uu"] * u * abs(u) + x_vr * v * r + x_rr * r * r + tau[0],
-            -m * u * r + P["Y_vv"] * v * abs(v) + P["Y_rr"] * r * abs(r)
-            + P["Y_ur"] * u * r + P["Y_uv"] * u * v + tau[1],
-            P["N_vv"] * v * abs(v) + P["N_rr"] * r * abs(r) + P["N_ur"] * u * r
-            + P["N_uv"] * u * v + tau[2],
+            -m * u * r
+            + P["Y_vv"] * v * abs(v)
+            + P["Y_rr"] * r * abs(r)
+            + P["Y_ur"] * u * r
+            + P["Y_uv"] * u * v
+            + tau[1],
+            P["N_vv"] * v * abs(v)
+            + P["N_rr"] * r * abs(r)
+            + P["N_ur"] * u * r
+            + P["N_uv"] * u * v
+            + tau[2],
         ]
-    )  # fmt: skip
+    )
     return np.linalg.solve(lhs, rhs)
 
 
@@ -70,8 +77,15 @@ def trajectory(rates, duration=40.0, start=(0.0, 0.0, 0.0)):
         return [c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2], *rates(nu, inputs(t))]
 
     times = np.linspace(0.0, duration, 401)
-    sol = solve_ivp(f, (0.0, duration), [0.0, 0.0, 0.0, *start], method="DOP853",
-                    rtol=1e-12, atol=1e-12, t_eval=times)  # fmt: skip
+    sol = solve_ivp(
+        f,
+        (0.0, duration),
+        [0.0, 0.0, 0.0, *start],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=times,
+    )
     assert sol.success
     return sol.y.T
 
@@ -99,7 +113,9 @@ def test_counting_the_added_mass_terms_twice_would_be_caught():
     remus = hull("remus100")
     u0 = 1.5
     doubled = Hull(
-        "doubled", remus.rigid_mass, remus.added_mass,
+        "doubled",
+        remus.rigid_mass,
+        remus.added_mass,
         {
             "d11": {"cu": 1.62},
             "d22": {"c0": -P["Y_uv"] * u0, "cv": -P["Y_vv"]},
@@ -108,7 +124,7 @@ def test_counting_the_added_mass_terms_twice_would_be_caught():
             "d33": {"c0": -P["N_ur"] * u0, "cr": -P["N_rr"]},
         },
         remus.limits,
-    )  # fmt: skip
+    )
     model, mass = pack_model(doubled), doubled.mass_matrix
     wrong = trajectory(lambda nu, tau: shoal_rates(model, mass, nu, tau))
     theirs = trajectory(prestero_rates)
@@ -116,8 +132,11 @@ def test_counting_the_added_mass_terms_twice_would_be_caught():
 
     # the yaw moment's u v coefficient at 1.5 m/s, read off each model
     def yaw_uv(m):
-        return -(coriolis_damping(m, u0, 0.1, 0.0)[2] - coriolis_damping(m, u0, 0.0, 0.0)[2]
-                 - P["N_vv"] * -0.01) / (u0 * 0.1)  # fmt: skip
+        return -(
+            coriolis_damping(m, u0, 0.1, 0.0)[2]
+            - coriolis_damping(m, u0, 0.0, 0.0)[2]
+            - P["N_vv"] * -0.01
+        ) / (u0 * 0.1)
 
     assert yaw_uv(pack_model(remus)) == pytest.approx(P["N_uv"], rel=1e-12)
     assert yaw_uv(model) == pytest.approx(-58.57, abs=0.01)
@@ -144,12 +163,28 @@ def test_cybership2_keeps_its_published_coefficients():
     # Skjetne, Smogeli and Fossen (2004), the CyberShip II model, transcribed here: mass,
     # added mass and the damping derivatives (D entries are minus the derivatives)
     published = {
-        "m": 23.8, "Iz": 1.76, "xg": 0.046, "X_udot": -2.0, "Y_vdot": -10.0, "N_rdot": -1.0,
-        "X_u": -0.7225, "X_uu": -1.3274, "X_uuu": -5.8664,
-        "Y_v": -0.88965, "Y_vv": -36.47287, "Y_rv": -0.805, "Y_r": -7.250, "Y_vr": -0.845,
-        "Y_rr": -3.45, "N_v": 0.0313, "N_vv": 3.95645, "N_rv": 0.130, "N_r": -1.900,
-        "N_vr": 0.08, "N_rr": -0.75,
-    }  # fmt: skip
+        "m": 23.8,
+        "Iz": 1.76,
+        "xg": 0.046,
+        "X_udot": -2.0,
+        "Y_vdot": -10.0,
+        "N_rdot": -1.0,
+        "X_u": -0.7225,
+        "X_uu": -1.3274,
+        "X_uuu": -5.8664,
+        "Y_v": -0.88965,
+        "Y_vv": -36.47287,
+        "Y_rv": -0.805,
+        "Y_r": -7.250,
+        "Y_vr": -0.845,
+        "Y_rr": -3.45,
+        "N_v": 0.0313,
+        "N_vv": 3.95645,
+        "N_rv": 0.130,
+        "N_r": -1.900,
+        "N_vr": 0.08,
+        "N_rr": -0.75,
+    }
     p = published
     ship = hull("cybership2")
     assert ship.rigid_mass == pytest.approx((p["m"], p["m"], p["Iz"], p["m"] * p["xg"]))
@@ -180,12 +215,20 @@ def steady_turn(rates, rudder_deg, duration=300.0):
         return [c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2], *rates(nu, tau)]
 
     times = np.linspace(0.6 * duration, duration, 2001)
-    sol = solve_ivp(f, (0.0, duration), [0.0, 0.0, 0.0, 1.5, 0.0, 0.0], method="DOP853",
-                    rtol=1e-10, atol=1e-10, t_eval=times)  # fmt: skip
+    sol = solve_ivp(
+        f,
+        (0.0, duration),
+        [0.0, 0.0, 0.0, 1.5, 0.0, 0.0],
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-10,
+        t_eval=times,
+    )
     x, y = sol.y[0], sol.y[1]
     # the circle through the last 40 %: x^2 + y^2 = 2 a x + 2 b y + c
-    a, b, c = np.linalg.lstsq(np.column_stack([2 * x, 2 * y, np.ones_like(x)]), x * x + y * y,
-                              rcond=None)[0]  # fmt: skip
+    a, b, c = np.linalg.lstsq(
+        np.column_stack([2 * x, 2 * y, np.ones_like(x)]), x * x + y * y, rcond=None
+    )[0]
     return 2.0 * math.sqrt(c + a * a + b * b), float(np.hypot(sol.y[3][-1], sol.y[4][-1]))
 
 

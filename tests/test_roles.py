@@ -4,7 +4,7 @@ by name (issue 11): renaming the variables of an AUV result changes nothing down
 import numpy as np
 
 import shoal
-from shoal import figure_files, metrics, plots, roles
+from shoal import figure_files, force_plots, metrics, plots, roles
 from shoal.scenario import packaged_text, parse_scenario
 
 LIMITED_REMUS = (
@@ -28,7 +28,7 @@ def test_renamed_variables_give_the_same_summary_and_figures(tmp_path):
     assert set(got["peak_force"]) == {"surge", "sway", "yaw"}  # from the declared channels
     written = {p.name for p in figure_files.save_figures(renamed, tmp_path, ["png"])}
     assert "forces.png" in written  # the effort is found by its role
-    fig = plots.forces(renamed)
+    fig = force_plots.forces(renamed)
     assert [ax.get_ylabel() for ax in fig.axes] == ["surge (N)", "sway (N)", "yaw (N m)"]
     plots.plt.close(fig)
     # without the role, nothing treats the variable as actuator effort

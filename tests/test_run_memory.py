@@ -39,8 +39,10 @@ def test_the_delay_history_is_counted_per_step_agent_and_axis():
     parts = run_memory.run_bytes(sc, 0)
     # 1.5e6 steps x 100 agents x 2 axes x 16 bytes: the 4.9 GB the issue measured
     assert parts["delay history"] == 16 * (1_500_000 + 1) * 100 * 2
-    ideal = parse_scenario(FLEET.format(duration=15000.0).split("[channel]")[0]
-                           + "[simulation]\nduration = 15000.0\ndt = 0.01\noutput_dt = 100.0\n")  # fmt: skip
+    ideal = parse_scenario(
+        FLEET.format(duration=15000.0).split("[channel]")[0]
+        + "[simulation]\nduration = 15000.0\ndt = 0.01\noutput_dt = 100.0\n"
+    )
     assert "delay history" not in run_memory.run_bytes(ideal, 0)
 
 
@@ -65,8 +67,12 @@ def test_the_resource_limit_bounds_the_run_on_the_command_line(tmp_path):
 
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "simulate", str(path), "-o", "out"],
-        capture_output=True, text=True, cwd=tmp_path, timeout=300, preexec_fn=limit,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        preexec_fn=limit,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert lines[-1].startswith("error: simulation.duration: the run needs about 4.47 GiB")

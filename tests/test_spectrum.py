@@ -328,9 +328,13 @@ def test_an_expander_gets_the_bound_and_theorem_2_stabilises_every_eigenvalue(mo
     topology = graph.random(900, 3.0, (0.5, 1.5), seed=3)
     n = topology.n_agents
     cert = design_module.design(
-        dataclasses.replace(scenario, topology=topology, initial_position=np.zeros((n, 2)),
-                            initial_velocity=np.zeros((n, 2)))
-    )  # fmt: skip
+        dataclasses.replace(
+            scenario,
+            topology=topology,
+            initial_position=np.zeros((n, 2)),
+            initial_velocity=np.zeros((n, 2)),
+        )
+    )
     assert cert.re_lambda2_is_bound and cert.K2_source == "theorem2"
     assert any("certified" in w for w in cert.warnings)
     every = np.linalg.eigvals(topology.laplacian().toarray())

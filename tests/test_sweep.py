@@ -432,8 +432,9 @@ def test_a_scheduler_that_never_answers_is_refused_and_leaves_no_folder(tmp_path
     sweep.write_text('base = "paper-sim1"\n[vary]\n"gains.K1" = [[-2.0, -1.2]]\n')
     out = tmp_path / "out"
     try:  # a hang fails as TimeoutExpired (the deadline is 25 s)
-        proc = _shoal("sweep", sweep, "-o", out, "--scheduler", f"tcp://127.0.0.1:{port}",
-                      timeout=120)  # fmt: skip
+        proc = _shoal(
+            "sweep", sweep, "-o", out, "--scheduler", f"tcp://127.0.0.1:{port}", timeout=120
+        )
     finally:
         listener.close()
     assert proc.returncode == 2, proc.stderr

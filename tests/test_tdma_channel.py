@@ -29,16 +29,27 @@ def simulated_rate(topology, slot, information, duration=120.0):
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     channel = Tdma(slot, tuple(range(n)), information)
-    r = run(topology, still, K1, K2, x0, np.zeros((n, 2)), duration, min(0.05, slot / 2),
-            slot * n, channel=channel)  # fmt: skip
+    r = run(
+        topology,
+        still,
+        K1,
+        K2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        min(0.05, slot / 2),
+        slot * n,
+        channel=channel,
+    )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
     half = size.size // 2
     return np.polyfit(r.times[half:], size[half:], 1)[0]
 
 
 def verdict(topology, slot, information):
-    return tdma_verdict(K1, K2, topology.laplacian().toarray(), slot,
-                        list(range(topology.n_agents)), information)  # fmt: skip
+    return tdma_verdict(
+        K1, K2, topology.laplacian().toarray(), slot, list(range(topology.n_agents)), information
+    )
 
 
 GRAPHS = [("cycle", lambda: graph.cycle(5))] + [
@@ -55,8 +66,9 @@ def test_the_monodromy_predicts_the_simulated_convergence_rate(name, build, info
     simulated = simulated_rate(topology, 0.5, information)
     # measured: within 0.006 1/s of -ln(rho) / round on these graphs (rates 0.02 to 0.6)
     assert simulated == pytest.approx(-certified.convergence_rate, abs=0.01), (
-        simulated, certified.convergence_rate,
-    )  # fmt: skip
+        simulated,
+        certified.convergence_rate,
+    )
 
 
 def growth_rate(topology, slot, information, duration=80.0, k2=K2, hold="zero-order"):
@@ -64,8 +76,18 @@ def growth_rate(topology, slot, information, duration=80.0, k2=K2, hold="zero-or
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     steps = int(np.ceil(slot / 0.05))  # steps per slot: the output (once a slot) is a multiple
-    r = run(topology, still, K1, k2, x0, np.zeros((n, 2)), duration, slot / steps, slot,
-            channel=Tdma(slot, tuple(range(n)), information, hold))  # fmt: skip
+    r = run(
+        topology,
+        still,
+        K1,
+        k2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        slot / steps,
+        slot,
+        channel=Tdma(slot, tuple(range(n)), information, hold),
+    )
     if r.partial:  # passed the divergence bound (1e12) early: growing fast
         return np.inf
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
@@ -92,8 +114,15 @@ MARGIN_CASES = (
 def test_the_first_unstable_slot_agrees_with_simulation(information, hold, scale, name, build):
     topology = build()
     k2 = scale * K2
-    first = tdma_verdict(K1, k2, topology.laplacian().toarray(), 0.01,
-                         list(range(topology.n_agents)), information, hold).longest_stable_slot  # fmt: skip
+    first = tdma_verdict(
+        K1,
+        k2,
+        topology.laplacian().toarray(),
+        0.01,
+        list(range(topology.n_agents)),
+        information,
+        hold,
+    ).longest_stable_slot
     assert first is not None and 0.02 < first < 1.0
     below = growth_rate(topology, 0.95 * first, information, k2=k2, hold=hold)
     above = growth_rate(topology, 1.05 * first, information, k2=k2, hold=hold)
@@ -128,8 +157,17 @@ def test_the_monodromy_of_a_short_slot_is_the_ideal_flow_over_a_round():
 def test_a_short_slot_converges_to_the_ideal_run():
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position,
-            sc.initial_velocity, 10.0, 0.005, 0.5)  # fmt: skip
+    args = (
+        sc.topology,
+        sc.formation,
+        cert.K1,
+        cert.K2,
+        sc.initial_position,
+        sc.initial_velocity,
+        10.0,
+        0.005,
+        0.5,
+    )
     ideal = run(*args)
     gaps = [
         np.abs(run(*args, channel=Tdma(slot, tuple(range(5)))).position - ideal.position).max()
@@ -140,8 +178,13 @@ def test_a_short_slot_converges_to_the_ideal_run():
 
 
 def cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "shoal.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "shoal.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+    )
 
 
 def scenario_with(tmp_path, table):
@@ -227,9 +270,10 @@ MARGINAL_K1 = np.array([-0.25, 0.0])  # the paper's Simulations 2 and 3: centre 
 
 
 @pytest.mark.parametrize(
-    "build", [lambda: graph.cycle(5), lambda: graph.random(6, 2.0, (0.5, 1.5), seed=4)],
+    "build",
+    [lambda: graph.cycle(5), lambda: graph.random(6, 2.0, (0.5, 1.5), seed=4)],
     ids=["cycle", "random 4"],
-)  # fmt: skip
+)
 def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
     # With centre modes on the imaginary axis the slots move the centre pair of the
     # monodromy off the unit circle. The simulation, sampled once per round after the
@@ -252,8 +296,18 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
     x0 = np.random.default_rng(1).normal(size=(n, 2)) + np.array([3.0, 0.0])
     # a whole number of rounds: one sample per round (the run also saves its last instant)
     duration = n * slot * round(250.0 / (n * slot))
-    r = run(topology, still, MARGINAL_K1, k2, x0, np.zeros((n, 2)), duration, 0.05, n * slot,
-            channel=Tdma(slot, tuple(range(n))))  # fmt: skip
+    r = run(
+        topology,
+        still,
+        MARGINAL_K1,
+        k2,
+        x0,
+        np.zeros((n, 2)),
+        duration,
+        0.05,
+        n * slot,
+        channel=Tdma(slot, tuple(range(n))),
+    )
     late = r.times >= 150.0
     power = mu ** np.arange(r.times.size)[late]
     real = abs(mu.imag) < 1e-9  # on random digraphs the slots split the pair on the real axis
@@ -270,14 +324,31 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
 def test_relative_links_leave_the_centre_alone_and_can_fail_at_long_rounds():
     cycle = graph.cycle(5)
     k2 = shoal.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
-    v = tdma_verdict(MARGINAL_K1, k2, cycle.laplacian().toarray(), 2.0, range(5), "relative",
-                     left_vector=cycle.left_null_vector())  # fmt: skip
+    v = tdma_verdict(
+        MARGINAL_K1,
+        k2,
+        cycle.laplacian().toarray(),
+        2.0,
+        range(5),
+        "relative",
+        left_vector=cycle.left_null_vector(),
+    )
     # the centre's mode has no held term under relative information: it stays put
     assert v.centre_rate == pytest.approx(0.0, abs=1e-9)
     assert v.spectrum.centre_distortion < 1e-8
     assert not v.stable and v.convergence_rate < -0.5  # a 10 s round is far too long
     still = formation_from_expressions(5, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(5, 2))
-    r = run(cycle, still, MARGINAL_K1, k2, x0, np.zeros((5, 2)), 60.0, 0.05, 1.0,
-            channel=Tdma(2.0, tuple(range(5)), "relative"))  # fmt: skip
+    r = run(
+        cycle,
+        still,
+        MARGINAL_K1,
+        k2,
+        x0,
+        np.zeros((5, 2)),
+        60.0,
+        0.05,
+        1.0,
+        channel=Tdma(2.0, tuple(range(5)), "relative"),
+    )
     assert r.partial or np.abs(r.position[-1]).max() > 1e3

@@ -40,14 +40,20 @@ def prestero_rates(nu, thrust, rudder):
     )
     rhs = np.array(
         [
-            m * v * r + P["X_uu"] * u * abs(u) - P["Y_vdot"] * v * r - P["Y_rdot"] * r * r
-            + thrust,
-            -m * u * r + P["Y_vv"] * v * abs(v) + P["Y_rr"] * r * abs(r) + P["Y_ur"] * u * r
-            + P["Y_uv"] * u * v + P["Y_uudr"] * u * u * rudder,
-            P["N_vv"] * v * abs(v) + P["N_rr"] * r * abs(r) + P["N_ur"] * u * r
-            + P["N_uv"] * u * v + P["N_uudr"] * u * u * rudder,
+            m * v * r + P["X_uu"] * u * abs(u) - P["Y_vdot"] * v * r - P["Y_rdot"] * r * r + thrust,
+            -m * u * r
+            + P["Y_vv"] * v * abs(v)
+            + P["Y_rr"] * r * abs(r)
+            + P["Y_ur"] * u * r
+            + P["Y_uv"] * u * v
+            + P["Y_uudr"] * u * u * rudder,
+            P["N_vv"] * v * abs(v)
+            + P["N_rr"] * r * abs(r)
+            + P["N_ur"] * u * r
+            + P["N_uv"] * u * v
+            + P["N_uudr"] * u * u * rudder,
         ]
-    )  # fmt: skip
+    )
     return np.linalg.solve(lhs, rhs)
 
 
@@ -63,8 +69,19 @@ def test_the_torpedo_plant_is_prestero_s_with_his_fin_terms(rng):
         y[13] = rng.uniform(-0.26, 0.26)  # so is the rudder
         vc = rng.normal(0, 0.3, 2)
         out = np.empty(OUT_WIDTH)
-        torpedo_rates(y, 0.0, 0.0, vc[0], vc[1], 0.0, 0.0, p[:MODEL_SIZE],
-                      p[MODEL_SIZE:2 * MODEL_SIZE], p[2 * MODEL_SIZE:], out)  # fmt: skip
+        torpedo_rates(
+            y,
+            0.0,
+            0.0,
+            vc[0],
+            vc[1],
+            0.0,
+            0.0,
+            p[:MODEL_SIZE],
+            p[MODEL_SIZE : 2 * MODEL_SIZE],
+            p[2 * MODEL_SIZE :],
+            out,
+        )
         c, s = math.cos(y[8]), math.sin(y[8])
         bc = np.array([c * vc[0] + s * vc[1], -s * vc[0] + c * vc[1]])
         nu_r = np.array([y[9] - bc[0], y[10] - bc[1], y[11]])
@@ -123,8 +140,10 @@ def test_paper_sim1_on_torpedoes_is_refused_for_the_minimum_speed(tmp_path):
     )
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "design", str(path), "--json"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     cap = json.loads(proc.stdout)["capability"]
     assert cap["ok"] is False
     assert cap["reasons"][0].startswith("minimum speed during the transient")
@@ -161,8 +180,10 @@ def test_bad_torpedo_input_is_exit_2_naming_the_key(tmp_path, table, key):
     path.write_text(body)
     proc = subprocess.run(
         [sys.executable, "-m", "shoal.cli", "design", str(path)],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2, proc.stderr
     assert key in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) <= 2
@@ -202,9 +223,15 @@ def test_a_torpedo_given_by_numbers_flies_as_the_packaged_one():
     data["simulation"]["duration"] = 60.0
     packaged = shoal.simulate(build_scenario(data))
     data["vehicle"] = {
-        "model": "torpedo", "parameters": table, "thrust_lag": 1.0,
-        "limits": {"surge": 10.125, "rudder": math.radians(15.0), "rudder_rate": math.radians(30.0)},
-    }  # fmt: skip
+        "model": "torpedo",
+        "parameters": table,
+        "thrust_lag": 1.0,
+        "limits": {
+            "surge": 10.125,
+            "rudder": math.radians(15.0),
+            "rudder_rate": math.radians(30.0),
+        },
+    }
     inline = shoal.simulate(build_scenario(data))
     assert np.abs(inline["position"].values - packaged["position"].values).max() < 1e-12
     # without the packaged actuators, the limits must be given
@@ -228,8 +255,15 @@ def test_a_batch_of_torpedo_runs_each_in_its_own_current_equals_separate_runs():
     sc = runs[0]
     cert = shoal.design(sc)
     args = (sc.topology, sc.formation, cert.K1, cert.K2)
-    both = run(*args, np.stack([sc.initial_position] * 2), np.stack([sc.initial_velocity] * 2),
-               40.0, 0.05, 0.5, vehicle=[r.vehicle for r in runs])  # fmt: skip
+    both = run(
+        *args,
+        np.stack([sc.initial_position] * 2),
+        np.stack([sc.initial_velocity] * 2),
+        40.0,
+        0.05,
+        0.5,
+        vehicle=[r.vehicle for r in runs],
+    )
     for b, r in enumerate(runs):
         alone = run(
             *args, sc.initial_position, sc.initial_velocity, 40.0, 0.05, 0.5, vehicle=r.vehicle

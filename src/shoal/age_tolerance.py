@@ -139,9 +139,12 @@ def _gain_at(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, w: floa
 
 
 def age_tolerance(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str = "messages",
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    information: str = "messages",
     hold: str = "zero-order",
-) -> float | None:  # fmt: skip
+) -> float | None:
     """h*: every age of the held information below it keeps the fleet stable (proven).
 
     Parameters
@@ -176,9 +179,12 @@ def age_tolerance(
 
 
 def bounded_age_tolerance(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str = "messages",
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    information: str = "messages",
     hold: str = "zero-order",
-) -> tuple[float | None, str]:  # fmt: skip
+) -> tuple[float | None, str]:
     """:func:`age_tolerance` within its bounds, or None and why it was not computed.
 
     The bounds: at most :data:`AGE_AGENTS` agents, and the norm's counted time

@@ -162,9 +162,17 @@ def delay_certificate(
             notes.append(f"delay margin not certified ({why})")
         stable = stable_without_delay if delay == 0.0 else None
         return ChannelCertificate(
-            links.kind, links.description, information, delay, stable, None, None, None,
-            "not certified", tuple(notes),
-        )  # fmt: skip
+            links.kind,
+            links.description,
+            information,
+            delay,
+            stable,
+            None,
+            None,
+            None,
+            "not certified",
+            tuple(notes),
+        )
     stable = margin.stable_at(delay) if delay > 0 else stable_without_delay
     first = margin.crossings[0] if margin.crossings else None
     if delay > 0:
@@ -211,15 +219,20 @@ def _first_order_delay_certificate(
         )
     routes = None
     if laplacian is not None and topology.n_agents >= 2 and stable:
-        routes = delay_systems(K1, K2, laplacian, links.information, "first-order",
-                               FULL_SYSTEM_AGENTS)  # fmt: skip
+        routes = delay_systems(
+            K1, K2, laplacian, links.information, "first-order", FULL_SYSTEM_AGENTS
+        )
     if routes is None:
         return _age_bound_only(
-            links, delay, stable, tolerance, notes,
+            links,
+            delay,
+            stable,
+            tolerance,
+            notes,
             "roots not computed: they need Theorem 1, at most "
             f"{SPECTRUM_MODES} agents, and for messages on unequal in-degrees at most "
             f"{FULL_SYSTEM_AGENTS} agents and stable centre modes",
-        )  # fmt: skip
+        )
     systems, method = routes
     try:
         found = spectrum_margin(systems, delay, start=tolerance or 0.0)
@@ -235,32 +248,55 @@ def _first_order_delay_certificate(
         K1, K2, topology, links.information, delay, "first-order"
     )
     return ChannelCertificate(
-        links.kind, links.description, links.information, delay,
-        stable_here, found.margin, False if found.margin is not None else None,
-        found.crossing_frequency, f"{method} roots", tuple(notes),
+        links.kind,
+        links.description,
+        links.information,
+        delay,
+        stable_here,
+        found.margin,
+        False if found.margin is not None else None,
+        found.crossing_frequency,
+        f"{method} roots",
+        tuple(notes),
         {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
-    )  # fmt: skip
+    )
 
 
 def _age_bound_only(
-    links: DelayLinks, delay: float, stable: bool | None, tolerance: float | None,
-    notes: list[str], why: str,
-) -> ChannelCertificate:  # fmt: skip
+    links: DelayLinks,
+    delay: float,
+    stable: bool | None,
+    tolerance: float | None,
+    notes: list[str],
+    why: str,
+) -> ChannelCertificate:
     """The first-order hold's certificate without its roots: the age bound decides."""
     verdict: bool | None = False if stable is False else None
     if verdict is None and tolerance is not None and delay < tolerance:
         verdict = True
     return ChannelCertificate(
-        links.kind, links.description, links.information, delay, verdict, None,
-        None, None, "age bound" if tolerance is not None else "not certified",
-        (*notes, why), {"age_tolerance": tolerance, "rightmost_real_part": None},
-    )  # fmt: skip
+        links.kind,
+        links.description,
+        links.information,
+        delay,
+        verdict,
+        None,
+        None,
+        None,
+        "age bound" if tolerance is not None else "not certified",
+        (*notes, why),
+        {"age_tolerance": tolerance, "rightmost_real_part": None},
+    )
 
 
 def _centre_pushed_right(
-    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    topology: Topology,
+    information: str,
+    delay: float,
     hold: str,
-) -> bool:  # fmt: skip
+) -> bool:
     """Whether the delay moves more centre modes into the right half-plane than K1 puts there.
 
     Only ``messages`` on equal in-degrees delays the consensus mode apart from the others;
@@ -288,9 +324,13 @@ def _format_roots(roots: np.ndarray) -> str:
 
 
 def _centre_note(
-    K1: np.ndarray, K2: np.ndarray, topology: Topology, information: str, delay: float,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    topology: Topology,
+    information: str,
+    delay: float,
     hold: str = "zero-order",
-) -> list[str]:  # fmt: skip
+) -> list[str]:
     """What the delay does to the formation centre's motion, in words."""
     if information == "relative":
         return ["the centre moves as without the delay (its mode has no delayed term)"]
@@ -316,67 +356,3 @@ def _centre_note(
         f"the delay moves the centre's rightmost modes to {text} (their real part moves "
         f"by {shift:+.3g} 1/s)"
     ]
-
-
-def edge_delay_certificate(
-    channel: Any, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
-) -> ChannelCertificate:
-    """Per-edge and propagation delays against the proven age bound.
-
-    Parameters
-    ----------
-    channel : EdgeDelay
-        The scenario's channel (:mod:`shoal.sim.edge_delay_channel`).
-    K1, K2 : numpy.ndarray
-        The gains.
-    topology : Topology
-        The communication graph (a listed edge that is not one is refused).
-    stable : bool or None
-        Theorem 1's stability over ideal links.
-
-    Returns
-    -------
-    ChannelCertificate
-        ``stable`` is True when every delay is proven below the bound, False when the
-        design is unstable without delays, None otherwise (not certified: the bound is
-        sufficient, not necessary).
-    """
-    from shoal.age_tolerance import AGE_AGENTS, bounded_age_tolerance
-
-    receivers, senders, _ = topology.edges
-    longest = float(channel.constant_delays(senders, receivers).max(initial=0.0))
-    notes: list[str] = []
-    tolerance, why = None, f"more than {AGE_AGENTS} agents"
-    if topology.n_agents <= AGE_AGENTS:
-        tolerance, why = bounded_age_tolerance(
-            K1, K2, topology.laplacian().toarray(), channel.information
-        )
-    verdict: bool | None = False if stable is False else None
-    extra: dict[str, Any] = {"age_tolerance": tolerance, "longest_constant_delay": longest}
-    if tolerance is None:
-        notes.append(
-            "not certified: the age bound needs stable centre modes, Theorem 1, at most "
-            f"{AGE_AGENTS} agents and its norm within its time bound" + (f" ({why})" if why else "")
-        )
-    elif channel.sound_speed is None:
-        if longest < tolerance and stable:
-            verdict = True
-        notes.append(
-            f"proven: every delay below {tolerance:.4g} s keeps the fleet stable (small gain); "
-            f"the longest here is {longest:.4g} s"
-        )
-    else:
-        spacing = channel.sound_speed * (tolerance - longest)
-        extra["largest_proven_spacing"] = max(spacing, 0.0)
-        notes.append(
-            f"proven: every delay below {tolerance:.4g} s keeps the fleet stable (small gain): "
-            + (
-                f"vehicles up to {spacing:.4g} m apart at {channel.sound_speed:g} m/s"
-                if spacing > 0
-                else "the constant part alone exceeds it"
-            )
-        )
-    return ChannelCertificate(
-        channel.kind, channel.describe(), channel.information, longest, verdict, None, None,
-        None, "age bound", tuple(notes), extra,
-    )  # fmt: skip

@@ -159,9 +159,13 @@ def _rightmost_first(values: np.ndarray) -> np.ndarray:
 
 
 def delay_systems(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str,
-    hold: str, whole_system_agents: int,
-) -> tuple[list[DelaySystem], str] | None:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    information: str,
+    hold: str,
+    whole_system_agents: int,
+) -> tuple[list[DelaySystem], str] | None:
     """The delay equations of the protocol over a constant delay.
 
     With the zero-order hold T_tau is the identity below. ``relative``: one 2 x 2 system
@@ -288,9 +292,11 @@ class SpectrumMargin:
 
 
 def spectrum_margin(
-    systems: Sequence[DelaySystem], delay: float, start: float = 0.0,
+    systems: Sequence[DelaySystem],
+    delay: float,
+    start: float = 0.0,
     seconds: float = SCAN_SECONDS,
-) -> SpectrumMargin:  # fmt: skip
+) -> SpectrumMargin:
     """The margin and the rightmost real part at ``delay``.
 
     The margin is the first delay at which the rightmost root reaches the axis. The scan

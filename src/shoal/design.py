@@ -135,10 +135,13 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
         channel = None
         if K2 is not None:
             channel = scenario.channel.certify(
-                np.asarray(K1, float), np.asarray(K2, float), topology,
+                np.asarray(K1, float),
+                np.asarray(K2, float),
+                topology,
                 topology.nonzero_eigenvalues() if eigenvalues is not None else None,
-                None if stab is None else stab.stable, formation=scenario.formation,
-            )  # fmt: skip
+                None if stab is None else stab.stable,
+                formation=scenario.formation,
+            )
             notes += [f"channel: {note}" for note in channel.notes]
         cap, ideal = _capability(scenario, K1, K2, left, stab) if capability else (None, None)
         if cap is not None:

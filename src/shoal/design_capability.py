@@ -43,9 +43,16 @@ def _capability(
     step = max(sim.output_dt, sim.duration / 20_000)  # the run's own samples, 20,000 at most
     output = sim.dt * max(1, round(step / sim.dt))
     ideal = run(
-        scenario.topology, scenario.formation, K1, K2, scenario.initial_position,
-        scenario.initial_velocity, sim.duration, sim.dt, output,
-    )  # fmt: skip
+        scenario.topology,
+        scenario.formation,
+        K1,
+        K2,
+        scenario.initial_position,
+        scenario.initial_velocity,
+        sim.duration,
+        sim.dt,
+        output,
+    )
     t = ideal.times
     f = scenario.formation.evaluate(t)
     offset = ideal.position - f.position
@@ -66,9 +73,18 @@ def _capability(
         vc = ac = np.zeros((t.size, 2))
     shape, centre = _drift_gains(scenario, K1, K2, stab, left)
     path = IdealPath(
-        t, ideal.position, ideal.velocity, ideal.control, vc, ac, start,
-        HOLDS_FRACTION * max(size, 1e-9), shape, centre, np.asarray(left, dtype=float),
-    )  # fmt: skip
+        t,
+        ideal.position,
+        ideal.velocity,
+        ideal.control,
+        vc,
+        ac,
+        start,
+        HOLDS_FRACTION * max(size, 1e-9),
+        shape,
+        centre,
+        np.asarray(left, dtype=float),
+    )
     return check(path), path
 
 
@@ -91,9 +107,11 @@ def _drift_gains(
     centre = None
     if centre_modes_.max() < -1e-9:
         centre = peak_gain(
-            center_matrix(K1), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]),
+            center_matrix(K1),
+            np.array([[0.0], [1.0]]),
+            np.array([[1.0, 0.0]]),
             12.0 / abs(centre_modes_.max()),
-        )  # fmt: skip
+        )
     if stab is None or not stab.stable or n > DRIFT_GAIN_MAX_AGENTS or n < 2:
         return None, centre
     L = scenario.topology.laplacian().toarray()

@@ -25,16 +25,8 @@ from shoal.io import atomic_write
 
 if TYPE_CHECKING:  # figures of a Dataset take one; sweep figures need no xarray
     import xarray as xr
-from shoal.plots import (
-    center_check,
-    drawable,
-    error,
-    forces,
-    graph,
-    snapshots,
-    trajectories,
-    velocities,
-)
+from shoal.force_plots import forces
+from shoal.plots import center_check, drawable, error, graph, snapshots, trajectories, velocities
 
 FIGURES = {
     "trajectories": trajectories,

@@ -126,9 +126,13 @@ class GainSearch:
 
 
 def search_gains(
-    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
-    channel: Any, seconds: float = SEARCH_SECONDS,
-) -> GainSearch:  # fmt: skip
+    K1: np.ndarray,
+    start_K2: np.ndarray,
+    laplacian: np.ndarray,
+    nonzero: np.ndarray,
+    channel: Any,
+    seconds: float = SEARCH_SECONDS,
+) -> GainSearch:
     """Search K2 for a TDMA channel or a constant delay (module docstring).
 
     Parameters
@@ -188,8 +192,9 @@ def search_gains(
         if not stability(K1, k2, nonzero).stable:
             return -math.inf
         count[0] += 1
-        spectrum = round_spectrum(K1, k2, laplacian, slot, channel.order,
-                                  channel.information, channel.hold, track=follow)  # fmt: skip
+        spectrum = round_spectrum(
+            K1, k2, laplacian, slot, channel.order, channel.information, channel.hold, track=follow
+        )
         value = formation_rate(spectrum, n * slot, ideal_centre)
         if not verdict_of(spectrum, n * slot, ideal_centre):
             value = min(value, 0.0) - 1e-9  # a growing centre counts as diverging
@@ -200,23 +205,32 @@ def search_gains(
     if best <= 0:
         refuse_past(seconds, LONGEST_EVALUATIONS * each, "monodromies for the longest round")
         return GainSearch(
-            None, None, np.asarray(start_K2, float), start_rate, count[0],
+            None,
+            None,
+            np.asarray(start_K2, float),
+            start_rate,
+            count[0],
             # stability alone does not need the pair followed (only unit-modulus
             # eigenvalues depend on which are called the centre's, and those sit exactly
             # where the ideal centre modes put them)
             longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
-        )  # fmt: skip
+        )
     k2 = polish(rate, start, best_k2, best, channel.slot)
     # the reported rate is the verdict's (the centre pair followed, not guessed)
-    final = tdma_verdict(K1, k2, laplacian, channel.slot, channel.order, channel.information,
-                         channel.hold).convergence_rate  # fmt: skip
+    final = tdma_verdict(
+        K1, k2, laplacian, channel.slot, channel.order, channel.information, channel.hold
+    ).convergence_rate
     return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
 
 
 def _search_delay_gains(
-    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
-    channel: Any, seconds: float,
-) -> GainSearch:  # fmt: skip
+    K1: np.ndarray,
+    start_K2: np.ndarray,
+    laplacian: np.ndarray,
+    nonzero: np.ndarray,
+    channel: Any,
+    seconds: float,
+) -> GainSearch:
     """The search over one constant delay: the rate is -max Re of the roots there."""
     from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
 
@@ -252,17 +266,34 @@ def _search_delay_gains(
     if best <= 0:
         refuse_past(seconds, LONGEST_EVALUATIONS * each, "root evaluations for the longest delay")
         longest = longest_converging(rate, start, channel.delay)
-        return GainSearch(None, None, np.asarray(start_K2, float), start_rate, count[0],
-                          longest_stable_delay=longest, objective=objective)  # fmt: skip
+        return GainSearch(
+            None,
+            None,
+            np.asarray(start_K2, float),
+            start_rate,
+            count[0],
+            longest_stable_delay=longest,
+            objective=objective,
+        )
     k2 = polish(rate, start, best_k2, best, channel.delay)
-    return GainSearch(k2, rate(k2, channel.delay), np.asarray(start_K2, float), start_rate,
-                      count[0], objective=objective)  # fmt: skip
+    return GainSearch(
+        k2,
+        rate(k2, channel.delay),
+        np.asarray(start_K2, float),
+        start_rate,
+        count[0],
+        objective=objective,
+    )
 
 
 def search_centre_and_gains(
-    K1: np.ndarray, start_K2: np.ndarray, laplacian: np.ndarray, nonzero: np.ndarray,
-    channel: Any, center_decay: tuple[float, float],
-) -> GainSearch:  # fmt: skip
+    K1: np.ndarray,
+    start_K2: np.ndarray,
+    laplacian: np.ndarray,
+    nonzero: np.ndarray,
+    channel: Any,
+    center_decay: tuple[float, float],
+) -> GainSearch:
     """Search K1 within a range of centre decay rates, and K2 for each (module docstring).
 
     Parameters
@@ -346,9 +377,12 @@ def search_scenario_gains(
     if cert.K2 is None or cert.eigenvalues is None:
         raise ScenarioError("--search-gains", "needs a designed K2 and the dense spectrum")
     args = (
-        cert.K1, cert.K2, scenario.topology.laplacian().toarray(),
-        scenario.topology.nonzero_eigenvalues(), scenario.channel,
-    )  # fmt: skip
+        cert.K1,
+        cert.K2,
+        scenario.topology.laplacian().toarray(),
+        scenario.topology.nonzero_eigenvalues(),
+        scenario.channel,
+    )
     if center_decay is None:
         return search_gains(*args)
     return search_centre_and_gains(*args, center_decay)

@@ -75,9 +75,11 @@ def polish(rate: Any, start: np.ndarray, best_k2: np.ndarray, best: float, at: f
         return 1e6 if not math.isfinite(value) else -value
 
     found = scipy.optimize.minimize(
-        cost, np.log(best_k2), method="Nelder-Mead",
+        cost,
+        np.log(best_k2),
+        method="Nelder-Mead",
         options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
-    )  # fmt: skip
+    )
     k2 = np.exp(found.x)
     return k2 if rate(k2, at) > best else best_k2
 

@@ -52,12 +52,18 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
     if labelled:  # a few arrows: one annotation each, curved so that i <-> j is two
         for i, j, w in zip(receivers, senders, weights, strict=True):
             ax.annotate(
-                "", xy=xy[i], xytext=xy[j],
+                "",
+                xy=xy[i],
+                xytext=xy[j],
                 arrowprops={
-                    "arrowstyle": "-|>", "color": "0.35", "shrinkA": 9, "shrinkB": 9,
-                    "lw": 0.6 + 1.6 * w / wmax, "connectionstyle": "arc3,rad=0.08",
+                    "arrowstyle": "-|>",
+                    "color": "0.35",
+                    "shrinkA": 9,
+                    "shrinkB": 9,
+                    "lw": 0.6 + 1.6 * w / wmax,
+                    "connectionstyle": "arc3,rad=0.08",
                 },
-            )  # fmt: skip
+            )
     else:  # one collection: O(N + E), every STEP-th edge past DRAWN_EDGES
         step = max(1, -(-len(receivers) // DRAWN_EDGES))
         drawn = slice(None, None, step)
@@ -66,12 +72,26 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
     filled = np.zeros(n, dtype=bool)
     filled[list(roots)] = True
     for mask, face in ((filled, colour), (~filled, "white")):  # two scatters, not N markers
-        ax.scatter(xy[mask, 0], xy[mask, 1], s=256 if labelled else 6, c=face,
-                   edgecolors=colour, linewidths=1.5 if labelled else 0.4, zorder=3)  # fmt: skip
+        ax.scatter(
+            xy[mask, 0],
+            xy[mask, 1],
+            s=256 if labelled else 6,
+            c=face,
+            edgecolors=colour,
+            linewidths=1.5 if labelled else 0.4,
+            zorder=3,
+        )
     if labelled:
         for k in range(n):
-            ax.text(*xy[k], str(k + 1), ha="center", va="center", fontsize=8, zorder=4,
-                    color="white" if filled[k] else "black")  # fmt: skip
+            ax.text(
+                *xy[k],
+                str(k + 1),
+                ha="center",
+                va="center",
+                fontsize=8,
+                zorder=4,
+                color="white" if filled[k] else "black",
+            )
     if tree.has_spanning_tree:
         status = f"root component (filled): {', '.join(str(a + 1) for a in sorted(roots)[:12])}"
         if len(roots) > 12:

@@ -112,9 +112,11 @@ def check_new_file(path: str | Path, force: bool, where: str) -> None:
     """
     path = Path(path)
     if path.is_symlink() or (path.exists() and not path.is_file()):
-        kind = "a symbolic link" if path.is_symlink() else (
-            "a folder" if path.is_dir() else "not a regular file"
-        )  # fmt: skip
+        kind = (
+            "a symbolic link"
+            if path.is_symlink()
+            else ("a folder" if path.is_dir() else "not a regular file")
+        )
         raise ScenarioError(where, f"{path} is {kind}: name a file to write")
     if path.exists() and not force:
         raise ScenarioError(where, f"{path} exists (use --force to overwrite it)")

@@ -46,9 +46,13 @@ def links(ds: xr.Dataset) -> Figure:
     ranged = "link_in_range" in ds
     rows = 3 if ranged else 2
     fig, axes = plt.subplots(
-        rows, 1, figsize=(7.4, 2.3 * rows), sharex=True, layout="constrained",
+        rows,
+        1,
+        figsize=(7.4, 2.3 * rows),
+        sharex=True,
+        layout="constrained",
         gridspec_kw={"height_ratios": [2, 1, 1.2][:rows]},
-    )  # fmt: skip
+    )
     t = ds["time"].values
     age = ds["information_age"].values
     labels = _edge_labels(ds)
@@ -90,14 +94,26 @@ def _range_panel(ax: plt.Axes, ds: xr.Dataset, labels: list[str]) -> None:
     if up.size and up.all():
         # a panel of one solid block says nothing: say it in words
         ax.set_yticks([])
-        ax.text(0.5, 0.5, f"all {up.shape[1]} links stay in range the whole run",
-                ha="center", va="center", transform=ax.transAxes, fontsize=9)  # fmt: skip
+        ax.text(
+            0.5,
+            0.5,
+            f"all {up.shape[1]} links stay in range the whole run",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+            fontsize=9,
+        )
         ax.set_title("links in range", fontsize=9)
         return
     ax.imshow(
-        up.T, aspect="auto", interpolation="nearest", cmap="Greys", vmin=0, vmax=1,
+        up.T,
+        aspect="auto",
+        interpolation="nearest",
+        cmap="Greys",
+        vmin=0,
+        vmax=1,
         extent=(t[0], t[-1], up.shape[1] - 0.5, -0.5),
-    )  # fmt: skip
+    )
     if up.shape[1] <= DRAWN_EDGES:
         ax.set_yticks(range(up.shape[1]), labels, fontsize=7)
     title = "links in range (dark)"

@@ -85,10 +85,18 @@ class LossEstimate:
 
 
 def estimate_loss(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str, hold: str, loss: LossModel,
-    runs: int = RUNS, rounds: int = ROUNDS, formation: Any = None,
-) -> LossEstimate:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str,
+    hold: str,
+    loss: LossModel,
+    runs: int = RUNS,
+    rounds: int = ROUNDS,
+    formation: Any = None,
+) -> LossEstimate:
     """Estimate the convergence over lossy slots (module docstring).
 
     Parameters
@@ -157,9 +165,14 @@ def estimate_loss(
     half = Z95 * float(rates.std(ddof=1)) / math.sqrt(runs) if runs > 1 else math.inf
     converging = float(np.mean(rates > 0))
     return LossEstimate(
-        mean, (mean - half, mean + half), converging, wilson(converging, runs), runs, rounds,
+        mean,
+        (mean - half, mean + half),
+        converging,
+        wilson(converging, runs),
+        runs,
+        rounds,
         arrived / offered if offered else 0.0,
-    )  # fmt: skip
+    )
 
 
 def wilson(fraction: float, count: int) -> tuple[float, float]:

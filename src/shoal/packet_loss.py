@@ -255,9 +255,13 @@ class Quantizer:
 
     @classmethod
     def for_packet(
-        cls, packet_bytes: int, header_bytes: int, n_axes: int, position_span: float,
+        cls,
+        packet_bytes: int,
+        header_bytes: int,
+        n_axes: int,
+        position_span: float,
         velocity_span: float,
-    ) -> Quantizer:  # fmt: skip
+    ) -> Quantizer:
         """The quantiser that fits position and velocity of ``n_axes`` axes in the payload.
 
         Parameters

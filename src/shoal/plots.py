@@ -127,17 +127,31 @@ def trajectories(ds: xr.Dataset) -> Figure:
         style = agent_style(k)
         ax.plot(east[:, k], north[:, k], color=style["color"], lw=1.2)
         ax.plot(east[0, k], north[0, k], "o", mfc="none", color=style["color"], ms=7)
-        ax.plot(east[-1, k], north[-1, k], linestyle="none", ms=8, label=agent_label(k, place),
-                **style)  # fmt: skip
+        ax.plot(
+            east[-1, k], north[-1, k], linestyle="none", ms=8, label=agent_label(k, place), **style
+        )
     # the fleet's centre, measured (the weighted mean of the positions), and the predicted
     # centre c(t) of the offsets x_i - m_i (where the formation's own motion is not)
     fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
     ax.plot(fleet[:, 1], fleet[:, 0], ":", color="0.35", lw=1.0)
-    ax.plot(fleet[-1, 1], fleet[-1, 0], CENTER_MARKER, mfc="none", color="0.2", ms=13,
-            label="fleet centre (measured)")  # fmt: skip
+    ax.plot(
+        fleet[-1, 1],
+        fleet[-1, 0],
+        CENTER_MARKER,
+        mfc="none",
+        color="0.2",
+        ms=13,
+        label="fleet centre (measured)",
+    )
     ax.plot(center[:, 1], center[:, 0], "k--", lw=1.0)
-    ax.plot(center[-1, 1], center[-1, 0], CENTER_MARKER, color="k", ms=13,
-            label="c(t), offsets' centre (predicted)")  # fmt: skip
+    ax.plot(
+        center[-1, 1],
+        center[-1, 0],
+        CENTER_MARKER,
+        color="k",
+        ms=13,
+        label="c(t), offsets' centre (predicted)",
+    )
     if roles.in_dataset(ds, roles.HEADING) is not None:
         _draw_hulls(ax, ds)
     _current_arrow(ax, ds)
@@ -164,11 +178,21 @@ def _current_arrow(ax: plt.Axes, ds: xr.Dataset) -> None:
         return
     d_east, d_north = mean[1] / speed, mean[0] / speed
     ax.annotate(
-        "", xy=(0.1 + 0.08 * d_east, 0.88 + 0.08 * d_north), xytext=(0.1, 0.88),
-        xycoords="axes fraction", arrowprops={"arrowstyle": "-|>", "color": OKABE_ITO[5], "lw": 2},
-    )  # fmt: skip
-    ax.text(0.03, 0.97, f"current {speed:.2g} m/s", transform=ax.transAxes, fontsize=8,
-            va="top", color=OKABE_ITO[5])  # fmt: skip
+        "",
+        xy=(0.1 + 0.08 * d_east, 0.88 + 0.08 * d_north),
+        xytext=(0.1, 0.88),
+        xycoords="axes fraction",
+        arrowprops={"arrowstyle": "-|>", "color": OKABE_ITO[5], "lw": 2},
+    )
+    ax.text(
+        0.03,
+        0.97,
+        f"current {speed:.2g} m/s",
+        transform=ax.transAxes,
+        fontsize=8,
+        va="top",
+        color=OKABE_ITO[5],
+    )
 
 
 def velocities(ds: xr.Dataset) -> Figure:
@@ -188,8 +212,9 @@ def velocities(ds: xr.Dataset) -> Figure:
     vel = ds["velocity"].values
     for a, ax in enumerate(axes):
         for place, k in enumerate(drawn_agents(vel.shape[1])):
-            ax.plot(t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1,
-                    label=agent_label(k, place))  # fmt: skip
+            ax.plot(
+                t, vel[:, k, a], color=agent_style(k)["color"], lw=1.1, label=agent_label(k, place)
+            )
         name = str(ds["axis"].values[a])
         direction = {"x": " north", "y": " east"}.get(name, "") if n_axes >= 2 else ""
         ax.set_ylabel(f"v_{name}{direction} (m/s)")
@@ -292,51 +317,6 @@ def center_check(ds: xr.Dataset) -> Figure:
         ax.set_ylabel(f"c_{ds['axis'].values[a]} (m)")
     gap = float(np.nanmax(np.abs(measured - predicted))) if t.size else 0.0
     axes[0].set_title(f"{_label(ds)}: centre, max |measured - predicted| = {gap:.2e} m")
-    _legend_outside(axes[0])
-    axes[-1].set_xlabel("time (s)")
-    return fig
-
-
-def forces(ds: xr.Dataset) -> Figure:
-    """The actuator effort of each channel against time; saturated samples marked.
-
-    The vehicle declares the variables (:mod:`shoal.roles`): for a 3-DOF AUV, the surge
-    force, sway force and yaw moment, with their saturation.
-
-    Parameters
-    ----------
-    ds : xarray.Dataset
-        A result of :func:`shoal.simulate` (or read back from result.nc).
-    """
-    effort = ds[roles.in_dataset(ds, roles.ACTUATOR)]
-    labels = roles.channel_labels(effort.attrs, effort.shape[-1])
-    fig, axes = plt.subplots(
-        len(labels), 1, figsize=(6.4, 2.2 * len(labels)), sharex=True, layout="constrained"
-    )
-    axes = np.atleast_1d(axes)
-    t = ds["time"].values
-    tau = effort.values
-    saturation = roles.in_dataset(ds, roles.SATURATION)
-    sat = np.zeros(tau.shape, bool) if saturation is None else ds[saturation].values.astype(bool)
-    limits = np.atleast_1d(ds.attrs.get("vehicle_limits", []))
-    for d, (ax, label) in enumerate(zip(axes, labels, strict=True)):
-        for place, k in enumerate(drawn_agents(tau.shape[1])):
-            color = agent_style(k)["color"]
-            ax.plot(t, tau[:, k, d], color=color, lw=1.0, label=agent_label(k, place))
-            hit = sat[:, k, d]
-            if hit.any():
-                ax.plot(t[hit], tau[hit, k, d], "|", color=color, ms=6)
-        # limits drawn where they bound these very channels (a torpedo limits its rudder's
-        # angle and rate, not the force channels drawn here)
-        own_channels = saturation is not None and "channels" in ds[saturation].attrs
-        if limits.size == len(labels) and not own_channels:
-            for sign in (-1, 1):
-                ax.axhline(sign * limits[d], color="k", ls=":", lw=0.8)
-        ax.set_ylabel(label)
-    share = 100.0 * sat.any(axis=-1).mean()
-    axes[0].set_title(
-        f"{_label(ds)}: actuator effort, {share:.0f}% of samples saturated (ticks)", fontsize=10
-    )
     _legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return fig

@@ -84,11 +84,17 @@ SURVEY = "survey-remus100"
 SURVEY_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("torpedo", {}),
     ("torpedo-feedforward", {"environment.current_feedforward": True}),
-    ("full-actuation-limits", {
-        "vehicle": {"model": "auv3dof", "parameters": "remus100",
-                    "limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0}},
-    }),
-)  # fmt: skip
+    (
+        "full-actuation-limits",
+        {
+            "vehicle": {
+                "model": "auv3dof",
+                "parameters": "remus100",
+                "limits": {"surge": 40.0, "sway": 40.0, "yaw": 10.0},
+            },
+        },
+    ),
+)
 
 
 def run_remus_variant(
@@ -114,9 +120,13 @@ def run_remus_variant(
 
 
 def run_variant(
-    base: str, family: str, suffix: str, values: dict[str, Any], folder: Path,
+    base: str,
+    family: str,
+    suffix: str,
+    values: dict[str, Any],
+    folder: Path,
     ideal: xr.Dataset | None = None,
-) -> Reproduction:  # fmt: skip
+) -> Reproduction:
     """A packaged scenario with some values set, designed and simulated into ``folder/family``.
 
     ``values`` are set on the base scenario with the sweep's
@@ -282,8 +292,9 @@ def reproduce_paper(
                 sea_results = [
                     pool.apply_async(run_sea_variant, (b, s, a, folder)) for b, s, a in sea_jobs
                 ]
-                paper = [pool.apply_async(run_paper_scenario, (name, folder))
-                         for name in PAPER_SCENARIOS]  # fmt: skip
+                paper = [
+                    pool.apply_async(run_paper_scenario, (name, folder)) for name in PAPER_SCENARIOS
+                ]
                 runs = {name: tick(r.get()) for name, r in zip(PAPER_SCENARIOS, paper, strict=True)}
                 variants = [
                     pool.apply_async(run_remus_variant, (b, s, a, folder, _ideal(runs, b)))
@@ -312,9 +323,11 @@ def reproduce_paper(
         if s.startswith("slow")
     }
     text = (
-        paper_report(runs) + remus_report(remus) + survey_report(survey)
+        paper_report(runs)
+        + remus_report(remus)
+        + survey_report(survey)
         + sea_report(sea_runs, runs, found)
-    )  # fmt: skip
+    )
     target = folder / "REPORT.md"
     atomic_write(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return target

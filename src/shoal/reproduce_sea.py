@@ -26,14 +26,22 @@ if TYPE_CHECKING:
 #: The two modems: name -> the channel table (without the information model).
 MODEMS: dict[str, dict[str, Any]] = {
     "fast": {
-        "kind": "tdma", "slot": 2.0, "loss": "independent", "loss_probability": 0.01,
+        "kind": "tdma",
+        "slot": 2.0,
+        "loss": "independent",
+        "loss_probability": 0.01,
         "max_range": 1500.0,
     },
     "slow": {
-        "kind": "tdma", "packet_bytes": 32, "bit_rate": 80.0, "guard": 0.3,
-        "loss": "independent", "loss_probability": 0.2, "max_range": 1500.0,
+        "kind": "tdma",
+        "packet_bytes": 32,
+        "bit_rate": 80.0,
+        "guard": 0.3,
+        "loss": "independent",
+        "loss_probability": 0.2,
+        "max_range": 1500.0,
     },
-}  # fmt: skip
+}
 #: Seconds flown at sea: ten rounds of the slow modem (the paper's runs last 60 s).
 DURATION = 180.0
 

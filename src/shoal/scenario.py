@@ -230,10 +230,16 @@ def build_scenario(
     check_agent_steps(n, simulation.duration, simulation.dt, "simulation.duration")
     context = BuildContext(n, dim, simulation.duration, spec.environment)
     vehicle = built(
-        ("vehicle", repr(sorted(spec.vehicle.items())), spec.environment.model_dump_json(),
-         n, dim, simulation.duration),
+        (
+            "vehicle",
+            repr(sorted(spec.vehicle.items())),
+            spec.environment.model_dump_json(),
+            n,
+            dim,
+            simulation.duration,
+        ),
         lambda: build_vehicle(spec.vehicle, context),
-    )  # fmt: skip
+    )
     channel = build_channel(spec.channel, context)
     check_channel_step(channel, simulation.dt, "simulation.dt")
     formation = built(

@@ -171,9 +171,14 @@ def root_block_lower_bound(block: sp.csr_array, deadline: float) -> float:
     with warnings.catch_warnings():  # its own accuracy warning; the residual is used here
         warnings.simplefilter("ignore", UserWarning)
         values, vectors = spla.lobpcg(
-            sym, start, M=jacobi, Y=(root / np.linalg.norm(root))[:, None], largest=False,
-            tol=BOUND_TOLERANCE * d_max, maxiter=2000,
-        )  # fmt: skip
+            sym,
+            start,
+            M=jacobi,
+            Y=(root / np.linalg.norm(root))[:, None],
+            largest=False,
+            tol=BOUND_TOLERANCE * d_max,
+            maxiter=2000,
+        )
     lowest = int(np.argmin(values))
     vector = vectors[:, lowest] / np.linalg.norm(vectors[:, lowest])
     ritz = float(vector @ (sym @ vector))
@@ -237,9 +242,13 @@ def krylov_m_matrix_bracket(block: sp.csr_array, deadline: float) -> tuple[float
     shifted = sp.csr_array(2.0 * s * sp.eye_array(m) - block)  # nonnegative, primitive
     try:
         _, vectors = spla.eigs(
-            timed_operator(m, lambda x: shifted @ x, deadline), k=1, which="LR",
-            ncv=min(40, m - 1), tol=1e-14, maxiter=100 * m,
-        )  # fmt: skip
+            timed_operator(m, lambda x: shifted @ x, deadline),
+            k=1,
+            which="LR",
+            ncv=min(40, m - 1),
+            tol=1e-14,
+            maxiter=100 * m,
+        )
     except (spla.ArpackNoConvergence, spla.ArpackError, OutOfTimeError):
         return None
     x = vectors[:, 0].real

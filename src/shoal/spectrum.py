@@ -302,9 +302,14 @@ def _arpack(block: sp.csr_array, diag: np.ndarray, deflate: bool, until: float) 
     # space converged to a non-extreme eigenvalue there: do not shrink it.
     try:
         values = spla.eigs(
-            op, k=1, ncv=min(40, m - 1), which="SR", return_eigenvectors=False, tol=1e-8,
+            op,
+            k=1,
+            ncv=min(40, m - 1),
+            which="SR",
+            return_eigenvectors=False,
+            tol=1e-8,
             maxiter=50 * m,
-        )  # fmt: skip
+        )
     except spla.ArpackNoConvergence:
         raise OutOfTimeError from None
     return smallest_real(values)

@@ -109,9 +109,14 @@ def lowest_symmetric(
     with warnings.catch_warnings():  # its own accuracy warning; the residual is checked here
         warnings.simplefilter("ignore", UserWarning)
         values, vectors = spla.lobpcg(
-            sym, start, M=sp.diags_array(1.0 / diag), Y=constraint, largest=False,
-            tol=1e-9 * float(diag.max()), maxiter=LOBPCG_ITERATIONS,
-        )  # fmt: skip
+            sym,
+            start,
+            M=sp.diags_array(1.0 / diag),
+            Y=constraint,
+            largest=False,
+            tol=1e-9 * float(diag.max()),
+            maxiter=LOBPCG_ITERATIONS,
+        )
     residual = np.linalg.norm(sym @ vectors - vectors * values, axis=0)
     if residual.max() > 1e-6 * float(diag.max()):
         raise OutOfTimeError

@@ -119,10 +119,16 @@ class TdmaVerdict:
 
 
 def round_spectrum(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
-    left_vector: np.ndarray | None = None, track: bool = False,
-) -> RoundSpectrum:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str = "messages",
+    hold: str = "zero-order",
+    left_vector: np.ndarray | None = None,
+    track: bool = False,
+) -> RoundSpectrum:
     """The round's monodromy split into the centre pair and the shape (module docstring).
 
     Parameters
@@ -184,9 +190,15 @@ def _nearest(mu: np.ndarray, targets: np.ndarray) -> list[int]:
 
 
 def _tracked_centre(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str, hold: str, modes: np.ndarray,
-) -> np.ndarray:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str,
+    hold: str,
+    modes: np.ndarray,
+) -> np.ndarray:
     """The centre pair at ``slot``, followed from :data:`TRACK_START` by 5 % steps.
 
     Each step predicts the pair's next position by the ideal centre flow over the added
@@ -251,10 +263,15 @@ def verdict_of(spectrum: RoundSpectrum, round_length: float, ideal_centre: float
 
 
 def tdma_verdict(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str = "messages",
+    hold: str = "zero-order",
     left_vector: np.ndarray | None = None,
-) -> TdmaVerdict:  # fmt: skip
+) -> TdmaVerdict:
     """Stability at ``slot``, the convergence it implies, and the first unstable slot.
 
     Parameters
@@ -293,10 +310,17 @@ def tdma_verdict(
         longest = _first_unstable_slot(stable_at)
         every = longest is None and stable_at(SCAN_RANGE[0])
     return TdmaVerdict(
-        spectrum.spectral_radius, rate, hundredth, longest, scanned, every,
-        verdict_of(spectrum, round_length, ideal_centre), spectrum,
-        math.log(max(spectrum.centre_factor, 1e-300)) / round_length, ideal_centre,
-    )  # fmt: skip
+        spectrum.spectral_radius,
+        rate,
+        hundredth,
+        longest,
+        scanned,
+        every,
+        verdict_of(spectrum, round_length, ideal_centre),
+        spectrum,
+        math.log(max(spectrum.centre_factor, 1e-300)) / round_length,
+        ideal_centre,
+    )
 
 
 def tdma_monodromies(n_agents: int, slot: float) -> int:

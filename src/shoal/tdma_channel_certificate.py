@@ -51,9 +51,17 @@ def tdma_certificate(
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
-            channel.kind, channel.describe(), channel.information, 0.0, None, None, None,
-            None, "not certified", (f"not certified ({why})",),
-        )  # fmt: skip
+            channel.kind,
+            channel.describe(),
+            channel.information,
+            0.0,
+            None,
+            None,
+            None,
+            None,
+            "not certified",
+            (f"not certified ({why})",),
+        )
 
     info, hold = channel.information, channel.hold
     n, edges = topology.n_agents, len(topology.edges[0])
@@ -121,9 +129,18 @@ def tdma_certificate(
             f"{q.step(q.velocity_span):.3g} m/s): a bounded error the certificate does not cover"
         )
     return ChannelCertificate(
-        channel.kind, channel.describe(), info, 0.0, stable, None, None, None, "monodromy",
-        tuple(notes), extra,
-    )  # fmt: skip
+        channel.kind,
+        channel.describe(),
+        info,
+        0.0,
+        stable,
+        None,
+        None,
+        None,
+        "monodromy",
+        tuple(notes),
+        extra,
+    )
 
 
 def _tdma_centre_notes(verdict: Any) -> list[str]:
@@ -177,9 +194,15 @@ def _age_figures(
 
 
 def _loss_verdict(
-    K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str],
-    extra: dict[str, Any], lossless: Any, formation: Any = None,
-) -> bool | None:  # fmt: skip
+    K1: np.ndarray,
+    K2: np.ndarray,
+    laplacian: np.ndarray,
+    channel: Any,
+    notes: list[str],
+    extra: dict[str, Any],
+    lossless: Any,
+    formation: Any = None,
+) -> bool | None:
     """The Monte Carlo estimate over the loss model (:mod:`shoal.loss_estimate`).
 
     The estimate is the slowest mode's rate: every error's with stable centre modes (stable
@@ -208,9 +231,16 @@ def _loss_verdict(
         extra["loss_estimate"] = None
         return None
     estimate = estimate_loss(
-        K1, K2, laplacian, channel.slot, channel.order, channel.information, channel.hold,
-        channel.loss, formation=formation,
-    )  # fmt: skip
+        K1,
+        K2,
+        laplacian,
+        channel.slot,
+        channel.order,
+        channel.information,
+        channel.hold,
+        channel.loss,
+        formation=formation,
+    )
     extra["loss_estimate"] = estimate.to_dict()
     low, high = estimate.rate_interval
     notes.append(

@@ -19,9 +19,12 @@ from shoal.theory import center_matrix
 
 
 def edge_flow(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str,
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    information: str,
     hold: str = "zero-order",
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """F of [e; h] with one held value per edge, and the edges (receivers, senders).
 
     Parameters
@@ -52,9 +55,14 @@ def edge_flow(
 
 
 def round_monodromy(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
-) -> np.ndarray:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str = "messages",
+    hold: str = "zero-order",
+) -> np.ndarray:
     """The map of [e; h] over one round (module docstring), per axis.
 
     Parameters
@@ -113,9 +121,14 @@ def round_monodromy(
 
 
 def spectral_radius(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, slot: float,
-    order: Sequence[int], information: str = "messages", hold: str = "zero-order",
-) -> float:  # fmt: skip
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    slot: float,
+    order: Sequence[int],
+    information: str = "messages",
+    hold: str = "zero-order",
+) -> float:
     """Rho of the round's monodromy (see :func:`round_monodromy` for the parameters).
 
     Parameters

@@ -150,11 +150,14 @@ def _root(
     version: Annotated[
         bool,
         typer.Option(
-            "--version", callback=_print_version, is_eager=True, metavar="",
+            "--version",
+            callback=_print_version,
+            is_eager=True,
+            metavar="",
             help="Print the version and exit.",
         ),
     ] = False,
-) -> None:  # fmt: skip
+) -> None:
     """shoal: design, certify and simulate time-varying formation control for AUV fleets."""
 
 
@@ -226,9 +229,13 @@ _SHOWN_WARNINGS: dict[tuple[type, str], int] = {}
 
 
 def _show_warning(
-    message: Warning | str, category: type[Warning], filename: str, lineno: int,
-    file: Any = None, line: str | None = None,
-) -> None:  # fmt: skip
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
     """``warnings.showwarning`` for the CLI: one line, no source path, once per kind."""
     key = (category, str(message))
     _SHOWN_WARNINGS[key] = _SHOWN_WARNINGS.get(key, 0) + 1

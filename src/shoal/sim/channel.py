@@ -180,9 +180,13 @@ class Ideal:
         return None, None
 
     def history(
-        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """The run's history of past errors: none, ideal links hold only the present.
 
         Parameters
@@ -205,9 +209,14 @@ class Ideal:
         return None
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Any,
+        eigenvalues: Any,
+        stable: Any,
         formation: Any = None,
-    ) -> Any:  # fmt: skip
+    ) -> Any:
         """Theorem 1's verdict, and the delay this design tolerates on message links.
 
         Parameters

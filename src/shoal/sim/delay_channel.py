@@ -213,9 +213,14 @@ class Delay:
         return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Any,
+        eigenvalues: Any,
+        stable: Any,
         formation: Any = None,
-    ) -> Any:  # fmt: skip
+    ) -> Any:
         """The exact delay margin and the verdict at this delay (:mod:`shoal.delay_margin`).
 
         Parameters
@@ -237,9 +242,13 @@ class Delay:
         return delay_certificate(links, K1, K2, topology, eigenvalues, stable)
 
     def history(
-        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> DelayHistory | None:  # fmt: skip
+    ) -> DelayHistory | None:
         """A fresh history starting from the errors at t = 0 (None for no delay).
 
         Parameters

@@ -66,9 +66,13 @@ class DelayHistory:
             self.times, self.values = grown(self.times, size), grown(self.values, size)
 
     def add(
-        self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        self,
+        t: float,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """Remember the errors at a step end.
 
         All of them are kept: the commands at the output times are formed from this

@@ -117,9 +117,13 @@ class EdgeDelay:
         return np.empty(0)
 
     def history(
-        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> EdgeDelayHistory:  # fmt: skip
+    ) -> EdgeDelayHistory:
         """A fresh history from the errors (and positions) at t = 0.
 
         Parameters
@@ -177,9 +181,14 @@ class EdgeDelay:
         return dx - rx + ex[..., receivers, :], dv - rv + ev[..., receivers, :]
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Any,
+        eigenvalues: Any,
+        stable: Any,
         formation: Any = None,
-    ) -> Any:  # fmt: skip
+    ) -> Any:
         """The proven age bound against the delays (module docstring).
 
         Parameters
@@ -195,7 +204,7 @@ class EdgeDelay:
         formation : Formation, optional
             The scenario's formation (unused).
         """
-        from shoal.channel_certificate import edge_delay_certificate
+        from shoal.edge_delay_certificate import edge_delay_certificate
 
         return edge_delay_certificate(self, K1, K2, topology, stable)
 

@@ -32,9 +32,12 @@ class EdgeDelayHistory:
     """
 
     def __init__(
-        self, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        position: np.ndarray | None = None,
         keep_positions: bool = False,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.shape = ex.shape
         self.runs = int(np.prod(ex.shape[:-2], dtype=np.int64))
         capacity = 256
@@ -75,9 +78,13 @@ class EdgeDelayHistory:
         return self.p[k].reshape(self.shape)
 
     def add(
-        self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        self,
+        t: float,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """Remember the errors at a step end, and the positions there.
 
         Parameters

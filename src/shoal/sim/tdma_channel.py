@@ -177,9 +177,14 @@ class Tdma:
         return np.arange(1, count + 1) * self.slot
 
     def certify(
-        self, K1: np.ndarray, K2: np.ndarray, topology: Any, eigenvalues: Any, stable: Any,
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Any,
+        eigenvalues: Any,
+        stable: Any,
         formation: Any = None,
-    ) -> Any:  # fmt: skip
+    ) -> Any:
         """Stability over the slots from the round's monodromy (:mod:`shoal.tdma_certificate`).
 
         Parameters
@@ -201,9 +206,13 @@ class Tdma:
         return tdma_certificate(self, K1, K2, topology, eigenvalues, stable, formation)
 
     def history(
-        self, ex: np.ndarray, ev: np.ndarray, edges: Any, position: np.ndarray | None = None,
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> TdmaHistory:  # fmt: skip
+    ) -> TdmaHistory:
         """The run's held packets, starting from the initial errors.
 
         Parameters

@@ -71,9 +71,14 @@ class TdmaHistory:
     """
 
     def __init__(
-        self, ex: np.ndarray, ev: np.ndarray, channel: PacketLinks, edges: Any,
-        position: np.ndarray | None = None, velocity: np.ndarray | None = None,
-    ) -> None:  # fmt: skip
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        channel: PacketLinks,
+        edges: Any,
+        position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> None:
         self.channel = channel
         self.senders = edges.senders
         self.receivers = edges.receivers
@@ -94,9 +99,13 @@ class TdmaHistory:
         self.packets: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
 
     def _sensed(
-        self, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None,
-        velocity: np.ndarray | None, edges: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        position: np.ndarray | None,
+        velocity: np.ndarray | None,
+        edges: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per edge (all, or ``edges``): e_j, or e_j - e_i for relative information.
 
         With a quantiser the sensed navigation state (p_j, or p_j - p_i) is rounded to its
@@ -107,8 +116,9 @@ class TdmaHistory:
         relative = self.channel.information == "relative"
         out = []
         for e, p, span in (
-            (ex, position, "position_span"), (ev, velocity, "velocity_span"),
-        ):  # fmt: skip
+            (ex, position, "position_span"),
+            (ev, velocity, "velocity_span"),
+        ):
             value = e[..., senders, :]
             if relative:
                 value = value - e[..., receivers, :]
@@ -120,9 +130,13 @@ class TdmaHistory:
         return out[0], out[1]
 
     def add(
-        self, t: float, ex: np.ndarray, ev: np.ndarray, position: np.ndarray | None = None,
+        self,
+        t: float,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """At a step end that starts a slot, the slot's sender broadcasts to its receivers.
 
         Parameters
@@ -251,28 +265,34 @@ class TdmaHistory:
         dims = ("time", "edge")  # one run's dimensions; a batch's run axes follow time
         out: dict[str, Any] = {
             "information_age": (
-                dims, t - measured, {"units": "s", "long_name": "age of the information held"},
+                dims,
+                t - measured,
+                {"units": "s", "long_name": "age of the information held"},
             ),
             "packets_received": (
-                dims, received, {"units": "1", "long_name": "packets received so far"},
+                dims,
+                received,
+                {"units": "1", "long_name": "packets received so far"},
             ),
             "packets_lost": (dims, lost, {"units": "1", "long_name": "packets lost so far"}),
-        }  # fmt: skip
+        }
         model = self.channel.loss.range_model
         if model is not None:
             gap = position[..., self.senders, :] - position[..., self.receivers, :]
             in_range = np.sqrt((gap**2).sum(axis=-1)) <= model.max_range
             out["link_in_range"] = (
-                dims, in_range.astype(np.int8),
+                dims,
+                in_range.astype(np.int8),
                 {"units": "1", "long_name": "link within the maximum range (1) or not (0)"},
-            )  # fmt: skip
+            )
             n_agents = position.shape[-2]
             if n_agents <= LIVE_GRAPH_AGENTS:
                 tree = _spanning_tree_over_time(in_range, self.senders, self.receivers, n_agents)
                 out["live_spanning_tree"] = (
-                    dims[:-1], tree.astype(np.int8),
+                    dims[:-1],
+                    tree.astype(np.int8),
                     {"units": "1", "long_name": "the in-range graph has a spanning tree"},
-                )  # fmt: skip
+                )
         return out
 
 

@@ -22,8 +22,13 @@ from shoal.packet_loss import LossModel, Quantizer, RangeModel
 PROBABILITY = Field(default=None, ge=0.0, le=1.0, allow_inf_nan=False)
 #: Keys of the sonar equation (``range_model = "transmission-loss"`` only).
 SONAR_KEYS = (
-    "source_level", "noise_level", "frequency", "spreading", "snr_threshold", "snr_width",
-)  # fmt: skip
+    "source_level",
+    "noise_level",
+    "frequency",
+    "spreading",
+    "snr_threshold",
+    "snr_width",
+)
 
 
 class TdmaOptions(BaseModel):

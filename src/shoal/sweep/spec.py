@@ -108,9 +108,17 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
         check_key(axis.key, base_data)
     runs = _runs(spec, axes)
     sweep = Sweep(
-        spec.base, base_data, base_text, spec.mode, spec.samples, spec.seed,
-        spec.chunk_size, axes, runs, text,
-    )  # fmt: skip
+        spec.base,
+        base_data,
+        base_text,
+        spec.mode,
+        spec.samples,
+        spec.seed,
+        spec.chunk_size,
+        axes,
+        runs,
+        text,
+    )
     check_each_value(sweep)
     _check_values(sweep)
     return sweep
@@ -189,8 +197,10 @@ def _runs(spec: _SweepFile, axes: tuple[Axis, ...]) -> list[dict[str, Any]]:
         if count > MAX_RUNS:
             raise ScenarioError("vary", f"the grid has {count} runs, more than {MAX_RUNS}")
         keys = [a.key for a in axes]
-        return [dict(zip(keys, combo, strict=True)) for combo in
-                itertools.product(*(a.values for a in axes))]  # fmt: skip
+        return [
+            dict(zip(keys, combo, strict=True))
+            for combo in itertools.product(*(a.values for a in axes))
+        ]
     if spec.samples is None:
         raise ScenarioError("samples", 'required for mode = "random"')
     if spec.samples <= 0:

@@ -189,11 +189,18 @@ class AUV3DOF(HullFleet):
         limits = self.limits or self.controller.limits
         feedforward = self.feedforward and self.current is not None
         return auv3dof_demands(
-            path, self.controller, limits, self.heading == "course", feedforward,
-            (self.heading_natural_frequency**2, 2 * self.heading_damping
-             * self.heading_natural_frequency, self.max_turn_rate,
-             0.0 if self.heading == "course" else float(self.heading)),
-        )  # fmt: skip
+            path,
+            self.controller,
+            limits,
+            self.heading == "course",
+            feedforward,
+            (
+                self.heading_natural_frequency**2,
+                2 * self.heading_damping * self.heading_natural_frequency,
+                self.max_turn_rate,
+                0.0 if self.heading == "course" else float(self.heading),
+            ),
+        )
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:

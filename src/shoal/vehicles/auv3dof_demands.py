@@ -62,9 +62,13 @@ def auv3dof_demands(
         chi = np.where(speed > 0.1, chi, np.nan)
         chi = _hold_last(chi)
         heading, r, rdot, _ = heading_response(
-            path.time, chi, np.where(speed > 0.1, turn, 0.0), heading_loop[1],
-            heading_loop[0] / heading_loop[1], heading_loop[2],
-        )  # fmt: skip
+            path.time,
+            chi,
+            np.where(speed > 0.1, turn, 0.0),
+            heading_loop[1],
+            heading_loop[0] / heading_loop[1],
+            heading_loop[2],
+        )
     else:
         heading = np.full_like(speed, heading_loop[3])
         r = rdot = np.zeros_like(speed)
@@ -138,12 +142,14 @@ def auv3dof_demands(
             speed = float(np.linalg.norm(path.current_velocity, axis=-1).max())
             demands.append(
                 Demand(
-                    "limits in an unknown current", "m/s", 0.0,
+                    "limits in an unknown current",
+                    "m/s",
+                    0.0,
                     np.full(path.position.shape[1], speed),
                     advice=f"a {speed:.2g} m/s current that the inner loop does not know, under "
                     "actuator limits, is not predicted by this check (the computed torque reads "
                     "its cross component as sideslip); set environment.current_feedforward",
                 )
-            )  # fmt: skip
+            )
     demands += _separation(path, hull.length)
     return Capability(tuple(demands), path.window_start, tuple(notes))

@@ -116,13 +116,25 @@ def mass_matrix(m: np.ndarray) -> np.ndarray:
 #: combined ones as he tabulates them: Y_ur = Y_ura + Y_url, N_uv = N_uva + N_uvl,
 #: N_ur = N_ura + N_url.
 PRESTERO_REMUS100 = {
-    "m": 30.48, "Izz": 3.45,
-    "X_udot": -0.93, "Y_vdot": -35.5, "Y_rdot": 1.93, "N_vdot": 1.93, "N_rdot": -4.88,
+    "m": 30.48,
+    "Izz": 3.45,
+    "X_udot": -0.93,
+    "Y_vdot": -35.5,
+    "Y_rdot": 1.93,
+    "N_vdot": 1.93,
+    "N_rdot": -4.88,
     "X_uu": -1.62,
-    "Y_vv": -131.0, "Y_rr": 0.632, "N_vv": -3.18, "N_rr": -9.40,
-    "Y_uv": -28.6, "Y_ur": 5.22, "N_uv": -24.0, "N_ur": -2.0,
-    "Y_uudr": 9.64, "N_uudr": -6.15,
-}  # fmt: skip
+    "Y_vv": -131.0,
+    "Y_rr": 0.632,
+    "N_vv": -3.18,
+    "N_rr": -9.40,
+    "Y_uv": -28.6,
+    "Y_ur": 5.22,
+    "N_uv": -24.0,
+    "N_ur": -2.0,
+    "Y_uudr": 9.64,
+    "N_uudr": -6.15,
+}
 
 
 def _remus100() -> Hull:

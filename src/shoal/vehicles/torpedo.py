@@ -27,17 +27,23 @@ from shoal.vehicles.base import FastPath, State
 from shoal.vehicles.capability import Capability, IdealPath
 from shoal.vehicles.currents import Current
 from shoal.vehicles.frames import to_body, to_earth
-from shoal.vehicles.hull_fleet import (
-    HullFleet,
-    hull_outputs,
-)
+from shoal.vehicles.hull_fleet import HullFleet, hull_outputs
 from shoal.vehicles.hulls import Hull
 from shoal.vehicles.torpedo_demands import torpedo_demands
 
 from shoal.vehicles.torpedo_equations import (  # isort: skip
-    OUT_WIDTH, PARAMETERS_SIZE, RUDDER_MAX, RUDDER_RATE, SETTINGS_SIZE, STATE_WIDTH,
-    THRUST_LAG, THRUST_MAX, torpedo_rates_rows, torpedo_stage_rates, torpedo_view,
-)  # fmt: skip
+    OUT_WIDTH,
+    PARAMETERS_SIZE,
+    RUDDER_MAX,
+    RUDDER_RATE,
+    SETTINGS_SIZE,
+    STATE_WIDTH,
+    THRUST_LAG,
+    THRUST_MAX,
+    torpedo_rates_rows,
+    torpedo_stage_rates,
+    torpedo_view,
+)
 from shoal.vehicles.torpedo_sets import TorpedoSet
 
 #: The compiled loop spreads a torpedo fleet over the cores from this many state floats
@@ -98,13 +104,24 @@ class Torpedo(HullFleet):
         a = self.actuators
         settings = np.array(
             [
-                self.guidance_gain, self.integral_gain, self.heading_gain, self.yaw_rate_gain,
-                self.speed_gain, self.max_turn_rate, a.thrust_max, a.thrust_lag, a.rudder_max,
-                a.rudder_rate, a.rudder_lag, a.rudder_force, a.rudder_moment,
+                self.guidance_gain,
+                self.integral_gain,
+                self.heading_gain,
+                self.yaw_rate_gain,
+                self.speed_gain,
+                self.max_turn_rate,
+                a.thrust_max,
+                a.thrust_lag,
+                a.rudder_max,
+                a.rudder_rate,
+                a.rudder_lag,
+                a.rudder_force,
+                a.rudder_moment,
                 1.0 if self.feedforward and self.current is not None else 0.0,
-                a.min_speed, self.integral_limit,
+                a.min_speed,
+                self.integral_limit,
             ]
-        )  # fmt: skip
+        )
         assert settings.size == SETTINGS_SIZE
         row = np.concatenate([pack_model(self.plant), pack_model(self.controller), settings])
         object.__setattr__(self, "_parameters", row[None])
@@ -179,10 +196,18 @@ class Torpedo(HullFleet):
         """
         a = self.actuators
         return torpedo_demands(
-            path, self.controller, a.rudder_force, a.rudder_moment, a.thrust_max,
-            a.rudder_max, a.rudder_rate, a.min_speed, self.max_turn_rate, a.length,
+            path,
+            self.controller,
+            a.rudder_force,
+            a.rudder_moment,
+            a.thrust_max,
+            a.rudder_max,
+            a.rudder_rate,
+            a.min_speed,
+            self.max_turn_rate,
+            a.length,
             (self.yaw_rate_gain, self.heading_gain),
-        )  # fmt: skip
+        )
 
     # ---------------------------------------------------------------- VehicleModel
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
@@ -213,10 +238,20 @@ class Torpedo(HullFleet):
         drag = (c0 + cu * np.abs(u) + cuu * u * u + cus * u) * u
         zeros = np.zeros_like(psi)[..., None]
         packed = np.concatenate(
-            [position, velocity, zeros, zeros, position, psi[..., None], body, zeros,
-             np.clip(drag, -self.actuators.thrust_max, self.actuators.thrust_max)[..., None], zeros],
+            [
+                position,
+                velocity,
+                zeros,
+                zeros,
+                position,
+                psi[..., None],
+                body,
+                zeros,
+                np.clip(drag, -self.actuators.thrust_max, self.actuators.thrust_max)[..., None],
+                zeros,
+            ],
             axis=-1,
-        )  # fmt: skip
+        )
         return (packed,)
 
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:

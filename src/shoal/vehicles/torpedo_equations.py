@@ -238,6 +238,15 @@ def torpedo_stage_rates(y, u, p, f, k, s, aux, dy):
         vcx, vcy, acx, acy = f[bf, k, s, 0], f[bf, k, s, 1], f[bf, k, s, 2], f[bf, k, s, 3]
         for i in prange(y.shape[1]):
             torpedo_rates(
-                y[b, i], u[b, i, 0], u[b, i, 1], vcx, vcy, acx, acy, plant, controller,
-                settings, dy[b, i],
-            )  # fmt: skip
+                y[b, i],
+                u[b, i, 0],
+                u[b, i, 1],
+                vcx,
+                vcy,
+                acx,
+                acy,
+                plant,
+                controller,
+                settings,
+                dy[b, i],
+            )
