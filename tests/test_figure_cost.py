@@ -138,11 +138,14 @@ def test_a_library_warning_while_drawing_is_one_line_without_its_source_path(cap
         for _ in range(3):
             warnings.warn("constrained_layout not applied: axes sizes collapse", stacklevel=1)
         warnings.warn("figure links not drawn (MemoryError)", FigureWarning, stacklevel=1)
+        warnings.warn("a library's deprecation", DeprecationWarning, stacklevel=1)
         return []
 
-    written, failed = common._drawn(draw)
+    with warnings.catch_warnings():  # Python's own default for a library's deprecation
+        warnings.simplefilter("ignore", DeprecationWarning)
+        written, failed = common._drawn(draw)
     err = capsys.readouterr().err
     assert written == [] and failed == ["figure links not drawn (MemoryError)"]
     lines = [line for line in err.splitlines() if line.strip()]
     assert lines == ["warning: constrained_layout not applied: axes sizes collapse (3 times)"]
-    assert ".py" not in err
+    assert ".py" not in err and "deprecation" not in err  # Python's filters hide it

@@ -203,13 +203,15 @@ def _print_counted(caught: list[warnings.WarningMessage]) -> None:
 def _drawn(call: Callable[[], list[Path]]) -> tuple[list[Path], list[str]]:
     """The figures ``call`` wrote, and one line for each it could not draw.
 
-    Any other warning (matplotlib's layout engine on a crowded figure) is printed once per
-    kind, as by :func:`_warned`, without the library's source path.
+    Any other user or runtime warning (matplotlib's layout engine on a crowded figure) is
+    printed once per kind with its count, as by :func:`_warned`, without the library's
+    source path; deprecation warnings keep Python's filters (a user does not see them).
     """
     from shoal.figure_sampling import FigureWarning
 
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+        for category in (UserWarning, RuntimeWarning):  # FigureWarning is a UserWarning
+            warnings.simplefilter("always", category)
         written = call()
     failed = [str(w.message) for w in caught if issubclass(w.category, FigureWarning)]
     _print_counted([w for w in caught if not issubclass(w.category, FigureWarning)])
