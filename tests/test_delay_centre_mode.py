@@ -13,7 +13,7 @@ import pytest
 from shoal import delay_margin as dm
 from shoal import graph
 from shoal.channel_certificate import _centre_pushed_right
-from shoal.delay_spectrum import centre_modes_with_delay, consensus_system, rightmost_roots
+from shoal.delay_spectrum import center_modes_with_delay, consensus_system, rightmost_roots
 from shoal.graph import Topology
 from test_delay_channel import growth_rate
 
@@ -120,7 +120,7 @@ def test_the_centre_note_lists_distinct_roots_from_the_margin_root_finder():
         k1 = [-rng.uniform(0.05, 1.0), -rng.uniform(0.1, 2.0)]
         k2 = [rng.uniform(0.5, 6.0), rng.uniform(-0.5, 3.0)]
         d, tau = rng.uniform(0.5, 2.0), rng.uniform(0.1, 4.0)
-        modes = centre_modes_with_delay(k1, k2, d, tau)
+        modes = center_modes_with_delay(k1, k2, d, tau)
         assert modes.size == 2 and abs(modes[0] - modes[1]) > 1e-8
         M0, M1 = consensus_system(k1, k2, d, "zero-order")(tau)
         for s in modes:  # each is a root of the exact equation

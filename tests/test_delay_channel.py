@@ -13,7 +13,7 @@ import pytest
 import shoal
 from shoal import delay_margin as dm
 from shoal import graph
-from shoal.delay_spectrum import centre_modes_with_delay
+from shoal.delay_spectrum import center_modes_with_delay
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.sim.delay_channel import Delay
@@ -366,7 +366,7 @@ def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
     # delay moves them to -0.117 +- 0.355j (continuation), and the simulated centre decays
     sc = shoal.load_scenario("paper-sim2")
     cert = shoal.design(sc)
-    modes = centre_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
+    modes = center_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
     assert np.all(modes.real < 0)
     r = run(
         sc.topology,

@@ -266,12 +266,12 @@ def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
 def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_simulation():
     # relative links at 0.5 s slots with the paper's moving centre (+-0.5j): no K2 converges
     # (the test above); letting the centre decay at up to 0.3 1/s, some K1 and K2 do
-    from shoal.gain_search import search_centre_and_gains
+    from shoal.gain_search import search_center_and_gains
 
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
     channel = Tdma(0.5, tuple(range(5)), "relative")
-    found = search_centre_and_gains(
+    found = search_center_and_gains(
         MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel, (0.0, 0.3)
     )
     assert found.start_rate < 0 < found.rate and found.K1 is not None

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from shoal.delay_margin import DelayMargin, delay_margin
-from shoal.delay_spectrum import centre_modes_with_delay
+from shoal.delay_spectrum import center_modes_with_delay
 from shoal.errors import WorkBoundError
 from shoal.theory import center_modes
 from shoal.topology import Topology
@@ -308,7 +308,7 @@ def _centre_pushed_right(
     if information != "messages" or np.ptp(degree) > 1e-12 * max(1.0, float(degree.max())):
         return False
     before = int(np.sum(center_modes(K1).real > MARGINAL_MODE))
-    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
+    after = center_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
     return int(np.sum(after.real > MARGINAL_MODE)) > before
 
 
@@ -341,7 +341,7 @@ def _centre_note(
             "system was analysed, centre modes included)"
         ]
     before = center_modes(K1)
-    after = centre_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
+    after = center_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
     if not np.all(np.isfinite(after)):
         return ["the centre's modes under this delay could not be computed"]
     shift = float(np.max(after.real) - np.max(before.real))

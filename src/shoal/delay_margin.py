@@ -13,7 +13,7 @@ receiver holds by tau gives a linear delay equation:
   every in-degree is the same d it splits by the eigenvalues mu = d - lambda of W, with
   P = s^2 + (d k22 - k12) s + (d k21 - k11) and Q = -mu (k22 s + k21). The consensus mode
   (mu = d) now has a delay: the centre's own motion changes, and its crossings count in the
-  margin like any other mode's (see :func:`shoal.delay_spectrum.centre_modes_with_delay`); the centre modes K1
+  margin like any other mode's (see :func:`shoal.delay_spectrum.center_modes_with_delay`); the centre modes K1
   gives at no delay (which may oscillate) are the design's own, and only a crossing that
   changes their count in the right half-plane makes the design unstable.
   Otherwise the whole 2N-dimensional equation is analysed (:func:`_full_crossings`).

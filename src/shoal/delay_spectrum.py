@@ -357,7 +357,7 @@ def spectrum_margin(
     return SpectrumMargin(None, float(low), at_delay, None, doublings < SCAN_DOUBLINGS)
 
 
-def centre_modes_with_delay(
+def center_modes_with_delay(
     K1: Sequence[float],
     K2: Sequence[float],
     degree: float,

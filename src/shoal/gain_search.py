@@ -17,7 +17,7 @@ round at which some gain on the grid still converges.
 If asked (``center_decay = (slowest, fastest)``), K1 is searched too, within the user's
 constraint on the centre's modes: they keep their imaginary parts (the centre's oscillation,
 part of the mission) and take the real part -sigma, for sigma on
-:data:`CENTRE_DECAY_STEPS` evenly spaced values of [slowest, fastest] (1/s); the K2 search
+:data:`CENTER_DECAY_STEPS` evenly spaced values of [slowest, fastest] (1/s); the K2 search
 runs for each, and the best rate wins.
 
 Over a constant delay (either hold) the certified rate is -max Re of the characteristic
@@ -58,9 +58,9 @@ from shoal.theory import center_matrix, center_modes, k1_from_modes, stability
 #: Most agents the search accepts (about 200 monodromies).
 SEARCH_AGENTS = 30
 #: Values of the centre's decay rate sigma tried when K1 is searched too.
-CENTRE_DECAY_STEPS = 7
+CENTER_DECAY_STEPS = 7
 #: The fastest centre decay (1/s) a K1 search accepts.
-MAX_CENTRE_DECAY = 100.0
+MAX_CENTER_DECAY = 100.0
 #: Most agents of a delay search on the whole system (messages on unequal in-degrees:
 #: each rate is an eigenproblem of 50 N unknowns, about 50 ms at 8 agents).
 WHOLE_SYSTEM_SEARCH_AGENTS = 8
@@ -286,7 +286,7 @@ def _search_delay_gains(
     )
 
 
-def search_centre_and_gains(
+def search_center_and_gains(
     K1: np.ndarray,
     start_K2: np.ndarray,
     laplacian: np.ndarray,
@@ -314,18 +314,18 @@ def search_centre_and_gains(
     Raises
     ------
     ScenarioError
-        For a range outside [0, :data:`MAX_CENTRE_DECAY`] or reversed (naming
+        For a range outside [0, :data:`MAX_CENTER_DECAY`] or reversed (naming
         ``--center-decay``), or as :func:`search_gains`.
     """
     slowest, fastest = (float(x) for x in center_decay)
-    if not (0.0 <= slowest <= fastest <= MAX_CENTRE_DECAY):
+    if not (0.0 <= slowest <= fastest <= MAX_CENTER_DECAY):
         raise ScenarioError(
             "--center-decay",
-            f"expected 0 <= slowest <= fastest <= {MAX_CENTRE_DECAY:g} (1/s), "
+            f"expected 0 <= slowest <= fastest <= {MAX_CENTER_DECAY:g} (1/s), "
             f"got {slowest:g} and {fastest:g}",
         )
     modes = center_modes(K1)
-    decays = np.unique(np.linspace(slowest, fastest, CENTRE_DECAY_STEPS))
+    decays = np.unique(np.linspace(slowest, fastest, CENTER_DECAY_STEPS))
     share = SEARCH_SECONDS / (1 + decays.size)  # one search per decay, and the scenario's
     # the scenario's own K1 gives the starting rate, and competes when it is in the range
     kept = search_gains(K1, start_K2, laplacian, nonzero, channel, share)
@@ -385,4 +385,4 @@ def search_scenario_gains(
     )
     if center_decay is None:
         return search_gains(*args)
-    return search_centre_and_gains(*args, center_decay)
+    return search_center_and_gains(*args, center_decay)

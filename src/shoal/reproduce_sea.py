@@ -60,7 +60,7 @@ def sea_variants() -> list[tuple[str, str, dict[str, Any]]]:
     return out
 
 
-def centre_shift(ds: xr.Dataset, ideal: xr.Dataset) -> float:
+def center_shift(ds: xr.Dataset, ideal: xr.Dataset) -> float:
     """Largest distance between the fleet's mean position and the ideal run's (m).
 
     Over the last 20 s that both ran (the paper's runs last 60 s).
@@ -190,6 +190,6 @@ def _row(base: str, suffix: str, r: Reproduction, ideal: xr.Dataset) -> str:
     sent = channel.get("packets_received", 0) + channel.get("packets_lost", 0)
     return (
         f"| {base} | {modem} | {information} | {certified} | {rate} | {estimate} | {centre} | "
-        f"{_fraction(shape)} | {centre_shift(r.result, ideal):.3g} | "
+        f"{_fraction(shape)} | {center_shift(r.result, ideal):.3g} | "
         f"{'yes' if shape < HOLDS_FRACTION else 'no'} | {channel.get('packets_lost', 0)} / {sent} |"
     )
