@@ -53,7 +53,7 @@ from shoal.gain_search_steps import (
     refuse_past,
 )
 from shoal.tdma_certificate import formation_rate, round_spectrum, tdma_verdict, verdict_of
-from shoal.theory import center_matrix, center_modes, k1_from_modes, stability
+from shoal.theory import center_modes, k1_from_modes, stability
 
 #: Most agents the search accepts (about 200 monodromies).
 SEARCH_AGENTS = 30
@@ -168,7 +168,7 @@ def search_gains(
         )
     if uniform_delay:
         return _search_delay_gains(K1, start_K2, laplacian, nonzero, channel, seconds)
-    ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
+    ideal_centre = float(center_modes(K1).real.max())
     if ideal_centre > 1e-9:
         raise ScenarioError("gains.K1", "the gain search needs centre modes that do not grow")
     n = laplacian.shape[0]

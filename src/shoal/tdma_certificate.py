@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoal.tdma_monodromy import round_monodromy
-from shoal.theory import center_matrix
+from shoal.theory import center_modes
 
 #: The slot scan for the first loss of stability grows the slot by this factor.
 SCAN_FACTOR = 1.1
@@ -151,7 +151,7 @@ def round_spectrum(
         taking the eigenvalues nearest exp(s_c N T_s): needed when the slots move the pair
         far (it can meet the real axis and split), at about 150 monodromies.
     """
-    modes = np.linalg.eigvals(center_matrix(K1))
+    modes = center_modes(K1)
     targets = np.exp(modes * len(order) * slot)
     if track and slot > TRACK_START:
         targets = _tracked_centre(K1, K2, laplacian, slot, order, information, hold, modes)
@@ -291,7 +291,7 @@ def tdma_verdict(
     left_vector : numpy.ndarray, optional
         u1~, for the centre pair's distortion (not computed without it).
     """
-    ideal_centre = float(np.linalg.eigvals(center_matrix(K1)).real.max())
+    ideal_centre = float(center_modes(K1).real.max())
     n = laplacian.shape[0]
     round_length = n * slot
     spectrum = round_spectrum(
