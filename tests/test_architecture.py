@@ -28,29 +28,35 @@ def modules() -> dict[str, Path]:
     return found
 
 
-def imports(found: dict[str, Path]) -> dict[str, set[str]]:
-    """module -> the shoal modules it imports (anywhere in its file)."""
-    graph: dict[str, set[str]] = defaultdict(set)
+def import_statements(found: dict[str, Path]):
+    """Every import in the package: (module, node, the absolute module a from-import names)."""
     for name, path in found.items():
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            targets: list[str] = []
             if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
+                yield name, node, None
             elif isinstance(node, ast.ImportFrom):
                 if node.level:
                     base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                    prefix = ".".join(base + ([node.module] if node.module else []))
+                    yield name, node, ".".join(base + ([node.module] if node.module else []))
                 else:
-                    prefix = node.module or ""
-                for alias in node.names:
-                    sub = f"{prefix}.{alias.name}"
-                    targets.append(sub if sub in found else prefix)
-            for target in targets:
-                while target not in found and "." in target:
-                    target = target.rpartition(".")[0]
-                if target in found and target != name:
-                    graph[name].add(target)
+                    yield name, node, node.module or ""
+
+
+def imports(found: dict[str, Path]) -> dict[str, set[str]]:
+    """module -> the shoal modules it imports (anywhere in its file)."""
+    graph: dict[str, set[str]] = defaultdict(set)
+    for name, node, prefix in import_statements(found):
+        if prefix is None:
+            targets = [alias.name for alias in node.names]
+        else:
+            subs = (f"{prefix}.{alias.name}" for alias in node.names)
+            targets = [sub if sub in found else prefix for sub in subs]
+        for target in targets:
+            while target not in found and "." in target:
+                target = target.rpartition(".")[0]
+            if target in found and target != name:
+                graph[name].add(target)
     return graph
 
 
@@ -121,20 +127,11 @@ def test_every_import_inside_a_function_names_what_its_module_has():
 
     found = modules()
     missing = []
-    for name, path in found.items():
-        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if not isinstance(node, ast.ImportFrom):
-                continue
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
-            if not target.startswith("shoal"):
-                continue
-            module = importlib.import_module(target)
-            for alias in node.names:
-                if not hasattr(module, alias.name) and f"{target}.{alias.name}" not in found:
-                    missing.append(f"{name}: from {target} import {alias.name}")
+    for name, node, target in import_statements(found):
+        if target is None or not target.startswith("shoal"):
+            continue
+        module = importlib.import_module(target)
+        for alias in node.names:
+            if not hasattr(module, alias.name) and f"{target}.{alias.name}" not in found:
+                missing.append(f"{name}: from {target} import {alias.name}")
     assert missing == [], missing

@@ -178,7 +178,7 @@ class Delay:
     kind = "delay"
 
     @classmethod
-    def from_scenario(cls, options: dict, context: Any) -> Any:
+    def from_scenario(cls, options: dict, context: Any) -> Delay:
         """Build from a ``[channel]`` table (without its ``kind`` key).
 
         One delay for every edge; a table with ``edge_delays`` or ``sound_speed`` is built
@@ -191,7 +191,17 @@ class Delay:
         context : BuildContext
             Fleet size, axes, duration and environment.
         """
-        spec = validated(DelayOptions, options, "channel")
+        return cls.from_spec(validated(DelayOptions, options, "channel"))
+
+    @classmethod
+    def from_spec(cls, spec: DelayOptions) -> Delay:
+        """Build from a validated ``[channel]`` table of one constant delay.
+
+        Parameters
+        ----------
+        spec : DelayOptions
+            The validated table.
+        """
         if spec.edge_delays is not None or spec.sound_speed is not None:
             raise ScenarioError(
                 "channel.edge_delays",

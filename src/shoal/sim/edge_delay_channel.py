@@ -234,7 +234,7 @@ def delay_from_scenario(options: dict, context: Any) -> Delay | EdgeDelay:
     """
     spec = validated(DelayOptions, options, "channel")
     if spec.edge_delays is None and spec.sound_speed is None:
-        return Delay.from_scenario(options, context)
+        return Delay.from_spec(spec)
     if spec.hold != "zero-order":
         raise ScenarioError(
             "channel.hold", 'per-edge and propagation delays take hold = "zero-order" only'
