@@ -10,9 +10,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from shoal import graph, graph_spectrum, spectral_bounds, spectrum, spectrum_normal
+from shoal import graph
 from shoal.errors import ScenarioError
-from shoal.graph import Topology
+from shoal.graph import Topology, spectral_bounds
+from shoal.graph import normal_blocks as spectrum_normal
+from shoal.graph import smallest_real_part as spectrum
+from shoal.graph import spectrum as graph_spectrum
 
 
 @pytest.fixture(autouse=True)

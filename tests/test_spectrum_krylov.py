@@ -10,9 +10,10 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from shoal import graph, spectrum
-from shoal.spectral_bounds import BRACKET_TOLERANCE, krylov_m_matrix_bracket
-from shoal.spectrum import estimated_smallest_real, smallest_real_part
+from shoal import graph
+from shoal.graph import smallest_real_part as spectrum
+from shoal.graph.smallest_real_part import estimated_smallest_real, smallest_real_part
+from shoal.graph.spectral_bounds import BRACKET_TOLERANCE, krylov_m_matrix_bracket
 
 
 def _non_root_blocks(topology):

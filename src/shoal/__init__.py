@@ -32,6 +32,7 @@ from shoal.formation import (
     formation_from_expressions,
 )
 from shoal.formation_feasibility import feasibility
+from shoal.graph.topology import Topology
 from shoal.scenario import (
     Scenario,
     load_scenario,
@@ -46,7 +47,6 @@ from shoal.theory import (
     stability,
     theorem2_gain,
 )
-from shoal.topology import Topology
 
 
 def __getattr__(name: str) -> Any:

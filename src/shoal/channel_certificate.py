@@ -17,8 +17,8 @@ import numpy as np
 from shoal.delay_margin import DelayMargin, delay_margin
 from shoal.delay_spectrum import center_modes_with_delay
 from shoal.errors import WorkBoundError
+from shoal.graph.topology import Topology
 from shoal.theory import center_modes
-from shoal.topology import Topology
 
 #: A centre mode with |Re| below this (1/s) is on the imaginary axis (an oscillating centre).
 MARGINAL_MODE = 1e-9

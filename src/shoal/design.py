@@ -16,10 +16,11 @@ from shoal.design_capability import _capability
 from shoal.design_result import Design, _fmt_complex
 from shoal.formation.building import check_formation_values
 from shoal.formation_feasibility import feasibility
-from shoal.graph_spectrum import DENSE_SPECTRUM_LIMIT
+from shoal.graph.smallest_real_part import SmallestRealPart
+from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT
+from shoal.graph.topology import Topology
 from shoal.scenario import Scenario
 from shoal.sim.integrators import integrator_named
-from shoal.spectrum import SmallestRealPart
 from shoal.stability_region import stable_over_region
 from shoal.theory import (
     Theorem2Gain,
@@ -31,7 +32,6 @@ from shoal.theory import (
     theorem2_gain,
     warn_if_unstable,
 )
-from shoal.topology import Topology
 
 
 def design(scenario: Scenario, capability: bool = True) -> Design:

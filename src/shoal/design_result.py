@@ -15,11 +15,11 @@ import numpy as np
 
 from shoal.channel_certificate import ChannelCertificate
 from shoal.formation_feasibility import FeasibilityReport
+from shoal.graph.topology import SpanningTreeReport
 from shoal.theory import (
     StabilityReport,
     Theorem2Gain,
 )
-from shoal.topology import SpanningTreeReport
 from shoal.vehicles.capability import Capability, IdealPath
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from shoal.channel_certificate import ChannelCertificate
-from shoal.topology import Topology
+from shoal.graph.topology import Topology
 
 
 def edge_delay_certificate(

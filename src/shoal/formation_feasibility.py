@@ -15,7 +15,7 @@ import sympy
 
 from shoal.formation.base import Formation
 from shoal.formation.core import ExpressionFormation, position_derivative
-from shoal.topology import Topology
+from shoal.graph.topology import Topology
 
 
 @dataclass(frozen=True)

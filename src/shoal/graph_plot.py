@@ -17,8 +17,8 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from shoal.graph.topology import Topology
 from shoal.text import for_figure
-from shoal.topology import Topology
 
 #: Above this many agents the figure draws no labels, and lines in one collection.
 LABELLED_AGENTS = 40

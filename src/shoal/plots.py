@@ -330,8 +330,8 @@ def graph(ds: xr.Dataset) -> Figure:
     ds : xarray.Dataset
         A result with ``edge_receiver`` and ``edge_sender`` (1-based).
     """
+    from shoal.graph.topology import Topology
     from shoal.graph_plot import graph_figure
-    from shoal.topology import Topology
 
     n = ds.sizes["agent"]
     receivers = ds["edge_receiver"].values.astype(np.int64) - 1

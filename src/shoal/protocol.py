@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from shoal.errors import ArgumentError
-from shoal.topology import Topology
+from shoal.graph.topology import Topology
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,6 +21,7 @@ import numpy as np
 
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
+from shoal.graph.topology import Topology
 from shoal.limits import check_agent_steps, check_steps
 from shoal.options import validated
 from shoal.scenario_build import (
@@ -35,7 +36,6 @@ from shoal.scenario_build import (
 from shoal.scenario_registry import build_channel, build_vehicle
 from shoal.scenario_schema import ScenarioSpec
 from shoal.sim.channel import IDEAL, check_channel_step
-from shoal.topology import Topology
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.hulls import Hull

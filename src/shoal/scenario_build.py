@@ -17,6 +17,7 @@ import numpy as np
 from shoal import graph
 from shoal.errors import ScenarioError
 from shoal.formation import SHAPES, Formation, formation_from_expressions
+from shoal.graph.topology import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_steps
 from shoal.scenario_schema import (
     FormationSpec,
@@ -27,7 +28,6 @@ from shoal.scenario_schema import (
     TopologySpec,
 )
 from shoal.theory import k1_from_modes
-from shoal.topology import Topology
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Stability of A - lambda B2 K2 over a whole region of the plane, not at one lambda.
 
-Where only a lower bound c on Re(lambda_2) is proven (:mod:`shoal.spectral_bounds`), a
+Where only a lower bound c on Re(lambda_2) is proven (:mod:`shoal.graph.spectral_bounds`), a
 given K2 cannot be checked eigenvalue by eigenvalue. But every non-zero eigenvalue lies in
 the region R = { Re(lambda) >= c } intersected with the Gershgorin disk
 |lambda - d_max| <= d_max, which is convex. The subsystem's characteristic polynomial

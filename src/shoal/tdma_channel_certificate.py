@@ -13,7 +13,7 @@ import numpy as np
 
 from shoal.channel_certificate import MARGINAL_MODE, ChannelCertificate
 from shoal.delay_margin import dense_edges
-from shoal.topology import Topology
+from shoal.graph.topology import Topology
 
 
 def tdma_certificate(

@@ -24,6 +24,7 @@ from shoal.blas import one_blas_thread
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
+from shoal.graph.topology import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.protocol import EdgeList
 from shoal.sim.adaptive import Adaptive
@@ -32,7 +33,6 @@ from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import integrator_named
 from shoal.sim.rk4 import RK4
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
-from shoal.topology import Topology
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
 from shoal.vehicles.base import runs_of, stack_runs
 

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
-from shoal.graph_spectrum import DENSE_SPECTRUM_LIMIT, LaplacianSpectrum
+from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT, LaplacianSpectrum
 from shoal.limits import MAX_AGENTS, MAX_GAIN
 
 

@@ -21,7 +21,7 @@ answer is not proven the smallest. So, in order:
    gets shift-invert Arnoldi around zero, its answer certified by a disk bound (below);
 6. then, or at once for an expander (a random digraph: its RCM band a large share of its
    size, see :data:`EXPANDER_BAND`), only a certified lower bound is
-   given (:mod:`shoal.spectral_bounds`), which is what Theorem 2's gain needs; past the
+   given (:mod:`shoal.graph.spectral_bounds`), which is what Theorem 2's gain needs; past the
    time budget, a clear error.
 
 The disk bound: every eigenvalue z of a Laplacian block lies in a Gershgorin disk
@@ -42,19 +42,19 @@ import scipy.sparse.linalg as spla
 from scipy.sparse import csgraph
 
 from shoal.errors import ScenarioError
-from shoal.spectral_bounds import (
-    BRACKET_TOLERANCE,
-    OutOfTimeError,
-    krylov_m_matrix_bracket,
-    m_matrix_bracket,
-    root_block_lower_bound,
-)
-from shoal.spectrum_normal import (
+from shoal.graph.normal_blocks import (
     is_normal,
     normal_smallest,
     shift_delta,
     smallest_real,
     symmetric_smallest,
+)
+from shoal.graph.spectral_bounds import (
+    BRACKET_TOLERANCE,
+    OutOfTimeError,
+    krylov_m_matrix_bracket,
+    m_matrix_bracket,
+    root_block_lower_bound,
 )
 
 #: Blocks up to this size are solved densely: numpy's eigvals takes 0.9 s at 1200 agents
@@ -134,7 +134,7 @@ def smallest_real_part(
     -------
     SmallestRealPart
         The eigenvalue (non-negative imaginary part: they come in conjugate pairs) where a
-        route proves it, else a certified lower bound (:mod:`shoal.spectral_bounds`).
+        route proves it, else a certified lower bound (:mod:`shoal.graph.spectral_bounds`).
 
     Raises
     ------

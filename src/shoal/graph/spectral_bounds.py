@@ -2,7 +2,7 @@
 
 On a large random digraph (an expander) the eigenvalue of smallest real part sits on the
 edge of a crowded bulk: no sparse factorisation is cheap, the disk certificate of
-:mod:`shoal.spectrum` holds the whole bulk, and ARPACK's answer moves with its Krylov
+:mod:`shoal.graph.smallest_real_part` holds the whole bulk, and ARPACK's answer moves with its Krylov
 space (0.534 and 0.542 on one 91,540-agent block). What Theorem 2 needs is less than the
 eigenvalue: its gain ``K2 = B2^T P / c`` stabilises every eigenvalue with ``Re(lambda) >= c``,
 so any certified lower bound c serves, conservatively. This module gives two.

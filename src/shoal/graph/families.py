@@ -10,8 +10,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from shoal.errors import ScenarioError
+from shoal.graph.topology import Topology, _is_int
 from shoal.limits import MAX_AGENTS, MAX_EDGES, MAX_GAIN
-from shoal.topology import Topology, _is_int
 
 
 def cycle(n: int, weight: float = 1.0) -> Topology:

@@ -14,13 +14,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from shoal.errors import ScenarioError
-from shoal.spectral_bounds import stationary_left_vector
-from shoal.spectrum import (
+from shoal.graph.smallest_real_part import (
     SmallestRealPart,
     estimated_smallest_real,
     smallest_real,
     smallest_real_part,
 )
+from shoal.graph.spectral_bounds import stationary_left_vector
 
 #: Above this many agents the spectrum is not computed densely.
 DENSE_SPECTRUM_LIMIT = 3000
@@ -74,7 +74,7 @@ class LaplacianSpectrum:
         """The non-zero eigenvalue with the smallest real part (Theorem 2's lambda_2).
 
         Dense up to :data:`DENSE_SPECTRUM_LIMIT` agents; above, by the routes of
-        :func:`shoal.spectrum.smallest_real_part`. Where those prove only a lower bound
+        :func:`shoal.graph.smallest_real_part.smallest_real_part`. Where those prove only a lower bound
         (large random digraphs), this is ARPACK's estimate, which is not certified:
         :meth:`lambda2_real_part` says which.
 

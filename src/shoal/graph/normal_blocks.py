@@ -4,7 +4,7 @@ A symmetric block (an undirected graph) has real eigenvalues; a normal one (L L^
 directed rings and tori, circulants) has Re(lambda) equal to the eigenvalues of its
 symmetric part on the same eigenvectors. Both are answered by the lowest eigenpairs of a
 symmetric matrix: shift-invert Lanczos where an LU is cheap, Jacobi-preconditioned LOBPCG
-where it is not (:mod:`shoal.spectrum` decides which and calls these).
+where it is not (:mod:`shoal.graph.smallest_real_part` decides which and calls these).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from shoal.errors import InternalConsistencyError
-from shoal.spectral_bounds import OutOfTimeError
+from shoal.graph.spectral_bounds import OutOfTimeError
 
 #: Most LOBPCG iterations (each a few products with the block; 10^5 agents: about 5 ms).
 LOBPCG_ITERATIONS = 2000
