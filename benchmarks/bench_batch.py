@@ -24,8 +24,8 @@ import tomllib
 import numpy as np
 
 from bench_sweep import sweep_wall
-from shoal.design import design
-from shoal.scenario import load_scenario, packaged_text
+from shoal.mission.design import design
+from shoal.scenario.load import load_scenario, packaged_text
 from shoal.sim import run
 from shoal.sweep.runner import run_chunk
 

@@ -1,6 +1,6 @@
 """Benchmark: the certificates' counted cost against the time they take.
 
-Each certificate bound in :mod:`shoal.certificate_cost` refuses work from a model of its
+Each certificate bound in :mod:`shoal.certify.cost` refuses work from a model of its
 time, counted before the work starts. This measures, in the same run, one evaluation of the
 delay roots (per mode and whole system), one TDMA round's monodromy and its spectrum, the
 age bound's norm and the Monte Carlo loss estimate, each beside the model's figure.
@@ -19,18 +19,18 @@ import time
 import numpy as np
 
 from shoal import graph
-from shoal.age_tolerance import age_tolerance
-from shoal.certificate_cost import (
+from shoal.certify.age_tolerance import age_tolerance
+from shoal.certify.cost import (
     age_seconds,
     evaluation_seconds,
     loss_estimate_seconds,
     round_seconds,
 )
-from shoal.delay_margin import dense_edges
-from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
-from shoal.loss_estimate import ROUNDS, RUNS, estimate_loss
-from shoal.packet_loss import LossModel
-from shoal.tdma_monodromy import round_monodromy
+from shoal.certify.delay_margin import dense_edges
+from shoal.certify.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
+from shoal.certify.loss_estimate import ROUNDS, RUNS, estimate_loss
+from shoal.certify.tdma_monodromy import round_monodromy
+from shoal.channels.packet_loss import LossModel
 
 K1 = np.array([-0.04, -0.4])
 K2 = np.array([1.0, 1.5])

@@ -22,15 +22,16 @@ import time
 
 import numpy as np
 
-from shoal import delay_margin, graph
-from shoal.age_tolerance import age_tolerance
+from shoal import graph
+from shoal.certify import delay_margin
+from shoal.certify.age_tolerance import age_tolerance
+from shoal.certify.loss_estimate import estimate_loss
+from shoal.certify.tdma import tdma_verdict
+from shoal.channels.delay import Delay
+from shoal.channels.packet_loss import LossModel
+from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.loss_estimate import estimate_loss
-from shoal.packet_loss import LossModel
 from shoal.sim import run
-from shoal.sim.delay_channel import Delay
-from shoal.sim.tdma_channel import Tdma
-from shoal.tdma_certificate import tdma_verdict
 
 K1 = np.array([-2.0, -1.2])
 
@@ -133,9 +134,9 @@ import resource, sys
 import numpy as np
 from shoal import graph
 from shoal.formation import formation_from_expressions
-from shoal.packet_loss import LossModel
+from shoal.channels.packet_loss import LossModel
 from shoal.sim import run
-from shoal.sim.tdma_channel import Tdma
+from shoal.channels.tdma import Tdma
 n = 10_000
 topology = graph.random(n, 3.0, (0.5, 1.5), seed=1)
 form = formation_from_expressions(n, ["10*cos(0.1*t + 2*pi*i/N)", "10*sin(0.1*t + 2*pi*i/N)"])

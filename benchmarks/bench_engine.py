@@ -36,7 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
-from shoal import graph, theory
+from shoal import graph
+from shoal.certify import theory
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
 from shoal.sim.loop_compiler import compile_twice

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from shoal import graph
-from shoal.graph_plot import graph_figure
+from shoal.output.graph_plot import graph_figure
 
 SCENARIO = """
 name = "ring"
@@ -46,8 +46,8 @@ output_dt = 0.5
 def simulate_row(agents: int, duration: float) -> dict[str, float]:
     """Design, simulate, write and draw, as `shoal simulate` does, each step timed."""
     import shoal
-    from shoal import figure_files, metrics, result_files
-    from shoal.scenario import load_scenario
+    from shoal.output import figure_files, metrics, result_files
+    from shoal.scenario.load import load_scenario
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "ring.toml"

@@ -57,8 +57,8 @@ import sys, time, contextlib
 import shoal, shoal.blas
 if sys.argv[1] == "unlimited":
     shoal.blas.one_blas_thread = contextlib.nullcontext
-    import shoal.design, shoal.simulation, shoal.sim.engine
-    for module in (shoal.design, shoal.simulation, shoal.sim.engine):
+    import shoal.design, shoal.mission.simulation, shoal.sim.engine
+    for module in (shoal.design, shoal.mission.simulation, shoal.sim.engine):
         module.one_blas_thread = contextlib.nullcontext
 start = time.perf_counter()
 for scenario in (shoal.load_scenario("paper-sim1"), shoal.parse_scenario(sys.argv[2])):
@@ -78,7 +78,7 @@ while time.monotonic() < end:
 
 FLEET = """
 import sys, time, shoal
-from shoal.scenario import build_scenario
+from shoal.scenario.load import build_scenario
 if sys.argv[1] == "forced":
     import shoal.sim.loop_choice as choice, shoal.sim.rk4 as rk4
     class Forced(choice.LoopChoice):

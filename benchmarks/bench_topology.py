@@ -134,7 +134,7 @@ def random_designs(n: int, seeds) -> list[dict]:
     the root's, took 13-18 s or were refused before expanders skipped the LU). Measured
     2026-12-19, seeds 1-5: 0.47, 0.35, 0.64, 0.45, 0.44 s."""
     import shoal
-    from shoal.scenario import build_scenario
+    from shoal.scenario.load import build_scenario
 
     out = []
     for seed in seeds:

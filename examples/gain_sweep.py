@@ -8,7 +8,7 @@ Run: python examples/gain_sweep.py
 import numpy as np
 
 import shoal
-from shoal.metrics import settling_time
+from shoal.output.metrics import settling_time
 from shoal.sim import run
 
 base = shoal.load_scenario("paper-sim3")

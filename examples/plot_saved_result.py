@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 import shoal
-from shoal.io import write_netcdf
+from shoal.output.io import write_netcdf
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "example-output") / "plot_saved_result"
 out.mkdir(parents=True, exist_ok=True)

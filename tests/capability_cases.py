@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import shoal
-from shoal.fit import time_scaled
-from shoal.metrics import saturation_fraction, shape_fraction
-from shoal.scenario import build_scenario, packaged_text
+from shoal.mission.fit import time_scaled
+from shoal.output.metrics import saturation_fraction, shape_fraction
+from shoal.scenario.load import build_scenario, packaged_text
 from shoal.vehicles.capability import HOLDS_FRACTION
 
 #: Saturation allowed after the window's start when the check said ok.

@@ -122,7 +122,7 @@ def test_no_module_over_400_lines():
 
 def test_every_import_inside_a_function_names_what_its_module_has():
     # a lazy import is only run when its function is: a name that moved away fails here,
-    # not in a user's run (shoal.plots lost FigureWarning to a move once)
+    # not in a user's run (shoal.output.plots lost FigureWarning to a move once)
     import importlib
 
     found = modules()
@@ -135,3 +135,68 @@ def test_every_import_inside_a_function_names_what_its_module_has():
             if not hasattr(module, alias.name) and f"{target}.{alias.name}" not in found:
                 missing.append(f"{name}: from {target} import {alias.name}")
     assert missing == [], missing
+
+
+#: The layers, bottom first (docs/architecture.md draws them): a module may import its own
+#: layer and those below it, never one above. The base modules at the package root sit at 0.
+LAYERS = {
+    "base": 0,
+    "graph": 1,
+    "formation": 1,
+    "certify": 2,
+    "channels": 3,
+    "vehicles": 3,
+    "sim": 4,
+    "scenario": 5,
+    "mission": 6,
+    "output": 7,
+    "reproduce": 8,
+    "sweep": 8,
+    "cli": 9,
+    "shoal": 10,
+}
+#: What the certificates may never import: the engine, the channels' run paths, the
+#: vehicles' simulation code, output, the CLI and everything above them. The loss and range
+#: models (``channels.packet_loss``) are plain values the channel and the certificate share.
+CERTIFY_MAY_READ = {"shoal.channels.packet_loss"}
+
+
+def layer_of(module: str) -> str:
+    parts = module.split(".")
+    if module == "shoal":
+        return "shoal"
+    return parts[1] if parts[1] in LAYERS else "base"
+
+
+def test_every_module_sits_in_a_layer():
+    # a new package must be given its place: an unknown one would count as base
+    packages = {path.parent.name for path in SOURCE.rglob("__init__.py") if path.parent != SOURCE}
+    assert packages <= set(LAYERS), packages - set(LAYERS)
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import from a module to one in a higher layer."""
+    upward = []
+    for module, targets in graph.items():
+        for target in targets:
+            allowed = layer_of(module) == "certify" and target in CERTIFY_MAY_READ
+            higher = target != "shoal" and LAYERS[layer_of(target)] > LAYERS[layer_of(module)]
+            if higher and not allowed:
+                upward.append(f"{module} -> {target}")
+    return upward
+
+
+def test_imports_run_down_the_layers():
+    assert upward_imports(imports(modules())) == []
+
+
+def test_the_layer_reader_sees_an_upward_import():
+    graph = {
+        "shoal.certify.channel": {"shoal.sim.engine", "shoal.errors", "shoal.graph.topology"},
+        "shoal.certify.loss_estimate": {"shoal.channels.packet_loss"},
+        "shoal.vehicles.torpedo": {"shoal.channels.packet_loss", "shoal.output.plots"},
+    }
+    assert upward_imports(graph) == [
+        "shoal.certify.channel -> shoal.sim.engine",
+        "shoal.vehicles.torpedo -> shoal.output.plots",
+    ]

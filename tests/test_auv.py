@@ -7,8 +7,8 @@ import pytest
 
 import shoal
 from conftest import engine_args
-from shoal import metrics
-from shoal.scenario import packaged_text
+from shoal.output import metrics
+from shoal.scenario.load import packaged_text
 from shoal.sim import run
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov, ssa
 from shoal.vehicles.hulls import HULLS, hull

@@ -9,8 +9,8 @@ import shoal
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import FormationBatch
 from shoal.formation.separable import separate
-from shoal.protocol import EdgeList, formation_control
 from shoal.sim import run
+from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.stage_tables import stage_values
 from shoal.vehicles import DoubleIntegrator
 

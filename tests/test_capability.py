@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import shoal
-from shoal.scenario import build_scenario, packaged_text
+from shoal.scenario.load import build_scenario, packaged_text
 from shoal.toml_text import dumps
 from shoal.vehicles.capability import heading_response
 
@@ -159,7 +159,7 @@ def test_toml_text_reads_back_as_written():
 
 
 def test_simulate_reuses_the_design_s_ideal_fleet_exactly_when_it_is_the_same_run():
-    from shoal import simulation
+    from shoal.mission import simulation
     from shoal.vehicles import IDEAL_VEHICLE
 
     data = tomllib.loads(packaged_text("paper-sim1"))

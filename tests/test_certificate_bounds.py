@@ -1,7 +1,7 @@
 """Every certificate counts its work before it starts and refuses past its bound.
 
 The first-order hold's root scan, the TDMA round's monodromy (sized by edges, not only
-agents) and the gain search count their evaluations with :mod:`shoal.certificate_cost`;
+agents) and the gain search count their evaluations with :mod:`shoal.certify.cost`;
 what would not fit is refused up front with the size and the figure, and the rest of the
 design still answers. The cost model's figures against measured times are a benchmark
 (``benchmarks/bench_certificate_cost.py``), not a timed test.
@@ -16,18 +16,18 @@ import pytest
 
 import shoal
 from shoal import graph
-from shoal.certificate_cost import (
+from shoal.certify.cost import (
     ROUND_SECONDS,
     SCAN_SECONDS,
     evaluation_seconds,
     monodromy_size,
     round_seconds,
 )
-from shoal.delay_spectrum import COLLOCATION_POINTS, delay_systems, spectrum_margin
+from shoal.certify.delay_spectrum import COLLOCATION_POINTS, delay_systems, spectrum_margin
+from shoal.certify.gain_search import search_gains
+from shoal.channels.delay import Delay
 from shoal.errors import ScenarioError, WorkBoundError
-from shoal.gain_search import search_gains
-from shoal.scenario import build_scenario
-from shoal.sim.delay_channel import Delay
+from shoal.scenario.load import build_scenario
 
 K1 = np.array([-0.04, -0.4])
 K2 = np.array([1.0, 1.5])
@@ -145,8 +145,8 @@ def test_the_loss_estimate_is_counted_by_its_edges_and_refused_past_its_budget(m
     estimate steps 3200 states (one held value per edge) through 4000 slots of 200 runs,
     about 450 s. It is refused up front, naming the size; a ring of 50 (200 states) is estimated,
     which the old cap did not allow."""
-    from shoal import loss_estimate
-    from shoal.certificate_cost import LOSS_SECONDS, loss_estimate_seconds
+    from shoal.certify import loss_estimate
+    from shoal.certify.cost import LOSS_SECONDS, loss_estimate_seconds
 
     assert loss_estimate_seconds(40, 1560, 40, 200, 100) > 10 * LOSS_SECONDS
     assert loss_estimate_seconds(50, 50, 50, 200, 100) < LOSS_SECONDS

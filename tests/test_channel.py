@@ -6,8 +6,8 @@ import numpy as np
 from numba import njit
 
 from conftest import engine_args
+from shoal.channels.base import IDEAL, ChannelFastPath
 from shoal.sim import run
-from shoal.sim.channel import IDEAL, ChannelFastPath
 from shoal.vehicles import DoubleIntegrator
 
 
@@ -90,7 +90,7 @@ def test_a_scenario_names_its_channel_and_bad_tables_name_their_key():
     import pytest
 
     import shoal
-    from shoal.scenario import packaged_text, parse_scenario
+    from shoal.scenario.load import packaged_text, parse_scenario
 
     text = packaged_text("paper-sim2")
     assert parse_scenario(text).channel is IDEAL  # the default

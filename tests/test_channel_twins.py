@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import shoal
+from shoal.channels.delay import Delay
+from shoal.channels.packet_loss import LossModel, RangeModel
+from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.packet_loss import LossModel, RangeModel
 from shoal.sim import rk4 as rk4_module
 from shoal.sim import run
-from shoal.sim.delay_channel import Delay
-from shoal.sim.tdma_channel import Tdma
 from shoal.vehicles import DoubleIntegrator
 
 N = 6

@@ -7,8 +7,8 @@ import pytest
 from scipy.io import loadmat
 
 import shoal
-from shoal.io import read_result
-from shoal.scenario import packaged_text
+from shoal.output.io import read_result
+from shoal.scenario.load import packaged_text
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]
 

@@ -10,10 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from shoal import delay_margin as dm
 from shoal import graph
-from shoal.channel_certificate import _centre_pushed_right
-from shoal.delay_spectrum import center_modes_with_delay, consensus_system, rightmost_roots
+from shoal.certify import delay_margin as dm
+from shoal.certify.channel import _centre_pushed_right
+from shoal.certify.delay_spectrum import center_modes_with_delay, consensus_system, rightmost_roots
 from shoal.graph import Topology
 from test_delay_channel import growth_rate
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 import shoal
-from shoal import delay_margin as dm
 from shoal import graph
-from shoal.delay_spectrum import center_modes_with_delay
+from shoal.certify import delay_margin as dm
+from shoal.certify.delay_spectrum import center_modes_with_delay
+from shoal.channels.delay import Delay
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
-from shoal.sim.delay_channel import Delay
 
 K1 = np.array([-2.0, -1.2])
 THEOREM2_K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -167,7 +167,7 @@ def test_first_order_hold_margins_agree_with_simulation(graph_name, information)
 def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
     # an independent route to the zero-order hold's margin: the same roots computation
     # as the first-order hold's, against the crossing equations' closed form
-    from shoal.delay_spectrum import delay_systems, spectrum_margin
+    from shoal.certify.delay_spectrum import delay_systems, spectrum_margin
 
     # 5-agent digraphs, seeds 0-2: finite margins for both models, messages on unequal
     # in-degrees (the whole-system route); 7 agents took 170 s of the suite for the same
@@ -275,7 +275,7 @@ def test_a_small_delay_converges_to_the_ideal_run():
 
 
 def scenario_with(tmp_path: Path, channel: str) -> Path:
-    text = shoal.scenario.packaged_text("paper-sim1").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim1").replace(
         "[simulation]", channel + "\n[simulation]"
     )
     path = tmp_path / "s.toml"

@@ -14,11 +14,11 @@ import scipy.linalg
 
 import shoal
 from shoal import graph
+from shoal.certify.theory import center_matrix
+from shoal.channels.delay import Delay
+from shoal.channels.edge_delay import EdgeDelay
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
-from shoal.sim.delay_channel import Delay
-from shoal.sim.edge_delay_channel import EdgeDelay
-from shoal.theory import center_matrix
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])
@@ -130,7 +130,7 @@ def cli(*args, cwd):
 
 
 def scenario_with(tmp_path, table):
-    text = shoal.scenario.packaged_text("paper-sim1").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim1").replace(
         "[simulation]", "[channel]\n" + table + "\n\n[simulation]"
     )
     path = tmp_path / "s.toml"

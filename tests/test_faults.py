@@ -18,7 +18,7 @@ import pytest
 
 import shoal
 from shoal.errors import DiskFullError, ScenarioError
-from shoal.scenario import packaged_text
+from shoal.scenario.load import packaged_text
 from shoal.sweep import execute as execute_module
 from shoal.sweep import runner
 from shoal.sweep.execute import execute
@@ -230,18 +230,18 @@ def test_sigterm_leaves_the_previous_folder_and_no_temporary_file(tmp_path, mome
 _SWALLOWING_CHILD = """
 import sys
 import shoal.cli
-import shoal.io
+import shoal.output.io
 from shoal.errors import request_termination
 
 class SwallowedBy:  # a finaliser's exception is 'ignored', as in a ctypes callback
     def __del__(self):
         request_termination()
 
-write = shoal.io.atomic_write
+write = shoal.output.io.atomic_write
 def atomic_write(target, body):
     SwallowedBy()  # SIGTERM lands here, and Python swallows its exception
     return write(target, body)
-shoal.io.atomic_write = atomic_write
+shoal.output.io.atomic_write = atomic_write
 sys.argv = ["shoal", "simulate", "paper-sim1", "-o", sys.argv[1], "--force"]
 shoal.cli.main()
 """
@@ -274,7 +274,7 @@ def test_force_replaces_the_whole_folder_and_refuses_a_foreign_one(tmp_path):
     assert again.returncode == 0, again.stderr
     names = {p.name for p in out.iterdir()}
     assert "result.csv" not in names and "result.mat" not in names  # no stale file stays
-    assert shoal.io.read_result(out / "result.nc").attrs["scenario_name"] == "paper-sim2"
+    assert shoal.output.io.read_result(out / "result.nc").attrs["scenario_name"] == "paper-sim2"
     # --force never deletes a folder shoal did not write
     mine = tmp_path / "mine"
     mine.mkdir()
@@ -358,14 +358,14 @@ def test_a_full_disk_during_the_write_is_one_line_and_exit_1(small_disk):
 
 def test_write_netcdf_on_a_full_disk_raises_and_cleans_up(small_disk):
     ds = shoal.simulate(shoal.load_scenario("paper-sim1"))
-    shoal.io.write_netcdf(ds, small_disk / "one.nc")  # 568 kB fits
+    shoal.output.io.write_netcdf(ds, small_disk / "one.nc")  # 568 kB fits
     with pytest.raises(DiskFullError, match="disk full"):
-        shoal.io.write_netcdf(ds, small_disk / "two.nc")
+        shoal.output.io.write_netcdf(ds, small_disk / "two.nc")
     assert sorted(p.name for p in small_disk.iterdir()) == ["one.nc"]
 
 
 def test_plot_and_animate_draw_a_diverged_result_and_refuse_a_foreign_file(saved_result, tmp_path):
-    ds = shoal.io.read_result(saved_result / "result.nc")
+    ds = shoal.output.io.read_result(saved_result / "result.nc")
     diverged = ds.copy(deep=True)
     diverged["position"][600:] = np.nan  # a run that diverged half-way
     diverged["position"][300:600, 2] = 1e308  # and one agent astronomically far

@@ -9,9 +9,10 @@ from matplotlib.collections import LineCollection
 from matplotlib.text import Annotation
 
 import shoal
-from shoal import figure_files, graph, plots
-from shoal.figure_sampling import DRAWN_AGENTS, FigureWarning, drawn_agents
-from shoal.graph_plot import DRAWN_EDGES, LABELLED_AGENTS, graph_figure
+from shoal import graph
+from shoal.output import figure_files, plots
+from shoal.output.figure_sampling import DRAWN_AGENTS, FigureWarning, drawn_agents
+from shoal.output.graph_plot import DRAWN_EDGES, LABELLED_AGENTS, graph_figure
 
 
 def test_a_large_graph_is_one_line_collection_decimated_past_the_edge_budget():
@@ -113,7 +114,7 @@ def test_simulate_of_a_large_fleet_keeps_its_result_and_draws_every_figure(tmp_p
 
 def test_the_closest_approach_of_a_large_fleet_is_the_brute_force_one():
     # above 200 agents a k-d tree (the pairwise route held N^2 distances: 0.8 GB at 10^4)
-    from shoal.metrics import minimum_distance
+    from shoal.output.metrics import minimum_distance
 
     rng = np.random.default_rng(0)
     for n in (201, 700):

@@ -4,7 +4,9 @@ import sys
 import numpy as np
 import pytest
 
-from shoal import center, formation_feasibility, graph
+from shoal import graph
+from shoal.certify import center
+from shoal.certify import feasibility as formation_feasibility
 from shoal.errors import ScenarioError
 from shoal.formation import (
     CallableFormation,

@@ -11,20 +11,20 @@ import pytest
 
 import shoal
 from shoal import graph
+from shoal.certify.gain_search import search_gains
+from shoal.certify.gain_search_steps import GRID
+from shoal.certify.tdma import round_spectrum, tdma_verdict, verdict_of
+from shoal.channels.delay import Delay
+from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.gain_search import search_gains
-from shoal.gain_search_steps import GRID
 from shoal.sim import run
-from shoal.sim.delay_channel import Delay
-from shoal.sim.tdma_channel import Tdma
-from shoal.tdma_certificate import round_spectrum, tdma_verdict, verdict_of
 
 MARGINAL_K1 = np.array([-0.25, 0.0])  # the paper's Simulations 2 and 3
 
 
 def cycle_case():
     cycle = graph.cycle(5)
-    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
+    k2 = shoal.certify.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
     return cycle, k2
 
 
@@ -84,7 +84,7 @@ def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
     lap = cycle.laplacian().toarray()
     found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel)
     assert found.K2 is not None and found.rate > found.start_rate > 0
-    assert shoal.theory.stability(MARGINAL_K1, found.K2, cycle.nonzero_eigenvalues()).stable
+    assert shoal.certify.theory.stability(MARGINAL_K1, found.K2, cycle.nonzero_eigenvalues()).stable
     assert np.all(10 * k2 * (1 + 1e-9) >= found.K2) and np.all(0.01 * k2 * (1 - 1e-9) <= found.K2)
     # brute force over a coarser grid of its own: nothing beats the search
     for a in GRID[::4]:
@@ -92,7 +92,7 @@ def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
             v = tdma_verdict(MARGINAL_K1, k2 * [a, b], lap, 2.0, range(5))
             if (
                 v.stable
-                and shoal.theory.stability(
+                and shoal.certify.theory.stability(
                     MARGINAL_K1, k2 * [a, b], cycle.nonzero_eigenvalues()
                 ).stable
             ):
@@ -121,7 +121,9 @@ def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
         for a in GRID:
             for b in GRID:
                 gain = k2 * [a, b]
-                if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+                if shoal.certify.theory.stability(
+                    MARGINAL_K1, gain, cycle.nonzero_eigenvalues()
+                ).stable:
                     spectrum = round_spectrum(MARGINAL_K1, gain, lap, slot, range(5), "relative")
                     stable = verdict_of(spectrum, 5 * slot, 0.0)
                     rated.append((spectrum.shape_radius, stable, gain))
@@ -144,7 +146,7 @@ def cli(*args, cwd):
 
 
 def test_design_search_gains_on_the_command_line(tmp_path):
-    text = shoal.scenario.packaged_text("paper-sim1").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim1").replace(
         "[simulation]",
         '[channel]\nkind = "tdma"\nslot = 4.0\ninformation = "relative"\n\n[simulation]',
     )
@@ -167,7 +169,7 @@ def test_design_search_gains_on_the_command_line(tmp_path):
     assert proc.returncode == 2 and proc.stderr.startswith("error: channel.kind")
     # over a delay no gain of the grid tolerates 3 s on relative links with a moving
     # centre (paper-sim2): the longest delay some gain tolerates is reported instead
-    text = shoal.scenario.packaged_text("paper-sim2").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim2").replace(
         "[simulation]",
         '[channel]\nkind = "delay"\ndelay = 3.0\ninformation = "relative"\n\n[simulation]',
     )
@@ -220,12 +222,14 @@ def test_the_delay_search_finds_gains_that_converge_at_their_certified_rate(chan
     assert found.start_rate < 0 < found.rate and found.K2 is not None
     assert "roots" in found.objective
     # brute force on a coarser grid of its own: nothing beats the search
-    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+    from shoal.certify.delay_spectrum import delay_systems, rightmost_real_part
 
     for a in GRID[::3]:
         for b in GRID[::3]:
             gain = k2 * [a, b]
-            if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+            if shoal.certify.theory.stability(
+                MARGINAL_K1, gain, cycle.nonzero_eigenvalues()
+            ).stable:
                 systems, _ = delay_systems(
                     MARGINAL_K1, gain, lap, channel.information, channel.hold, 12
                 )
@@ -243,14 +247,16 @@ def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
     assert found.K2 is None and found.rate is None and found.longest_stable_round is None
     longest = found.longest_stable_delay
     assert longest is not None and 0.5 < longest < 3.0
-    from shoal.delay_spectrum import delay_systems, rightmost_real_part
+    from shoal.certify.delay_spectrum import delay_systems, rightmost_real_part
 
     def best(delay):
         rated = []
         for a in GRID:
             for b in GRID:
                 gain = k2 * [a, b]
-                if shoal.theory.stability(MARGINAL_K1, gain, cycle.nonzero_eigenvalues()).stable:
+                if shoal.certify.theory.stability(
+                    MARGINAL_K1, gain, cycle.nonzero_eigenvalues()
+                ).stable:
                     systems, _ = delay_systems(MARGINAL_K1, gain, lap, "relative", "zero-order", 12)
                     rated.append((rightmost_real_part(systems, delay), gain))
         return min(rated, key=lambda r: r[0])
@@ -266,7 +272,7 @@ def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
 def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_simulation():
     # relative links at 0.5 s slots with the paper's moving centre (+-0.5j): no K2 converges
     # (the test above); letting the centre decay at up to 0.3 1/s, some K1 and K2 do
-    from shoal.gain_search import search_center_and_gains
+    from shoal.certify.gain_search import search_center_and_gains
 
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
@@ -275,13 +281,13 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
         MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel, (0.0, 0.3)
     )
     assert found.start_rate < 0 < found.rate and found.K1 is not None
-    modes = shoal.theory.center_modes(found.K1)
+    modes = shoal.certify.theory.center_modes(found.K1)
     assert np.allclose(np.sort(modes.imag), [-0.5, 0.5], atol=1e-9)  # the frequency is kept
     assert np.allclose(modes.real, -found.center_decay, atol=1e-9)
     assert 0.0 <= found.center_decay <= 0.3
     # every decay of a coarser grid of its own, with its own K2 search, does no better
     for sigma in (0.1, 0.2):
-        k1 = shoal.theory.k1_from_modes([-sigma + 0.5j, -sigma - 0.5j])
+        k1 = shoal.certify.theory.k1_from_modes([-sigma + 0.5j, -sigma - 0.5j])
         other = search_gains(k1, k2, lap, cycle.nonzero_eigenvalues(), channel)
         assert other.rate is None or other.rate <= found.rate + 1e-9
     # in simulation the agents' disagreement decays at the certified rate, the slower of
@@ -301,7 +307,7 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
 def test_the_centre_decay_option_is_checked_on_the_command_line(tmp_path):
     proc = cli("design", "paper-sim1", "--center-decay", "0.1", "0.5", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.startswith("error: --center-decay")
-    text = shoal.scenario.packaged_text("paper-sim2").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim2").replace(
         "[simulation]",
         '[channel]\nkind = "tdma"\nslot = 0.5\ninformation = "relative"\n\n[simulation]',
     )

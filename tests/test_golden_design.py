@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from shoal.scenario import packaged_names
+from shoal.scenario.load import packaged_names
 
 GOLDEN = Path(__file__).parent / "golden" / "design"
 

@@ -13,7 +13,7 @@ import shoal
 from shoal.errors import ScenarioError
 from shoal.formation import formation_from_expressions
 from shoal.formation.building import check_formation_values
-from shoal.scenario import build_scenario, packaged_text, parse_scenario
+from shoal.scenario.load import build_scenario, packaged_text, parse_scenario
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]
 BASE = packaged_text("paper-sim1")
@@ -254,7 +254,7 @@ def test_cli_scenario_text_is_shown_inert(tmp_path):
 def test_cli_an_unexpected_failure_is_one_line(tmp_path):
     # a bug (here, a plot module that cannot import) must not print a traceback
     (tmp_path / "sitecustomize.py").write_text(
-        "import sys\nsys.modules['shoal.plots'] = None\n", encoding="utf-8"
+        "import sys\nsys.modules['shoal.output.plots'] = None\n", encoding="utf-8"
     )
     import os
 

@@ -6,7 +6,7 @@ import pytest
 
 import shoal
 from conftest import engine_args
-from shoal.scenario import packaged_text, parse_scenario
+from shoal.scenario.load import packaged_text, parse_scenario
 from shoal.sim import run
 from shoal.sweep.spec import parse_sweep
 from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator

@@ -17,7 +17,7 @@ from shoal.vehicles import double_integrator
 SCRIPT = """
 import json, resource
 import shoal
-from shoal.scenario import build_scenario
+from shoal.scenario.load import build_scenario
 data = {
     "name": "large-fleet",
     "topology": {"kind": "random", "agents": 100000, "mean_in_degree": 3.0, "seed": 1,

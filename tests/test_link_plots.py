@@ -16,9 +16,9 @@ import pytest
 import xarray as xr
 
 import shoal
-from shoal import io
 from shoal.errors import ScenarioError
-from shoal.link_plots import links
+from shoal.output import io
+from shoal.output.link_plots import links
 
 matplotlib.use("Agg")
 

@@ -81,7 +81,7 @@ def test_a_small_fleet_never_probes():
 
 RUN = """
 import sys, numpy as np, shoal
-from shoal.scenario import build_scenario
+from shoal.scenario.load import build_scenario
 n = 20000
 sc = build_scenario({"name": "ring", "topology": {"kind": "cycle", "agents": n},
     "formation": {"parameters": {"r": 50.0},

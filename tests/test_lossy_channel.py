@@ -14,14 +14,14 @@ import xarray as xr
 
 import shoal
 from shoal import graph
-from shoal.age_tolerance import age_loop, age_tolerance, hinf_norm, losses_tolerated
-from shoal.delay_margin import delay_margin
+from shoal.certify.age_tolerance import age_loop, age_tolerance, hinf_norm, losses_tolerated
+from shoal.certify.delay_margin import delay_margin
+from shoal.certify.loss_estimate import Z95, estimate_loss, wilson
+from shoal.certify.tdma import tdma_verdict
+from shoal.channels.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
+from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.loss_estimate import Z95, estimate_loss, wilson
-from shoal.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
 from shoal.sim import run
-from shoal.sim.tdma_channel import Tdma
-from shoal.tdma_certificate import tdma_verdict
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -334,8 +334,8 @@ def test_a_first_order_hold_extrapolates_the_held_position():
     topology = graph.cycle(3)
     x0, v0 = np.array([[0.0], [1.0], [2.0]]), np.array([[0.0], [0.5], [0.0]])
     channel = Tdma(10.0, (0, 1, 2), "messages", "first-order")
-    history = channel.history(x0, v0, shoal.protocol.EdgeList.from_topology(topology))
-    edges = shoal.protocol.EdgeList.from_topology(topology)
+    history = channel.history(x0, v0, shoal.sim.protocol.EdgeList.from_topology(topology))
+    edges = shoal.sim.protocol.EdgeList.from_topology(topology)
     hx, hv = channel.heard(x0, v0, edges, 4.0, history)
     # nothing received yet: each receiver extrapolates the initial packet by 4 s
     assert np.allclose(hx[:, 0], x0[edges.senders, 0] + 4.0 * v0[edges.senders, 0])
@@ -414,7 +414,7 @@ def cli(*args, cwd):
 
 
 def scenario_with(tmp_path, table, duration="60.0"):
-    text = shoal.scenario.packaged_text("paper-sim1").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim1").replace(
         "[simulation]", "[channel]\n" + table + "\n\n[simulation]"
     )
     text = text.replace("duration = 60.0", f"duration = {duration}")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import shoal
-from shoal.scenario import packaged_text
+from shoal.scenario.load import packaged_text
 
 ROOT = Path(__file__).parent.parent
 
@@ -185,7 +185,7 @@ def test_the_scenario_template_is_the_one_documented():
 
 
 def test_figures_read_as_marine_users_expect(tmp_path):
-    from shoal import plots
+    from shoal.output import plots
 
     sc = shoal.parse_scenario(packaged_text("survey-remus100").replace("600.0", "60.0"))
     ds = shoal.simulate(sc)
@@ -245,7 +245,7 @@ def test_the_graph_figure_and_the_animation_options(tmp_path):
 
 
 def test_sweep_figures_carry_units_and_titles(tmp_path, monkeypatch):
-    from shoal import sweep_plots
+    from shoal.sweep import plots as sweep_plots
 
     drawn = []
     monkeypatch.setattr(sweep_plots, "_save_png", lambda fig, path: drawn.append(fig) or path)

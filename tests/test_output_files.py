@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from shoal.errors import ScenarioError
-from shoal.io import check_new_file, staged_folder
+from shoal.output.io import check_new_file, staged_folder
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]
 

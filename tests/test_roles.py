@@ -4,8 +4,9 @@ by name (issue 11): renaming the variables of an AUV result changes nothing down
 import numpy as np
 
 import shoal
-from shoal import figure_files, force_plots, metrics, plots, roles
-from shoal.scenario import packaged_text, parse_scenario
+from shoal import roles
+from shoal.output import figure_files, force_plots, metrics, plots
+from shoal.scenario.load import packaged_text, parse_scenario
 
 LIMITED_REMUS = (
     '\n[vehicle]\nmodel = "auv3dof"\nparameters = "remus100"\n'

@@ -8,8 +8,8 @@ import sys
 import pytest
 
 import shoal
-from shoal import run_memory
-from shoal.scenario import parse_scenario
+from shoal.mission import run_memory
+from shoal.scenario.load import parse_scenario
 
 FLEET = """name = "hundred"
 dimension = 2

@@ -8,7 +8,7 @@ import pytest
 
 import shoal
 from shoal.errors import ScenarioError
-from shoal.scenario import packaged_text
+from shoal.scenario.load import packaged_text
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]
 

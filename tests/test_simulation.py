@@ -5,13 +5,19 @@ import pytest
 
 import shoal
 from conftest import engine_args
-from shoal import center, graph, theory
+from shoal import graph
+from shoal.certify import center, theory
 from shoal.formation import formation_from_expressions
-from shoal.io import atomic_write, read_result, write_netcdf
-from shoal.metrics import minimum_distance, minimum_distances, settling_time
-from shoal.scenario import Gains, Scenario, SimulationSettings
+from shoal.mission.simulation import (
+    DivergenceWarning,
+    FailedConditionWarning,
+    StepSizeWarning,
+    simulate,
+)
+from shoal.output.io import atomic_write, read_result, write_netcdf
+from shoal.output.metrics import minimum_distance, minimum_distances, settling_time
+from shoal.scenario.load import Gains, Scenario, SimulationSettings
 from shoal.sim import run
-from shoal.simulation import DivergenceWarning, FailedConditionWarning, StepSizeWarning, simulate
 
 
 def measured_center(ds):

@@ -319,10 +319,10 @@ def test_the_lyapunov_bound_is_the_generalised_connectivity_and_below_lambda_2(n
 def test_an_expander_gets_the_bound_and_theorem_2_stabilises_every_eigenvalue(monkeypatch):
     import importlib
 
-    from shoal.scenario import load_scenario
+    from shoal.scenario.load import load_scenario
 
     design_module = importlib.import_module("shoal.design")  # the module, not the function
-    from shoal.theory import stability
+    from shoal.certify.theory import stability
 
     monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # as at 10^5 agents: no cheap LU
     monkeypatch.setattr(graph_spectrum, "DENSE_SPECTRUM_LIMIT", 500)
@@ -359,8 +359,8 @@ def test_a_non_root_m_matrix_block_is_bracketed_by_collatz_wielandt():
 
 
 def test_stability_over_the_bound_region_is_never_claimed_where_a_point_is_unstable():
-    from shoal.stability_region import stable_over_region
-    from shoal.theory import stability
+    from shoal.certify.stability_region import stable_over_region
+    from shoal.certify.theory import stability
 
     rng = np.random.default_rng(7)
     certified = 0

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import shoal
-from shoal.metrics import summary
-from shoal.scenario import build_scenario, packaged_text
+from shoal.output.metrics import summary
+from shoal.scenario.load import build_scenario, packaged_text
 from shoal.sweep import runner
 from shoal.sweep.execute import execute
 from shoal.sweep.runner import run_chunk
@@ -224,7 +224,7 @@ def test_sweep_cli_writes_rows_json_figures_and_kept_results(tmp_path):
     assert (out / "figures" / "hist-final_error.png").stat().st_size > 5000
     assert (out / "figures" / "final_error-vs-initial_random_seed.png").is_file()
     _check_against_separate_runs(path, rows, [0, 5])
-    kept = shoal.io.read_result(out / "runs" / "run-000005.nc")
+    kept = shoal.output.io.read_result(out / "runs" / "run-000005.nc")
     sweep = parse_sweep(path.read_text(), folder=tmp_path)
     ds = shoal.simulate(build_scenario(sweep.scenario_data(5)))
     assert np.abs(kept["position"].values - ds["position"].values).max() <= 1e-12

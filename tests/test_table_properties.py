@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 import shoal
 from shoal.errors import ScenarioError, ShoalError
-from shoal.scenario import build_scenario
-from shoal.scenario_registry import channel_table_model, vehicle_table_model
+from shoal.scenario.load import build_scenario
+from shoal.scenario.registry import channel_table_model, vehicle_table_model
 
 VALUES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),

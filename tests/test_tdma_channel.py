@@ -13,11 +13,11 @@ import pytest
 
 import shoal
 from shoal import graph
+from shoal.certify.tdma import tdma_verdict
+from shoal.certify.tdma_monodromy import round_monodromy
+from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
-from shoal.sim.tdma_channel import Tdma
-from shoal.tdma_certificate import tdma_verdict
-from shoal.tdma_monodromy import round_monodromy
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -145,7 +145,7 @@ def test_the_monodromy_of_a_short_slot_is_the_ideal_flow_over_a_round():
     import scipy.linalg
 
     G = np.array([[0.0, 0.0], K2])
-    ideal = np.kron(np.eye(5), shoal.theory.center_matrix(K1)) - np.kron(lap, G)
+    ideal = np.kron(np.eye(5), shoal.certify.theory.center_matrix(K1)) - np.kron(lap, G)
     gaps = []
     for slot in (0.02, 0.01, 0.005):
         m = round_monodromy(K1, K2, lap, slot, range(5))[:10, :10]
@@ -188,7 +188,7 @@ def cli(*args, cwd):
 
 
 def scenario_with(tmp_path, table):
-    text = shoal.scenario.packaged_text("paper-sim1").replace(
+    text = shoal.scenario.load.packaged_text("paper-sim1").replace(
         "[simulation]", "[channel]\n" + table + "\n\n[simulation]"
     )
     path = tmp_path / "s.toml"
@@ -281,7 +281,9 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
     # residual), and the fitted b_i must have the eigenvector's distortion.
     topology = build()
     n = topology.n_agents
-    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, topology.lambda2_real_part().lower_bound).K2
+    k2 = shoal.certify.theory.theorem2_gain(
+        MARGINAL_K1, topology.lambda2_real_part().lower_bound
+    ).K2
     lap = topology.laplacian().toarray()
     xi = topology.left_null_vector()
     slot = 2.0
@@ -323,7 +325,7 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
 
 def test_relative_links_leave_the_centre_alone_and_can_fail_at_long_rounds():
     cycle = graph.cycle(5)
-    k2 = shoal.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
+    k2 = shoal.certify.theory.theorem2_gain(MARGINAL_K1, cycle.lambda2_real_part().lower_bound).K2
     v = tdma_verdict(
         MARGINAL_K1,
         k2,

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from shoal import center, formation_feasibility, graph, theory
+from shoal import graph
+from shoal.certify import center, theory
+from shoal.certify import feasibility as formation_feasibility
 from shoal.errors import ScenarioError
 from shoal.formation import figure_eight, formation_from_expressions
 
@@ -145,7 +147,7 @@ def test_decaying_mismatch_is_feasible_on_final_window():
 
 def test_centre_prefix_scan_equals_the_interval_by_interval_recursion():
     # the vectorised scan that propagates the Lemma-5 centre, against the plain loop
-    from shoal.center import _affine_prefix_scan
+    from shoal.certify.center import _affine_prefix_scan
 
     rng = np.random.default_rng(5)
     steps = np.eye(2) + 0.05 * rng.standard_normal((777, 2, 2))

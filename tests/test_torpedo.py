@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import shoal
-from shoal.scenario import packaged_text
+from shoal.scenario.load import packaged_text
 from shoal.vehicles.auv_equations import MODEL_SIZE
 from shoal.vehicles.hulls import PRESTERO_REMUS100
 from shoal.vehicles.torpedo import Torpedo
@@ -121,7 +121,7 @@ def test_the_survey_fleet_holds_its_formation_with_its_limits_on():
     assert 0.5 < track.max() < 3.0
     assert track[t >= 60.0].max() < 0.1
     assert ds["saturated"].values[t >= cert.capability.window_start].sum() == 0
-    from shoal.metrics import shape_fraction
+    from shoal.output.metrics import shape_fraction
 
     shape = shape_fraction(ds, cert.capability.window_start)
     assert shape < 0.01
@@ -211,7 +211,7 @@ def test_the_packaged_remus100_torpedo_cites_its_numbers():
 def test_a_torpedo_given_by_numbers_flies_as_the_packaged_one():
     import tomllib
 
-    from shoal.scenario import build_scenario
+    from shoal.scenario.load import build_scenario
     from shoal.vehicles.hulls import hull
 
     remus = hull("remus100")
@@ -243,7 +243,7 @@ def test_a_torpedo_given_by_numbers_flies_as_the_packaged_one():
 def test_a_batch_of_torpedo_runs_each_in_its_own_current_equals_separate_runs():
     import tomllib
 
-    from shoal.scenario import build_scenario
+    from shoal.scenario.load import build_scenario
     from shoal.sim import run
 
     runs = []

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from shoal.scenario import build_scenario
+from shoal.scenario.load import build_scenario
 from shoal.vehicles.capability import HOLDS_FRACTION
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -20,9 +20,15 @@ from typing import Any
 
 from shoal import graph
 from shoal._version import __version__
-from shoal.center import formation_center
-from shoal.design import design
-from shoal.design_result import Design
+from shoal.certify.center import formation_center
+from shoal.certify.feasibility import feasibility
+from shoal.certify.theory import (
+    center_modes,
+    hurwitz_conditions,
+    k1_from_modes,
+    stability,
+    theorem2_gain,
+)
 from shoal.errors import ArgumentError, InternalConsistencyError, ScenarioError, ShoalError
 from shoal.formation import (
     CallableFormation,
@@ -31,21 +37,15 @@ from shoal.formation import (
     FormationState,
     formation_from_expressions,
 )
-from shoal.formation_feasibility import feasibility
 from shoal.graph.topology import Topology
-from shoal.scenario import (
+from shoal.mission.design import design
+from shoal.mission.design_result import Design
+from shoal.scenario.load import (
     Scenario,
     load_scenario,
     make_scenario,
     packaged_names,
     parse_scenario,
-)
-from shoal.theory import (
-    center_modes,
-    hurwitz_conditions,
-    k1_from_modes,
-    stability,
-    theorem2_gain,
 )
 
 
@@ -53,15 +53,15 @@ def __getattr__(name: str) -> Any:
     # the simulator (and xarray, pandas with it: about 0.4 s) loads on first use, so that
     # `shoal design` and sweep workers, which never build a Dataset, do not pay for it
     if name == "simulate":
-        from shoal.simulation import simulate
+        from shoal.mission.simulation import simulate
 
         return simulate
     if name == "read_result":  # a saved result.nc, as simulate returned it
-        from shoal.io import read_result
+        from shoal.output.io import read_result
 
         return read_result
     if name == "save_figures":  # the figures simulate draws, from any result
-        from shoal.figure_files import save_figures
+        from shoal.output.figure_files import save_figures
 
         return save_figures
     raise AttributeError(f"module 'shoal' has no attribute {name!r}")

@@ -34,7 +34,7 @@ def animate_command(
     quiet: Quiet = False,
 ) -> None:
     """An animated GIF (or MP4 where ffmpeg is) of the fleet with trails and the polygon."""
-    from shoal import animation, io
+    from shoal.output import animation, io
 
     try:
         if output.suffix.lower() not in (".gif", ".mp4"):

@@ -207,7 +207,7 @@ def _drawn(call: Callable[[], list[Path]]) -> tuple[list[Path], list[str]]:
     printed once per kind with its count, as by :func:`_warned`, without the library's
     source path; deprecation warnings keep Python's filters (a user does not see them).
     """
-    from shoal.figure_sampling import FigureWarning
+    from shoal.output.figure_sampling import FigureWarning
 
     with warnings.catch_warnings(record=True) as caught:
         for category in (UserWarning, RuntimeWarning):  # FigureWarning is a UserWarning
@@ -261,7 +261,7 @@ def _snapshot_times(text: str | None) -> list[float] | None:
 
 
 def _check_new_file(path: Path, force: bool, option: str) -> None:
-    """Refuse, before the work, a file that ``--force`` may not replace (:mod:`shoal.io`)."""
-    from shoal.io import check_new_file
+    """Refuse, before the work, a file that ``--force`` may not replace (:mod:`shoal.output.io`)."""
+    from shoal.output.io import check_new_file
 
     check_new_file(path, force, option)

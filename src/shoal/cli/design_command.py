@@ -9,14 +9,14 @@ from typing import Annotated, Any
 import typer
 
 from shoal.cli.common import _EPILOG_DESIGN, Quiet, _check_new_file, _err, _fail, _out, _stage, app
-from shoal.design import design
-from shoal.design_table import print_design, print_gain_search
 from shoal.errors import (
     ScenarioError,
     ShoalError,
 )
 from shoal.json_text import json_text
-from shoal.scenario import load_scenario
+from shoal.mission.design import design
+from shoal.output.design_table import print_design, print_gain_search
+from shoal.scenario.load import load_scenario
 from shoal.text import for_terminal
 
 
@@ -121,8 +121,8 @@ def _draw_graph(sc: Any, target: Path) -> None:
     """The communication graph of ``sc`` into ``target``, atomically."""
     import matplotlib.pyplot as plt
 
-    from shoal.graph_plot import graph_figure
-    from shoal.io import atomic_write
+    from shoal.output.graph_plot import graph_figure
+    from shoal.output.io import atomic_write
 
     fig = graph_figure(sc.topology, f"{sc.name}: communication graph")
     fmt = target.suffix.lower().lstrip(".")
@@ -132,9 +132,9 @@ def _draw_graph(sc: Any, target: Path) -> None:
 
 def _envelope(sc: Any, cert: Any, target: Path | None) -> Any:
     """The fit of ``design`` when the capability check fails; writes ``target`` if given."""
-    from shoal import fit as envelope
-    from shoal.io import atomic_write
-    from shoal.scenario import read_toml
+    from shoal.mission import fit as envelope
+    from shoal.output.io import atomic_write
+    from shoal.scenario.load import read_toml
     from shoal.toml_text import dumps
 
     if cert.capability is None or cert.capability.ok:
@@ -162,7 +162,7 @@ def _envelope(sc: Any, cert: Any, target: Path | None) -> Any:
 
 
 def _search_gains(sc: Any, cert: Any, center_decay: tuple[float, float] | None) -> Any:
-    """The gain search of ``design --search-gains`` (:mod:`shoal.gain_search`)."""
-    from shoal.gain_search import search_scenario_gains
+    """The gain search of ``design --search-gains`` (:mod:`shoal.certify.gain_search`)."""
+    from shoal.certify.gain_search import search_scenario_gains
 
     return search_scenario_gains(sc, cert, center_decay)

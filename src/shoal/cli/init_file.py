@@ -23,7 +23,7 @@ def init_command(
     """Write a commented scenario to start from: four vehicles, a rotating square, a ring."""
     from importlib import resources
 
-    from shoal.io import atomic_write
+    from shoal.output.io import atomic_write
 
     try:
         if target.suffix.lower() != ".toml":

@@ -10,8 +10,8 @@ from shoal.text import for_terminal
 def list_command() -> None:
     """List what shoal ships: scenarios, hulls, torpedoes, shapes, topologies, channels."""
     from shoal.formation.shapes import SHAPES
-    from shoal.scenario import packaged_names, packaged_text, read_toml
-    from shoal.scenario_registry import CHANNELS, VEHICLES
+    from shoal.scenario.load import packaged_names, packaged_text, read_toml
+    from shoal.scenario.registry import CHANNELS, VEHICLES
     from shoal.vehicles.hulls import HULLS
     from shoal.vehicles.torpedo_sets import TORPEDOES
 

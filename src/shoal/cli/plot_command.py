@@ -41,7 +41,7 @@ def plot_command(
     quiet: Quiet = False,
 ) -> None:
     """Redraw the figures of a saved result."""
-    from shoal import figure_files, io
+    from shoal.output import figure_files, io
 
     try:
         ds = io.read_result(result)

@@ -26,8 +26,8 @@ def reproduce_command(
     quiet: Quiet = False,
 ) -> None:
     """Reproduce the paper's three simulations, corrected and as printed, with REPORT.md."""
-    from shoal import io
-    from shoal.reproduce import reproduce_paper
+    from shoal.output import io
+    from shoal.reproduce.paper import reproduce_paper
 
     try:
         if what != "paper":

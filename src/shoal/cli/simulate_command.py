@@ -22,11 +22,11 @@ from shoal.cli.common import (
     _warned,
     app,
 )
-from shoal.design import design
 from shoal.errors import (
     ShoalError,
 )
-from shoal.scenario import load_scenario
+from shoal.mission.design import design
+from shoal.scenario.load import load_scenario
 from shoal.sim.integrators import INTEGRATORS, check_integrator_name
 from shoal.text import for_terminal
 
@@ -67,8 +67,8 @@ def simulate_command(
     the formation is not reached or saturation dominates over the run's last quarter (a
     warning says which), 2 for bad input.
     """
-    from shoal import figure_files, io, metrics, result_files
-    from shoal.simulation import check_output_size, estimated_output_bytes, simulate
+    from shoal.mission.simulation import check_output_size, estimated_output_bytes, simulate
+    from shoal.output import figure_files, io, metrics, result_files
 
     try:
         kinds = result_files.parse_formats(formats)

@@ -72,7 +72,7 @@ def sweep_command(
     except ShoalError as exc:
         raise _fail(exc) from None
     # matplotlib takes about half a second to import: a thread does it while the sweep runs
-    threading.Thread(target=importlib.import_module, args=("shoal.sweep_plots",)).start()
+    threading.Thread(target=importlib.import_module, args=("shoal.sweep.plots",)).start()
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -94,7 +94,7 @@ def sweep_command(
 
         def write_outputs(outcome: Outcome) -> None:
             finish(sweep, folder, outcome, scheduler)
-            from shoal import sweep_plots  # waits for the thread's import, if still going
+            from shoal.sweep import plots as sweep_plots
 
             sweep_plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
 

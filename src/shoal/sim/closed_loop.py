@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from shoal.protocol import EdgeList, formation_control
-from shoal.sim.channel import IDEAL
+from shoal.channels.base import IDEAL
+from shoal.sim.protocol import EdgeList, formation_control
 from shoal.vehicles import VehicleModel
 from shoal.vehicles.base import State
 
@@ -27,7 +27,7 @@ class ClosedLoop:
     weights : numpy.ndarray or None
         Per-run edge weights (batch, edge); the topology's own when None.
     channel : channel value
-        What each receiver holds of each sender (:mod:`shoal.sim.channel`: ideal, delay,
+        What each receiver holds of each sender (:mod:`shoal.channels.base`: ideal, delay,
         tdma).
     """
 

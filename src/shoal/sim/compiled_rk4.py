@@ -11,7 +11,7 @@ binds the loop's code to one vehicle kind and one channel kind (a fresh globals 
 their functions and keeps one on-disk cache per combination.
 
 Every stage calls the protocol's own per-agent function,
-:func:`shoal.protocol.protocol_agent`, so the compiled path and the general numpy path share
+:func:`shoal.sim.protocol.protocol_agent`, so the compiled path and the general numpy path share
 the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
 :func:`shoal.sim.rk4.rk4`, and tests hold the two together.
 
@@ -28,10 +28,10 @@ import numpy as np
 from numba import njit, prange
 
 from shoal import limits
+from shoal.channels.base import no_record
 from shoal.limits import DIVERGENCE_BOUND
-from shoal.protocol import protocol_agent
-from shoal.sim.channel import no_record
 from shoal.sim.loop_compiler import compile_twice, sources_digest
+from shoal.sim.protocol import protocol_agent
 
 # Bound by compiled_loop, per generated loop, to one vehicle's and one channel's functions.
 VEHICLE_VIEW: Any = None

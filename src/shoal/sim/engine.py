@@ -21,16 +21,16 @@ from typing import Any
 import numpy as np
 
 from shoal.blas import one_blas_thread
+from shoal.channels.base import IDEAL, check_channel_step
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
 from shoal.graph.topology import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
-from shoal.protocol import EdgeList
 from shoal.sim.adaptive import Adaptive
-from shoal.sim.channel import IDEAL, check_channel_step
 from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.integrators import integrator_named
+from shoal.sim.protocol import EdgeList
 from shoal.sim.rk4 import RK4
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
 from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
@@ -121,7 +121,7 @@ def run(
     weights : array (batch, edge), optional
         Each run's w_ij, in the order of ``topology.edges``; the topology's own by default.
     channel : channel value, optional
-        What each receiver holds of each sender (:mod:`shoal.sim.channel`); the ideal
+        What each receiver holds of each sender (:mod:`shoal.channels.base`); the ideal
         channel by default.
 
     Returns

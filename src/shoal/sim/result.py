@@ -18,7 +18,7 @@ import numpy as np
 if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
-from shoal.center import formation_center
+from shoal.certify.center import formation_center
 from shoal.formation import Formation
 from shoal.sim.engine import SimulationResult
 

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from shoal.channels.base import ChannelFastPath
 from shoal.errors import raise_if_terminated
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form
-from shoal.sim.channel import ChannelFastPath
 from shoal.sim.closed_loop import ClosedLoop as FleetLoop
 from shoal.sim.compiled_rk4 import compiled_loop
 from shoal.sim.loop_arrays import FormationTables, Outputs, ProtocolArrays, VehicleArrays
@@ -218,7 +218,7 @@ def _rk4_compiled(
     """RK4 of a fleet in compiled blocks of steps: the vehicle's packed state (B, N, W).
 
     A channel with memory starts its history here, in numpy, and hands the compiled loop
-    views of it (:class:`~shoal.sim.channel.ChannelFastPath`); a channel that ``stops``
+    views of it (:class:`~shoal.channels.base.ChannelFastPath`); a channel that ``stops``
     ends the blocks at its knots, where the history's numpy ``add`` takes the fleet.
     """
     packed = vehicle.pack(initial)

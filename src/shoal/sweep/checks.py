@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError
 
 from shoal.errors import ScenarioError
-from shoal.scenario_registry import channel_table_model, vehicle_table_model
-from shoal.scenario_schema import ScenarioSpec
+from shoal.scenario.registry import channel_table_model, vehicle_table_model
+from shoal.scenario.schema import ScenarioSpec
 
 if TYPE_CHECKING:
     from shoal.sweep.model import Sweep

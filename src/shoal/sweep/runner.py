@@ -24,21 +24,21 @@ import numpy as np
 from shoal import roles
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
-from shoal.center import formation_center
-from shoal.design import design
-from shoal.design_result import Design
+from shoal.certify.center import formation_center
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
-from shoal.io import write_netcdf
 from shoal.limits import divergence_reason
-from shoal.metrics import run_metrics
-from shoal.scenario import Scenario, build_scenario
+from shoal.mission.design import design
+from shoal.mission.design_result import Design
+from shoal.output.io import write_netcdf
+from shoal.output.metrics import run_metrics
+from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
 from shoal.vehicles.base import kind_of
 
-#: The metric columns of runs.csv, in order (see :func:`shoal.metrics.run_metrics`).
+#: The metric columns of runs.csv, in order (see :func:`shoal.output.metrics.run_metrics`).
 METRICS = (
     "final_error",
     "settling_time_1pct",

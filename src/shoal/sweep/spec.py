@@ -38,7 +38,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from shoal.errors import ScenarioError
-from shoal.scenario import build_scenario, packaged_names, packaged_text, read_toml
+from shoal.scenario.load import build_scenario, packaged_names, packaged_text, read_toml
 from shoal.sweep.checks import check_each_value, check_key
 from shoal.sweep.model import Axis, Sweep, apply_values
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from shoal.errors import ScenarioError
-from shoal.io import atomic_write
+from shoal.output.io import atomic_write
 
 #: What a sweep writes into its folder (and --restart removes); nothing else is touched.
 OWNED = ("sweep.json", "runs.csv", "chunks", "runs", "figures")

@@ -2,7 +2,7 @@
 
 Each kind is one class in one file, declaring its compiled twin
 (:class:`~shoal.vehicles.base.FastPath`), its dataset variables and its scenario options;
-:mod:`shoal.scenario_registry` holds the registry of kinds by name.
+:mod:`shoal.scenario.registry` holds the registry of kinds by name.
 """
 
 from shoal.vehicles.base import FastPath, VehicleModel

@@ -1,0 +1,400 @@
+"""The rightmost characteristic roots of the protocol over a constant delay, at any hold.
+
+Over a constant delay tau the formation errors obey a linear delay equation
+e'(t) = M0 e(t) + M1(tau) e(t - tau) (see :mod:`shoal.certify.delay_margin` for M0 and M1 of each
+information model). With the zero-order hold M1 is constant and the crossing equations of
+:mod:`shoal.certify.delay_margin` give the margin in closed form. The first-order hold sends
+h_x = e_x(t - tau) + tau e_v(t - tau): the delayed term is M1 (I (x) T_tau) with
+T_tau = [[1, tau], [0, 1]], whose coefficients depend on the delay, so those equations no
+longer apply. This module computes the roots themselves:
+
+1. **Collocation.** The delay equation is the abstract ODE u' = A u on the functions over
+   [-tau, 0]; A's matrix on the Chebyshev points theta_k = tau (cos(k pi / M) - 1) / 2
+   (k = 0..M) has the derivative (the Chebyshev differentiation matrix) in its rows k >= 1,
+   and the equation itself, M0 u(0) + M1 u(-tau), in its row 0 (Breda, Maset and
+   Vermiglio's pseudospectral method). Its eigenvalues converge to the rightmost roots
+   exponentially in M.
+2. **Newton.** Each candidate near the right of the spectrum is refined on the exact
+   characteristic equation det(s I - M0 - M1 e^{-s tau}) = 0, by Newton's method on the
+   determinant (the step -1 / tr(Delta(s)^-1 Delta'(s))), so the roots reported are roots
+   of the true equation to rounding, whatever M.
+
+The margin is then the smallest delay at which the rightmost root reaches the imaginary
+axis: the rightmost real part is scanned over a grid of delays and the first sign change
+refined by Brent's method. Tests hold this route against the closed-form margin of the
+zero-order hold and against simulation at 0.95 and 1.05 of each first-order margin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from shoal.certify.cost import SCAN_SECONDS, DelaySystem, describe_cost, evaluation_seconds
+from shoal.certify.theory import center_matrix
+from shoal.errors import WorkBoundError
+
+#: Chebyshev intervals of the collocation (M): the rightmost roots to about 1e-10 for
+#: |s tau| up to about 20; Newton's method then makes them exact.
+COLLOCATION_POINTS = 24
+#: Candidates refined per system (the rightmost ones of the collocation).
+REFINED_ROOTS = 6
+#: Delays of the scan for the first crossing, per doubling of its range.
+SCAN_POINTS = 160
+#: The scan's range doubles from its start up to this many times before it gives up.
+SCAN_DOUBLINGS = 8
+#: Evaluations counted for the margin's refinement (Brent's method to 1e-12, the crossing's
+#: frequency, the two ends of the scan).
+FIXED_EVALUATIONS = 45
+#: Most agents for the roots of the first-order hold (a mode is a 2 x 2 delay equation,
+#: about 0.1 s each for the scan).
+SPECTRUM_MODES = 100
+
+#: A system: the delay gives (M0, M1) of e' = M0 e + M1 e(t - tau).
+
+
+def chebyshev_matrix(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The Chebyshev points x_k = cos(k pi / m) and their differentiation matrix.
+
+    Trefethen's ``cheb`` (Spectral Methods in MATLAB, 2000), with the diagonal from the
+    negative row sums.
+
+    Parameters
+    ----------
+    m : int
+        The intervals (m + 1 points).
+    """
+    x = np.cos(np.pi * np.arange(m + 1) / m)
+    c = np.ones(m + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(m + 1)
+    dx = x[:, None] - x[None, :]
+    d = np.outer(c, 1.0 / c) / (dx + np.eye(m + 1))
+    d -= np.diag(d.sum(axis=1))
+    return x, d
+
+
+def collocation_roots(M0: np.ndarray, M1: np.ndarray, tau: float, m: int) -> np.ndarray:
+    """Eigenvalues of the delay equation's generator on m + 1 Chebyshev points.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each: e' = M0 e + M1 e(t - tau).
+    tau : float
+        The delay (s), > 0.
+    m : int
+        The Chebyshev intervals.
+    """
+    n = M0.shape[0]
+    _, d = chebyshev_matrix(m)
+    d = d * (2.0 / tau)  # theta = tau (x - 1) / 2 on [-tau, 0]
+    size = n * (m + 1)
+    generator = np.zeros((size, size), dtype=np.result_type(M0, M1, float))
+    generator[:n, :n] = M0
+    generator[:n, m * n :] = M1
+    generator[n:, :] = np.kron(d[1:, :], np.eye(n))
+    return np.linalg.eigvals(generator)
+
+
+def refine_root(M0: np.ndarray, M1: np.ndarray, tau: float, s: complex) -> complex | None:
+    """Newton's method on det(s I - M0 - M1 e^{-s tau}) from ``s`` (None if it fails).
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each.
+    tau : float
+        The delay (s).
+    s : complex
+        The starting guess.
+    """
+    eye = np.eye(M0.shape[0])
+    for _ in range(40):
+        e = np.exp(-s * tau)
+        delta = s * eye - M0 - M1 * e
+        derivative = eye + tau * M1 * e
+        try:
+            trace = np.trace(np.linalg.solve(delta, derivative))
+        except np.linalg.LinAlgError:
+            return s  # Delta(s) singular: s is a root to working precision
+        if trace == 0:
+            return None
+        step = -1.0 / trace
+        s = s + step
+        if not np.isfinite(s):
+            return None
+        if abs(step) <= 1e-13 * (1.0 + abs(s)):
+            return complex(s)
+    return None
+
+
+def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
+    """The rightmost characteristic roots, refined on the exact equation, rightmost first.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each: e' = M0 e + M1 e(t - tau).
+    tau : float
+        The delay (s); at 0 the eigenvalues of M0 + M1.
+    """
+    if tau <= 0.0:
+        return _rightmost_first(np.linalg.eigvals(M0 + M1))
+    m = max(COLLOCATION_POINTS, 2 * M0.shape[0])
+    candidates = _rightmost_first(collocation_roots(M0, M1, tau, m))
+    refined = []
+    for s in candidates[: REFINED_ROOTS * M0.shape[0]]:
+        root = refine_root(M0, M1, tau, complex(s))
+        if root is not None and abs(root - s) < 0.5 * (1.0 + abs(s)):
+            refined.append(root)
+    return _rightmost_first(np.array(refined if refined else candidates[:1]))
+
+
+def _rightmost_first(values: np.ndarray) -> np.ndarray:
+    return values[np.argsort(-values.real, kind="stable")]
+
+
+def delay_systems(
+    K1: Sequence[float],
+    K2: Sequence[float],
+    laplacian: np.ndarray,
+    information: str,
+    hold: str,
+    whole_system_agents: int,
+) -> tuple[list[DelaySystem], str] | None:
+    """The delay equations of the protocol over a constant delay.
+
+    With the zero-order hold T_tau is the identity below. ``relative``: one 2 x 2 system
+    per non-zero Laplacian eigenvalue lambda, M0 = A, M1 = -lambda G T_tau. ``messages`` on
+    equal in-degrees d: one per non-zero lambda with mu = d - lambda, M0 = A - d G,
+    M1 = mu G T_tau, and the consensus mode, the centre's, with M0 = A - d G and
+    M1 = d G T_tau, when the centre's modes decay (an oscillating or growing centre is
+    left to the centre's note). ``messages`` otherwise: the whole system
+    M0 = I (x) A - D (x) G, M1 = (W (x) G)(I (x) T_tau), when the graph has at most
+    ``whole_system_agents`` agents and the centre's modes (which that system holds) decay.
+    Returns the systems and the method's name, or None.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    laplacian : numpy.ndarray
+        L (receiver rows), dense (N, N).
+    information : str
+        ``messages`` or ``relative``.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    whole_system_agents : int
+        The largest fleet of the whole-system route.
+    """
+    A = center_matrix(K1)
+    G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
+
+    extrapolates = hold == "first-order"
+
+    def held(tau: float) -> np.ndarray:  # T_tau
+        return np.array([[1.0, tau if extrapolates else 0.0], [0.0, 1.0]])
+
+    L = np.asarray(laplacian, dtype=float)
+    degree = np.diag(L)
+    centre_decays = bool(np.all(np.linalg.eigvals(A).real < 0))
+    eigenvalues = np.linalg.eigvals(L)
+    nonzero = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(1.0, float(np.abs(eigenvalues).max()))]
+    if information == "relative":
+        systems = [
+            (lambda tau, lam=lam: (A.astype(complex), -lam * G @ held(tau))) for lam in nonzero
+        ]
+        return systems, "per-mode"
+    if np.ptp(degree) <= 1e-12 * max(1.0, float(degree.max())):
+        d = float(degree[0])
+        systems = [
+            (lambda tau, mu=d - lam: ((A - d * G).astype(complex), mu * G @ held(tau)))
+            for lam in nonzero
+        ]
+        if centre_decays:  # the consensus mode is delayed too; it must not cross
+            systems.append(consensus_system(K1, K2, d, hold))
+        return systems, "per-mode"
+    if L.shape[0] > whole_system_agents or not centre_decays:
+        return None  # the whole system holds the centre's modes: they must decay
+    M0 = np.kron(np.eye(L.shape[0]), A) - np.kron(np.diag(degree), G)
+    weights = np.diag(degree) - L
+    return [lambda tau: (M0, np.kron(weights, G @ held(tau)))], "whole-system"
+
+
+def consensus_system(
+    K1: Sequence[float], K2: Sequence[float], degree: float, hold: str
+) -> DelaySystem:
+    """The consensus (centre) mode of ``messages`` on equal in-degrees ``degree``.
+
+    M0 = A - d G and M1 = d G T_tau: its roots at tau = 0 are the centre modes of K1.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    degree : float
+        The common in-degree d.
+    hold : str
+        ``zero-order`` or ``first-order``.
+    """
+    A = center_matrix(K1).astype(complex)
+    G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
+    extrapolates = hold == "first-order"
+
+    def system(tau: float) -> tuple[np.ndarray, np.ndarray]:
+        held = np.array([[1.0, tau if extrapolates else 0.0], [0.0, 1.0]])
+        return A - degree * G, degree * G @ held
+
+    return system
+
+
+def rightmost_real_part(systems: Sequence[DelaySystem], tau: float) -> float:
+    """The largest real part of any root of any of ``systems`` at delay ``tau`` (1/s).
+
+    Parameters
+    ----------
+    systems : sequence of callables
+        tau -> (M0, M1).
+    tau : float
+        The delay (s).
+    """
+    return max(float(rightmost_roots(*system(tau), tau)[0].real) for system in systems)
+
+
+@dataclass(frozen=True)
+class SpectrumMargin:
+    """The first-order hold's margin from the roots themselves.
+
+    Attributes
+    ----------
+    margin : float or None
+        The smallest delay (s) at which the rightmost root reaches the imaginary axis;
+        None when the scan up to ``scanned`` found none.
+    scanned : float
+        The longest delay scanned (s).
+    rightmost : float
+        The rightmost real part at the channel's delay (1/s): stable when negative.
+    crossing_frequency : float or None
+        |w| of the root on the axis at the margin (rad/s).
+    bounded : bool
+        Whether the scan stopped short of its SCAN_DOUBLINGS for its time bound.
+    """
+
+    margin: float | None
+    scanned: float
+    rightmost: float
+    crossing_frequency: float | None
+    bounded: bool = False
+
+
+def spectrum_margin(
+    systems: Sequence[DelaySystem],
+    delay: float,
+    start: float = 0.0,
+    seconds: float = SCAN_SECONDS,
+) -> SpectrumMargin:
+    """The margin and the rightmost real part at ``delay``.
+
+    The margin is the first delay at which the rightmost root reaches the axis. The scan
+    starts from ``start``, a delay below which stability is known (0, or the proven age
+    bound), over [start, start + max(2 delay, 1 s)], and doubles its range up to
+    :data:`SCAN_DOUBLINGS` times; within a range it samples :data:`SCAN_POINTS` delays
+    and refines the first sign change by Brent's method. Its evaluations are counted
+    first (:mod:`shoal.certify.cost`): it doubles only as often as ``seconds`` allows, and
+    when not even one range fits it is refused.
+
+    Parameters
+    ----------
+    systems : sequence of callables
+        tau -> (M0, M1), stable at every delay below ``start``.
+    delay : float
+        The channel's delay (s).
+    start : float
+        The scan's first delay (s).
+    seconds : float
+        The scan's time bound (s).
+
+    Raises
+    ------
+    WorkBoundError
+        When one range of the scan would take longer than ``seconds``.
+    """
+    each = evaluation_seconds(systems, COLLOCATION_POINTS)
+    ranges = int((seconds / each - FIXED_EVALUATIONS) // SCAN_POINTS)
+    if ranges < 1:
+        needed = each * (SCAN_POINTS + FIXED_EVALUATIONS)
+        raise WorkBoundError(
+            f"the roots' scan needs about {needed:.3g} s ({SCAN_POINTS + FIXED_EVALUATIONS} "
+            f"evaluations of {describe_cost(systems, COLLOCATION_POINTS)}), more than its "
+            f"bound of {seconds:g} s"
+        )
+    doublings = min(SCAN_DOUBLINGS, ranges - 1)
+
+    def rightmost(tau: float) -> float:
+        return rightmost_real_part(systems, tau)
+
+    at_delay = rightmost(delay)
+    low, high = start, start + max(2.0 * delay, 1.0)
+    previous = rightmost(start)
+    for _ in range(doublings + 1):
+        grid = np.linspace(low, high, SCAN_POINTS + 1)[1:]
+        last = low
+        for tau in grid:
+            value = rightmost(float(tau))
+            if previous < 0.0 <= value:
+                margin = scipy.optimize.brentq(rightmost, last, float(tau), xtol=1e-12)
+                frequency = max(
+                    (rightmost_roots(*system(margin), margin)[0] for system in systems),
+                    key=lambda s: s.real,
+                ).imag
+                return SpectrumMargin(float(margin), float(tau), at_delay, abs(float(frequency)))
+            previous, last = value, float(tau)
+        low, high = high, start + 2.0 * (high - start)
+    return SpectrumMargin(None, float(low), at_delay, None, doublings < SCAN_DOUBLINGS)
+
+
+def center_modes_with_delay(
+    K1: Sequence[float],
+    K2: Sequence[float],
+    degree: float,
+    delay: float,
+    hold: str = "zero-order",
+) -> np.ndarray:
+    """The centre's two rightmost modes under ``messages`` with in-degree ``degree``.
+
+    The consensus mode's equation s^2 - k12 s - k11 + d (k22 s + k21) - d e^{-s tau}
+    (k22' s + k21) = 0, with k22' = k22 (zero-order hold) or k22 + tau k21 (first-order:
+    the sent position extrapolated over the delay), has the centre modes of K1 at
+    tau = 0. Its roots come from the root finder of the delay margins
+    (:func:`shoal.certify.delay_spectrum.rightmost_roots`: collocation, then Newton's method on the
+    exact equation), so a root that a continuation from tau = 0 would never reach (one
+    coming in from the left half-plane's far side) is found, and two roots that have met on
+    the real axis and parted are two roots, not one found twice.
+
+    Parameters
+    ----------
+    K1, K2 : two numbers each
+        The gains.
+    degree : float
+        The common in-degree d.
+    delay : float
+        The channel's delay (s).
+    hold : str
+        ``zero-order`` or ``first-order``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The two rightmost distinct roots (complex), rightmost first.
+    """
+    M0, M1 = consensus_system(K1, K2, degree, hold)(delay)
+    roots = rightmost_roots(M0, M1, delay)
+    distinct: list[complex] = []
+    for r in roots:
+        if all(abs(r - q) > 1e-8 * (1.0 + abs(r)) for q in distinct):
+            distinct.append(complex(r))
+    return np.array(distinct[:2], dtype=complex)

@@ -1,0 +1,243 @@
+"""Delays that differ from edge to edge, or follow the distance between the vehicles.
+
+``kind = "delay"`` with ``edge_delays`` (a delay per listed edge, ``delay`` for the rest) or
+``sound_speed`` (the propagation delay): edge e (receiver i, sender j) holds what j measured
+tau_e(t) ago, with
+
+    tau_e(t) = delay_e + |p_i - p_j| / sound_speed   (the second term with ``sound_speed``),
+
+the distance taken at the last step end before t (quasi-static: the vehicles move by
+v tau in the packet's flight, a relative error of v / sound_speed, about 1e-3, on tau).
+Information models and the hold as for one uniform delay
+(:mod:`shoal.channels.delay`); the past is interpolated by the same cubic, per edge
+(:mod:`shoal.channels.edge_delay_history`). Delays shorter than three steps read the last four
+step ends by extrapolation (propagation over a few metres takes milliseconds).
+
+The certificate is the proven age bound (:mod:`shoal.certify.age_tolerance`): every delay below h*
+keeps the fleet stable, so per-edge delays are proven when the longest is below h*, and
+propagation delays for every spacing below sound_speed (h* - the longest constant part).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shoal.channels.delay import Delay, DelayOptions, edge_delay_rows
+from shoal.channels.delay_history import STEPS_PER_DELAY
+from shoal.channels.edge_delay_history import EdgeDelayHistory
+from shoal.errors import ScenarioError
+from shoal.options import validated
+
+
+@dataclass(frozen=True)
+class EdgeDelay:
+    """Per-edge and propagation delays (module docstring).
+
+    Attributes
+    ----------
+    delay : float
+        The constant delay of every edge not listed (s).
+    edge_delays : tuple of (int, int, float)
+        0-based (sender, receiver, seconds) of the listed edges.
+    sound_speed : float or None
+        With it, each edge adds its distance over it (m/s).
+    information : str
+        ``messages`` or ``relative``.
+    hold : str
+        ``zero-order``.
+    """
+
+    delay: float = 0.0
+    edge_delays: tuple[tuple[int, int, float], ...] = ()
+    sound_speed: float | None = None
+    information: str = "messages"
+    hold: str = "zero-order"
+
+    #: The registry name (the same kind as one uniform delay).
+    kind = "delay"
+
+    def constant_delays(self, senders: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+        """Each edge's constant part (s), (edge,); a listed pair must be an edge.
+
+        Parameters
+        ----------
+        senders, receivers : numpy.ndarray
+            0-based ends of every edge of the graph.
+        """
+        out = np.full(senders.size, float(self.delay))
+        index = {
+            (int(j), int(i)): e for e, (j, i) in enumerate(zip(senders, receivers, strict=True))
+        }
+        for k, (j, i, seconds) in enumerate(self.edge_delays):
+            if (j, i) not in index:
+                raise ScenarioError(
+                    f"channel.edge_delays[{k}]",
+                    f"agent {i + 1} does not hear agent {j + 1}: no such edge in the topology",
+                )
+            out[index[(j, i)]] = seconds
+        return out
+
+    def delays_at(self, edges: Any, position: np.ndarray | None) -> np.ndarray:
+        """tau_e (s) of every edge, (..., edge): the constant part plus the flight time.
+
+        Parameters
+        ----------
+        edges : EdgeList
+            The graph's edges.
+        position : numpy.ndarray or None
+            The positions the flight time is measured at, (..., agent, axis).
+        """
+        tau = self.constant_delays(edges.senders, edges.receivers)
+        if self.sound_speed is None or position is None:
+            return tau
+        gap = position[..., edges.senders, :] - position[..., edges.receivers, :]
+        return tau + np.sqrt((gap**2).sum(axis=-1)) / self.sound_speed
+
+    def memoryless(self) -> bool:
+        """Never: what is heard is the past."""
+        return False
+
+    def max_step(self) -> float | None:
+        """The longest step: a third of the shortest positive constant delay (None: any)."""
+        values = [self.delay, *(d for _, _, d in self.edge_delays)]
+        positive = [v for v in values if v > 0]
+        return min(positive) / STEPS_PER_DELAY if positive else None
+
+    def knots(self, duration: float) -> np.ndarray:
+        """Times the channel adds to the step grid (none).
+
+        Parameters
+        ----------
+        duration : float
+            The run's duration (s).
+        """
+        return np.empty(0)
+
+    def history(
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        position: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> EdgeDelayHistory:
+        """A fresh history from the errors (and positions) at t = 0.
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            The errors at t = 0, (..., agent, axis).
+        edges : EdgeList
+            The graph's edges (a listed pair that is no edge is refused here).
+        position, velocity : numpy.ndarray, optional
+            The vehicles' states at t = 0.
+        """
+        self.constant_delays(edges.senders, edges.receivers)
+        return EdgeDelayHistory(ex, ev, position, keep_positions=self.sound_speed is not None)
+
+    def heard(
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        edges: Any,
+        t: float | np.ndarray = 0.0,
+        history: EdgeDelayHistory | None = None,
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """What each edge's receiver holds of its sender at ``t``, (..., edge, axis) each.
+
+        Parameters
+        ----------
+        ex, ev : numpy.ndarray
+            Every agent's current errors, (..., agent, axis).
+        edges : EdgeList
+            The graph's edges.
+        t : float or numpy.ndarray
+            The time (s), or the output times of a time-stacked state.
+        history : EdgeDelayHistory or None
+            The run's history (None: before the run, the current errors).
+        """
+        if history is None:
+            return None, None
+        if np.ndim(t) == 0:
+            return self._heard_at(ex, ev, edges, float(t), history)
+        parts = [
+            self._heard_at(ex[k], ev[k], edges, float(s), history)
+            for k, s in enumerate(np.asarray(t))
+        ]
+        return np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts])
+
+    def _heard_at(
+        self, ex: np.ndarray, ev: np.ndarray, edges: Any, t: float, history: EdgeDelayHistory
+    ) -> tuple[np.ndarray, np.ndarray]:
+        tau = self.delays_at(edges, history.position_before(t))
+        dx, dv = history.at(t - tau, edges.senders)
+        if self.information == "messages":
+            return dx, dv
+        receivers = edges.receivers
+        rx, rv = history.at(t - tau, receivers)
+        return dx - rx + ex[..., receivers, :], dv - rv + ev[..., receivers, :]
+
+    def certify(
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Any,
+        eigenvalues: Any,
+        stable: Any,
+        formation: Any = None,
+    ) -> Any:
+        """The proven age bound against the delays (module docstring).
+
+        Parameters
+        ----------
+        K1, K2 : numpy.ndarray
+            The gains.
+        topology : Topology
+            The communication graph.
+        eigenvalues : numpy.ndarray or None
+            The non-zero Laplacian eigenvalues (unused).
+        stable : bool or None
+            Theorem 1's stability over ideal links.
+        formation : Formation, optional
+            The scenario's formation (unused).
+        """
+        from shoal.certify.edge_delay_channel import edge_delay_certificate
+
+        return edge_delay_certificate(self, K1, K2, topology, stable)
+
+    def describe(self) -> str:
+        """One line for summaries."""
+        text = f"delay {self.delay:g} s"
+        if self.edge_delays:
+            text += f", {len(self.edge_delays)} edge(s) their own"
+        if self.sound_speed is not None:
+            text += f", plus distance / {self.sound_speed:g} m/s"
+        return text + f" ({self.information}, {self.hold} hold)"
+
+
+def delay_from_scenario(options: dict, context: Any) -> Delay | EdgeDelay:
+    """The ``kind = "delay"`` channel of a ``[channel]`` table (without its ``kind`` key).
+
+    With ``edge_delays`` or ``sound_speed`` the delays differ from edge to edge: an
+    :class:`EdgeDelay` (``delay``, 0 by default, is then every other edge's constant part);
+    otherwise one :class:`~shoal.channels.delay.Delay`.
+
+    Parameters
+    ----------
+    options : dict
+        The ``[channel]`` table without its ``kind`` key.
+    context : BuildContext
+        Fleet size, axes, duration and environment.
+    """
+    spec = validated(DelayOptions, options, "channel")
+    if spec.edge_delays is None and spec.sound_speed is None:
+        return Delay.from_spec(spec)
+    if spec.hold != "zero-order":
+        raise ScenarioError(
+            "channel.hold", 'per-edge and propagation delays take hold = "zero-order" only'
+        )
+    rows = edge_delay_rows(spec.edge_delays or [], context.n_agents)
+    return EdgeDelay(spec.delay or 0.0, rows, spec.sound_speed, spec.information)

@@ -1,0 +1,12 @@
+"""A scenario end to end: its certificate, its fit to the hulls, and its simulated run.
+
+Owns :func:`~shoal.mission.design.design` (Theorems 1-2 applied to a scenario, with the
+channel's certificate and the hulls' capability check, :mod:`.design_capability`) and the
+value it returns (:mod:`.design_result`), the fit to the envelope (:mod:`.fit`), the memory
+a run needs, counted before it starts (:mod:`.run_memory`), and
+:func:`~shoal.mission.simulation.simulate` (design, run, assemble the result Dataset).
+
+It may import every layer below it (certify, channels, vehicles, the engine, scenario); it
+is the one place a certificate runs the engine (the capability check flies the ideal fleet).
+Output, reproduction, sweeps and the CLI import it.
+"""

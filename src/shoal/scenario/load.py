@@ -1,0 +1,370 @@
+"""Scenario files: reading, validating and building them, and the packaged scenarios.
+
+A scenario is read with :mod:`tomllib`, validated with pydantic against
+:mod:`shoal.scenario.schema` (unknown keys are errors), then built into plain values by
+:mod:`shoal.scenario.build`: a :class:`~shoal.graph.Topology`, a formation, gains, initial
+states, simulation settings and a vehicle model. Every error is a
+:class:`~shoal.errors.ScenarioError` naming the key path (``formation.position[1]``).
+Nothing a scenario contains is executed: expressions go through the whitelist of
+:mod:`shoal.formation.expressions`. The schema is documented in ``docs/scenarios.md``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shoal.channels.base import IDEAL, check_channel_step
+from shoal.errors import ScenarioError
+from shoal.formation import Formation
+from shoal.graph.topology import Topology
+from shoal.limits import check_agent_steps, check_steps
+from shoal.options import validated
+from shoal.scenario.build import (
+    Gains,
+    SimulationSettings,
+    build_formation,
+    build_gains,
+    build_initial,
+    build_simulation,
+    build_topology,
+)
+from shoal.scenario.registry import build_channel, build_vehicle
+from shoal.scenario.schema import ScenarioSpec
+from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
+from shoal.vehicles.base import BuildContext
+from shoal.vehicles.hulls import Hull
+
+__all__ = [
+    "Gains",
+    "Scenario",
+    "SimulationSettings",
+    "build_scenario",
+    "load_scenario",
+    "packaged_names",
+    "packaged_text",
+    "parse_scenario",
+    "read_toml",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario: everything the design and the simulator need.
+
+    Attributes
+    ----------
+    name, description : str
+    dimension : int
+        Number of axes n.
+    topology : Topology
+        Receiver-row convention.
+    formation : Formation
+    gains : Gains
+    initial_position, initial_velocity : numpy.ndarray
+        theta(0), shaped (agent, axis).
+    simulation : SimulationSettings
+    vehicle : VehicleModel
+        The vehicle model (the double integrator by default).
+    channel : channel value
+        The links between the vehicles (ideal by default).
+    source : str
+        The TOML text it came from ("" when built in Python).
+    """
+
+    name: str
+    dimension: int
+    topology: Topology
+    formation: Formation
+    gains: Gains
+    initial_position: np.ndarray
+    initial_velocity: np.ndarray
+    simulation: SimulationSettings
+    description: str = ""
+    source: str = field(default="", repr=False)
+    vehicle: VehicleModel = IDEAL_VEHICLE
+    channel: Any = IDEAL
+
+    @property
+    def hull(self) -> Hull | None:
+        """The nominal hull of a fleet whose vehicles have one (None otherwise)."""
+        return getattr(self.vehicle, "controller", None)
+
+    @property
+    def n_agents(self) -> int:
+        """N."""
+        return self.topology.n_agents
+
+
+# ---------------------------------------------------------------------------- loading
+def packaged_names() -> list[str]:
+    """Names of the scenarios shipped with shoal."""
+    folder = resources.files("shoal") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def packaged_text(name: str) -> str:
+    """The TOML text of a packaged scenario.
+
+    Parameters
+    ----------
+    name : str
+        A packaged scenario's name (``shoal list`` shows them).
+    """
+    return (resources.files("shoal") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Load and validate a scenario file, or a packaged scenario by name.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A path to a ``.toml`` file, or the name of a packaged scenario (``paper-sim1``).
+
+    Raises
+    ------
+    ScenarioError
+        Missing file, bad TOML, or any invalid value, with its key path.
+
+    Examples
+    --------
+    >>> sc = load_scenario("paper-sim1")
+    >>> sc.n_agents, sc.dimension
+    (5, 2)
+    """
+    path = Path(path_or_name)
+    if path.is_file():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(str(path), f"cannot read: {exc}") from None
+        return parse_scenario(text, origin=str(path))
+    name = str(path_or_name)
+    if name in packaged_names():
+        return parse_scenario(packaged_text(name), origin=name)
+    if path.suffix == ".toml" or path.parent != Path("."):
+        raise ScenarioError(str(path), "no such scenario file")
+    raise ScenarioError(
+        name,
+        f"no scenario file or packaged scenario by this name (packaged: {', '.join(packaged_names())})",
+    )
+
+
+def parse_scenario(text: str, origin: str = "<string>") -> Scenario:
+    """Validate TOML text and build the scenario; see :func:`load_scenario`.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    origin : str
+        Where it came from, for error messages.
+
+    Raises
+    ------
+    ScenarioError
+        Bad TOML or any invalid value, with its key path.
+    """
+    return build_scenario(read_toml(text, origin), source=text)
+
+
+#: Largest accepted scenario or sweep file (characters).
+MAX_FILE_CHARS = 50_000_000
+
+
+def read_toml(text: str, origin: str) -> dict[str, Any]:
+    """Parse TOML text; every failure (syntax, nesting too deep, size) is a ScenarioError.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    origin : str
+        Where it came from, for error messages.
+    """
+    if len(text) > MAX_FILE_CHARS:
+        raise ScenarioError(origin, f"file larger than {MAX_FILE_CHARS} characters")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(origin, f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(origin, "invalid TOML: arrays or tables nested too deeply") from None
+
+
+def build_scenario(
+    data: dict[str, Any], source: str = "", cache: dict[Any, Any] | None = None
+) -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML) and build it.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    source : str
+        The text it came from, kept on the scenario.
+    cache : dict, optional
+        Built topologies, formations and vehicles by their validated section: scenarios
+        that share a section (the runs of a sweep) share the object, built once.
+    """
+    spec = validated(ScenarioSpec, data)
+    simulation = build_simulation(spec.simulation)
+
+    def built(key: tuple[Any, ...], make: Any) -> Any:
+        if cache is None:
+            return make()
+        if key not in cache:
+            cache[key] = make()
+        return cache[key]
+
+    topology = built(
+        ("topology", spec.topology.model_dump_json()), lambda: build_topology(spec.topology)
+    )
+    n, dim = topology.n_agents, spec.dimension
+    check_agent_steps(n, simulation.duration, simulation.dt, "simulation.duration")
+    context = BuildContext(n, dim, simulation.duration, spec.environment)
+    vehicle = built(
+        (
+            "vehicle",
+            repr(sorted(spec.vehicle.items())),
+            spec.environment.model_dump_json(),
+            n,
+            dim,
+            simulation.duration,
+        ),
+        lambda: build_vehicle(spec.vehicle, context),
+    )
+    channel = build_channel(spec.channel, context)
+    check_channel_step(channel, simulation.dt, "simulation.dt")
+    formation = built(
+        ("formation", spec.formation.model_dump_json(), n, dim),
+        lambda: build_formation(spec.formation, n, dim),
+    )
+    gains = build_gains(spec.gains)
+    position, velocity = build_initial(spec.initial, n, dim)
+    return Scenario(
+        name=spec.name,
+        dimension=dim,
+        topology=topology,
+        formation=formation,
+        gains=gains,
+        initial_position=position,
+        initial_velocity=velocity,
+        simulation=simulation,
+        description=spec.description,
+        source=source,
+        vehicle=vehicle,
+        channel=channel,
+    )
+
+
+def make_scenario(
+    name: str,
+    topology: Topology,
+    formation: Formation,
+    initial_position: Any,
+    initial_velocity: Any,
+    K1: Any = None,
+    K2: Any = None,
+    duration: float = 60.0,
+    dt: float = 0.01,
+    output_dt: float | None = None,
+    vehicle: VehicleModel | None = None,
+    channel: Any = None,
+    description: str = "",
+) -> Scenario:
+    """A scenario built in Python, without TOML: the values a file's sections would give.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (in file names and reports).
+    topology : Topology
+        Receiver-row convention: W[i, j] > 0 means agent i hears agent j (for example
+        :func:`shoal.graph.cycle`).
+    formation : Formation
+        The desired offsets m_i(t) (:func:`shoal.formation_from_expressions`, a shape of
+        :mod:`shoal.formation.shapes`, or a :class:`shoal.CallableFormation`).
+    initial_position, initial_velocity : array_like
+        theta(0), shaped (agent, axis).
+    K1 : array_like, optional
+        [k11, k12]; by default the centre's modes both at -0.2 1/s, as a file without
+        ``[gains]`` gets.
+    K2 : array_like, optional
+        [k21, k22]; Theorem 2 designs it when absent.
+    duration, dt : float
+        Seconds simulated and the RK4 step.
+    output_dt : float, optional
+        Spacing of the saved samples (a multiple of dt; 0.1 s or dt by default).
+    vehicle : VehicleModel, optional
+        The double integrator by default.
+    channel : channel value, optional
+        Ideal links by default.
+    description : str
+        One line for reports.
+
+    Raises
+    ------
+    ScenarioError
+        Values that do not fit together (shapes, a formation for another fleet).
+    """
+    from shoal.certify.theory import k1_from_modes
+    from shoal.scenario.build import DEFAULT_CENTER_MODES, checked_gain
+    from shoal.sim.engine import checked_states
+    from shoal.text import plain
+
+    def one_line(text: object) -> bool:  # no newline, no control character
+        return isinstance(text, str) and "\n" not in text and plain(text) == text
+
+    if not one_line(name) or not name.strip():
+        raise ScenarioError("name", f"expected a name without control characters, got {name!r}")
+    if not one_line(description):
+        raise ScenarioError("description", "expected one line of text without control characters")
+    if not isinstance(topology, Topology):
+        raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")
+    if not isinstance(formation, Formation):
+        raise ScenarioError(
+            "formation", f"expected a shoal Formation, got {type(formation).__name__}"
+        )
+    if vehicle is not None and not isinstance(vehicle, VehicleModel):
+        raise ScenarioError("vehicle", f"expected a VehicleModel, got {type(vehicle).__name__}")
+    n, dim = topology.n_agents, formation.dimension
+    position = checked_states("initial_position", initial_position, n)
+    velocity = checked_states("initial_velocity", initial_velocity, n)
+    for label, value in (("initial_position", position), ("initial_velocity", velocity)):
+        if value.shape != (n, dim):
+            raise ScenarioError(label, f"has shape {value.shape}; expected ({n}, {dim})")
+    if formation.n_agents != n:
+        raise ScenarioError(
+            "formation", f"is for {formation.n_agents} agents; the topology has {n}"
+        )
+    k1 = k1_from_modes(list(DEFAULT_CENTER_MODES)) if K1 is None else checked_gain(K1, "K1")
+    k2 = None if K2 is None else checked_gain(K2, "K2")
+    if output_dt is None:
+        check_steps(duration, dt, dt)  # dt first: the default output step is made of it
+        output_dt = min(max(dt, round(0.1 / dt) * dt), duration)
+    check_steps(duration, dt, output_dt)
+    step = output_dt
+    settings = SimulationSettings(float(duration), float(dt), float(step))
+    check_agent_steps(n, settings.duration, settings.dt, "duration")
+    if channel is not None:
+        check_channel_step(channel, settings.dt, "dt")
+    return Scenario(
+        name=name,
+        dimension=dim,
+        topology=topology,
+        formation=formation,
+        gains=Gains(k1, k2, "given"),
+        initial_position=position,
+        initial_velocity=velocity,
+        simulation=settings,
+        description=description,
+        vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
+        channel=IDEAL if channel is None else channel,
+    )

@@ -1,0 +1,97 @@
+"""The scenario file's schema: one pydantic model per section, validated strictly.
+
+Unknown keys are errors, a string is not a number (``duration = "60"``), a float is not an
+integer (``agents = 4.0``). The ``[vehicle]`` table is validated by its kind's own options
+(the registry in :mod:`shoal.scenario.registry`); ``[environment]`` by
+:class:`~shoal.vehicles.currents.EnvironmentSpec`. The schema is documented in
+``docs/scenarios.md``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+from shoal.limits import MAX_AGENTS, MAX_DURATION, MAX_GAIN, MAX_STATE
+from shoal.options import SEED, STRICT
+from shoal.sim.integrators import INTEGRATORS
+from shoal.vehicles.currents import EnvironmentSpec
+
+
+class TopologySpec(BaseModel):
+    """``[topology]``."""
+
+    model_config = STRICT
+    kind: Literal["cycle", "path", "star", "complete", "random", "edges", "adjacency"]
+    agents: int | None = Field(default=None, ge=1, le=MAX_AGENTS)
+    weight: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    edges: list[list[float]] | None = None
+    adjacency: list[list[float]] | None = None
+    mean_in_degree: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    seed: int | None = Field(default=None, ge=0, le=2**63 - 1)
+    weights: list[float] | None = None
+
+
+class FormationSpec(BaseModel):
+    """``[formation]``."""
+
+    model_config = STRICT
+    parameters: dict[str, float | list[float]] = Field(default_factory=dict)
+    position: list[str] | None = None
+    velocity: list[str] | None = None
+    shape: str | None = None
+
+
+class GainsSpec(BaseModel):
+    """``[gains]``."""
+
+    model_config = STRICT
+    K1: list[float] | None = None
+    center_modes: list[str | float | list[float]] | None = None
+    K2: list[float] | None = None
+
+
+class RandomInitialSpec(BaseModel):
+    """``initial.random``: theta_i(0) = (i if scale_by_index) * scale * U[0, 1]."""
+
+    model_config = STRICT
+    seed: int = SEED
+    scale: float = Field(default=1.0, gt=0, le=MAX_STATE, allow_inf_nan=False)
+    scale_by_index: bool = False
+
+
+class InitialSpec(BaseModel):
+    """``[initial]``."""
+
+    model_config = STRICT
+    position: list[list[float]] | None = None
+    velocity: list[list[float]] | None = None
+    random: RandomInitialSpec | None = None
+
+
+class SimulationSpec(BaseModel):
+    """``[simulation]``."""
+
+    model_config = STRICT
+    duration: float = Field(default=60.0, le=MAX_DURATION, allow_inf_nan=False)
+    dt: float = Field(default=0.01, allow_inf_nan=False)
+    output_dt: float | None = Field(default=None, allow_inf_nan=False)
+    integrator: Literal[tuple(INTEGRATORS)] = "rk4"  # type: ignore[valid-type]
+
+
+class ScenarioSpec(BaseModel):
+    """The whole file."""
+
+    model_config = STRICT
+    name: str
+    description: str = ""
+    dimension: int = Field(default=2, ge=1, le=3)
+    topology: TopologySpec
+    formation: FormationSpec
+    gains: GainsSpec = Field(default_factory=GainsSpec)
+    initial: InitialSpec = Field(default_factory=InitialSpec)
+    simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+    vehicle: dict[str, Any] = Field(default_factory=dict)
+    channel: dict[str, Any] = Field(default_factory=dict)
+    environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)
