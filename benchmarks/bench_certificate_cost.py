@@ -27,7 +27,8 @@ from shoal.certify.cost import (
     round_seconds,
 )
 from shoal.certify.delay_margin import dense_edges
-from shoal.certify.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
+from shoal.certify.delay_roots import COLLOCATION_POINTS
+from shoal.certify.delay_spectrum import delay_systems, rightmost_real_part
 from shoal.certify.loss_estimate import ROUNDS, RUNS, estimate_loss
 from shoal.certify.tdma_monodromy import round_monodromy
 from shoal.channels.packet_loss import LossModel

@@ -6,6 +6,7 @@ shoal module it names; ``from shoal import graph`` is an import of ``shoal.graph
 """
 
 import ast
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -200,3 +201,30 @@ def test_the_layer_reader_sees_an_upward_import():
         "shoal.certify.channel -> shoal.sim.engine",
         "shoal.vehicles.torpedo -> shoal.output.plots",
     ]
+
+
+#: A probe of a kind's members: getattr/hasattr on a vehicle, channel, integrator or loop
+#: (or on ``self`` inside one). Their contracts are base classes; a member is declared.
+PROBE = re.compile(
+    r"\b(?:getattr|hasattr)\(\s*(?:self\b|[\w.]*(?:vehicle|channel|integrator|loop)[\w.]*\s*,)"
+)
+
+
+def probes(text: str) -> list[str]:
+    return [line.strip() for line in text.splitlines() if PROBE.search(line)]
+
+
+def test_no_kind_is_probed_for_its_members():
+    found = {name: probes(path.read_text(encoding="utf-8")) for name, path in modules().items()}
+    assert {name: lines for name, lines in found.items() if lines} == {}
+
+
+def test_the_probe_reader_sees_a_probe():
+    assert probes('x = getattr(scenario.vehicle, "limits", None)\nok = getattr(spec, key)') == [
+        'x = getattr(scenario.vehicle, "limits", None)'
+    ]
+    assert probes("kind = getattr(self, 'kind', 'hull')") == [
+        "kind = getattr(self, 'kind', 'hull')"
+    ]
+    assert probes("fast = getattr(loop.channel, 'fast_path', None)") != []
+

@@ -13,6 +13,7 @@ from shoal.sim import run
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.stage_tables import stage_values
 from shoal.vehicles import DoubleIntegrator
+from shoal.vehicles.base import Vehicle
 
 
 def _with_parameters(formation, **values):
@@ -54,7 +55,7 @@ def test_batch_of_gains_weights_formations_and_states_equals_separate_runs(name,
     assert np.abs(batch.position[-1, 0] - batch.position[-1, 1]).max() > 1e-3
 
 
-class _PlainDoubleIntegrator:
+class _PlainDoubleIntegrator(Vehicle):
     """The double integrator through the generic (numpy, any-vehicle) RK4 path."""
 
     def __init__(self):

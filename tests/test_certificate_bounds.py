@@ -23,7 +23,8 @@ from shoal.certify.cost import (
     monodromy_size,
     round_seconds,
 )
-from shoal.certify.delay_spectrum import COLLOCATION_POINTS, delay_systems, spectrum_margin
+from shoal.certify.delay_roots import COLLOCATION_POINTS
+from shoal.certify.delay_spectrum import delay_systems, spectrum_margin
 from shoal.certify.gain_search import search_gains
 from shoal.channels.delay import Delay
 from shoal.errors import ScenarioError, WorkBoundError
@@ -115,7 +116,7 @@ def test_a_gain_search_past_its_bound_is_refused_naming_the_option(tmp_path):
     nonzero = topology.nonzero_eigenvalues()
     channel = Delay(0.3, "messages")
     with pytest.raises(ScenarioError) as err:
-        search_gains(K1, K2, laplacian, nonzero, channel, seconds=1.0)
+        search_gains(K1, K2, laplacian, nonzero, channel.links(topology), seconds=1.0)
     assert err.value.where == "--search-gains" and "root evaluations of" in err.value.what
     # and through the CLI: TDMA over a complete graph of 30 on relative information
     data = scenario(

@@ -3,10 +3,14 @@ defined outside shoal runs through both the compiled loop and the numpy path, an
 ideal channel is the default."""
 
 import numpy as np
+import pytest
 from numba import njit
 
+import shoal
 from conftest import engine_args
-from shoal.channels.base import IDEAL, ChannelFastPath
+from shoal.certify.links import DelayLinks
+from shoal.channels.base import Channel, ChannelFastPath
+from shoal.channels.ideal import IDEAL
 from shoal.sim import run
 from shoal.vehicles import DoubleIntegrator
 
@@ -17,25 +21,25 @@ def _scaled_heard(ex, ev, state, t):
     return ex * state[0], ev * state[0]
 
 
-class _Scaled:
+class _Scaled(Channel):
     """Receivers hold ``gain`` times each sender's current errors."""
+
+    kind = "scaled"
 
     def __init__(self, gain, knots=()):
         self.gain = gain
         self._knots = np.asarray(knots, dtype=float)
 
+    @classmethod
+    def from_scenario(cls, options, context):
+        return cls(options["gain"])
+
+    def links(self, topology):
+        return DelayLinks(self.kind, self.describe())
+
     def heard(self, ex, ev, edges, t=0.0, history=None):
         # per edge: what each receiver holds of its sender
         return self.gain * edges.held(ex), self.gain * edges.held(ev)
-
-    def history(self, ex, ev, edges, position=None, velocity=None):
-        return None  # it holds only the present
-
-    def memoryless(self):
-        return True
-
-    def max_step(self):
-        return None
 
     def describe(self):
         return f"scaled by {self.gain}"
@@ -102,3 +106,17 @@ def test_a_scenario_names_its_channel_and_bad_tables_name_their_key():
         parse_scenario(text + '\n[channel]\nkind = "ideal"\ndelay = 1.0\n')
     ds = shoal.simulate(sc)
     assert ds.attrs["channel"] == "ideal (instant, lossless, continuous)"
+
+
+def test_the_engine_refuses_a_channel_or_vehicle_that_is_not_one():
+    # the contracts are base classes: a look-alike is named, not probed
+    _, _, args = engine_args("paper-sim1", 1.0)
+
+    class LookAlike:
+        def heard(self, ex, ev, edges, t=0.0, history=None):
+            return None, None
+
+    for key, value in (("channel", LookAlike()), ("vehicle", LookAlike())):
+        with pytest.raises(shoal.ScenarioError) as caught:
+            run(*args, 0.01, 0.05, **{key: value})
+        assert caught.value.where == key and "LookAlike" in caught.value.what

@@ -13,7 +13,8 @@ import pytest
 from shoal import graph
 from shoal.certify import delay_margin as dm
 from shoal.certify.channel import _centre_pushed_right
-from shoal.certify.delay_spectrum import center_modes_with_delay, consensus_system, rightmost_roots
+from shoal.certify.delay_roots import rightmost_roots
+from shoal.certify.delay_spectrum import center_modes_with_delay, consensus_system
 from shoal.graph import Topology
 from test_delay_channel import growth_rate
 

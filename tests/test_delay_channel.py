@@ -325,8 +325,8 @@ def test_design_certifies_the_channel_and_fails_past_the_margin(tmp_path):
         ('kind = "delay"\ndelay = 0.02', "simulation.dt"),  # dt = 0.01 > 0.02 / 3
         ('kind = "radio"', "channel.kind"),
         # issue 21: one row per edge; a sound speed no medium has; a slot past any run
-        ('kind = "delay"\nedge_delays = [[1, 2, 0.5], [1, 2, 0.7]]', "channel.edge_delays[1]"),
-        ('kind = "delay"\nsound_speed = 1e-300', "channel.sound_speed"),
+        ('kind = "edge-delay"\nedge_delays = [[1, 2, 0.5], [1, 2, 0.7]]', "channel.edge_delays[1]"),
+        ('kind = "edge-delay"\nsound_speed = 1e-300', "channel.sound_speed"),
         ('kind = "tdma"\nbit_rate = 1e-300\npacket_bytes = 1000000', "channel.bit_rate"),
         (
             'kind = "tdma"\nslot = 0.5\nquantize = true\npacket_bytes = 20\n'

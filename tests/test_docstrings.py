@@ -1,6 +1,7 @@
 """The documentation is checked: every public name has a docstring, and every parameter of a
 public function is documented in it."""
 
+import enum
 import inspect
 import re
 import typing
@@ -61,6 +62,25 @@ def documented_names(doc: str) -> set[str]:
     return names
 
 
+#: A method -> the parameters its bases document (filled by :func:`public_objects`).
+INHERITED: dict = {}
+
+
+def inherited_names(owner: type, attr: str) -> set[str]:
+    """The parameters the bases of ``owner`` document for its method ``attr``.
+
+    An interface's parameters are documented once, on the base (``Channel.heard``); an
+    implementation refers to it and need not repeat them.
+    """
+    names: set[str] = set()
+    for base in owner.__mro__[1:]:
+        member = vars(base).get(attr)
+        function = getattr(member, "__func__", member)
+        if inspect.isfunction(function):
+            names |= documented_names(inspect.getdoc(function) or "")
+    return names
+
+
 def public_objects():
     """(qualified name, object) of every public module, class, function and method."""
     import importlib
@@ -82,6 +102,7 @@ def public_objects():
                 for attr, member in vars(obj).items():
                     function = getattr(member, "__func__", member)  # class/static methods
                     if not attr.startswith("_") and inspect.isfunction(function):
+                        INHERITED[function] = inherited_names(obj, attr)
                         yield f"{info.name}.{name}.{attr}", function
 
 
@@ -102,11 +123,13 @@ def undocumented(qualname: str, obj) -> list[str]:
         return [f"{qualname}: no summary line"]
     if inspect.ismodule(obj) or (inspect.isclass(obj) and issubclass(obj, BaseModel)):
         return []  # the schema's fields are the scenario keys, documented in docs/scenarios.md
+    if inspect.isclass(obj) and issubclass(obj, enum.Enum):
+        return []  # an enum is called with one of its values, which its docstring lists
     try:
         signature = inspect.signature(obj)
     except (TypeError, ValueError):  # a C-level constructor: nothing to document
         return []
-    have = documented_names(doc)
+    have = documented_names(doc) | INHERITED.get(obj, set())
     missing = []
     for parameter in signature.parameters.values():
         if (
@@ -141,3 +164,27 @@ def test_the_docstring_check_catches_a_missing_entry():
 
     assert undocumented("sample", sample) == ["sample: parameter 'beta' has no `name : type` entry"]
     assert documented_names("x\n\nAttributes\n----------\na, b : float\n    Two.\n") == {"a", "b"}
+
+
+def test_an_implementation_may_refer_to_its_base_for_parameters():
+    class Base:
+        def heard(self, ex: float, t: float) -> None:
+            """What is heard.
+
+            Parameters
+            ----------
+            ex : float
+                An error.
+            t : float
+                A time.
+            """
+
+    class Kind(Base):
+        def heard(self, ex: float, t: float, extra: int = 0) -> None:
+            """The kind's answer (:meth:`Base.heard`)."""
+
+    INHERITED[Kind.heard] = inherited_names(Kind, "heard")
+    # ex and t come from the base; extra is the kind's own and must be documented
+    assert undocumented("Kind.heard", Kind.heard) == [
+        "Kind.heard: parameter 'extra' has no `name : type` entry"
+    ]

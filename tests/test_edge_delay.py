@@ -139,14 +139,14 @@ def scenario_with(tmp_path, table):
 
 
 def test_design_proves_edge_and_propagation_delays_below_the_age_bound(tmp_path):
-    table = 'kind = "delay"\ndelay = 0.1\nedge_delays = [[1, 2, 0.5], [5, 1, 0.3]]'
+    table = 'kind = "edge-delay"\ndelay = 0.1\nedge_delays = [[1, 2, 0.5], [5, 1, 0.3]]'
     proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     channel = json.loads(proc.stdout)["channel"]
     assert channel["method"] == "age bound" and channel["stable"] is True
     assert channel["longest_constant_delay"] == 0.5
     assert channel["age_tolerance"] == pytest.approx(0.8185, abs=1e-3)
-    table = 'kind = "delay"\ndelay = 0.1\nsound_speed = 1500.0'
+    table = 'kind = "edge-delay"\ndelay = 0.1\nsound_speed = 1500.0'
     proc = cli("design", str(scenario_with(tmp_path, table)), "--json", cwd=tmp_path)
     channel = json.loads(proc.stdout)["channel"]
     # every spacing below 1500 (h* - 0.1) m is proven; the trajectory's spacing is the run's
@@ -191,13 +191,17 @@ def test_design_proves_a_first_order_hold_over_a_delay(tmp_path):
 @pytest.mark.parametrize(
     ("table", "key"),
     [
-        ('kind = "delay"\nedge_delays = [[1, 3, 0.5]]', "channel.edge_delays[0]"),  # no edge
-        ('kind = "delay"\nedge_delays = [[1, 2, -0.5]]', "channel.edge_delays[0]"),
-        ('kind = "delay"\nedge_delays = [[1, 2]]', "channel.edge_delays[0]"),
-        ('kind = "delay"\nedge_delays = [[1.5, 2, 0.5]]', "channel.edge_delays[0]"),
-        ('kind = "delay"\nsound_speed = 0.0', "channel.sound_speed"),
+        ('kind = "edge-delay"\nedge_delays = [[1, 3, 0.5]]', "channel.edge_delays[0]"),  # no edge
+        ('kind = "edge-delay"\nedge_delays = [[1, 2, -0.5]]', "channel.edge_delays[0]"),
+        ('kind = "edge-delay"\nedge_delays = [[1, 2]]', "channel.edge_delays[0]"),
+        ('kind = "edge-delay"\nedge_delays = [[1.5, 2, 0.5]]', "channel.edge_delays[0]"),
+        ('kind = "edge-delay"\nsound_speed = 0.0', "channel.sound_speed"),
         ('kind = "delay"', "channel.delay"),
-        ('kind = "delay"\nsound_speed = 1500.0\nhold = "first-order"', "channel.hold"),
+        # one constant delay is its own kind: per-edge keys point to "edge-delay"
+        ('kind = "delay"\ndelay = 0.1\nedge_delays = [[1, 2, 0.5]]', "channel.edge_delays"),
+        ('kind = "delay"\ndelay = 0.1\nsound_speed = 1500.0', "channel.sound_speed"),
+        ('kind = "edge-delay"\ndelay = 0.1', "channel.edge_delays"),
+        ('kind = "edge-delay"\nsound_speed = 1500.0\nhold = "first-order"', "channel.hold"),
     ],
 )
 def test_bad_edge_delay_input_names_its_key(tmp_path, table, key):

@@ -82,7 +82,7 @@ def test_the_search_beats_the_design_and_every_grid_point_on_message_links():
     cycle, k2 = cycle_case()
     channel = Tdma(2.0, tuple(range(5)))
     lap = cycle.laplacian().toarray()
-    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel.links(cycle))
     assert found.K2 is not None and found.rate > found.start_rate > 0
     assert shoal.certify.theory.stability(MARGINAL_K1, found.K2, cycle.nonzero_eigenvalues()).stable
     assert np.all(10 * k2 * (1 + 1e-9) >= found.K2) and np.all(0.01 * k2 * (1 - 1e-9) <= found.K2)
@@ -108,7 +108,11 @@ def test_the_longest_round_some_gain_tolerates_agrees_with_simulation():
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
     found = search_gains(
-        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), Tdma(0.5, tuple(range(5)), "relative")
+        MARGINAL_K1,
+        k2,
+        lap,
+        cycle.nonzero_eigenvalues(),
+        Tdma(0.5, tuple(range(5)), "relative").links(cycle),
     )
     assert found.K2 is None and found.rate is None
     longest = found.longest_stable_round
@@ -218,7 +222,7 @@ def test_the_delay_search_finds_gains_that_converge_at_their_certified_rate(chan
     # a moving centre (modes +-0.5j): Theorem 2's K2 diverges over these delays
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
-    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel.links(cycle))
     assert found.start_rate < 0 < found.rate and found.K2 is not None
     assert "roots" in found.objective
     # brute force on a coarser grid of its own: nothing beats the search
@@ -243,7 +247,9 @@ def test_the_delay_search_finds_gains_that_converge_at_their_certified_rate(chan
 def test_the_longest_delay_some_gain_tolerates_agrees_with_simulation():
     cycle, k2 = cycle_case()
     lap = cycle.laplacian().toarray()
-    found = search_gains(MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), Delay(3.0, "relative"))
+    found = search_gains(
+        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), Delay(3.0, "relative").links(cycle)
+    )
     assert found.K2 is None and found.rate is None and found.longest_stable_round is None
     longest = found.longest_stable_delay
     assert longest is not None and 0.5 < longest < 3.0
@@ -278,7 +284,7 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
     lap = cycle.laplacian().toarray()
     channel = Tdma(0.5, tuple(range(5)), "relative")
     found = search_center_and_gains(
-        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel, (0.0, 0.3)
+        MARGINAL_K1, k2, lap, cycle.nonzero_eigenvalues(), channel.links(cycle), (0.0, 0.3)
     )
     assert found.start_rate < 0 < found.rate and found.K1 is not None
     modes = shoal.certify.theory.center_modes(found.K1)
@@ -288,7 +294,7 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
     # every decay of a coarser grid of its own, with its own K2 search, does no better
     for sigma in (0.1, 0.2):
         k1 = shoal.certify.theory.k1_from_modes([-sigma + 0.5j, -sigma - 0.5j])
-        other = search_gains(k1, k2, lap, cycle.nonzero_eigenvalues(), channel)
+        other = search_gains(k1, k2, lap, cycle.nonzero_eigenvalues(), channel.links(cycle))
         assert other.rate is None or other.rate <= found.rate + 1e-9
     # in simulation the agents' disagreement decays at the certified rate, the slower of
     # the shape's and the centre's (measured 0.308 against 0.300 1/s)

@@ -321,7 +321,7 @@ def test_an_expander_gets_the_bound_and_theorem_2_stabilises_every_eigenvalue(mo
 
     from shoal.scenario.load import load_scenario
 
-    design_module = importlib.import_module("shoal.design")  # the module, not the function
+    design_module = importlib.import_module("shoal.mission.design")
     from shoal.certify.theory import stability
 
     monkeypatch.setattr(spectrum, "MAX_FILL", 0)  # as at 10^5 agents: no cheap LU

@@ -36,6 +36,7 @@ import numpy as np
 
 from shoal.certify.cost import AGE_SECONDS, age_seconds
 from shoal.certify.delay_margin import dense_edges, message_matrices
+from shoal.certify.links import Hold, Information
 
 #: Most agents for the bound (an H-infinity norm of a 2N-state, 2E-input system).
 AGE_AGENTS = 60
@@ -44,7 +45,7 @@ NORM_TOLERANCE = 1e-6
 
 
 def age_loop(
-    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: str
+    K1: Sequence[float], K2: Sequence[float], laplacian: np.ndarray, information: Information
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """M, B and C of the module docstring (per axis, agent-major, edges as in ``laplacian``).
 
@@ -54,7 +55,7 @@ def age_loop(
         The gains.
     laplacian : numpy.ndarray
         L (receiver rows), dense (N, N).
-    information : str
+    information : Information
         ``messages`` (z_e = e_j) or ``relative`` (z_e = e_j - e_i).
 
     Returns
@@ -75,7 +76,7 @@ def age_loop(
     for e, (i, j, w) in enumerate(zip(receivers, senders, weights, strict=True)):
         B[2 * i : 2 * i + 2, 2 * e : 2 * e + 2] = w * G
         C[2 * e : 2 * e + 2, 2 * j : 2 * j + 2] = np.eye(2)
-        if information == "relative":
+        if information == Information.RELATIVE:
             C[2 * e : 2 * e + 2, 2 * i : 2 * i + 2] -= np.eye(2)
     return M0 + M1, B, C
 
@@ -142,8 +143,8 @@ def age_tolerance(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
 ) -> float | None:
     """h*: every age of the held information below it keeps the fleet stable (proven).
 
@@ -153,9 +154,9 @@ def age_tolerance(
         The gains.
     laplacian : numpy.ndarray
         L, dense (N, N).
-    information : str
+    information : Information
         ``messages`` or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
 
     Returns
@@ -170,7 +171,7 @@ def age_tolerance(
     if not np.any(B):
         return math.inf
     out_C, out_D = C @ M, C @ B  # z' = C e' = C M e - C B delta
-    if hold == "zero-order":
+    if hold == Hold.ZERO_ORDER:
         return 1.0 / hinf_norm(M, B, out_C, out_D)
     rows = np.arange(1, C.shape[0], 2)  # the velocity parts z_v'
     gamma = hinf_norm(M, B, out_C[rows], out_D[rows])
@@ -182,8 +183,8 @@ def bounded_age_tolerance(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
 ) -> tuple[float | None, str]:
     """:func:`age_tolerance` within its bounds, or None and why it was not computed.
 

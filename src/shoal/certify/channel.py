@@ -16,40 +16,13 @@ import numpy as np
 
 from shoal.certify.delay_margin import DelayMargin, delay_margin
 from shoal.certify.delay_spectrum import center_modes_with_delay
+from shoal.certify.links import DelayLinks, Hold, Information
 from shoal.certify.theory import center_modes
 from shoal.errors import WorkBoundError
 from shoal.graph.topology import Topology
 
 #: A centre mode with |Re| below this (1/s) is on the imaginary axis (an oscillating centre).
 MARGINAL_MODE = 1e-9
-
-
-@dataclass(frozen=True)
-class DelayLinks:
-    """What the delay certificate reads of a channel: plain values, never the channel.
-
-    Ideal links are ``DelayLinks("ideal", ...)`` with no delay; a constant delay gives its
-    own. The certificate layer never imports a channel class: each channel hands this.
-
-    Attributes
-    ----------
-    kind : str
-        The channel's registry name.
-    description : str
-        Its one-line description.
-    delay : float
-        The delay (s); 0 for ideal links.
-    information : str
-        ``messages`` or ``relative``.
-    hold : str
-        ``zero-order`` or ``first-order``.
-    """
-
-    kind: str
-    description: str
-    delay: float = 0.0
-    information: str = "messages"
-    hold: str = "zero-order"
 
 
 @dataclass(frozen=True)
@@ -86,7 +59,7 @@ class ChannelCertificate:
 
     kind: str
     description: str
-    information: str | None
+    information: Information | None
     delay: float
     stable: bool | None
     delay_margin: float | None
@@ -120,7 +93,6 @@ def delay_certificate(
     topology: Topology,
     eigenvalues: np.ndarray | None,
     stable_without_delay: bool | None,
-    whole_system: bool = True,
 ) -> ChannelCertificate:
     """Certify the design over ideal or delayed links (module docstring).
 
@@ -136,21 +108,20 @@ def delay_certificate(
         Every non-zero Laplacian eigenvalue (None above the dense limit: not certified).
     stable_without_delay : bool or None
         Theorem 1's stability over ideal links.
-    whole_system : bool
-        Allow the whole-system analysis (ideal links skip it: their margin is a bonus, and
-        it costs seconds at 12 agents).
 
     Returns
     -------
     ChannelCertificate
     """
     delay, information = float(links.delay), links.information
-    if links.hold == "first-order" and delay > 0:
+    if links.hold == Hold.FIRST_ORDER and delay > 0:
         return _first_order_delay_certificate(links, K1, K2, topology, stable_without_delay)
     notes: list[str] = []
     margin: DelayMargin | None = None
     if eigenvalues is not None and topology.n_agents >= 2:
-        margin = delay_margin(K1, K2, topology.laplacian(), eigenvalues, information, whole_system)
+        margin = delay_margin(
+            K1, K2, topology.laplacian(), eigenvalues, information, links.whole_system
+        )
     if margin is None:
         why = (
             f"{topology.n_agents} agents: beyond the dense spectrum"
@@ -211,7 +182,9 @@ def _first_order_delay_certificate(
     laplacian = topology.laplacian().toarray() if topology.n_agents <= SPECTRUM_MODES else None
     tolerance, why = None, ""
     if laplacian is not None:
-        tolerance, why = bounded_age_tolerance(K1, K2, laplacian, links.information, "first-order")
+        tolerance, why = bounded_age_tolerance(
+            K1, K2, laplacian, links.information, Hold.FIRST_ORDER
+        )
     notes: list[str] = [why] if why else []
     if tolerance is not None:
         notes.append(
@@ -220,7 +193,7 @@ def _first_order_delay_certificate(
     routes = None
     if laplacian is not None and topology.n_agents >= 2 and stable:
         routes = delay_systems(
-            K1, K2, laplacian, links.information, "first-order", FULL_SYSTEM_AGENTS
+            K1, K2, laplacian, links.information, Hold.FIRST_ORDER, FULL_SYSTEM_AGENTS
         )
     if routes is None:
         return _age_bound_only(
@@ -243,9 +216,9 @@ def _first_order_delay_certificate(
             f"no root reaches the imaginary axis for delays up to {found.scanned:.4g} s"
             + (" (the scan's time bound)" if found.bounded else "")
         )
-    notes += _centre_note(K1, K2, topology, links.information, delay, "first-order")
+    notes += _centre_note(K1, K2, topology, links.information, delay, Hold.FIRST_ORDER)
     stable_here = found.rightmost < 0.0 and not _centre_pushed_right(
-        K1, K2, topology, links.information, delay, "first-order"
+        K1, K2, topology, links.information, delay, Hold.FIRST_ORDER
     )
     return ChannelCertificate(
         links.kind,
@@ -293,9 +266,9 @@ def _centre_pushed_right(
     K1: np.ndarray,
     K2: np.ndarray,
     topology: Topology,
-    information: str,
+    information: Information,
     delay: float,
-    hold: str,
+    hold: Hold,
 ) -> bool:
     """Whether the delay moves more centre modes into the right half-plane than K1 puts there.
 
@@ -305,7 +278,9 @@ def _centre_pushed_right(
     that pushes it right makes the centre leave c(t) at a growing rate.
     """
     degree = topology.in_degree
-    if information != "messages" or np.ptp(degree) > 1e-12 * max(1.0, float(degree.max())):
+    if information != Information.MESSAGES or np.ptp(degree) > 1e-12 * max(
+        1.0, float(degree.max())
+    ):
         return False
     before = int(np.sum(center_modes(K1).real > MARGINAL_MODE))
     after = center_modes_with_delay(K1, K2, float(degree[0]), delay, hold)
@@ -327,12 +302,12 @@ def _centre_note(
     K1: np.ndarray,
     K2: np.ndarray,
     topology: Topology,
-    information: str,
+    information: Information,
     delay: float,
-    hold: str = "zero-order",
+    hold: Hold = "zero-order",
 ) -> list[str]:
     """What the delay does to the formation centre's motion, in words."""
-    if information == "relative":
+    if information == Information.RELATIVE:
         return ["the centre moves as without the delay (its mode has no delayed term)"]
     degree = topology.in_degree
     if np.ptp(degree) > 1e-12 * max(1.0, float(degree.max())):

@@ -38,6 +38,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from shoal.certify.links import Information
+
 #: Seconds per cubed unknown of one collocation eigenvalue problem.
 SECONDS_PER_CUBE = 1.3e-9
 #: Seconds per state of Newton's refinement (REFINED_ROOTS n candidates, a few steps).
@@ -86,27 +88,27 @@ def evaluation_seconds(systems: Sequence[DelaySystem], collocation_points: int) 
     return total
 
 
-def monodromy_size(n_agents: int, n_edges: int, information: str) -> int:
+def monodromy_size(n_agents: int, n_edges: int, information: Information) -> int:
     """d, the side of a round's monodromy: 4 N (messages) or 2 N + 2 E (relative).
 
     Parameters
     ----------
     n_agents, n_edges : int
         The graph's agents and edges.
-    information : str
+    information : Information
         ``messages`` or ``relative``.
     """
-    return 4 * n_agents if information == "messages" else 2 * n_agents + 2 * n_edges
+    return 4 * n_agents if information == Information.MESSAGES else 2 * n_agents + 2 * n_edges
 
 
-def round_seconds(n_agents: int, n_edges: int, information: str) -> float:
+def round_seconds(n_agents: int, n_edges: int, information: Information) -> float:
     """The modelled time of one round's monodromy and its spectrum (s).
 
     Parameters
     ----------
     n_agents, n_edges : int
         The graph's agents and edges.
-    information : str
+    information : Information
         ``messages`` or ``relative``.
     """
     d = float(monodromy_size(n_agents, n_edges, information))

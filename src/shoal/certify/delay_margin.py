@@ -38,6 +38,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
+from shoal.certify.links import Information
 from shoal.certify.theory import center_matrix, center_modes
 
 #: A quartic root is a real frequency when its imaginary part is below this (relative).
@@ -184,7 +185,7 @@ def delay_margin(
     K2: Sequence[float],
     laplacian: np.ndarray,
     eigenvalues: np.ndarray,
-    information: str,
+    information: Information,
     whole_system: bool = True,
 ) -> DelayMargin | None:
     """The crossings and the delay margin of the protocol over a uniform delay.
@@ -198,7 +199,7 @@ def delay_margin(
         route runs (at most :data:`FULL_SYSTEM_AGENTS` agents, densified there).
     eigenvalues : numpy.ndarray
         The non-zero eigenvalues lambda_2..lambda_N of L.
-    information : str
+    information : Information
         ``messages`` or ``relative`` (module docstring).
     whole_system : bool
         Whether ``messages`` on unequal in-degrees may take the whole-system route (a dense
@@ -214,10 +215,10 @@ def delay_margin(
     crossings: list[Crossing] = []
     unstable = 0
     centre_unstable = 0
-    if information == "relative" or np.ptp(degree) <= 1e-12 * max(1.0, degree.max()):
-        d = float(degree[0]) if information == "messages" else 0.0
+    if information == Information.RELATIVE or np.ptp(degree) <= 1e-12 * max(1.0, degree.max()):
+        d = float(degree[0]) if information == Information.MESSAGES else 0.0
         modes = np.asarray(eigenvalues, dtype=complex)
-        if information == "messages":
+        if information == Information.MESSAGES:
             modes = np.concatenate([[0.0], modes])  # the consensus mode (mu = d) is delayed too
         for lam in modes:
             p1, p0, q1, q0 = _mode_coefficients(K1, K2, complex(lam), d, information)
@@ -252,12 +253,12 @@ def delay_margin(
 
 
 def _mode_coefficients(
-    K1: Sequence[float], K2: Sequence[float], lam: complex, degree: float, information: str
+    K1: Sequence[float], K2: Sequence[float], lam: complex, degree: float, information: Information
 ) -> tuple[complex, complex, complex, complex]:
     """p1, p0, q1, q0 of one Laplacian mode's s^2 + p1 s + p0 + (q1 s + q0) e^{-s tau}."""
     k11, k12 = (float(k) for k in K1)
     k21, k22 = (float(k) for k in K2)
-    if information == "relative":
+    if information == Information.RELATIVE:
         return -k12 + 0j, -k11 + 0j, lam * k22, lam * k21
     mu = degree - lam
     return degree * k22 - k12 + 0j, degree * k21 - k11 + 0j, -mu * k22, -mu * k21

@@ -34,14 +34,11 @@ import numpy as np
 import scipy.optimize
 
 from shoal.certify.cost import SCAN_SECONDS, DelaySystem, describe_cost, evaluation_seconds
+from shoal.certify.delay_roots import COLLOCATION_POINTS, rightmost_roots
+from shoal.certify.links import Hold, Information
 from shoal.certify.theory import center_matrix
 from shoal.errors import WorkBoundError
 
-#: Chebyshev intervals of the collocation (M): the rightmost roots to about 1e-10 for
-#: |s tau| up to about 20; Newton's method then makes them exact.
-COLLOCATION_POINTS = 24
-#: Candidates refined per system (the rightmost ones of the collocation).
-REFINED_ROOTS = 6
 #: Delays of the scan for the first crossing, per doubling of its range.
 SCAN_POINTS = 160
 #: The scan's range doubles from its start up to this many times before it gives up.
@@ -56,114 +53,12 @@ SPECTRUM_MODES = 100
 #: A system: the delay gives (M0, M1) of e' = M0 e + M1 e(t - tau).
 
 
-def chebyshev_matrix(m: int) -> tuple[np.ndarray, np.ndarray]:
-    """The Chebyshev points x_k = cos(k pi / m) and their differentiation matrix.
-
-    Trefethen's ``cheb`` (Spectral Methods in MATLAB, 2000), with the diagonal from the
-    negative row sums.
-
-    Parameters
-    ----------
-    m : int
-        The intervals (m + 1 points).
-    """
-    x = np.cos(np.pi * np.arange(m + 1) / m)
-    c = np.ones(m + 1)
-    c[0] = c[-1] = 2.0
-    c *= (-1.0) ** np.arange(m + 1)
-    dx = x[:, None] - x[None, :]
-    d = np.outer(c, 1.0 / c) / (dx + np.eye(m + 1))
-    d -= np.diag(d.sum(axis=1))
-    return x, d
-
-
-def collocation_roots(M0: np.ndarray, M1: np.ndarray, tau: float, m: int) -> np.ndarray:
-    """Eigenvalues of the delay equation's generator on m + 1 Chebyshev points.
-
-    Parameters
-    ----------
-    M0, M1 : numpy.ndarray
-        (n, n) each: e' = M0 e + M1 e(t - tau).
-    tau : float
-        The delay (s), > 0.
-    m : int
-        The Chebyshev intervals.
-    """
-    n = M0.shape[0]
-    _, d = chebyshev_matrix(m)
-    d = d * (2.0 / tau)  # theta = tau (x - 1) / 2 on [-tau, 0]
-    size = n * (m + 1)
-    generator = np.zeros((size, size), dtype=np.result_type(M0, M1, float))
-    generator[:n, :n] = M0
-    generator[:n, m * n :] = M1
-    generator[n:, :] = np.kron(d[1:, :], np.eye(n))
-    return np.linalg.eigvals(generator)
-
-
-def refine_root(M0: np.ndarray, M1: np.ndarray, tau: float, s: complex) -> complex | None:
-    """Newton's method on det(s I - M0 - M1 e^{-s tau}) from ``s`` (None if it fails).
-
-    Parameters
-    ----------
-    M0, M1 : numpy.ndarray
-        (n, n) each.
-    tau : float
-        The delay (s).
-    s : complex
-        The starting guess.
-    """
-    eye = np.eye(M0.shape[0])
-    for _ in range(40):
-        e = np.exp(-s * tau)
-        delta = s * eye - M0 - M1 * e
-        derivative = eye + tau * M1 * e
-        try:
-            trace = np.trace(np.linalg.solve(delta, derivative))
-        except np.linalg.LinAlgError:
-            return s  # Delta(s) singular: s is a root to working precision
-        if trace == 0:
-            return None
-        step = -1.0 / trace
-        s = s + step
-        if not np.isfinite(s):
-            return None
-        if abs(step) <= 1e-13 * (1.0 + abs(s)):
-            return complex(s)
-    return None
-
-
-def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
-    """The rightmost characteristic roots, refined on the exact equation, rightmost first.
-
-    Parameters
-    ----------
-    M0, M1 : numpy.ndarray
-        (n, n) each: e' = M0 e + M1 e(t - tau).
-    tau : float
-        The delay (s); at 0 the eigenvalues of M0 + M1.
-    """
-    if tau <= 0.0:
-        return _rightmost_first(np.linalg.eigvals(M0 + M1))
-    m = max(COLLOCATION_POINTS, 2 * M0.shape[0])
-    candidates = _rightmost_first(collocation_roots(M0, M1, tau, m))
-    refined = []
-    for s in candidates[: REFINED_ROOTS * M0.shape[0]]:
-        root = refine_root(M0, M1, tau, complex(s))
-        if root is not None and abs(root - s) < 0.5 * (1.0 + abs(s)):
-            refined.append(root)
-    return _rightmost_first(np.array(refined if refined else candidates[:1]))
-
-
-def _rightmost_first(values: np.ndarray) -> np.ndarray:
-    return values[np.argsort(-values.real, kind="stable")]
-
-
 def delay_systems(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: str,
-    hold: str,
+    information: Information,
+    hold: Hold,
     whole_system_agents: int,
 ) -> tuple[list[DelaySystem], str] | None:
     """The delay equations of the protocol over a constant delay.
@@ -184,9 +79,9 @@ def delay_systems(
         The gains.
     laplacian : numpy.ndarray
         L (receiver rows), dense (N, N).
-    information : str
+    information : Information
         ``messages`` or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     whole_system_agents : int
         The largest fleet of the whole-system route.
@@ -194,7 +89,7 @@ def delay_systems(
     A = center_matrix(K1)
     G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
 
-    extrapolates = hold == "first-order"
+    extrapolates = hold == Hold.FIRST_ORDER
 
     def held(tau: float) -> np.ndarray:  # T_tau
         return np.array([[1.0, tau if extrapolates else 0.0], [0.0, 1.0]])
@@ -204,7 +99,7 @@ def delay_systems(
     centre_decays = bool(np.all(np.linalg.eigvals(A).real < 0))
     eigenvalues = np.linalg.eigvals(L)
     nonzero = eigenvalues[np.abs(eigenvalues) > 1e-9 * max(1.0, float(np.abs(eigenvalues).max()))]
-    if information == "relative":
+    if information == Information.RELATIVE:
         systems = [
             (lambda tau, lam=lam: (A.astype(complex), -lam * G @ held(tau))) for lam in nonzero
         ]
@@ -226,7 +121,7 @@ def delay_systems(
 
 
 def consensus_system(
-    K1: Sequence[float], K2: Sequence[float], degree: float, hold: str
+    K1: Sequence[float], K2: Sequence[float], degree: float, hold: Hold
 ) -> DelaySystem:
     """The consensus (centre) mode of ``messages`` on equal in-degrees ``degree``.
 
@@ -238,12 +133,12 @@ def consensus_system(
         The gains.
     degree : float
         The common in-degree d.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     """
     A = center_matrix(K1).astype(complex)
     G = np.array([[0.0, 0.0], [float(K2[0]), float(K2[1])]])
-    extrapolates = hold == "first-order"
+    extrapolates = hold == Hold.FIRST_ORDER
 
     def system(tau: float) -> tuple[np.ndarray, np.ndarray]:
         held = np.array([[1.0, tau if extrapolates else 0.0], [0.0, 1.0]])
@@ -362,7 +257,7 @@ def center_modes_with_delay(
     K2: Sequence[float],
     degree: float,
     delay: float,
-    hold: str = "zero-order",
+    hold: Hold = "zero-order",
 ) -> np.ndarray:
     """The centre's two rightmost modes under ``messages`` with in-degree ``degree``.
 
@@ -383,7 +278,7 @@ def center_modes_with_delay(
         The common in-degree d.
     delay : float
         The channel's delay (s).
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
 
     Returns

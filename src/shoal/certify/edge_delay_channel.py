@@ -13,18 +13,19 @@ from typing import Any
 import numpy as np
 
 from shoal.certify.channel import ChannelCertificate
+from shoal.certify.links import EdgeDelayLinks
 from shoal.graph.topology import Topology
 
 
 def edge_delay_certificate(
-    channel: Any, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
+    links: EdgeDelayLinks, K1: np.ndarray, K2: np.ndarray, topology: Topology, stable: bool | None
 ) -> ChannelCertificate:
     """Per-edge and propagation delays against the proven age bound.
 
     Parameters
     ----------
-    channel : EdgeDelay
-        The scenario's channel (:mod:`shoal.channels.edge_delay`).
+    links : EdgeDelayLinks
+        The channel's longest constant delay, information and speed of sound.
     K1, K2 : numpy.ndarray
         The gains.
     topology : Topology
@@ -41,13 +42,12 @@ def edge_delay_certificate(
     """
     from shoal.certify.age_tolerance import AGE_AGENTS, bounded_age_tolerance
 
-    receivers, senders, _ = topology.edges
-    longest = float(channel.constant_delays(senders, receivers).max(initial=0.0))
+    longest = links.longest_delay
     notes: list[str] = []
     tolerance, why = None, f"more than {AGE_AGENTS} agents"
     if topology.n_agents <= AGE_AGENTS:
         tolerance, why = bounded_age_tolerance(
-            K1, K2, topology.laplacian().toarray(), channel.information
+            K1, K2, topology.laplacian().toarray(), links.information
         )
     verdict: bool | None = False if stable is False else None
     extra: dict[str, Any] = {"age_tolerance": tolerance, "longest_constant_delay": longest}
@@ -56,7 +56,7 @@ def edge_delay_certificate(
             "not certified: the age bound needs stable centre modes, Theorem 1, at most "
             f"{AGE_AGENTS} agents and its norm within its time bound" + (f" ({why})" if why else "")
         )
-    elif channel.sound_speed is None:
+    elif links.sound_speed is None:
         if longest < tolerance and stable:
             verdict = True
         notes.append(
@@ -64,20 +64,20 @@ def edge_delay_certificate(
             f"the longest here is {longest:.4g} s"
         )
     else:
-        spacing = channel.sound_speed * (tolerance - longest)
+        spacing = links.sound_speed * (tolerance - longest)
         extra["largest_proven_spacing"] = max(spacing, 0.0)
         notes.append(
             f"proven: every delay below {tolerance:.4g} s keeps the fleet stable (small gain): "
             + (
-                f"vehicles up to {spacing:.4g} m apart at {channel.sound_speed:g} m/s"
+                f"vehicles up to {spacing:.4g} m apart at {links.sound_speed:g} m/s"
                 if spacing > 0
                 else "the constant part alone exceeds it"
             )
         )
     return ChannelCertificate(
-        channel.kind,
-        channel.describe(),
-        channel.information,
+        links.kind,
+        links.description,
+        links.information,
         longest,
         verdict,
         None,

@@ -51,6 +51,7 @@ from shoal.certify.gain_search_steps import (
     polish,
     refuse_past,
 )
+from shoal.certify.links import DelayLinks, Links, TdmaLinks
 from shoal.certify.tdma import formation_rate, round_spectrum, tdma_verdict, verdict_of
 from shoal.certify.theory import center_modes, k1_from_modes, stability
 from shoal.errors import ScenarioError
@@ -130,7 +131,7 @@ def search_gains(
     start_K2: np.ndarray,
     laplacian: np.ndarray,
     nonzero: np.ndarray,
-    channel: Any,
+    links: Links,
     seconds: float = SEARCH_SECONDS,
 ) -> GainSearch:
     """Search K2 for a TDMA channel or a constant delay (module docstring).
@@ -145,8 +146,9 @@ def search_gains(
         L, dense (N, N).
     nonzero : numpy.ndarray
         The non-zero Laplacian eigenvalues (Theorem 1's condition).
-    channel : Tdma or Delay
-        The channel (slot, order, information, hold; or delay, information, hold).
+    links : TdmaLinks or DelayLinks
+        The channel's slots, order, information and hold; or its delay, information and
+        hold (:meth:`shoal.channels.base.Channel.links`).
     seconds : float
         The search's time bound: its evaluations are counted first
         (:mod:`shoal.certify.cost`), and a search that would pass it is refused.
@@ -158,16 +160,15 @@ def search_gains(
         than :data:`SEARCH_AGENTS` agents, or a search past ``seconds`` (naming
         ``channel.kind``, ``gains.K1``, ``agents`` or ``--search-gains``).
     """
-    kind = getattr(channel, "kind", None)
-    uniform_delay = kind == "delay" and not hasattr(channel, "edge_delays")
-    if kind != "tdma" and not uniform_delay:
+    uniform_delay = isinstance(links, DelayLinks) and links.delay > 0
+    if not (uniform_delay or isinstance(links, TdmaLinks)):
         raise ScenarioError(
             "channel.kind",
             'the gain search is for TDMA links (kind = "tdma") or one constant delay '
-            '(kind = "delay" without edge_delays or sound_speed)',
+            '(kind = "delay")',
         )
-    if uniform_delay:
-        return _search_delay_gains(K1, start_K2, laplacian, nonzero, channel, seconds)
+    if isinstance(links, DelayLinks):
+        return _search_delay_gains(K1, start_K2, laplacian, nonzero, links, seconds)
     ideal_centre = float(center_modes(K1).real.max())
     if ideal_centre > 1e-9:
         raise ScenarioError("gains.K1", "the gain search needs centre modes that do not grow")
@@ -175,8 +176,8 @@ def search_gains(
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
     edges = dense_edges(laplacian)[0].size
-    each = round_seconds(n, edges, channel.information)
-    size = monodromy_size(n, edges, channel.information)
+    each = round_seconds(n, edges, links.information)
+    size = monodromy_size(n, edges, links.information)
     refuse_past(seconds, SEARCH_EVALUATIONS * each, f"monodromies of {size} x {size}")
     start = np.abs(np.asarray(start_K2, dtype=float))
     start = np.where(start > 0, start, 1.0)
@@ -193,15 +194,15 @@ def search_gains(
             return -math.inf
         count[0] += 1
         spectrum = round_spectrum(
-            K1, k2, laplacian, slot, channel.order, channel.information, channel.hold, track=follow
+            K1, k2, laplacian, slot, links.order, links.information, links.hold, track=follow
         )
         value = formation_rate(spectrum, n * slot, ideal_centre)
         if not verdict_of(spectrum, n * slot, ideal_centre):
             value = min(value, 0.0) - 1e-9  # a growing centre counts as diverging
         return value
 
-    start_rate = rate(np.asarray(start_K2, float), channel.slot)
-    best_k2, best = grid_best(rate, start, channel.slot)
+    start_rate = rate(np.asarray(start_K2, float), links.slot)
+    best_k2, best = grid_best(rate, start, links.slot)
     if best <= 0:
         refuse_past(seconds, LONGEST_EVALUATIONS * each, "monodromies for the longest round")
         return GainSearch(
@@ -213,12 +214,12 @@ def search_gains(
             # stability alone does not need the pair followed (only unit-modulus
             # eigenvalues depend on which are called the centre's, and those sit exactly
             # where the ideal centre modes put them)
-            longest_round(lambda k2, slot: rate(k2, slot, False), start, channel.slot, n),
+            longest_round(lambda k2, slot: rate(k2, slot, False), start, links.slot, n),
         )
-    k2 = polish(rate, start, best_k2, best, channel.slot)
+    k2 = polish(rate, start, best_k2, best, links.slot)
     # the reported rate is the verdict's (the centre pair followed, not guessed)
     final = tdma_verdict(
-        K1, k2, laplacian, channel.slot, channel.order, channel.information, channel.hold
+        K1, k2, laplacian, links.slot, links.order, links.information, links.hold
     ).convergence_rate
     return GainSearch(k2, final, np.asarray(start_K2, float), start_rate, count[0])
 
@@ -228,17 +229,18 @@ def _search_delay_gains(
     start_K2: np.ndarray,
     laplacian: np.ndarray,
     nonzero: np.ndarray,
-    channel: Any,
+    links: Links,
     seconds: float,
 ) -> GainSearch:
     """The search over one constant delay: the rate is -max Re of the roots there."""
-    from shoal.certify.delay_spectrum import COLLOCATION_POINTS, delay_systems, rightmost_real_part
+    from shoal.certify.delay_roots import COLLOCATION_POINTS
+    from shoal.certify.delay_spectrum import delay_systems, rightmost_real_part
 
     n = laplacian.shape[0]
     if n > SEARCH_AGENTS:
         raise ScenarioError("agents", f"the gain search takes at most {SEARCH_AGENTS} agents")
     whole = WHOLE_SYSTEM_SEARCH_AGENTS
-    routes = delay_systems(K1, start_K2, laplacian, channel.information, channel.hold, whole)
+    routes = delay_systems(K1, start_K2, laplacian, links.information, links.hold, whole)
     if routes is None:
         raise ScenarioError(
             "agents",
@@ -255,17 +257,17 @@ def _search_delay_gains(
         if not stability(K1, k2, nonzero).stable:
             return -math.inf
         count[0] += 1
-        systems, _ = delay_systems(K1, k2, laplacian, channel.information, channel.hold, whole)  # type: ignore[misc]
+        systems, _ = delay_systems(K1, k2, laplacian, links.information, links.hold, whole)  # type: ignore[misc]
         return -rightmost_real_part(systems, delay)
 
     start = np.abs(np.asarray(start_K2, dtype=float))
     start = np.where(start > 0, start, 1.0)
-    start_rate = rate(np.asarray(start_K2, float), channel.delay)
-    objective = f"certified convergence rate over the {channel.hold} hold's delay (roots)"
-    best_k2, best = grid_best(rate, start, channel.delay)
+    start_rate = rate(np.asarray(start_K2, float), links.delay)
+    objective = f"certified convergence rate over the {links.hold} hold's delay (roots)"
+    best_k2, best = grid_best(rate, start, links.delay)
     if best <= 0:
         refuse_past(seconds, LONGEST_EVALUATIONS * each, "root evaluations for the longest delay")
-        longest = longest_converging(rate, start, channel.delay)
+        longest = longest_converging(rate, start, links.delay)
         return GainSearch(
             None,
             None,
@@ -275,10 +277,10 @@ def _search_delay_gains(
             longest_stable_delay=longest,
             objective=objective,
         )
-    k2 = polish(rate, start, best_k2, best, channel.delay)
+    k2 = polish(rate, start, best_k2, best, links.delay)
     return GainSearch(
         k2,
-        rate(k2, channel.delay),
+        rate(k2, links.delay),
         np.asarray(start_K2, float),
         start_rate,
         count[0],
@@ -291,7 +293,7 @@ def search_center_and_gains(
     start_K2: np.ndarray,
     laplacian: np.ndarray,
     nonzero: np.ndarray,
-    channel: Any,
+    links: Links,
     center_decay: tuple[float, float],
 ) -> GainSearch:
     """Search K1 within a range of centre decay rates, and K2 for each (module docstring).
@@ -306,8 +308,8 @@ def search_center_and_gains(
         L, dense (N, N).
     nonzero : numpy.ndarray
         The non-zero Laplacian eigenvalues.
-    channel : Tdma or Delay
-        The channel.
+    links : TdmaLinks or DelayLinks
+        The channel's plain values (:func:`search_gains`).
     center_decay : (float, float)
         The slowest and the fastest decay rate sigma the centre's modes may have (1/s).
 
@@ -328,7 +330,7 @@ def search_center_and_gains(
     decays = np.unique(np.linspace(slowest, fastest, CENTER_DECAY_STEPS))
     share = SEARCH_SECONDS / (1 + decays.size)  # one search per decay, and the scenario's
     # the scenario's own K1 gives the starting rate, and competes when it is in the range
-    kept = search_gains(K1, start_K2, laplacian, nonzero, channel, share)
+    kept = search_gains(K1, start_K2, laplacian, nonzero, links, share)
     evaluated = kept.evaluated
     own_decay = float(-modes.real.max())
     best = kept if slowest <= own_decay <= fastest else None
@@ -336,7 +338,7 @@ def search_center_and_gains(
         best = replace(best, K1=np.asarray(K1, dtype=float), center_decay=own_decay)
     for sigma in decays:
         k1 = k1_from_modes(-sigma + 1j * modes.imag)
-        found = search_gains(k1, start_K2, laplacian, nonzero, channel, share)
+        found = search_gains(k1, start_K2, laplacian, nonzero, links, share)
         evaluated += found.evaluated
         if best is None or _better(found, best):
             best = replace(found, K1=k1, center_decay=float(sigma))
@@ -381,7 +383,7 @@ def search_scenario_gains(
         cert.K2,
         scenario.topology.laplacian().toarray(),
         scenario.topology.nonzero_eigenvalues(),
-        scenario.channel,
+        scenario.channel.links(scenario.topology),
     )
     if center_decay is None:
         return search_gains(*args)

@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from shoal.certify.links import Hold, Information
 from shoal.certify.tdma_monodromy import edge_flow
-from shoal.channels.packet_loss import LossModel
+from shoal.channels.packet_loss import LossKind, LossModel
 
 #: Realisations of the estimate.
 RUNS = 200
@@ -90,8 +91,8 @@ def estimate_loss(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str,
-    hold: str,
+    information: Information,
+    hold: Hold,
     loss: LossModel,
     runs: int = RUNS,
     rounds: int = ROUNDS,
@@ -125,7 +126,11 @@ def estimate_loss(
     state = np.random.default_rng(loss.seed).normal(size=(flow.shape[0], runs))
     state /= np.linalg.norm(state, axis=0)
     run_index = np.arange(runs)[:, None]
-    burst = np.zeros((runs, receivers.size), dtype=bool) if loss.kind == "gilbert-elliott" else None
+    burst = (
+        np.zeros((runs, receivers.size), dtype=bool)
+        if loss.kind == LossKind.GILBERT_ELLIOTT
+        else None
+    )
     by_sender = {j: np.flatnonzero(senders == j) for j in set(order)}
     sent = dict.fromkeys(order, 0)
     arrived = offered = 0
@@ -149,7 +154,9 @@ def estimate_loss(
                 for c in (0, 1):
                     rows = n + 2 * edges + c
                     fresh = state[2 * j + c][None, :] - (
-                        state[2 * receivers[edges] + c] if information == "relative" else 0.0
+                        state[2 * receivers[edges] + c]
+                        if information == Information.RELATIVE
+                        else 0.0
                     )
                     fresh = np.broadcast_to(fresh, (edges.size, runs))
                     state[rows] = np.where(got.T, fresh, state[rows])

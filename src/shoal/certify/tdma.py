@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shoal.certify.links import Hold, Information
 from shoal.certify.tdma_monodromy import round_monodromy
 from shoal.certify.theory import center_modes
 
@@ -124,8 +125,8 @@ def round_spectrum(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
     left_vector: np.ndarray | None = None,
     track: bool = False,
 ) -> RoundSpectrum:
@@ -195,8 +196,8 @@ def _tracked_centre(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str,
-    hold: str,
+    information: Information,
+    hold: Hold,
     modes: np.ndarray,
 ) -> np.ndarray:
     """The centre pair at ``slot``, followed from :data:`TRACK_START` by 5 % steps.
@@ -268,8 +269,8 @@ def tdma_verdict(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
     left_vector: np.ndarray | None = None,
 ) -> TdmaVerdict:
     """Stability at ``slot``, the convergence it implies, and the first unstable slot.
@@ -284,9 +285,9 @@ def tdma_verdict(
         The channel's slot (s).
     order : sequence of int
         The slots' senders (0-based).
-    information : str
+    information : Information
         ``messages`` or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     left_vector : numpy.ndarray, optional
         u1~, for the centre pair's distortion (not computed without it).

@@ -13,11 +13,12 @@ import numpy as np
 
 from shoal.certify.channel import MARGINAL_MODE, ChannelCertificate
 from shoal.certify.delay_margin import dense_edges
+from shoal.certify.links import Information, TdmaLinks
 from shoal.graph.topology import Topology
 
 
 def tdma_certificate(
-    channel: Any,
+    links: TdmaLinks,
     K1: np.ndarray,
     K2: np.ndarray,
     topology: Topology,
@@ -29,8 +30,8 @@ def tdma_certificate(
 
     Parameters
     ----------
-    channel : Tdma
-        The scenario's channel (its slot and order).
+    links : TdmaLinks
+        The channel's slots, order, information, hold, losses and quantisation.
     K1, K2 : numpy.ndarray
         The gains.
     topology : Topology
@@ -51,9 +52,9 @@ def tdma_certificate(
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
-            channel.kind,
-            channel.describe(),
-            channel.information,
+            links.kind,
+            links.description,
+            links.information,
             0.0,
             None,
             None,
@@ -63,23 +64,23 @@ def tdma_certificate(
             (f"not certified ({why})",),
         )
 
-    info, hold = channel.information, channel.hold
+    info, hold = links.information, links.hold
     n, edges = topology.n_agents, len(topology.edges[0])
-    rounds = 1 + tdma_monodromies(n, channel.slot)
+    rounds = 1 + tdma_monodromies(n, links.slot)
     needed = rounds * round_seconds(n, edges, info)
     if needed > ROUND_SECONDS:
         size = monodromy_size(n, edges, info)
         return uncertified(
             f"{n} agents and {edges} edges make the round's monodromy {size} x {size}: "
             f"{rounds} of them need about {needed:.3g} s, more than {ROUND_SECONDS:g} s"
-            + ("; messages need 4N x 4N only" if info == "relative" else "")
+            + ("; messages need 4N x 4N only" if info == Information.RELATIVE else "")
         )
     laplacian = topology.laplacian().toarray()
     tree = topology.spanning_tree().has_spanning_tree
     left = topology.left_null_vector() if tree else None
-    verdict = tdma_verdict(K1, K2, laplacian, channel.slot, channel.order, info, hold, left)
+    verdict = tdma_verdict(K1, K2, laplacian, links.slot, links.order, info, hold, left)
     n = topology.n_agents
-    lossless = channel.loss.lossless
+    lossless = links.loss.lossless
     notes = []
     if verdict.time_to_hundredth is not None:
         what = (
@@ -102,8 +103,8 @@ def tdma_certificate(
     notes += _tdma_centre_notes(verdict)
     longest = verdict.longest_stable_slot
     extra: dict[str, Any] = {
-        "slot": channel.slot,
-        "round": channel.round,
+        "slot": links.slot,
+        "round": links.round,
         "hold": hold,
         "spectral_radius": verdict.spectral_radius,
         "convergence_rate": verdict.convergence_rate,
@@ -119,18 +120,18 @@ def tdma_certificate(
         "stable_lossless": verdict.stable,
     }
     stable: bool | None = verdict.stable
-    extra.update(_age_figures(K1, K2, laplacian, channel, notes))
+    extra.update(_age_figures(K1, K2, laplacian, links, notes))
     if not lossless:
-        stable = _loss_verdict(K1, K2, laplacian, channel, notes, extra, verdict, formation)
-    if channel.quantizer is not None:
-        q = channel.quantizer
+        stable = _loss_verdict(K1, K2, laplacian, links, notes, extra, verdict, formation)
+    if links.quantizer is not None:
+        q = links.quantizer
         notes.append(
             f"quantised to {q.bits} bits a value ({q.step(q.position_span):.3g} m, "
             f"{q.step(q.velocity_span):.3g} m/s): a bounded error the certificate does not cover"
         )
     return ChannelCertificate(
-        channel.kind,
-        channel.describe(),
+        links.kind,
+        links.description,
         info,
         0.0,
         stable,
@@ -170,16 +171,16 @@ def _tdma_centre_notes(verdict: Any) -> list[str]:
 
 
 def _age_figures(
-    K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, channel: Any, notes: list[str]
+    K1: np.ndarray, K2: np.ndarray, laplacian: np.ndarray, links: TdmaLinks, notes: list[str]
 ) -> dict[str, Any]:
     """The proven age tolerance and the losses in a row it covers (:mod:`shoal.certify.age_tolerance`)."""
     from shoal.certify.age_tolerance import bounded_age_tolerance, losses_tolerated
 
-    tolerance, why = bounded_age_tolerance(K1, K2, laplacian, channel.information, channel.hold)
+    tolerance, why = bounded_age_tolerance(K1, K2, laplacian, links.information, links.hold)
     if why:
         notes.append(why)
         return {"age_tolerance": None, "losses_in_a_row_tolerated": None}
-    tolerated = losses_tolerated(tolerance, channel.round)
+    tolerated = losses_tolerated(tolerance, links.round)
     if tolerance is not None:
         text = (
             f"proven: any information up to {tolerance:.4g} s old keeps the fleet stable "
@@ -188,7 +189,7 @@ def _age_figures(
         if tolerated is not None:
             text += f"; so {tolerated} packet(s) lost in a row on every link"
         else:
-            text += f"; a round of {channel.round:g} s is longer, so no loss run is proven"
+            text += f"; a round of {links.round:g} s is longer, so no loss run is proven"
         notes.append(text)
     return {"age_tolerance": tolerance, "losses_in_a_row_tolerated": tolerated}
 
@@ -197,7 +198,7 @@ def _loss_verdict(
     K1: np.ndarray,
     K2: np.ndarray,
     laplacian: np.ndarray,
-    channel: Any,
+    links: TdmaLinks,
     notes: list[str],
     extra: dict[str, Any],
     lossless: Any,
@@ -213,13 +214,13 @@ def _loss_verdict(
     from shoal.certify.loss_estimate import ROUNDS, RUNS, estimate_loss
 
     extra["stable_is_estimate"] = True
-    if channel.loss.mean_loss >= 1.0:
+    if links.loss.mean_loss >= 1.0:
         notes.append("the links carry nothing: the loss model loses every packet")
         extra.update(loss_estimate=None, failure="the links carry nothing (every packet lost)")
         return False
     n_agents = laplacian.shape[0]
     n_edges = dense_edges(laplacian)[0].size
-    slots = len(channel.order)
+    slots = len(links.order)
     needed = loss_estimate_seconds(n_agents, n_edges, slots, RUNS, ROUNDS)
     if needed > LOSS_SECONDS:  # counted with the edges: 2 N + 2 E states per realisation
         notes.append(
@@ -234,11 +235,11 @@ def _loss_verdict(
         K1,
         K2,
         laplacian,
-        channel.slot,
-        channel.order,
-        channel.information,
-        channel.hold,
-        channel.loss,
+        links.slot,
+        links.order,
+        links.information,
+        links.hold,
+        links.loss,
         formation=formation,
     )
     extra["loss_estimate"] = estimate.to_dict()
@@ -255,7 +256,7 @@ def _loss_verdict(
         )
         extra["failure"] = "the links carry nothing (every link out of range)"
         return False
-    if channel.loss.range_model is not None:
+    if links.loss.range_model is not None:
         notes.append(
             "range-dependent losses are in the estimate at the formation's nominal spacing"
             if formation is not None

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg
 
 from shoal.certify.delay_margin import dense_edges, message_matrices
+from shoal.certify.links import Hold, Information
 from shoal.certify.theory import center_matrix
 
 
@@ -22,8 +23,8 @@ def edge_flow(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: str,
-    hold: str = "zero-order",
+    information: Information,
+    hold: Hold = "zero-order",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """F of [e; h] with one held value per edge, and the edges (receivers, senders).
 
@@ -33,23 +34,23 @@ def edge_flow(
         The gains.
     laplacian : numpy.ndarray
         L, dense (N, N).
-    information : str
+    information : Information
         ``messages`` (the receiver's own state is current) or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     """
     n_agents = laplacian.shape[0]
     receivers, senders, weights = dense_edges(laplacian)
     n, m = 2 * n_agents, 2 * receivers.size
     flow = np.zeros((n + m, n + m))
-    if information == "messages":
+    if information == Information.MESSAGES:
         flow[:n, :n] = message_matrices(K1, K2, laplacian)[0]
     else:
         flow[:n, :n] = np.kron(np.eye(n_agents), center_matrix(K1))
     for e, (i, w) in enumerate(zip(receivers, weights, strict=True)):
         flow[2 * i + 1, n + 2 * e] += w * float(K2[0])
         flow[2 * i + 1, n + 2 * e + 1] += w * float(K2[1])
-        if hold == "first-order":
+        if hold == Hold.FIRST_ORDER:
             flow[n + 2 * e, n + 2 * e + 1] = 1.0
     return flow, receivers, senders
 
@@ -60,8 +61,8 @@ def round_monodromy(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
 ) -> np.ndarray:
     """The map of [e; h] over one round (module docstring), per axis.
 
@@ -75,10 +76,10 @@ def round_monodromy(
         The slot length T_s (s).
     order : sequence of int
         0-based senders of the slots of a round.
-    information : str
+    information : Information
         ``messages`` (h: each sender's errors, 2N) or ``relative`` (h: each edge's sensed
         relative errors e_j - e_i, 2E; the protocol's term is then K2 sum_j w_ij h_ij).
-    hold : str
+    hold : Hold
         ``zero-order`` (h' = 0 between packets) or ``first-order`` (each held position
         error moves with its held velocity error: h_x' = h_v).
 
@@ -87,28 +88,28 @@ def round_monodromy(
     numpy.ndarray
         (4N, 4N) for messages, (2N + 2E, 2N + 2E) for relative.
     """
-    if information == "messages":
+    if information == Information.MESSAGES:
         M0, M1 = message_matrices(K1, K2, laplacian)
         n = M0.shape[0]
         flow = np.zeros((2 * n, 2 * n))
         flow[:n, :n], flow[:n, n:] = M0, M1
         jumps = {j: ([n + 2 * j, n + 2 * j + 1], [(2 * j, 1.0)], [(2 * j + 1, 1.0)]) for j in order}
     else:
-        flow, receivers, senders = edge_flow(K1, K2, laplacian, "relative", hold)
+        flow, receivers, senders = edge_flow(K1, K2, laplacian, Information.RELATIVE, hold)
         n = 2 * laplacian.shape[0]
         jumps = {}
         for j in order:
             edges = np.flatnonzero(senders == j)
             rows = [n + 2 * e + c for e in edges for c in (0, 1)]
             jumps[j] = (rows, edges, receivers[edges])
-    if hold == "first-order" and information == "messages":
+    if hold == Hold.FIRST_ORDER and information == Information.MESSAGES:
         for row in range(n, flow.shape[0], 2):
             flow[row, row + 1] = 1.0  # h_x' = h_v (edge_flow sets it for relative)
     phi = scipy.linalg.expm(flow * slot)
     monodromy = np.eye(flow.shape[0])
     for sender in order:
         jumped = monodromy.copy()
-        if information == "messages":
+        if information == Information.MESSAGES:
             rows = jumps[sender][0]
             jumped[rows] = monodromy[[2 * sender, 2 * sender + 1]]  # h_j <- e_j
         else:
@@ -126,8 +127,8 @@ def spectral_radius(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: str = "messages",
-    hold: str = "zero-order",
+    information: Information = "messages",
+    hold: Hold = "zero-order",
 ) -> float:
     """Rho of the round's monodromy (see :func:`round_monodromy` for the parameters).
 
@@ -141,9 +142,9 @@ def spectral_radius(
         T_s (s).
     order : sequence of int
         The slots' senders.
-    information : str
+    information : Information
         ``messages`` or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     """
     monodromy = round_monodromy(K1, K2, laplacian, slot, order, information, hold)

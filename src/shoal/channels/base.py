@@ -1,44 +1,35 @@
-"""The channel: what each receiver holds of each sender when the protocol runs.
+"""The channel contract: what each receiver holds of each sender when the protocol runs.
 
-A channel value has a numpy side, :meth:`Ideal.heard` (for the general integrators), and a
-compiled twin, :meth:`Ideal.fast_path` (for the compiled RK4 loop, which is generated from
-it). The protocol (:func:`shoal.sim.protocol.protocol_agent`) reads the held formation errors
+A channel value (a :class:`Channel`) has a numpy side, :meth:`Channel.heard` (for the general
+integrators), and may have a compiled twin, :meth:`Channel.fast_path` (for the compiled RK4
+loop, which is generated from it). The protocol (:func:`shoal.sim.protocol.protocol_agent`) reads the held formation errors
 of each edge's sender: per agent (``hx[b, j]``, the same for every receiver of j) or per
 edge (``hx[b, e]``, what this receiver holds). A channel that delays, samples or drops
 packets holds something other than the sender's current errors, and carries its own
 state (buffers, last-received values, random generators) through the loop.
 
-``Ideal`` is the paper's assumption: every receiver holds every sender's current errors.
+Each kind is one module of :mod:`shoal.channels` (ideal links in :mod:`.ideal`) whose class
+derives from :class:`Channel` and fills in what it must; the defaults here are a memoryless
+channel's.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel
 
 from shoal.errors import ScenarioError
-from shoal.options import STRICT, validated
 
-
-@njit(cache=True, nogil=True, inline="always")
-def ideal_heard(ex, ev, channel_state, t):
-    """Every receiver holds the senders' current errors.
-
-    Parameters
-    ----------
-    ex, ev : (B, N, A)
-        The senders' current errors.
-    channel_state : tuple
-        The channel's state arrays (none for ideal links).
-    t : float
-        The stage time (s); unused.
-    """
-    return ex, ev
+if TYPE_CHECKING:
+    from shoal.certify.channel import ChannelCertificate
+    from shoal.certify.links import Links
+    from shoal.formation.base import Formation
+    from shoal.graph.topology import Topology
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -57,7 +48,7 @@ def no_record(t, ex, ev, channel_state):
     return None
 
 
-def check_channel_step(channel: Any, dt: float, where: str) -> None:
+def check_channel_step(channel: Channel, dt: float, where: str) -> None:
     """Refuse a step longer than the channel allows (its ``max_step()``), naming ``where``.
 
     Parameters
@@ -127,22 +118,23 @@ class ChannelFastPath:
     stops: bool = False
 
 
-class IdealOptions(BaseModel):
-    """``[channel]`` with ``kind = "ideal"``: no options."""
+class Channel(ABC):
+    """What the engine, the certificates, the memory count and the CLI need of a channel.
 
-    model_config = STRICT
+    A kind is a frozen dataclass deriving from this, with a ``kind`` (its registry name), a
+    ``from_scenario`` builder, :meth:`heard`, :meth:`links` and :meth:`describe`; a kind with
+    memory also overrides :meth:`history`, :meth:`memoryless`, :meth:`max_step`,
+    :meth:`knots` and :meth:`memory_parts`, and a kind with a compiled twin
+    :meth:`fast_path`. The parameters are documented here once; implementations refer here.
+    """
 
-
-@dataclass(frozen=True)
-class Ideal:
-    """Instant, lossless, continuous links (the paper's assumption)."""
-
-    #: The registry name.
-    kind = "ideal"
+    #: The registry name (the scenario file's ``[channel] kind``).
+    kind: ClassVar[str]
 
     @classmethod
-    def from_scenario(cls, options: dict, context: Any) -> Ideal:
-        """Build from a ``[channel]`` table (without its ``kind`` key).
+    @abstractmethod
+    def from_scenario(cls, options: dict, context: Any) -> Channel:
+        """Build from a ``[channel]`` table.
 
         Parameters
         ----------
@@ -151,9 +143,8 @@ class Ideal:
         context : BuildContext
             Fleet size, axes, duration and environment.
         """
-        validated(IdealOptions, options, "channel")
-        return IDEAL
 
+    @abstractmethod
     def heard(
         self,
         ex: np.ndarray,
@@ -169,15 +160,60 @@ class Ideal:
         Parameters
         ----------
         ex, ev : numpy.ndarray
-            The senders' errors, (..., agent, axis).
+            The senders' formation errors, (..., agent, axis).
         edges : EdgeList
-            The graph's edges.
+            The graph's edges (:class:`~shoal.sim.protocol.EdgeList`).
         t : float or numpy.ndarray
-            The time (s); unused by ideal links.
+            The time (s).
         history : object, optional
-            The run's history (:meth:`history`); ideal links keep none.
+            The run's history (:meth:`history`).
         """
-        return None, None
+
+    @abstractmethod
+    def links(self, topology: Topology) -> Links | None:
+        """The plain values its certificate reads (:mod:`shoal.certify.links`).
+
+        None for a kind no certificate reads: it then overrides :meth:`certify`.
+
+        Parameters
+        ----------
+        topology : Topology
+            The communication graph.
+        """
+
+    @abstractmethod
+    def describe(self) -> str:
+        """One line for summaries."""
+
+    def certify(
+        self,
+        K1: np.ndarray,
+        K2: np.ndarray,
+        topology: Topology,
+        eigenvalues: np.ndarray | None,
+        stable: bool | None,
+        formation: Formation | None = None,
+    ) -> ChannelCertificate:
+        """The certificate over these links (:func:`shoal.certify.over_links.certificate_over`).
+
+        Parameters
+        ----------
+        K1, K2 : numpy.ndarray
+            The gains.
+        topology : Topology
+            The communication graph.
+        eigenvalues : numpy.ndarray or None
+            The non-zero Laplacian eigenvalues (None above the dense limit).
+        stable : bool or None
+            Theorem 1's stability over ideal links.
+        formation : Formation, optional
+            The scenario's formation (its nominal spacing sets range losses).
+        """
+        from shoal.certify.over_links import certificate_over
+
+        return certificate_over(
+            self.links(topology), K1, K2, topology, eigenvalues, stable, formation
+        )
 
     def history(
         self,
@@ -186,8 +222,8 @@ class Ideal:
         edges: Any,
         position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
-    ) -> None:
-        """The run's history of past errors: none, ideal links hold only the present.
+    ) -> Any:
+        """The run's history of past errors, started at t = 0 (none by default).
 
         Parameters
         ----------
@@ -201,44 +237,15 @@ class Ideal:
         return None
 
     def memoryless(self) -> bool:
-        """Whether what is heard depends only on the present (always, for ideal links)."""
+        """Whether what is heard depends only on the present (True by default)."""
         return True
 
     def max_step(self) -> float | None:
-        """The longest integrator step the channel allows: any (None)."""
+        """The longest integrator step the channel allows (s); None: any."""
         return None
 
-    def certify(
-        self,
-        K1: np.ndarray,
-        K2: np.ndarray,
-        topology: Any,
-        eigenvalues: Any,
-        stable: Any,
-        formation: Any = None,
-    ) -> Any:
-        """Theorem 1's verdict, and the delay this design tolerates on message links.
-
-        Parameters
-        ----------
-        K1, K2 : numpy.ndarray
-            The gains.
-        topology : Topology
-            The communication graph.
-        eigenvalues : numpy.ndarray or None
-            The non-zero Laplacian eigenvalues (None above the dense limit).
-        stable : bool or None
-            Theorem 1's stability.
-        formation : Formation, optional
-            The scenario's formation (unused).
-        """
-        from shoal.certify.channel import DelayLinks, delay_certificate
-
-        links = DelayLinks(self.kind, self.describe())
-        return delay_certificate(links, K1, K2, topology, eigenvalues, stable, whole_system=False)
-
     def knots(self, duration: float) -> np.ndarray:
-        """Times the channel adds to the step grid (none).
+        """Times the channel adds to the step grid (none by default).
 
         Parameters
         ----------
@@ -247,14 +254,36 @@ class Ideal:
         """
         return np.empty(0)
 
-    def fast_path(self) -> ChannelFastPath:
-        """The compiled twin: holds nothing of its own."""
-        return ChannelFastPath("ideal", ideal_heard, np.empty(0), holds_own=True)
+    def fast_path(self) -> ChannelFastPath | None:
+        """The compiled twin, or None: the numpy path runs (the default)."""
+        return None
 
-    def describe(self) -> str:
-        """One line for summaries."""
-        return "ideal (instant, lossless, continuous)"
+    def memory_parts(
+        self, steps: int, duration: float, agents: int, axes: int, edges: int, outputs: int
+    ) -> dict[str, int]:
+        """The bytes a run keeps for the channel, by part (none by default).
 
+        Parameters
+        ----------
+        steps, outputs : int
+            The run's integrator steps and output samples.
+        duration : float
+            The run's duration (s).
+        agents, axes, edges : int
+            The fleet's size, its axes and the graph's edges.
+        """
+        return {}
 
-#: The default channel.
-IDEAL = Ideal()
+    def outputs(self, history: Any, times: np.ndarray, position: np.ndarray) -> dict[str, Any]:
+        """Dataset variables of the run's links: name -> (dims, values, attributes); none here.
+
+        Parameters
+        ----------
+        history : object
+            The run's history after it (:meth:`history`).
+        times : numpy.ndarray
+            The output times (s).
+        position : numpy.ndarray
+            The vehicles' positions at them, (time, ..., agent, axis).
+        """
+        return {}

@@ -28,9 +28,12 @@ import numpy as np
 from numba import njit, prange
 from pydantic import BaseModel, Field
 
-from shoal.channels.base import IDEAL, ChannelFastPath
+from shoal.certify.links import DelayLinks, Hold, Information
+from shoal.channels.base import Channel, ChannelFastPath
 from shoal.channels.delay_history import HISTORY_POINTS, STEPS_PER_DELAY, DelayHistory, cubic_nodes
+from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
+from shoal.graph.topology import Topology
 from shoal.limits import MAX_DURATION
 from shoal.options import STRICT, validated
 
@@ -39,12 +42,9 @@ class DelayOptions(BaseModel):
     """``[channel]`` with ``kind = "delay"``."""
 
     model_config = STRICT
-    delay: float | None = Field(default=None, ge=0, le=MAX_DURATION, allow_inf_nan=False)
+    delay: float = Field(ge=0, le=MAX_DURATION, allow_inf_nan=False)
     information: Literal["messages", "relative"] = "messages"
     hold: Literal["zero-order", "first-order"] = "zero-order"
-    edge_delays: list[list[int | float]] | None = None
-    #: At least 1 m/s: the model takes the vehicles' speed as small beside it (water: 1500).
-    sound_speed: float | None = Field(default=None, ge=1.0, le=1e6, allow_inf_nan=False)
 
 
 def edge_delay_rows(
@@ -156,63 +156,43 @@ def delay_record(t, ex, ev, state):
 
 
 @dataclass(frozen=True)
-class Delay:
+class Delay(Channel):
     """Links that deliver every packet after ``delay`` seconds (module docstring).
 
     Attributes
     ----------
     delay : float
         tau (s), at least 0.
-    information : str
-        ``messages`` or ``relative``.
-    hold : str
+    information : Information
+        What a packet carries.
+    hold : Hold
         ``zero-order`` or ``first-order`` (certified by the proven age bound, not by the exact
         margin).
     """
 
     delay: float
-    information: str = "messages"
-    hold: str = "zero-order"
+    information: Information = Information.MESSAGES
+    hold: Hold = Hold.ZERO_ORDER
 
     #: The registry name.
     kind = "delay"
 
     @classmethod
     def from_scenario(cls, options: dict, context: Any) -> Delay:
-        """Build from a ``[channel]`` table (without its ``kind`` key).
+        """One delay for every edge, from a ``[channel]`` table (:meth:`Channel.from_scenario`).
 
-        One delay for every edge; a table with ``edge_delays`` or ``sound_speed`` is built
-        by :func:`shoal.channels.edge_delay.delay_from_scenario`.
-
-        Parameters
-        ----------
-        options : dict
-            The ``[channel]`` table without its ``kind`` key.
-        context : BuildContext
-            Fleet size, axes, duration and environment.
+        Per-edge and propagation delays are their own kind, ``edge-delay``
+        (:class:`~shoal.channels.edge_delay.EdgeDelay`).
         """
-        return cls.from_spec(validated(DelayOptions, options, "channel"))
-
-    @classmethod
-    def from_spec(cls, spec: DelayOptions) -> Delay:
-        """Build from a validated ``[channel]`` table of one constant delay.
-
-        Parameters
-        ----------
-        spec : DelayOptions
-            The validated table.
-        """
-        if spec.edge_delays is not None or spec.sound_speed is not None:
-            raise ScenarioError(
-                "channel.edge_delays",
-                "a constant Delay has one delay; per-edge and propagation delays are built "
-                "by shoal.channels.edge_delay.delay_from_scenario",
-            )
-        if spec.delay is None:
-            raise ScenarioError(
-                "channel.delay", "required (or edge_delays, or sound_speed for propagation)"
-            )
-        return cls(spec.delay, spec.information, spec.hold)
+        for key in ("edge_delays", "sound_speed"):
+            if key in options:
+                raise ScenarioError(
+                    f"channel.{key}",
+                    'per-edge and propagation delays are kind = "edge-delay"; '
+                    'kind = "delay" is one delay for every edge',
+                )
+        spec = validated(DelayOptions, options, "channel")
+        return cls(spec.delay, Information(spec.information), Hold(spec.hold))
 
     def memoryless(self) -> bool:
         """Whether what is heard depends only on the present (a delay of zero)."""
@@ -222,34 +202,15 @@ class Delay:
         """The longest RK4 step the interpolation allows (None: any), in seconds."""
         return None if self.delay == 0.0 else self.delay / STEPS_PER_DELAY
 
-    def certify(
-        self,
-        K1: np.ndarray,
-        K2: np.ndarray,
-        topology: Any,
-        eigenvalues: Any,
-        stable: Any,
-        formation: Any = None,
-    ) -> Any:
-        """The exact delay margin and the verdict at this delay (:mod:`shoal.certify.delay_margin`).
+    def links(self, topology: Topology) -> DelayLinks:
+        """The delay, information and hold (:meth:`Channel.links`)."""
+        return DelayLinks(self.kind, self.describe(), self.delay, self.information, self.hold)
 
-        Parameters
-        ----------
-        K1, K2 : numpy.ndarray
-            The gains.
-        topology : Topology
-            The communication graph.
-        eigenvalues : numpy.ndarray or None
-            The non-zero Laplacian eigenvalues (None above the dense limit).
-        stable : bool or None
-            Theorem 1's stability (without delay).
-        formation : Formation, optional
-            The scenario's formation (unused).
-        """
-        from shoal.certify.channel import DelayLinks, delay_certificate
-
-        links = DelayLinks(self.kind, self.describe(), self.delay, self.information, self.hold)
-        return delay_certificate(links, K1, K2, topology, eigenvalues, stable)
+    def memory_parts(
+        self, steps: int, duration: float, agents: int, axes: int, edges: int, outputs: int
+    ) -> dict[str, int]:
+        """The senders' past errors at every step end (:meth:`Channel.memory_parts`)."""
+        return {"delay history": 16 * steps * agents * axes} if self.delay > 0 else {}
 
     def history(
         self,
@@ -300,10 +261,10 @@ class Delay:
         else:  # the output times of a time-stacked state (the commands after the run)
             past = [history.at(float(s) - self.delay) for s in np.asarray(t)]
             dx, dv = np.stack([p[0] for p in past]), np.stack([p[1] for p in past])
-        if self.hold == "first-order":  # the sent position moved on with the sent velocity
+        if self.hold == Hold.FIRST_ORDER:  # the sent position moved on with the sent velocity
             dx = dx + self.delay * dv
         senders = edges.senders
-        if self.information == "messages":
+        if self.information == Information.MESSAGES:
             return dx[..., senders, :], dv[..., senders, :]
         receivers = edges.receivers
         return (
@@ -322,7 +283,7 @@ class Delay:
             "delay",
             delay_heard,
             None,
-            per_edge=self.information == "relative",
+            per_edge=self.information == Information.RELATIVE,
             record=delay_record,
             bind=lambda history, steps, edges: history.compiled_state(
                 steps, edges, self.delay, self.hold, self.information

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from shoal.certify.links import Hold, Information
+
 #: Step ends the interpolation reads (a cubic).
 HISTORY_POINTS = 4
 #: Steps per delay at least (the interpolation's four nodes must all be in the past).
@@ -112,7 +114,7 @@ class DelayHistory:
         return ex, ev  # type: ignore[return-value]
 
     def compiled_state(
-        self, steps: int, edges: Any, delay: float, hold: str, information: str
+        self, steps: int, edges: Any, delay: float, hold: Hold, information: Information
     ) -> tuple:
         """The arrays the compiled delay channel reads and writes.
 
@@ -137,8 +139,8 @@ class DelayHistory:
         flags = np.array(
             [
                 delay,
-                float(hold == "first-order"),
-                float(information == "relative"),
+                float(hold == Hold.FIRST_ORDER),
+                float(information == Information.RELATIVE),
             ]
         )
         return (

@@ -1,6 +1,6 @@
 """Delays that differ from edge to edge, or follow the distance between the vehicles.
 
-``kind = "delay"`` with ``edge_delays`` (a delay per listed edge, ``delay`` for the rest) or
+``kind = "edge-delay"``, with ``edge_delays`` (a delay per listed edge, ``delay`` for the rest) or
 ``sound_speed`` (the propagation delay): edge e (receiver i, sender j) holds what j measured
 tau_e(t) ago, with
 
@@ -21,19 +21,36 @@ propagation delays for every spacing below sound_speed (h* - the longest constan
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, Field
 
-from shoal.channels.delay import Delay, DelayOptions, edge_delay_rows
+from shoal.certify.links import EdgeDelayLinks, Hold, Information
+from shoal.channels.base import Channel
+from shoal.channels.delay import edge_delay_rows
 from shoal.channels.delay_history import STEPS_PER_DELAY
 from shoal.channels.edge_delay_history import EdgeDelayHistory
 from shoal.errors import ScenarioError
-from shoal.options import validated
+from shoal.graph.topology import Topology
+from shoal.limits import MAX_DURATION
+from shoal.options import STRICT, validated
+
+
+class EdgeDelayOptions(BaseModel):
+    """``[channel]`` with ``kind = "edge-delay"``."""
+
+    model_config = STRICT
+    delay: float = Field(default=0.0, ge=0, le=MAX_DURATION, allow_inf_nan=False)
+    information: Literal["messages", "relative"] = "messages"
+    hold: Literal["zero-order"] = "zero-order"
+    edge_delays: list[list[int | float]] | None = None
+    #: At least 1 m/s: the model takes the vehicles' speed as small beside it (water: 1500).
+    sound_speed: float | None = Field(default=None, ge=1.0, le=1e6, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)
-class EdgeDelay:
+class EdgeDelay(Channel):
     """Per-edge and propagation delays (module docstring).
 
     Attributes
@@ -44,20 +61,36 @@ class EdgeDelay:
         0-based (sender, receiver, seconds) of the listed edges.
     sound_speed : float or None
         With it, each edge adds its distance over it (m/s).
-    information : str
-        ``messages`` or ``relative``.
-    hold : str
-        ``zero-order``.
+    information : Information
+        What a packet carries.
+    hold : Hold
+        ``zero-order`` (the only hold certified and simulated per edge).
     """
 
     delay: float = 0.0
     edge_delays: tuple[tuple[int, int, float], ...] = ()
     sound_speed: float | None = None
-    information: str = "messages"
-    hold: str = "zero-order"
+    information: Information = Information.MESSAGES
+    hold: Hold = Hold.ZERO_ORDER
 
-    #: The registry name (the same kind as one uniform delay).
-    kind = "delay"
+    #: The registry name.
+    kind = "edge-delay"
+
+    @classmethod
+    def from_scenario(cls, options: dict, context: Any) -> EdgeDelay:
+        """Build from a ``[channel]`` table (:meth:`Channel.from_scenario`).
+
+        ``delay`` (0 by default) is the constant part of every edge not listed in
+        ``edge_delays``; ``sound_speed`` adds each edge's distance over it.
+        """
+        spec = validated(EdgeDelayOptions, options, "channel")
+        if spec.edge_delays is None and spec.sound_speed is None:
+            raise ScenarioError(
+                "channel.edge_delays",
+                'required, or sound_speed (one delay for every edge is kind = "delay")',
+            )
+        rows = edge_delay_rows(spec.edge_delays or [], context.n_agents)
+        return cls(spec.delay, rows, spec.sound_speed, Information(spec.information))
 
     def constant_delays(self, senders: np.ndarray, receivers: np.ndarray) -> np.ndarray:
         """Each edge's constant part (s), (edge,); a listed pair must be an edge.
@@ -95,6 +128,23 @@ class EdgeDelay:
             return tau
         gap = position[..., edges.senders, :] - position[..., edges.receivers, :]
         return tau + np.sqrt((gap**2).sum(axis=-1)) / self.sound_speed
+
+    def links(self, topology: Topology) -> EdgeDelayLinks:
+        """The longest constant delay on this graph (:meth:`Channel.links`).
+
+        A listed edge that is not one of the graph's is refused here.
+        """
+        receivers, senders, _ = topology.edges
+        longest = float(self.constant_delays(senders, receivers).max(initial=0.0))
+        return EdgeDelayLinks(
+            self.kind, self.describe(), self.information, longest, self.sound_speed
+        )
+
+    def memory_parts(
+        self, steps: int, duration: float, agents: int, axes: int, edges: int, outputs: int
+    ) -> dict[str, int]:
+        """The senders' past errors at every step end (:meth:`Channel.memory_parts`)."""
+        return {"delay history": 16 * steps * agents * axes}
 
     def memoryless(self) -> bool:
         """Never: what is heard is the past."""
@@ -174,39 +224,11 @@ class EdgeDelay:
     ) -> tuple[np.ndarray, np.ndarray]:
         tau = self.delays_at(edges, history.position_before(t))
         dx, dv = history.at(t - tau, edges.senders)
-        if self.information == "messages":
+        if self.information == Information.MESSAGES:
             return dx, dv
         receivers = edges.receivers
         rx, rv = history.at(t - tau, receivers)
         return dx - rx + ex[..., receivers, :], dv - rv + ev[..., receivers, :]
-
-    def certify(
-        self,
-        K1: np.ndarray,
-        K2: np.ndarray,
-        topology: Any,
-        eigenvalues: Any,
-        stable: Any,
-        formation: Any = None,
-    ) -> Any:
-        """The proven age bound against the delays (module docstring).
-
-        Parameters
-        ----------
-        K1, K2 : numpy.ndarray
-            The gains.
-        topology : Topology
-            The communication graph.
-        eigenvalues : numpy.ndarray or None
-            The non-zero Laplacian eigenvalues (unused).
-        stable : bool or None
-            Theorem 1's stability over ideal links.
-        formation : Formation, optional
-            The scenario's formation (unused).
-        """
-        from shoal.certify.edge_delay_channel import edge_delay_certificate
-
-        return edge_delay_certificate(self, K1, K2, topology, stable)
 
     def describe(self) -> str:
         """One line for summaries."""
@@ -216,28 +238,3 @@ class EdgeDelay:
         if self.sound_speed is not None:
             text += f", plus distance / {self.sound_speed:g} m/s"
         return text + f" ({self.information}, {self.hold} hold)"
-
-
-def delay_from_scenario(options: dict, context: Any) -> Delay | EdgeDelay:
-    """The ``kind = "delay"`` channel of a ``[channel]`` table (without its ``kind`` key).
-
-    With ``edge_delays`` or ``sound_speed`` the delays differ from edge to edge: an
-    :class:`EdgeDelay` (``delay``, 0 by default, is then every other edge's constant part);
-    otherwise one :class:`~shoal.channels.delay.Delay`.
-
-    Parameters
-    ----------
-    options : dict
-        The ``[channel]`` table without its ``kind`` key.
-    context : BuildContext
-        Fleet size, axes, duration and environment.
-    """
-    spec = validated(DelayOptions, options, "channel")
-    if spec.edge_delays is None and spec.sound_speed is None:
-        return Delay.from_spec(spec)
-    if spec.hold != "zero-order":
-        raise ScenarioError(
-            "channel.hold", 'per-edge and propagation delays take hold = "zero-order" only'
-        )
-    rows = edge_delay_rows(spec.edge_delays or [], context.n_agents)
-    return EdgeDelay(spec.delay or 0.0, rows, spec.sound_speed, spec.information)

@@ -33,8 +33,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
+
+
+class LossKind(StrEnum):
+    """Which packets are lost, apart from range: none, independently, or in bursts."""
+
+    NONE = "none"
+    INDEPENDENT = "independent"
+    GILBERT_ELLIOTT = "gilbert-elliott"
+
+
+class RangeCurve(StrEnum):
+    """How the chance of a packet falls with range (module docstring)."""
+
+    CUTOFF = "cutoff"
+    LINEAR = "linear"
+    TRANSMISSION_LOSS = "transmission-loss"
+
 
 #: Hash streams, one per kind of draw.
 STREAM_BURST, STREAM_LOSS, STREAM_RANGE = 1, 2, 3
@@ -94,7 +112,7 @@ class RangeModel:
     ----------
     max_range : float
         Beyond it (m) nothing arrives.
-    model : str
+    model : RangeCurve
         ``cutoff``, ``linear`` or ``transmission-loss``.
     source_level, noise_level : float
         SL (dB re 1 uPa at 1 m) and NL in the band (dB re 1 uPa), for ``transmission-loss``.
@@ -107,7 +125,7 @@ class RangeModel:
     """
 
     max_range: float
-    model: str = "cutoff"
+    model: RangeCurve = RangeCurve.CUTOFF
     source_level: float = 185.0
     noise_level: float = 90.0
     frequency: float = 25.0
@@ -125,9 +143,9 @@ class RangeModel:
         """
         d = np.asarray(distance, dtype=float)
         inside = d <= self.max_range
-        if self.model == "cutoff":
+        if self.model == RangeCurve.CUTOFF:
             return inside.astype(float)
-        if self.model == "linear":
+        if self.model == RangeCurve.LINEAR:
             return np.where(inside, 1.0 - d / self.max_range, 0.0)
         tl = (
             10.0 * self.spreading * np.log10(np.maximum(d, 1.0))
@@ -144,7 +162,7 @@ class LossModel:
 
     Attributes
     ----------
-    kind : str
+    kind : LossKind
         ``none``, ``independent`` or ``gilbert-elliott``.
     probability : float
         p of ``independent``.
@@ -158,7 +176,7 @@ class LossModel:
         A range limit on top (None: no limit).
     """
 
-    kind: str = "none"
+    kind: LossKind = LossKind.NONE
     probability: float = 0.0
     burst_start: float = 0.0
     burst_end: float = 1.0
@@ -170,14 +188,14 @@ class LossModel:
     @property
     def lossless(self) -> bool:
         """Whether every packet arrives."""
-        return self.kind == "none" and self.range_model is None
+        return self.kind == LossKind.NONE and self.range_model is None
 
     @property
     def mean_loss(self) -> float:
         """The long-run fraction of packets lost by the loss model (range aside)."""
-        if self.kind == "independent":
+        if self.kind == LossKind.INDEPENDENT:
             return self.probability
-        if self.kind == "gilbert-elliott":
+        if self.kind == LossKind.GILBERT_ELLIOTT:
             s, b = self.burst_end, self.burst_start
             if s + b == 0.0:
                 return self.loss_outside_burst
@@ -215,9 +233,9 @@ class LossModel:
         """
         shape = np.broadcast_shapes(np.shape(run), edges.shape)
         draw = uniform(self.seed, STREAM_LOSS, run, edges, packet)
-        if self.kind == "independent":
+        if self.kind == LossKind.INDEPENDENT:
             got = draw >= self.probability
-        elif self.kind == "gilbert-elliott":
+        elif self.kind == LossKind.GILBERT_ELLIOTT:
             assert burst is not None
             step = uniform(self.seed, STREAM_BURST, run, edges, packet)
             was = burst[..., edges]

@@ -21,17 +21,20 @@ packets.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numba import njit, prange
 
-from shoal.channels.base import ChannelFastPath
-from shoal.channels.packet_loss import LossModel, Quantizer
+from shoal.certify.links import Hold, Information, TdmaLinks
+from shoal.channels.base import Channel, ChannelFastPath
+from shoal.channels.packet_loss import LossKind, LossModel, Quantizer
 from shoal.channels.tdma_history import TdmaHistory
 from shoal.channels.tdma_options import loss_model, quantizer, validated_tdma
 from shoal.errors import ScenarioError
+from shoal.graph.topology import Topology
 
 #: Most slot starts a run may have (each is a step-grid knot).
 MAX_SLOTS = 2_000_000
@@ -72,7 +75,7 @@ def tdma_heard(ex, ev, state, t):
 
 
 @dataclass(frozen=True)
-class Tdma:
+class Tdma(Channel):
     """Broadcast slots, one per vehicle per round (module docstring).
 
     Attributes
@@ -81,9 +84,9 @@ class Tdma:
         The slot length T_s (s).
     order : tuple of int
         0-based: ``order[k]`` sends in slot k of every round.
-    information : str
-        ``messages`` or ``relative``.
-    hold : str
+    information : Information
+        What a packet carries.
+    hold : Hold
         ``zero-order`` (keep the packet's errors) or ``first-order`` (extrapolate the
         position errors with the sent velocity errors to now).
     loss : LossModel
@@ -94,8 +97,8 @@ class Tdma:
 
     slot: float
     order: tuple[int, ...]
-    information: str = "messages"
-    hold: str = "zero-order"
+    information: Information = Information.MESSAGES
+    hold: Hold = Hold.ZERO_ORDER
     loss: LossModel = field(default_factory=LossModel)
     quantizer: Quantizer | None = None
 
@@ -127,8 +130,8 @@ class Tdma:
         return cls(
             slot,
             order,
-            spec.information,
-            spec.hold,
+            Information(spec.information),
+            Hold(spec.hold),
             loss_model(spec),
             quantizer(spec, context.dimension),
         )
@@ -176,34 +179,34 @@ class Tdma:
         count = int(np.floor(duration / self.slot + 1e-9))
         return np.arange(1, count + 1) * self.slot
 
-    def certify(
-        self,
-        K1: np.ndarray,
-        K2: np.ndarray,
-        topology: Any,
-        eigenvalues: Any,
-        stable: Any,
-        formation: Any = None,
-    ) -> Any:
-        """Stability over the slots from the round's monodromy (:mod:`shoal.certify.tdma`).
+    def links(self, topology: Topology) -> TdmaLinks:
+        """The slots, order, information, hold, losses and quantisation (:meth:`Channel.links`)."""
+        return TdmaLinks(
+            self.kind,
+            self.describe(),
+            self.slot,
+            tuple(self.order),
+            self.information,
+            self.hold,
+            self.loss,
+            self.quantizer,
+        )
 
-        Parameters
-        ----------
-        K1, K2 : numpy.ndarray
-            The gains.
-        topology : Topology
-            The communication graph.
-        eigenvalues : numpy.ndarray or None
-            The non-zero Laplacian eigenvalues (unused).
-        stable : bool or None
-            Theorem 1's stability over ideal links (unused).
-        formation : Formation, optional
-            The scenario's formation (its nominal spacing sets the range losses of the
-            Monte Carlo estimate).
-        """
-        from shoal.certify.tdma_channel import tdma_certificate
+    def memory_parts(
+        self, steps: int, duration: float, agents: int, axes: int, edges: int, outputs: int
+    ) -> dict[str, int]:
+        """Every packet of the run, and the per-edge outputs (:meth:`Channel.memory_parts`)."""
+        packets = math.ceil(duration / self.slot) + 1
+        return {
+            "packet history": packets * (16 * axes + 1) * math.ceil(edges / max(agents, 1)),
+            "per-edge outputs": 40 * outputs * edges * axes,
+        }
 
-        return tdma_certificate(self, K1, K2, topology, eigenvalues, stable, formation)
+    def outputs(
+        self, history: TdmaHistory, times: np.ndarray, position: np.ndarray
+    ) -> dict[str, Any]:
+        """The information's age, packets lost and links in range (:meth:`Channel.outputs`)."""
+        return history.outputs(times, position)
 
     def history(
         self,
@@ -253,12 +256,12 @@ class Tdma:
             (hx, hv), measured = history.held, history.measured
         else:
             hx, hv, measured = history.held_at(np.asarray(t))
-        if self.hold == "first-order":  # extrapolate with the sent velocity errors
+        if self.hold == Hold.FIRST_ORDER:  # extrapolate with the sent velocity errors
             age = np.asarray(t, dtype=float).reshape(
                 np.shape(t) + (1,) * (measured.ndim - np.ndim(t))
             )
             hx = hx + (age - measured)[..., None] * hv
-        if self.information == "messages":
+        if self.information == Information.MESSAGES:
             return hx, hv
         # the protocol forms held - e_i(t): add the receiver's current errors back
         return hx + ex[..., history.receivers, :], hv + ev[..., history.receivers, :]
@@ -266,12 +269,12 @@ class Tdma:
     def describe(self) -> str:
         """One line for summaries."""
         text = f"tdma slot {self.slot:g} s, round {self.round:g} s ({self.information}"
-        if self.hold != "zero-order":
+        if self.hold != Hold.ZERO_ORDER:
             text += f", {self.hold} hold"
         text += ")"
-        if self.loss.kind == "independent":
+        if self.loss.kind == LossKind.INDEPENDENT:
             text += f", {self.loss.probability:.3g} loss"
-        elif self.loss.kind == "gilbert-elliott":
+        elif self.loss.kind == LossKind.GILBERT_ELLIOTT:
             text += f", bursty loss (mean {self.loss.mean_loss:.3g})"
         if self.loss.range_model is not None:
             model = self.loss.range_model

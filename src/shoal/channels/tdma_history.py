@@ -12,7 +12,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from shoal.channels.packet_loss import LossModel, Quantizer
+from shoal.certify.links import Hold, Information
+from shoal.channels.packet_loss import LossKind, LossModel, Quantizer
 
 
 class PacketLinks(Protocol):
@@ -20,9 +21,9 @@ class PacketLinks(Protocol):
 
     Attributes
     ----------
-    information : str
+    information : Information
         ``messages`` or ``relative``.
-    hold : str
+    hold : Hold
         ``zero-order`` or ``first-order``.
     loss : LossModel
         Which packets are lost (and the range limit).
@@ -30,8 +31,8 @@ class PacketLinks(Protocol):
         The packet's fixed-point fields (None: exact values).
     """
 
-    information: str
-    hold: str
+    information: Information
+    hold: Hold
     loss: LossModel
     quantizer: Quantizer | None
 
@@ -93,7 +94,7 @@ class TdmaHistory:
         self.sent = np.zeros(edges.n_agents, dtype=np.int64)
         self.burst = (
             np.zeros((*leading, n_edges), dtype=bool)
-            if channel.loss.kind == "gilbert-elliott"
+            if channel.loss.kind == LossKind.GILBERT_ELLIOTT
             else None
         )
         self.packets: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
@@ -113,7 +114,7 @@ class TdmaHistory:
         """
         index = slice(None) if edges is None else edges
         senders, receivers = self.senders[index], self.receivers[index]
-        relative = self.channel.information == "relative"
+        relative = self.channel.information == Information.RELATIVE
         out = []
         for e, p, span in (
             (ex, position, "position_span"),
@@ -183,7 +184,10 @@ class TdmaHistory:
         """
         n_edges, n_axes = self.held[0].shape[-2:]
         flags = np.array(
-            [int(channel.hold == "first-order"), int(channel.information == "relative")]
+            [
+                int(channel.hold == Hold.FIRST_ORDER),
+                int(channel.information == Information.RELATIVE),
+            ]
         )
         return (
             self.held[0].reshape(-1, n_edges, n_axes),  # views: add() writes in place

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from shoal.channels.packet_loss import LossModel, Quantizer, RangeModel
+from shoal.channels.packet_loss import LossKind, LossModel, Quantizer, RangeCurve, RangeModel
 from shoal.errors import ScenarioError
 from shoal.limits import MAX_DURATION
 from shoal.options import STRICT, validated
@@ -111,20 +111,20 @@ def loss_model(spec: TdmaOptions) -> LossModel:
         The validated table.
     """
     burst_keys = ("burst_start", "burst_end", "loss_in_burst", "loss_outside_burst")
-    if spec.loss != "independent":
+    if spec.loss != LossKind.INDEPENDENT:
         _refuse_unused(spec, ("loss_probability",), f'loss = "{spec.loss}"')
-    if spec.loss != "gilbert-elliott":
+    if spec.loss != LossKind.GILBERT_ELLIOTT:
         _refuse_unused(spec, burst_keys, f'loss = "{spec.loss}"')
     if spec.max_range is None:
         _refuse_unused(spec, ("range_model",), "no max_range")
-    if spec.range_model != "transmission-loss":
+    if spec.range_model != RangeCurve.TRANSMISSION_LOSS:
         _refuse_unused(spec, SONAR_KEYS, 'only with range_model = "transmission-loss"')
-    fields: dict[str, Any] = {"kind": spec.loss, "seed": spec.seed}
-    if spec.loss == "independent":
+    fields: dict[str, Any] = {"kind": LossKind(spec.loss), "seed": spec.seed}
+    if spec.loss == LossKind.INDEPENDENT:
         if spec.loss_probability is None:
             raise ScenarioError("channel.loss_probability", 'required with loss = "independent"')
         fields["probability"] = spec.loss_probability
-    elif spec.loss == "gilbert-elliott":
+    elif spec.loss == LossKind.GILBERT_ELLIOTT:
         for key in ("burst_start", "burst_end"):
             if getattr(spec, key) is None:
                 raise ScenarioError(f"channel.{key}", 'required with loss = "gilbert-elliott"')
@@ -139,7 +139,7 @@ def loss_model(spec: TdmaOptions) -> LossModel:
     if spec.max_range is not None:
         fields["range_model"] = RangeModel(
             spec.max_range,
-            spec.range_model or "cutoff",
+            RangeCurve(spec.range_model or RangeCurve.CUTOFF),
             *(getattr(spec, key) for key in SONAR_KEYS),
         )
     return LossModel(**fields)

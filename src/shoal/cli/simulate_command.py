@@ -138,8 +138,8 @@ def _closest_allowed(sc: Any, given: float | None) -> float:
     """The distance under which ``simulate`` warns: given, two hull lengths, or 1 m."""
     if given is not None:
         return given
-    length = getattr(getattr(sc.vehicle, "controller", None), "length", None)
-    return 2.0 * length if length else 1.0
+    hull = sc.vehicle.hull
+    return 2.0 * hull.length if hull is not None and hull.length else 1.0
 
 
 def _run_report(sc: Any, m: dict[str, Any]) -> list[str]:

@@ -31,8 +31,8 @@ def _capability(
     vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). (None, None) for a
     vehicle without one, or without a K2 or a left eigenvector.
     """
-    check = getattr(scenario.vehicle, "capability", None)
-    if check is None or left is None or K2 is None:
+    vehicle = scenario.vehicle
+    if not vehicle.checks_capability or left is None or K2 is None:
         return None, None
     from shoal.sim.engine import run  # the edges may use the engine; the core may not
 
@@ -63,11 +63,7 @@ def _capability(
     slowest = float(np.max(center_modes(K1).real))
     if slowest < -1e-12:
         start = max(start, min(4.0 / abs(slowest), float(t[-1])))
-    current = getattr(scenario.vehicle, "current_at", None)
-    if current is not None:
-        vc, ac = current(t, (t.size,))
-    else:
-        vc = ac = np.zeros((t.size, 2))
+    vc, ac = vehicle.current_at(t, (t.size,))
     shape, centre = _drift_gains(scenario, K1, K2, stab, left)
     path = IdealPath(
         t,
@@ -82,7 +78,7 @@ def _capability(
         centre,
         np.asarray(left, dtype=float),
     )
-    return check(path), path
+    return vehicle.capability(path), path
 
 
 #: The formation loop's peak-to-peak gain is computed up to this many agents.

@@ -62,22 +62,13 @@ def run_bytes(scenario: Scenario, output_bytes: int) -> dict[str, int]:
     output_bytes : int
         The output arrays' bytes (:func:`shoal.mission.simulation.estimated_output_bytes`).
     """
-    from shoal.channels.delay import Delay
-    from shoal.channels.edge_delay import EdgeDelay
-    from shoal.channels.tdma import Tdma
-
     sim, channel = scenario.simulation, scenario.channel
     steps = math.ceil(sim.duration / sim.dt) + 1
     outputs = math.floor(sim.duration / sim.output_dt + 1e-9) + 1
     agents, axes = scenario.n_agents, scenario.dimension
     edges = int(scenario.topology.edges[0].size)
     parts = {"output": output_bytes}
-    if (isinstance(channel, Delay) and channel.delay > 0) or isinstance(channel, EdgeDelay):
-        parts["delay history"] = 16 * steps * agents * axes
-    if isinstance(channel, Tdma):
-        packets = math.ceil(sim.duration / channel.slot) + 1
-        parts["packet history"] = packets * (16 * axes + 1) * math.ceil(edges / max(agents, 1))
-        parts["per-edge outputs"] = 40 * outputs * edges * axes
+    parts.update(channel.memory_parts(steps, sim.duration, agents, axes, edges, outputs))
     return parts
 
 

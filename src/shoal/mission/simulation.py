@@ -14,7 +14,7 @@ import xarray as xr
 
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
-from shoal.channels.base import IDEAL
+from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.mission.design import design
 from shoal.mission.design_result import Design
@@ -24,8 +24,7 @@ from shoal.sim import SimulationResult, run
 from shoal.sim.integrators import integrator_named
 from shoal.sim.result import assemble
 from shoal.sim.rk4 import ACCURACY_RADIUS, STABILITY_RADIUS
-from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
-from shoal.vehicles.base import describe, is_ideal
+from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 
 #: Refuse a run whose output would pass this many bytes.
 OUTPUT_LIMIT_BYTES = 2_000_000_000
@@ -165,12 +164,12 @@ def simulate(
                 "scenario": scenario.source,
                 "shoal_version": __version__,
                 "K2_source": cert.K2_source,
-                "vehicle": describe(scenario.vehicle),
-                "channel": describe(scenario.channel),
+                "vehicle": scenario.vehicle.describe(),
+                "channel": scenario.channel.describe(),
             },
         )
-        if not is_ideal(scenario.vehicle):
-            limits = getattr(scenario.vehicle, "limits", None)
+        if not scenario.vehicle.ideal:
+            limits = scenario.vehicle.limits
             if limits is not None:
                 ds.attrs["vehicle_limits"] = np.asarray(limits, dtype=float)
             if ideal_position is None:
@@ -205,7 +204,7 @@ def _ideal_position(
 
 
 def _run(
-    scenario: Scenario, cert: Design, integrator: str | None, vehicle: VehicleModel
+    scenario: Scenario, cert: Design, integrator: str | None, vehicle: Vehicle
 ) -> SimulationResult:
     """The engine on a scenario's values with the certificate's gains."""
     settings = scenario.simulation

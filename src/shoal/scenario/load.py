@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from shoal.channels.base import IDEAL, check_channel_step
+from shoal.channels.base import Channel, check_channel_step
+from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.graph.topology import Topology
@@ -36,7 +37,7 @@ from shoal.scenario.build import (
 )
 from shoal.scenario.registry import build_channel, build_vehicle
 from shoal.scenario.schema import ScenarioSpec
-from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
+from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.hulls import Hull
 
@@ -69,7 +70,7 @@ class Scenario:
     initial_position, initial_velocity : numpy.ndarray
         theta(0), shaped (agent, axis).
     simulation : SimulationSettings
-    vehicle : VehicleModel
+    vehicle : Vehicle
         The vehicle model (the double integrator by default).
     channel : channel value
         The links between the vehicles (ideal by default).
@@ -87,13 +88,13 @@ class Scenario:
     simulation: SimulationSettings
     description: str = ""
     source: str = field(default="", repr=False)
-    vehicle: VehicleModel = IDEAL_VEHICLE
-    channel: Any = IDEAL
+    vehicle: Vehicle = IDEAL_VEHICLE
+    channel: Channel = IDEAL
 
     @property
     def hull(self) -> Hull | None:
         """The nominal hull of a fleet whose vehicles have one (None otherwise)."""
-        return getattr(self.vehicle, "controller", None)
+        return self.vehicle.hull
 
     @property
     def n_agents(self) -> int:
@@ -275,8 +276,8 @@ def make_scenario(
     duration: float = 60.0,
     dt: float = 0.01,
     output_dt: float | None = None,
-    vehicle: VehicleModel | None = None,
-    channel: Any = None,
+    vehicle: Vehicle | None = None,
+    channel: Channel | None = None,
     description: str = "",
 ) -> Scenario:
     """A scenario built in Python, without TOML: the values a file's sections would give.
@@ -302,7 +303,7 @@ def make_scenario(
         Seconds simulated and the RK4 step.
     output_dt : float, optional
         Spacing of the saved samples (a multiple of dt; 0.1 s or dt by default).
-    vehicle : VehicleModel, optional
+    vehicle : Vehicle, optional
         The double integrator by default.
     channel : channel value, optional
         Ideal links by default.
@@ -332,8 +333,8 @@ def make_scenario(
         raise ScenarioError(
             "formation", f"expected a shoal Formation, got {type(formation).__name__}"
         )
-    if vehicle is not None and not isinstance(vehicle, VehicleModel):
-        raise ScenarioError("vehicle", f"expected a VehicleModel, got {type(vehicle).__name__}")
+    if vehicle is not None and not isinstance(vehicle, Vehicle):
+        raise ScenarioError("vehicle", f"expected a Vehicle, got {type(vehicle).__name__}")
     n, dim = topology.n_agents, formation.dimension
     position = checked_states("initial_position", initial_position, n)
     velocity = checked_states("initial_velocity", initial_velocity, n)

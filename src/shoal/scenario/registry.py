@@ -13,13 +13,13 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, create_model
 
-from shoal.channels.base import Ideal, IdealOptions
-from shoal.channels.delay import DelayOptions
-from shoal.channels.edge_delay import delay_from_scenario
+from shoal.channels.delay import Delay, DelayOptions
+from shoal.channels.edge_delay import EdgeDelay, EdgeDelayOptions
+from shoal.channels.ideal import Ideal, IdealOptions
 from shoal.channels.tdma import Tdma
 from shoal.channels.tdma_options import TdmaOptions
 from shoal.errors import ScenarioError
-from shoal.vehicles import DoubleIntegrator, VehicleModel
+from shoal.vehicles import DoubleIntegrator, Vehicle
 from shoal.vehicles.auv_scenario import AUVOptions, auv_from_scenario
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.double_integrator import DoubleIntegratorOptions
@@ -56,7 +56,8 @@ DEFAULT_VEHICLE = "double-integrator"
 #: Channel kinds by their ``channel.kind`` name: a new kind is one file and one line here.
 CHANNELS: dict[str, Kind] = {
     "ideal": Kind(IdealOptions, Ideal.from_scenario),
-    "delay": Kind(DelayOptions, delay_from_scenario),
+    "delay": Kind(DelayOptions, Delay.from_scenario),
+    "edge-delay": Kind(EdgeDelayOptions, EdgeDelay.from_scenario),
     "tdma": Kind(TdmaOptions, Tdma.from_scenario),
 }
 
@@ -128,7 +129,7 @@ def channel_table_model(table: dict[str, Any]) -> type[BaseModel]:
     )
 
 
-def build_vehicle(table: dict[str, Any], context: BuildContext) -> VehicleModel:
+def build_vehicle(table: dict[str, Any], context: BuildContext) -> Vehicle:
     """The ``[vehicle]`` table's model, built by its kind (the double integrator by default).
 
     Parameters

@@ -13,12 +13,14 @@ import numpy as np
 
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
-from shoal.sim.trajectory import ClosedLoop, StepGrid, Trajectory, diverged, stack, stop
+from shoal.sim.closed_loop import ClosedLoop
+from shoal.sim.integrator import Integrator
+from shoal.sim.trajectory import LoopFunction, StepGrid, Trajectory, diverged, stack, stop
 from shoal.vehicles.base import State
 
 
 @dataclass(frozen=True)
-class Adaptive:
+class Adaptive(Integrator):
     """DOP853 with relative and absolute tolerances ``rtol``, ``atol``.
 
     Parameters
@@ -33,13 +35,17 @@ class Adaptive:
     name = "adaptive"
 
     def integrate(
-        self, closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+        self,
+        closed_loop: LoopFunction | ClosedLoop,
+        formation: Formation,
+        initial: State,
+        grid: StepGrid,
     ) -> Trajectory:
         """Integrate over ``grid``'s output times (see :func:`adaptive`).
 
         Parameters
         ----------
-        closed_loop : ClosedLoop
+        closed_loop : LoopFunction or ClosedLoop
             The fleet, its protocol and its channel.
         formation : Formation
             The formation (or a batch, one per run).
@@ -62,7 +68,7 @@ class Adaptive:
 
 
 def adaptive(
-    closed_loop: ClosedLoop,
+    closed_loop: LoopFunction | ClosedLoop,
     formation: Formation,
     initial: State,
     grid: StepGrid,
@@ -73,7 +79,7 @@ def adaptive(
 
     Parameters
     ----------
-    closed_loop : ClosedLoop
+    closed_loop : LoopFunction or ClosedLoop
         The fleet, its protocol and its channel.
     formation : Formation
         The formation (or a batch, one per run).
@@ -87,9 +93,7 @@ def adaptive(
     from scipy.integrate import solve_ivp  # 0.2 s to import: only when it is used
 
     channel = closed_loop.channel
-    # a channel without memoryless() is judged by its step limit, as before the method
-    memoryless = getattr(channel, "memoryless", lambda: channel.max_step() is None)
-    if not memoryless():
+    if not channel.memoryless():
         raise ScenarioError(
             "integrator",
             f"the adaptive integrator cannot follow a channel with a past "

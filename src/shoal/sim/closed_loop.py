@@ -7,9 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from shoal.channels.base import IDEAL
+from shoal.channels.base import Channel
+from shoal.channels.ideal import IDEAL
 from shoal.sim.protocol import EdgeList, formation_control
-from shoal.vehicles import VehicleModel
+from shoal.vehicles import Vehicle
 from shoal.vehicles.base import State
 
 
@@ -19,7 +20,7 @@ class ClosedLoop:
 
     Attributes
     ----------
-    vehicle : VehicleModel
+    vehicle : Vehicle
     edges : EdgeList
         Receiver-row edges of the topology.
     K1, K2 : numpy.ndarray
@@ -31,12 +32,12 @@ class ClosedLoop:
         tdma).
     """
 
-    vehicle: VehicleModel
+    vehicle: Vehicle
     edges: EdgeList
     K1: np.ndarray
     K2: np.ndarray
     weights: np.ndarray | None = None
-    channel: Any = IDEAL
+    channel: Channel = IDEAL
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]

@@ -16,12 +16,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from shoal.blas import one_blas_thread
-from shoal.channels.base import IDEAL, check_channel_step
+from shoal.channels.base import Channel, check_channel_step
+from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
@@ -29,12 +29,13 @@ from shoal.graph.topology import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE, check_agent_steps, check_steps
 from shoal.sim.adaptive import Adaptive
 from shoal.sim.closed_loop import ClosedLoop
+from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
 from shoal.sim.protocol import EdgeList
 from shoal.sim.rk4 import RK4
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
-from shoal.vehicles import IDEAL_VEHICLE, VehicleModel
-from shoal.vehicles.base import runs_of, stack_runs
+from shoal.vehicles import IDEAL_VEHICLE, Vehicle
+from shoal.vehicles.base import stack_runs
 
 
 @dataclass(frozen=True)
@@ -93,9 +94,9 @@ def run(
     dt: float,
     output_dt: float,
     integrator: str | RK4 | Adaptive = "rk4",
-    vehicle: VehicleModel | Sequence[VehicleModel] | None = None,
+    vehicle: Vehicle | Sequence[Vehicle] | None = None,
     weights: np.ndarray | None = None,
-    channel: Any = IDEAL,
+    channel: Channel = IDEAL,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -115,7 +116,7 @@ def run(
         Fixed-step RK4 landing on breakpoints (:class:`~shoal.sim.rk4.RK4`), or DOP853
         (:class:`~shoal.sim.adaptive.Adaptive`, rtol = atol = 1e-12 by default) restarted
         at each breakpoint; a name is looked up in :data:`shoal.sim.integrators.INTEGRATORS`.
-    vehicle : VehicleModel or sequence of VehicleModel, optional
+    vehicle : Vehicle or sequence of Vehicle, optional
         The double integrator by default; one model shared by every run, or one model of one
         kind per run of a batch (an AUV each with its own hull, loop, limits and current).
     weights : array (batch, edge), optional
@@ -142,14 +143,28 @@ def run(
             raise ScenarioError(
                 "topology", f"expected a shoal Topology, got {type(topology).__name__}"
             )
+        for name, value, contract in (
+            ("channel", channel, Channel),
+            ("integrator", integrator, Integrator),
+        ):
+            if not isinstance(value, contract):
+                raise ScenarioError(
+                    name, f"expected a shoal {contract.__name__}, got {type(value).__name__}"
+                )
         check_steps(duration, dt, output_dt)
         check_channel_step(channel, dt, "dt")
-        if getattr(integrator, "dt", dt) != dt:
+        if integrator.fixed_step is not None and integrator.fixed_step != dt:
             raise ScenarioError(
                 "integrator",
-                f"its step {integrator.dt:g} s differs from dt = {dt:g} s",  # type: ignore[union-attr]
+                f"its step {integrator.fixed_step:g} s differs from dt = {dt:g} s",
             )
         vehicle = IDEAL_VEHICLE if vehicle is None else stack_runs(vehicle)
+        if not isinstance(vehicle, Vehicle):
+            raise ScenarioError(
+                "vehicle",
+                f"expected a shoal Vehicle (a subclass of shoal.vehicles.base.Vehicle), "
+                f"got {type(vehicle).__name__}",
+            )
         formation = as_formation(formation)
         n_agents = topology.n_agents
         initial_position = checked_states("initial_position", initial_position, n_agents)
@@ -171,9 +186,9 @@ def run(
         check_agent_steps(n_agents, duration, dt, "duration")
         edges = EdgeList.from_topology(topology)
         runs = _batch_size(initial_position, initial_velocity)
-        if runs_of(vehicle) not in (1, runs):
+        if vehicle.runs not in (1, runs):
             raise ScenarioError(
-                "vehicle", f"{runs_of(vehicle)} vehicle models for a batch of {runs} runs"
+                "vehicle", f"{vehicle.runs} vehicle models for a batch of {runs} runs"
             )
         K1, K2 = _per_run_rows("K1", K1, 2, runs), _per_run_rows("K2", K2, 2, runs)
         if weights is not None:
@@ -188,9 +203,8 @@ def run(
         initial = vehicle.initial_state(initial_position, initial_velocity)
         trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
         # what the dataset records: the hulls (a vehicle whose outer loop sees something
-        # else, such as a reference it tracks, says so by declaring ``recorded_state``)
-        recorded = getattr(vehicle, "recorded_state", vehicle.outer_state)
-        position, velocity = recorded(trajectory.states)
+        # else, such as a reference it tracks, says so in ``recorded_state``)
+        position, velocity = vehicle.recorded_state(trajectory.states)
         f = formation.evaluate(trajectory.times)
         m = (
             _time_first(f.position, position),
@@ -198,11 +212,9 @@ def run(
             _time_first(f.acceleration, position),
         )
         control = loop.command(trajectory.states, m, trajectory.times, trajectory.channel_history)
-        extra_outputs = getattr(vehicle, "extra_outputs", None)
-        extra = extra_outputs(trajectory.times, trajectory.states, control) if extra_outputs else {}
-        channel_outputs = getattr(trajectory.channel_history, "outputs", None)
-        if channel_outputs is not None:  # information age, packets, live links
-            extra.update(channel_outputs(trajectory.times, position))
+        extra = vehicle.extra_outputs(trajectory.times, trajectory.states, control)
+        # information age, packets, live links
+        extra.update(channel.outputs(trajectory.channel_history, trajectory.times, position))
         return SimulationResult(
             times=trajectory.times,
             position=position,

@@ -20,13 +20,14 @@ from shoal.channels.base import ChannelFastPath
 from shoal.errors import raise_if_terminated
 from shoal.formation import Formation
 from shoal.formation.batch import members, separable_form
-from shoal.sim.closed_loop import ClosedLoop as FleetLoop
+from shoal.sim.closed_loop import ClosedLoop
 from shoal.sim.compiled_rk4 import compiled_loop
+from shoal.sim.integrator import Integrator
 from shoal.sim.loop_arrays import FormationTables, Outputs, ProtocolArrays, VehicleArrays
 from shoal.sim.loop_choice import LoopChoice
 from shoal.sim.stage_tables import stage_table_size, stage_values
 from shoal.sim.trajectory import (
-    ClosedLoop,
+    LoopFunction,
     StepGrid,
     Trajectory,
     axpy,
@@ -54,7 +55,7 @@ ACCURACY_RADIUS = 0.2
 
 
 @dataclass(frozen=True)
-class RK4:
+class RK4(Integrator):
     """Fixed-step classical RK4 of step ``dt`` (s), landing on breakpoints.
 
     Parameters
@@ -68,13 +69,17 @@ class RK4:
     name = "rk4"
 
     def integrate(
-        self, closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+        self,
+        closed_loop: LoopFunction | ClosedLoop,
+        formation: Formation,
+        initial: State,
+        grid: StepGrid,
     ) -> Trajectory:
         """Integrate over ``grid`` (see :func:`rk4`).
 
         Parameters
         ----------
-        closed_loop : ClosedLoop
+        closed_loop : LoopFunction or ClosedLoop
             The fleet, its protocol and its channel.
         formation : Formation
             The formation (or a batch, one per run).
@@ -84,6 +89,11 @@ class RK4:
             Step boundaries and output times (:func:`shoal.sim.trajectory.step_grid`).
         """
         return rk4(closed_loop, formation, initial, grid)
+
+    @property
+    def fixed_step(self) -> float:
+        """The step ``dt`` (s)."""
+        return self.dt
 
     def stability_warning(self, fastest_rate: float) -> str | None:
         """A warning with the dt to use, or None when dt resolves the mode |s| (1/s).
@@ -116,7 +126,7 @@ class RK4:
 
 
 def rk4(
-    closed_loop: ClosedLoop, formation: Formation, initial: State, grid: StepGrid
+    closed_loop: LoopFunction | ClosedLoop, formation: Formation, initial: State, grid: StepGrid
 ) -> Trajectory:
     """Classical fourth-order Runge-Kutta over ``grid`` (steps land on breakpoints).
 
@@ -128,7 +138,7 @@ def rk4(
 
     Parameters
     ----------
-    closed_loop : ClosedLoop
+    closed_loop : LoopFunction or ClosedLoop
         The fleet, its protocol and its channel.
     formation : Formation
         The formation (or a batch, one per run).
@@ -195,20 +205,16 @@ def fast_paths(loop: ClosedLoop, n_axes: int) -> tuple[FastPath, ChannelFastPath
     n_axes : int
         The formation's axes.
     """
-    if not isinstance(loop, FleetLoop):  # a plain callable closed loop
+    if not isinstance(loop, ClosedLoop):  # a plain callable closed loop
         return None
-    vehicle_fast = getattr(loop.vehicle, "fast_path", None)
-    channel_fast = getattr(loop.channel, "fast_path", None)
-    if vehicle_fast is None or channel_fast is None:
-        return None
-    vehicle, channel = vehicle_fast(n_axes), channel_fast()
+    vehicle, channel = loop.vehicle.fast_path(n_axes), loop.channel.fast_path()
     if vehicle is None or channel is None:
         return None
     return vehicle, channel
 
 
 def _rk4_compiled(
-    loop: FleetLoop,
+    loop: ClosedLoop,
     formation: Formation,
     initial: State,
     grid: StepGrid,

@@ -15,7 +15,8 @@ import numpy as np
 from shoal.limits import DIVERGENCE_BOUND, divergence_reason
 from shoal.vehicles.base import State
 
-ClosedLoop = Callable[
+#: A closed loop as a plain function: (t, state, (m_x, m_v, m_a)) -> (d/dt state, command).
+LoopFunction = Callable[
     [float, State, tuple[np.ndarray, np.ndarray, np.ndarray]], tuple[State, np.ndarray]
 ]
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import warnings
 from collections import defaultdict
+from collections.abc import Hashable
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from shoal import roles
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
 from shoal.certify.center import formation_center
+from shoal.channels.base import Channel
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
 from shoal.limits import divergence_reason
@@ -36,7 +38,7 @@ from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
-from shoal.vehicles.base import kind_of
+from shoal.vehicles.base import Vehicle
 
 #: The metric columns of runs.csv, in order (see :func:`shoal.output.metrics.run_metrics`).
 METRICS = (
@@ -168,17 +170,16 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
     return list(groups.values())
 
 
-def _vehicle_kind(vehicle: Any) -> Any:
+def _vehicle_kind(vehicle: Vehicle) -> Hashable:
     """What runs must share to be batched together: the model's own ``batch_key``.
 
     AUVs batch with AUVs that alike have limits or not (each run keeps its own hull, loop
     and current); a model that declares no key batches only with itself.
     """
-    batch_key = getattr(vehicle, "batch_key", None)
-    return batch_key() if batch_key is not None else id(vehicle)
+    return vehicle.batch_key()
 
 
-def _channel_key(channel: Any) -> Any:
+def _channel_key(channel: Channel) -> Hashable:
     """Runs of one batch share their channel: equal values (frozen dataclasses) batch."""
     try:
         hash(channel)
@@ -250,7 +251,7 @@ def _rows(
         result.velocity - fv - centre_v[:, :, None, :],
     )
     saturated = None
-    limits = getattr(group[0][1].vehicle, "limits", None)
+    limits = group[0][1].vehicle.limits
     saturation = roles.in_outputs(result.extra, roles.SATURATION)
     if saturation is not None and limits is not None:
         saturated = result.extra[saturation][1].astype(bool)
@@ -320,7 +321,7 @@ def _keep(folder: str, run_id: int, sc: Scenario, cert: Design, result: Simulati
             "scenario_name": sc.name,
             "sweep_run": run_id,
             "shoal_version": __version__,
-            "vehicle": kind_of(sc.vehicle),
+            "vehicle": sc.vehicle.kind,
         },
     )
     write_netcdf(ds, Path(folder) / f"run-{run_id:06d}.nc")

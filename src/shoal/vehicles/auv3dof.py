@@ -202,7 +202,7 @@ class AUV3DOF(HullFleet):
             ),
         )
 
-    # ---------------------------------------------------------------- VehicleModel
+    # ---------------------------------------------------------------- Vehicle
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """State (eta, nu): eta = [x, y, psi0] and nu = [J(psi0)^T v, 0].
 

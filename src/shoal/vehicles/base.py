@@ -1,6 +1,7 @@
-"""The vehicle extension point: a state layout and a derivative given the outer loop's command.
+"""The vehicle contract: a state layout and a derivative given the outer loop's command.
 
-A model is a small class with three methods; the engine never changes for a new one.
+A kind derives from :class:`Vehicle` and gives three methods; the engine never changes for
+a new one.
 States are tuples of arrays shaped (..., agent, ...); any leading batch axes pass through.
 A model may also declare a compiled twin, :class:`FastPath`, which the engine's one compiled
 RK4 loop (:mod:`shoal.sim.compiled_rk4`) is generated from.
@@ -9,32 +10,39 @@ RK4 loop (:mod:`shoal.sim.compiled_rk4`) is generated from.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from shoal.errors import ScenarioError
 
+if TYPE_CHECKING:
+    from shoal.vehicles.capability import Capability, IdealPath
+    from shoal.vehicles.hulls import Hull
+
 State = tuple[np.ndarray, ...]
 
 
-@runtime_checkable
-class VehicleModel(Protocol):
-    """What the simulator needs of a vehicle model.
+class Vehicle(ABC):
+    """What the engine, ``design``, the capability check, the CLI and the sweep need of a vehicle.
 
-    Optional declarations, read where present (see :func:`describe`, :func:`is_ideal`):
-    ``kind`` (the registry name), ``ideal`` (True for the outer loop's own model),
-    ``describe()`` (one line for summaries), ``fast_path(n_axes)`` (a :class:`FastPath`),
-    ``extra_outputs(times, states, command)`` (dataset variables: name -> (dims, values,
-    attributes)), ``runs`` and a classmethod ``stack(members)`` (parameters per run), and
-    ``batch_key()`` (what runs must share to be integrated together), and
-    ``recorded_state(state)`` (the earth position and velocity the dataset records, when
-    they are not what the outer loop sees: a torpedo's outer loop sees the reference it
-    tracks).
+    A kind derives from this (a frozen dataclass, usually) and gives the three abstract
+    methods; the defaults below are a vehicle's without a compiled twin, per-run
+    parameters, a hull or dataset variables of its own. The parameters are documented here
+    once; implementations refer here.
     """
 
+    #: The registry name (the scenario file's ``[vehicle] model``).
+    kind: ClassVar[str] = "custom"
+    #: Whether this is the outer loop's own model (the fleet is then the ideal fleet).
+    ideal: ClassVar[bool] = False
+    #: Whether :meth:`capability` checks anything (``design`` then flies the ideal fleet).
+    checks_capability: ClassVar[bool] = False
+
+    @abstractmethod
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """The model's state from earth-frame position and velocity, each (..., agent, axis).
 
@@ -43,8 +51,8 @@ class VehicleModel(Protocol):
         position, velocity : numpy.ndarray
             theta(0), each shaped (..., agent, axis).
         """
-        ...
 
+    @abstractmethod
     def outer_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Earth-frame position and velocity (..., agent, axis): what the outer loop sees.
 
@@ -53,8 +61,8 @@ class VehicleModel(Protocol):
         state : State
             The vehicle's state tuple.
         """
-        ...
 
+    @abstractmethod
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """d/dt of ``state`` when the outer loop commands acceleration ``command``.
 
@@ -67,7 +75,102 @@ class VehicleModel(Protocol):
         command : numpy.ndarray
             The commanded acceleration u, shaped (..., agent, axis).
         """
-        ...
+
+    @property
+    def runs(self) -> int:
+        """How many runs the parameters describe (1: shared by any number of runs)."""
+        return 1
+
+    @property
+    def limits(self) -> tuple[float, ...] | None:
+        """The actuators' limits (force, force, moment; or as the kind says); None: none."""
+        return None
+
+    @property
+    def hull(self) -> Hull | None:
+        """The nominal hull the controller is built on (None for a vehicle without one)."""
+        return None
+
+    def describe(self) -> str:
+        """One line for summaries (the class name by default)."""
+        return type(self).__name__
+
+    def fast_path(self, n_axes: int) -> FastPath | None:
+        """The compiled twin for ``n_axes`` axes, or None: the numpy path runs (the default).
+
+        Parameters
+        ----------
+        n_axes : int
+            The formation's axes.
+        """
+        return None
+
+    def recorded_state(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The earth position and velocity the dataset records (what the outer loop sees).
+
+        A torpedo's outer loop sees the reference it tracks; its dataset records the hull.
+
+        Parameters
+        ----------
+        state : State
+            The saved states, each part with a leading time axis.
+        """
+        return self.outer_state(state)
+
+    def extra_outputs(
+        self, times: np.ndarray, states: State, command: np.ndarray
+    ) -> dict[str, tuple]:
+        """Dataset variables of the kind's own: name -> (dims, values, attributes); none here.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Output times (s), shaped (T,).
+        states : State
+            The saved states, each part with a leading time axis.
+        command : numpy.ndarray
+            The commanded acceleration at those times, (T, ..., agent, axis).
+        """
+        return {}
+
+    def batch_key(self) -> Hashable:
+        """What runs must share to be integrated in one batch (this model, by default)."""
+        return id(self)
+
+    @classmethod
+    def stack(cls, members: tuple[Vehicle, ...]) -> Vehicle:
+        """One model whose parameters have a row per run; refused by default.
+
+        Parameters
+        ----------
+        members : tuple of Vehicle
+            One model per run, all of this kind.
+        """
+        raise ScenarioError("vehicle", f"{cls.__name__} models cannot differ between runs")
+
+    def capability(self, path: IdealPath) -> Capability | None:
+        """Whether the hulls can fly what the ideal fleet's path demands; None: no check.
+
+        Parameters
+        ----------
+        path : IdealPath
+            The ideal fleet's path, with the disturbance gains of the shape and the centre.
+        """
+        return None
+
+    def current_at(
+        self, t: float | np.ndarray, shape: tuple[int, ...]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The sea current's velocity and acceleration in the plane, ``shape + (2,)`` each; none here.
+
+        Parameters
+        ----------
+        t : float or numpy.ndarray
+            Time (s), or times.
+        shape : tuple of int
+            The leading shape of the values.
+        """
+        return np.zeros((*shape, 2)), np.zeros((*shape, 2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,54 +328,4 @@ def stack_runs(models: Any) -> Any:
     if len(kinds) > 1:
         names = ", ".join(sorted(k.__name__ for k in kinds))
         raise ScenarioError("vehicle", f"the runs of one batch mix vehicle kinds ({names})")
-    stack = getattr(type(members[0]), "stack", None)
-    if stack is None:
-        raise ScenarioError(
-            "vehicle", f"{type(members[0]).__name__} models cannot differ between runs"
-        )
-    return stack(members)
-
-
-def runs_of(vehicle: Any) -> int:
-    """How many runs a model's parameters describe (1: shared by any number of runs).
-
-    Parameters
-    ----------
-    vehicle : VehicleModel
-        A vehicle model.
-    """
-    return int(getattr(vehicle, "runs", 1))
-
-
-def describe(vehicle: Any) -> str:
-    """A model's one-line summary (its class name when it declares none).
-
-    Parameters
-    ----------
-    vehicle : VehicleModel
-        A vehicle model.
-    """
-    method = getattr(vehicle, "describe", None)
-    return method() if method is not None else type(vehicle).__name__
-
-
-def is_ideal(vehicle: Any) -> bool:
-    """Whether a model is the outer loop's own (the fleet is the ideal fleet).
-
-    Parameters
-    ----------
-    vehicle : VehicleModel
-        A vehicle model.
-    """
-    return bool(getattr(vehicle, "ideal", False))
-
-
-def kind_of(vehicle: Any) -> str:
-    """A model's registry name (its class name when it declares none).
-
-    Parameters
-    ----------
-    vehicle : VehicleModel
-        A vehicle model.
-    """
-    return str(getattr(vehicle, "kind", type(vehicle).__name__))
+    return type(members[0]).stack(members)

@@ -16,6 +16,7 @@ from shoal.vehicles.base import (
     BuildContext,
     FastPath,
     State,
+    Vehicle,
     no_forcing,
     pack_parts,
     refuse_current,
@@ -90,7 +91,7 @@ class DoubleIntegratorOptions(BaseModel):
 
 
 @dataclass(frozen=True)
-class DoubleIntegrator:
+class DoubleIntegrator(Vehicle):
     """x' = v, v' = u on every axis; the state is (position, velocity), each (..., agent, axis)."""
 
     #: The registry name.

@@ -15,18 +15,27 @@ import numpy as np
 
 from shoal import roles
 from shoal.errors import ScenarioError, ShoalError
+from shoal.vehicles.base import Vehicle
 from shoal.vehicles.frames import current_values
+from shoal.vehicles.hulls import Hull
 
 
-class HullFleet:
-    """Per-run parameter rows and currents of a fleet of hulls (a mixin for frozen dataclasses).
+class HullFleet(Vehicle):
+    """Per-run parameter rows and currents of a fleet of hulls (a base for frozen dataclasses).
 
     The class sets ``_parameters`` (runs, P) and ``_currents`` (one Current or None per run)
-    in its ``__post_init__``.
+    in its ``__post_init__``; its ``controller`` is the nominal hull.
     """
 
     _parameters: np.ndarray
     _currents: tuple[Any, ...]
+    controller: Hull
+    checks_capability = True
+
+    @property
+    def hull(self) -> Hull:
+        """The nominal hull the controller is built on (:attr:`Vehicle.hull`)."""
+        return self.controller
 
     @property
     def runs(self) -> int:
@@ -112,7 +121,7 @@ class HullFleet:
     def _check_runs(self, shape: tuple[int, ...]) -> None:
         if len(shape) < 2 or shape[-2] != self.runs:
             raise ShoalError(
-                f"a {getattr(self, 'kind', 'hull')} model of {self.runs} runs got vehicles "
+                f"a {self.kind} model of {self.runs} runs got vehicles "
                 f"shaped {shape}; expected (..., runs, agent)"
             )
 

@@ -23,6 +23,7 @@ from shoal.vehicles.base import (
     BuildContext,
     FastPath,
     State,
+    Vehicle,
     no_forcing,
     pack_parts,
     refuse_current,
@@ -74,7 +75,7 @@ class LaggedOptions(BaseModel):
 
 
 @dataclass(frozen=True, eq=False)
-class LaggedDoubleIntegrator:
+class LaggedDoubleIntegrator(Vehicle):
     """A double integrator with first-order actuator lag; state (x, v, a), each (..., agent, axis).
 
     Parameters
@@ -142,7 +143,7 @@ class LaggedDoubleIntegrator:
         """The time constants shaped to broadcast against (..., runs, agent, axis)."""
         return self._tau[0] if self.runs == 1 else self._tau[:, None, None]
 
-    # ---------------------------------------------------------------- VehicleModel
+    # ---------------------------------------------------------------- Vehicle
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """(x, v, a) with the actuators at rest: a(0) = 0.
 

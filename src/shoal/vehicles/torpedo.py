@@ -209,7 +209,7 @@ class Torpedo(HullFleet):
             (self.yaw_rate_gain, self.heading_gain),
         )
 
-    # ---------------------------------------------------------------- VehicleModel
+    # ---------------------------------------------------------------- Vehicle
     def initial_state(self, position: np.ndarray, velocity: np.ndarray) -> State:
         """The packed state: reference and hull at theta(0), the hull along its water course.
 

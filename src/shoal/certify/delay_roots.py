@@ -1,0 +1,118 @@
+"""The rightmost characteristic roots of one system with one constant delay.
+
+For x' = M0 x + M1 x(t - tau): Chebyshev collocation of the solution operator gives the
+candidates, and Newton's method on the exact characteristic equation
+det(s I - M0 - M1 exp(-s tau)) = 0 makes them exact (:func:`rightmost_roots`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Chebyshev intervals of the collocation (M): the rightmost roots to about 1e-10 for
+#: |s tau| up to about 20; Newton's method then makes them exact.
+COLLOCATION_POINTS = 24
+#: Candidates refined per system (the rightmost ones of the collocation).
+REFINED_ROOTS = 6
+
+
+def chebyshev_matrix(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The Chebyshev points x_k = cos(k pi / m) and their differentiation matrix.
+
+    Trefethen's ``cheb`` (Spectral Methods in MATLAB, 2000), with the diagonal from the
+    negative row sums.
+
+    Parameters
+    ----------
+    m : int
+        The intervals (m + 1 points).
+    """
+    x = np.cos(np.pi * np.arange(m + 1) / m)
+    c = np.ones(m + 1)
+    c[0] = c[-1] = 2.0
+    c *= (-1.0) ** np.arange(m + 1)
+    dx = x[:, None] - x[None, :]
+    d = np.outer(c, 1.0 / c) / (dx + np.eye(m + 1))
+    d -= np.diag(d.sum(axis=1))
+    return x, d
+
+
+def collocation_roots(M0: np.ndarray, M1: np.ndarray, tau: float, m: int) -> np.ndarray:
+    """Eigenvalues of the delay equation's generator on m + 1 Chebyshev points.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each: e' = M0 e + M1 e(t - tau).
+    tau : float
+        The delay (s), > 0.
+    m : int
+        The Chebyshev intervals.
+    """
+    n = M0.shape[0]
+    _, d = chebyshev_matrix(m)
+    d = d * (2.0 / tau)  # theta = tau (x - 1) / 2 on [-tau, 0]
+    size = n * (m + 1)
+    generator = np.zeros((size, size), dtype=np.result_type(M0, M1, float))
+    generator[:n, :n] = M0
+    generator[:n, m * n :] = M1
+    generator[n:, :] = np.kron(d[1:, :], np.eye(n))
+    return np.linalg.eigvals(generator)
+
+
+def refine_root(M0: np.ndarray, M1: np.ndarray, tau: float, s: complex) -> complex | None:
+    """Newton's method on det(s I - M0 - M1 e^{-s tau}) from ``s`` (None if it fails).
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each.
+    tau : float
+        The delay (s).
+    s : complex
+        The starting guess.
+    """
+    eye = np.eye(M0.shape[0])
+    for _ in range(40):
+        e = np.exp(-s * tau)
+        delta = s * eye - M0 - M1 * e
+        derivative = eye + tau * M1 * e
+        try:
+            trace = np.trace(np.linalg.solve(delta, derivative))
+        except np.linalg.LinAlgError:
+            return s  # Delta(s) singular: s is a root to working precision
+        if trace == 0:
+            return None
+        step = -1.0 / trace
+        s = s + step
+        if not np.isfinite(s):
+            return None
+        if abs(step) <= 1e-13 * (1.0 + abs(s)):
+            return complex(s)
+    return None
+
+
+def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
+    """The rightmost characteristic roots, refined on the exact equation, rightmost first.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each: e' = M0 e + M1 e(t - tau).
+    tau : float
+        The delay (s); at 0 the eigenvalues of M0 + M1.
+    """
+    if tau <= 0.0:
+        return _rightmost_first(np.linalg.eigvals(M0 + M1))
+    m = max(COLLOCATION_POINTS, 2 * M0.shape[0])
+    candidates = _rightmost_first(collocation_roots(M0, M1, tau, m))
+    refined = []
+    for s in candidates[: REFINED_ROOTS * M0.shape[0]]:
+        root = refine_root(M0, M1, tau, complex(s))
+        if root is not None and abs(root - s) < 0.5 * (1.0 + abs(s)):
+            refined.append(root)
+    return _rightmost_first(np.array(refined if refined else candidates[:1]))
+
+
+def _rightmost_first(values: np.ndarray) -> np.ndarray:
+    return values[np.argsort(-values.real, kind="stable")]
