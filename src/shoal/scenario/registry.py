@@ -15,6 +15,7 @@ from pydantic import BaseModel, create_model
 
 from shoal.channels.delay import Delay, DelayOptions
 from shoal.channels.edge_delay import EdgeDelay, EdgeDelayOptions
+from shoal.channels.event_triggered import EventTriggered, EventTriggeredOptions
 from shoal.channels.ideal import Ideal, IdealOptions
 from shoal.channels.tdma import Tdma
 from shoal.channels.tdma_options import TdmaOptions
@@ -59,6 +60,7 @@ CHANNELS: dict[str, Kind] = {
     "delay": Kind(DelayOptions, Delay.from_scenario),
     "edge-delay": Kind(EdgeDelayOptions, EdgeDelay.from_scenario),
     "tdma": Kind(TdmaOptions, Tdma.from_scenario),
+    "event-triggered": Kind(EventTriggeredOptions, EventTriggered.from_scenario),
 }
 
 
