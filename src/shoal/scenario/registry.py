@@ -26,6 +26,7 @@ from shoal.vehicles.base import BuildContext
 from shoal.vehicles.double_integrator import DoubleIntegratorOptions
 from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator, LaggedOptions
 from shoal.vehicles.torpedo_scenario import TorpedoOptions, torpedo_from_scenario
+from shoal.vehicles.unicycle import Unicycle, UnicycleOptions
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,7 @@ VEHICLES: dict[str, Kind] = {
     "auv3dof": Kind(AUVOptions, auv_from_scenario),
     "lagged-double-integrator": Kind(LaggedOptions, LaggedDoubleIntegrator.from_scenario),
     "torpedo": Kind(TorpedoOptions, torpedo_from_scenario),
+    "unicycle": Kind(UnicycleOptions, Unicycle.from_scenario),
 }
 #: The kind of a ``[vehicle]`` table without a ``model`` key.
 DEFAULT_VEHICLE = "double-integrator"
