@@ -22,7 +22,7 @@ import numpy as np
 
 from shoal import graph
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
 from shoal.vehicles.torpedo import Torpedo
@@ -66,10 +66,14 @@ def setups(horizon: float) -> dict[str, dict]:
 
 def rate(vehicle, n: int, steps: int) -> float:
     topo, form, x0, v0 = fleet(n)
-    run(topo, form, K1, K2, x0, v0, 2 * DT, DT, 2 * DT, vehicle=vehicle)  # warm
+    run(
+        Fleet(topo, K1, K2, x0, v0, vehicle=vehicle), form, duration=2 * DT, dt=DT, output_dt=2 * DT
+    )  # warm
     t_end = steps * DT
     start = time.perf_counter()
-    result = run(topo, form, K1, K2, x0, v0, t_end, DT, t_end, vehicle=vehicle)
+    result = run(
+        Fleet(topo, K1, K2, x0, v0, vehicle=vehicle), form, duration=t_end, dt=DT, output_dt=t_end
+    )
     elapsed = time.perf_counter() - start
     assert not result.partial, result.reason
     return n * steps / elapsed

@@ -20,13 +20,14 @@ import json
 import sys
 import time
 import tomllib
+from dataclasses import replace
 
 import numpy as np
 
 from bench_sweep import sweep_wall
 from shoal.mission.design import design
 from shoal.scenario.load import load_scenario, packaged_text
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.sweep.runner import run_chunk
 
 
@@ -37,13 +38,16 @@ def engine_runs_per_second(batch: int, seed: int = 0) -> float:
     rng = np.random.default_rng(seed)
     x0 = rng.random((batch, sc.n_agents, 2)) * 10.0
     v0 = rng.random((batch, sc.n_agents, 2))
-    args = (sc.topology, sc.formation, cert.K1, cert.K2)
-    run(*args, x0[:1], v0[:1], 0.1, s.dt, s.output_dt)  # warm
+    fleet = Fleet(sc.topology, cert.K1, cert.K2, x0, v0)
+    steps = {"dt": s.dt, "output_dt": s.output_dt}
+    warm = replace(fleet, initial_position=x0[:1], initial_velocity=v0[:1])
+    run(warm, sc.formation, duration=0.1, **steps)
     start = time.perf_counter()
     if batch == 1:
-        result = run(*args, x0[0], v0[0], s.duration, s.dt, s.output_dt)
+        one = replace(fleet, initial_position=x0[0], initial_velocity=v0[0])
+        result = run(one, sc.formation, duration=s.duration, **steps)
     else:
-        result = run(*args, x0, v0, s.duration, s.dt, s.output_dt)
+        result = run(fleet, sc.formation, duration=s.duration, **steps)
     elapsed = time.perf_counter() - start
     assert not result.partial
     return batch / elapsed

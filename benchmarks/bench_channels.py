@@ -31,7 +31,7 @@ from shoal.channels.delay import Delay
 from shoal.channels.packet_loss import LossModel
 from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 K1 = np.array([-2.0, -1.2])
 
@@ -49,11 +49,12 @@ def rate(n: int, channel, duration: float) -> float:
     form = formation_from_expressions(n, ["10*cos(0.1*t + 2*pi*i/N)", "10*sin(0.1*t + 2*pi*i/N)"])
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     kwargs = {} if channel is None else {"channel": channel}
-    run(topology, form, K1, K2, x0, np.zeros((n, 2)), 0.2, 0.01, 0.1, **kwargs)  # warm up
+    fleet = Fleet(topology, K1, K2, x0, np.zeros((n, 2)))
+    run(fleet, form, duration=0.2, dt=0.01, output_dt=0.1, **kwargs)  # warm up
     best = np.inf  # the best of three: a busy machine only ever slows a run down
     for _ in range(3):
         start = time.perf_counter()
-        run(topology, form, K1, K2, x0, np.zeros((n, 2)), duration, 0.01, 0.1, **kwargs)
+        run(fleet, form, duration=duration, dt=0.01, output_dt=0.1, **kwargs)
         best = min(best, time.perf_counter() - start)
     return n * duration / 0.01 / best
 

@@ -39,7 +39,7 @@ from scipy.integrate import solve_ivp
 from shoal import graph
 from shoal.certify import theory
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.sim.loop_compiler import compile_twice
 
 DT = 0.01
@@ -72,10 +72,12 @@ def steps_for(n: int, quick: bool) -> int:
 
 def bench_engine(n: int, steps: int) -> float:
     topo, form, k2, x0, v0 = case(n)
-    run(topo, form, K1, k2, x0, v0, 2 * DT, DT, 2 * DT)  # warm: compile, separable form
+    run(
+        Fleet(topo, K1, k2, x0, v0), form, duration=2 * DT, dt=DT, output_dt=2 * DT
+    )  # warm: compile, separable form
     t_end = steps * DT
     start = time.perf_counter()
-    run(topo, form, K1, k2, x0, v0, t_end, DT, t_end)
+    run(Fleet(topo, K1, k2, x0, v0), form, duration=t_end, dt=DT, output_dt=t_end)
     return n * steps / (time.perf_counter() - start)
 
 

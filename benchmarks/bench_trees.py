@@ -37,6 +37,17 @@ from shoal import graph
 from shoal.formation import formation_from_expressions
 from shoal.sim import run
 
+try:  # the values-in engine (a Fleet, keyword-only options)
+    from shoal.sim import Fleet
+
+    def call(args, duration, dt, output_dt, vehicle):
+        topo, form, k1, k2, x0, v0 = args
+        fleet = Fleet(topo, k1, k2, x0, v0, vehicle=vehicle)
+        return run(fleet, form, duration=duration, dt=dt, output_dt=output_dt)
+except ImportError:  # a tree before it: positional arguments
+    def call(args, duration, dt, output_dt, vehicle):
+        return run(*args, duration, dt, output_dt, vehicle=vehicle)
+
 def fleet(n, seed=0):
     topo = graph.random(n, 3.0, (0.5, 1.5), seed=seed)
     form = formation_from_expressions(
@@ -48,11 +59,11 @@ def rate(n, steps, vehicle=None, topo_form=None):
     topo, form, x0, v0 = topo_form or fleet(n)
     k1, k2 = np.array([-2.0, -1.2]), np.array([0.5, 1.0])
     args = (topo, form, k1, k2, x0, v0)
-    run(*args, 0.02, 0.01, 0.02, vehicle=vehicle)  # warm
+    call(args, 0.02, 0.01, 0.02, vehicle)  # warm
     best = 0.0
     for _ in range(3):
         start = time.perf_counter()
-        run(*args, steps * 0.01, 0.01, steps * 0.01, vehicle=vehicle)
+        call(args, steps * 0.01, 0.01, steps * 0.01, vehicle)
         best = max(best, n * steps / (time.perf_counter() - start))
     return best
 

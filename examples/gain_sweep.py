@@ -9,7 +9,7 @@ import numpy as np
 
 import shoal
 from shoal.output.metrics import settling_time
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 base = shoal.load_scenario("paper-sim3")
 rates = [0.1, 0.2, 0.4, 0.8, 1.6]
@@ -19,7 +19,13 @@ K2 = np.array([shoal.theorem2_gain(k, base.topology.lambda2().real).K2 for k in 
 runs = len(rates)
 position = np.broadcast_to(base.initial_position, (runs, *base.initial_position.shape))
 velocity = np.broadcast_to(base.initial_velocity, (runs, *base.initial_velocity.shape))
-result = run(base.topology, base.formation, K1, K2, position, velocity, 60.0, 0.01, 0.1)
+result = run(
+    Fleet(base.topology, K1, K2, position, velocity),
+    base.formation,
+    duration=60.0,
+    dt=0.01,
+    output_dt=0.1,
+)
 m = base.formation.evaluate(result.times)
 for b, r in enumerate(rates):
     offset = result.position[:, b] - m.position

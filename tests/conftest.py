@@ -15,11 +15,11 @@ def rng():
 
 
 def engine_args(name, duration, formation=None):
-    """(scenario, certificate, the leading arguments of shoal.sim.run up to the duration)."""
+    """(scenario, certificate, shoal.sim.run's fleet, formation and duration as keywords)."""
     sc = shoal.load_scenario(name)
     cert = shoal.design(sc)
     form = sc.formation if formation is None else formation
-    args = (sc.topology, form, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity, duration)
+    args = {"fleet": sc.fleet(cert.K1, cert.K2), "formation": form, "duration": duration}
     return sc, cert, args
 
 
@@ -52,3 +52,10 @@ def count_parallel_calls(monkeypatch):
 
     monkeypatch.setattr(rk4, "compiled_loop", counting)
     return calls
+
+
+def swap(args, **fields):
+    """``engine_args``'s run arguments with some of the fleet's fields replaced (vehicle=...)."""
+    from dataclasses import replace
+
+    return {**args, "fleet": replace(args["fleet"], **fields)}

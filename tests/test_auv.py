@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import shoal
-from conftest import engine_args
+from conftest import engine_args, swap
 from shoal.output import metrics
 from shoal.scenario.load import packaged_text
 from shoal.sim import run
@@ -18,7 +18,7 @@ REMUS = hull("remus100")
 
 def setup(name):
     sc, cert, args = engine_args(name, 60.0)
-    return sc, cert, (*args, 0.01, 0.05)
+    return sc, cert, {**args, "dt": 0.01, "output_dt": 0.05}
 
 
 def shape_error(sc, cert, r):
@@ -31,13 +31,13 @@ def shape_error(sc, cert, r):
 
 @pytest.fixture(scope="module")
 def ideal():
-    return {name: run(*setup(name)[2]) for name in ("paper-sim1", "paper-sim2", "paper-sim3")}
+    return {name: run(**setup(name)[2]) for name in ("paper-sim1", "paper-sim2", "paper-sim3")}
 
 
 @pytest.mark.parametrize("name", ["paper-sim1", "paper-sim2", "paper-sim3"])
 def test_inner_loop_linearises_exactly(ideal, name):
     _, _, args = setup(name)
-    auv = run(*args, vehicle=AUV3DOF(REMUS, REMUS))
+    auv = run(**swap(args, vehicle=AUV3DOF(REMUS, REMUS)))
     assert not auv.partial
     assert np.abs(auv.position - ideal[name].position).max() < 1e-6
     assert np.abs(auv.velocity - ideal[name].velocity).max() < 1e-6
@@ -47,13 +47,13 @@ def test_inner_loop_linearises_exactly(ideal, name):
 def test_current_feedforward_restores_exactness(ideal, name):
     _, _, args = setup(name)
     current = Current(0.3, np.radians(45.0))
-    auv = run(*args, vehicle=AUV3DOF(REMUS, REMUS, current=current, feedforward=True))
+    auv = run(**swap(args, vehicle=AUV3DOF(REMUS, REMUS, current=current, feedforward=True)))
     assert np.abs(auv.position - ideal[name].position).max() < 1e-6
 
 
 def test_current_without_feedforward_leaves_a_bounded_steady_error(ideal):
     sc, cert, args = setup("paper-sim1")
-    auv = run(*args, vehicle=AUV3DOF(REMUS, REMUS, current=Current(0.3, np.radians(45.0))))
+    auv = run(**swap(args, vehicle=AUV3DOF(REMUS, REMUS, current=Current(0.3, np.radians(45.0)))))
     late = auv.times >= 40.0
     e = shape_error(sc, cert, auv)[late]
     gap = np.abs(auv.position - ideal["paper-sim1"].position).max()
@@ -65,7 +65,7 @@ def test_current_without_feedforward_leaves_a_bounded_steady_error(ideal):
 def test_plant_uncertainty_still_converges_on_paper_sim1(name, bound):
     sc, cert, args = setup("paper-sim1")
     nominal = hull(name)
-    auv = run(*args, vehicle=AUV3DOF(nominal.scaled(mass=1.1, damping=0.8), nominal))
+    auv = run(**swap(args, vehicle=AUV3DOF(nominal.scaled(mass=1.1, damping=0.8), nominal)))
     assert not auv.partial
     e = shape_error(sc, cert, auv)
     assert e[auv.times >= 50.0].max() < bound  # measured 0.108 (cybership2), 0.179 (diag185)

@@ -1,13 +1,15 @@
 """The compiled AUV model against an independent numpy oracle, and its fused RK4 path."""
 
+from dataclasses import replace
+
 import numba
 import numpy as np
 import pytest
 
 from auv_reference import rates as reference_rates
-from conftest import count_parallel_calls, engine_args
+from conftest import count_parallel_calls, engine_args, swap
 from shoal.errors import ShoalError
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.vehicles import auv3dof
 from shoal.vehicles.auv3dof import AUV3DOF, Current, GaussMarkov
 from shoal.vehicles.hulls import hull
@@ -53,8 +55,8 @@ def test_fused_auv_path_equals_the_generic_rk4(option):
     kw = dict(OPTIONS[option])
     if "current" in kw:
         kw["current"] = Current(0.3, 0.7, GaussMarkov(0.1, 0.05, 3), horizon=25.0)
-    fast = run(*args, 0.01, 0.05, vehicle=AUV3DOF(h, h, **kw))
-    generic = run(*args, 0.01, 0.05, vehicle=_GenericAUV(h, h, **kw))
+    fast = run(**swap(args, vehicle=AUV3DOF(h, h, **kw)), dt=0.01, output_dt=0.05)
+    generic = run(**swap(args, vehicle=_GenericAUV(h, h, **kw)), dt=0.01, output_dt=0.05)
     assert not fast.partial and not generic.partial
     # the same arithmetic; cos and sin of numpy and of libm may differ in the last ulp
     for a, b in zip(fast.states, generic.states, strict=True):
@@ -70,10 +72,21 @@ def test_batched_auv_runs_equal_separate_runs(rng):
     v0 = sc.initial_velocity + 0.3 * rng.normal(size=(3, 5, 2))
     k1 = np.stack([cert.K1] * 3)
     k2 = cert.K2 * np.array([[1.0], [1.3], [0.8]])
-    common = (sc.topology, sc.formation)
-    batch = run(*common, k1, k2, x0, v0, 15.0, 0.01, 0.05, vehicle=vehicle)
+    batch = run(
+        Fleet(sc.topology, k1, k2, x0, v0, vehicle=vehicle),
+        sc.formation,
+        duration=15.0,
+        dt=0.01,
+        output_dt=0.05,
+    )
     for b in range(3):
-        one = run(*common, k1[b], k2[b], x0[b], v0[b], 15.0, 0.01, 0.05, vehicle=vehicle)
+        one = run(
+            Fleet(sc.topology, k1[b], k2[b], x0[b], v0[b], vehicle=vehicle),
+            sc.formation,
+            duration=15.0,
+            dt=0.01,
+            output_dt=0.05,
+        )
         assert np.abs(batch.position[:, b] - one.position).max() <= 1e-12
         assert np.abs(batch.states[1][:, b] - one.states[1]).max() <= 1e-12
 
@@ -88,19 +101,25 @@ def test_a_batch_of_vehicles_each_with_its_own_hull_limits_and_current_equals_se
     ]
     x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
     v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
-    common = (*args[:4],)
-    fused = run(*common, x0, v0, 15.0, 0.01, 0.05, vehicle=vehicles)
+    fleet = args["fleet"]
+    steps = {"duration": 15.0, "dt": 0.01, "output_dt": 0.05}
+    fused = run(
+        replace(fleet, initial_position=x0, initial_velocity=v0, vehicle=vehicles),
+        sc.formation,
+        **steps,
+    )
+    generic_vehicles = [_GenericAUV(**{k: getattr(v, k) for k in _FIELDS}) for v in vehicles]
     generic = run(
-        *common,
-        x0,
-        v0,
-        15.0,
-        0.01,
-        0.05,
-        vehicle=[_GenericAUV(**{k: getattr(v, k) for k in _FIELDS}) for v in vehicles],
+        replace(fleet, initial_position=x0, initial_velocity=v0, vehicle=generic_vehicles),
+        sc.formation,
+        **steps,
     )
     for b, vehicle in enumerate(vehicles):
-        one = run(*common, x0[b], v0[b], 15.0, 0.01, 0.05, vehicle=vehicle)
+        one = run(
+            replace(fleet, initial_position=x0[b], initial_velocity=v0[b], vehicle=vehicle),
+            sc.formation,
+            **steps,
+        )
         assert np.abs(fused.position[:, b] - one.position).max() <= 1e-12
         assert np.abs(fused.extra["force"][1][:, b] - one.extra["force"][1]).max() <= 1e-10
     for a, b in zip(fused.states, generic.states, strict=True):
@@ -114,7 +133,20 @@ def test_a_batch_needs_one_vehicle_per_run():
     h = hull("remus100")
     x0 = np.stack([sc.initial_position] * 3)
     with pytest.raises(ShoalError, match="2 vehicle models for a batch of 3 runs"):
-        run(*args[:4], x0, x0, 1.0, 0.01, 0.05, vehicle=[AUV3DOF(h, h), AUV3DOF(h, h)])
+        run(
+            Fleet(
+                args["fleet"].topology,
+                args["fleet"].K1,
+                args["fleet"].K2,
+                x0,
+                x0,
+                vehicle=[AUV3DOF(h, h), AUV3DOF(h, h)],
+            ),
+            args["formation"],
+            duration=1.0,
+            dt=0.01,
+            output_dt=0.05,
+        )
 
 
 def test_the_multi_core_auv_kernel_equals_the_one_core_kernel(monkeypatch, rng):
@@ -123,10 +155,22 @@ def test_the_multi_core_auv_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     vehicles = [AUV3DOF(h, h, limits=h.limits, current=Current(0.1 * b, 1.0)) for b in range(2)]
     x0 = sc.initial_position + rng.normal(size=(2, 5, 2))
     v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
-    one_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
+    one_core = run(
+        Fleet(args["fleet"].topology, args["fleet"].K1, args["fleet"].K2, x0, v0, vehicle=vehicles),
+        args["formation"],
+        duration=5.0,
+        dt=0.01,
+        output_dt=0.05,
+    )
     calls = count_parallel_calls(monkeypatch)
     monkeypatch.setattr(auv3dof, "PARALLEL_MIN_VALUES", 1)
-    multi_core = run(*args[:4], x0, v0, 5.0, 0.01, 0.05, vehicle=vehicles)
+    multi_core = run(
+        Fleet(args["fleet"].topology, args["fleet"].K1, args["fleet"].K2, x0, v0, vehicle=vehicles),
+        args["formation"],
+        duration=5.0,
+        dt=0.01,
+        output_dt=0.05,
+    )
     if numba.get_num_threads() > 1:
         assert calls
     # each vehicle's arithmetic is the same on any thread: bit for bit

@@ -1,6 +1,7 @@
 """Batched runs (issue 5): a batch of B runs equals B separate runs, on every path."""
 
 import dataclasses
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ import shoal
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import FormationBatch
 from shoal.formation.separable import separate
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.stage_tables import stage_values
 from shoal.vehicles import DoubleIntegrator
@@ -39,14 +40,26 @@ def test_batch_of_gains_weights_formations_and_states_equals_separate_runs(name,
     forms = [_with_parameters(sc.formation, **{first: value * (1 + 0.1 * b)}) for b in range(runs)]
     if name == "paper-sim1":
         assert first == "r"
-    batch = run(sc.topology, forms, k1, k2, x0, v0, 12.0, 0.01, 0.1, weights=weights)
+    batch = run(
+        Fleet(sc.topology, k1, k2, x0, v0, weights=weights),
+        forms,
+        duration=12.0,
+        dt=0.01,
+        output_dt=0.1,
+    )
     assert batch.position.shape == (121, runs, sc.n_agents, 2)
     for b in range(runs):
         receivers, senders, _ = sc.topology.edges
         w_b = np.zeros((sc.n_agents, sc.n_agents))
         w_b[receivers, senders] = weights[b]
         topo_b = shoal.graph.Topology.from_adjacency(w_b)
-        single = run(topo_b, forms[b], k1[b], k2[b], x0[b], v0[b], 12.0, 0.01, 0.1)
+        single = run(
+            Fleet(topo_b, k1[b], k2[b], x0[b], v0[b]),
+            forms[b],
+            duration=12.0,
+            dt=0.01,
+            output_dt=0.1,
+        )
         scale = 1.0 + np.abs(single.position).max()
         assert np.abs(batch.position[:, b] - single.position).max() <= 1e-12 * scale
         assert np.abs(batch.velocity[:, b] - single.velocity).max() <= 1e-12 * scale
@@ -75,9 +88,10 @@ class _PlainDoubleIntegrator(Vehicle):
 def test_compiled_fast_path_equals_the_generic_rk4(name):
     sc = shoal.load_scenario(name)
     cert = shoal.design(sc)
-    args = (sc.topology, sc.formation, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity)
-    fast = run(*args, 20.0, 0.01, 0.05)
-    generic = run(*args, 20.0, 0.01, 0.05, vehicle=_PlainDoubleIntegrator())
+    fleet = sc.fleet(cert.K1, cert.K2)
+    steps = {"duration": 20.0, "dt": 0.01, "output_dt": 0.05}
+    fast = run(fleet, sc.formation, **steps)
+    generic = run(replace(fleet, vehicle=_PlainDoubleIntegrator()), sc.formation, **steps)
     # same arithmetic in the same order: equal to rounding
     assert np.abs(fast.position - generic.position).max() <= 1e-12
     assert np.abs(fast.control - generic.control).max() <= 1e-12
@@ -155,15 +169,23 @@ def test_a_diverging_run_does_not_stop_the_rest_of_its_batch(generic):
     vehicle = _PlainDoubleIntegrator() if generic else None
     # run 1's K1 has an unstable centre mode (k12 > 0): it diverges, run 0 must not notice
     k1 = np.array([cert.K1, [-2.0, 9.0]])
-    args = (sc.topology, sc.formation, k1, np.array([cert.K2, cert.K2]))
     x0 = np.stack([sc.initial_position] * 2)
     v0 = np.stack([sc.initial_velocity] * 2)
-    batch = run(*args, x0, v0, 30.0, 0.01, 0.1, vehicle=vehicle)
+    fleet = Fleet(sc.topology, k1, np.array([cert.K2, cert.K2]), x0, v0, vehicle=vehicle)
+    batch = run(fleet, sc.formation, duration=30.0, dt=0.01, output_dt=0.1)
     single = run(
-        sc.topology, sc.formation, cert.K1, cert.K2, x0[0], v0[0], 30.0, 0.01, 0.1, vehicle=vehicle
+        Fleet(sc.topology, cert.K1, cert.K2, x0[0], v0[0], vehicle=vehicle),
+        sc.formation,
+        duration=30.0,
+        dt=0.01,
+        output_dt=0.1,
     )
     alone = run(
-        sc.topology, sc.formation, k1[1], cert.K2, x0[1], v0[1], 30.0, 0.01, 0.1, vehicle=vehicle
+        Fleet(sc.topology, k1[1], cert.K2, x0[1], v0[1], vehicle=vehicle),
+        sc.formation,
+        duration=30.0,
+        dt=0.01,
+        output_dt=0.1,
     )
     assert not batch.partial and batch.times[-1] == 30.0
     assert np.isnan(batch.diverged_time[0]) and 0.0 < batch.diverged_time[1] < 30.0
@@ -180,9 +202,10 @@ def test_a_batch_whose_runs_all_diverge_stops_at_the_last_divergence():
     k1 = np.array([[-2.0, 9.0], [-2.0, 6.0]])  # both unstable, run 1 more slowly
     x0 = np.stack([sc.initial_position] * 2)
     v0 = np.stack([sc.initial_velocity] * 2)
-    args = (sc.topology, sc.formation, k1, np.array([[0.5, 1.0]] * 2), x0, v0, 60.0, 0.01, 0.1)
-    fused = run(*args)
-    generic = run(*args, vehicle=_PlainDoubleIntegrator())
+    fleet = Fleet(sc.topology, k1, np.array([[0.5, 1.0]] * 2), x0, v0)
+    steps = {"duration": 60.0, "dt": 0.01, "output_dt": 0.1}
+    fused = run(fleet, sc.formation, **steps)
+    generic = run(replace(fleet, vehicle=_PlainDoubleIntegrator()), sc.formation, **steps)
     for result in (fused, generic):
         first, last = result.diverged_time
         assert result.partial and 0.0 < first < last < 60.0

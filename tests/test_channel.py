@@ -7,7 +7,7 @@ import pytest
 from numba import njit
 
 import shoal
-from conftest import engine_args
+from conftest import engine_args, swap
 from shoal.certify.links import DelayLinks
 from shoal.channels.base import Channel, ChannelFastPath
 from shoal.channels.ideal import IDEAL
@@ -63,14 +63,18 @@ class _NumpyIntegrator(DoubleIntegrator):
 
 def test_a_channel_decides_what_is_held_on_both_paths():
     _, _, args = engine_args("paper-sim1", 20.0)
-    ideal = run(*args, 0.01, 0.05)
-    assert np.array_equal(run(*args, 0.01, 0.05, channel=IDEAL).position, ideal.position)
+    ideal = run(**args, dt=0.01, output_dt=0.05)
+    assert np.array_equal(
+        run(**args, dt=0.01, output_dt=0.05, channel=IDEAL).position, ideal.position
+    )
     # gain 1 holds exactly the senders' errors: the ideal channel's arithmetic
-    one = run(*args, 0.01, 0.05, channel=_Scaled(1.0))
+    one = run(**args, dt=0.01, output_dt=0.05, channel=_Scaled(1.0))
     assert np.array_equal(one.position, ideal.position)
-    half = run(*args, 0.01, 0.05, channel=_Scaled(0.5))
-    numpy_half = run(*args, 0.01, 0.05, channel=_NumpyScaled(0.5))
-    numpy_both = run(*args, 0.01, 0.05, channel=_NumpyScaled(0.5), vehicle=_NumpyIntegrator())
+    half = run(**args, dt=0.01, output_dt=0.05, channel=_Scaled(0.5))
+    numpy_half = run(**args, dt=0.01, output_dt=0.05, channel=_NumpyScaled(0.5))
+    numpy_both = run(
+        **swap(args, vehicle=_NumpyIntegrator()), dt=0.01, output_dt=0.05, channel=_NumpyScaled(0.5)
+    )
     assert np.abs(half.position - numpy_half.position).max() <= 1e-9
     assert np.abs(half.position - numpy_both.position).max() <= 1e-9
     # holding half of every neighbour's error changes the fleet (measured 0.086 m at the
@@ -84,8 +88,8 @@ def test_a_channel_adds_its_own_times_to_the_step_grid():
     # a knot off the dt grid splits one step in two: RK4 then differs by its local error
     # (about h^5 of the fast modes), far above rounding and far below the solution scale
     _, _, args = engine_args("paper-sim1", 2.0)
-    plain = run(*args, 0.01, 0.05, channel=_Scaled(1.0))
-    split = run(*args, 0.01, 0.05, channel=_Scaled(1.0, knots=[0.5034]))
+    plain = run(**args, dt=0.01, output_dt=0.05, channel=_Scaled(1.0))
+    split = run(**args, dt=0.01, output_dt=0.05, channel=_Scaled(1.0, knots=[0.5034]))
     gap = np.abs(plain.position - split.position).max()
     assert 1e-14 < gap < 1e-6, gap
 
@@ -109,14 +113,18 @@ def test_a_scenario_names_its_channel_and_bad_tables_name_their_key():
 
 
 def test_the_engine_refuses_a_channel_or_vehicle_that_is_not_one():
-    # the contracts are base classes: a look-alike is named, not probed
+    # the contracts are types: a look-alike is named, not probed
     _, _, args = engine_args("paper-sim1", 1.0)
 
     class LookAlike:
         def heard(self, ex, ev, edges, t=0.0, history=None):
             return None, None
 
-    for key, value in (("channel", LookAlike()), ("vehicle", LookAlike())):
+    for key, arguments in (
+        ("channel", {**args, "channel": LookAlike()}),
+        ("vehicle", swap(args, vehicle=LookAlike())),
+        ("fleet", {**args, "fleet": LookAlike()}),
+    ):
         with pytest.raises(shoal.ScenarioError) as caught:
-            run(*args, 0.01, 0.05, **{key: value})
+            run(**arguments, dt=0.01, output_dt=0.05)
         assert caught.value.where == key and "LookAlike" in caught.value.what

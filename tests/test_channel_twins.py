@@ -6,6 +6,8 @@ same in the same order, so the states agree to rounding; the packets (which the 
 history takes in both) agree exactly.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -14,8 +16,8 @@ from shoal.channels.delay import Delay
 from shoal.channels.packet_loss import LossModel, RangeModel
 from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
+from shoal.sim import Fleet, run
 from shoal.sim import rk4 as rk4_module
-from shoal.sim import run
 from shoal.vehicles import DoubleIntegrator
 
 N = 6
@@ -75,27 +77,29 @@ def test_the_compiled_twin_steps_as_the_numpy_path(channel, batch, monkeypatch):
         return generate(*kinds)
 
     monkeypatch.setattr(rk4_module, "compiled_loop", counting)
-    fast = run(topology, form, k1, k2, x0, v0, 20.0, 0.01, 0.05, channel=channel)
+    fast = run(
+        Fleet(topology, k1, k2, x0, v0),
+        form,
+        duration=20.0,
+        dt=0.01,
+        output_dt=0.05,
+        channel=channel,
+    )
     assert compiled_calls == [channel.kind]  # the compiled loop ran, for this channel
     slow = run(
-        topology,
+        Fleet(topology, k1, k2, x0, v0, vehicle=_NumpyIntegrator()),
         form,
-        k1,
-        k2,
-        x0,
-        v0,
-        20.0,
-        0.01,
-        0.05,
+        duration=20.0,
+        dt=0.01,
+        output_dt=0.05,
         channel=channel,
-        vehicle=_NumpyIntegrator(),
     )
     assert compiled_calls == [channel.kind]  # and the numpy path did not call it
     # measured: 0 for one run, 1e-11 for a batch with per-run gains (errors reach 15 m)
     assert np.abs(fast.position - slow.position).max() <= 1e-10
     assert np.abs(fast.control - slow.control).max() <= 1e-9
     # the channel has moved the fleet away from the ideal run (the test reads the channel)
-    ideal = run(topology, form, k1, k2, x0, v0, 20.0, 0.01, 0.05)
+    ideal = run(Fleet(topology, k1, k2, x0, v0), form, duration=20.0, dt=0.01, output_dt=0.05)
     assert np.abs(fast.position - ideal.position).max() > 1e-3
     assert fast.extra.keys() == slow.extra.keys()
     for name, (dims, values, _) in fast.extra.items():  # ages, packets, live links
@@ -107,9 +111,21 @@ def test_a_slot_shorter_than_the_step_grid_takes_every_packet():
     # slots of 0.013 s (every packet a block of its own, off the 0.01 s grid)
     topology, form, k1, k2, x0, v0 = _fleet(())
     channel = Tdma(0.013, tuple(range(N)), loss=LossModel("independent", 0.2))
-    fast = run(topology, form, k1, k2, x0, v0, 3.0, 0.01, 0.05, channel=channel)
+    fast = run(
+        Fleet(topology, k1, k2, x0, v0),
+        form,
+        duration=3.0,
+        dt=0.01,
+        output_dt=0.05,
+        channel=channel,
+    )
     slow = run(
-        topology, form, k1, k2, x0, v0, 3.0, 0.01, 0.05, channel=channel, vehicle=_NumpyIntegrator()
+        Fleet(topology, k1, k2, x0, v0, vehicle=_NumpyIntegrator()),
+        form,
+        duration=3.0,
+        dt=0.01,
+        output_dt=0.05,
+        channel=channel,
     )
     assert np.abs(fast.position - slow.position).max() <= 1e-12
     received = fast.extra["packets_received"][1][-1]
@@ -146,9 +162,10 @@ def test_packets_take_the_formation_the_compiled_block_ended_with(kind):
         "first-order",
         LossModel("independent", 0.2, range_model=RangeModel(14.0, "linear")),
     )
-    args = (topology, form, [-2.0, -1.2], [0.5, 0.9], x0, np.zeros_like(x0), 20.0, 0.01, 0.05)
-    fast = run(*args, channel=channel)
-    slow = run(*args, channel=channel, vehicle=_NumpyIntegrator())
+    fleet = Fleet(topology, [-2.0, -1.2], [0.5, 0.9], x0, np.zeros_like(x0))
+    steps = {"duration": 20.0, "dt": 0.01, "output_dt": 0.05}
+    fast = run(fleet, form, **steps, channel=channel)
+    slow = run(replace(fleet, vehicle=_NumpyIntegrator()), form, **steps, channel=channel)
     # measured: 0 (tabular) and 1.4e-14 m (the separable form's sums in another order)
     assert np.abs(fast.position - slow.position).max() <= 1e-10
     for name, (_, values, _) in fast.extra.items():

@@ -16,7 +16,7 @@ from shoal.certify import delay_margin as dm
 from shoal.certify.delay_spectrum import center_modes_with_delay
 from shoal.channels.delay import Delay
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 K1 = np.array([-2.0, -1.2])
 THEOREM2_K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -38,15 +38,11 @@ def growth_rate(
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     dt = min(0.05, delay / 4)
     r = run(
-        topology,
+        Fleet(topology, k1, K2, x0, np.zeros((n, 2))),
         still,
-        k1,
-        K2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        dt,
-        0.5,
+        duration=duration,
+        dt=dt,
+        output_dt=0.5,
         channel=Delay(delay, information, hold),
     )
     e = np.concatenate([r.position, r.velocity], axis=-1)
@@ -234,18 +230,14 @@ def test_the_two_routes_agree_where_both_apply():
 def test_zero_delay_is_the_ideal_channel_exactly(information):
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        10.0,
-        0.01,
-        0.5,
-    )
-    ideal, zero = run(*args), run(*args, channel=Delay(0.0, information))
+    args = {
+        "fleet": sc.fleet(cert.K1, cert.K2),
+        "formation": sc.formation,
+        "duration": 10.0,
+        "dt": 0.01,
+        "output_dt": 0.5,
+    }
+    ideal, zero = run(**args), run(**args, channel=Delay(0.0, information))
     assert np.array_equal(ideal.position, zero.position)
     assert np.array_equal(ideal.control, zero.control)
 
@@ -253,20 +245,16 @@ def test_zero_delay_is_the_ideal_channel_exactly(information):
 def test_a_small_delay_converges_to_the_ideal_run():
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        10.0,
-        0.005,
-        0.5,
-    )
-    ideal = run(*args)
+    args = {
+        "fleet": sc.fleet(cert.K1, cert.K2),
+        "formation": sc.formation,
+        "duration": 10.0,
+        "dt": 0.005,
+        "output_dt": 0.5,
+    }
+    ideal = run(**args)
     gaps = [
-        np.abs(run(*args, channel=Delay(tau, "relative")).position - ideal.position).max()
+        np.abs(run(**args, channel=Delay(tau, "relative")).position - ideal.position).max()
         for tau in (0.08, 0.04, 0.02)
     ]
     # first order in tau: each halving about halves the gap (measured ratios near 2)
@@ -347,17 +335,13 @@ def test_the_adaptive_integrator_refuses_a_delay():
     cert = shoal.design(sc)
     with pytest.raises(shoal.errors.ScenarioError, match="adaptive integrator cannot follow"):
         run(
-            sc.topology,
+            Fleet(sc.topology, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity),
             sc.formation,
-            cert.K1,
-            cert.K2,
-            sc.initial_position,
-            sc.initial_velocity,
-            1.0,
-            0.01,
-            0.5,
-            integrator="adaptive",
+            duration=1.0,
+            dt=0.01,
+            output_dt=0.5,
             channel=Delay(0.5, "messages"),
+            integrator="adaptive",
         )
 
 
@@ -369,15 +353,11 @@ def test_the_centre_modes_a_message_delay_moves_match_the_simulated_centre():
     modes = center_modes_with_delay(cert.K1, cert.K2, 1.0, 0.3)
     assert np.all(modes.real < 0)
     r = run(
-        sc.topology,
+        Fleet(sc.topology, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity),
         sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        70.0,
-        0.02,
-        0.1,
+        duration=70.0,
+        dt=0.02,
+        output_dt=0.1,
         channel=Delay(0.3),
     )
     centre = np.linalg.norm(

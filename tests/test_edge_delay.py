@@ -18,7 +18,7 @@ from shoal.certify.theory import center_matrix
 from shoal.channels.delay import Delay
 from shoal.channels.edge_delay import EdgeDelay
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])
@@ -29,11 +29,12 @@ def test_one_delay_on_every_edge_is_the_uniform_channel(information):
     topology = graph.random(6, 2.0, (0.5, 1.5), seed=2)
     still = formation_from_expressions(6, ["sin(0.2*t + i)", "cos(0.1*t)"])
     x0 = np.random.default_rng(3).normal(size=(6, 2))
-    args = (topology, still, K1, K2, x0, np.zeros((6, 2)), 20.0, 0.05, 0.5)
-    uniform = run(*args, channel=Delay(0.4, information))
+    fleet = Fleet(topology, K1, K2, x0, np.zeros((6, 2)))
+    args = {"fleet": fleet, "formation": still, "duration": 20.0, "dt": 0.05, "output_dt": 0.5}
+    uniform = run(**args, channel=Delay(0.4, information))
     edges = topology.edges
     listed = tuple((int(j), int(i), 0.4) for i, j in zip(edges[0], edges[1], strict=True))
-    per_edge = run(*args, channel=EdgeDelay(0.0, listed, None, information))
+    per_edge = run(**args, channel=EdgeDelay(0.0, listed, None, information))
     # the same cubic on the same step ends, summed in another order
     assert np.abs(per_edge.position - uniform.position).max() < 1e-12
     assert np.abs(per_edge.control - uniform.control).max() < 1e-11
@@ -68,7 +69,9 @@ def test_a_delay_on_one_edge_of_a_chain_matches_the_delay_equation():
     still = formation_from_expressions(2, ["0"])
     x0, v0 = np.array([[1.0], [-0.5]]), np.array([[0.3], [0.0]])
     channel = EdgeDelay(0.0, ((0, 1, 0.7),))
-    r = run(chain, still, K1, K2, x0, v0, 15.0, 0.01, 0.1, channel=channel)
+    r = run(
+        Fleet(chain, K1, K2, x0, v0), still, duration=15.0, dt=0.01, output_dt=0.1, channel=channel
+    )
     reference = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times)
     # RK4 at dt = 0.01 with a fourth-order history: measured 4e-10
     assert np.abs(r.position[:, 1, 0] - reference).max() < 1e-8
@@ -79,7 +82,9 @@ def test_a_first_order_hold_over_a_delay_matches_the_delay_equation():
     still = formation_from_expressions(2, ["0"])
     x0, v0 = np.array([[1.0], [-0.5]]), np.array([[0.3], [0.0]])
     channel = Delay(0.7, "messages", "first-order")
-    r = run(chain, still, K1, K2, x0, v0, 15.0, 0.01, 0.1, channel=channel)
+    r = run(
+        Fleet(chain, K1, K2, x0, v0), still, duration=15.0, dt=0.01, output_dt=0.1, channel=channel
+    )
     reference = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times, first_order=True)
     assert np.abs(r.position[:, 1, 0] - reference).max() < 1e-8
     zero = chain_reference(0.7, x0[:, 0], v0[:, 0], 15.0, r.times)
@@ -92,7 +97,9 @@ def test_propagation_delays_follow_the_distance():
     form = formation_from_expressions(2, ["300*(i - 1)"])
     x0, v0 = np.array([[1.0], [299.5]]), np.array([[0.3], [0.0]])
     channel = EdgeDelay(0.05, (), 1500.0)
-    r = run(chain, form, K1, K2, x0, v0, 15.0, 0.01, 0.1, channel=channel)
+    r = run(
+        Fleet(chain, K1, K2, x0, v0), form, duration=15.0, dt=0.01, output_dt=0.1, channel=channel
+    )
 
     def delay(t, e2):  # the follower's own position is 300 + e2; the leader's e1(t)
         return 0.05 + abs(300.0 + e2[0] - leader_position(t)) / 1500.0
@@ -115,7 +122,14 @@ def test_propagation_delays_follow_the_distance():
     # time is off by up to dt v / c = 0.01 * 0.3 / 1500 = 2e-6 s; measured 1.8e-6 m
     assert np.abs(follower_error - reference).max() < 5e-6
     # and the delay matters: against no flight time at all the run differs by far more
-    no_flight = run(chain, form, K1, K2, x0, v0, 15.0, 0.01, 0.1, channel=EdgeDelay(0.05))
+    no_flight = run(
+        Fleet(chain, K1, K2, x0, v0),
+        form,
+        duration=15.0,
+        dt=0.01,
+        output_dt=0.1,
+        channel=EdgeDelay(0.05),
+    )
     assert np.abs(no_flight.position - r.position).max() > 1e-4
 
 
@@ -171,15 +185,11 @@ def test_design_proves_a_first_order_hold_over_a_delay(tmp_path):
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
     r = run(
-        sc.topology,
+        Fleet(sc.topology, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity),
         sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        60.0,
-        0.01,
-        0.5,
+        duration=60.0,
+        dt=0.01,
+        output_dt=0.5,
         channel=Delay(0.95 * channel["age_tolerance"], hold="first-order"),
     )
     f = sc.formation.evaluate(r.times)

@@ -87,7 +87,7 @@ def reference_run(sc, cert, channel, duration, dt):
 def test_the_engine_flies_the_definition(threshold, min_interval, hold):
     sc, cert, args = engine_args("paper-sim1", 20.0)
     channel = EventTriggered(threshold, min_interval, hold)
-    r = run(*args, 0.01, 0.01, channel=channel)
+    r = run(**args, dt=0.01, output_dt=0.01, channel=channel)
     position, counts = reference_run(sc, cert, channel, 20.0, 0.01)
     scale = np.abs(position).max()
     # the same arithmetic up to the order of the sums: equal to rounding (1e-12 of the
@@ -100,7 +100,7 @@ def test_packets_obey_the_threshold_and_the_interval():
     _, _, args = engine_args("paper-sim1", 30.0)
     sent = {}
     for threshold in (0.02, 0.1, 0.5):
-        r = run(*args, 0.01, 0.01, channel=EventTriggered(threshold, 0.3))
+        r = run(**args, dt=0.01, output_dt=0.01, channel=EventTriggered(threshold, 0.3))
         packets = r.extra["packets_sent"][1]
         assert packets[0].tolist() == [1] * 5  # everybody's first packet at t = 0
         steps = np.diff(packets, axis=0)
@@ -117,13 +117,13 @@ def test_packets_obey_the_threshold_and_the_interval():
 
 def test_a_threshold_too_large_to_trigger_holds_the_first_packets():
     _, _, args = engine_args("paper-sim1", 10.0)
-    r = run(*args, 0.01, 0.1, channel=EventTriggered(1e6))
+    r = run(**args, dt=0.01, output_dt=0.1, channel=EventTriggered(1e6))
     assert r.extra["packets_sent"][1].max() == 1
     # and a vanishing threshold with no interval is sampling at dt, near the ideal fleet
     # (measured 2.1 mm over 10 s, O(dt)), while the first packets held forever are not
     # (measured 0.54 m)
-    ideal = run(*args, 0.01, 0.1)
-    fine = run(*args, 0.01, 0.1, channel=EventTriggered(1e-12))
+    ideal = run(**args, dt=0.01, output_dt=0.1)
+    fine = run(**args, dt=0.01, output_dt=0.1, channel=EventTriggered(1e-12))
     assert np.abs(fine.position - ideal.position).max() < 0.01
     assert np.abs(r.position - ideal.position).max() > 0.25
 
@@ -184,5 +184,5 @@ def test_bad_input_names_its_key(tmp_path, table, key):
 def test_the_adaptive_integrator_is_refused():
     _, _, args = engine_args("paper-sim1", 5.0)
     with pytest.raises(shoal.ScenarioError) as caught:
-        run(*args, 0.01, 0.1, channel=EventTriggered(0.1), integrator="adaptive")
+        run(**args, dt=0.01, output_dt=0.1, channel=EventTriggered(0.1), integrator="adaptive")
     assert caught.value.where == "integrator"

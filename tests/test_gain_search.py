@@ -17,7 +17,7 @@ from shoal.certify.tdma import round_spectrum, tdma_verdict, verdict_of
 from shoal.channels.delay import Delay
 from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 MARGINAL_K1 = np.array([-0.25, 0.0])  # the paper's Simulations 2 and 3
 
@@ -34,15 +34,11 @@ def shape_rate(topology, k2, slot, information, duration=120.0):
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
     r = run(
-        topology,
+        Fleet(topology, MARGINAL_K1, k2, x0, np.zeros((n, 2))),
         still,
-        MARGINAL_K1,
-        k2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        slot / math.ceil(slot / 0.05),
-        n * slot,
+        duration=duration,
+        dt=slot / math.ceil(slot / 0.05),
+        output_dt=n * slot,
         channel=Tdma(slot, tuple(range(n)), information),
     )
     if r.partial:
@@ -61,15 +57,11 @@ def late_gap(topology, k2, slot, information="messages"):
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2)) + np.array([3.0, 0.0])
     r = run(
-        topology,
+        Fleet(topology, MARGINAL_K1, k2, x0, np.zeros((n, 2))),
         still,
-        MARGINAL_K1,
-        k2,
-        x0,
-        np.zeros((n, 2)),
-        60.0,
-        0.01,
-        0.5,
+        duration=60.0,
+        dt=0.01,
+        output_dt=0.5,
         channel=Tdma(slot, tuple(range(n)), information),
     )
     xi = topology.left_null_vector()
@@ -193,15 +185,11 @@ def delay_shape_rate(topology, k2, channel, duration=200.0):
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
     r = run(
-        topology,
+        Fleet(topology, MARGINAL_K1, k2, x0, np.zeros((n, 2))),
         still,
-        MARGINAL_K1,
-        k2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        min(0.05, channel.delay / 4),
-        0.5,
+        duration=duration,
+        dt=min(0.05, channel.delay / 4),
+        output_dt=0.5,
         channel=channel,
     )
     if r.partial:
@@ -302,7 +290,12 @@ def test_the_centre_decay_search_keeps_the_centre_frequency_and_converges_in_sim
     still = formation_from_expressions(n, ["0", "0"])
     x0 = np.random.default_rng(2).normal(size=(n, 2))
     r = run(
-        cycle, still, found.K1, found.K2, x0, np.zeros((n, 2)), 60.0, 0.05, 2.5, channel=channel
+        Fleet(cycle, found.K1, found.K2, x0, np.zeros((n, 2))),
+        still,
+        duration=60.0,
+        dt=0.05,
+        output_dt=2.5,
+        channel=channel,
     )
     gap = r.position - np.einsum("j,tjk->tk", cycle.left_null_vector(), r.position)[:, None, :]
     size = np.log(np.abs(gap).max(axis=(1, 2)))

@@ -359,19 +359,19 @@ def engine_call(**change):
     from shoal.sim import run
 
     sc = shoal.load_scenario("paper-sim1")
-    args = dict(
-        topology=sc.topology,
-        formation=sc.formation,
-        K1=sc.gains.K1,
-        K2=np.array([0.3416, 0.733]),
-        initial_position=sc.initial_position,
-        initial_velocity=sc.initial_velocity,
-        duration=1.0,
-        dt=0.01,
-        output_dt=0.05,
-    )
-    args.update(change)
-    return run(**args)
+    from shoal.sim import Fleet
+
+    fleet = {
+        "topology": sc.topology,
+        "K1": sc.gains.K1,
+        "K2": np.array([0.3416, 0.733]),
+        "initial_position": sc.initial_position,
+        "initial_velocity": sc.initial_velocity,
+    }
+    steps = {"formation": sc.formation, "duration": 1.0, "dt": 0.01, "output_dt": 0.05}
+    fleet.update({k: v for k, v in change.items() if k in fleet or k in ("vehicle", "weights")})
+    steps.update({k: v for k, v in change.items() if k in steps or k in ("channel", "integrator")})
+    return run(Fleet(**fleet), **steps)
 
 
 @pytest.mark.parametrize(

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import shoal
-from conftest import engine_args
+from conftest import engine_args, swap
 from shoal.scenario.load import packaged_text, parse_scenario
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.sweep.spec import parse_sweep
 from shoal.vehicles.lagged_double_integrator import LaggedDoubleIntegrator
 
@@ -22,10 +22,12 @@ class _NumpyLagged(LaggedDoubleIntegrator):
 def test_a_vanishing_lag_converges_to_the_ideal_fleet_at_first_order():
     # the lag delays the command by about tau: the gap to the ideal fleet shrinks like tau
     _, _, args = engine_args("paper-sim1", 10.0)
-    ideal = run(*args, 5e-4, 0.01).position
+    ideal = run(**args, dt=5e-4, output_dt=0.01).position
     gaps = []
     for tau in (0.02, 0.002):
-        lagged = run(*args, 5e-4, 0.01, vehicle=LaggedDoubleIntegrator(tau)).position
+        lagged = run(
+            **swap(args, vehicle=LaggedDoubleIntegrator(tau)), dt=5e-4, output_dt=0.01
+        ).position
         gaps.append(float(np.abs(lagged - ideal).max()))
     assert gaps[0] > 1e-3  # the lag is visible at all
     # first order: ten times smaller tau, about ten times smaller gap (RK4's own error at
@@ -35,8 +37,8 @@ def test_a_vanishing_lag_converges_to_the_ideal_fleet_at_first_order():
 
 def test_the_compiled_path_equals_the_numpy_path():
     _, _, args = engine_args("paper-sim2", 20.0)
-    fast = run(*args, 0.01, 0.05, vehicle=LaggedDoubleIntegrator(0.3))
-    slow = run(*args, 0.01, 0.05, vehicle=_NumpyLagged(0.3))
+    fast = run(**swap(args, vehicle=LaggedDoubleIntegrator(0.3)), dt=0.01, output_dt=0.05)
+    slow = run(**swap(args, vehicle=_NumpyLagged(0.3)), dt=0.01, output_dt=0.05)
     assert len(fast.states) == 3
     for a, b in zip(fast.states, slow.states, strict=True):
         # the same arithmetic in the same order, but numpy's and numba's sums may round
@@ -50,12 +52,29 @@ def test_per_run_time_constants_batch_like_separate_runs(rng):
     taus = [0.05, 0.2, 0.6]
     x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
     v0 = np.broadcast_to(sc.initial_velocity, x0.shape)
-    common = (sc.topology, sc.formation, cert.K1, cert.K2)
     vehicles = [LaggedDoubleIntegrator(t) for t in taus]
-    batch = run(*common, x0, v0, 8.0, 0.01, 0.05, vehicle=vehicles)
-    generic = run(*common, x0, v0, 8.0, 0.01, 0.05, vehicle=[_NumpyLagged(t) for t in taus])
+    batch = run(
+        Fleet(sc.topology, cert.K1, cert.K2, x0, v0, vehicle=vehicles),
+        sc.formation,
+        duration=8.0,
+        dt=0.01,
+        output_dt=0.05,
+    )
+    generic = run(
+        Fleet(sc.topology, cert.K1, cert.K2, x0, v0, vehicle=[_NumpyLagged(t) for t in taus]),
+        sc.formation,
+        duration=8.0,
+        dt=0.01,
+        output_dt=0.05,
+    )
     for b, vehicle in enumerate(vehicles):
-        one = run(*common, x0[b], v0[b], 8.0, 0.01, 0.05, vehicle=vehicle)
+        one = run(
+            Fleet(sc.topology, cert.K1, cert.K2, x0[b], v0[b], vehicle=vehicle),
+            sc.formation,
+            duration=8.0,
+            dt=0.01,
+            output_dt=0.05,
+        )
         for part_batch, part_one in zip(batch.states, one.states, strict=True):
             assert np.array_equal(part_batch[:, b], part_one)  # one run's arithmetic alone
     for a, b in zip(batch.states, generic.states, strict=True):

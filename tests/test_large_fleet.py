@@ -11,7 +11,7 @@ import shoal
 from conftest import count_parallel_calls
 from shoal.formation import formation_from_expressions
 from shoal.formation.batch import weighted_sums
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.vehicles import double_integrator
 
 SCRIPT = """
@@ -77,10 +77,10 @@ def test_the_multi_core_kernel_equals_the_one_core_kernel(monkeypatch, rng):
     x0, v0 = rng.normal(size=(2, n, 2)), rng.normal(size=(2, n, 2))
     k1 = np.array([[-2.0, -1.2], [-1.5, -1.0]])
     k2 = np.array([[0.5, 1.0], [0.6, 1.1]])
-    one_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
+    one_core = run(Fleet(topo, k1, k2, x0, v0), form, duration=1.0, dt=0.01, output_dt=0.1)
     calls = count_parallel_calls(monkeypatch)
     monkeypatch.setattr(double_integrator, "PARALLEL_MIN_VALUES", 1)
-    multi_core = run(topo, form, k1, k2, x0, v0, 1.0, 0.01, 0.1)
+    multi_core = run(Fleet(topo, k1, k2, x0, v0), form, duration=1.0, dt=0.01, output_dt=0.1)
     if numba.get_num_threads() > 1:
         assert calls  # the multi-core kernel ran
     # every agent's arithmetic is the same on any thread: bit for bit

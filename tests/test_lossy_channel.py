@@ -21,7 +21,7 @@ from shoal.certify.tdma import tdma_verdict
 from shoal.channels.packet_loss import LossModel, Quantizer, RangeModel, thorp_absorption, uniform
 from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -159,15 +159,11 @@ def random_ages_run(topology, information, hold, oldest, seed=0):
         LossModel("gilbert-elliott", burst_start=0.7, burst_end=1.0, seed=seed),
     )
     r = run(
-        topology,
+        Fleet(topology, K1, K2, x0, np.zeros((n, 2))),
         still,
-        K1,
-        K2,
-        x0,
-        np.zeros((n, 2)),
-        80.0,
-        oldest / (2 * n) / 4,
-        oldest,
+        duration=80.0,
+        dt=oldest / (2 * n) / 4,
+        output_dt=oldest,
         channel=channel,
     )
     return r
@@ -216,15 +212,11 @@ def test_the_estimate_agrees_with_batched_simulations(information, hold, build, 
     x0 = np.random.default_rng(1).normal(size=(runs, n, 2))
     channel = Tdma(slot, tuple(range(n)), information, hold, loss)
     r = run(
-        topology,
+        Fleet(topology, K1, K2, x0, np.zeros((runs, n, 2))),
         still,
-        K1,
-        K2,
-        x0,
-        np.zeros((runs, n, 2)),
-        150.0,
-        slot / math.ceil(slot / 0.05),
-        slot * n,
+        duration=150.0,
+        dt=slot / math.ceil(slot / 0.05),
+        output_dt=slot * n,
         channel=channel,
     )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(2, 3)))
@@ -262,15 +254,11 @@ def test_range_losses_enter_the_estimate_at_the_formation_s_spacing():
     start = form.evaluate(np.array([0.0])).position[0]
     x0 = start + 0.5 * np.random.default_rng(1).normal(size=(runs, n, 2))
     r = run(
-        topology,
+        Fleet(topology, K1, K2, x0, np.zeros((runs, n, 2))),
         form,
-        K1,
-        K2,
-        x0,
-        np.zeros((runs, n, 2)),
-        60.0,
-        0.05,
-        slot * n,
+        duration=60.0,
+        dt=0.05,
+        output_dt=slot * n,
         channel=Tdma(slot, tuple(range(n)), loss=loss),
     )
     error = r.position - form.evaluate(r.times).position[:, None]
@@ -295,15 +283,11 @@ def simulated_rate(topology, slot, information, hold, duration=120.0):
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     channel = Tdma(slot, tuple(range(n)), information, hold)
     r = run(
-        topology,
+        Fleet(topology, K1, K2, x0, np.zeros((n, 2))),
         still,
-        K1,
-        K2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        slot / math.ceil(slot / 0.05),
-        slot * n,
+        duration=duration,
+        dt=slot / math.ceil(slot / 0.05),
+        output_dt=slot * n,
         channel=channel,
     )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
@@ -348,7 +332,14 @@ def test_a_lossy_run_counts_its_packets_and_ages():
     still = formation_from_expressions(5, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(5, 2))
     channel = Tdma(0.5, tuple(range(5)), loss=LossModel("independent", 0.25, seed=2))
-    r = run(topology, still, K1, K2, x0, np.zeros((5, 2)), 100.0, 0.05, 0.05, channel=channel)
+    r = run(
+        Fleet(topology, K1, K2, x0, np.zeros((5, 2))),
+        still,
+        duration=100.0,
+        dt=0.05,
+        output_dt=0.05,
+        channel=channel,
+    )
     received = r.extra["packets_received"][1][-1]
     lost = r.extra["packets_lost"][1][-1]
     # every slot start in (0, 100] is one packet to one receiver (the 5-cycle: one edge each)
@@ -362,15 +353,11 @@ def test_a_lossy_run_counts_its_packets_and_ages():
     assert np.allclose(gaps[gaps > 0], 0.05)
     # the channel's run 0 of a batch of 3 is the single run, bit for bit
     batch = run(
-        topology,
+        Fleet(topology, K1, K2, np.stack([x0, 2 * x0, x0]), np.zeros((3, 5, 2))),
         still,
-        K1,
-        K2,
-        np.stack([x0, 2 * x0, x0]),
-        np.zeros((3, 5, 2)),
-        100.0,
-        0.05,
-        0.05,
+        duration=100.0,
+        dt=0.05,
+        output_dt=0.05,
         channel=channel,
     )
     assert np.array_equal(batch.position[:, 0], r.position)
@@ -384,15 +371,11 @@ def test_a_range_limit_switches_the_live_graph():
     apart = formation_from_expressions(2, ["20*(2*i - 3)*min(t/20, 1)"])
     channel = Tdma(0.5, (0, 1), loss=LossModel(range_model=RangeModel(30.0)))
     r = run(
-        topology,
+        Fleet(topology, K1, K2, np.zeros((2, 1)), np.zeros((2, 1))),
         apart,
-        K1,
-        K2,
-        np.zeros((2, 1)),
-        np.zeros((2, 1)),
-        40.0,
-        0.05,
-        0.5,
+        duration=40.0,
+        dt=0.05,
+        output_dt=0.5,
         channel=channel,
     )
     tree = r.extra["live_spanning_tree"][1]
@@ -503,17 +486,13 @@ def test_the_adaptive_integrator_refuses_tdma():
     still = formation_from_expressions(5, ["0", "0"])
     with pytest.raises(shoal.ScenarioError, match="adaptive"):
         run(
-            topology,
+            Fleet(topology, K1, K2, np.ones((5, 2)), np.zeros((5, 2))),
             still,
-            K1,
-            K2,
-            np.ones((5, 2)),
-            np.zeros((5, 2)),
-            10.0,
-            0.05,
-            0.5,
-            "adaptive",
+            duration=10.0,
+            dt=0.05,
+            output_dt=0.5,
             channel=Tdma(0.5, tuple(range(5))),
+            integrator="adaptive",
         )
 
 

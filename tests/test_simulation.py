@@ -1,4 +1,5 @@
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from shoal.mission.simulation import (
 from shoal.output.io import atomic_write, read_result, write_netcdf
 from shoal.output.metrics import minimum_distance, minimum_distances, settling_time
 from shoal.scenario.load import Gains, Scenario, SimulationSettings
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 
 def measured_center(ds):
@@ -75,7 +76,14 @@ def test_random_digraph_centre_and_convergence(seed):
     topo, form, k1, k2, x0, v0 = _random_case(seed)
     u = topo.left_null_vector()
     for integ, tol in (("rk4", 1e-6), ("adaptive", 1e-8)):
-        r = run(topo, form, k1, k2, x0, v0, 60.0, 0.01, 0.05, integ)
+        r = run(
+            Fleet(topo, k1, k2, x0, v0),
+            form,
+            duration=60.0,
+            dt=0.01,
+            output_dt=0.05,
+            integrator=integ,
+        )
         f = form.evaluate(r.times)
         cx, cv = center.formation_center(r.times, x0, v0, form, k1, u)
         measured = np.einsum("j,tjk->tk", u, r.position - f.position)
@@ -87,9 +95,11 @@ def test_random_digraph_centre_and_convergence(seed):
 
 def test_rk4_keeps_fourth_order_across_breakpoints():
     sc, _, args = engine_args("paper-sim1", 20.0)
-    ref = run(*args, 0.04, 0.04, "adaptive").position  # 10 + breakpoints inside the run: 3
-    coarse = run(*args, 0.04, 0.04, "rk4").position
-    fine = run(*args, 0.02, 0.04, "rk4").position
+    ref = run(
+        **args, dt=0.04, output_dt=0.04, integrator="adaptive"
+    ).position  # 10 + breakpoints inside the run: 3
+    coarse = run(**args, dt=0.04, output_dt=0.04, integrator="rk4").position
+    fine = run(**args, dt=0.02, output_dt=0.04, integrator="rk4").position
     e_coarse, e_fine = np.abs(coarse - ref).max(), np.abs(fine - ref).max()
     assert sc.formation.breakpoints(0, 20).size == 3
     assert 13.0 < e_coarse / e_fine < 19.0, e_coarse / e_fine
@@ -110,9 +120,9 @@ def test_rk4_order_is_lost_if_the_piece_reference_is_dropped():
             return sc.formation.breakpoints(t0, t1)
 
     _, _, args = engine_args("paper-sim1", 20.0, formation=PlainSign())
-    ref = run(*exact, 0.04, 0.04, "adaptive").position
-    e_coarse = np.abs(run(*args, 0.04, 0.04, "rk4").position - ref).max()
-    e_fine = np.abs(run(*args, 0.02, 0.04, "rk4").position - ref).max()
+    ref = run(**exact, dt=0.04, output_dt=0.04, integrator="adaptive").position
+    e_coarse = np.abs(run(**args, dt=0.04, output_dt=0.04, integrator="rk4").position - ref).max()
+    e_fine = np.abs(run(**args, dt=0.02, output_dt=0.04, integrator="rk4").position - ref).max()
     assert e_coarse / e_fine < 6.0
 
 
@@ -139,10 +149,10 @@ def test_batch_axis_equals_separate_runs(rng):
     cert = shoal.design(sc)
     x0 = sc.initial_position + rng.normal(size=(3, 5, 2))
     v0 = sc.initial_velocity + rng.normal(size=(3, 5, 2))
-    common = (sc.topology, sc.formation, cert.K1, cert.K2)
-    batch = run(*common, x0, v0, 10.0, 0.01, 0.1)
+    steps = {"duration": 10.0, "dt": 0.01, "output_dt": 0.1}
+    batch = run(Fleet(sc.topology, cert.K1, cert.K2, x0, v0), sc.formation, **steps)
     for b in range(3):
-        single = run(*common, x0[b], v0[b], 10.0, 0.01, 0.1)
+        single = run(Fleet(sc.topology, cert.K1, cert.K2, x0[b], v0[b]), sc.formation, **steps)
         assert np.abs(batch.position[:, b] - single.position).max() <= 1e-12
         assert np.abs(batch.control[:, b] - single.control).max() <= 1e-12
 
@@ -258,14 +268,14 @@ def test_integrators_are_values_that_answer_for_their_own_stability():
         integrator_named("euler", 0.02, "simulation.integrator")
     # a value runs exactly as its name
     _, _, args = engine_args("paper-sim1", 5.0)
-    by_name = run(*args, 0.01, 0.05, "rk4")
-    by_value = run(*args, 0.01, 0.05, RK4(0.01))
+    by_name = run(**args, dt=0.01, output_dt=0.05, integrator="rk4")
+    by_value = run(**args, dt=0.01, output_dt=0.05, integrator=RK4(0.01))
     assert by_value.integrator == "rk4"
     assert np.array_equal(by_name.position, by_value.position)
     with pytest.raises(
         ScenarioError, match=r"integrator: its step 0\.02 s differs from dt = 0\.01 s"
     ):
-        run(*args, 0.01, 0.05, RK4(0.02))
+        run(**args, dt=0.01, output_dt=0.05, integrator=RK4(0.02))
 
 
 def test_a_formation_at_rest_at_the_origin_runs_on_the_compiled_path():
@@ -279,10 +289,11 @@ def test_a_formation_at_rest_at_the_origin_runs_on_the_compiled_path():
             return None
 
     still = formation_from_expressions(3, ["0", "0"])
-    args = (shoal.graph.cycle(3), still, [-2.0, -1.2], [0.3, 0.7])
     x0 = np.arange(6.0).reshape(3, 2)
-    fast = shoal.sim.run(*args, x0, np.zeros((3, 2)), 30.0, 0.05, 0.5)
-    slow = shoal.sim.run(*args, x0, np.zeros((3, 2)), 30.0, 0.05, 0.5, vehicle=NumpyIntegrator())
+    fleet = Fleet(shoal.graph.cycle(3), [-2.0, -1.2], [0.3, 0.7], x0, np.zeros((3, 2)))
+    steps = {"duration": 30.0, "dt": 0.05, "output_dt": 0.5}
+    fast = shoal.sim.run(fleet, still, **steps)
+    slow = shoal.sim.run(replace(fleet, vehicle=NumpyIntegrator()), still, **steps)
     assert np.abs(fast.position - slow.position).max() <= 1e-12
     # K1 = [-2, -1.2] pulls every state to the origin (e ~ exp(-t) at least): far below 1e-6
     assert np.abs(fast.position[-1]).max() < 1e-6

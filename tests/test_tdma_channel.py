@@ -17,7 +17,7 @@ from shoal.certify.tdma import tdma_verdict
 from shoal.certify.tdma_monodromy import round_monodromy
 from shoal.channels.tdma import Tdma
 from shoal.formation import formation_from_expressions
-from shoal.sim import run
+from shoal.sim import Fleet, run
 
 K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.34164079, 0.73301102])  # Theorem 2's K2 for K1 on the 5-cycle
@@ -30,15 +30,11 @@ def simulated_rate(topology, slot, information, duration=120.0):
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     channel = Tdma(slot, tuple(range(n)), information)
     r = run(
-        topology,
+        Fleet(topology, K1, K2, x0, np.zeros((n, 2))),
         still,
-        K1,
-        K2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        min(0.05, slot / 2),
-        slot * n,
+        duration=duration,
+        dt=min(0.05, slot / 2),
+        output_dt=slot * n,
         channel=channel,
     )
     size = np.log(np.abs(np.concatenate([r.position, r.velocity], -1)).max(axis=(1, 2)))
@@ -77,15 +73,11 @@ def growth_rate(topology, slot, information, duration=80.0, k2=K2, hold="zero-or
     x0 = np.random.default_rng(1).normal(size=(n, 2))
     steps = int(np.ceil(slot / 0.05))  # steps per slot: the output (once a slot) is a multiple
     r = run(
-        topology,
+        Fleet(topology, K1, k2, x0, np.zeros((n, 2))),
         still,
-        K1,
-        k2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        slot / steps,
-        slot,
+        duration=duration,
+        dt=slot / steps,
+        output_dt=slot,
         channel=Tdma(slot, tuple(range(n)), information, hold),
     )
     if r.partial:  # passed the divergence bound (1e12) early: growing fast
@@ -157,20 +149,16 @@ def test_the_monodromy_of_a_short_slot_is_the_ideal_flow_over_a_round():
 def test_a_short_slot_converges_to_the_ideal_run():
     sc = shoal.load_scenario("paper-sim1")
     cert = shoal.design(sc)
-    args = (
-        sc.topology,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        10.0,
-        0.005,
-        0.5,
-    )
-    ideal = run(*args)
+    args = {
+        "fleet": sc.fleet(cert.K1, cert.K2),
+        "formation": sc.formation,
+        "duration": 10.0,
+        "dt": 0.005,
+        "output_dt": 0.5,
+    }
+    ideal = run(**args)
     gaps = [
-        np.abs(run(*args, channel=Tdma(slot, tuple(range(5)))).position - ideal.position).max()
+        np.abs(run(**args, channel=Tdma(slot, tuple(range(5)))).position - ideal.position).max()
         for slot in (0.04, 0.02, 0.01)
     ]
     assert gaps[0] > gaps[1] > gaps[2] > 0
@@ -299,15 +287,11 @@ def test_the_slots_damp_a_moving_centre_as_the_centre_pair_predicts(build):
     # a whole number of rounds: one sample per round (the run also saves its last instant)
     duration = n * slot * round(250.0 / (n * slot))
     r = run(
-        topology,
+        Fleet(topology, MARGINAL_K1, k2, x0, np.zeros((n, 2))),
         still,
-        MARGINAL_K1,
-        k2,
-        x0,
-        np.zeros((n, 2)),
-        duration,
-        0.05,
-        n * slot,
+        duration=duration,
+        dt=0.05,
+        output_dt=n * slot,
         channel=Tdma(slot, tuple(range(n))),
     )
     late = r.times >= 150.0
@@ -342,15 +326,11 @@ def test_relative_links_leave_the_centre_alone_and_can_fail_at_long_rounds():
     still = formation_from_expressions(5, ["0", "0"])
     x0 = np.random.default_rng(1).normal(size=(5, 2))
     r = run(
-        cycle,
+        Fleet(cycle, MARGINAL_K1, k2, x0, np.zeros((5, 2))),
         still,
-        MARGINAL_K1,
-        k2,
-        x0,
-        np.zeros((5, 2)),
-        60.0,
-        0.05,
-        1.0,
+        duration=60.0,
+        dt=0.05,
+        output_dt=1.0,
         channel=Tdma(2.0, tuple(range(5)), "relative"),
     )
     assert r.partial or np.abs(r.position[-1]).max() > 1e3

@@ -244,7 +244,7 @@ def test_a_batch_of_torpedo_runs_each_in_its_own_current_equals_separate_runs():
     import tomllib
 
     from shoal.scenario.load import build_scenario
-    from shoal.sim import run
+    from shoal.sim import Fleet, run
 
     runs = []
     for speed in (0.1, 0.4):
@@ -254,20 +254,18 @@ def test_a_batch_of_torpedo_runs_each_in_its_own_current_equals_separate_runs():
         runs.append(build_scenario(data))
     sc = runs[0]
     cert = shoal.design(sc)
-    args = (sc.topology, sc.formation, cert.K1, cert.K2)
-    both = run(
-        *args,
+    steps = {"duration": 40.0, "dt": 0.05, "output_dt": 0.5}
+    pair = Fleet(
+        sc.topology,
+        cert.K1,
+        cert.K2,
         np.stack([sc.initial_position] * 2),
         np.stack([sc.initial_velocity] * 2),
-        40.0,
-        0.05,
-        0.5,
         vehicle=[r.vehicle for r in runs],
     )
+    both = run(pair, sc.formation, **steps)
     for b, r in enumerate(runs):
-        alone = run(
-            *args, sc.initial_position, sc.initial_velocity, 40.0, 0.05, 0.5, vehicle=r.vehicle
-        )
+        alone = run(sc.fleet(cert.K1, cert.K2, r.vehicle), sc.formation, **steps)
         assert np.abs(both.position[:, b] - alone.position).max() < 1e-9
     # the two currents do differ: the runs part
     assert np.abs(both.position[:, 0] - both.position[:, 1]).max() > 0.1

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 import shoal
 from shoal.formation.shapes import rotating_polygon
-from shoal.sim import run
+from shoal.sim import Fleet, run
 from shoal.vehicles.unicycle import Unicycle
 
 RADIUS, OMEGA = 10.0, 0.1
@@ -41,7 +41,13 @@ def test_the_tracker_flies_what_its_equations_say():
             return (state[0], state[1], start.copy(), np.array([[0.3], [2.0], [-2.5]]))
 
     offset = Offset(3.0, 0.6, 0.0, 0.4, 1.2)
-    r = run(topo, form, k1, k2, position, velocity, 40.0, 0.01, 0.5, vehicle=offset)
+    r = run(
+        Fleet(topo, k1, k2, position, velocity, vehicle=offset),
+        form,
+        duration=40.0,
+        dt=0.01,
+        output_dt=0.5,
+    )
 
     def reference(t):
         f = form.evaluate(np.array([t]))
@@ -73,16 +79,13 @@ def test_the_inputs_stay_within_their_limits():
     cert = shoal.design(sc)
     vehicle = Unicycle(max_speed=1.2, max_turn_rate=0.3, min_speed=0.2)
     r = run(
-        sc.topology,
+        Fleet(
+            sc.topology, cert.K1, cert.K2, sc.initial_position, sc.initial_velocity, vehicle=vehicle
+        ),
         sc.formation,
-        cert.K1,
-        cert.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        60.0,
-        0.01,
-        0.1,
-        vehicle=vehicle,
+        duration=60.0,
+        dt=0.01,
+        output_dt=0.1,
     )
     inputs = r.extra["inputs"][1]
     assert inputs[..., 0].max() <= 1.2 + 1e-12 and inputs[..., 0].min() >= 0.2 - 1e-12
@@ -103,15 +106,11 @@ def test_the_capability_check_reads_the_ideal_path():
     assert speed.limit == 10.0 and not slow.capability.demand("speed").ok
     # the demand is the ideal fleet's own speed in the window: recomputed from a run
     r = run(
-        sc.topology,
+        Fleet(sc.topology, ideal.K1, ideal.K2, sc.initial_position, sc.initial_velocity),
         sc.formation,
-        ideal.K1,
-        ideal.K2,
-        sc.initial_position,
-        sc.initial_velocity,
-        sc.simulation.duration,
-        sc.simulation.dt,
-        sc.simulation.output_dt,
+        duration=sc.simulation.duration,
+        dt=sc.simulation.dt,
+        output_dt=sc.simulation.output_dt,
     )
     late = r.times >= fast.capability.window_start
     v, a = r.velocity[late], r.control[late]

@@ -14,6 +14,7 @@ import numpy as np
 
 from shoal.certify.theory import center_matrix, center_modes
 from shoal.scenario.load import Scenario
+from shoal.vehicles import IDEAL_VEHICLE
 from shoal.vehicles.capability import HOLDS_FRACTION, Capability, IdealPath, peak_gain
 
 
@@ -34,21 +35,18 @@ def _capability(
     vehicle = scenario.vehicle
     if not vehicle.checks_capability or left is None or K2 is None:
         return None, None
-    from shoal.sim.engine import run  # the edges may use the engine; the core may not
+    from shoal.sim.engine import run  # the one place a certificate runs the engine
 
     sim = scenario.simulation
     step = max(sim.output_dt, sim.duration / 20_000)  # the run's own samples, 20,000 at most
     output = sim.dt * max(1, round(step / sim.dt))
+    # the ideal fleet: double integrators over ideal links, by RK4 at the scenario's step
     ideal = run(
-        scenario.topology,
+        scenario.fleet(K1, K2, IDEAL_VEHICLE),
         scenario.formation,
-        K1,
-        K2,
-        scenario.initial_position,
-        scenario.initial_velocity,
-        sim.duration,
-        sim.dt,
-        output,
+        duration=sim.duration,
+        dt=sim.dt,
+        output_dt=output,
     )
     t = ideal.times
     f = scenario.formation.evaluate(t)

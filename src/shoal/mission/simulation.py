@@ -209,16 +209,11 @@ def _run(
     """The engine on a scenario's values with the certificate's gains."""
     settings = scenario.simulation
     return run(
-        scenario.topology,
+        scenario.fleet(cert.K1, cert.K2, vehicle),
         scenario.formation,
-        cert.K1,
-        cert.K2,
-        scenario.initial_position,
-        scenario.initial_velocity,
-        settings.duration,
-        settings.dt,
-        settings.output_dt,
-        integrator or settings.integrator,
-        vehicle=vehicle,
+        duration=settings.duration,
+        dt=settings.dt,
+        output_dt=settings.output_dt,
         channel=scenario.channel,
+        integrator=integrator or settings.integrator,
     )

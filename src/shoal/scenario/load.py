@@ -37,6 +37,7 @@ from shoal.scenario.build import (
 )
 from shoal.scenario.registry import build_channel, build_vehicle
 from shoal.scenario.schema import ScenarioSpec
+from shoal.sim.fleet import Fleet
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 from shoal.vehicles.base import BuildContext
 from shoal.vehicles.hulls import Hull
@@ -100,6 +101,25 @@ class Scenario:
     def n_agents(self) -> int:
         """N."""
         return self.topology.n_agents
+
+    def fleet(self, K1: np.ndarray, K2: np.ndarray, vehicle: Vehicle | None = None) -> Fleet:
+        """The engine's fleet of this scenario under gains K1 and K2 (a certificate's).
+
+        Parameters
+        ----------
+        K1, K2 : numpy.ndarray
+            The gains.
+        vehicle : Vehicle, optional
+            Another vehicle model than the scenario's (the ideal fleet's, for one).
+        """
+        return Fleet(
+            self.topology,
+            K1,
+            K2,
+            self.initial_position,
+            self.initial_velocity,
+            self.vehicle if vehicle is None else vehicle,
+        )
 
 
 # ---------------------------------------------------------------------------- loading
@@ -317,7 +337,7 @@ def make_scenario(
     """
     from shoal.certify.theory import k1_from_modes
     from shoal.scenario.build import DEFAULT_CENTER_MODES, checked_gain
-    from shoal.sim.engine import checked_states
+    from shoal.sim.fleet import checked_states
     from shoal.text import plain
 
     def one_line(text: object) -> bool:  # no newline, no control character

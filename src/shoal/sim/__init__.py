@@ -1,16 +1,20 @@
 """The engine: integrators, the simulator and result assembly (docs/architecture.md, the engine layer).
 
-``run``, ``ClosedLoop`` and ``SimulationResult`` load on first use, so that importing one
+``run``, ``Fleet``, ``ClosedLoop`` and ``SimulationResult`` load on first use, so that importing one
 engine module (``shoal.design`` asks :mod:`shoal.sim.integrators` for a stability bound)
 does not load the simulator and its dependencies.
 """
 
 from typing import Any
 
-__all__ = ["ClosedLoop", "SimulationResult", "run"]
+__all__ = ["ClosedLoop", "Fleet", "SimulationResult", "run"]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "Fleet":
+        from shoal.sim.fleet import Fleet
+
+        return Fleet
     if name == "ClosedLoop":
         from shoal.sim.closed_loop import ClosedLoop
 

@@ -36,6 +36,7 @@ from shoal.output.io import write_netcdf
 from shoal.output.metrics import run_metrics
 from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
+from shoal.sim.fleet import Fleet
 from shoal.sim.result import assemble, formation_error
 from shoal.sweep.spec import apply_values
 from shoal.vehicles.base import Vehicle
@@ -199,20 +200,23 @@ def _simulate_group(
     if len(topologies) > 1:
         weights = np.stack([sc.topology.edges[2] for _, sc, _ in group])
     try:
-        result = run(
+        fleet = Fleet(
             first.topology,
-            as_formation([sc.formation for _, sc, _ in group]),
             np.stack([cert.K1 for _, _, cert in group]),
             np.stack([cert.K2 for _, _, cert in group]),
             np.stack([sc.initial_position for _, sc, _ in group]),
             np.stack([sc.initial_velocity for _, sc, _ in group]),
-            settings.duration,
-            settings.dt,
-            settings.output_dt,
-            settings.integrator,
             vehicle=[sc.vehicle for _, sc, _ in group],
             weights=weights,
+        )
+        result = run(
+            fleet,
+            as_formation([sc.formation for _, sc, _ in group]),
+            duration=settings.duration,
+            dt=settings.dt,
+            output_dt=settings.output_dt,
             channel=first.channel,
+            integrator=settings.integrator,
         )
         if result.partial and result.diverged_time is None and len(group) > 1:
             # the adaptive path stops the whole batch at the first divergence: run each alone
