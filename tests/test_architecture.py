@@ -228,3 +228,38 @@ def test_the_probe_reader_sees_a_probe():
     ]
     assert probes("fast = getattr(loop.channel, 'fast_path', None)") != []
 
+
+#: Functions allowed past the length limit, each with its reason. A compiled kernel is one
+#: loop body that numba inlines whole; splitting it would cost a call per stage and agent.
+LONG_FUNCTIONS: dict[str, str] = {}
+MAX_FUNCTION_LINES = 80
+
+
+def function_lengths(text: str) -> dict[str, int]:
+    """Each function's lines of code, its docstring left out (a docstring documents, it
+    does not branch)."""
+    lengths = {}
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            first = node.body[0]
+            documented = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+            start = first.end_lineno + 1 if documented and len(node.body) > 1 else first.lineno
+            lengths[node.name] = max(lengths.get(node.name, 0), node.end_lineno - start + 1)
+    return lengths
+
+
+def test_no_function_over_80_lines():
+    long = {
+        f"{name}.{function}": n
+        for name, path in modules().items()
+        for function, n in function_lengths(path.read_text(encoding="utf-8")).items()
+    }
+    over = {k: n for k, n in long.items() if n > MAX_FUNCTION_LINES and k not in LONG_FUNCTIONS}
+    assert over == {}, over
+    shrunk = [k for k in LONG_FUNCTIONS if long.get(k, 0) <= MAX_FUNCTION_LINES]
+    assert shrunk == [], f"no longer over {MAX_FUNCTION_LINES} lines: {shrunk}"
+
+
+def test_the_length_reader_leaves_out_the_docstring():
+    text = 'def f(x):\n    """Doc.\n\n    More.\n    """\n    y = x\n    return y\n'
+    assert function_lengths(text) == {"f": 2}

@@ -48,7 +48,7 @@ def tdma_certificate(
     ChannelCertificate
     """
     from shoal.certify.cost import ROUND_SECONDS, monodromy_size, round_seconds
-    from shoal.certify.tdma import SCAN_RANGE, tdma_monodromies, tdma_verdict
+    from shoal.certify.tdma import tdma_monodromies, tdma_verdict
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
@@ -79,46 +79,9 @@ def tdma_certificate(
     tree = topology.spanning_tree().has_spanning_tree
     left = topology.left_null_vector() if tree else None
     verdict = tdma_verdict(K1, K2, laplacian, links.slot, links.order, info, hold, left)
-    n = topology.n_agents
     lossless = links.loss.lossless
-    notes = []
-    if verdict.time_to_hundredth is not None:
-        what = (
-            "the formation error"
-            if verdict.ideal_centre_rate < 0
-            else "the shape error against the fleet's own centre"
-        )
-        notes.append(
-            f"{'' if lossless else 'without losses, '}{what} divides by 100 every "
-            f"{verdict.time_to_hundredth:.4g} s at worst"
-        )
-    if verdict.scanned and verdict.longest_stable_slot is not None:
-        notes.append(
-            f"stability is first lost at a slot of {verdict.longest_stable_slot:.6g} s "
-            f"(a round of {n * verdict.longest_stable_slot:.6g} s)"
-        )
-    if verdict.every_slot_stable:
-        low, high = SCAN_RANGE
-        notes.append(f"stable at every slot scanned, {low:g} s to {high:g} s")
-    notes += _tdma_centre_notes(verdict)
-    longest = verdict.longest_stable_slot
-    extra: dict[str, Any] = {
-        "slot": links.slot,
-        "round": links.round,
-        "hold": hold,
-        "spectral_radius": verdict.spectral_radius,
-        "convergence_rate": verdict.convergence_rate,
-        "time_to_hundredth": verdict.time_to_hundredth,
-        "longest_stable_slot": longest,
-        "longest_stable_round": None if longest is None else n * longest,
-        "every_slot_stable": verdict.every_slot_stable,
-        "shape_spectral_radius": verdict.spectrum.shape_radius,
-        "centre_factor": verdict.spectrum.centre_factor,
-        "centre_rate": verdict.centre_rate,
-        "ideal_centre_rate": verdict.ideal_centre_rate,
-        "centre_distortion": verdict.spectrum.centre_distortion,
-        "stable_lossless": verdict.stable,
-    }
+    notes = _verdict_notes(verdict, lossless, n)
+    extra = _verdict_figures(verdict, links, n)
     stable: bool | None = verdict.stable
     extra.update(_age_figures(K1, K2, laplacian, links, notes))
     if not lossless:
@@ -142,6 +105,59 @@ def tdma_certificate(
         tuple(notes),
         extra,
     )
+
+
+def _verdict_notes(verdict: Any, lossless: bool, n: int) -> list[str]:
+    """What the round's verdict says in words.
+
+    The time to divide the error by 100, where stability is first lost, and the centre.
+    """
+    from shoal.certify.tdma import SCAN_RANGE
+
+    notes: list[str] = []
+    if verdict.time_to_hundredth is not None:
+        what = (
+            "the formation error"
+            if verdict.ideal_centre_rate < 0
+            else "the shape error against the fleet's own centre"
+        )
+        notes.append(
+            f"{'' if lossless else 'without losses, '}{what} divides by 100 every "
+            f"{verdict.time_to_hundredth:.4g} s at worst"
+        )
+    if verdict.scanned and verdict.longest_stable_slot is not None:
+        notes.append(
+            f"stability is first lost at a slot of {verdict.longest_stable_slot:.6g} s "
+            f"(a round of {n * verdict.longest_stable_slot:.6g} s)"
+        )
+    if verdict.every_slot_stable:
+        low, high = SCAN_RANGE
+        notes.append(f"stable at every slot scanned, {low:g} s to {high:g} s")
+    notes += _tdma_centre_notes(verdict)
+    return notes
+
+
+def _verdict_figures(verdict: Any, links: TdmaLinks, n: int) -> dict[str, Any]:
+    """The round's verdict as the certificate's figures (``shoal design --json``)."""
+    longest = verdict.longest_stable_slot
+    extra: dict[str, Any] = {
+        "slot": links.slot,
+        "round": links.round,
+        "hold": links.hold,
+        "spectral_radius": verdict.spectral_radius,
+        "convergence_rate": verdict.convergence_rate,
+        "time_to_hundredth": verdict.time_to_hundredth,
+        "longest_stable_slot": longest,
+        "longest_stable_round": None if longest is None else n * longest,
+        "every_slot_stable": verdict.every_slot_stable,
+        "shape_spectral_radius": verdict.spectrum.shape_radius,
+        "centre_factor": verdict.spectrum.centre_factor,
+        "centre_rate": verdict.centre_rate,
+        "ideal_centre_rate": verdict.ideal_centre_rate,
+        "centre_distortion": verdict.spectrum.centre_distortion,
+        "stable_lossless": verdict.stable,
+    }
+    return extra
 
 
 def _tdma_centre_notes(verdict: Any) -> list[str]:

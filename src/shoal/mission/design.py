@@ -15,6 +15,7 @@ from shoal.blas import one_blas_thread
 from shoal.certify.feasibility import feasibility
 from shoal.certify.stability_region import stable_over_region
 from shoal.certify.theory import (
+    StabilityReport,
     Theorem2Gain,
     UnstableCenterWarning,
     center_modes,
@@ -71,64 +72,23 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
         notes: list[str] = []
         tree = topology.spanning_tree()
         n = topology.n_agents
-        eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
-        re_lambda2 = None
-        part = None
-        left = None
-        nonzero: np.ndarray | None = None
-        if n >= 2:
-            if tree.has_spanning_tree:
-                part = topology.lambda2_real_part()
-                re_lambda2 = part.lower_bound
-                if eigenvalues is not None:
-                    nonzero = topology.nonzero_eigenvalues()
-                elif part.eigenvalue is not None:
-                    nonzero = np.array([part.eigenvalue])
-            elif eigenvalues is not None:
-                nonzero = topology.nonzero_eigenvalues()
-        if tree.has_spanning_tree:
-            left = topology.left_null_vector()
+        eigenvalues, part, nonzero = _spectrum(topology, tree.has_spanning_tree)
+        re_lambda2 = None if part is None else part.lower_bound
+        left = topology.left_null_vector() if tree.has_spanning_tree else None
         K1 = scenario.gains.K1
-        modes = center_modes(K1)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", UnstableCenterWarning)
             warn_if_unstable(K1)
         notes += [str(w.message) for w in caught]
-        gain2 = None
-        K2 = scenario.gains.K2
-        source = "given"
-        if K2 is None:
-            source = "theorem2"
-            if re_lambda2 is not None and re_lambda2 > 0:
-                gain2 = theorem2_gain(K1, re_lambda2)
-                K2 = gain2.K2
-            elif n == 1:
-                notes.append("a single agent: K2 has no effect; set to [0, 0]")
-                K2 = np.zeros(2)
-            else:
-                notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
+        K2, gain2, source = _gain2(scenario.gains.K2, K1, re_lambda2, n, notes)
         if part is not None and part.eigenvalue is None:
             nonzero = _at_the_bound(topology, part, K1, K2, gain2, notes)
-        stab = None
-        lyap = None
-        if K2 is not None:
-            if nonzero is not None:
-                stab = stability(K1, K2, nonzero, complete=eigenvalues is not None)
-                if not stab.complete and (part is None or part.eigenvalue is not None):
-                    notes.append(
-                        f"{n} agents: stability checked at lambda_2 only"
-                        + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
-                    )
-            else:
-                stab = stability(K1, K2, np.empty(0))
-            if gain2 is not None and nonzero is not None:
-                lyap = lyapunov_margins(K1, K2, gain2.P, nonzero)
+        stab, lyap = _stability(K1, K2, nonzero, eigenvalues is not None, part, gain2, n, notes)
         fastest = None
         if K2 is not None and nonzero is not None:
             settings = scenario.simulation
-            integrator = integrator_named(settings.integrator, settings.dt)
             fastest = fastest_mode(K1, K2, nonzero)
-            warning = integrator.stability_warning(fastest)
+            warning = integrator_named(settings.integrator, settings.dt).stability_warning(fastest)
             if warning is not None:
                 notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
@@ -158,7 +118,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             K1=np.asarray(K1, dtype=float),
             K2=None if K2 is None else np.asarray(K2, dtype=float),
             K2_source=source,
-            modes=modes,
+            modes=center_modes(K1),
             theorem2=gain2,
             lyapunov=lyap,
             feasibility=feas,
@@ -171,6 +131,75 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )
+
+
+def _spectrum(
+    topology: Topology, has_tree: bool
+) -> tuple[np.ndarray | None, SmallestRealPart | None, np.ndarray | None]:
+    """The dense spectrum, Re(lambda_2)'s answer, and where Theorem 1 is checked.
+
+    The dense spectrum is None past its limit; Theorem 1 is then checked at lambda_2 alone,
+    else at every non-zero eigenvalue.
+    """
+    n = topology.n_agents
+    eigenvalues = topology.eigenvalues() if n <= DENSE_SPECTRUM_LIMIT else None
+    part = None
+    nonzero: np.ndarray | None = None
+    if n >= 2:
+        if has_tree:
+            part = topology.lambda2_real_part()
+            if eigenvalues is not None:
+                nonzero = topology.nonzero_eigenvalues()
+            elif part.eigenvalue is not None:
+                nonzero = np.array([part.eigenvalue])
+        elif eigenvalues is not None:
+            nonzero = topology.nonzero_eigenvalues()
+    return eigenvalues, part, nonzero
+
+
+def _gain2(
+    given: np.ndarray | None,
+    K1: np.ndarray,
+    re_lambda2: float | None,
+    n: int,
+    notes: list[str],
+) -> tuple[np.ndarray | None, Theorem2Gain | None, str]:
+    """K2: the scenario's, or Theorem 2's from Re(lambda_2); with its source."""
+    if given is not None:
+        return given, None, "given"
+    if re_lambda2 is not None and re_lambda2 > 0:
+        gain2 = theorem2_gain(K1, re_lambda2)
+        return gain2.K2, gain2, "theorem2"
+    if n == 1:
+        notes.append("a single agent: K2 has no effect; set to [0, 0]")
+        return np.zeros(2), None, "theorem2"
+    notes.append("K2 cannot be designed by Theorem 2 without a spanning tree")
+    return None, None, "theorem2"
+
+
+def _stability(
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    nonzero: np.ndarray | None,
+    dense: bool,
+    part: SmallestRealPart | None,
+    gain2: Theorem2Gain | None,
+    n: int,
+    notes: list[str],
+) -> tuple[StabilityReport | None, np.ndarray | None]:
+    """Theorem 1's stability at the eigenvalues, and Theorem 2's Lyapunov margins."""
+    if K2 is None:
+        return None, None
+    if nonzero is None:
+        return stability(K1, K2, np.empty(0)), None
+    stab = stability(K1, K2, nonzero, complete=dense)
+    if not stab.complete and (part is None or part.eigenvalue is not None):
+        notes.append(
+            f"{n} agents: stability checked at lambda_2 only"
+            + (" (Theorem 2 covers every eigenvalue)" if gain2 is not None else "")
+        )
+    lyap = lyapunov_margins(K1, K2, gain2.P, nonzero) if gain2 is not None else None
+    return stab, lyap
 
 
 def _at_the_bound(

@@ -9,8 +9,11 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from shoal.certify.channel import ChannelCertificate
+from shoal.certify.theory import StabilityReport
 from shoal.mission.design_result import Design
 from shoal.text import for_terminal
+from shoal.vehicles.capability import Capability
 
 
 def print_design(cert: Design, console: Console, errors: Console | None = None) -> None:
@@ -57,51 +60,11 @@ def print_design(cert: Design, console: Console, errors: Console | None = None) 
         + f"  max residual {f.max_residual:.3g} ({f.method})",
     )
     if cert.stability is not None:
-        st = cert.stability
-        worst = float(st.max_real_part.max()) if st.max_real_part.size else float("nan")
-        table.add_row(
-            "stability",
-            ("[green]stable[/]" if st.stable else "[red]UNSTABLE[/]") + f"  max Re {worst:.4g}",
-        )
-        for lam, c1, c2, mr in list(
-            zip(st.eigenvalues, st.c1, st.c2, st.max_real_part, strict=True)
-        )[:8]:
-            table.add_row(
-                "",
-                f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
-            )
+        _stability_rows(table, cert.stability)
     if cert.channel is not None:
-        ch = cert.channel
-        verdict = {True: "[green]stable[/]", False: "[red]UNSTABLE[/]", None: "not certified"}
-        margin = (
-            "stable for every delay"
-            if ch.delay_independent
-            else ("" if ch.delay_margin is None else f"delay margin {ch.delay_margin:.4g} s")
-        )
-        table.add_row(
-            "channel",
-            f"{for_terminal(ch.description)}: {verdict[ch.stable]}"
-            + (f", {margin}" if margin else "")
-            + (f" ({ch.information})" if ch.kind == "ideal" and margin else "")
-            + (
-                f", rho {ch.extra['spectral_radius']:.4g} per round"
-                if "spectral_radius" in ch.extra
-                else ""
-            ),
-        )
+        _channel_row(table, cert.channel)
     if cert.capability is not None:
-        c = cert.capability
-        table.add_row(
-            "capability",
-            ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
-            + "  "
-            + ", ".join(
-                f"{d.name} {(d.peak.min() if d.floor else d.peak.max()):.3g}"
-                f"{'>=' if d.floor else '/'}{d.limit:.3g} {d.unit}"
-                for d in c.demands
-                if np.isfinite(d.limit)
-            ),
-        )
+        _capability_row(table, cert.capability)
     console.print(table)
     errors = errors or console
     for w in cert.warnings:
@@ -112,6 +75,58 @@ def print_design(cert: Design, console: Console, errors: Console | None = None) 
         "[bold green]formation achievable[/]"
         if cert.ok
         else "[bold red]formation NOT achievable[/]"
+    )
+
+
+def _stability_rows(table: Table, st: StabilityReport) -> None:
+    """Theorem 1's verdict, and the first eight eigenvalues' c1, c2 and max Re."""
+    worst = float(st.max_real_part.max()) if st.max_real_part.size else float("nan")
+    table.add_row(
+        "stability",
+        ("[green]stable[/]" if st.stable else "[red]UNSTABLE[/]") + f"  max Re {worst:.4g}",
+    )
+    for lam, c1, c2, mr in list(zip(st.eigenvalues, st.c1, st.c2, st.max_real_part, strict=True))[
+        :8
+    ]:
+        table.add_row(
+            "",
+            f"lambda {lam.real:.4f}{lam.imag:+.4f}j: c1 {c1:.4g}, c2 {c2:.4g}, max Re {mr:.4g}",
+        )
+
+
+def _channel_row(table: Table, ch: ChannelCertificate) -> None:
+    """The channel's verdict, with its delay margin or its spectral radius per round."""
+    verdict = {True: "[green]stable[/]", False: "[red]UNSTABLE[/]", None: "not certified"}
+    margin = (
+        "stable for every delay"
+        if ch.delay_independent
+        else ("" if ch.delay_margin is None else f"delay margin {ch.delay_margin:.4g} s")
+    )
+    table.add_row(
+        "channel",
+        f"{for_terminal(ch.description)}: {verdict[ch.stable]}"
+        + (f", {margin}" if margin else "")
+        + (f" ({ch.information})" if ch.kind == "ideal" and margin else "")
+        + (
+            f", rho {ch.extra['spectral_radius']:.4g} per round"
+            if "spectral_radius" in ch.extra
+            else ""
+        ),
+    )
+
+
+def _capability_row(table: Table, c: Capability) -> None:
+    """The capability verdict and every finite demand against its limit."""
+    table.add_row(
+        "capability",
+        ("[green]ok[/]" if c.ok else "[red]EXCEEDS THE VEHICLE[/]")
+        + "  "
+        + ", ".join(
+            f"{d.name} {(d.peak.min() if d.floor else d.peak.max()):.3g}"
+            f"{'>=' if d.floor else '/'}{d.limit:.3g} {d.unit}"
+            for d in c.demands
+            if np.isfinite(d.limit)
+        ),
     )
 
 

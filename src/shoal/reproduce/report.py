@@ -60,38 +60,22 @@ def _measured_gap(ds: xr.Dataset) -> float:
     return float(np.nanmax(np.abs(meas - ds["center_position"].values)))
 
 
-def paper_report(runs: dict[str, Reproduction]) -> str:
-    """The report on the paper's three simulations, corrected and as printed (Markdown).
-
-    Parameters
-    ----------
-    runs : dict
-        The six packaged paper scenarios' reproductions, by name.
-    """
-    s1, s2, s3 = runs["paper-sim1"], runs["paper-sim2"], runs["paper-sim3"]
-    p1, p2, p3 = (
-        runs["paper-sim1-as-printed"],
-        runs["paper-sim2-as-printed"],
-        runs["paper-sim3-as-printed"],
-    )
-    lam = s1.design.eigenvalues
-    re2 = s1.design.re_lambda2
-    k2_sim2_thm2 = theorem2_gain(s2.design.K1, re2).K2
-    printed_k1_sim3 = np.array([0.25, 0.0])
-    printed_k1_sim2 = p2.design.K1
+def _graph_section(s1: Reproduction, re2: float, lam: np.ndarray) -> list[str]:
+    """The graph of Figure 5: its Laplacian eigenvalues, lambda_2 and u1~."""
     lines: list[str] = []
     add = lines.append
-    add("# Reproducing Shao, Wan, Xu (Appl. Sci. 2024, 14, 6377) with shoal\n")
-    add(
-        "Every reproduced number below comes from a design or a simulation run by `shoal reproduce paper`;"
-    )
-    add("the corrections are those of docs/theory.md (§6-7). Integrator: rk4, dt = 0.01 s, 60 s.\n")
     add("## The graph (Figure 5)\n")
     add(f"Directed 5-cycle, 0/1 weights. Laplacian eigenvalues: {', '.join(_c(z) for z in lam)}.")
     add(
         f"Re(lambda_2) = {re2:.6f} (1 - cos 72° = {1 - np.cos(np.radians(72)):.6f}); u1~ = {_vec(s1.design.left_vector)}.\n"
     )
+    return lines
 
+
+def _simulation1_section(s1: Reproduction, p1: Reproduction) -> list[str]:
+    """Simulation 1: the figure-eight with a stationary centre, corrected and as printed."""
+    lines: list[str] = []
+    add = lines.append
     add("## Simulation 1: figure-eight, stationary centre\n")
     add("| claim | paper | reproduced |")
     add("|---|---|---|")
@@ -121,7 +105,19 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
     add(
         'K1 = [-2, -1.2], and only that K1 reproduces the stated K2; "0.4T radians" means 0.4π = 2π/5.\n'
     )
+    return lines
 
+
+def _simulation2_section(
+    s1: Reproduction,
+    s2: Reproduction,
+    p2: Reproduction,
+    printed_k1_sim2: np.ndarray,
+    k2_sim2_thm2: np.ndarray,
+) -> list[str]:
+    """Simulation 2: the pentagon carried along a Lissajous figure-eight."""
+    lines: list[str] = []
+    add = lines.append
     add("## Simulation 2: pentagon carried along a Lissajous figure-eight\n")
     add("| claim | paper | reproduced |")
     add("|---|---|---|")
@@ -149,7 +145,15 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
         "m_vY = 2ωr cos(ωt) mismatches m_xY' = 2ωr cos(2ωt), but by the same function for every agent: still"
     )
     add("feasible, only the centre moves; the corrected scenario uses cos(2ωt).\n")
+    return lines
 
+
+def _simulation3_section(
+    s3: Reproduction, p3: Reproduction, printed_k1_sim3: np.ndarray, re2: float
+) -> list[str]:
+    """Simulation 3: the rotating pentagon with a periodic centre."""
+    lines: list[str] = []
+    add = lines.append
     add("## Simulation 3: rotating pentagon, periodic centre\n")
     add("| claim | paper | reproduced |")
     add("|---|---|---|")
@@ -178,7 +182,13 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
     add(
         "Initial states of Simulations 2 and 3: the paper gives no seed; shoal fixes one draw (docs/theory.md §6).\n"
     )
+    return lines
 
+
+def _errata_section(s1: Reproduction, printed_k1_sim3: np.ndarray) -> list[str]:
+    """The paper's other errata."""
+    lines: list[str] = []
+    add = lines.append
     st_printed_k1 = stability(printed_k1_sim3, [1.57, 4.32], s1.design.stability.eigenvalues)
     add("## Other errata\n")
     add(
@@ -199,6 +209,13 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
         f"{'stable' if st_printed_k1.stable else 'unstable'} (max Re {st_printed_k1.max_real_part.max():.4f}),"
         " but the centre itself diverges (mode +0.5).\n"
     )
+    return lines
+
+
+def _files_section(runs: dict[str, Reproduction]) -> list[str]:
+    """The reproduction's files, one folder per scenario."""
+    lines: list[str] = []
+    add = lines.append
     add("## Files\n")
     for name in runs:
         r = runs[name]
@@ -206,6 +223,41 @@ def paper_report(runs: dict[str, Reproduction]) -> str:
         add(
             f"- `{name}/`: result.nc{flag}, summary.json, figures/ (trajectories, velocities, snapshots, error, center)"
         )
+    return lines
+
+
+def paper_report(runs: dict[str, Reproduction]) -> str:
+    """The report on the paper's three simulations, corrected and as printed (Markdown).
+
+    Parameters
+    ----------
+    runs : dict
+        The six packaged paper scenarios' reproductions, by name.
+    """
+    s1, s2, s3 = runs["paper-sim1"], runs["paper-sim2"], runs["paper-sim3"]
+    p1, p2, p3 = (
+        runs["paper-sim1-as-printed"],
+        runs["paper-sim2-as-printed"],
+        runs["paper-sim3-as-printed"],
+    )
+    lam = s1.design.eigenvalues
+    re2 = s1.design.re_lambda2
+    k2_sim2_thm2 = theorem2_gain(s2.design.K1, re2).K2
+    printed_k1_sim3 = np.array([0.25, 0.0])
+    printed_k1_sim2 = p2.design.K1
+    lines: list[str] = []
+    add = lines.append
+    add("# Reproducing Shao, Wan, Xu (Appl. Sci. 2024, 14, 6377) with shoal\n")
+    add(
+        "Every reproduced number below comes from a design or a simulation run by `shoal reproduce paper`;"
+    )
+    add("the corrections are those of docs/theory.md (§6-7). Integrator: rk4, dt = 0.01 s, 60 s.\n")
+    lines += _graph_section(s1, re2, lam)
+    lines += _simulation1_section(s1, p1)
+    lines += _simulation2_section(s1, s2, p2, printed_k1_sim2, k2_sim2_thm2)
+    lines += _simulation3_section(s3, p3, printed_k1_sim3, re2)
+    lines += _errata_section(s1, printed_k1_sim3)
+    lines += _files_section(runs)
     return "\n".join(lines) + "\n"
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -25,7 +26,7 @@ from shoal.sim.compiled_rk4 import compiled_loop
 from shoal.sim.integrator import Integrator
 from shoal.sim.loop_arrays import FormationTables, Outputs, ProtocolArrays, VehicleArrays
 from shoal.sim.loop_choice import LoopChoice
-from shoal.sim.stage_tables import stage_table_size, stage_values
+from shoal.sim.stage_tables import StageValues, stage_table_size, stage_values
 from shoal.sim.trajectory import (
     LoopFunction,
     StepGrid,
@@ -233,22 +234,9 @@ def _rk4_compiled(
     state = np.array(packed.reshape(-1, n_agents, width), dtype=float)
     knots = grid.knots
     steps = np.diff(knots)
-    is_output = np.zeros(knots.size, dtype=bool)
-    is_output[grid.output_knot] = True
-    out = np.empty((int(is_output.sum()), *state.shape))
-    saved = 0
-    if is_output[0]:
-        out[0] = state
-        saved = 1
+    is_output, out, saved = _outputs(grid, state)
     edges = loop.edges
-    weights = edges.weights[None, :] if loop.weights is None else loop.weights
-    protocol = ProtocolArrays(
-        edges.indptr,
-        np.arange(edges.senders.size, dtype=np.int64) if channel.per_edge else edges.senders,
-        np.ascontiguousarray(weights, dtype=float),
-        np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
-        np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
-    )
+    protocol = _protocol_arrays(loop, channel.per_edge)
     history = None
     channel_state = channel.state
     if channel.bind is not None and steps.size:
@@ -269,12 +257,7 @@ def _rk4_compiled(
         channel.holds_own,
         channel.record,
     )
-    separable = all(separable_form(f) is not None for f in members(formation))
-    block = (
-        RK4_BLOCK
-        if separable
-        else max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
-    )
+    block = _block_steps(formation)
     lo = 0
     next_stop = 0
     while lo < steps.size:
@@ -311,12 +294,7 @@ def _rk4_compiled(
             trajectory.channel_history = history
             return trajectory
         if stopping:  # a packet at the block's end: the history's own numpy update
-            fleet = vehicle.unpack(state.reshape(shape))
-            m = tuple(
-                part[0] if part.shape[0] == 1 else part.reshape((*shape[:-2], *part.shape[1:]))
-                for part in values.last_end()
-            )
-            loop.record(history, float(knots[hi]), fleet, m)  # type: ignore[arg-type]
+            _record(loop, history, vehicle, state.reshape(shape), values, float(knots[hi]))
         lo = hi
     return Trajectory(
         grid.output_times,
@@ -324,6 +302,58 @@ def _rk4_compiled(
         diverged_time=diverged_time.reshape(shape[:-2]),
         channel_history=history,
     )
+
+
+def _outputs(grid: StepGrid, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Which knots are output times, the output array, and how many are saved (t = 0's)."""
+    is_output = np.zeros(grid.knots.size, dtype=bool)
+    is_output[grid.output_knot] = True
+    out = np.empty((int(is_output.sum()), *state.shape))
+    if not is_output[0]:
+        return is_output, out, 0
+    out[0] = state
+    return is_output, out, 1
+
+
+def _record(
+    loop: ClosedLoop,
+    history: Any,
+    vehicle: FastPath,
+    packed: np.ndarray,
+    values: StageValues,
+    t: float,
+) -> None:
+    """The channel history's numpy ``add`` at a block's end (a TDMA packet there)."""
+    shape = packed.shape
+    m = tuple(
+        part[0] if part.shape[0] == 1 else part.reshape((*shape[:-2], *part.shape[1:]))
+        for part in values.last_end()
+    )
+    loop.record(history, t, vehicle.unpack(packed), m)  # type: ignore[arg-type]
+
+
+def _protocol_arrays(loop: ClosedLoop, per_edge: bool) -> ProtocolArrays:
+    """The edge list, weights and gains as the compiled loop reads them (one row per run)."""
+    edges = loop.edges
+    weights = edges.weights[None, :] if loop.weights is None else loop.weights
+    return ProtocolArrays(
+        edges.indptr,
+        np.arange(edges.senders.size, dtype=np.int64) if per_edge else edges.senders,
+        np.ascontiguousarray(weights, dtype=float),
+        np.ascontiguousarray(np.asarray(loop.K1, float).reshape(-1, 2)),
+        np.ascontiguousarray(np.asarray(loop.K2, float).reshape(-1, 2)),
+    )
+
+
+def _block_steps(formation: Formation) -> int:
+    """Steps per compiled block: RK4_BLOCK, fewer for a tabulated formation.
+
+    A formation without a separable form is tabulated at every stage time of the block, and
+    the tables must fit TABLE_BUDGET.
+    """
+    if all(separable_form(f) is not None for f in members(formation)):
+        return RK4_BLOCK
+    return max(1, min(RK4_BLOCK, TABLE_BUDGET // stage_table_size(formation)))
 
 
 def _formation_at(

@@ -138,34 +138,14 @@ def execute(
         shuts down (about a second), so that writing runs.csv and the figures overlaps it.
         ``execute`` returns after both.
     """
-    from dask.distributed import Client, LocalCluster, as_completed
-
     start = time.perf_counter()
     n_runs = len(sweep.runs)
     cluster = client = closing = None
-    threads = None
     try:
-        if scheduler is None:
-            n_workers = workers or os.cpu_count() or 1
-            # numba's threads (large fleets) share the cores the workers leave free. Each
-            # task sets them itself: an environment variable set for the workers differs
-            # from what numba launched its pool with by the time a fresh machine compiles
-            # the kernels, and numba then refuses to compile at all
-            threads = max(1, (os.cpu_count() or 1) // n_workers)
-            cluster = LocalCluster(
-                n_workers=n_workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
-            client = Client(cluster)
-        else:
-            client = _connect(scheduler)
+        cluster, client, threads = _start(scheduler, workers)
         n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
         chunk_size = sweep.chunk_size or default_chunk_size(n_runs, workers or n_workers)
-        previous = _stored_chunk_size(folder)
-        chunk_size = previous or chunk_size
+        chunk_size = _stored_chunk_size(folder) or chunk_size
         chunks = [
             list(range(lo, min(lo + chunk_size, n_runs))) for lo in range(0, n_runs, chunk_size)
         ]
@@ -177,40 +157,21 @@ def execute(
         finished_runs = sum(len(chunks[k]) for k in done)
         if progress:
             progress(finished_runs, n_runs)
-        pending = {}
-        for k, members in enumerate(chunks):
-            if k in done:
-                continue
-            runs = [(r, sweep.runs[r]) for r in members]
-            future = client.submit(
+        pending = {
+            client.submit(
                 run_chunk,
                 sweep.base_data,
-                runs,
+                [(r, sweep.runs[r]) for r in members],
                 keep,
                 threads,
                 key=f"shoal-sweep-{folder.fingerprint}-chunk-{k}",
                 retries=TASK_RETRIES,
                 pure=False,
-            )
-            pending[future] = k
-        computed = 0
-        for future in as_completed(list(pending)):
-            k = pending[future]
-            try:
-                rows = future.result()
-                folder.save_chunk(k, rows)
-            except ShoalError:
-                raise
-            except Exception as exc:  # the task's own failure after its retries
-                # reported in this run's rows, never saved: running the command again
-                # retries the chunk
-                reason = f"chunk failed on the cluster: {type(exc).__name__}: {exc}"
-                rows = [_failed(r, reason) for r in chunks[k]]
-            done[k] = rows
-            computed += 1
-            finished_runs += len(rows)
-            if progress:
-                progress(finished_runs, n_runs)
+            ): k
+            for k, members in enumerate(chunks)
+            if k not in done
+        }
+        computed = _collect(pending, chunks, folder, done, finished_runs, n_runs, progress)
         wall = time.perf_counter() - start
         outcome = _outcome(sweep, [done[k] for k in range(len(chunks))], computed, wall, n_workers)
         closing = threading.Thread(target=_close, args=(client, cluster), name="shoal-close")
@@ -223,6 +184,64 @@ def execute(
         else:
             _close(client, cluster)
     return outcome
+
+
+def _start(scheduler: str | None, workers: int | None) -> tuple[Any, Any, int | None]:
+    """(cluster or None, client, numba threads per task) for the user's scheduler or ours.
+
+    Without a scheduler: an embedded local cluster of ``workers`` processes (one per core),
+    one thread each. numba's threads (large fleets) share the cores the workers leave free;
+    each task sets them itself (an environment variable set for the workers differs from
+    what numba launched its pool with by the time a fresh machine compiles the kernels, and
+    numba then refuses to compile at all).
+    """
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        return None, _connect(scheduler), None
+    n_workers = workers or os.cpu_count() or 1
+    threads = max(1, (os.cpu_count() or 1) // n_workers)
+    cluster = LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    return cluster, Client(cluster), threads
+
+
+def _collect(
+    pending: dict[Any, int],
+    chunks: list[list[int]],
+    folder: SweepFolder,
+    done: dict[int, list[dict[str, Any]]],
+    finished_runs: int,
+    n_runs: int,
+    progress: Callable[[int, int], None] | None,
+) -> int:
+    """Save each chunk as it completes (a failed one is reported, not saved); the count."""
+    from dask.distributed import as_completed
+
+    computed = 0
+    for future in as_completed(list(pending)):
+        k = pending[future]
+        try:
+            rows = future.result()
+            folder.save_chunk(k, rows)
+        except ShoalError:
+            raise
+        except Exception as exc:  # the task's own failure after its retries
+            # reported in this run's rows, never saved: running the command again
+            # retries the chunk
+            reason = f"chunk failed on the cluster: {type(exc).__name__}: {exc}"
+            rows = [_failed(r, reason) for r in chunks[k]]
+        done[k] = rows
+        computed += 1
+        finished_runs += len(rows)
+        if progress:
+            progress(finished_runs, n_runs)
+    return computed
 
 
 def _outcome(
