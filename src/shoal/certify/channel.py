@@ -25,7 +25,7 @@ from shoal.graph.topology import Topology
 MARGINAL_MODE = 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ChannelCertificate:
     """What ``shoal design`` certifies about the scenario's channel.
 
@@ -60,12 +60,12 @@ class ChannelCertificate:
     kind: str
     description: str
     information: Information | None
-    delay: float
-    stable: bool | None
-    delay_margin: float | None
-    delay_independent: bool | None
-    crossing_frequency: float | None
-    method: str
+    delay: float = 0.0
+    stable: bool | None = None
+    delay_margin: float | None = None
+    delay_independent: bool | None = None
+    crossing_frequency: float | None = None
+    method: str = "not certified"
     notes: tuple[str, ...] = field(default_factory=tuple)
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -133,32 +133,28 @@ def delay_certificate(
             notes.append(f"delay margin not certified ({why})")
         stable = stable_without_delay if delay == 0.0 else None
         return ChannelCertificate(
-            links.kind,
-            links.description,
-            information,
-            delay,
-            stable,
-            None,
-            None,
-            None,
-            "not certified",
-            tuple(notes),
+            kind=links.kind,
+            description=links.description,
+            information=information,
+            delay=delay,
+            stable=stable,
+            notes=tuple(notes),
         )
     stable = margin.stable_at(delay) if delay > 0 else stable_without_delay
     first = margin.crossings[0] if margin.crossings else None
     if delay > 0:
         notes += _centre_note(K1, K2, topology, information, delay)
     return ChannelCertificate(
-        links.kind,
-        links.description,
-        information,
-        delay,
-        stable,
-        margin.margin,
-        margin.delay_independent,
-        None if first is None else abs(first.frequency),
-        margin.method,
-        tuple(notes),
+        kind=links.kind,
+        description=links.description,
+        information=information,
+        delay=delay,
+        stable=stable,
+        delay_margin=margin.margin,
+        delay_independent=margin.delay_independent,
+        crossing_frequency=None if first is None else abs(first.frequency),
+        method=margin.method,
+        notes=tuple(notes),
     )
 
 
@@ -221,17 +217,17 @@ def _first_order_delay_certificate(
         K1, K2, topology, links.information, delay, Hold.FIRST_ORDER
     )
     return ChannelCertificate(
-        links.kind,
-        links.description,
-        links.information,
-        delay,
-        stable_here,
-        found.margin,
-        False if found.margin is not None else None,
-        found.crossing_frequency,
-        f"{method} roots",
-        tuple(notes),
-        {"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
+        kind=links.kind,
+        description=links.description,
+        information=links.information,
+        delay=delay,
+        stable=stable_here,
+        delay_margin=found.margin,
+        delay_independent=False if found.margin is not None else None,
+        crossing_frequency=found.crossing_frequency,
+        method=f"{method} roots",
+        notes=tuple(notes),
+        extra={"age_tolerance": tolerance, "rightmost_real_part": found.rightmost},
     )
 
 
@@ -248,17 +244,14 @@ def _age_bound_only(
     if verdict is None and tolerance is not None and delay < tolerance:
         verdict = True
     return ChannelCertificate(
-        links.kind,
-        links.description,
-        links.information,
-        delay,
-        verdict,
-        None,
-        None,
-        None,
-        "age bound" if tolerance is not None else "not certified",
-        (*notes, why),
-        {"age_tolerance": tolerance, "rightmost_real_part": None},
+        kind=links.kind,
+        description=links.description,
+        information=links.information,
+        delay=delay,
+        stable=verdict,
+        method="age bound" if tolerance is not None else "not certified",
+        notes=(*notes, why),
+        extra={"age_tolerance": tolerance, "rightmost_real_part": None},
     )
 
 

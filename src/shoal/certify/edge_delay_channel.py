@@ -75,15 +75,12 @@ def edge_delay_certificate(
             )
         )
     return ChannelCertificate(
-        links.kind,
-        links.description,
-        links.information,
-        longest,
-        verdict,
-        None,
-        None,
-        None,
-        "age bound",
-        tuple(notes),
-        extra,
+        kind=links.kind,
+        description=links.description,
+        information=links.information,
+        delay=longest,
+        stable=verdict,
+        method="age bound",
+        notes=tuple(notes),
+        extra=extra,
     )

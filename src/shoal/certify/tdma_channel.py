@@ -52,16 +52,10 @@ def tdma_certificate(
 
     def uncertified(why: str) -> ChannelCertificate:
         return ChannelCertificate(
-            links.kind,
-            links.description,
-            links.information,
-            0.0,
-            None,
-            None,
-            None,
-            None,
-            "not certified",
-            (f"not certified ({why})",),
+            kind=links.kind,
+            description=links.description,
+            information=links.information,
+            notes=(f"not certified ({why})",),
         )
 
     info, hold = links.information, links.hold
@@ -93,17 +87,13 @@ def tdma_certificate(
             f"{q.step(q.velocity_span):.3g} m/s): a bounded error the certificate does not cover"
         )
     return ChannelCertificate(
-        links.kind,
-        links.description,
-        info,
-        0.0,
-        stable,
-        None,
-        None,
-        None,
-        "monodromy",
-        tuple(notes),
-        extra,
+        kind=links.kind,
+        description=links.description,
+        information=info,
+        stable=stable,
+        method="monodromy",
+        notes=tuple(notes),
+        extra=extra,
     )
 
 

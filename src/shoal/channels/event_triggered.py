@@ -195,16 +195,7 @@ class EventTriggered(Channel):
             "no exact certificate here covers; Theorem 1 holds over ideal links only)"
         )
         return ChannelCertificate(
-            self.kind,
-            self.describe(),
-            self.information,
-            0.0,
-            None,
-            None,
-            None,
-            None,
-            "not certified",
-            (why,),
+            kind=self.kind, description=self.describe(), information=self.information, notes=(why,)
         )
 
     def memoryless(self) -> bool:
