@@ -147,10 +147,10 @@ def test_one_failing_run_is_one_row_its_batch_goes_on(monkeypatch):
     runs = list(enumerate(sweep.runs))
     real = runner.run
 
-    def fragile(topology, formation, K1, K2, x0, *args, **kwargs):
-        if np.asarray(x0).max() > 1.0:  # only the runs drawn at scale 9 reach past 1
+    def fragile(fleet, formation, **kwargs):
+        if np.asarray(fleet.initial_position).max() > 1.0:  # only the runs drawn at scale 9
             raise FloatingPointError("overflow in a run of its own")
-        return real(topology, formation, K1, K2, x0, *args, **kwargs)
+        return real(fleet, formation, **kwargs)
 
     monkeypatch.setattr(runner, "run", fragile)
     rows = runner.run_chunk(sweep.base_data, runs)

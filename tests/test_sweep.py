@@ -195,9 +195,9 @@ def test_auv_runs_with_their_own_current_and_hull_share_one_batch(tmp_path, monk
     batches = []
     real_run = runner.run
 
-    def counted(*args, **kwargs):
-        batches.append(len(kwargs["vehicle"]))
-        return real_run(*args, **kwargs)
+    def counted(fleet, formation, **kwargs):
+        batches.append(len(fleet.vehicle))
+        return real_run(fleet, formation, **kwargs)
 
     monkeypatch.setattr(runner, "run", counted)
     rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
