@@ -12,6 +12,7 @@ def list_command() -> None:
     from shoal.formation.shapes import SHAPES
     from shoal.scenario.load import packaged_names, packaged_text, read_toml
     from shoal.scenario.registry import CHANNELS, VEHICLES
+    from shoal.scenario.schema import TOPOLOGY_KINDS
     from shoal.vehicles.hulls import HULLS
     from shoal.vehicles.torpedo_sets import TORPEDOES
 
@@ -25,10 +26,8 @@ def list_command() -> None:
     lines.append("torpedoes (model = 'torpedo', parameters):")
     lines += [f"  {name:<24} {t.sources[0]}" for name, t in TORPEDOES.items()]
     lines.append(f"formation shapes ([formation] shape): {', '.join(SHAPES)}")
-    lines.append(
-        "topologies ([topology] kind): cycle (i hears i-1, 1 hears N), path (i hears i-1), "
-        "star (all hear 1), complete, random, edges, adjacency"
-    )
+    kinds = ", ".join(f"{name} ({about})" for name, about in TOPOLOGY_KINDS.items())
+    lines.append(f"topologies ([topology] kind): {kinds}")
     lines.append(f"channels ([channel] kind): {', '.join(CHANNELS)}")
     for line in lines:
         _out.print(for_terminal(line), highlight=False, soft_wrap=True)

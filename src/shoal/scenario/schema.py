@@ -18,12 +18,23 @@ from shoal.options import SEED, STRICT
 from shoal.sim.integrators import INTEGRATORS
 from shoal.vehicles.currents import EnvironmentSpec
 
+#: The ``[topology] kind`` values, each with what it builds (``shoal list`` prints them).
+TOPOLOGY_KINDS = {
+    "cycle": "i hears i-1, 1 hears N",
+    "path": "i hears i-1",
+    "star": "all hear 1",
+    "complete": "everyone hears everyone",
+    "random": "a random digraph with a spanning tree, by mean_in_degree and seed",
+    "edges": "[sender, receiver, weight] rows",
+    "adjacency": "a matrix, row = receiver",
+}
+
 
 class TopologySpec(BaseModel):
     """``[topology]``."""
 
     model_config = STRICT
-    kind: Literal["cycle", "path", "star", "complete", "random", "edges", "adjacency"]
+    kind: Literal[tuple(TOPOLOGY_KINDS)]  # type: ignore[valid-type]
     agents: int | None = Field(default=None, ge=1, le=MAX_AGENTS)
     weight: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
     edges: list[list[float]] | None = None
