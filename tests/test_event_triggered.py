@@ -90,8 +90,9 @@ def test_the_engine_flies_the_definition(threshold, min_interval, hold):
     r = run(**args, dt=0.01, output_dt=0.01, channel=channel)
     position, counts = reference_run(sc, cert, channel, 20.0, 0.01)
     scale = np.abs(position).max()
-    # the same arithmetic up to the order of the sums: equal to rounding (1e-12 of the
-    # scale, grown over 2,000 steps; measured 3e-14)
+    # the same arithmetic in nearly the same order: equal to rounding, 1e-10 of the scale
+    # allowing for the sums' order over 2,000 steps (measured 0.0 in all three cases, with
+    # 123, 19 and 45 packets)
     assert np.abs(r.position - position).max() <= 1e-10 * scale
     assert np.array_equal(r.extra["packets_sent"][1], counts)
 

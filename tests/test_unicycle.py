@@ -67,10 +67,10 @@ def test_the_tracker_flies_what_its_equations_say():
     exact = solve_ivp(rates, (0.0, 40.0), y0, t_eval=r.times, rtol=1e-11, atol=1e-11)
     flown = exact.y[: 2 * n].T.reshape(-1, n, 2)
     # the clip of the turn rate is met early (the headings start far off): RK4 across its
-    # kinks is first order there, measured 2e-6 m at dt = 0.01
-    assert np.abs(r.position - flown).max() < 1e-4
-    # and the hulls do catch their references (measured 3 mm after 40 s)
-    assert np.abs(r.position[-1] - r.extra["reference_position"][1][-1]).max() < 0.05
+    # kinks is first order there; measured 8.4e-7 m at dt = 0.01
+    assert np.abs(r.position - flown).max() < 1e-5
+    # and the hulls do catch their references (measured 1.4e-7 m after 40 s)
+    assert np.abs(r.position[-1] - r.extra["reference_position"][1][-1]).max() < 1e-3
     assert vehicle.describe().startswith("unicycle")
 
 
