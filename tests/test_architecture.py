@@ -203,10 +203,10 @@ def test_the_layer_reader_sees_an_upward_import():
     ]
 
 
-#: A probe of a kind's members: getattr/hasattr on a vehicle, channel, integrator or loop
-#: (or on ``self`` inside one). Their contracts are base classes; a member is declared.
+#: A probe of a kind's members: getattr/hasattr on a vehicle, channel, integrator, loop or
+#: formation (or on ``self`` inside one). Their contracts are types; a member is declared.
 PROBE = re.compile(
-    r"\b(?:getattr|hasattr)\(\s*(?:self\b|[\w.]*(?:vehicle|channel|integrator|loop)[\w.]*\s*,)"
+    r"\b(?:getattr|hasattr)\(\s*(?:self\b|[\w.]*(?:vehicle|channel|integrator|loop|formation)[\w.]*\s*,)"
 )
 
 
@@ -227,6 +227,7 @@ def test_the_probe_reader_sees_a_probe():
         "kind = getattr(self, 'kind', 'hull')"
     ]
     assert probes("fast = getattr(loop.channel, 'fast_path', None)") != []
+    assert probes('cache = getattr(formation, "_cache", None)') != []
 
 
 #: Functions allowed past the length limit, each with its reason. A compiled kernel is one

@@ -194,7 +194,10 @@ def check_formation_values(
     ScenarioError
         Naming the axis, the quantity, the time and the agent.
     """
-    cache = getattr(formation, "_cache", None)
+    # an expression formation remembers the spans it has passed (a batch or a callable
+    # formation is checked every time)
+    expression = formation if isinstance(formation, ExpressionFormation) else None
+    cache = None if expression is None else expression._cache
     key = ("checked", float(horizon))
     if cache is not None and key in cache:
         return
@@ -216,7 +219,7 @@ def check_formation_values(
             if bad.any():
                 k, agent, axis = np.argwhere(bad)[0]
                 value = values[k, agent, axis]
-                velocity_given = getattr(formation, "velocity_given", False)
+                velocity_given = expression is not None and expression.velocity_given
                 field_name = "velocity" if name != "position" and velocity_given else "position"
                 what = (
                     "is not a finite real number"
