@@ -143,8 +143,8 @@ def age_tolerance(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> float | None:
     """h*: every age of the held information below it keeps the fleet stable (proven).
 
@@ -183,8 +183,8 @@ def bounded_age_tolerance(
     K1: Sequence[float],
     K2: Sequence[float],
     laplacian: np.ndarray,
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> tuple[float | None, str]:
     """:func:`age_tolerance` within its bounds, or None and why it was not computed.
 
@@ -198,7 +198,7 @@ def bounded_age_tolerance(
         The gains.
     laplacian : numpy.ndarray
         L, dense (N, N).
-    information, hold : str
+    information, hold : Information, Hold
         As :func:`age_tolerance`.
 
     Returns

@@ -297,7 +297,7 @@ def _centre_note(
     topology: Topology,
     information: Information,
     delay: float,
-    hold: Hold = "zero-order",
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> list[str]:
     """What the delay does to the formation centre's motion, in words."""
     if information == Information.RELATIVE:

@@ -257,7 +257,7 @@ def center_modes_with_delay(
     K2: Sequence[float],
     degree: float,
     delay: float,
-    hold: Hold = "zero-order",
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> np.ndarray:
     """The centre's two rightmost modes under ``messages`` with in-degree ``degree``.
 

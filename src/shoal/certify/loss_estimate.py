@@ -110,7 +110,7 @@ def estimate_loss(
         T_s (s).
     order : sequence of int
         The slots' senders (0-based).
-    information, hold : str
+    information, hold : Information, Hold
         The channel's information model and hold.
     loss : LossModel
         The loss process (its seed seeds the realisations).

@@ -125,8 +125,8 @@ def round_spectrum(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
     left_vector: np.ndarray | None = None,
     track: bool = False,
 ) -> RoundSpectrum:
@@ -142,7 +142,7 @@ def round_spectrum(
         T_s (s).
     order : sequence of int
         The slots' senders.
-    information, hold : str
+    information, hold : Information, Hold
         The channel's information model and hold.
     left_vector : numpy.ndarray, optional
         u1~ (the centre's weights over ideal links): given, the centre pair's distortion is
@@ -269,8 +269,8 @@ def tdma_verdict(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
     left_vector: np.ndarray | None = None,
 ) -> TdmaVerdict:
     """Stability at ``slot``, the convergence it implies, and the first unstable slot.

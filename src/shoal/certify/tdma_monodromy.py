@@ -24,7 +24,7 @@ def edge_flow(
     K2: Sequence[float],
     laplacian: np.ndarray,
     information: Information,
-    hold: Hold = "zero-order",
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """F of [e; h] with one held value per edge, and the edges (receivers, senders).
 
@@ -61,8 +61,8 @@ def round_monodromy(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> np.ndarray:
     """The map of [e; h] over one round (module docstring), per axis.
 
@@ -127,8 +127,8 @@ def spectral_radius(
     laplacian: np.ndarray,
     slot: float,
     order: Sequence[int],
-    information: Information = "messages",
-    hold: Hold = "zero-order",
+    information: Information = Information.MESSAGES,
+    hold: Hold = Hold.ZERO_ORDER,
 ) -> float:
     """Rho of the round's monodromy (see :func:`round_monodromy` for the parameters).
 

@@ -2,8 +2,8 @@
 
 A channel value (a :class:`Channel`) has a numpy side, :meth:`Channel.heard` (for the general
 integrators), and may have a compiled twin, :meth:`Channel.fast_path` (for the compiled RK4
-loop, which is generated from it). The protocol (:func:`shoal.sim.protocol.protocol_agent`) reads the held formation errors
-of each edge's sender: per agent (``hx[b, j]``, the same for every receiver of j) or per
+loop, which is generated from it). The protocol (:func:`shoal.sim.protocol.protocol_agent`)
+reads the held formation errors of each edge's sender: per agent (``hx[b, j]``, the same for every receiver of j) or per
 edge (``hx[b, e]``, what this receiver holds). A channel that delays, samples or drops
 packets holds something other than the sender's current errors, and carries its own
 state (buffers, last-received values, random generators) through the loop.

@@ -220,17 +220,7 @@ class Delay(Channel):
         position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
     ) -> DelayHistory | None:
-        """A fresh history starting from the errors at t = 0 (None for no delay).
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            The errors at t = 0, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges (unused: the history is per sender).
-        position, velocity : numpy.ndarray, optional
-            The vehicles' states at t = 0 (unused).
-        """
+        """The errors from t = 0 on; None for no delay (:meth:`Channel.history`)."""
         return None if self.delay == 0.0 else DelayHistory(ex, ev)
 
     def heard(
@@ -241,19 +231,7 @@ class Delay(Channel):
         t: float = 0.0,
         history: DelayHistory | None = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """What each edge's receiver holds of its sender at ``t``, (..., edge, axis) each.
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            Every agent's current errors, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges.
-        t : float
-            The time (s).
-        history : DelayHistory or None
-            The run's history (None: no delay, the current errors).
-        """
+        """The senders' errors ``delay`` ago, interpolated (:meth:`Channel.heard`)."""
         if history is None:
             return None, None
         if np.ndim(t) == 0:
@@ -291,13 +269,7 @@ class Delay(Channel):
         )
 
     def knots(self, duration: float) -> np.ndarray:
-        """Times the channel adds to the step grid (none).
-
-        Parameters
-        ----------
-        duration : float
-            The run's duration (s).
-        """
+        """Times the channel adds to the step grid (none) (:meth:`Channel.knots`)."""
         return np.empty(0)
 
     def describe(self) -> str:

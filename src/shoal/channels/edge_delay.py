@@ -157,13 +157,7 @@ class EdgeDelay(Channel):
         return min(positive) / STEPS_PER_DELAY if positive else None
 
     def knots(self, duration: float) -> np.ndarray:
-        """Times the channel adds to the step grid (none).
-
-        Parameters
-        ----------
-        duration : float
-            The run's duration (s).
-        """
+        """Times the channel adds to the step grid (none) (:meth:`Channel.knots`)."""
         return np.empty(0)
 
     def history(
@@ -174,17 +168,7 @@ class EdgeDelay(Channel):
         position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
     ) -> EdgeDelayHistory:
-        """A fresh history from the errors (and positions) at t = 0.
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            The errors at t = 0, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges (a listed pair that is no edge is refused here).
-        position, velocity : numpy.ndarray, optional
-            The vehicles' states at t = 0.
-        """
+        """A fresh history from the errors (and positions) at t = 0 (:meth:`Channel.history`)."""
         self.constant_delays(edges.senders, edges.receivers)
         return EdgeDelayHistory(ex, ev, position, keep_positions=self.sound_speed is not None)
 
@@ -196,19 +180,7 @@ class EdgeDelay(Channel):
         t: float | np.ndarray = 0.0,
         history: EdgeDelayHistory | None = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """What each edge's receiver holds of its sender at ``t``, (..., edge, axis) each.
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            Every agent's current errors, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges.
-        t : float or numpy.ndarray
-            The time (s), or the output times of a time-stacked state.
-        history : EdgeDelayHistory or None
-            The run's history (None: before the run, the current errors).
-        """
+        """Each sender's errors its edge's delay ago, interpolated (:meth:`Channel.heard`)."""
         if history is None:
             return None, None
         if np.ndim(t) == 0:

@@ -166,11 +166,12 @@ class EventTriggered(Channel):
         if history is None:
             return None, None
         times = np.asarray(t, dtype=float)
-        packets = [history.at(s) for s in times.reshape(-1)]
-        hx = np.stack([p[0] for p in packets]).reshape(times.shape + packets[0][0].shape)
-        hv = np.stack([p[1] for p in packets]).reshape(times.shape + packets[0][1].shape)
+        if times.ndim == 0:  # a stage of the run: the packets held now
+            hx, hv, sent, _ = history.at(float(times))
+        else:
+            packets = [history.at(s) for s in times]
+            hx, hv, sent = (np.stack([p[k] for p in packets]) for k in range(3))
         if self.hold == Hold.FIRST_ORDER:
-            sent = np.stack([p[2] for p in packets]).reshape(times.shape + packets[0][2].shape)
             age = times.reshape(times.shape + (1,) * (sent.ndim - times.ndim)) - sent
             hx = hx + age[..., None] * hv
         return hx[..., edges.senders, :], hv[..., edges.senders, :]

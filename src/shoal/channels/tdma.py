@@ -112,15 +112,7 @@ class Tdma(Channel):
 
     @classmethod
     def from_scenario(cls, options: dict, context: Any) -> Tdma:
-        """Build from a ``[channel]`` table (without its ``kind`` key).
-
-        Parameters
-        ----------
-        options : dict
-            The ``[channel]`` table without its ``kind`` key.
-        context : BuildContext
-            Fleet size, axes, duration and environment.
-        """
+        """Build from a ``[channel]`` table (:meth:`Channel.from_scenario`)."""
         spec, slot, order = validated_tdma(options, context)
         if context.duration / slot > MAX_SLOTS:
             raise ScenarioError(
@@ -169,13 +161,7 @@ class Tdma(Channel):
         return None
 
     def knots(self, duration: float) -> np.ndarray:
-        """Every slot start inside the run (s).
-
-        Parameters
-        ----------
-        duration : float
-            The run's duration (s).
-        """
+        """Every slot start inside the run (s) (:meth:`Channel.knots`)."""
         count = int(np.floor(duration / self.slot + 1e-9))
         return np.arange(1, count + 1) * self.slot
 
@@ -216,17 +202,7 @@ class Tdma(Channel):
         position: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
     ) -> TdmaHistory:
-        """The run's held packets, starting from the initial errors.
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            The errors at t = 0, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges.
-        position, velocity : numpy.ndarray, optional
-            The vehicles' states at t = 0 (range limits, quantisation).
-        """
+        """The run's held packets, starting from the initial errors (:meth:`Channel.history`)."""
         return TdmaHistory(ex, ev, self, edges, position, velocity)
 
     def heard(
@@ -237,19 +213,7 @@ class Tdma(Channel):
         t: float | np.ndarray = 0.0,
         history: TdmaHistory | None = None,
     ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The last packet each edge's receiver got from its sender, (..., edge, axis) each.
-
-        Parameters
-        ----------
-        ex, ev : numpy.ndarray
-            Every agent's current errors, (..., agent, axis).
-        edges : EdgeList
-            The graph's edges.
-        t : float or numpy.ndarray
-            The time (s), or the output times of a time-stacked state.
-        history : TdmaHistory or None
-            The run's packets (None: before the run, the current errors).
-        """
+        """The last packet each receiver got from its sender (:meth:`Channel.heard`)."""
         if history is None:
             return None, None
         if np.ndim(t) == 0:

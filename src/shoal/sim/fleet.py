@@ -17,7 +17,6 @@ import numpy as np
 from shoal.errors import ScenarioError
 from shoal.graph.topology import Topology
 from shoal.limits import MAX_GAIN, MAX_STATE
-from shoal.sim.protocol import EdgeList
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 from shoal.vehicles.base import stack_runs
 
@@ -97,7 +96,7 @@ class Fleet:
         weights = self.weights
         if weights is not None:
             # the loops index weights by (run, edge): a shared (edges,) row is (1, edges)
-            edges = EdgeList.from_topology(self.topology).senders.size
+            edges = self.topology.edges[0].size
             weights = np.atleast_2d(_per_run_rows("weights", weights, edges, runs, low=0.0))
         return CheckedFleet(
             self.topology,

@@ -167,16 +167,21 @@ class Unicycle(Vehicle):
         command : numpy.ndarray
             The reference's acceleration (the protocol's command), (..., agent, 2).
         """
+        heading = state[3][..., 0]
+        desired, u = self._speed(state)
+        moving = (desired**2).sum(axis=-1) > STILL_SPEED**2
+        aim = np.where(moving, np.arctan2(desired[..., 1], desired[..., 0]), heading)
+        asked = turn_rate(state[1], command) + self.heading_gain * _ssa(aim - heading)
+        r = np.clip(asked, -self.max_turn_rate, self.max_turn_rate)
+        return u, r
+
+    def _speed(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The guidance velocity v_d and the speed flown, u = clip(v_d . heading)."""
         p_ref, v_ref, p, psi = state
         heading = psi[..., 0]
         desired = v_ref + self.position_gain * (p_ref - p)
-        along = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-        u = np.clip((desired * along).sum(axis=-1), self.min_speed, self.max_speed)
-        moving = (desired**2).sum(axis=-1) > STILL_SPEED**2
-        aim = np.where(moving, np.arctan2(desired[..., 1], desired[..., 0]), heading)
-        asked = turn_rate(v_ref, command) + self.heading_gain * _ssa(aim - heading)
-        r = np.clip(asked, -self.max_turn_rate, self.max_turn_rate)
-        return u, r
+        along = desired[..., 0] * np.cos(heading) + desired[..., 1] * np.sin(heading)
+        return desired, np.clip(along, self.min_speed, self.max_speed)
 
     def derivative(self, t: float, state: State, command: np.ndarray) -> State:
         """(v_ref, command, u [cos psi, sin psi], r) (:meth:`Vehicle.derivative`)."""
@@ -191,12 +196,9 @@ class Unicycle(Vehicle):
         The velocity is the one flown: u along the heading, u from the tracker's law at the
         saved references.
         """
-        p_ref, v_ref, p, psi = state
-        heading = psi[..., 0]
-        along = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-        desired = v_ref + self.position_gain * (p_ref - p)
-        u = np.clip((desired * along).sum(axis=-1), self.min_speed, self.max_speed)
-        return p, u[..., None] * along
+        heading = state[3][..., 0]
+        _, u = self._speed(state)
+        return state[2], u[..., None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
 
     def extra_outputs(
         self, times: np.ndarray, states: State, command: np.ndarray
