@@ -68,7 +68,7 @@ def simulate_command(
     warning says which), 2 for bad input.
     """
     from shoal.mission.simulation import check_output_size, estimated_output_bytes, simulate
-    from shoal.output import figure_files, io, metrics, result_files
+    from shoal.output import figure_files, io, metrics, result_files, safety_summary
 
     try:
         kinds = result_files.parse_formats(formats)
@@ -102,6 +102,8 @@ def simulate_command(
                 "wall_time_s": elapsed,
             }
             summary["metrics"]["wall_time"] = elapsed
+            if "safety_active" in ds:
+                summary["safety"] = safety_summary.safety_summary(ds, verdict["held"])
             with _stage("writing the result and drawing the figures", quiet):
                 written = result_files.write_result_folder(ds, summary, stage, kinds)
                 figures = ("png", "pdf") if pdf else ("png",)
@@ -131,7 +133,32 @@ def simulate_command(
         )
     for line in figures_failed:
         _print_warning(UserWarning, f"{line}; the result files are written")
-    raise typer.Exit(1 if m["partial"] or not verdict["held"] or figures_failed else 0)
+    unsafe = _safety_failures(summary.get("safety"))
+    for line in unsafe:
+        _err.print(f"[bold red]unsafe:[/] {line}", highlight=False, soft_wrap=True)
+    failed = m["partial"] or not verdict["held"] or figures_failed or unsafe
+    raise typer.Exit(1 if failed else 0)
+
+
+def _safety_failures(block: dict[str, Any] | None) -> list[str]:
+    """A filtered run's violations and deadlock, one line each (none without a filter)."""
+    if block is None:
+        return []
+    out = []
+    if block["violations"]:
+        out.append(
+            f"{block['violations']} output times after t = {block['clear_time']} s with two "
+            f"vehicles closer than {block['distance']:g} m (least {block['min_distance']:.4g} m)"
+            if block["clear_time"] is not None
+            else f"the vehicles never clear the distance {block['distance']:g} m"
+        )
+    if block["deadlock"] is not None:
+        vehicles = ", ".join(str(v) for v in block["deadlock"]["vehicles"])
+        out.append(
+            f"deadlock: the filter holds vehicles {vehicles} short of the formation since "
+            f"t = {block['deadlock']['since']:g} s"
+        )
+    return out
 
 
 def _closest_allowed(sc: Any, given: float | None) -> float:

@@ -31,6 +31,7 @@ from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT
 from shoal.graph.topology import Topology
 from shoal.mission.design_capability import _capability
 from shoal.mission.design_result import Design, _fmt_complex
+from shoal.mission.design_safety import design_safety
 from shoal.scenario.load import Scenario
 from shoal.sim.integrators import integrator_named
 
@@ -128,6 +129,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             channel=channel,
             fastest_rate=fastest,
             ideal_path=ideal,
+            safety=design_safety(scenario),
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )

@@ -17,6 +17,7 @@ from shoal.certify.channel import ChannelCertificate
 from shoal.certify.feasibility import FeasibilityReport
 from shoal.certify.theory import StabilityReport, Theorem2Gain
 from shoal.graph.topology import SpanningTreeReport
+from shoal.mission.design_safety import SafetyDesign
 from shoal.vehicles.capability import Capability, IdealPath
 
 
@@ -86,16 +87,21 @@ class Design:
     fastest_rate: float | None = None
     reverse_has_tree: bool = False
     ideal_path: IdealPath | None = field(default=None, repr=False)
+    safety: SafetyDesign | None = None
 
     @property
     def ok(self) -> bool:
-        """Spanning tree, feasible and stable: the formation is achieved (Theorem 1)."""
+        """Spanning tree, feasible and stable: the formation is achieved (Theorem 1).
+
+        With a safety filter, also a formation the filter can leave alone.
+        """
         return bool(
             self.tree.has_spanning_tree
             and self.feasibility.feasible
             and self.stability is not None
             and self.stability.stable
             and (self.channel is None or self.channel.stable is not False)
+            and (self.safety is None or self.safety.guaranteed)
         )
 
     @property
@@ -145,10 +151,22 @@ class Design:
                     f"unstable over the channel ({c.description})"
                     + ("" if why is None else f": {why}")
                 )
+        if self.safety is not None:
+            out += list(self.safety.refusals)
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        """The certificate as JSON-ready data (agents 1-based, complex as [re, im])."""
+        """The certificate as JSON-ready data (agents 1-based, complex as [re, im]).
+
+        A ``safety`` block only for a scenario with ``[safety]``.
+        """
+        out = self._theorem_dict()
+        if self.safety is not None:
+            out["safety"] = self.safety.as_json()
+        return out
+
+    def _theorem_dict(self) -> dict[str, Any]:
+        """The certificate's blocks of every scenario."""
         st = self.stability
         return {
             "name": self.name,

@@ -168,6 +168,8 @@ def simulate(
                 "channel": scenario.channel.describe(),
             },
         )
+        if cert.safety is not None:
+            ds.attrs.update(_safety_attrs(cert, result))
         if not scenario.vehicle.ideal:
             limits = scenario.vehicle.limits
             if limits is not None:
@@ -216,4 +218,20 @@ def _run(
         output_dt=settings.output_dt,
         channel=scenario.channel,
         integrator=integrator or settings.integrator,
+        safety=None if cert.safety is None else cert.safety.safety,
     )
+
+
+def _safety_attrs(cert: Design, result: SimulationResult) -> dict[str, object]:
+    """What the dataset records of the safety filter: its settings and its counts."""
+    plan = cert.safety
+    assert plan is not None and result.safety_counts is not None
+    counts = np.asarray(result.safety_counts).reshape(-1, 2).sum(axis=0)
+    return {
+        "safety": plan.safety.describe(),
+        "safety_distance": plan.requested,
+        "safety_filter_distance": plan.safety.distance,
+        "safety_speed_bound": plan.speed_bound,
+        "safety_infeasible_steps": int(counts[0]),
+        "safety_overflow_steps": int(counts[1]),
+    }

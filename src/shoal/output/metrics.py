@@ -302,7 +302,8 @@ def formation_verdict(ds: xr.Dataset, window_start: float = 0.0) -> dict[str, An
     -------
     dict
         ``held`` (bool), ``window_start``, ``shape_fraction``, ``centre_error`` (m),
-        ``saturation_fraction`` and ``warnings`` (one line each).
+        ``saturation_fraction`` and ``warnings`` (one line each); after a safety filter
+        acted the centre error is reported but not held against the run.
     """
     from shoal.vehicles.capability import HOLDS_FRACTION
 
@@ -317,12 +318,15 @@ def formation_verdict(ds: xr.Dataset, window_start: float = 0.0) -> dict[str, An
     measured = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, offset)
     centre = float(np.linalg.norm(measured - ds["center_position"].values, axis=-1)[late].max())
     out = []
+    # a safety filter that acted moved the centre: the centre follows from the state at its
+    # last action, not from the initial state c(t) was computed from (docs/safety.md)
+    filtered = "safety_active" in ds and bool(ds["safety_active"].values.any())
     if not shape <= HOLDS_FRACTION:
         out.append(
             f"the formation is not reached: from t = {start:g} s its shape error is "
             f"{shape:.3g} of its size (at most {HOLDS_FRACTION:g} holds)"
         )
-    if not centre <= HOLDS_FRACTION * size:
+    if not centre <= HOLDS_FRACTION * size and not filtered:
         out.append(
             f"the formation is not where it was designed: from t = {start:g} s the fleet's "
             f"centre is up to {centre:.3g} m from the predicted centre c(t) (the formation "

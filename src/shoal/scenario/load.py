@@ -36,7 +36,7 @@ from shoal.scenario.build import (
     build_topology,
 )
 from shoal.scenario.registry import build_channel, build_vehicle
-from shoal.scenario.schema import ScenarioSpec
+from shoal.scenario.schema import SafetySpec, ScenarioSpec
 from shoal.sim.fleet import Fleet
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 from shoal.vehicles.base import BuildContext
@@ -75,6 +75,9 @@ class Scenario:
         The vehicle model (the double integrator by default).
     channel : channel value
         The links between the vehicles (ideal by default).
+    safety : SafetySpec or None
+        The ``[safety]`` table as written (None: no collision filter); the design resolves
+        its defaults (:mod:`shoal.mission.design_safety`).
     source : str
         The TOML text it came from ("" when built in Python).
     """
@@ -91,6 +94,7 @@ class Scenario:
     source: str = field(default="", repr=False)
     vehicle: Vehicle = IDEAL_VEHICLE
     channel: Channel = IDEAL
+    safety: SafetySpec | None = None
 
     @property
     def hull(self) -> Hull | None:
@@ -282,6 +286,7 @@ def build_scenario(
         source=source,
         vehicle=vehicle,
         channel=channel,
+        safety=spec.safety,
     )
 
 

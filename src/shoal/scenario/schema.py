@@ -91,6 +91,18 @@ class SimulationSpec(BaseModel):
     integrator: Literal[tuple(INTEGRATORS)] = "rk4"  # type: ignore[valid-type]
 
 
+class SafetySpec(BaseModel):
+    """``[safety]``: the collision filter (docs/safety.md); opt-in."""
+
+    model_config = STRICT
+    distance: float = Field(gt=0, le=MAX_STATE, allow_inf_nan=False)
+    sensing: Literal["range"] = "range"
+    sensing_range: float | None = Field(default=None, gt=0, le=MAX_STATE, allow_inf_nan=False)
+    acceleration_limit: float | None = Field(default=None, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    gain: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
+    tracking_error: float | None = Field(default=None, ge=0, le=MAX_STATE, allow_inf_nan=False)
+
+
 class ScenarioSpec(BaseModel):
     """The whole file."""
 
@@ -106,3 +118,4 @@ class ScenarioSpec(BaseModel):
     vehicle: dict[str, Any] = Field(default_factory=dict)
     channel: dict[str, Any] = Field(default_factory=dict)
     environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)
+    safety: SafetySpec | None = None

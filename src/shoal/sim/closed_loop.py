@@ -10,8 +10,44 @@ import numpy as np
 from shoal.channels.base import Channel
 from shoal.channels.ideal import IDEAL
 from shoal.sim.protocol import EdgeList, formation_control
+from shoal.sim.safety import Safety
+from shoal.sim.safety_filter import INFEASIBLE, OVERFLOW, filter_commands
 from shoal.vehicles import Vehicle
 from shoal.vehicles.base import State
+
+
+@dataclass(frozen=True, eq=False)
+class SafetyLog:
+    """What the safety filter did over a run, per run of a batch.
+
+    Attributes
+    ----------
+    step_bits : numpy.ndarray
+        (runs,) the status bits of the step under way (any vehicle, any stage).
+    counts : numpy.ndarray
+        (runs, 2) int: the steps with an infeasible QP, and with more pair rows than the
+        filter keeps (:data:`shoal.sim.safety_filter.MAX_ROWS`).
+    """
+
+    step_bits: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def for_runs(cls, runs: int) -> SafetyLog:
+        """An empty log of ``runs`` runs.
+
+        Parameters
+        ----------
+        runs : int
+            The batch's runs (1 for a single run).
+        """
+        return cls(np.zeros(runs, dtype=np.int64), np.zeros((runs, 2), dtype=np.int64))
+
+    def end_step(self) -> None:
+        """Count the step just taken, and start the next."""
+        self.counts[:, 0] += (self.step_bits & INFEASIBLE) != 0
+        self.counts[:, 1] += (self.step_bits & OVERFLOW) != 0
+        self.step_bits[:] = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,6 +66,10 @@ class ClosedLoop:
     channel : channel value
         What each receiver holds of each sender (:mod:`shoal.channels.base`: ideal, delay,
         tdma).
+    safety : Safety or None
+        The safety filter between the protocol and the vehicles (None: no filter).
+    safety_log : SafetyLog or None
+        Where the filter's infeasible steps are counted (with ``safety``).
     """
 
     vehicle: Vehicle
@@ -38,6 +78,8 @@ class ClosedLoop:
     K2: np.ndarray
     weights: np.ndarray | None = None
     channel: Channel = IDEAL
+    safety: Safety | None = None
+    safety_log: SafetyLog | None = None
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -109,6 +151,45 @@ class ClosedLoop:
             The channel's history of the run (:meth:`start_history`), for channels that
             hold the past.
         """
+        return self.filtered_command(state, m, t, history)[1]
+
+    def filtered_command(
+        self,
+        state: State,
+        m: tuple[np.ndarray, np.ndarray, np.ndarray],
+        t: float | np.ndarray = 0.0,
+        history: Any = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The protocol's u, the command after the safety filter, and the filter's status bits.
+
+        Without a filter the command is the protocol's u itself and the status None.
+
+        Parameters
+        ----------
+        state, m, t, history
+            As :meth:`command`.
+        """
+        nominal = self.nominal_command(state, m, t, history)
+        if self.safety is None:
+            return nominal, nominal, None
+        position, velocity = self.vehicle.outer_state(state)
+        filtered, status = filter_commands(position, velocity, nominal, self.safety.settings())
+        return nominal, filtered, status
+
+    def nominal_command(
+        self,
+        state: State,
+        m: tuple[np.ndarray, np.ndarray, np.ndarray],
+        t: float | np.ndarray = 0.0,
+        history: Any = None,
+    ) -> np.ndarray:
+        """The protocol's own u (paper Eq. 14), before any safety filter.
+
+        Parameters
+        ----------
+        state, m, t, history
+            As :meth:`command`.
+        """
         ex, ev = self.errors(state, m)
         held_x, held_v = self.channel.heard(ex, ev, self.edges, t, history)
         return formation_control(
@@ -143,8 +224,16 @@ class ClosedLoop:
         history : object, optional
             The channel's history of the run.
         """
-        u = self.command(state, m, t, history)
+        _, u, status = self.filtered_command(state, m, t, history)
+        if status is not None and self.safety_log is not None:
+            runs = self.safety_log.step_bits.size
+            self.safety_log.step_bits[:] |= np.bitwise_or.reduce(status.reshape(runs, -1), axis=1)
         return self.vehicle.derivative(t, state, u), u
+
+    def end_step(self) -> None:
+        """Close a step of the integrator: the safety filter's counts (nothing without one)."""
+        if self.safety_log is not None:
+            self.safety_log.end_step()
 
 
 def _per_run(rows: np.ndarray | None, like: np.ndarray) -> np.ndarray | None:

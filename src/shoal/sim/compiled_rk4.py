@@ -32,6 +32,7 @@ from shoal.channels.base import no_record
 from shoal.limits import DIVERGENCE_BOUND
 from shoal.sim.loop_compiler import compile_twice, sources_digest
 from shoal.sim.protocol import protocol_agent
+from shoal.sim.safety_filter import count_step, safety_scratch, safety_stage
 
 # Bound by compiled_loop, per generated loop, to one vehicle's and one channel's functions.
 VEHICLE_VIEW: Any = None
@@ -41,6 +42,7 @@ CHANNEL_HEARD: Any = None
 CHANNEL_HOLDS_OWN: bool = False
 CHANNEL_RECORD: Any = None
 CHANNEL_RECORDS: bool = False
+SAFETY_ON: bool = False
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -113,6 +115,35 @@ def formation_stage(k, stage, table, coef, basis, tabular, mx, mv, ma):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def stage_start(stage, h, state, slope, acc, stage_state):
+    """Stages 1-3 of an RK4 step: the previous slope into the sum, and this stage's state.
+
+    One pass: add the previous stage's slope to the RK4 sum (weights 1, 2, 2, 1) and form
+    this stage's state y + c k_prev (c = h/2, h/2, h).
+
+    Parameters
+    ----------
+    stage : int
+        1, 2 or 3.
+    h : float
+        The step (s).
+    state, slope, acc, stage_state : (B, N, W)
+        The step's start, the previous stage's derivative, the RK4 sum (updated) and this
+        stage's state (written).
+    """
+    c = 0.5 * h if stage < 3 else h
+    weight = 1.0 if stage == 1 else 2.0
+    for b in range(state.shape[0]):
+        for i in prange(state.shape[1]):
+            for w in range(state.shape[2]):
+                if stage == 1:
+                    acc[b, i, w] = slope[b, i, w]
+                else:
+                    acc[b, i, w] += weight * slope[b, i, w]
+                stage_state[b, i, w] = state[b, i, w] + c * slope[b, i, w]
+
+
+@njit(cache=True, nogil=True, inline="always")
 def rk4_update(y, acc, last, h):
     """The end of an RK4 step, every run and agent: y += h/6 (acc + 1 * last).
 
@@ -178,7 +209,9 @@ def save_output(y, when, diverged_time, out, saved):
     return saved + 1, False
 
 
-def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, channel, output):
+def _rk4_block(
+    state, steps, stage_times, save, formation, protocol, vehicle, channel, output, safety
+):
     """Advance the fleet by classical RK4 over a block of steps (paper Eq. 14 as the outer loop).
 
     Parameters
@@ -197,6 +230,9 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
     channel : array or tuple of arrays
         The channel's own state (read by its ``heard``, written by its ``record``).
     output : Outputs
+    safety : tuple
+        The safety filter's settings (7,) and its counts (B, 2)
+        (:mod:`shoal.sim.safety_filter`); read only by a loop generated with the filter.
 
     Returns
     -------
@@ -209,7 +245,7 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
     indptr, held_index, weights, k1, k2 = protocol
     params, forcing = vehicle
     out, ends, diverged_time = output
-    n_batch, n_agents, width = state.shape
+    n_batch, n_agents = state.shape[0], state.shape[1]
     n_form = table.shape[2] if tabular else coef.shape[0]
     n_axes = table.shape[4] if tabular else coef.shape[2]
     mx = np.empty((n_form, n_agents, n_axes))
@@ -222,6 +258,9 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
     ev = np.empty_like(ex)
     u = np.empty_like(ex)
     aux = np.empty((n_batch, n_agents, AUX_WIDTH))
+    settings, counts = safety
+    if SAFETY_ON:  # the filter's scratch and its neighbour lists (built at the first stage)
+        work, step_bits, lists = safety_scratch(n_batch, n_agents)
     saved = 0
     for k in range(steps.shape[0]):
         h = steps[k]
@@ -230,18 +269,7 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
             if stage == 0:
                 y = state  # the first stage reads the state itself
             else:
-                # one pass: add the previous stage's slope to the RK4 sum (weights 1, 2, 2,
-                # 1) and form this stage's state y + c k_prev
-                c = 0.5 * h if stage < 3 else h
-                weight = 1.0 if stage == 1 else 2.0
-                for b in range(n_batch):
-                    for i in prange(n_agents):
-                        for w in range(width):
-                            if stage == 1:
-                                acc[b, i, w] = slope[b, i, w]
-                            else:
-                                acc[b, i, w] += weight * slope[b, i, w]
-                            stage_state[b, i, w] = state[b, i, w] + c * slope[b, i, w]
+                stage_start(stage, h, state, slope, acc, stage_state)
                 y = stage_state
             # the vehicle's and the channel's functions run once per stage over the fleet:
             # a call per agent would pass a dozen arrays, each a reference count to update
@@ -262,8 +290,13 @@ def _rk4_block(state, steps, stage_times, save, formation, protocol, vehicle, ch
                         protocol_agent(
                             b, i, ex, ev, hx, hv, held_index, indptr, weights, k1, k2, ma, u
                         )
+            if SAFETY_ON:
+                first = k == 0 and stage == 0
+                lists = safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits)
             VEHICLE_RATES(y, u, params, forcing, k, s, aux, slope)
         rk4_update(state, acc, slope, h)
+        if SAFETY_ON:
+            count_step(step_bits, counts)
         if CHANNEL_RECORDS:
             # the errors at the step's end (the last stage's formation values are the end's)
             VEHICLE_VIEW(state, params, mx, mv, ex, ev, aux)
@@ -287,6 +320,7 @@ def compiled_loop(
     heard: Any,
     holds_own: bool = False,
     record: Any = None,
+    safety: bool = False,
 ) -> tuple:
     """The RK4 block loop for one vehicle kind and one channel kind: (serial, parallel).
 
@@ -309,14 +343,20 @@ def compiled_loop(
         Whether receivers hold each sender's current value (one held value per sender).
     record : numba function or None
         The channel's compiled ``record``, called after every step (None: it keeps nothing).
+    safety : bool
+        Whether the loop runs the safety filter (:func:`shoal.sim.safety_filter.safety_stage`)
+        between the protocol and the vehicle.
     """
-    key = (vehicle_kind, channel_kind)
+    key = (vehicle_kind, channel_kind, safety)
     if key not in _LOOPS:
         # and what the loop inlines from elsewhere: the protocol and the divergence bound
         bound = (view, rates, heard, record, protocol_agent)
+        if safety:
+            bound += (safety_scratch, safety_stage, count_step)
+        name = f"rk4_{vehicle_kind}_{channel_kind}{'_safe' if safety else ''}"
         _LOOPS[key] = compile_twice(
             _rk4_block,
-            f"rk4_{vehicle_kind}_{channel_kind}_{sources_digest(bound, (limits.__file__,))}",
+            f"{name}_{sources_digest(bound, (limits.__file__,))}",
             {
                 "VEHICLE_VIEW": view,
                 "VEHICLE_RATES": rates,
@@ -325,6 +365,7 @@ def compiled_loop(
                 "CHANNEL_HOLDS_OWN": holds_own,
                 "CHANNEL_RECORD": no_record if record is None else record,
                 "CHANNEL_RECORDS": record is not None,
+                "SAFETY_ON": safety,
             },
         )
     return _LOOPS[key]

@@ -26,11 +26,13 @@ from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
 from shoal.limits import check_agent_steps, check_steps
-from shoal.sim.closed_loop import ClosedLoop
+from shoal.sim.closed_loop import ClosedLoop, SafetyLog
 from shoal.sim.fleet import Fleet
 from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
 from shoal.sim.protocol import EdgeList
+from shoal.sim.safety import Safety
+from shoal.sim.safety_filter import MOVED
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
 
 
@@ -61,6 +63,9 @@ class SimulationResult:
     edge_pairs : numpy.ndarray or None
         (edge, 2): each edge's receiver and sender, numbered from 1 (the ``edge``
         dimension of channel outputs).
+    safety_counts : numpy.ndarray or None
+        With a safety filter, per run (..., 2): the steps whose QP was infeasible somewhere,
+        and those where some vehicle had more pair rows than the filter keeps.
     """
 
     times: np.ndarray
@@ -77,6 +82,7 @@ class SimulationResult:
     extra: dict[str, tuple] = field(default_factory=dict)
     diverged_time: np.ndarray | None = None
     edge_pairs: np.ndarray | None = None
+    safety_counts: np.ndarray | None = None
 
 
 def run(
@@ -88,6 +94,7 @@ def run(
     output_dt: float,
     channel: Channel = IDEAL,
     integrator: str | Integrator = "rk4",
+    safety: Safety | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -108,6 +115,9 @@ def run(
         Fixed-step RK4 landing on breakpoints (:class:`~shoal.sim.rk4.RK4`), or DOP853
         (:class:`~shoal.sim.adaptive.Adaptive`, rtol = atol = 1e-12 by default) restarted
         at each breakpoint; a name is looked up in :data:`shoal.sim.integrators.INTEGRATORS`.
+    safety : Safety, optional
+        A safety filter between the protocol and the vehicles (docs/safety.md): planar
+        fleets, fixed-step rk4. Without one the run is what it has always been.
 
     Returns
     -------
@@ -140,11 +150,16 @@ def run(
                 f"its step {integrator.fixed_step:g} s differs from dt = {dt:g} s",
             )
         formation = as_formation(formation)
+        _check_safety(safety, integrator, formation.dimension)
         checked = fleet.checked(formation.n_agents, formation.dimension)
         check_agent_steps(checked.topology.n_agents, duration, dt, "duration")
         edges = EdgeList.from_topology(checked.topology)
         vehicle = checked.vehicle
-        loop = ClosedLoop(vehicle, edges, checked.K1, checked.K2, checked.weights, channel)
+        runs = int(np.prod(checked.initial_position.shape[:-2], dtype=np.int64))
+        log = None if safety is None else SafetyLog.for_runs(runs)
+        loop = ClosedLoop(
+            vehicle, edges, checked.K1, checked.K2, checked.weights, channel, safety, log
+        )
         # the channel may add step times of its own (slots, arrivals) to the breakpoints
         knots = np.union1d(formation.breakpoints(0.0, duration), channel.knots(duration))
         grid: StepGrid = step_grid(duration, dt, output_dt, knots)
@@ -159,8 +174,12 @@ def run(
             _time_first(f.velocity, position),
             _time_first(f.acceleration, position),
         )
-        control = loop.command(trajectory.states, m, trajectory.times, trajectory.channel_history)
+        nominal, control, status = loop.filtered_command(
+            trajectory.states, m, trajectory.times, trajectory.channel_history
+        )
         extra = vehicle.extra_outputs(trajectory.times, trajectory.states, control)
+        if status is not None:
+            extra.update(_safety_outputs(status, control - nominal))
         # information age, packets, live links
         extra.update(channel.outputs(trajectory.channel_history, trajectory.times, position))
         return SimulationResult(
@@ -178,7 +197,45 @@ def run(
             extra=extra,
             diverged_time=trajectory.diverged_time,
             edge_pairs=np.stack([edges.receivers + 1, edges.senders + 1], axis=1),
+            safety_counts=None
+            if log is None
+            else log.counts.reshape((*checked.initial_position.shape[:-2], 2)),
         )
+
+
+def _check_safety(safety: Safety | None, integrator: Integrator, dimension: int) -> None:
+    """Refuse a safety filter the engine cannot run: not a Safety, not planar, not rk4."""
+    if safety is None:
+        return
+    if not isinstance(safety, Safety):
+        raise ScenarioError("safety", f"expected a shoal Safety, got {type(safety).__name__}")
+    if dimension != 2:
+        raise ScenarioError(
+            f"{safety.where}", f"the filter is for planar fleets (dimension = 2), not {dimension}"
+        )
+    if integrator.fixed_step is None:
+        raise ScenarioError(
+            "integrator",
+            f"the safety filter runs with fixed-step rk4, not {integrator.name} (its command "
+            f"is only piecewise smooth in the state)",
+        )
+
+
+def _safety_outputs(status: np.ndarray, correction: np.ndarray) -> dict[str, tuple]:
+    """The dataset's safety variables: where the filter acted, and by how much."""
+    agent = ("agent",) if status.ndim == 2 else ("run", "agent")  # a batch has one run axis
+    return {
+        "safety_active": (
+            ("time", *agent),
+            (status & MOVED) != 0,
+            {"long_name": "the safety filter changed the command"},
+        ),
+        "safety_correction": (
+            ("time", *agent, "axis"),
+            correction,
+            {"units": "m s-2", "long_name": "filtered minus nominal command"},
+        ),
+    }
 
 
 def _time_first(values: np.ndarray, like: np.ndarray) -> np.ndarray:

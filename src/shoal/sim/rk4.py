@@ -183,6 +183,8 @@ def rk4(
             )
             if history is not None:
                 closed_loop.record(history, float(b[k]), y, m_b)
+            if isinstance(closed_loop, ClosedLoop):
+                closed_loop.end_step()
             if is_output[lo + k + 1]:
                 y, stopped = freeze_diverged(y, float(b[k]), diverged_time)
                 if stopped:
@@ -256,7 +258,9 @@ def _rk4_compiled(
         channel.heard,
         channel.holds_own,
         channel.record,
+        loop.safety is not None,
     )
+    safety = _safety_arrays(loop, state.shape[0])
     block = _block_steps(formation)
     lo = 0
     next_stop = 0
@@ -284,6 +288,7 @@ def _rk4_compiled(
             VehicleArrays(vehicle.parameters, np.ascontiguousarray(vehicle.forcing(stage_times))),
             channel_state,
             Outputs(out[saved:], b, diverged_time),
+            safety,
         )
         choice.finished(parallel, time.perf_counter() - started, hi - lo, probe)
         saved += count
@@ -302,6 +307,13 @@ def _rk4_compiled(
         diverged_time=diverged_time.reshape(shape[:-2]),
         channel_history=history,
     )
+
+
+def _safety_arrays(loop: ClosedLoop, runs: int) -> tuple[np.ndarray, np.ndarray]:
+    """The safety filter's settings and the log's counts (placeholders without a filter)."""
+    if loop.safety is None or loop.safety_log is None:
+        return np.zeros(7), np.zeros((runs, 2), dtype=np.int64)
+    return loop.safety.settings(), loop.safety_log.counts
 
 
 def _outputs(grid: StepGrid, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

@@ -1,0 +1,111 @@
+"""The pairwise safety barrier of two double integrators, and the constraint it puts on each.
+
+For two vehicles i, j with relative position dp = p_i - p_j, relative velocity dv, distance
+d = |dp|, closing rate d' = dp.dv / d, each able to brake at ``limit`` along any line (the
+pair at ``braking`` = the sum of the two), the barrier (Wang, Ames and Egerstedt 2017) is
+
+    h = sqrt(2 braking (d - D)) + d'                                   (d >= D)
+
+h >= 0 says the pair can still stop before the separation D by braking together. Keeping
+dh/dt >= -gain h^3 keeps h >= 0 (docs/safety.md); written on the relative acceleration
+da = a_i - a_j it is the linear constraint
+
+    -n.da <= c,   c = gain h^3 + braking d' / sqrt(2 braking (d - D)) + (|dv|^2 - d'^2) / d,
+
+n = dp / d, split between the two vehicles by their shares of the braking (half each for
+equal limits): vehicle i keeps -n.a_i <= share c. A pair already closer than D is pushed
+apart instead: -n.a_i <= -PUSH_FRACTION limit, which takes it out through d = D with
+d' > 0, so into h > 0.
+
+These are the formulas the filter (:mod:`shoal.sim.safety_filter`) and the design's
+predictions use; written once, here, and compiled.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: The share of its limit a vehicle inside the separation pushes away with.
+PUSH_FRACTION = 0.5
+#: The smallest sqrt(2 braking (d - D)) the constraint divides by, as a fraction of D.
+ROOT_FLOOR = 1e-9
+
+
+@njit(cache=True, nogil=True, inline="always")
+def barrier_value(distance_now, closing_rate, distance, braking):
+    """The barrier: sqrt(2 braking (d - D)) + d' for d >= D, -sqrt(2 braking (D - d)) + d' below.
+
+    The inside branch is a continuous extension (h < 0 there), used for reporting only.
+
+    Parameters
+    ----------
+    distance_now : float
+        d = |p_i - p_j| (m).
+    closing_rate : float
+        d' = (p_i - p_j).(v_i - v_j) / d (m/s; negative when closing).
+    distance : float
+        D, the separation kept (m).
+    braking : float
+        The pair's braking, the sum of the two limits (m/s^2).
+    """
+    gap = distance_now - distance
+    if gap >= 0.0:
+        return math.sqrt(2.0 * braking * gap) + closing_rate
+    return -math.sqrt(-2.0 * braking * gap) + closing_rate
+
+
+@njit(cache=True, nogil=True, inline="always")
+def pair_row(dpx, dpy, dvx, dvy, distance, braking, gain, share, limit):
+    """Vehicle i's half of the pair's barrier constraint, as a row a.u <= b with |a| = 1.
+
+    Returns (ax, ay, b): the constraint on i's own acceleration u.
+
+    Parameters
+    ----------
+    dpx, dpy, dvx, dvy : float
+        p_i - p_j and v_i - v_j.
+    distance : float
+        D (m).
+    braking : float
+        The pair's braking (m/s^2).
+    gain : float
+        The class-K gain (s/m^2): dh/dt >= -gain h^3.
+    share : float
+        Vehicle i's share of the pair's constraint (its limit over the pair's braking).
+    limit : float
+        Vehicle i's own braking (m/s^2), for the push of a pair inside D.
+    """
+    d = math.sqrt(dpx * dpx + dpy * dpy)  # > 0: the caller separates coincident vehicles
+    nx = dpx / d
+    ny = dpy / d
+    if d <= distance:
+        return -nx, -ny, -PUSH_FRACTION * limit
+    rate = nx * dvx + ny * dvy
+    root = max(math.sqrt(2.0 * braking * (d - distance)), ROOT_FLOOR * distance)
+    h = root + rate
+    c = gain * h * h * h + braking * rate / root + (dvx * dvx + dvy * dvy - rate * rate) / d
+    return -nx, -ny, share * c
+
+
+@njit(cache=True, nogil=True)
+def pair_closing_rhs(distance_now, closing_rate, distance, braking, gain):
+    """The d'' of a pair held on its barrier (the constraint active): for predictions.
+
+    From dh/dt = -gain h^3 with d'' = n.da + (|dv|^2 - d'^2) / d and no sideways motion
+    (|dv| = |d'|): d'' = -gain h^3 - braking d' / sqrt(2 braking (d - D)).
+
+    Parameters
+    ----------
+    distance_now, closing_rate : float
+        d (m) and d' (m/s).
+    distance, braking, gain : float
+        D, the pair's braking and the gain, as in :func:`pair_row`.
+    """
+    root = max(math.sqrt(2.0 * braking * (distance_now - distance)), ROOT_FLOOR * distance)
+    h = root + closing_rate
+    return -gain * h * h * h - braking * closing_rate / root
+
+
+__all__ = ["PUSH_FRACTION", "barrier_value", "pair_closing_rhs", "pair_row"]

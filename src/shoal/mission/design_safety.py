@@ -1,0 +1,216 @@
+"""The design's safety block: the filter a scenario's ``[safety]`` asks for, and what it guarantees.
+
+From the table as written it resolves what the user left out (the braking a hull may count
+on, the sensing range that covers the braking distance at the fleet's speeds), adds the
+trackers' margin for fleets whose hulls follow references, and computes the formation's own
+clearance (:mod:`shoal.certify.clearance`). It refuses a formation that does not itself
+keep the separation plus the margin, or that needs more acceleration on an axis than the
+filter's box leaves: there the filter could not stay out of the formation's way, and
+Theorem 1's convergence would not be kept (docs/safety.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shoal.certify.clearance import Clearance, formation_clearance
+from shoal.errors import ScenarioError
+from shoal.scenario.load import Scenario
+from shoal.sim.safety import Safety
+from shoal.vehicles.torpedo import Torpedo
+from shoal.vehicles.unicycle import Unicycle
+
+#: A hull counts on this share of its weakest planar thrust over its mass for braking.
+HULL_BRAKING_SHARE = 0.5
+#: The default sensing range covers the braking distance at this multiple of the fleet's
+#: largest speed (formation or start), so transients faster than the formation are covered.
+SPEED_FACTOR = 2.0
+
+
+@dataclass(frozen=True)
+class SafetyDesign:
+    """The resolved filter and its guarantee (``shoal design --json`` ``safety``).
+
+    Attributes
+    ----------
+    requested : float
+        The ``distance`` asked for between vehicles (hulls) (m).
+    margin : float
+        What the filter keeps on top of it between the outer-loop states: twice the
+        trackers' error bound for vehicles that follow references (m).
+    safety : Safety
+        The filter the engine runs (its distance is requested + margin).
+    speed_bound : float
+        The speed (m/s) every vehicle is assumed to stay under, so that a pair beyond the
+        sensing range is strictly safe (checked by the simulation).
+    clearance : Clearance
+        The formation's own.
+    refusals : tuple of str
+        Why the filter cannot leave the formation alone (each a design failure).
+    assumptions : tuple of str
+        What the guarantee rests on.
+    """
+
+    requested: float
+    margin: float
+    safety: Safety
+    speed_bound: float
+    clearance: Clearance
+    refusals: tuple[str, ...] = ()
+    assumptions: tuple[str, ...] = field(default=())
+
+    @property
+    def guaranteed(self) -> bool:
+        """Whether the guarantee of docs/safety.md is given (nothing refused)."""
+        return not self.refusals
+
+    def as_json(self) -> dict[str, Any]:
+        """The ``safety`` block of ``shoal design --json`` (agents numbered from 1)."""
+        c = self.clearance
+        return {
+            "distance": self.requested,
+            "margin": self.margin,
+            "filter_distance": self.safety.distance,
+            "sensing": "range",
+            "sensing_range": self.safety.sensing_range,
+            "acceleration_limit": self.safety.acceleration_limit,
+            "gain": self.safety.gain,
+            "speed_bound": self.speed_bound,
+            "formation_clearance": c.distance,
+            "formation_clearance_pair": [c.pair[0] + 1, c.pair[1] + 1],
+            "formation_clearance_time": c.time,
+            "formation_peak_acceleration": c.peak_acceleration,
+            "guaranteed": self.guaranteed,
+            "refusals": list(self.refusals),
+            "assumptions": list(self.assumptions),
+        }
+
+
+def design_safety(scenario: Scenario) -> SafetyDesign | None:
+    """The safety block of a scenario's design (None without ``[safety]``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For a filter the engine cannot run (not planar; no acceleration limit for a fleet
+        whose vehicles have none), or a clearance too costly to compute.
+    """
+    spec = scenario.safety
+    if spec is None:
+        return None
+    if scenario.dimension != 2:
+        raise ScenarioError(
+            "safety", f"the filter is for planar fleets (dimension = 2), not {scenario.dimension}"
+        )
+    if scenario.simulation.integrator != "rk4":
+        raise ScenarioError("safety", 'the filter runs with simulation.integrator = "rk4"')
+    assumptions: list[str] = []
+    limit = spec.acceleration_limit
+    if limit is None:
+        limit = _hull_braking(scenario, assumptions)
+    tracking = _tracking_margin(scenario, spec.tracking_error, assumptions)
+    distance = spec.distance + 2.0 * tracking
+    clearance = formation_clearance(scenario.formation, scenario.simulation.duration)
+    start_speed = float(np.linalg.norm(scenario.initial_velocity, axis=-1).max())
+    braking = 2.0 * limit
+    if spec.sensing_range is None:
+        speed_bound = SPEED_FACTOR * max(clearance.peak_speed, start_speed, 1e-3)
+        sensing_range = distance + (2.0 * speed_bound) ** 2 / (2.0 * braking)
+    else:
+        sensing_range = spec.sensing_range
+        if sensing_range <= distance:
+            raise ScenarioError(
+                "safety.sensing_range",
+                f"{sensing_range:g} m does not reach past the filter's distance {distance:g} m",
+            )
+        speed_bound = 0.5 * math.sqrt(2.0 * braking * (sensing_range - distance))
+    assumptions += [
+        f"each vehicle can brake at {limit:g} m/s^2 along any line and keeps |u_x|, |u_y| "
+        f"<= {limit:g} m/s^2",
+        f"every vehicle's speed stays below {speed_bound:.4g} m/s (so a pair farther apart "
+        f"than the sensing range {sensing_range:.4g} m cannot close it before it is sensed)",
+        "each vehicle senses the current position and velocity of every vehicle within range",
+        "the guarantee holds at the steps where no QP was infeasible (the run counts them)",
+    ]
+    refusals = _refusals(clearance, distance, limit)
+    return SafetyDesign(
+        requested=spec.distance,
+        margin=distance - spec.distance,
+        safety=Safety(distance, limit, sensing_range, spec.gain),
+        speed_bound=speed_bound,
+        clearance=clearance,
+        refusals=tuple(refusals),
+        assumptions=tuple(assumptions),
+    )
+
+
+def _refusals(clearance: Clearance, distance: float, limit: float) -> list[str]:
+    """The formation's own demands the filter cannot leave alone."""
+    out = []
+    if clearance.distance < distance:
+        i, j = clearance.pair
+        out.append(
+            f"unsafe formation: vehicles {i + 1} and {j + 1} are {clearance.distance:.4g} m apart "
+            f"in the formation at t = {clearance.time:.4g} s, below the filter's distance "
+            f"{distance:.4g} m"
+        )
+    if clearance.peak_acceleration > limit:
+        out.append(
+            f"the formation needs {clearance.peak_acceleration:.4g} m/s^2 on an axis, above the "
+            f"safety acceleration_limit {limit:g} m/s^2"
+        )
+    return out
+
+
+def _hull_braking(scenario: Scenario, assumptions: list[str]) -> float:
+    """The braking a hull may count on: a share of its weakest planar thrust over its mass."""
+    hull = scenario.hull
+    if hull is None:
+        raise ScenarioError(
+            "safety.acceleration_limit",
+            "required for vehicles without a hull (the braking each may count on, m/s^2)",
+        )
+    total = np.add(hull.rigid_mass, hull.added_mass)
+    limit = HULL_BRAKING_SHARE * min(hull.limits[0] / total[0], hull.limits[1] / total[1])
+    assumptions.append(
+        f"acceleration_limit {limit:.4g} m/s^2 from the hull {hull.name}: half its weakest "
+        f"planar thrust over its mass (surge {hull.limits[0]:g} N, sway {hull.limits[1]:g} N)"
+    )
+    return float(limit)
+
+
+def _tracking_margin(scenario: Scenario, given: float | None, assumptions: list[str]) -> float:
+    """The bound on each hull's distance from the reference the filter acts on (m)."""
+    vehicle = scenario.vehicle
+    if not isinstance(vehicle, Torpedo | Unicycle):
+        if not vehicle.ideal:
+            assumptions.append(
+                "the hulls follow the filtered acceleration exactly (computed torque, no "
+                "saturation: the capability check says whether the thrust suffices)"
+            )
+        return 0.0 if given is None else given
+    if given is None:
+        hull = scenario.hull
+        given = hull.length if hull is not None and hull.length is not None else 1.0
+        if isinstance(vehicle, Unicycle):
+            given = vehicle.length
+        assumptions.append(
+            f"each hull stays within {given:g} m of its reference (tracking_error; the "
+            f"tracker's bound |e(0)| + G sup|epsilon| is not known before the run, so this "
+            f"is assumed and the simulation checks it)"
+        )
+    if isinstance(vehicle, Torpedo) and scenario.hull is not None and scenario.hull.length:
+        assumptions.append(f"hull length {scenario.hull.length:g} m")
+    return given
+
+
+__all__ = ["SafetyDesign", "design_safety"]

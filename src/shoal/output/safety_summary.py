@@ -1,0 +1,124 @@
+"""What a run's safety filter did, from its dataset: ``summary.json`` ``safety``.
+
+The separation is read from the positions the dataset records (the hulls'), time by time;
+a violation is an output time after ``clear_time`` (the first time every pair is clear of
+the distance) at which some pair is closer than the distance by more than
+:data:`VIOLATION_TOLERANCE` of it (the integrator's error, not the filter's). A deadlock is
+a set of vehicles the filter still holds over the run's last :data:`DEADLOCK_SHARE` while
+the formation is not reached: vehicles held against each other short of the formation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from scipy.spatial import cKDTree
+
+from shoal.output.closest_approach import PAIRWISE_AGENTS
+
+#: A pair closer than distance (1 - VIOLATION_TOLERANCE) is a violation.
+VIOLATION_TOLERANCE = 1e-6
+#: The share of the run at its end over which a held vehicle counts as deadlocked.
+DEADLOCK_SHARE = 0.25
+
+
+def closest_per_time(position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per output time the least distance between two vehicles, and that pair (0-based).
+
+    Pairwise up to 200 vehicles, a k-d tree per time above.
+
+    Parameters
+    ----------
+    position : numpy.ndarray
+        (time, agent, axis).
+    """
+    n_times, n = position.shape[:2]
+    least = np.full(n_times, np.inf)
+    pairs = np.zeros((n_times, 2), dtype=int)
+    if n < 2:
+        return least, pairs
+    iu = np.triu_indices(n, 1)
+    for k in range(n_times):
+        p = position[k]
+        if not np.all(np.isfinite(p)):
+            least[k] = np.nan
+            continue
+        if n > PAIRWISE_AGENTS:
+            d, nearest = cKDTree(p).query(p, k=2)
+            i = int(np.argmin(d[:, 1]))
+            least[k], pairs[k] = d[i, 1], sorted((i, int(nearest[i, 1])))
+            continue
+        d = np.linalg.norm(p[iu[0]] - p[iu[1]], axis=-1)
+        j = int(np.argmin(d))
+        least[k], pairs[k] = d[j], (iu[0][j], iu[1][j])
+    return least, pairs
+
+
+def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
+    """The ``safety`` block of a filtered run's summary (vehicles numbered from 1).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result with ``safety_active`` and the ``safety_*`` attributes.
+    held : bool
+        Whether the formation was reached (a held vehicle is deadlocked only if not).
+    """
+    t = ds["time"].values
+    distance = float(ds.attrs["safety_distance"])
+    least, pairs = closest_per_time(ds["position"].values)
+    clear = np.flatnonzero(least >= distance * (1.0 - VIOLATION_TOLERANCE))
+    clear_index = None if clear.size == 0 else int(clear[0])
+    violations = 0
+    if clear_index is not None:
+        after = least[clear_index:]
+        violations = int(np.sum(after < distance * (1.0 - VIOLATION_TOLERANCE)))
+    k = int(np.nanargmin(least)) if np.isfinite(least).any() else 0
+    active = ds["safety_active"].values.astype(bool)
+    out: dict[str, Any] = {
+        "distance": distance,
+        "filter_distance": float(ds.attrs["safety_filter_distance"]),
+        "min_distance": float(least[k]),
+        "pair": [int(pairs[k, 0]) + 1, int(pairs[k, 1]) + 1],
+        "time": float(t[k]),
+        "clear_time": None if clear_index is None else float(t[clear_index]),
+        "violations": violations if clear_index is not None else int(least.size),
+        "min_distance_after_clear": None
+        if clear_index is None
+        else float(np.nanmin(least[clear_index:])),
+        "active_fraction": float(active.mean()) if active.size else 0.0,
+        "infeasible_steps": int(ds.attrs["safety_infeasible_steps"]),
+        "overflow_steps": int(ds.attrs["safety_overflow_steps"]),
+        "deadlock": None if held else _deadlock(t, active),
+    }
+    speed = np.linalg.norm(ds["velocity"].values, axis=-1)
+    bound = float(ds.attrs["safety_speed_bound"])
+    out["max_speed"] = float(np.nanmax(speed)) if speed.size else 0.0
+    out["speed_bound"] = bound
+    out["speed_bound_held"] = bool(out["max_speed"] <= bound)
+    if "reference_position" in ds:
+        ref, _ = closest_per_time(ds["reference_position"].values)
+        out["reference_min_distance"] = float(np.nanmin(ref))
+    if "tracking_error" in ds:
+        out["max_tracking_error"] = float(np.nanmax(ds["tracking_error"].values))
+    return out
+
+
+def _deadlock(t: np.ndarray, active: np.ndarray) -> dict[str, Any] | None:
+    """Vehicles held by the filter through the run's last quarter, and since when."""
+    if t.size < 2:
+        return None
+    tail = t >= t[-1] - DEADLOCK_SHARE * (t[-1] - t[0])
+    held = np.flatnonzero(active[tail].all(axis=0))
+    if held.size == 0:
+        return None
+    since = t[-1]
+    for agent in held:  # the start of each held vehicle's last unbroken run of activity
+        free = np.flatnonzero(~active[:, agent])
+        since = min(since, t[free[-1] + 1] if free.size else t[0])
+    return {"vehicles": [int(a) + 1 for a in held], "since": float(since)}
+
+
+__all__ = ["DEADLOCK_SHARE", "VIOLATION_TOLERANCE", "closest_per_time", "safety_summary"]

@@ -1,0 +1,98 @@
+"""What a run's safety filter keeps, and the engine's view of it (docs/safety.md).
+
+A :class:`Safety` value given to :func:`shoal.sim.run` puts the filter of
+:mod:`shoal.sim.safety_filter` between the protocol and each vehicle: every vehicle senses
+the others within ``sensing_range`` and changes its command as little as keeps every
+pair's barrier (:mod:`shoal.certify.barrier`) and ``|u_x|, |u_y| <= acceleration_limit``.
+Without one the engine runs as it always has, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shoal.errors import ScenarioError
+
+#: The default class-K gain of the barrier (s/m^2): dh/dt >= -gain h^3.
+DEFAULT_GAIN = 1.0
+#: The lists' skin as a fraction of the sensing range.
+SKIN_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class Safety:
+    """The filter's settings: what separation, with what braking, seen how far.
+
+    Parameters
+    ----------
+    distance : float
+        D (m): the smallest centre-to-centre separation of any two vehicles (of the
+        references, for hulls: the design adds the trackers' margin to it).
+    acceleration_limit : float
+        a (m/s^2): each vehicle's command is kept within |u_x|, |u_y| <= a, so it can brake
+        at a along any line; a pair brakes at 2 a.
+    sensing_range : float
+        Vehicles farther apart than this (m) do not see each other.
+    gain : float
+        The barrier's class-K gain (s/m^2).
+    where : str
+        The prefix of the keys named in errors (``safety`` in a scenario file).
+    """
+
+    distance: float
+    acceleration_limit: float
+    sensing_range: float
+    gain: float = DEFAULT_GAIN
+    where: str = "safety"
+
+    def __post_init__(self) -> None:
+        for name, value in (
+            ("distance", self.distance),
+            ("acceleration_limit", self.acceleration_limit),
+            ("sensing_range", self.sensing_range),
+            ("gain", self.gain),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ScenarioError(f"{self.where}.{name}", f"expected a number, got {value!r}")
+            if not math.isfinite(value) or value <= 0:
+                raise ScenarioError(
+                    f"{self.where}.{name}", f"must be positive and finite, got {value!r}"
+                )
+        if self.sensing_range <= self.distance:
+            raise ScenarioError(
+                f"{self.where}.sensing_range",
+                f"{self.sensing_range:g} m does not reach past the distance {self.distance:g} m",
+            )
+
+    @property
+    def braking(self) -> float:
+        """A pair's braking along its line (m/s^2): both vehicles' limits."""
+        return 2.0 * self.acceleration_limit
+
+    def settings(self) -> np.ndarray:
+        """The array the compiled filter reads (:mod:`shoal.sim.safety_filter`'s indices)."""
+        return np.array(
+            [
+                self.distance,
+                self.braking,
+                self.gain,
+                0.5,  # equal limits: each vehicle takes half of every pair's constraint
+                self.acceleration_limit,
+                self.sensing_range,
+                SKIN_FRACTION * self.sensing_range,
+            ]
+        )
+
+    def describe(self) -> str:
+        """One line for a dataset's attributes."""
+        return (
+            f"safety filter: distance {self.distance:g} m, acceleration limit "
+            f"{self.acceleration_limit:g} m/s^2, sensing range {self.sensing_range:g} m, "
+            f"gain {self.gain:g} s/m^2"
+        )
+
+
+__all__ = ["DEFAULT_GAIN", "SKIN_FRACTION", "Safety"]
