@@ -133,11 +133,36 @@ def simulate_command(
         )
     for line in figures_failed:
         _print_warning(UserWarning, f"{line}; the result files are written")
+    for line in _safety_warnings(summary.get("safety")):
+        _err.print(f"[bold yellow]warning:[/] {line}", highlight=False, soft_wrap=True)
     unsafe = _safety_failures(summary.get("safety"))
     for line in unsafe:
         _err.print(f"[bold red]unsafe:[/] {line}", highlight=False, soft_wrap=True)
     failed = m["partial"] or not verdict["held"] or figures_failed or unsafe
     raise typer.Exit(1 if failed else 0)
+
+
+def _safety_warnings(block: dict[str, Any] | None) -> list[str]:
+    """The guarantee's assumptions a filtered run broke, one line each."""
+    if block is None:
+        return []
+    out = []
+    if not block.get("tracking_bound_held", True):
+        out.append(
+            f"a hull strayed {block['max_tracking_error']:.3g} m from its reference, past the "
+            f"{block['tracking_bound']:g} m the margin was made for: the guarantee does not hold"
+        )
+    if not block["speed_bound_held"]:
+        out.append(
+            f"a vehicle reached {block['max_speed']:.3g} m/s, past the speed bound "
+            f"{block['speed_bound']:.3g} m/s the sensing range was made for"
+        )
+    if block["infeasible_steps"] or block["overflow_steps"]:
+        out.append(
+            f"the filter's QP was infeasible at {block['infeasible_steps']} steps and "
+            f"overflowed at {block['overflow_steps']}: the guarantee does not cover them"
+        )
+    return out
 
 
 def _safety_failures(block: dict[str, Any] | None) -> list[str]:

@@ -79,6 +79,7 @@ class SafetyDesign:
             "sensing_range": self.safety.sensing_range,
             "acceleration_limit": self.safety.acceleration_limit,
             "gain": self.safety.gain,
+            "limit_command": self.safety.limit_command,
             "speed_bound": self.speed_bound,
             "formation_clearance": c.distance,
             "formation_clearance_pair": [c.pair[0] + 1, c.pair[1] + 1],
@@ -134,18 +135,23 @@ def design_safety(scenario: Scenario) -> SafetyDesign | None:
             )
         speed_bound = 0.5 * math.sqrt(2.0 * braking * (sensing_range - distance))
     assumptions += [
-        f"each vehicle can brake at {limit:g} m/s^2 along any line and keeps |u_x|, |u_y| "
-        f"<= {limit:g} m/s^2",
+        f"each vehicle can brake at {limit:.4g} m/s^2 along any line, on top of what the "
+        f"protocol asks"
+        + (
+            f" (and every command is kept within |u_x|, |u_y| <= {limit:.4g} m/s^2)"
+            if spec.limit_command
+            else ""
+        ),
         f"every vehicle's speed stays below {speed_bound:.4g} m/s (so a pair farther apart "
         f"than the sensing range {sensing_range:.4g} m cannot close it before it is sensed)",
         "each vehicle senses the current position and velocity of every vehicle within range",
         "the guarantee holds at the steps where no QP was infeasible (the run counts them)",
     ]
-    refusals = _refusals(clearance, distance, limit)
+    refusals = _refusals(clearance, distance, limit, spec.limit_command)
     return SafetyDesign(
         requested=spec.distance,
         margin=distance - spec.distance,
-        safety=Safety(distance, limit, sensing_range, spec.gain),
+        safety=Safety(distance, limit, sensing_range, spec.gain, spec.limit_command),
         speed_bound=speed_bound,
         clearance=clearance,
         refusals=tuple(refusals),
@@ -153,7 +159,7 @@ def design_safety(scenario: Scenario) -> SafetyDesign | None:
     )
 
 
-def _refusals(clearance: Clearance, distance: float, limit: float) -> list[str]:
+def _refusals(clearance: Clearance, distance: float, limit: float, limited: bool) -> list[str]:
     """The formation's own demands the filter cannot leave alone."""
     out = []
     if clearance.distance < distance:
@@ -163,7 +169,7 @@ def _refusals(clearance: Clearance, distance: float, limit: float) -> list[str]:
             f"in the formation at t = {clearance.time:.4g} s, below the filter's distance "
             f"{distance:.4g} m"
         )
-    if clearance.peak_acceleration > limit:
+    if limited and clearance.peak_acceleration > limit:
         out.append(
             f"the formation needs {clearance.peak_acceleration:.4g} m/s^2 on an axis, above the "
             f"safety acceleration_limit {limit:g} m/s^2"

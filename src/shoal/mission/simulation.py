@@ -232,6 +232,8 @@ def _safety_attrs(cert: Design, result: SimulationResult) -> dict[str, object]:
         "safety_distance": plan.requested,
         "safety_filter_distance": plan.safety.distance,
         "safety_speed_bound": plan.speed_bound,
+        "safety_braking": plan.safety.braking,
+        "safety_tracking_error": 0.5 * plan.margin,
         "safety_infeasible_steps": int(counts[0]),
         "safety_overflow_steps": int(counts[1]),
     }

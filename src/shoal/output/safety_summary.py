@@ -1,9 +1,10 @@
 """What a run's safety filter did, from its dataset: ``summary.json`` ``safety``.
 
 The separation is read from the positions the dataset records (the hulls'), time by time;
-a violation is an output time after ``clear_time`` (the first time every pair is clear of
-the distance) at which some pair is closer than the distance by more than
-:data:`VIOLATION_TOLERANCE` of it (the integrator's error, not the filter's). A deadlock is
+a violation is an output time after ``clear_time`` (the first time every pair is in the
+barrier's safe set: clear of the distance, and able to stop before it) at which some pair
+is closer than the distance by more than :data:`VIOLATION_TOLERANCE` of it (the
+integrator's error, not the filter's). A deadlock is
 a set of vehicles the filter still holds over the run's last :data:`DEADLOCK_SHARE` while
 the formation is not reached: vehicles held against each other short of the formation.
 """
@@ -56,6 +57,45 @@ def closest_per_time(position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return least, pairs
 
 
+def in_safe_set(
+    position: np.ndarray, velocity: np.ndarray, distance: float, braking: float
+) -> np.ndarray:
+    """Per output time, whether every pair is in the barrier's safe set: d >= D and h >= 0.
+
+    h = sqrt(2 braking (d - D)) + d' (:mod:`shoal.certify.barrier`). Only pairs closer
+    than D + w^2 / (2 braking) can have h < 0, w the largest relative speed at that time:
+    those are found by a k-d tree.
+
+    Parameters
+    ----------
+    position, velocity : numpy.ndarray
+        (time, agent, 2).
+    distance, braking : float
+        D (m) and a pair's braking (m/s^2).
+    """
+    out = np.zeros(position.shape[0], dtype=bool)
+    for k in range(position.shape[0]):
+        p, v = position[k], velocity[k]
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            continue
+        speed = float(np.linalg.norm(v, axis=-1).max())
+        reach = distance + (2.0 * speed) ** 2 / (2.0 * braking) + 1e-9
+        pairs = cKDTree(p).query_pairs(reach, output_type="ndarray")
+        if pairs.size == 0:
+            out[k] = True
+            continue
+        dp = p[pairs[:, 0]] - p[pairs[:, 1]]
+        dv = v[pairs[:, 0]] - v[pairs[:, 1]]
+        d = np.linalg.norm(dp, axis=-1)
+        gap = d - distance
+        rate = np.einsum("ek,ek->e", dp, dv) / np.maximum(d, 1e-300)
+        out[k] = bool(
+            np.all(gap >= -VIOLATION_TOLERANCE * distance)
+            and np.all(np.sqrt(2.0 * braking * np.maximum(gap, 0.0)) + rate >= -VIOLATION_TOLERANCE)
+        )
+    return out
+
+
 def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
     """The ``safety`` block of a filtered run's summary (vehicles numbered from 1).
 
@@ -69,7 +109,9 @@ def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
     t = ds["time"].values
     distance = float(ds.attrs["safety_distance"])
     least, pairs = closest_per_time(ds["position"].values)
-    clear = np.flatnonzero(least >= distance * (1.0 - VIOLATION_TOLERANCE))
+    braking = float(ds.attrs["safety_braking"])
+    safe = in_safe_set(ds["position"].values, ds["velocity"].values, distance, braking)
+    clear = np.flatnonzero(safe)
     clear_index = None if clear.size == 0 else int(clear[0])
     violations = 0
     if clear_index is not None:
@@ -102,7 +144,10 @@ def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
         ref, _ = closest_per_time(ds["reference_position"].values)
         out["reference_min_distance"] = float(np.nanmin(ref))
     if "tracking_error" in ds:
-        out["max_tracking_error"] = float(np.nanmax(ds["tracking_error"].values))
+        tracking = float(np.nanmax(ds["tracking_error"].values))
+        out["max_tracking_error"] = tracking
+        out["tracking_bound"] = float(ds.attrs["safety_tracking_error"])
+        out["tracking_bound_held"] = bool(tracking <= out["tracking_bound"])
     return out
 
 
@@ -121,4 +166,10 @@ def _deadlock(t: np.ndarray, active: np.ndarray) -> dict[str, Any] | None:
     return {"vehicles": [int(a) + 1 for a in held], "since": float(since)}
 
 
-__all__ = ["DEADLOCK_SHARE", "VIOLATION_TOLERANCE", "closest_per_time", "safety_summary"]
+__all__ = [
+    "DEADLOCK_SHARE",
+    "VIOLATION_TOLERANCE",
+    "closest_per_time",
+    "in_safe_set",
+    "safety_summary",
+]

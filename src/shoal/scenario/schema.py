@@ -101,6 +101,7 @@ class SafetySpec(BaseModel):
     acceleration_limit: float | None = Field(default=None, gt=0, le=MAX_GAIN, allow_inf_nan=False)
     gain: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)
     tracking_error: float | None = Field(default=None, ge=0, le=MAX_STATE, allow_inf_nan=False)
+    limit_command: bool = False
 
 
 class ScenarioSpec(BaseModel):

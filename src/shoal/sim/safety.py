@@ -32,12 +32,15 @@ class Safety:
         D (m): the smallest centre-to-centre separation of any two vehicles (of the
         references, for hulls: the design adds the trackers' margin to it).
     acceleration_limit : float
-        a (m/s^2): each vehicle's command is kept within |u_x|, |u_y| <= a, so it can brake
-        at a along any line; a pair brakes at 2 a.
+        a (m/s^2): the braking each vehicle may count on along any line (a pair brakes at
+        2 a); the barrier asks no more of it.
     sensing_range : float
         Vehicles farther apart than this (m) do not see each other.
     gain : float
         The barrier's class-K gain (s/m^2).
+    limit_command : bool
+        Also keep every command within |u_x|, |u_y| <= a (the QP's box): the protocol is then
+        saturated wherever it asks more, which Theorem 1 does not cover (docs/safety.md).
     where : str
         The prefix of the keys named in errors (``safety`` in a scenario file).
     """
@@ -46,6 +49,7 @@ class Safety:
     acceleration_limit: float
     sensing_range: float
     gain: float = DEFAULT_GAIN
+    limit_command: bool = False
     where: str = "safety"
 
     def __post_init__(self) -> None:
@@ -83,6 +87,7 @@ class Safety:
                 self.acceleration_limit,
                 self.sensing_range,
                 SKIN_FRACTION * self.sensing_range,
+                float(self.limit_command),
             ]
         )
 
@@ -91,7 +96,7 @@ class Safety:
         return (
             f"safety filter: distance {self.distance:g} m, acceleration limit "
             f"{self.acceleration_limit:g} m/s^2, sensing range {self.sensing_range:g} m, "
-            f"gain {self.gain:g} s/m^2"
+            f"gain {self.gain:g} s/m^2" + (", commands limited" if self.limit_command else "")
         )
 
 

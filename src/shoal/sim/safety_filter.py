@@ -31,12 +31,86 @@ MAX_ROWS = 24
 #: Status bits of a vehicle at a stage.
 MOVED, INFEASIBLE, OVERFLOW = 1, 2, 4
 #: The settings array's entries.
-DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN = range(7)
+DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP = range(8)
+#: Without the box, pair rows whose slack at the nominal command passes this many pair
+#: brakings are left out (a correction that large is counted as an overflow).
+KEEP_SLACK = 2.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, rows, keep):
+    """Vehicle i's QP rows into ``rows``: the box (with ``settings[CLIP]``) then pair rows.
+
+    A pair row is left out when the box implies it, or (without the box) when its slack at
+    the nominal command is at least ``keep``; past :data:`MAX_ROWS` pair rows the tightest
+    at the nominal command are kept. Returns (rows used, the first pair row, overflowed).
+
+    Parameters
+    ----------
+    b, i : int
+        The run and the vehicle.
+    position, velocity : (B, N, 2)
+        What it senses.
+    u0x, u0y : float
+        Its nominal command.
+    settings : (8,)
+        As :func:`filter_agent`.
+    start, items : arrays
+        The neighbour lists.
+    rows : (MAX_ROWS + 4, 3)
+        Receives the rows.
+    keep : float
+        The slack past which a row is left out without the box (m/s^2; inf keeps all).
+    """
+    distance, braking, gain = settings[DISTANCE], settings[BRAKING], settings[GAIN]
+    share, limit, reach = settings[SHARE], settings[LIMIT], settings[RANGE]
+    clip = settings[CLIP] != 0.0
+    first = 4 if clip else 0
+    for k in range(first):  # the box: +-x <= limit, +-y <= limit
+        rows[k, 0] = 1.0 if k == 0 else (-1.0 if k == 1 else 0.0)
+        rows[k, 1] = 1.0 if k == 2 else (-1.0 if k == 3 else 0.0)
+        rows[k, 2] = limit
+    m = first
+    overflow = False
+    px, py = position[b, i, 0], position[b, i, 1]
+    for e in range(start[b, i], start[b, i + 1]):
+        j = items[e]
+        dpx = px - position[b, j, 0]
+        dpy = py - position[b, j, 1]
+        d2 = dpx * dpx + dpy * dpy
+        if d2 > reach * reach:
+            continue
+        if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
+            dpx = 1e-9 * distance if i > j else -1e-9 * distance
+        dvx = velocity[b, i, 0] - velocity[b, j, 0]
+        dvy = velocity[b, i, 1] - velocity[b, j, 1]
+        ax, ay, c = pair_row(dpx, dpy, dvx, dvy, distance, braking, gain, share, limit)
+        slack = c - ax * u0x - ay * u0y
+        if (clip and c >= (abs(ax) + abs(ay)) * limit) or (not clip and slack >= keep):
+            continue  # it cannot bind
+        if m < rows.shape[0]:
+            rows[m, 0], rows[m, 1], rows[m, 2] = ax, ay, c
+            m += 1
+            continue
+        overflow = True  # keep the tightest rows at the nominal command
+        loosest = first
+        widest = -np.inf
+        for k in range(first, m):
+            here = rows[k, 2] - rows[k, 0] * u0x - rows[k, 1] * u0y
+            if here > widest:
+                loosest, widest = k, here
+        if slack < widest:
+            rows[loosest, 0], rows[loosest, 1], rows[loosest, 2] = ax, ay, c
+    return m, first, overflow
 
 
 @njit(cache=True, nogil=True, inline="always")
 def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
     """Filter vehicle i of run b in place (u[b, i]); returns its status bits.
+
+    Without the box (``settings[CLIP]`` = 0) the rows whose slack at the nominal command
+    passes :data:`KEEP_SLACK` pair brakings are left out at first; a correction that large
+    could break one of them, so the QP is then solved again with every sensed row.
 
     Parameters
     ----------
@@ -46,63 +120,37 @@ def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
         What it senses (its own and the others' current states).
     u : (B, N, 2)
         The nominal commands; vehicle i's is replaced by the filtered one.
-    settings : (7,)
-        distance, braking, gain, share, limit, range, skin (see the module's indices).
+    settings : (8,)
+        distance, braking, gain, share, limit, range, skin, clip (the module's indices).
     start, items : arrays
         The neighbour lists (:func:`shoal.sim.safety_neighbours.build_lists`).
     rows : (MAX_ROWS + 4, 3)
         Scratch for the QP's rows.
     """
-    distance, braking, gain = settings[DISTANCE], settings[BRAKING], settings[GAIN]
-    share, limit, reach = settings[SHARE], settings[LIMIT], settings[RANGE]
     px, py = position[b, i, 0], position[b, i, 1]
     if not (np.isfinite(px) and np.isfinite(py)):
         return 0
-    for k in range(4):  # the box: +-x <= limit, +-y <= limit
-        rows[k, 0] = 1.0 if k == 0 else (-1.0 if k == 1 else 0.0)
-        rows[k, 1] = 1.0 if k == 2 else (-1.0 if k == 3 else 0.0)
-        rows[k, 2] = limit
-    m = 4
-    status = 0
-    reach2 = reach * reach
-    for e in range(start[b, i], start[b, i + 1]):
-        j = items[e]
-        dpx = px - position[b, j, 0]
-        dpy = py - position[b, j, 1]
-        d2 = dpx * dpx + dpy * dpy
-        if d2 > reach2:
-            continue
-        if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
-            dpx = 1e-9 * distance if i > j else -1e-9 * distance
-        ax, ay, c = pair_row(
-            dpx,
-            dpy,
-            velocity[b, i, 0] - velocity[b, j, 0],
-            velocity[b, i, 1] - velocity[b, j, 1],
-            distance,
-            braking,
-            gain,
-            share,
-            limit,
-        )
-        if c >= (abs(ax) + abs(ay)) * limit:
-            continue  # the box keeps it
-        if m < rows.shape[0]:
-            rows[m, 0], rows[m, 1], rows[m, 2] = ax, ay, c
-            m += 1
-            continue
-        status |= OVERFLOW
-        loosest = 4
-        for k in range(5, m):
-            if rows[k, 2] > rows[loosest, 2]:
-                loosest = k
-        if c < rows[loosest, 2]:
-            rows[loosest, 0], rows[loosest, 1], rows[loosest, 2] = ax, ay, c
+    u0x, u0y = u[b, i, 0], u[b, i, 1]
+    keep = KEEP_SLACK * settings[BRAKING]
     out = u[b, i]
-    solved = solve_qp(rows, m, out[0], out[1], out)
-    if solved == 2:
-        best_braking(rows, 4, m, limit, out)
-        return status | MOVED | INFEASIBLE
+    for _attempt in range(2):
+        m, first, overflow = collect_rows(
+            b, i, position, velocity, u0x, u0y, settings, start, items, rows, keep
+        )
+        status = OVERFLOW if overflow else 0
+        if m == 0:
+            return status
+        solved = solve_qp(rows, m, u0x, u0y, out)
+        if solved == 2:
+            if first == 4:
+                best_braking(rows, 4, m, 0.0, 0.0, settings[LIMIT], out)
+            else:
+                best_braking(rows, 0, m, u0x, u0y, KEEP_SLACK * settings[BRAKING], out)
+            return status | MOVED | INFEASIBLE
+        if first == 4 or (out[0] - u0x) ** 2 + (out[1] - u0y) ** 2 < keep * keep:
+            break
+        keep = np.inf  # a large correction: solve again with every sensed row
+        out[0], out[1] = u0x, u0y
     return status | (MOVED if solved == 1 else 0)
 
 
@@ -114,7 +162,7 @@ def filter_fleet(position, velocity, u, settings, start, items, rows, status):
     ----------
     position, velocity, u : (B, N, 2)
         What each vehicle senses, and the nominal commands (replaced).
-    settings : (7,)
+    settings : (8,)
         As :func:`filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -170,7 +218,7 @@ def safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits):
         The formation's values.
     u : (B, N, 2)
         The protocol's commands, filtered in place.
-    settings : (7,)
+    settings : (8,)
         As :func:`filter_agent`.
     work : tuple
         (position, velocity, reference) (B, N, 2) and rows (N, MAX_ROWS + 4, 3): scratch.
@@ -232,7 +280,7 @@ def filter_commands(
     position, velocity, u : numpy.ndarray
         (..., agent, 2): states and nominal commands.
     settings : numpy.ndarray
-        (7,), see :class:`shoal.sim.safety.Safety`.
+        (8,), see :class:`shoal.sim.safety.Safety`.
     """
     shape = u.shape
     n = shape[-2]
@@ -253,6 +301,7 @@ __all__ = [
     "MAX_ROWS",
     "MOVED",
     "OVERFLOW",
+    "collect_rows",
     "count_step",
     "filter_agent",
     "filter_commands",

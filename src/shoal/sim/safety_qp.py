@@ -118,8 +118,8 @@ def worst_slack(rows, first, m, ux, uy):
 
 
 @njit(cache=True, nogil=True)
-def best_braking(rows, first, m, limit, out):
-    """The u in the box |u_x|, |u_y| <= limit that maximises the worst slack of rows[first:m].
+def best_braking(rows, first, m, cx, cy, limit, out):
+    """The u in the box |u_x - cx|, |u_y - cy| <= limit that maximises the worst slack of rows[first:m].
 
     The worst slack is concave and piecewise linear; its maximum over the box is at a
     vertex of the arrangement: a box corner, where two rows' slacks are equal on a box
@@ -132,11 +132,15 @@ def best_braking(rows, first, m, limit, out):
         Unit rows; rows[first:m] are the pair rows.
     first, m : int
         The pair rows' range.
+    cx, cy : float
+        The box's centre (m/s^2).
     limit : float
         The box's half-width (m/s^2).
     out : (2,)
         Receives the point.
     """
+    for k in range(first, m):  # in the box's own coordinates: a.(u - c) <= b - a.c
+        rows[k, 2] -= rows[k, 0] * cx + rows[k, 1] * cy
     best = -np.inf
     edge = 1.0 + 1e-12
     for sx in (-1.0, 1.0):
@@ -184,6 +188,10 @@ def best_braking(rows, first, m, limit, out):
                         best = value
                         out[0] = ux
                         out[1] = uy
+    for k in range(first, m):
+        rows[k, 2] += rows[k, 0] * cx + rows[k, 1] * cy
+    out[0] += cx
+    out[1] += cy
     return best
 
 
