@@ -20,7 +20,10 @@ import numpy as np
 from shoal.certify.clearance import Clearance, formation_clearance
 from shoal.errors import ScenarioError
 from shoal.scenario.load import Scenario
+from shoal.sim.engine import run
 from shoal.sim.safety import Safety
+from shoal.vehicles import IDEAL_VEHICLE
+from shoal.vehicles.capability import IdealPath
 from shoal.vehicles.torpedo import Torpedo
 from shoal.vehicles.unicycle import Unicycle
 
@@ -29,6 +32,8 @@ HULL_BRAKING_SHARE = 0.5
 #: The default sensing range covers the braking distance at this multiple of the fleet's
 #: largest speed (formation or start), so transients faster than the formation are covered.
 SPEED_FACTOR = 2.0
+#: Output times of the unfiltered run the fleet's speeds are read from.
+SPEED_SAMPLES = 400
 
 
 @dataclass(frozen=True)
@@ -91,13 +96,27 @@ class SafetyDesign:
         }
 
 
-def design_safety(scenario: Scenario) -> SafetyDesign | None:
+def design_safety(
+    scenario: Scenario,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    ideal: IdealPath | None = None,
+) -> SafetyDesign | None:
     """The safety block of a scenario's design (None without ``[safety]``).
+
+    The fleet's speeds, for the default sensing range, are the largest of the formation's,
+    the start's and those of the unfiltered fleet over ideal links (the capability check's
+    ideal path when there is one, else a run of the double integrators here), times
+    :data:`SPEED_FACTOR`.
 
     Parameters
     ----------
     scenario : Scenario
         The validated scenario.
+    K1, K2 : numpy.ndarray
+        The design's gains (K2 None: no run, the formation's and the start's speeds only).
+    ideal : IdealPath, optional
+        The capability check's ideal fleet, when it flew one.
 
     Raises
     ------
@@ -124,7 +143,8 @@ def design_safety(scenario: Scenario) -> SafetyDesign | None:
     start_speed = float(np.linalg.norm(scenario.initial_velocity, axis=-1).max())
     braking = 2.0 * limit
     if spec.sensing_range is None:
-        speed_bound = SPEED_FACTOR * max(clearance.peak_speed, start_speed, 1e-3)
+        fleet_speed = _unfiltered_speed(scenario, K1, K2, ideal)
+        speed_bound = SPEED_FACTOR * max(clearance.peak_speed, start_speed, fleet_speed, 1e-3)
         sensing_range = distance + (2.0 * speed_bound) ** 2 / (2.0 * braking)
     else:
         sensing_range = spec.sensing_range
@@ -157,6 +177,28 @@ def design_safety(scenario: Scenario) -> SafetyDesign | None:
         refusals=tuple(refusals),
         assumptions=tuple(assumptions),
     )
+
+
+def _unfiltered_speed(
+    scenario: Scenario, K1: np.ndarray, K2: np.ndarray | None, ideal: IdealPath | None
+) -> float:
+    """The largest speed of the unfiltered double-integrator fleet over ideal links (m/s)."""
+    if ideal is not None:
+        return float(np.linalg.norm(ideal.velocity, axis=-1).max())
+    if K2 is None:
+        return 0.0
+    settings = scenario.simulation
+    # at most about SPEED_SAMPLES output times: the memory of a fleet's states at each
+    every = max(1, round(settings.duration / settings.dt / SPEED_SAMPLES))
+    result = run(
+        scenario.fleet(K1, K2, IDEAL_VEHICLE),
+        scenario.formation,
+        duration=settings.duration,
+        dt=settings.dt,
+        output_dt=min(every * settings.dt, settings.duration),
+    )
+    speed = np.linalg.norm(result.velocity, axis=-1)
+    return float(np.nanmax(speed)) if np.isfinite(speed).any() else 0.0
 
 
 def _refusals(clearance: Clearance, distance: float, limit: float, limited: bool) -> list[str]:
