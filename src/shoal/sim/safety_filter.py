@@ -104,7 +104,7 @@ def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, row
     return m, first, overflow
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
     """Filter vehicle i of run b in place (u[b, i]); returns its status bits.
 
