@@ -255,3 +255,28 @@ def test_a_short_sensing_range_breaks_the_speed_assumption():
     safe = in_safe_set(r.position, r.velocity, 0.4, 2.0)
     first = np.flatnonzero(safe)[0]
     assert not safe[first:].all()
+
+
+def test_the_parallel_loop_filters_to_the_bit_of_the_serial_one(monkeypatch):
+    # each vehicle's QP is its own: spread over numba's threads the run is the same to the bit
+    from conftest import count_parallel_calls
+    from shoal.vehicles import double_integrator
+
+    rng = np.random.default_rng(2)
+    n = 400
+    side = 20
+    grid = np.stack([np.arange(n) % side, np.arange(n) // side], axis=1).astype(float)
+    p = grid + rng.normal(0, 0.2, grid.shape)
+    v = rng.normal(0, 0.2, grid.shape)
+    form = formation_from_expressions(
+        n, ["gx + 0.5*t", "gy"], parameters={"gx": grid[:, 0].tolist(), "gy": grid[:, 1].tolist()}
+    )
+    fleet = Fleet(cycle(n), np.array([-2.0, -1.2]), np.array([0.5, 1.0]), p, v)
+    kwargs = {"duration": 2.0, "dt": 0.01, "output_dt": 0.1, "safety": Safety(0.5, 1.0, 1.5)}
+    serial = run(fleet, form, **kwargs)  # 400 vehicles: below the parallel loop's size
+    monkeypatch.setattr(double_integrator, "PARALLEL_MIN_VALUES", 0)
+    calls = count_parallel_calls(monkeypatch)
+    parallel = run(fleet, form, **kwargs)
+    assert calls and serial.extra["safety_active"][1].any()
+    assert np.array_equal(serial.position, parallel.position)
+    assert serial.safety_counts.tolist() == parallel.safety_counts.tolist()
