@@ -190,7 +190,8 @@ def test_filtered_command_keeps_every_sensed_pair_row():
         p = rng.uniform(-2, 2, (1, 10, 2))
         v = rng.normal(0, 1.0, (1, 10, 2))
         u0 = rng.normal(0, 1.0, (1, 10, 2))
-        u, status = filter_commands(p, v, u0, s.settings())
+        accel = rng.normal(0, 0.3, (1, 10, 2))  # the formation's accelerations
+        u, status = filter_commands(p, v, accel, u0, s.settings())
         checked += int(np.sum((status & (INFEASIBLE | OVERFLOW)) == 0))
         for i in range(10):
             if status[0, i] & (INFEASIBLE | OVERFLOW):
@@ -199,9 +200,9 @@ def test_filtered_command_keeps_every_sensed_pair_row():
                 dp = p[0, i] - p[0, j]
                 if i == j or np.hypot(*dp) > s.sensing_range:
                     continue
-                ax, ay, c = pair_row(
-                    *dp, *(v[0, i] - v[0, j]), s.distance, s.braking, s.gain, 0.5, 1.0
-                )
+                dv = v[0, i] - v[0, j]
+                ai, aj = accel[0, i], accel[0, j]
+                ax, ay, c = pair_row(*dp, *dv, *ai, *aj, s.distance, s.braking, s.gain, 0.5, 1.0)
                 assert ax * u[0, i, 0] + ay * u[0, i, 1] <= c + 1e-9 * (1 + abs(c))
             moved = not np.array_equal(u[0, i], u0[0, i])
             assert moved == bool(status[0, i] & MOVED)
@@ -280,3 +281,30 @@ def test_the_parallel_loop_filters_to_the_bit_of_the_serial_one(monkeypatch):
     assert calls and serial.extra["safety_active"][1].any()
     assert np.array_equal(serial.position, parallel.position)
     assert serial.safety_counts.tolist() == parallel.safety_counts.tolist()
+
+
+def test_the_two_shares_add_up_to_the_barrier_derivative():
+    # dh/dt by central differences along the pair's motion under accelerations a_i, a_j
+    # equals the two rows' slacks summed, minus gain h^3: the row formula, checked on h itself
+    from shoal.certify.barrier import barrier_value, pair_row
+
+    rng = np.random.default_rng(4)
+    distance, braking, gain = 0.7, 1.6, 0.8
+    for _ in range(200):
+        pi, pj = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+        if np.linalg.norm(pi - pj) < distance + 0.3:
+            continue
+        vi, vj, ai, aj, mi, mj = rng.normal(0, 1.0, (6, 2))
+
+        def h(t, pi=pi, pj=pj, vi=vi, vj=vj, ai=ai, aj=aj):
+            dp = (pi + vi * t + 0.5 * ai * t * t) - (pj + vj * t + 0.5 * aj * t * t)
+            dv = (vi + ai * t) - (vj + aj * t)
+            d = np.linalg.norm(dp)
+            return barrier_value(d, dp @ dv / d, distance, braking)
+
+        step = 1e-5
+        rate = (h(step) - h(-step)) / (2 * step)
+        row_i = pair_row(*(pi - pj), *(vi - vj), *mi, *mj, distance, braking, gain, 0.5, 1.0)
+        row_j = pair_row(*(pj - pi), *(vj - vi), *mj, *mi, distance, braking, gain, 0.5, 1.0)
+        slack = sum(b - (ax * a[0] + ay * a[1]) for (ax, ay, b), a in ((row_i, ai), (row_j, aj)))
+        assert slack == pytest.approx(rate + gain * h(0.0) ** 3, rel=1e-6, abs=1e-6)

@@ -216,3 +216,53 @@ def test_a_hull_that_strays_past_its_margin_is_reported(tmp_path):
     block = json.loads((out / "summary.json").read_text())["safety"]
     assert not block["tracking_bound_held"] and block["max_tracking_error"] > 1.33
     assert block["reference_min_distance"] >= 5.66 * (1 - 1e-6)
+
+
+FLYBY = """name = "flyby"
+dimension = 2
+[topology]
+kind = "complete"
+agents = 2
+[formation]
+parameters = { s = [1.0, -1.0] }
+position = ["s*(10 - 3*t)", "0.6*s"]
+[gains]
+K1 = [-0.5, -1.0]
+[initial]
+position = [[10.0, 0.6], [-10.0, -0.6]]
+velocity = [[-3.0, 0.0], [3.0, 0.0]]
+[simulation]
+duration = 8.0
+dt = 0.01
+"""
+
+
+def test_a_formation_that_closes_faster_than_it_could_stop_is_refused(tmp_path):
+    # two offsets fly past 1.2 m apart at 6 m/s: never closer than D = 1 m, yet long before
+    # the pass they close faster than 2 m/s^2 of braking could stop them: h < 0
+    path = with_safety(tmp_path, "flyby", "distance = 1.0\nacceleration_limit = 1.0\n", FLYBY)
+    cert = shoal.design(shoal.load_scenario(path))
+    assert cert.safety.clearance.distance == pytest.approx(1.2, abs=1e-6)
+    assert cert.safety.slack.slack < 0 and not cert.ok
+    assert any("crosses the barrier" in line for line in cert.failures)
+
+
+def test_barrier_slack_equals_finite_differences_of_h_along_the_formation():
+    # half of gain h^3 + dh/dt at the formation, dh/dt by central differences of h(t)
+    from shoal.certify.barrier import barrier_value
+    from shoal.certify.clearance import formation_barrier_slack
+
+    sc = shoal.load_scenario("paper-sim3")
+    slack = formation_barrier_slack(sc.formation, sc.simulation.duration, 0.3, 4.0, 1.0, 1e3)
+    i, j = slack.pair
+
+    def h(t):
+        f = sc.formation.evaluate(np.array([t]))
+        dp = f.position[0, i] - f.position[0, j]
+        dv = f.velocity[0, i] - f.velocity[0, j]
+        d = np.linalg.norm(dp)
+        return barrier_value(d, dp @ dv / d, 0.3, 4.0)
+
+    step = 1e-5
+    rate = (h(slack.time + step) - h(slack.time - step)) / (2 * step)
+    assert slack.slack == pytest.approx(0.5 * (h(slack.time) ** 3 + rate), rel=1e-6)

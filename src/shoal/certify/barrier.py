@@ -13,7 +13,8 @@ da = a_i - a_j it is the linear constraint
     -n.da <= c,   c = gain h^3 + braking d' / sqrt(2 braking (d - D)) + (|dv|^2 - d'^2) / d,
 
 n = dp / d, split between the two vehicles by their shares of the braking (half each for
-equal limits): vehicle i keeps -n.a_i <= share c. A pair already closer than D is pushed
+equal limits), on their departures from the formation's accelerations (:func:`pair_row`).
+A pair already closer than D is pushed
 apart instead: -n.a_i <= -PUSH_FRACTION limit, which takes it out through d = D with
 d' > 0, so into h > 0.
 
@@ -57,15 +58,22 @@ def barrier_value(distance_now, closing_rate, distance, braking):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def pair_row(dpx, dpy, dvx, dvy, distance, braking, gain, share, limit):
-    """Vehicle i's half of the pair's barrier constraint, as a row a.u <= b with |a| = 1.
+def pair_row(dpx, dpy, dvx, dvy, mix, miy, mjx, mjy, distance, braking, gain, share, limit):
+    """Vehicle i's share of the pair's barrier constraint, as a row a.u <= b with |a| = 1.
 
-    Returns (ax, ay, b): the constraint on i's own acceleration u.
+    Returns (ax, ay, b): the constraint on i's own acceleration u. The pair's constraint
+    -n.(a_i - a_j) <= c is split on the vehicles' departures from their formation
+    accelerations m_i', m_j' (which both know): writing a_i = m_i' + w_i, vehicle i keeps
+    -n.w_i <= share (c + n.(m_i' - m_j')), so that the two shares add up to the pair's
+    constraint and a fleet on its formation, its centre not accelerating, keeps each
+    share with the slack share (gain h^3 + dh/dt) (docs/safety.md).
 
     Parameters
     ----------
     dpx, dpy, dvx, dvy : float
         p_i - p_j and v_i - v_j.
+    mix, miy, mjx, mjy : float
+        The formation accelerations m_i' and m_j' (m/s^2).
     distance : float
         D (m).
     braking : float
@@ -86,7 +94,8 @@ def pair_row(dpx, dpy, dvx, dvy, distance, braking, gain, share, limit):
     root = max(math.sqrt(2.0 * braking * (d - distance)), ROOT_FLOOR * distance)
     h = root + rate
     c = gain * h * h * h + braking * rate / root + (dvx * dvx + dvy * dvy - rate * rate) / d
-    return -nx, -ny, share * c
+    formation = nx * (mix - mjx) + ny * (miy - mjy)
+    return -nx, -ny, share * (c + formation) - (nx * mix + ny * miy)
 
 
 @njit(cache=True, nogil=True)

@@ -14,9 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.optimize import minimize_scalar
 from scipy.spatial import cKDTree
 
+from shoal.certify.barrier import pair_row
 from shoal.errors import ScenarioError
 from shoal.formation.base import Formation
 
@@ -24,6 +26,8 @@ from shoal.formation.base import Formation
 CLEARANCE_SAMPLES = 2001
 #: Agent-samples the clearance may cost (memory and time are O(agents x samples)).
 CLEARANCE_WORK_LIMIT = 50_000_000
+#: Pair-samples the barrier slack may cost (pairs within range at t = 0 x samples).
+SLACK_WORK_LIMIT = 200_000_000
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,114 @@ def formation_clearance(formation: Formation, duration: float) -> Clearance:
     return Clearance(d_best, pair, t_best, peak_speed, peak_acceleration)
 
 
+@dataclass(frozen=True)
+class BarrierSlack:
+    """How far the formation's own motion keeps every sensed pair's barrier (a vehicle's share).
+
+    At the formation (its centre not accelerating) each vehicle's row holds with the slack
+    share (gain h^3 + dh/dt) of the pair (:func:`shoal.certify.barrier.pair_row`); the least
+    over the run and over the pairs within the sensing range.
+
+    Attributes
+    ----------
+    slack : float
+        The least share (m/s^2); inf when no pair is ever within range.
+    pair : tuple of int
+        Where (0-based).
+    time : float
+        When (s).
+    """
+
+    slack: float
+    pair: tuple[int, int]
+    time: float
+
+
+@njit(cache=True, nogil=True)
+def _pair_slacks(pairs, x, v, a, distance, braking, gain, share):
+    """The share of gain h^3 + dh/dt of each pair (rows of ``pairs``) at the formation's state."""
+    out = np.empty(pairs.shape[0])
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        ax, ay, b = pair_row(
+            x[i, 0] - x[j, 0],
+            x[i, 1] - x[j, 1],
+            v[i, 0] - v[j, 0],
+            v[i, 1] - v[j, 1],
+            a[i, 0],
+            a[i, 1],
+            a[j, 0],
+            a[j, 1],
+            distance,
+            braking,
+            gain,
+            1.0,
+            0.0,
+        )
+        out[k] = share * (b - ax * a[i, 0] - ay * a[i, 1])
+    return out
+
+
+def formation_barrier_slack(
+    formation: Formation,
+    duration: float,
+    distance: float,
+    braking: float,
+    gain: float,
+    reach: float,
+) -> BarrierSlack:
+    """The formation's barrier slack over [0, duration] (see :class:`BarrierSlack`).
+
+    On the :data:`CLEARANCE_SAMPLES` times of :func:`formation_clearance`; a planar
+    formation whose pairs all stay farther apart than D (its clearance).
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation (planar).
+    duration : float
+        The run's length (s).
+    distance, braking, gain : float
+        The barrier's D (m), a pair's braking (m/s^2) and gain (s/m^2).
+    reach : float
+        The sensing range (m): farther pairs are not filtered.
+
+    Raises
+    ------
+    ScenarioError
+        When the pairs within range at t = 0 times the samples pass
+        :data:`SLACK_WORK_LIMIT` (named with the figure).
+    """
+    times = np.linspace(0.0, duration, CLEARANCE_SAMPLES)
+    start = formation.evaluate(times[:1]).position[0]
+    tree = cKDTree(start)  # counted, not listed: a list could itself pass the bound
+    pairs_at_start = (int(tree.count_neighbors(tree, reach)) - start.shape[0]) // 2
+    if pairs_at_start * CLEARANCE_SAMPLES > SLACK_WORK_LIMIT:
+        raise ScenarioError(
+            "safety.sensing_range",
+            f"the formation's barrier slack needs {pairs_at_start} pairs within {reach:.4g} m "
+            f"x {CLEARANCE_SAMPLES} times = {pairs_at_start * CLEARANCE_SAMPLES:.3g} "
+            f"pair-samples, above {SLACK_WORK_LIMIT:.3g}: give a shorter sensing_range",
+        )
+    best, pair, when = np.inf, (0, 1), 0.0
+    chunk = max(1, 2_000_000 // (formation.n_agents * formation.dimension))
+    for lo in range(0, times.size, chunk):
+        f = formation.evaluate(times[lo : lo + chunk])
+        for k in range(f.position.shape[0]):
+            pairs = cKDTree(f.position[k]).query_pairs(reach, output_type="ndarray")
+            if pairs.size == 0:
+                continue
+            slack = _pair_slacks(
+                pairs, f.position[k], f.velocity[k], f.acceleration[k], distance, braking, gain, 0.5
+            )
+            worst = int(np.argmin(slack))
+            if slack[worst] < best:
+                best = float(slack[worst])
+                pair = (int(pairs[worst, 0]), int(pairs[worst, 1]))
+                when = float(times[lo + k])
+    return BarrierSlack(best, pair, when)
+
+
 def _refine(
     formation: Formation, pair: tuple[int, int], times: np.ndarray, where: int, best: float
 ) -> tuple[float, float]:
@@ -112,4 +224,12 @@ def _refine(
     return float(times[where]), best
 
 
-__all__ = ["CLEARANCE_SAMPLES", "CLEARANCE_WORK_LIMIT", "Clearance", "formation_clearance"]
+__all__ = [
+    "CLEARANCE_SAMPLES",
+    "CLEARANCE_WORK_LIMIT",
+    "SLACK_WORK_LIMIT",
+    "BarrierSlack",
+    "Clearance",
+    "formation_barrier_slack",
+    "formation_clearance",
+]

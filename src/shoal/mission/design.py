@@ -129,7 +129,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             channel=channel,
             fastest_rate=fastest,
             ideal_path=ideal,
-            safety=design_safety(scenario, K1, K2, ideal),
+            safety=design_safety(scenario, K1, K2, ideal, left),
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )

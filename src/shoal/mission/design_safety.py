@@ -17,7 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from shoal.certify.clearance import Clearance, formation_clearance
+from shoal.certify.center import formation_center
+from shoal.certify.clearance import (
+    BarrierSlack,
+    Clearance,
+    formation_barrier_slack,
+    formation_clearance,
+)
 from shoal.errors import ScenarioError
 from shoal.scenario.load import Scenario
 from shoal.sim.engine import run
@@ -54,6 +60,12 @@ class SafetyDesign:
         sensing range is strictly safe (checked by the simulation).
     clearance : Clearance
         The formation's own.
+    slack : BarrierSlack
+        The formation's barrier slack: each vehicle's row at the formation holds by this
+        much when the centre does not accelerate.
+    centre_acceleration : float or None
+        The largest |c''| of the formation's centre from the start (m/s^2); the filter is
+        idle at the formation when it stays below the slack.
     refusals : tuple of str
         Why the filter cannot leave the formation alone (each a design failure).
     assumptions : tuple of str
@@ -65,8 +77,17 @@ class SafetyDesign:
     safety: Safety
     speed_bound: float
     clearance: Clearance
+    slack: BarrierSlack
+    centre_acceleration: float | None = None
     refusals: tuple[str, ...] = ()
     assumptions: tuple[str, ...] = field(default=())
+
+    @property
+    def idle_at_formation(self) -> bool | None:
+        """Whether the filter leaves the formation alone (docs/safety.md), None: no centre."""
+        if self.centre_acceleration is None:
+            return None
+        return bool(self.slack.slack > self.centre_acceleration)
 
     @property
     def guaranteed(self) -> bool:
@@ -90,6 +111,11 @@ class SafetyDesign:
             "formation_clearance_pair": [c.pair[0] + 1, c.pair[1] + 1],
             "formation_clearance_time": c.time,
             "formation_peak_acceleration": c.peak_acceleration,
+            "formation_barrier_slack": self.slack.slack if np.isfinite(self.slack.slack) else None,
+            "formation_barrier_slack_pair": [self.slack.pair[0] + 1, self.slack.pair[1] + 1],
+            "formation_barrier_slack_time": self.slack.time,
+            "centre_peak_acceleration": self.centre_acceleration,
+            "idle_at_formation": self.idle_at_formation,
             "guaranteed": self.guaranteed,
             "refusals": list(self.refusals),
             "assumptions": list(self.assumptions),
@@ -101,6 +127,7 @@ def design_safety(
     K1: np.ndarray,
     K2: np.ndarray | None,
     ideal: IdealPath | None = None,
+    left: np.ndarray | None = None,
 ) -> SafetyDesign | None:
     """The safety block of a scenario's design (None without ``[safety]``).
 
@@ -117,6 +144,8 @@ def design_safety(
         The design's gains (K2 None: no run, the formation's and the start's speeds only).
     ideal : IdealPath, optional
         The capability check's ideal fleet, when it flew one.
+    left : numpy.ndarray, optional
+        The Laplacian's left vector u1~ (the centre's weights), when there is a spanning tree.
 
     Raises
     ------
@@ -140,20 +169,10 @@ def design_safety(
     tracking = _tracking_margin(scenario, spec.tracking_error, assumptions)
     distance = spec.distance + 2.0 * tracking
     clearance = formation_clearance(scenario.formation, scenario.simulation.duration)
-    start_speed = float(np.linalg.norm(scenario.initial_velocity, axis=-1).max())
     braking = 2.0 * limit
-    if spec.sensing_range is None:
-        fleet_speed = _unfiltered_speed(scenario, K1, K2, ideal)
-        speed_bound = SPEED_FACTOR * max(clearance.peak_speed, start_speed, fleet_speed, 1e-3)
-        sensing_range = distance + (2.0 * speed_bound) ** 2 / (2.0 * braking)
-    else:
-        sensing_range = spec.sensing_range
-        if sensing_range <= distance:
-            raise ScenarioError(
-                "safety.sensing_range",
-                f"{sensing_range:g} m does not reach past the filter's distance {distance:g} m",
-            )
-        speed_bound = 0.5 * math.sqrt(2.0 * braking * (sensing_range - distance))
+    sensing_range, speed_bound = _sensing(
+        scenario, spec.sensing_range, distance, braking, ideal, K1, K2
+    )
     assumptions += [
         f"each vehicle can brake at {limit:.4g} m/s^2 along any line, on top of what the "
         f"protocol asks"
@@ -168,15 +187,77 @@ def design_safety(
         "the guarantee holds at the steps where no QP was infeasible (the run counts them)",
     ]
     refusals = _refusals(clearance, distance, limit, spec.limit_command)
+    slack = formation_barrier_slack(
+        scenario.formation,
+        scenario.simulation.duration,
+        distance,
+        braking,
+        spec.gain,
+        sensing_range,
+    )
+    if not refusals and slack.slack <= 0:
+        i, j = slack.pair
+        refusals.append(
+            f"the formation itself crosses the barrier: vehicles {i + 1} and {j + 1} at "
+            f"t = {slack.time:.4g} s close faster than they could stop (share of gain h^3 + "
+            f"dh/dt = {slack.slack:.4g} m/s^2), so the filter would change the formation"
+        )
+    centre = _centre_acceleration(scenario, K1, left)
     return SafetyDesign(
         requested=spec.distance,
         margin=distance - spec.distance,
         safety=Safety(distance, limit, sensing_range, spec.gain, spec.limit_command),
         speed_bound=speed_bound,
         clearance=clearance,
+        slack=slack,
+        centre_acceleration=centre,
         refusals=tuple(refusals),
         assumptions=tuple(assumptions),
     )
+
+
+def _sensing(
+    scenario: Scenario,
+    given: float | None,
+    distance: float,
+    braking: float,
+    ideal: IdealPath | None,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+) -> tuple[float, float]:
+    """The sensing range and the speed bound it stands for: one from the other."""
+    if given is None:
+        clearance_speed = float(
+            np.linalg.norm(
+                scenario.formation.evaluate(
+                    np.linspace(0, scenario.simulation.duration, 401)
+                ).velocity,
+                axis=-1,
+            ).max()
+        )
+        start_speed = float(np.linalg.norm(scenario.initial_velocity, axis=-1).max())
+        fleet_speed = _unfiltered_speed(scenario, K1, K2, ideal)
+        speed_bound = SPEED_FACTOR * max(clearance_speed, start_speed, fleet_speed, 1e-3)
+        return distance + (2.0 * speed_bound) ** 2 / (2.0 * braking), speed_bound
+    if given <= distance:
+        raise ScenarioError(
+            "safety.sensing_range",
+            f"{given:g} m does not reach past the filter's distance {distance:g} m",
+        )
+    return given, 0.5 * math.sqrt(2.0 * braking * (given - distance))
+
+
+def _centre_acceleration(
+    scenario: Scenario, K1: np.ndarray, left: np.ndarray | None
+) -> float | None:
+    """The largest |c''(t)| of the formation's centre from the scenario's start (None: no tree)."""
+    if left is None:
+        return None
+    t = np.linspace(0.0, scenario.simulation.duration, 2001)
+    _, velocity = formation_center(
+        t, scenario.initial_position, scenario.initial_velocity, scenario.formation, K1, left
+    )
+    return float(np.linalg.norm(np.gradient(velocity, t, axis=0), axis=-1).max())
 
 
 def _unfiltered_speed(

@@ -173,7 +173,9 @@ class ClosedLoop:
         if self.safety is None:
             return nominal, nominal, None
         position, velocity = self.vehicle.outer_state(state)
-        filtered, status = filter_commands(position, velocity, nominal, self.safety.settings())
+        filtered, status = filter_commands(
+            position, velocity, m[2], nominal, self.safety.settings()
+        )
         return nominal, filtered, status
 
     def nominal_command(

@@ -292,7 +292,7 @@ def _rk4_block(
                         )
             if SAFETY_ON:
                 first = k == 0 and stage == 0
-                lists = safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits)
+                lists = safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
             VEHICLE_RATES(y, u, params, forcing, k, s, aux, slope)
         rk4_update(state, acc, slope, h)
         if SAFETY_ON:

@@ -38,7 +38,7 @@ KEEP_SLACK = 2.0
 
 
 @njit(cache=True, nogil=True, inline="always")
-def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, rows, keep):
+def collect_rows(b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, keep):
     """Vehicle i's QP rows into ``rows``: the box (with ``settings[CLIP]``) then pair rows.
 
     A pair row is left out when the box implies it, or (without the box) when its slack at
@@ -51,6 +51,8 @@ def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, row
         The run and the vehicle.
     position, velocity : (B, N, 2)
         What it senses.
+    accel : (1 or B, N, 2)
+        The formation's accelerations m_i' (known to every vehicle).
     u0x, u0y : float
         Its nominal command.
     settings : (8,)
@@ -73,6 +75,7 @@ def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, row
     m = first
     overflow = False
     px, py = position[b, i, 0], position[b, i, 1]
+    bm = b if accel.shape[0] > 1 else 0
     for e in range(start[b, i], start[b, i + 1]):
         j = items[e]
         dpx = px - position[b, j, 0]
@@ -84,7 +87,21 @@ def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, row
             dpx = 1e-9 * distance if i > j else -1e-9 * distance
         dvx = velocity[b, i, 0] - velocity[b, j, 0]
         dvy = velocity[b, i, 1] - velocity[b, j, 1]
-        ax, ay, c = pair_row(dpx, dpy, dvx, dvy, distance, braking, gain, share, limit)
+        ax, ay, c = pair_row(
+            dpx,
+            dpy,
+            dvx,
+            dvy,
+            accel[bm, i, 0],
+            accel[bm, i, 1],
+            accel[bm, j, 0],
+            accel[bm, j, 1],
+            distance,
+            braking,
+            gain,
+            share,
+            limit,
+        )
         slack = c - ax * u0x - ay * u0y
         if (clip and c >= (abs(ax) + abs(ay)) * limit) or (not clip and slack >= keep):
             continue  # it cannot bind
@@ -105,7 +122,7 @@ def collect_rows(b, i, position, velocity, u0x, u0y, settings, start, items, row
 
 
 @njit(cache=True, nogil=True)
-def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
+def filter_agent(b, i, position, velocity, accel, u, settings, start, items, rows):
     """Filter vehicle i of run b in place (u[b, i]); returns its status bits.
 
     Without the box (``settings[CLIP]`` = 0) the rows whose slack at the nominal command
@@ -118,6 +135,8 @@ def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
         The run and the vehicle.
     position, velocity : (B, N, 2)
         What it senses (its own and the others' current states).
+    accel : (1 or B, N, 2)
+        The formation's accelerations m_i'.
     u : (B, N, 2)
         The nominal commands; vehicle i's is replaced by the filtered one.
     settings : (8,)
@@ -135,7 +154,7 @@ def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
     out = u[b, i]
     for _attempt in range(2):
         m, first, overflow = collect_rows(
-            b, i, position, velocity, u0x, u0y, settings, start, items, rows, keep
+            b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, keep
         )
         status = OVERFLOW if overflow else 0
         if m == 0:
@@ -155,13 +174,15 @@ def filter_agent(b, i, position, velocity, u, settings, start, items, rows):
 
 
 @njit(cache=True, nogil=True)
-def filter_fleet(position, velocity, u, settings, start, items, rows, status):
+def filter_fleet(position, velocity, accel, u, settings, start, items, rows, status):
     """Filter every vehicle of every run, in place; status (B, N) receives each one's bits.
 
     Parameters
     ----------
     position, velocity, u : (B, N, 2)
         What each vehicle senses, and the nominal commands (replaced).
+    accel : (1 or B, N, 2)
+        The formation's accelerations.
     settings : (8,)
         As :func:`filter_agent`.
     start, items : arrays
@@ -174,7 +195,7 @@ def filter_fleet(position, velocity, u, settings, start, items, rows, status):
     for b in range(position.shape[0]):
         for i in prange(position.shape[1]):
             status[b, i] = filter_agent(
-                b, i, position, velocity, u, settings, start, items, rows[i]
+                b, i, position, velocity, accel, u, settings, start, items, rows[i]
             )
 
 
@@ -201,7 +222,7 @@ def safety_scratch(n_batch, n_agents):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits):
+def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits):
     """The filter as a stage of the compiled RK4 loop: u filtered in place; the lists back.
 
     Positions and velocities are the formation errors plus the formation's values; the
@@ -214,7 +235,7 @@ def safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits):
         The block's first stage (no lists yet).
     ex, ev : (B, N, 2)
         The formation errors.
-    mx, mv : (1 or B, N, 2)
+    mx, mv, ma : (1 or B, N, 2)
         The formation's values.
     u : (B, N, 2)
         The protocol's commands, filtered in place.
@@ -241,7 +262,7 @@ def safety_stage(first, ex, ev, mx, mv, u, settings, work, lists, step_bits):
     for b in range(n_batch):
         for i in prange(n_agents):
             step_bits[b, i] |= filter_agent(
-                b, i, position, velocity, u, settings, start, items, rows[i]
+                b, i, position, velocity, ma, u, settings, start, items, rows[i]
             )
     return start, items
 
@@ -269,7 +290,11 @@ def count_step(step_bits, counts):
 
 
 def filter_commands(
-    position: np.ndarray, velocity: np.ndarray, u: np.ndarray, settings: np.ndarray
+    position: np.ndarray,
+    velocity: np.ndarray,
+    accel: np.ndarray,
+    u: np.ndarray,
+    settings: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The filtered commands and each vehicle's status bits, for (..., agent, 2) arrays.
 
@@ -279,6 +304,8 @@ def filter_commands(
     ----------
     position, velocity, u : numpy.ndarray
         (..., agent, 2): states and nominal commands.
+    accel : numpy.ndarray
+        (..., agent, 2): the formation's accelerations m_i' (broadcast against ``u``).
     settings : numpy.ndarray
         (8,), see :class:`shoal.sim.safety.Safety`.
     """
@@ -287,12 +314,13 @@ def filter_commands(
     flat = (-1, n, 2)
     p = np.ascontiguousarray(np.broadcast_to(position, shape).reshape(flat), dtype=float)
     v = np.ascontiguousarray(np.broadcast_to(velocity, shape).reshape(flat), dtype=float)
+    a = np.ascontiguousarray(np.broadcast_to(accel, shape).reshape(flat), dtype=float)
     out = np.array(u, dtype=float).reshape(flat)
     reference = np.empty_like(p)
     start, items = build_lists(p, float(settings[RANGE]), reference)
     status = np.zeros(out.shape[:2], dtype=np.int64)
     rows = np.empty((n, MAX_ROWS + 4, 3))
-    filter_fleet(p, v, out, np.asarray(settings, dtype=float), start, items, rows, status)
+    filter_fleet(p, v, a, out, np.asarray(settings, dtype=float), start, items, rows, status)
     return out.reshape(shape), status.reshape(shape[:-1])
 
 
