@@ -57,7 +57,7 @@ def sweep_command(
     )
 
     from shoal.sweep.execute import Outcome, execute, finish
-    from shoal.sweep.runner import METRICS
+    from shoal.sweep.runner import METRICS, SAFETY_METRICS
     from shoal.sweep.spec import load_sweep
     from shoal.sweep.store import open_folder
 
@@ -96,7 +96,8 @@ def sweep_command(
             finish(sweep, folder, outcome, scheduler)
             from shoal.sweep import plots as sweep_plots
 
-            sweep_plots.sweep_figures(outcome.rows, sweep.keys, METRICS, folder.path / "figures")
+            metrics = [c for c in outcome.columns if c in METRICS or c in SAFETY_METRICS]
+            sweep_plots.sweep_figures(outcome.rows, sweep.keys, metrics, folder.path / "figures")
 
         try:
             outcome = execute(

@@ -20,7 +20,7 @@ from typing import Any
 
 from shoal._version import __version__
 from shoal.errors import ScenarioError, ShoalError
-from shoal.sweep.runner import METRICS, run_chunk
+from shoal.sweep.runner import METRICS, SAFETY_METRICS, run_chunk
 from shoal.sweep.spec import Sweep
 from shoal.sweep.store import SweepFolder
 
@@ -253,6 +253,7 @@ def _outcome(
     for row in rows:
         counts[row["status"]] = counts.get(row["status"], 0) + 1
     columns = ["run", *sweep.keys, "status", "failure", "conditions_met", "k21", "k22", *METRICS]
+    columns += [c for c in SAFETY_METRICS if any(c in row for row in rows)]
     return Outcome(
         rows=[{**sweep.runs[row["run"]], **row} for row in rows],
         columns=columns,

@@ -30,6 +30,9 @@ METRIC_LABELS = {
     "peak_control": "peak control |u| (m/s^2)",
     "control_energy": "control energy, integral of |u|^2 (m^2/s^3)",
     "saturation_time": "time at an actuator limit, worst vehicle (s)",
+    "safety_violations": "output times closer than the safety distance, once clear",
+    "safety_active_fraction": "share of vehicle samples the safety filter changed",
+    "safety_infeasible_steps": "steps with an infeasible safety QP",
 }
 
 

@@ -34,6 +34,7 @@ from shoal.mission.design import design
 from shoal.mission.design_result import Design
 from shoal.output.io import write_netcdf
 from shoal.output.metrics import run_metrics
+from shoal.output.safety_summary import VIOLATION_TOLERANCE, closest_per_time, in_safe_set
 from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.fleet import Fleet
@@ -51,6 +52,9 @@ METRICS = (
     "control_energy",
     "saturation_time",
 )
+
+#: The safety columns of runs.csv, for sweeps whose base scenario has ``[safety]``.
+SAFETY_METRICS = ("safety_violations", "safety_active_fraction", "safety_infeasible_steps")
 
 #: What a run's own values can make fail (its row says so, the chunk goes on). Anything
 #: else (the process ran out of memory, numba could not start, a bug) fails the chunk's
@@ -139,6 +143,7 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         tuple(gains.K1),
         None if gains.K2 is None else tuple(gains.K2),
         sc.simulation,
+        None if sc.safety is None else sc.safety.model_dump_json(),  # the design's safety block
     )
     if key not in designs:
         with warnings.catch_warnings():
@@ -166,6 +171,7 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
             _channel_key(sc.channel),
             settings,
             np.round(switching, 9).tobytes(),
+            None if item[2].safety is None else item[2].safety.safety,  # one filter a batch
         )
         groups[key].append(item)
     return list(groups.values())
@@ -209,6 +215,7 @@ def _simulate_group(
             vehicle=[sc.vehicle for _, sc, _ in group],
             weights=weights,
         )
+        plan = group[0][2].safety
         result = run(
             fleet,
             as_formation([sc.formation for _, sc, _ in group]),
@@ -217,6 +224,7 @@ def _simulate_group(
             output_dt=settings.output_dt,
             channel=first.channel,
             integrator=settings.integrator,
+            safety=None if plan is None else plan.safety,
         )
         if result.partial and result.diverged_time is None and len(group) > 1:
             # the adaptive path stops the whole batch at the first divergence: run each alone
@@ -276,12 +284,34 @@ def _rows(
         row = _row(run_id, status, failure, cert)
         for name, values in metrics.items():
             row[name] = float(values[b]) if status in FINISHED else float("nan")
+        if cert.safety is not None:
+            row.update(_safety_columns(result, b, cert, status in FINISHED))
         if status not in FINISHED:
             row["peak_control"] = float(np.nanmax(np.linalg.norm(result.control[:, b], axis=-1)))
         out.append((run_id, row))
         if keep is not None:
             _keep(keep, run_id, sc, cert, _member(result, b, diverged))
     return out
+
+
+def _safety_columns(
+    result: SimulationResult, b: int, cert: Design, finished: bool
+) -> dict[str, float]:
+    """Run b's safety columns: violations after it was clear, the filter's activity."""
+    if not finished or result.safety_counts is None:
+        return dict.fromkeys(SAFETY_METRICS, float("nan"))
+    plan = cert.safety
+    assert plan is not None
+    position, velocity = result.position[:, b], result.velocity[:, b]
+    least, _ = closest_per_time(position)
+    safe = np.flatnonzero(in_safe_set(position, velocity, plan.requested, plan.safety.braking))
+    limit = plan.requested * (1.0 - VIOLATION_TOLERANCE)
+    violations = int(np.sum(least[safe[0] :] < limit)) if safe.size else least.size
+    return {
+        "safety_violations": float(violations),
+        "safety_active_fraction": float(result.extra["safety_active"][1][:, b].mean()),
+        "safety_infeasible_steps": float(result.safety_counts[b, 0]),
+    }
 
 
 def _member(result: SimulationResult, b: int, diverged: np.ndarray | None) -> SimulationResult:
