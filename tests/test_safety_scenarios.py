@@ -266,3 +266,54 @@ def test_barrier_slack_equals_finite_differences_of_h_along_the_formation():
     step = 1e-5
     rate = (h(slack.time + step) - h(slack.time - step)) / (2 * step)
     assert slack.slack == pytest.approx(0.5 * (h(slack.time) ** 3 + rate), rel=1e-6)
+
+
+def test_the_capability_check_flies_the_filtered_fleet(tmp_path):
+    # with [safety] the hulls are asked the references' filtered accelerations: the design's
+    # ideal path is the filtered double-integrator fleet, which differs where the filter acts
+    from shoal.sim import run
+
+    table = "distance = 3.0\n"
+    path = survey(
+        tmp_path,
+        60.0,
+        table,
+        [
+            ("[0.0, 0.0], [0.0, 15.0]", "[0.0, -8.0], [0.0, 15.0]"),
+            ("[1.5, 0.0], [1.5, 0.094]", "[1.5, -0.5], [1.5, 0.094]"),
+        ],
+    )
+    sc = shoal.load_scenario(path)
+    cert = shoal.design(sc)
+    from shoal.vehicles import IDEAL_VEHICLE
+
+    s = sc.simulation
+    kwargs = {"duration": s.duration, "dt": s.dt, "output_dt": s.output_dt}
+    plain = run(sc.fleet(cert.K1, cert.K2, IDEAL_VEHICLE), sc.formation, **kwargs)
+    filtered = run(
+        sc.fleet(cert.K1, cert.K2, IDEAL_VEHICLE), sc.formation, safety=cert.safety.safety, **kwargs
+    )
+    path_acc = cert.ideal_path.acceleration
+    assert path_acc.shape == filtered.control.shape
+    assert np.array_equal(path_acc, filtered.control)
+    assert not np.array_equal(path_acc, plain.control)
+
+
+def test_the_trajectory_figure_marks_where_the_filter_acted(tmp_path):
+    from shoal.output.plots import trajectories
+
+    sc = shoal.load_scenario(
+        with_safety(tmp_path, "paper-sim2", "distance = 1.0\nacceleration_limit = 2.0\n")
+    )
+    ds = shoal.simulate(sc)
+    fig = trajectories(ds)
+    marks = [line for line in fig.axes[0].lines if line.get_label() == "safety filter acted"]
+    assert len(marks) == 1
+    east, north = marks[0].get_data()
+    active = ds["safety_active"].values
+    assert len(east) == min(int(active.sum()), 2000)
+    t, k = np.nonzero(active)
+    position = ds["position"].values
+    drawn = set(zip(np.round(east, 9), np.round(north, 9), strict=True))
+    acted = set(zip(np.round(position[t, k, 1], 9), np.round(position[t, k, 0], 9), strict=True))
+    assert drawn <= acted

@@ -105,6 +105,9 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             )
             notes += [f"channel: {note}" for note in channel.notes]
         cap, ideal = _capability(scenario, K1, K2, left, stab) if capability else (None, None)
+        safety = design_safety(scenario, K1, K2, ideal, left)
+        if safety is not None and cap is not None:  # the hulls are asked the filter's corrections
+            cap, ideal = _capability(scenario, K1, K2, left, stab, safety.safety)
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -129,7 +132,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             channel=channel,
             fastest_rate=fastest,
             ideal_path=ideal,
-            safety=design_safety(scenario, K1, K2, ideal, left),
+            safety=safety,
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )

@@ -1,8 +1,8 @@
 """The capability check of a design: the ideal fleet flown through the hulls' demands.
 
 For a fleet of hulls :func:`shoal.mission.design.design` simulates the ideal double-integrator fleet
-from the scenario's initial state (the engine: this is the one place a certificate runs
-it) and asks the hulls' models whether they can fly what it demands
+from the scenario's initial state (the engine: here, and for the safety filter's speeds in
+:mod:`shoal.mission.design_safety`, a certificate runs it) and asks the hulls' models whether they can fly what it demands
 (:mod:`shoal.vehicles.capability`), with the disturbance gains of the shape and the centre.
 """
 
@@ -14,6 +14,7 @@ import numpy as np
 
 from shoal.certify.theory import center_matrix, center_modes
 from shoal.scenario.load import Scenario
+from shoal.sim.safety import Safety
 from shoal.vehicles import IDEAL_VEHICLE
 from shoal.vehicles.capability import HOLDS_FRACTION, Capability, IdealPath, peak_gain
 
@@ -24,18 +25,20 @@ def _capability(
     K2: np.ndarray | None,
     left: np.ndarray | None,
     stab: Any,
+    safety: Safety | None = None,
 ) -> tuple[Capability | None, IdealPath | None]:
     """The capability check of a fleet whose vehicles declare one, and the ideal path.
 
     The ideal fleet (double integrators over ideal links) is simulated with the design's
-    gains; its path, the current and the formation loop's peak-to-peak gain go to the
-    vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). (None, None) for a
+    gains, and with the safety filter when given (so that the hulls are asked its
+    corrections too); its path, the current and the formation loop's peak-to-peak gain go
+    to the vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). (None, None) for a
     vehicle without one, or without a K2 or a left eigenvector.
     """
     vehicle = scenario.vehicle
     if not vehicle.checks_capability or left is None or K2 is None:
         return None, None
-    from shoal.sim.engine import run  # the one place a certificate runs the engine
+    from shoal.sim.engine import run  # a certificate running the engine (and design_safety)
 
     sim = scenario.simulation
     step = max(sim.output_dt, sim.duration / 20_000)  # the run's own samples, 20,000 at most
@@ -47,6 +50,7 @@ def _capability(
         duration=sim.duration,
         dt=sim.dt,
         output_dt=output,
+        safety=safety,
     )
     t = ideal.times
     f = scenario.formation.evaluate(t)

@@ -29,6 +29,7 @@ from shoal.output.figure_sampling import (
     drawn_agents,
     drawn_note,
 )
+from shoal.output.safety_marks import mark_safety
 from shoal.text import for_figure
 
 if TYPE_CHECKING:  # figures of a Dataset take one; sweep figures need no xarray
@@ -154,6 +155,8 @@ def trajectories(ds: xr.Dataset) -> Figure:
     )
     if roles.in_dataset(ds, roles.HEADING) is not None:
         _draw_hulls(ax, ds)
+    if "safety_active" in ds:
+        mark_safety(ax, ds["safety_active"].values.astype(bool), east, north)
     _current_arrow(ax, ds)
     title = f"{_label(ds)}: trajectories{drawn_note(pos.shape[1])}"
     ax.set(xlabel="east (m)", ylabel="north (m)", title=title)
