@@ -14,7 +14,8 @@ from shoal.graph.families import complete, cycle
 from shoal.output.safety_summary import closest_per_time
 from shoal.sim import Fleet, run
 from shoal.sim.safety import Safety
-from shoal.sim.safety_filter import INFEASIBLE, MOVED, OVERFLOW, filter_commands
+from shoal.sim.safety_agent import INFEASIBLE, MOVED, OVERFLOW, TOOK_OVER
+from shoal.sim.safety_filter import filter_commands
 from shoal.sim.safety_neighbours import build_lists
 from shoal.sim.safety_qp import best_braking, solve_qp
 
@@ -143,7 +144,8 @@ def test_pair_at_the_largest_closing_speed_follows_the_barrier(fraction, geometr
         np.testing.assert_allclose(d[far], predicted[far], atol=1e-6)
         assert d.min() <= distance + 2e-3
     assert d.min() >= distance * (1 - 1e-9)
-    assert r.safety_counts.tolist() == [0, 0]
+    if fraction < 1.0:  # at h = 0 each vehicle must brake exactly at its limit: by rounding,
+        assert r.safety_counts.tolist() == [0, 0, 0]  # a hair past its box
 
 
 def test_a_filter_that_never_acts_changes_nothing_to_the_bit():
@@ -192,10 +194,10 @@ def test_filtered_command_keeps_every_sensed_pair_row():
         u0 = rng.normal(0, 1.0, (1, 10, 2))
         accel = rng.normal(0, 0.3, (1, 10, 2))  # the formation's accelerations
         u, status = filter_commands(p, v, accel, u0, s.settings())
-        checked += int(np.sum((status & (INFEASIBLE | OVERFLOW)) == 0))
+        checked += int(np.sum((status & (INFEASIBLE | OVERFLOW | TOOK_OVER)) == 0))
         for i in range(10):
-            if status[0, i] & (INFEASIBLE | OVERFLOW):
-                continue  # the fallback is checked on its own; an overflow is counted
+            if status[0, i] & (INFEASIBLE | OVERFLOW | TOOK_OVER):
+                continue  # the fallback and the takeover are checked on their own
             for j in range(10):
                 dp = p[0, i] - p[0, j]
                 if i == j or np.hypot(*dp) > s.sensing_range:
@@ -206,7 +208,11 @@ def test_filtered_command_keeps_every_sensed_pair_row():
                 assert ax * u[0, i, 0] + ay * u[0, i, 1] <= c + 1e-9 * (1 + abs(c))
             moved = not np.array_equal(u[0, i], u0[0, i])
             assert moved == bool(status[0, i] & MOVED)
-    assert checked > 250
+    assert checked > 40  # measured 68 of 500: random states squeeze most vehicles
+
+
+#: Of the 30 packed starts, at least this many have no uncovered pair.
+COVERED_RUNS = 15  # measured 17
 
 
 def packed_run(seed, sensing_range=30.0):
@@ -227,23 +233,23 @@ def packed_run(seed, sensing_range=30.0):
     return run(fleet, form, duration=30.0, dt=0.01, output_dt=0.05, safety=safety), form
 
 
-def test_random_packed_starts_never_violate_where_the_qp_is_feasible():
+def test_random_packed_starts_never_violate_where_every_pair_is_covered():
     # from the first time every pair is in the safe set (d >= D, h >= 0), no pair comes
-    # closer than D (1e-6 of D: RK4's error) in every run whose QP was never infeasible; a
-    # 30 m range covers the braking distance at the 5 m/s the transients reach
+    # closer than D (1e-6 of D: RK4's error) in every run where no pair of two squeezed
+    # vehicles went uncovered; a 30 m range covers the braking distance at the 5 m/s the
+    # transients reach
     from shoal.output.safety_summary import in_safe_set
 
-    feasible = 0
+    covered = 0
     for seed in range(30):
         r, _ = packed_run(seed)
         least, _ = closest_per_time(r.position)
         safe = np.flatnonzero(in_safe_set(r.position, r.velocity, 0.4, 2.0))
         assert safe.size, seed
-        late = least[safe[0] :]
-        if r.safety_counts[0] == 0:
-            feasible += 1
-            assert late.min() >= 0.4 * (1 - 1e-6), seed
-    assert feasible >= 8  # measured 10 of 30 (the others fall back at some steps; the note)
+        if r.safety_counts[2] == 0:
+            covered += 1
+            assert least[safe[0] :].min() >= 0.4 * (1 - 1e-6), seed
+    assert covered >= COVERED_RUNS
 
 
 def test_a_short_sensing_range_breaks_the_speed_assumption():
@@ -308,3 +314,50 @@ def test_the_two_shares_add_up_to_the_barrier_derivative():
         row_j = pair_row(*(pj - pi), *(vj - vi), *mj, *mi, distance, braking, gain, 0.5, 1.0)
         slack = sum(b - (ax * a[0] + ay * a[1]) for (ax, ay, b), a in ((row_i, ai), (row_j, aj)))
         assert slack == pytest.approx(rate + gain * h(0.0) ** 3, rel=1e-6, abs=1e-6)
+
+
+def test_a_squeezed_vehicles_pairs_are_taken_over_by_its_neighbours():
+    # vehicle 1 between 0 and 2, both closing on it on a line: its two shares cannot both
+    # hold; each neighbour then keeps the whole pair's constraint given vehicle 1's
+    # command, and every pair's barrier rate holds
+    from shoal.certify.barrier import pair_row
+    from shoal.sim.safety_agent import UNCOVERED
+
+    s = Safety(1.0, 1.0, 10.0, gain=1.0)
+    rng = np.random.default_rng(9)
+    covered = 0
+    for _ in range(200):
+        gap = rng.uniform(1.9, 2.1, 2)
+        p = np.array([[[-gap[0], 0.0], [0.0, 0.0], [gap[1], 0.0]]])
+        p[0, :, 1] += rng.normal(0, 0.05, 3)
+        # at 0.6-0.66 of the largest closing speed each share asks vehicle 1 for about 0.4
+        # m/s^2 away from its neighbour: both at once are infeasible; a neighbour alone can
+        # keep the pair's whole constraint within its own box (0.8 of its limit)
+        speed = rng.uniform(0.6, 0.66, 2) * np.sqrt(2 * s.braking * (gap - s.distance))
+        v = np.array([[[speed[0], 0.0], [0.0, 0.0], [-speed[1], 0.0]]])
+        u0 = rng.normal(0, 0.02, (1, 3, 2))
+        u, status = filter_commands(p, v, np.zeros_like(p), u0, s.settings())
+        if not status[0, 1] & INFEASIBLE:
+            continue
+        assert status[0, 0] & TOOK_OVER and status[0, 2] & TOOK_OVER
+        assert not (status & UNCOVERED).any()
+        covered += 1
+        for j in (0, 2):
+            ax, ay, c = pair_row(
+                *(p[0, j] - p[0, 1]),
+                *(v[0, j] - v[0, 1]),
+                0,
+                0,
+                0,
+                0,
+                s.distance,
+                s.braking,
+                s.gain,
+                1.0,
+                1.0,
+            )
+            # the pair's constraint -n.(a_j - a_1) <= c with n from 1 to j: a row on a_j
+            assert ax * (u[0, j, 0] - u[0, 1, 0]) + ay * (u[0, j, 1] - u[0, 1, 1]) <= c + 1e-9 * (
+                1 + abs(c)
+            )
+    assert covered > 50

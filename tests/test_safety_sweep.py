@@ -31,7 +31,7 @@ def test_safety_columns_equal_separate_runs(tmp_path):
         assert row["safety_infeasible_steps"] == want["infeasible_steps"]
         assert row["safety_active_fraction"] > 0  # the filter acted in every run
     outcome = _outcome(sweep, [rows], 1, 1.0, 1)
-    assert outcome.columns[-3:] == list(SAFETY_METRICS)
+    assert outcome.columns[-len(SAFETY_METRICS) :] == list(SAFETY_METRICS)
 
 
 def test_a_sweep_without_safety_has_no_safety_columns():

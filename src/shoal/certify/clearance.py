@@ -121,7 +121,7 @@ class BarrierSlack:
     time: float
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)  # not cached: it calls into barrier.py, which numba's cache does not track
 def _pair_slacks(pairs, x, v, a, distance, braking, gain, share):
     """The share of gain h^3 + dh/dt of each pair (rows of ``pairs``) at the formation's state."""
     out = np.empty(pairs.shape[0])

@@ -157,10 +157,11 @@ def _safety_warnings(block: dict[str, Any] | None) -> list[str]:
             f"a vehicle reached {block['max_speed']:.3g} m/s, past the speed bound "
             f"{block['speed_bound']:.3g} m/s the sensing range was made for"
         )
-    if block["infeasible_steps"] or block["overflow_steps"]:
+    if block["uncovered_steps"] or block["overflow_steps"]:
         out.append(
-            f"the filter's QP was infeasible at {block['infeasible_steps']} steps and "
-            f"overflowed at {block['overflow_steps']}: the guarantee does not cover them"
+            f"at {block['uncovered_steps']} steps two squeezed vehicles' pair was nobody's, "
+            f"and at {block['overflow_steps']} a vehicle sensed more pairs than it keeps: "
+            f"the guarantee does not cover them"
         )
     return out
 

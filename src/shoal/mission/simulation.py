@@ -226,7 +226,7 @@ def _safety_attrs(cert: Design, result: SimulationResult) -> dict[str, object]:
     """What the dataset records of the safety filter: its settings and its counts."""
     plan = cert.safety
     assert plan is not None and result.safety_counts is not None
-    counts = np.asarray(result.safety_counts).reshape(-1, 2).sum(axis=0)
+    counts = np.asarray(result.safety_counts).reshape(-1, 3).sum(axis=0)
     return {
         "safety": plan.safety.describe(),
         "safety_distance": plan.requested,
@@ -236,4 +236,5 @@ def _safety_attrs(cert: Design, result: SimulationResult) -> dict[str, object]:
         "safety_tracking_error": 0.5 * plan.margin,
         "safety_infeasible_steps": int(counts[0]),
         "safety_overflow_steps": int(counts[1]),
+        "safety_uncovered_steps": int(counts[2]),
     }

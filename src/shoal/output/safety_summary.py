@@ -133,6 +133,7 @@ def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
         "active_fraction": float(active.mean()) if active.size else 0.0,
         "infeasible_steps": int(ds.attrs["safety_infeasible_steps"]),
         "overflow_steps": int(ds.attrs["safety_overflow_steps"]),
+        "uncovered_steps": int(ds.attrs["safety_uncovered_steps"]),
         "deadlock": None if held else _deadlock(t, active),
     }
     speed = np.linalg.norm(ds["velocity"].values, axis=-1)

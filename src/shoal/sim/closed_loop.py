@@ -11,7 +11,8 @@ from shoal.channels.base import Channel
 from shoal.channels.ideal import IDEAL
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.safety import Safety
-from shoal.sim.safety_filter import INFEASIBLE, OVERFLOW, filter_commands
+from shoal.sim.safety_agent import INFEASIBLE, OVERFLOW, UNCOVERED
+from shoal.sim.safety_filter import filter_commands
 from shoal.vehicles import Vehicle
 from shoal.vehicles.base import State
 
@@ -25,8 +26,9 @@ class SafetyLog:
     step_bits : numpy.ndarray
         (runs,) the status bits of the step under way (any vehicle, any stage).
     counts : numpy.ndarray
-        (runs, 2) int: the steps with an infeasible QP, and with more pair rows than the
-        filter keeps (:data:`shoal.sim.safety_filter.MAX_ROWS`).
+        (runs, 3) int: the steps with an infeasible QP somewhere, with more pair rows than a
+        vehicle keeps (:data:`shoal.sim.safety_agent.MAX_ROWS`), and with a pair of two
+        infeasible vehicles (uncovered: the guarantee does not hold there).
     """
 
     step_bits: np.ndarray
@@ -41,12 +43,13 @@ class SafetyLog:
         runs : int
             The batch's runs (1 for a single run).
         """
-        return cls(np.zeros(runs, dtype=np.int64), np.zeros((runs, 2), dtype=np.int64))
+        return cls(np.zeros(runs, dtype=np.int64), np.zeros((runs, 3), dtype=np.int64))
 
     def end_step(self) -> None:
         """Count the step just taken, and start the next."""
         self.counts[:, 0] += (self.step_bits & INFEASIBLE) != 0
         self.counts[:, 1] += (self.step_bits & OVERFLOW) != 0
+        self.counts[:, 2] += (self.step_bits & UNCOVERED) != 0
         self.step_bits[:] = 0
 
 

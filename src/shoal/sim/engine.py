@@ -32,7 +32,7 @@ from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
 from shoal.sim.protocol import EdgeList
 from shoal.sim.safety import Safety
-from shoal.sim.safety_filter import MOVED
+from shoal.sim.safety_agent import MOVED
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
 
 
@@ -64,8 +64,9 @@ class SimulationResult:
         (edge, 2): each edge's receiver and sender, numbered from 1 (the ``edge``
         dimension of channel outputs).
     safety_counts : numpy.ndarray or None
-        With a safety filter, per run (..., 2): the steps whose QP was infeasible somewhere,
-        and those where some vehicle had more pair rows than the filter keeps.
+        With a safety filter, per run (..., 3): the steps whose QP was infeasible somewhere,
+        those where some vehicle had more pair rows than it keeps, and those with a pair of
+        two infeasible vehicles that no neighbour covered.
     """
 
     times: np.ndarray
@@ -199,7 +200,7 @@ def run(
             edge_pairs=np.stack([edges.receivers + 1, edges.senders + 1], axis=1),
             safety_counts=None
             if log is None
-            else log.counts.reshape((*checked.initial_position.shape[:-2], 2)),
+            else log.counts.reshape((*checked.initial_position.shape[:-2], 3)),
         )
 
 

@@ -1,20 +1,21 @@
-"""The safety filter over a fleet: each vehicle's command changed as little as keeps every pair safe.
+"""The safety filter over a fleet: every vehicle's QP, and a second pass for the conflicts.
 
 Per vehicle i, from the positions and velocities it senses (every vehicle within the
-sensing range, as a ranging sonar gives them):
+sensing range, as a ranging sonar gives them), the QP of :mod:`shoal.sim.safety_agent`:
 
-    min |u - u_nominal|^2   s.t.   -n_ij.u <= share c_ij  (each sensed j, :mod:`shoal.certify.barrier`)
-                                   |u_x|, |u_y| <= limit   (the braking it may count on)
+    min |u - u_nominal|^2   s.t.   its share of each sensed pair's barrier row
 
-solved exactly (:mod:`shoal.sim.safety_qp`); an infeasible QP takes the braking that
-maximises the worst pair row, and is counted. The neighbour search is a uniform grid with a
-skin (:mod:`shoal.sim.safety_neighbours`). Pair rows already implied by the box are left
-out; at most :data:`MAX_ROWS` pair rows are kept per vehicle (the tightest), and a vehicle
-with more is counted as an overflow.
+A vehicle squeezed between neighbours that close on it from opposite sides cannot keep
+all its shares (its QP is infeasible): it takes the acceleration that maximises its worst
+row, and in a second pass each of its neighbours that could keep its own shares takes that
+pair's whole constraint over, given the squeezed vehicle's command (one message each way
+on a real fleet). A pair of two infeasible vehicles is nobody's: it is counted as
+uncovered, and the guarantee of docs/safety.md does not hold at that step.
 
-The same kernel runs in the compiled RK4 loop (a stage between the protocol and the
-vehicle) and on numpy arrays (:func:`filter_commands`, for the numpy integrators and for
-the outputs).
+The neighbour search is a uniform grid with a skin (:mod:`shoal.sim.safety_neighbours`).
+The same passes run in the compiled RK4 loop (a stage between the protocol and the
+vehicle, :func:`safety_stage`) and on numpy arrays (:func:`filter_commands`, for the numpy
+integrators and for the outputs).
 """
 
 from __future__ import annotations
@@ -22,181 +23,105 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from shoal.certify.barrier import pair_row
+from shoal.sim.loop_compiler import compile_twice, sources_digest
+from shoal.sim.safety_agent import (
+    INFEASIBLE,
+    MAX_ROWS,
+    OVERFLOW,
+    RANGE,
+    SKIN,
+    TOOK_OVER,
+    UNCOVERED,
+    filter_agent,
+)
 from shoal.sim.safety_neighbours import build_lists, moved_beyond
-from shoal.sim.safety_qp import best_braking, solve_qp
-
-#: Pair rows kept per vehicle (the four box rows come on top).
-MAX_ROWS = 24
-#: Status bits of a vehicle at a stage.
-MOVED, INFEASIBLE, OVERFLOW = 1, 2, 4
-#: The settings array's entries.
-DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP = range(8)
-#: Without the box, pair rows whose slack at the nominal command passes this many pair
-#: brakings are left out (a correction that large is counted as an overflow).
-KEEP_SLACK = 2.0
 
 
 @njit(cache=True, nogil=True, inline="always")
-def collect_rows(b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, keep):
-    """Vehicle i's QP rows into ``rows``: the box (with ``settings[CLIP]``) then pair rows.
-
-    A pair row is left out when the box implies it, or (without the box) when its slack at
-    the nominal command is at least ``keep``; past :data:`MAX_ROWS` pair rows the tightest
-    at the nominal command are kept. Returns (rows used, the first pair row, overflowed).
+def filter_passes(position, velocity, accel, u, settings, start, items, rows, scratch, status):
+    """Both passes over every vehicle of every run, in place; status (B, N) gets the bits.
 
     Parameters
     ----------
-    b, i : int
-        The run and the vehicle.
     position, velocity : (B, N, 2)
-        What it senses.
-    accel : (1 or B, N, 2)
-        The formation's accelerations m_i' (known to every vehicle).
-    u0x, u0y : float
-        Its nominal command.
-    settings : (8,)
-        As :func:`filter_agent`.
-    start, items : arrays
-        The neighbour lists.
-    rows : (MAX_ROWS + 4, 3)
-        Receives the rows.
-    keep : float
-        The slack past which a row is left out without the box (m/s^2; inf keeps all).
-    """
-    distance, braking, gain = settings[DISTANCE], settings[BRAKING], settings[GAIN]
-    share, limit, reach = settings[SHARE], settings[LIMIT], settings[RANGE]
-    clip = settings[CLIP] != 0.0
-    first = 4 if clip else 0
-    for k in range(first):  # the box: +-x <= limit, +-y <= limit
-        rows[k, 0] = 1.0 if k == 0 else (-1.0 if k == 1 else 0.0)
-        rows[k, 1] = 1.0 if k == 2 else (-1.0 if k == 3 else 0.0)
-        rows[k, 2] = limit
-    m = first
-    overflow = False
-    px, py = position[b, i, 0], position[b, i, 1]
-    bm = b if accel.shape[0] > 1 else 0
-    for e in range(start[b, i], start[b, i + 1]):
-        j = items[e]
-        dpx = px - position[b, j, 0]
-        dpy = py - position[b, j, 1]
-        d2 = dpx * dpx + dpy * dpy
-        if d2 > reach * reach:
-            continue
-        if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
-            dpx = 1e-9 * distance if i > j else -1e-9 * distance
-        dvx = velocity[b, i, 0] - velocity[b, j, 0]
-        dvy = velocity[b, i, 1] - velocity[b, j, 1]
-        ax, ay, c = pair_row(
-            dpx,
-            dpy,
-            dvx,
-            dvy,
-            accel[bm, i, 0],
-            accel[bm, i, 1],
-            accel[bm, j, 0],
-            accel[bm, j, 1],
-            distance,
-            braking,
-            gain,
-            share,
-            limit,
-        )
-        slack = c - ax * u0x - ay * u0y
-        if (clip and c >= (abs(ax) + abs(ay)) * limit) or (not clip and slack >= keep):
-            continue  # it cannot bind
-        if m < rows.shape[0]:
-            rows[m, 0], rows[m, 1], rows[m, 2] = ax, ay, c
-            m += 1
-            continue
-        overflow = True  # keep the tightest rows at the nominal command
-        loosest = first
-        widest = -np.inf
-        for k in range(first, m):
-            here = rows[k, 2] - rows[k, 0] * u0x - rows[k, 1] * u0y
-            if here > widest:
-                loosest, widest = k, here
-        if slack < widest:
-            rows[loosest, 0], rows[loosest, 1], rows[loosest, 2] = ax, ay, c
-    return m, first, overflow
-
-
-@njit(cache=True, nogil=True)
-def filter_agent(b, i, position, velocity, accel, u, settings, start, items, rows):
-    """Filter vehicle i of run b in place (u[b, i]); returns its status bits.
-
-    Without the box (``settings[CLIP]`` = 0) the rows whose slack at the nominal command
-    passes :data:`KEEP_SLACK` pair brakings are left out at first; a correction that large
-    could break one of them, so the QP is then solved again with every sensed row.
-
-    Parameters
-    ----------
-    b, i : int
-        The run and the vehicle.
-    position, velocity : (B, N, 2)
-        What it senses (its own and the others' current states).
-    accel : (1 or B, N, 2)
-        The formation's accelerations m_i'.
-    u : (B, N, 2)
-        The nominal commands; vehicle i's is replaced by the filtered one.
-    settings : (8,)
-        distance, braking, gain, share, limit, range, skin, clip (the module's indices).
-    start, items : arrays
-        The neighbour lists (:func:`shoal.sim.safety_neighbours.build_lists`).
-    rows : (MAX_ROWS + 4, 3)
-        Scratch for the QP's rows.
-    """
-    px, py = position[b, i, 0], position[b, i, 1]
-    if not (np.isfinite(px) and np.isfinite(py)):
-        return 0
-    u0x, u0y = u[b, i, 0], u[b, i, 1]
-    keep = KEEP_SLACK * settings[BRAKING]
-    out = u[b, i]
-    for _attempt in range(2):
-        m, first, overflow = collect_rows(
-            b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, keep
-        )
-        status = OVERFLOW if overflow else 0
-        if m == 0:
-            return status
-        solved = solve_qp(rows, m, u0x, u0y, out)
-        if solved == 2:
-            if first == 4:
-                best_braking(rows, 4, m, 0.0, 0.0, settings[LIMIT], out)
-            else:
-                best_braking(rows, 0, m, u0x, u0y, KEEP_SLACK * settings[BRAKING], out)
-            return status | MOVED | INFEASIBLE
-        if first == 4 or (out[0] - u0x) ** 2 + (out[1] - u0y) ** 2 < keep * keep:
-            break
-        keep = np.inf  # a large correction: solve again with every sensed row
-        out[0], out[1] = u0x, u0y
-    return status | (MOVED if solved == 1 else 0)
-
-
-@njit(cache=True, nogil=True)
-def filter_fleet(position, velocity, accel, u, settings, start, items, rows, status):
-    """Filter every vehicle of every run, in place; status (B, N) receives each one's bits.
-
-    Parameters
-    ----------
-    position, velocity, u : (B, N, 2)
-        What each vehicle senses, and the nominal commands (replaced).
+        What each vehicle senses.
     accel : (1 or B, N, 2)
         The formation's accelerations.
+    u : (B, N, 2)
+        The nominal commands, replaced by the filtered ones.
     settings : (8,)
-        As :func:`filter_agent`.
+        As :func:`shoal.sim.safety_agent.filter_agent`.
     start, items : arrays
         The neighbour lists.
     rows : (N, MAX_ROWS + 4, 3)
         Scratch, a block of rows per vehicle.
+    scratch : tuple
+        (nominal (B, N, 2), first-pass bits (B, N)): scratch.
     status : (B, N) int
         Receives the status bits.
     """
-    for b in range(position.shape[0]):
-        for i in prange(position.shape[1]):
+    nominal, flags = scratch
+    n_batch, n_agents = u.shape[0], u.shape[1]
+    reach2 = settings[RANGE] * settings[RANGE]
+    conflicts = 0
+    for b in range(n_batch):
+        for i in prange(n_agents):
+            nominal[b, i, 0], nominal[b, i, 1] = u[b, i, 0], u[b, i, 1]
+            flags[b, i] = 0
+        for i in prange(n_agents):
             status[b, i] = filter_agent(
-                b, i, position, velocity, accel, u, settings, start, items, rows[i]
+                b, i, position, velocity, accel, u, settings, start, items, rows[i], flags, u
             )
+        for i in range(n_agents):
+            flags[b, i] = status[b, i]
+            conflicts += (status[b, i] & INFEASIBLE) != 0
+    if conflicts == 0:
+        return
+    for b in range(n_batch):
+        for i in prange(n_agents):
+            near = _infeasible_near(b, i, position, start, items, flags, reach2)
+            if flags[b, i] & INFEASIBLE:
+                if near:
+                    status[b, i] |= UNCOVERED  # a pair of two squeezed vehicles
+                continue
+            if not near:
+                continue
+            u[b, i, 0], u[b, i, 1] = nominal[b, i, 0], nominal[b, i, 1]
+            bits = filter_agent(
+                b, i, position, velocity, accel, u, settings, start, items, rows[i], flags, u
+            )
+            status[b, i] = bits | TOOK_OVER | (UNCOVERED if bits & INFEASIBLE else 0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _infeasible_near(b, i, position, start, items, flags, reach2):
+    """Whether a vehicle within range of vehicle i was infeasible in the first pass."""
+    for e in range(start[b, i], start[b, i + 1]):
+        j = items[e]
+        if flags[b, j] & INFEASIBLE:
+            dx = position[b, i, 0] - position[b, j, 0]
+            dy = position[b, i, 1] - position[b, j, 1]
+            if dx * dx + dy * dy <= reach2:
+                return True
+    return False
+
+
+def _filter_fleet(position, velocity, accel, u, settings, start, items, rows, status):
+    """Filter every vehicle of every run, in place (:func:`filter_passes`, allocating).
+
+    Parameters
+    ----------
+    position, velocity, accel, u, settings, start, items, rows, status
+        As :func:`filter_passes`.
+    """
+    scratch = (np.empty_like(u), np.zeros(status.shape, dtype=np.int64))
+    filter_passes(position, velocity, accel, u, settings, start, items, rows, scratch, status)
+
+
+#: :func:`_filter_fleet` compiled under a name that changes with every file it calls into.
+filter_fleet = compile_twice(
+    _filter_fleet, f"filter_fleet_{sources_digest((filter_agent,), (__file__,))}"
+)[0]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -216,6 +141,8 @@ def safety_scratch(n_batch, n_agents):
         np.empty((n_batch, n_agents, 2)),
         np.empty((n_batch, n_agents, 2)),
         np.empty((n_agents, MAX_ROWS + 4, 3)),
+        (np.empty((n_batch, n_agents, 2)), np.zeros((n_batch, n_agents), dtype=np.int64)),
+        np.zeros((n_batch, n_agents), dtype=np.int64),
     )
     lists = (np.zeros((n_batch, n_agents + 1), dtype=np.int64), np.zeros(0, dtype=np.int64))
     return work, np.zeros((n_batch, n_agents), dtype=np.int64), lists
@@ -242,13 +169,14 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
     settings : (8,)
         As :func:`filter_agent`.
     work : tuple
-        (position, velocity, reference) (B, N, 2) and rows (N, MAX_ROWS + 4, 3): scratch.
+        (position, velocity, reference) (B, N, 2), rows (N, MAX_ROWS + 4, 3), the passes'
+        scratch and the stage's bits (B, N): scratch.
     lists : tuple
         The current lists (start, items).
     step_bits : (B, N) int
         Each vehicle's status bits over the step, OR-ed in.
     """
-    position, velocity, reference, rows = work
+    position, velocity, reference, rows, scratch, bits = work
     start, items = lists
     n_batch, n_agents = ex.shape[0], ex.shape[1]
     for b in range(n_batch):
@@ -259,24 +187,26 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
                 velocity[b, i, a] = ev[b, i, a] + mv[bm, i, a]
     if first or moved_beyond(position, reference, 0.5 * settings[SKIN]):
         start, items = build_lists(position, settings[RANGE] + settings[SKIN], reference)
+    filter_passes(position, velocity, ma, u, settings, start, items, rows, scratch, bits)
     for b in range(n_batch):
         for i in prange(n_agents):
-            step_bits[b, i] |= filter_agent(
-                b, i, position, velocity, ma, u, settings, start, items, rows[i]
-            )
+            step_bits[b, i] |= bits[b, i]
     return start, items
 
 
 @njit(cache=True, nogil=True, inline="always")
 def count_step(step_bits, counts):
-    """Add the step's infeasible and overflowing runs to ``counts`` (B, 2); reset the bits.
+    """Add the step's runs with an uncovered pair, an overflow, to ``counts`` (B, 3); reset the bits.
+
+    The counts: steps with an infeasible QP somewhere, with an overflow, with a pair of
+    two infeasible vehicles (uncovered).
 
     Parameters
     ----------
     step_bits : (B, N) int
         The vehicles' status bits over the step.
-    counts : (B, 2) int
-        Steps with an infeasible QP, with an overflow.
+    counts : (B, 3) int
+        Steps with an infeasible QP, with an overflow, with an uncovered pair.
     """
     for b in range(step_bits.shape[0]):
         bits = 0
@@ -287,6 +217,8 @@ def count_step(step_bits, counts):
             counts[b, 0] += 1
         if bits & OVERFLOW:
             counts[b, 1] += 1
+        if bits & UNCOVERED:
+            counts[b, 2] += 1
 
 
 def filter_commands(
@@ -325,15 +257,10 @@ def filter_commands(
 
 
 __all__ = [
-    "INFEASIBLE",
-    "MAX_ROWS",
-    "MOVED",
-    "OVERFLOW",
-    "collect_rows",
     "count_step",
-    "filter_agent",
     "filter_commands",
     "filter_fleet",
+    "filter_passes",
     "safety_scratch",
     "safety_stage",
 ]

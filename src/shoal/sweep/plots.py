@@ -33,6 +33,7 @@ METRIC_LABELS = {
     "safety_violations": "output times closer than the safety distance, once clear",
     "safety_active_fraction": "share of vehicle samples the safety filter changed",
     "safety_infeasible_steps": "steps with an infeasible safety QP",
+    "safety_uncovered_steps": "steps with a pair of two infeasible vehicles",
 }
 
 

@@ -54,7 +54,12 @@ METRICS = (
 )
 
 #: The safety columns of runs.csv, for sweeps whose base scenario has ``[safety]``.
-SAFETY_METRICS = ("safety_violations", "safety_active_fraction", "safety_infeasible_steps")
+SAFETY_METRICS = (
+    "safety_violations",
+    "safety_active_fraction",
+    "safety_infeasible_steps",
+    "safety_uncovered_steps",
+)
 
 #: What a run's own values can make fail (its row says so, the chunk goes on). Anything
 #: else (the process ran out of memory, numba could not start, a bug) fails the chunk's
@@ -311,6 +316,7 @@ def _safety_columns(
         "safety_violations": float(violations),
         "safety_active_fraction": float(result.extra["safety_active"][1][:, b].mean()),
         "safety_infeasible_steps": float(result.safety_counts[b, 0]),
+        "safety_uncovered_steps": float(result.safety_counts[b, 2]),
     }
 
 
