@@ -62,7 +62,11 @@ class Design:
         Without a spanning tree: whether the graph with its edges turned round has one.
     ideal_path : IdealPath or None
         The ideal fleet over ideal links the capability check simulated (rk4, the
-        scenario's step), which ``simulate`` reuses as its ideal fleet when it can.
+        scenario's step), which ``simulate`` reuses as its ideal fleet when it can (with
+        a safety filter, the filtered fleet).
+    safety : SafetyDesign or None
+        The ``[safety]`` block: the filter, the formation's clearance and barrier slack,
+        and what the guarantee assumes (:mod:`shoal.mission.design_safety`).
     """
 
     name: str
