@@ -317,3 +317,15 @@ def test_the_trajectory_figure_marks_where_the_filter_acted(tmp_path):
     drawn = set(zip(np.round(east, 9), np.round(north, 9), strict=True))
     acted = set(zip(np.round(position[t, k, 1], 9), np.round(position[t, k, 0], 9), strict=True))
     assert drawn <= acted
+
+
+def test_make_scenario_takes_a_safety_table():
+    from shoal.errors import ScenarioError
+
+    sc = shoal.load_scenario("paper-sim2")
+    args = (sc.name, sc.topology, sc.formation, sc.initial_position, sc.initial_velocity)
+    made = shoal.make_scenario(*args, safety={"distance": 0.25, "acceleration_limit": 2.0})
+    cert = shoal.design(made)
+    assert cert.safety.safety.distance == 0.25 and cert.safety.guaranteed
+    with pytest.raises(ScenarioError, match=r"safety\.distance"):
+        shoal.make_scenario(*args, safety={"distance": 0.0, "acceleration_limit": 2.0})

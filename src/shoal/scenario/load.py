@@ -304,6 +304,7 @@ def make_scenario(
     vehicle: Vehicle | None = None,
     channel: Channel | None = None,
     description: str = "",
+    safety: dict[str, Any] | None = None,
 ) -> Scenario:
     """A scenario built in Python, without TOML: the values a file's sections would give.
 
@@ -334,6 +335,8 @@ def make_scenario(
         Ideal links by default.
     description : str
         One line for reports.
+    safety : dict, optional
+        A ``[safety]`` table's keys and values (docs/safety.md), validated as a file's.
 
     Raises
     ------
@@ -393,4 +396,5 @@ def make_scenario(
         description=description,
         vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
         channel=IDEAL if channel is None else channel,
+        safety=None if safety is None else validated(SafetySpec, safety, "safety"),
     )
