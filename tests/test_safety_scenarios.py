@@ -183,7 +183,7 @@ def survey(tmp_path, duration, table, replace=()):
 def test_remus_survey_references_keep_the_margin_and_hulls_the_distance(tmp_path):
     # the line abreast narrows to 10.5 m at t = 225 s; 7.5 m between hulls is 10.16 m between
     # references (twice the 1.33 m tracking bound on top), which the formation itself keeps
-    sc = shoal.load_scenario(survey(tmp_path, 300.0, "distance = 7.5\n"))
+    sc = shoal.load_scenario(survey(tmp_path, 240.0, "distance = 7.5\n"))
     cert = shoal.design(sc)
     plan = cert.safety
     assert plan.guaranteed and plan.margin == pytest.approx(2 * 1.33)

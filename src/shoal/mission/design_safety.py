@@ -184,7 +184,8 @@ def design_safety(
         f"every vehicle's speed stays below {speed_bound:.4g} m/s (so a pair farther apart "
         f"than the sensing range {sensing_range:.4g} m cannot close it before it is sensed)",
         "each vehicle senses the current position and velocity of every vehicle within range",
-        "the guarantee holds at the steps where no QP was infeasible (the run counts them)",
+        "no pair goes uncovered: two vehicles both squeezed between closing neighbours, "
+        "whose pair nobody keeps (the run counts such steps)",
     ]
     refusals = _refusals(clearance, distance, limit, spec.limit_command)
     slack = formation_barrier_slack(
