@@ -68,6 +68,8 @@ def test_cli_design_and_simulate_with_safety(tmp_path):
     assert block["guaranteed"] is True and block["distance"] == 0.25
     assert block["formation_clearance"] > 0.25 and len(block["formation_clearance_pair"]) == 2
     assert block["assumptions"] and block["sensing"] == "range"
+    table = cli("design", path)
+    assert table.returncode == 0 and "guaranteed" in table.stdout and "clearance" in table.stdout
     out = tmp_path / "run"
     proc = cli("simulate", path, "-o", out)
     assert proc.returncode == 0, proc.stderr

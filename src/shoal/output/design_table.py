@@ -65,6 +65,8 @@ def print_design(cert: Design, console: Console, errors: Console | None = None) 
         _channel_row(table, cert.channel)
     if cert.capability is not None:
         _capability_row(table, cert.capability)
+    if "safety" in d:
+        _safety_row(table, d["safety"])
     console.print(table)
     errors = errors or console
     for w in cert.warnings:
@@ -127,6 +129,23 @@ def _capability_row(table: Table, c: Capability) -> None:
             for d in c.demands
             if np.isfinite(d.limit)
         ),
+    )
+
+
+def _safety_row(table: Table, s: dict[str, Any]) -> None:
+    """The safety filter's distance, the formation's clearance and slack, the verdict."""
+    i, j = s["formation_clearance_pair"]
+    slack = s["formation_barrier_slack"]
+    table.add_row(
+        "safety",
+        ("[green]guaranteed[/]" if s["guaranteed"] else "[red]NOT GUARANTEED[/]")
+        + f"  distance {s['distance']:g} m (kept {s['filter_distance']:.4g} m), range "
+        f"{s['sensing_range']:.4g} m; formation clearance {s['formation_clearance']:.4g} m "
+        f"(vehicles {i} and {j}, t = {s['formation_clearance_time']:.4g} s), barrier slack "
+        + ("-" if slack is None else f"{slack:.3g} m/s^2")
+        + {True: ", idle at the formation", False: ", may act at the formation", None: ""}[
+            s["idle_at_formation"]
+        ],
     )
 
 
