@@ -361,24 +361,3 @@ def test_a_squeezed_vehicles_pairs_are_taken_over_by_its_neighbours():
                 1 + abs(c)
             )
     assert covered > 50
-
-
-def test_the_first_look_decides_as_the_full_qp_to_the_bit(monkeypatch):
-    # nominal_is_kept skips most rows of vehicles the filter leaves alone; with it off
-    # (settings[FAST] = 0) every vehicle runs the full QP: the runs are the same to the bit
-    from shoal.sim import safety as safety_module
-    from shoal.sim.safety_agent import FAST
-
-    r_fast, _ = packed_run(3)
-    plain_settings = safety_module.Safety.settings
-
-    def slow(self):
-        values = plain_settings(self)
-        values[FAST] = 0.0
-        return values
-
-    monkeypatch.setattr(safety_module.Safety, "settings", slow)
-    r_full, _ = packed_run(3)
-    assert np.array_equal(r_fast.position, r_full.position)
-    assert np.array_equal(r_fast.safety_counts, r_full.safety_counts)
-    assert r_fast.extra["safety_active"][1].any()

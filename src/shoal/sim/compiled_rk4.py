@@ -231,7 +231,7 @@ def _rk4_block(
         The channel's own state (read by its ``heard``, written by its ``record``).
     output : Outputs
     safety : tuple
-        The safety filter's settings (9,) and its counts (B, 3)
+        The safety filter's settings (8,) and its counts (B, 3)
         (:mod:`shoal.sim.safety_filter`); read only by a loop generated with the filter.
 
     Returns

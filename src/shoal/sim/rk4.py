@@ -312,7 +312,7 @@ def _rk4_compiled(
 def _safety_arrays(loop: ClosedLoop, runs: int) -> tuple[np.ndarray, np.ndarray]:
     """The safety filter's settings and the log's counts (placeholders without a filter)."""
     if loop.safety is None or loop.safety_log is None:
-        return np.zeros(9), np.zeros((runs, 3), dtype=np.int64)
+        return np.zeros(8), np.zeros((runs, 3), dtype=np.int64)
     return loop.safety.settings(), loop.safety_log.counts
 
 

@@ -88,7 +88,6 @@ class Safety:
                 self.sensing_range,
                 SKIN_FRACTION * self.sensing_range,
                 float(self.limit_command),
-                1.0,  # the first look at the nominal command (shoal.sim.safety_agent)
             ]
         )
 

@@ -13,14 +13,12 @@ fleet's second pass (:mod:`shoal.sim.safety_filter`).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from shoal.certify.barrier import pair_row
 from shoal.sim.loop_compiler import compile_twice, sources_digest
-from shoal.sim.safety_qp import FEASIBLE_SLACK, best_braking, solve_qp
+from shoal.sim.safety_qp import best_braking, solve_qp
 
 #: Pair rows kept per vehicle (the four box rows come on top).
 MAX_ROWS = 24
@@ -28,9 +26,8 @@ MAX_ROWS = 24
 #: sensed more pair rows than it keeps; a pair of two infeasible vehicles nobody covered;
 #: it took over the pairs of an infeasible neighbour (the second pass).
 MOVED, INFEASIBLE, OVERFLOW, UNCOVERED, TOOK_OVER = 1, 2, 4, 8, 16
-#: The settings array's entries (FAST: 1 takes :func:`nominal_is_kept` first, 0 skips it,
-#: for the tests that hold the two equal).
-DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP, FAST = range(9)
+#: The settings array's entries.
+DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP = range(8)
 #: The fallback's worst slack is given up by this much (relative) to stay strictly feasible.
 FALLBACK_GIVE = 1e-12
 
@@ -43,68 +40,12 @@ def command_box(u0x, u0y, settings):
     ----------
     u0x, u0y : float
         Its nominal command.
-    settings : (9,)
+    settings : (8,)
         As :func:`filter_agent`.
     """
     if settings[CLIP] != 0.0:
         return 0.0, 0.0, settings[LIMIT]
     return u0x, u0y, max(abs(u0x), abs(u0y)) + settings[LIMIT]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def nominal_is_kept(b, i, position, velocity, accel, u0x, u0y, settings, start, items, flags):
-    """Whether the nominal command keeps every row: then the QP's answer is u0 itself.
-
-    A cheap first look that decides exactly what the full QP would, without computing
-    most rows: a separating pair (dp.dv >= 0, d > D) keeps its row at u0 whenever
-    share gain (2 b (d - D))^(3/2) >= share |m_i' - m_j'|_1 + |m_i'|_1 + |u0|_1, a lower
-    bound of the row's slack (every other term of c is then non-negative and h >= the
-    square root). Any other pair's row is computed as :func:`collect_rows` does. Says
-    False (the full QP runs) near a flagged neighbour, past :data:`MAX_ROWS` sensed pairs,
-    or for a nominal command outside its box.
-
-    Parameters
-    ----------
-    b, i, position, velocity, accel, u0x, u0y, settings, start, items, flags
-        As :func:`collect_rows`.
-    """
-    distance, braking, gain = settings[DISTANCE], settings[BRAKING], settings[GAIN]
-    share, limit, reach = settings[SHARE], settings[LIMIT], settings[RANGE]
-    cx, cy, width = command_box(u0x, u0y, settings)
-    edge = width * (1.0 + 1e-12) + 1e-12
-    if abs(u0x - cx) > edge or abs(u0y - cy) > edge:
-        return False
-    bm = b if accel.shape[0] > 1 else 0
-    mix, miy = accel[bm, i, 0], accel[bm, i, 1]
-    own = (abs(mix) + abs(miy) + abs(u0x) + abs(u0y)) * (1.0 + 1e-9) + 1e-12
-    sensed = 0
-    px, py = position[b, i, 0], position[b, i, 1]
-    for e in range(start[b, i], start[b, i + 1]):
-        j = items[e]
-        dpx = px - position[b, j, 0]
-        dpy = py - position[b, j, 1]
-        d2 = dpx * dpx + dpy * dpy
-        if d2 > reach * reach:
-            continue
-        sensed += 1
-        if sensed > MAX_ROWS or flags[b, j] & INFEASIBLE or d2 == 0.0:
-            return False
-        dvx = velocity[b, i, 0] - velocity[b, j, 0]
-        dvy = velocity[b, i, 1] - velocity[b, j, 1]
-        mjx, mjy = accel[bm, j, 0], accel[bm, j, 1]
-        if dpx * dvx + dpy * dvy >= 0.0 and d2 > distance * distance:
-            gap = 2.0 * braking * (math.sqrt(d2) - distance)
-            need = (share * (abs(mix - mjx) + abs(miy - mjy)) * (1.0 + 1e-9) + own) / (share * gain)
-            if gap > 0.0 and gap * gap * gap >= need * need:
-                continue  # kept, for certain
-        ax, ay, c = pair_row(
-            dpx, dpy, dvx, dvy, mix, miy, mjx, mjy, distance, braking, gain, share, limit
-        )
-        if c >= ax * cx + ay * cy + (abs(ax) + abs(ay)) * width:
-            continue  # the box keeps it (and u0 is in the box)
-        if ax * u0x + ay * u0y > c + FEASIBLE_SLACK * (1.0 + abs(c)):
-            return False
-    return True
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -128,7 +69,7 @@ def collect_rows(
         The formation's accelerations m_i' (known to every vehicle).
     u0x, u0y : float
         Its nominal command.
-    settings : (9,)
+    settings : (8,)
         As :func:`filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -219,8 +160,8 @@ def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, ro
         The formation's accelerations m_i'.
     u : (B, N, 2)
         The nominal commands; vehicle i's is replaced by the filtered one.
-    settings : (9,)
-        distance, braking, gain, share, limit, range, skin, clip, fast (the module's indices).
+    settings : (8,)
+        distance, braking, gain, share, limit, range, skin, clip (the module's indices).
     start, items : arrays
         The neighbour lists (:func:`shoal.sim.safety_neighbours.build_lists`).
     rows : (MAX_ROWS + 4, 3)
@@ -232,10 +173,6 @@ def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, ro
     if not (np.isfinite(px) and np.isfinite(py)):
         return 0
     u0x, u0y = u[b, i, 0], u[b, i, 1]
-    if settings[FAST] != 0.0 and nominal_is_kept(
-        b, i, position, velocity, accel, u0x, u0y, settings, start, items, flags
-    ):
-        return 0
     m, overflow = collect_rows(
         b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, flags, current
     )
@@ -276,5 +213,4 @@ __all__ = [
     "collect_rows",
     "command_box",
     "filter_agent",
-    "nominal_is_kept",
 ]

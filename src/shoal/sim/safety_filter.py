@@ -49,7 +49,7 @@ def filter_passes(position, velocity, accel, u, settings, start, items, rows, sc
         The formation's accelerations.
     u : (B, N, 2)
         The nominal commands, replaced by the filtered ones.
-    settings : (9,)
+    settings : (8,)
         As :func:`shoal.sim.safety_agent.filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -166,7 +166,7 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
         The formation's values.
     u : (B, N, 2)
         The protocol's commands, filtered in place.
-    settings : (9,)
+    settings : (8,)
         As :func:`filter_agent`.
     work : tuple
         (position, velocity, reference) (B, N, 2), rows (N, MAX_ROWS + 4, 3), the passes'
@@ -239,7 +239,7 @@ def filter_commands(
     accel : numpy.ndarray
         (..., agent, 2): the formation's accelerations m_i' (broadcast against ``u``).
     settings : numpy.ndarray
-        (9,), see :class:`shoal.sim.safety.Safety`.
+        (8,), see :class:`shoal.sim.safety.Safety`.
     """
     shape = u.shape
     n = shape[-2]
