@@ -15,6 +15,11 @@ Every stage calls the protocol's own per-agent function,
 the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
 :func:`shoal.sim.rk4.rk4`, and tests hold the two together.
 
+A run with a safety filter takes a variant generated with ``SAFETY_ON``: the filter's stage
+(:func:`shoal.sim.safety_filter.safety_stage`) runs between the protocol and the vehicle at
+every stage, and its counts are kept per step; without one the variant is the loop as it
+was, the filter's branches compiled away.
+
 All fleet arrays are shaped (batch, agent, ...). Anything that may differ between the runs
 of a batch (gains, weights, formation, vehicle parameters, forcing) has a leading axis of
 length 1 (shared) or batch.
