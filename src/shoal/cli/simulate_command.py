@@ -65,7 +65,8 @@ def simulate_command(
     Exit 0 when the run completes and the fleet holds its formation (a failed Theorem-1
     condition is a loud warning), 1 when the state diverged (the partial result is kept) or
     the formation is not reached or saturation dominates over the run's last quarter (a
-    warning says which), 2 for bad input.
+    warning says which), or, with a [safety] table, two vehicles come closer than its
+    distance once clear of it or the filter holds vehicles in a deadlock; 2 for bad input.
     """
     from shoal.mission.simulation import check_output_size, estimated_output_bytes, simulate
     from shoal.output import figure_files, io, metrics, result_files, safety_summary
