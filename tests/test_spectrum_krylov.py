@@ -51,7 +51,10 @@ def test_the_design_route_agrees_with_the_lu_route_on_a_large_block():
     assert big.shape[0] == 9175
     answer = smallest_real_part(big, deflate=False, budget=60.0)
     assert answer.method == "Collatz-Wielandt"
-    assert abs(answer.eigenvalue - 0.00895131483255085) < 1e-12
+    # the answer is the midpoint of a bracket at most BRACKET_TOLERANCE d_max wide (its
+    # Krylov start vector is random: 1.3e-12 off was seen once), the reference good to 1e-12
+    s = float(big.diagonal().max())
+    assert abs(answer.eigenvalue - 0.00895131483255085) <= 0.5 * BRACKET_TOLERANCE * s + 1e-12
 
 
 def _root_block(topology):

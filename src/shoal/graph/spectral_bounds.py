@@ -248,6 +248,9 @@ def krylov_m_matrix_bracket(block: sp.csr_array, deadline: float) -> tuple[float
             ncv=min(40, m - 1),
             tol=1e-14,
             maxiter=100 * m,
+            # a fixed start (the Perron vector is positive): ARPACK's own random start
+            # depends on the calls made before in the process, and so did the bracket
+            v0=np.full(m, 1.0 / np.sqrt(m)),
         )
     except (spla.ArpackNoConvergence, spla.ArpackError, OutOfTimeError):
         return None
