@@ -29,7 +29,7 @@ from shoal.formation.building import check_formation_values
 from shoal.graph.smallest_real_part import SmallestRealPart
 from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT
 from shoal.graph.topology import Topology
-from shoal.mission.design_capability import _capability
+from shoal.mission.design_capability import _ideal_path
 from shoal.mission.design_result import Design, _fmt_complex
 from shoal.mission.design_safety import design_safety
 from shoal.scenario.load import Scenario
@@ -104,10 +104,15 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
                 formation=scenario.formation,
             )
             notes += [f"channel: {note}" for note in channel.notes]
-        cap, ideal = _capability(scenario, K1, K2, left, stab) if capability else (None, None)
+        spec = scenario.safety
+        # the unfiltered ideal fleet: the capability check's path, or the fleet's speeds
+        # for a safety filter's default sensing range (then the check flies the filtered one)
+        unfiltered = spec is None or spec.sensing_range is None
+        ideal = _ideal_path(scenario, K1, K2, left, stab) if capability and unfiltered else None
         safety = design_safety(scenario, K1, K2, ideal, left)
-        if safety is not None and cap is not None:  # the hulls are asked the filter's corrections
-            cap, ideal = _capability(scenario, K1, K2, left, stab, safety.safety)
+        if safety is not None and capability:  # the hulls are asked the filter's corrections
+            ideal = _ideal_path(scenario, K1, K2, left, stab, safety.safety)
+        cap = None if ideal is None else scenario.vehicle.capability(ideal)
         if cap is not None:
             notes += cap.warnings()
         return Design(

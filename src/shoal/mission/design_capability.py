@@ -16,28 +16,27 @@ from shoal.certify.theory import center_matrix, center_modes
 from shoal.scenario.load import Scenario
 from shoal.sim.safety import Safety
 from shoal.vehicles import IDEAL_VEHICLE
-from shoal.vehicles.capability import HOLDS_FRACTION, Capability, IdealPath, peak_gain
+from shoal.vehicles.capability import HOLDS_FRACTION, IdealPath, peak_gain
 
 
-def _capability(
+def _ideal_path(
     scenario: Scenario,
     K1: np.ndarray,
     K2: np.ndarray | None,
     left: np.ndarray | None,
     stab: Any,
     safety: Safety | None = None,
-) -> tuple[Capability | None, IdealPath | None]:
-    """The capability check of a fleet whose vehicles declare one, and the ideal path.
+) -> IdealPath | None:
+    """The ideal fleet's path the capability check asks the hulls to fly (None: no check).
 
     The ideal fleet (double integrators over ideal links) is simulated with the design's
     gains, and with the safety filter when given (so that the hulls are asked its
-    corrections too); its path, the current and the formation loop's peak-to-peak gain go
-    to the vehicle's ``capability`` (:mod:`shoal.vehicles.capability`). (None, None) for a
-    vehicle without one, or without a K2 or a left eigenvector.
+    corrections too); its path comes with the current and the formation loop's
+    peak-to-peak gain.
     """
     vehicle = scenario.vehicle
     if not vehicle.checks_capability or left is None or K2 is None:
-        return None, None
+        return None
     from shoal.sim.engine import run  # a certificate running the engine (and design_safety)
 
     sim = scenario.simulation
@@ -80,7 +79,7 @@ def _capability(
         centre,
         np.asarray(left, dtype=float),
     )
-    return vehicle.capability(path), path
+    return path
 
 
 #: The formation loop's peak-to-peak gain is computed up to this many agents.

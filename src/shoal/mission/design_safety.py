@@ -171,7 +171,7 @@ def design_safety(
     clearance = formation_clearance(scenario.formation, scenario.simulation.duration)
     braking = 2.0 * limit
     sensing_range, speed_bound = _sensing(
-        scenario, spec.sensing_range, distance, braking, ideal, K1, K2
+        scenario, spec.sensing_range, distance, braking, clearance.peak_speed, ideal, K1, K2
     )
     assumptions += [
         f"each vehicle can brake at {limit:.4g} m/s^2 along any line, on top of what the "
@@ -222,23 +222,19 @@ def _sensing(
     given: float | None,
     distance: float,
     braking: float,
+    formation_speed: float,
     ideal: IdealPath | None,
     K1: np.ndarray,
     K2: np.ndarray | None,
 ) -> tuple[float, float]:
-    """The sensing range and the speed bound it stands for: one from the other."""
+    """The sensing range and the speed bound it stands for: one from the other.
+
+    ``formation_speed`` is the formation's peak speed (:class:`Clearance`, already sampled).
+    """
     if given is None:
-        clearance_speed = float(
-            np.linalg.norm(
-                scenario.formation.evaluate(
-                    np.linspace(0, scenario.simulation.duration, 401)
-                ).velocity,
-                axis=-1,
-            ).max()
-        )
         start_speed = float(np.linalg.norm(scenario.initial_velocity, axis=-1).max())
         fleet_speed = _unfiltered_speed(scenario, K1, K2, ideal)
-        speed_bound = SPEED_FACTOR * max(clearance_speed, start_speed, fleet_speed, 1e-3)
+        speed_bound = SPEED_FACTOR * max(formation_speed, start_speed, fleet_speed, 1e-3)
         return distance + (2.0 * speed_bound) ** 2 / (2.0 * braking), speed_bound
     if given <= distance:
         raise ScenarioError(

@@ -96,6 +96,29 @@ def in_safe_set(
     return out
 
 
+def violations_after_clear(
+    position: np.ndarray, velocity: np.ndarray, distance: float, braking: float
+) -> tuple[int | None, int, np.ndarray, np.ndarray]:
+    """When every pair was first safe, the output times closer than D after it, and per time.
+
+    Returns (clear index or None, violations, least distance per time, its pair): a run that
+    never clears counts every output time as a violation.
+
+    Parameters
+    ----------
+    position, velocity : numpy.ndarray
+        (time, agent, 2).
+    distance, braking : float
+        D (m) and a pair's braking (m/s^2), as :func:`in_safe_set`.
+    """
+    least, pairs = closest_per_time(position)
+    clear = np.flatnonzero(in_safe_set(position, velocity, distance, braking))
+    if clear.size == 0:
+        return None, int(least.size), least, pairs
+    late = least[int(clear[0]) :]
+    return int(clear[0]), int(np.sum(late < distance * (1.0 - VIOLATION_TOLERANCE))), least, pairs
+
+
 def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
     """The ``safety`` block of a filtered run's summary (vehicles numbered from 1).
 
@@ -108,15 +131,9 @@ def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
     """
     t = ds["time"].values
     distance = float(ds.attrs["safety_distance"])
-    least, pairs = closest_per_time(ds["position"].values)
-    braking = float(ds.attrs["safety_braking"])
-    safe = in_safe_set(ds["position"].values, ds["velocity"].values, distance, braking)
-    clear = np.flatnonzero(safe)
-    clear_index = None if clear.size == 0 else int(clear[0])
-    violations = 0
-    if clear_index is not None:
-        after = least[clear_index:]
-        violations = int(np.sum(after < distance * (1.0 - VIOLATION_TOLERANCE)))
+    clear_index, violations, least, pairs = violations_after_clear(
+        ds["position"].values, ds["velocity"].values, distance, float(ds.attrs["safety_braking"])
+    )
     k = int(np.nanargmin(least)) if np.isfinite(least).any() else 0
     active = ds["safety_active"].values.astype(bool)
     out: dict[str, Any] = {
@@ -126,7 +143,7 @@ def safety_summary(ds: xr.Dataset, held: bool) -> dict[str, Any]:
         "pair": [int(pairs[k, 0]) + 1, int(pairs[k, 1]) + 1],
         "time": float(t[k]),
         "clear_time": None if clear_index is None else float(t[clear_index]),
-        "violations": violations if clear_index is not None else int(least.size),
+        "violations": violations,
         "min_distance_after_clear": None
         if clear_index is None
         else float(np.nanmin(least[clear_index:])),
@@ -173,4 +190,5 @@ __all__ = [
     "closest_per_time",
     "in_safe_set",
     "safety_summary",
+    "violations_after_clear",
 ]

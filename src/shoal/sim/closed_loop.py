@@ -11,8 +11,7 @@ from shoal.channels.base import Channel
 from shoal.channels.ideal import IDEAL
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.safety import Safety
-from shoal.sim.safety_agent import INFEASIBLE, OVERFLOW, UNCOVERED
-from shoal.sim.safety_filter import filter_commands
+from shoal.sim.safety_filter import count_step, filter_commands
 from shoal.vehicles import Vehicle
 from shoal.vehicles.base import State
 
@@ -24,7 +23,7 @@ class SafetyLog:
     Attributes
     ----------
     step_bits : numpy.ndarray
-        (runs,) the status bits of the step under way (any vehicle, any stage).
+        (runs, agent) each vehicle's status bits over the step under way (any stage).
     counts : numpy.ndarray
         (runs, 3) int: the steps with an infeasible QP somewhere, with more pair rows than a
         vehicle keeps (:data:`shoal.sim.safety_agent.MAX_ROWS`), and with a pair of two
@@ -35,22 +34,21 @@ class SafetyLog:
     counts: np.ndarray
 
     @classmethod
-    def for_runs(cls, runs: int) -> SafetyLog:
-        """An empty log of ``runs`` runs.
+    def for_runs(cls, runs: int, agents: int) -> SafetyLog:
+        """An empty log of ``runs`` runs of ``agents`` vehicles.
 
         Parameters
         ----------
         runs : int
             The batch's runs (1 for a single run).
+        agents : int
+            The vehicles of a run.
         """
-        return cls(np.zeros(runs, dtype=np.int64), np.zeros((runs, 3), dtype=np.int64))
+        return cls(np.zeros((runs, agents), dtype=np.int64), np.zeros((runs, 3), dtype=np.int64))
 
     def end_step(self) -> None:
-        """Count the step just taken, and start the next."""
-        self.counts[:, 0] += (self.step_bits & INFEASIBLE) != 0
-        self.counts[:, 1] += (self.step_bits & OVERFLOW) != 0
-        self.counts[:, 2] += (self.step_bits & UNCOVERED) != 0
-        self.step_bits[:] = 0
+        """Count the step just taken, and start the next (as the compiled loop counts)."""
+        count_step(self.step_bits, self.counts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,8 +229,7 @@ class ClosedLoop:
         """
         _, u, status = self.filtered_command(state, m, t, history)
         if status is not None and self.safety_log is not None:
-            runs = self.safety_log.step_bits.size
-            self.safety_log.step_bits[:] |= np.bitwise_or.reduce(status.reshape(runs, -1), axis=1)
+            self.safety_log.step_bits[:] |= status.reshape(self.safety_log.step_bits.shape)
         return self.vehicle.derivative(t, state, u), u
 
     def end_step(self) -> None:

@@ -157,7 +157,7 @@ def run(
         edges = EdgeList.from_topology(checked.topology)
         vehicle = checked.vehicle
         runs = int(np.prod(checked.initial_position.shape[:-2], dtype=np.int64))
-        log = None if safety is None else SafetyLog.for_runs(runs)
+        log = None if safety is None else SafetyLog.for_runs(runs, checked.topology.n_agents)
         loop = ClosedLoop(
             vehicle, edges, checked.K1, checked.K2, checked.weights, channel, safety, log
         )

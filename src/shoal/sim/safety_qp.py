@@ -156,23 +156,20 @@ def best_braking(rows, first, m, cx, cy, limit, out):
             px = rows[j, 0] - rows[k, 0]
             py = rows[j, 1] - rows[k, 1]
             q = rows[j, 2] - rows[k, 2]
-            for fixed in (-limit, limit):  # on the box's four edges
-                if abs(py) > PARALLEL:
-                    uy = (q - px * fixed) / py
-                    if abs(uy) <= limit * edge:
-                        value = worst_slack(rows, first, m, fixed, uy)
-                        if value > best:
-                            best = value
-                            out[0] = fixed
-                            out[1] = uy
-                if abs(px) > PARALLEL:
-                    ux = (q - py * fixed) / px
-                    if abs(ux) <= limit * edge:
-                        value = worst_slack(rows, first, m, ux, fixed)
-                        if value > best:
-                            best = value
-                            out[0] = ux
-                            out[1] = fixed
+            for fixed in (-limit, limit):  # on the box's four edges: x, then y, held
+                for axis in range(2):
+                    along = py if axis == 0 else px  # the free coordinate's coefficient
+                    if abs(along) <= PARALLEL:
+                        continue
+                    free = (q - (px if axis == 0 else py) * fixed) / along
+                    if abs(free) > limit * edge:
+                        continue
+                    ux, uy = (fixed, free) if axis == 0 else (free, fixed)
+                    value = worst_slack(rows, first, m, ux, uy)
+                    if value > best:
+                        best = value
+                        out[0] = ux
+                        out[1] = uy
             for n in range(j + 1, m):  # slack_k = slack_j = slack_n
                 rx = rows[n, 0] - rows[k, 0]
                 ry = rows[n, 1] - rows[k, 1]

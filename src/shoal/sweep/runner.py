@@ -34,7 +34,7 @@ from shoal.mission.design import design
 from shoal.mission.design_result import Design
 from shoal.output.io import write_netcdf
 from shoal.output.metrics import run_metrics
-from shoal.output.safety_summary import VIOLATION_TOLERANCE, closest_per_time, in_safe_set
+from shoal.output.safety_summary import violations_after_clear
 from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.fleet import Fleet
@@ -307,11 +307,9 @@ def _safety_columns(
         return dict.fromkeys(SAFETY_METRICS, float("nan"))
     plan = cert.safety
     assert plan is not None
-    position, velocity = result.position[:, b], result.velocity[:, b]
-    least, _ = closest_per_time(position)
-    safe = np.flatnonzero(in_safe_set(position, velocity, plan.requested, plan.safety.braking))
-    limit = plan.requested * (1.0 - VIOLATION_TOLERANCE)
-    violations = int(np.sum(least[safe[0] :] < limit)) if safe.size else least.size
+    _, violations, _, _ = violations_after_clear(
+        result.position[:, b], result.velocity[:, b], plan.requested, plan.safety.braking
+    )
     return {
         "safety_violations": float(violations),
         "safety_active_fraction": float(result.extra["safety_active"][1][:, b].mean()),
