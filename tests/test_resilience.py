@@ -28,15 +28,15 @@ def _nx_has_tree(graph: nx.DiGraph) -> bool:
     return sum(1 for _, d in condensed.in_degree() if d == 0) == 1
 
 
-def _random_topology(rng: np.random.Generator, n: int) -> Topology:
-    """A digraph with a spanning tree about half the time and a few extra edges."""
+def _random_topology(rng: np.random.Generator, n: int, extra_per_vehicle: int = 2) -> Topology:
+    """A digraph, most often with a spanning tree, and up to ``extra_per_vehicle`` n more edges."""
     order = rng.permutation(n)
     receivers, senders = [], []
     for k in range(1, n):
         if rng.random() < 0.9:  # now and then a vehicle hears nobody before it
             receivers.append(order[k])
             senders.append(order[rng.integers(k)])
-    extra = rng.integers(0, 2 * n)
+    extra = rng.integers(0, extra_per_vehicle * n + 1)
     for _ in range(extra):
         r, s = rng.integers(n, size=2)
         if r != s:
@@ -81,11 +81,11 @@ def _exhaustive_tolerance(graph: nx.DiGraph) -> int | None:
     return None
 
 
-@pytest.mark.parametrize("seed", range(25))
+@pytest.mark.parametrize("seed", range(30))
 def test_loss_tolerance_equals_exhaustive_search(seed: int) -> None:
     rng = np.random.default_rng(1000 + seed)
     n = int(rng.integers(3, 13))
-    topology = _random_topology(rng, n)
+    topology = _random_topology(rng, n, extra_per_vehicle=1 + seed % 5)  # up to 5n edges more
     assert loss_tolerance(topology) == _exhaustive_tolerance(topology.to_networkx())  # labels unused
 
 

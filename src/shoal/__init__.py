@@ -43,10 +43,10 @@ from shoal.mission.design_result import Design
 from shoal.scenario.load import (
     Scenario,
     load_scenario,
-    make_scenario,
     packaged_names,
     parse_scenario,
 )
+from shoal.scenario.make import make_scenario
 
 
 def __getattr__(name: str) -> Any:

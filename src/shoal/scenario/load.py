@@ -23,8 +23,9 @@ from shoal.channels.base import Channel, check_channel_step
 from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
+from shoal.graph.events import FleetEvents, check_events
 from shoal.graph.topology import Topology
-from shoal.limits import check_agent_steps, check_steps
+from shoal.limits import check_agent_steps
 from shoal.options import validated
 from shoal.scenario.build import (
     Gains,
@@ -36,7 +37,7 @@ from shoal.scenario.build import (
     build_topology,
 )
 from shoal.scenario.registry import build_channel, build_vehicle
-from shoal.scenario.schema import SafetySpec, ScenarioSpec
+from shoal.scenario.schema import EventSpec, SafetySpec, ScenarioSpec
 from shoal.sim.fleet import Fleet
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 from shoal.vehicles.base import BuildContext
@@ -52,7 +53,11 @@ __all__ = [
     "packaged_text",
     "parse_scenario",
     "read_toml",
+    "scenario_events",
 ]
+
+#: A run without fleet events.
+NO_EVENTS = FleetEvents()
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +83,8 @@ class Scenario:
     safety : SafetySpec or None
         The ``[safety]`` table as written (None: no collision filter); the design resolves
         its defaults (:mod:`shoal.mission.design_safety`).
+    events : FleetEvents
+        Vehicles lost and links cut or restored during the run (none by default).
     source : str
         The TOML text it came from ("" when built in Python).
     """
@@ -95,6 +102,7 @@ class Scenario:
     vehicle: Vehicle = IDEAL_VEHICLE
     channel: Channel = IDEAL
     safety: SafetySpec | None = None
+    events: FleetEvents = NO_EVENTS
 
     @property
     def hull(self) -> Hull | None:
@@ -287,114 +295,22 @@ def build_scenario(
         vehicle=vehicle,
         channel=channel,
         safety=spec.safety,
+        events=scenario_events(spec.events, topology, simulation.duration),
     )
 
 
-def make_scenario(
-    name: str,
-    topology: Topology,
-    formation: Formation,
-    initial_position: Any,
-    initial_velocity: Any,
-    K1: Any = None,
-    K2: Any = None,
-    duration: float = 60.0,
-    dt: float = 0.01,
-    output_dt: float | None = None,
-    vehicle: Vehicle | None = None,
-    channel: Channel | None = None,
-    description: str = "",
-    safety: dict[str, Any] | None = None,
-) -> Scenario:
-    """A scenario built in Python, without TOML: the values a file's sections would give.
+def scenario_events(specs: list[EventSpec], topology: Topology, duration: float) -> FleetEvents:
+    """The ``[[events]]`` tables checked against the graph and the run.
 
     Parameters
     ----------
-    name : str
-        The scenario's name (in file names and reports).
+    specs : list of EventSpec
+        The tables as validated.
     topology : Topology
-        Receiver-row convention: W[i, j] > 0 means agent i hears agent j (for example
-        :func:`shoal.graph.cycle`).
-    formation : Formation
-        The desired offsets m_i(t) (:func:`shoal.formation_from_expressions`, a shape of
-        :mod:`shoal.formation.shapes`, or a :class:`shoal.CallableFormation`).
-    initial_position, initial_velocity : array_like
-        theta(0), shaped (agent, axis).
-    K1 : array_like, optional
-        [k11, k12]; by default the centre's modes both at -0.2 1/s, as a file without
-        ``[gains]`` gets.
-    K2 : array_like, optional
-        [k21, k22]; Theorem 2 designs it when absent.
-    duration, dt : float
-        Seconds simulated and the RK4 step.
-    output_dt : float, optional
-        Spacing of the saved samples (a multiple of dt; 0.1 s or dt by default).
-    vehicle : Vehicle, optional
-        The double integrator by default.
-    channel : channel value, optional
-        Ideal links by default.
-    description : str
-        One line for reports.
-    safety : dict, optional
-        A ``[safety]`` table's keys and values (docs/safety.md), validated as a file's.
-
-    Raises
-    ------
-    ScenarioError
-        Values that do not fit together (shapes, a formation for another fleet).
+    duration : float
+        The run's length (s).
     """
-    from shoal.certify.theory import k1_from_modes
-    from shoal.scenario.build import DEFAULT_CENTER_MODES, checked_gain
-    from shoal.sim.fleet import checked_states
-    from shoal.text import plain
-
-    def one_line(text: object) -> bool:  # no newline, no control character
-        return isinstance(text, str) and "\n" not in text and plain(text) == text
-
-    if not one_line(name) or not name.strip():
-        raise ScenarioError("name", f"expected a name without control characters, got {name!r}")
-    if not one_line(description):
-        raise ScenarioError("description", "expected one line of text without control characters")
-    if not isinstance(topology, Topology):
-        raise ScenarioError("topology", f"expected a shoal Topology, got {type(topology).__name__}")
-    if not isinstance(formation, Formation):
-        raise ScenarioError(
-            "formation", f"expected a shoal Formation, got {type(formation).__name__}"
-        )
-    if vehicle is not None and not isinstance(vehicle, Vehicle):
-        raise ScenarioError("vehicle", f"expected a Vehicle, got {type(vehicle).__name__}")
-    n, dim = topology.n_agents, formation.dimension
-    position = checked_states("initial_position", initial_position, n)
-    velocity = checked_states("initial_velocity", initial_velocity, n)
-    for label, value in (("initial_position", position), ("initial_velocity", velocity)):
-        if value.shape != (n, dim):
-            raise ScenarioError(label, f"has shape {value.shape}; expected ({n}, {dim})")
-    if formation.n_agents != n:
-        raise ScenarioError(
-            "formation", f"is for {formation.n_agents} agents; the topology has {n}"
-        )
-    k1 = k1_from_modes(list(DEFAULT_CENTER_MODES)) if K1 is None else checked_gain(K1, "K1")
-    k2 = None if K2 is None else checked_gain(K2, "K2")
-    if output_dt is None:
-        check_steps(duration, dt, dt)  # dt first: the default output step is made of it
-        output_dt = min(max(dt, round(0.1 / dt) * dt), duration)
-    check_steps(duration, dt, output_dt)
-    step = output_dt
-    settings = SimulationSettings(float(duration), float(dt), float(step))
-    check_agent_steps(n, settings.duration, settings.dt, "duration")
-    if channel is not None:
-        check_channel_step(channel, settings.dt, "dt")
-    return Scenario(
-        name=name,
-        dimension=dim,
-        topology=topology,
-        formation=formation,
-        gains=Gains(k1, k2, "given"),
-        initial_position=position,
-        initial_velocity=velocity,
-        simulation=settings,
-        description=description,
-        vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
-        channel=IDEAL if channel is None else channel,
-        safety=None if safety is None else validated(SafetySpec, safety, "safety"),
-    )
+    receivers, senders, _ = topology.edges
+    edges = set(zip(senders.tolist(), receivers.tolist(), strict=True))
+    rows = [spec.change for spec in specs]
+    return check_events(rows, edges, topology.n_agents, duration)

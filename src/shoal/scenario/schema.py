@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
+from shoal.graph.events import MAX_EVENTS
 from shoal.limits import MAX_AGENTS, MAX_DURATION, MAX_GAIN, MAX_STATE
 from shoal.options import SEED, STRICT
 from shoal.sim.integrators import INTEGRATORS
@@ -104,6 +105,32 @@ class SafetySpec(BaseModel):
     limit_command: bool = False
 
 
+class EventSpec(BaseModel):
+    """One ``[[events]]`` table: at ``time``, one of lose, cut or restore (1-based vehicles)."""
+
+    model_config = STRICT
+    time: float = Field(allow_inf_nan=False)
+    lose: int | None = None
+    cut: list[int] | None = None
+    restore: list[int] | None = None
+
+    @model_validator(mode="after")
+    def _one_change(self) -> EventSpec:
+        given = [k for k, v in self._changes().items() if v is not None]
+        if len(given) != 1:
+            raise ValueError(f"needs exactly one of lose, cut, restore, not {given or 'none'}")
+        return self
+
+    @property
+    def change(self) -> tuple[float, str, int | list[int]]:
+        """(time, kind, target) as written."""
+        kind, target = next((k, v) for k, v in self._changes().items() if v is not None)
+        return self.time, kind, target
+
+    def _changes(self) -> dict[str, int | list[int] | None]:
+        return {"lose": self.lose, "cut": self.cut, "restore": self.restore}
+
+
 class ScenarioSpec(BaseModel):
     """The whole file."""
 
@@ -120,3 +147,4 @@ class ScenarioSpec(BaseModel):
     channel: dict[str, Any] = Field(default_factory=dict)
     environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)
     safety: SafetySpec | None = None
+    events: list[EventSpec] = Field(default_factory=list, max_length=MAX_EVENTS)

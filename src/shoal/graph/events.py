@@ -1,0 +1,183 @@
+"""Fleet events: a vehicle lost, a link cut or restored, at a time (docs/resilience.md).
+
+A scenario's ``[[events]]`` tables, checked against the graph they change: every vehicle
+named is in the fleet (1-based in files, 0-based here), every link cut is one the graph has
+and is live at that time, every link restored is one that was cut, no vehicle is lost twice,
+and every time is inside the run. Between two events the fleet's graph is fixed: the
+vehicles still in it and the links still live (:meth:`FleetEvents.pieces`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from shoal.errors import ScenarioError
+
+#: The most events a scenario may hold (each splits the run and is judged by the design).
+MAX_EVENTS = 1000
+
+
+@dataclass(frozen=True)
+class FleetEvent:
+    """One change of the fleet at ``time`` (s); 0-based vehicles.
+
+    Attributes
+    ----------
+    time : float
+    kind : str
+        ``"lose"`` (vehicle ``vehicle`` leaves the fleet with every link to and from it),
+        ``"cut"`` or ``"restore"`` (the link ``link`` = (sender, receiver)).
+    vehicle : int
+        For ``lose`` (-1 otherwise).
+    link : tuple of int
+        For ``cut`` and ``restore`` (() otherwise).
+    """
+
+    time: float
+    kind: str
+    vehicle: int = -1
+    link: tuple[int, ...] = ()
+
+    def describe(self) -> str:
+        """One phrase for a user, vehicles 1-based."""
+        if self.kind == "lose":
+            return f"vehicle {self.vehicle + 1} lost at t = {self.time:g} s"
+        s, r = self.link
+        verb = "cut" if self.kind == "cut" else "restored"
+        return f"link {s + 1} -> {r + 1} {verb} at t = {self.time:g} s"
+
+
+@dataclass(frozen=True)
+class FleetPiece:
+    """The fleet between two events: from ``start`` (s), who is in it and what is cut."""
+
+    start: float
+    lost: tuple[int, ...]
+    cut: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class FleetEvents:
+    """A run's events in time order (stable: events at one time apply in file order)."""
+
+    events: tuple[FleetEvent, ...] = ()
+
+    @property
+    def times(self) -> np.ndarray:
+        """The distinct event times (s), increasing."""
+        return np.unique([e.time for e in self.events])
+
+    def pieces(self) -> list[FleetPiece]:
+        """The fleet from t = 0 and after each distinct event time."""
+        pieces = [FleetPiece(0.0, (), ())]
+        lost: list[int] = []
+        cut: list[tuple[int, int]] = []
+        for t in self.times:
+            for event in self.events:
+                if event.time != t:
+                    continue
+                if event.kind == "lose":
+                    lost.append(event.vehicle)
+                elif event.kind == "cut":
+                    cut.append((event.link[0], event.link[1]))
+                else:
+                    cut.remove((event.link[0], event.link[1]))
+            pieces.append(FleetPiece(float(t), tuple(sorted(lost)), tuple(sorted(cut))))
+        return pieces
+
+    def lost_at(self, times: np.ndarray, n_agents: int) -> np.ndarray:
+        """(time, agent) True where the vehicle has left the fleet (from its event on).
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            Sample times (s).
+        n_agents : int
+        """
+        gone = np.zeros((np.size(times), n_agents), dtype=bool)
+        for event in self.events:
+            if event.kind == "lose":
+                gone[np.asarray(times) >= event.time, event.vehicle] = True
+        return gone
+
+
+def check_events(
+    rows: Sequence[tuple[float, str, int | Sequence[int]]],
+    edges: set[tuple[int, int]],
+    n_agents: int,
+    duration: float,
+    where: str = "events",
+) -> FleetEvents:
+    """Check a scenario's events against its graph and run; 1-based vehicles in, 0-based out.
+
+    Parameters
+    ----------
+    rows : sequence of (time, kind, target)
+        Each event as written: ``kind`` one of lose, cut, restore; ``target`` a vehicle or
+        a [sender, receiver] pair, 1-based.
+    edges : set of (int, int)
+        The graph's links as (sender, receiver), 0-based.
+    n_agents : int
+    duration : float
+        The run's length (s): an event must fall inside (0, duration).
+    where : str
+        The key path of the events in error messages.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``events[k]`` and what is wrong with it.
+    """
+    if len(rows) > MAX_EVENTS:
+        raise ScenarioError(where, f"{len(rows)} events; at most {MAX_EVENTS}")
+    order = sorted(range(len(rows)), key=lambda k: rows[k][0])
+    lost: set[int] = set()
+    cut: set[tuple[int, int]] = set()
+    events = []
+    for k in order:
+        time, kind, target = rows[k]
+        at = f"{where}[{k}]"
+        if not 0.0 < time < duration:
+            raise ScenarioError(
+                f"{at}.time", f"{time:g} s is outside the run (0, {duration:g}) s"
+            )
+        if kind == "lose":
+            assert isinstance(target, int)
+            vehicle = _vehicle(target, n_agents, f"{at}.lose")
+            if vehicle in lost:
+                raise ScenarioError(f"{at}.lose", f"vehicle {target} is already lost")
+            if len(lost) + 1 >= n_agents:
+                raise ScenarioError(f"{at}.lose", "would leave no vehicle in the fleet")
+            lost.add(vehicle)
+            events.append(FleetEvent(float(time), kind, vehicle=vehicle))
+            continue
+        assert not isinstance(target, int)
+        key = f"{at}.{kind}"
+        if len(target) != 2:
+            raise ScenarioError(key, f"expected [sender, receiver], got {list(target)}")
+        link = (_vehicle(target[0], n_agents, key), _vehicle(target[1], n_agents, key))
+        if link not in edges:
+            raise ScenarioError(
+                key, f"the graph has no link {target[0]} -> {target[1]} (receiver "
+                f"{target[1]} does not hear sender {target[0]})"
+            )
+        if kind == "cut":
+            if link in cut:
+                raise ScenarioError(key, f"link {target[0]} -> {target[1]} is already cut")
+            cut.add(link)
+        else:
+            if link not in cut:
+                raise ScenarioError(key, f"link {target[0]} -> {target[1]} was not cut")
+            cut.remove(link)
+        events.append(FleetEvent(float(time), kind, link=link))
+    return FleetEvents(tuple(events))
+
+
+def _vehicle(value: int, n_agents: int, key: str) -> int:
+    """A 1-based vehicle number checked against the fleet, returned 0-based."""
+    if not 1 <= value <= n_agents:
+        raise ScenarioError(key, f"vehicle {value} is not in the fleet (1..{n_agents})")
+    return value - 1
