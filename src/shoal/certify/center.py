@@ -60,6 +60,7 @@ def formation_center(
     formation: Formation,
     K1: Sequence[float],
     left_vector: np.ndarray,
+    start: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The formation centre c(t) by the corrected Lemma 5 (docs/theory.md §5), per axis.
 
@@ -83,6 +84,10 @@ def formation_center(
     K1 : two numbers
     left_vector : array (N,)
         u1~ of the Laplacian (u1~^T L = 0, u1~^T 1 = 1).
+    start : float
+        The time theta is given at (s): Lemma 5 restarted there, with t - start for t and
+        the integral from ``start`` (the centre of a graph that changed at that time, with
+        the new graph's u1~ and the fleet's state then: docs/resilience.md).
 
     Returns
     -------
@@ -91,8 +96,10 @@ def formation_center(
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if t.size == 0:
         return np.empty((0, formation.dimension)), np.empty((0, formation.dimension))
-    if t[0] < 0 or np.any(np.diff(t) < 0):
-        raise ScenarioError("time", "centre times must be non-negative and non-decreasing")
+    if t[0] < start or np.any(np.diff(t) < 0):
+        raise ScenarioError(
+            "time", f"centre times must be at least {start:g} s and non-decreasing"
+        )
     A = center_matrix(K1)  # [[0, 1], [k11, k12]], checked
     k11, k12 = A[1]
     u = np.asarray(left_vector, dtype=float)
@@ -100,7 +107,7 @@ def formation_center(
     v0 = np.einsum("j,...jk->...k", u, np.asarray(initial_velocity, dtype=float))
     batch = np.broadcast_shapes(x0.shape, v0.shape)[:-1]
     t_end = float(t[-1])
-    knots = np.unique(np.concatenate([[0.0], t, formation.breakpoints(0.0, t_end)]))
+    knots = np.unique(np.concatenate([[start], t, formation.breakpoints(start, t_end)]))
     # split long intervals so the quadrature stays at machine precision
     pieces = []
     for a, b in itertools.pairwise(knots):

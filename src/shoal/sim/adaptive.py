@@ -109,6 +109,8 @@ def adaptive(
 
     t_end = float(grid.output_times[-1])
     bps = formation.breakpoints(0.0, t_end)
+    if isinstance(closed_loop, ClosedLoop) and closed_loop.schedule is not None:
+        bps = np.union1d(bps, closed_loop.schedule.times)  # restarted where the graph changes
     edges = np.concatenate([[0.0], bps, [t_end]])
     y = np.concatenate([part.ravel() for part in initial])
     saved: list[State] = [initial]
@@ -134,4 +136,6 @@ def adaptive(
         if sol.status != 0 or good < t_eval.size:
             return stop(grid, saved, float(sol.t[-1] if good else a), sol.message)
         y = sol.y[:, -1]
+        if isinstance(closed_loop, ClosedLoop):
+            closed_loop.at_knot(float(b), unpack(y))
     return Trajectory(grid.output_times, stack(saved))

@@ -9,6 +9,7 @@ import numpy as np
 
 from shoal.channels.base import Channel
 from shoal.channels.ideal import IDEAL
+from shoal.sim.edge_schedule import EdgeSchedule
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.safety import Safety
 from shoal.sim.safety_filter import count_step, filter_commands
@@ -71,6 +72,9 @@ class ClosedLoop:
         The safety filter between the protocol and the vehicles (None: no filter).
     safety_log : SafetyLog or None
         Where the filter's infeasible steps are counted (with ``safety``).
+    schedule : EdgeSchedule or None
+        A graph that changes at event times; ``weights`` is then its live array, which
+        :meth:`at_knot` changes in place at a step's end (None: one fixed graph).
     """
 
     vehicle: Vehicle
@@ -81,6 +85,19 @@ class ClosedLoop:
     channel: Channel = IDEAL
     safety: Safety | None = None
     safety_log: SafetyLog | None = None
+    schedule: EdgeSchedule | None = None
+
+    def at_knot(self, t: float, state: State) -> None:
+        """A step (or a compiled block) ended at ``t`` (s): the graph in force after it.
+
+        Parameters
+        ----------
+        t : float
+        state : State
+            The fleet's state there.
+        """
+        if self.schedule is not None:
+            self.schedule.at(t, *self.vehicle.outer_state(state))
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]

@@ -25,8 +25,10 @@ from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
 from shoal.formation.batch import as_formation
+from shoal.graph.events import FleetEvents
 from shoal.limits import check_agent_steps, check_steps
 from shoal.sim.closed_loop import ClosedLoop, SafetyLog
+from shoal.sim.edge_schedule import EdgeSchedule
 from shoal.sim.fleet import Fleet
 from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
@@ -67,6 +69,13 @@ class SimulationResult:
         With a safety filter, per run (..., 3): the steps whose QP was infeasible somewhere,
         those where some vehicle had more pair rows than it keeps, and those with a pair of
         two infeasible vehicles that no neighbour covered.
+    events : FleetEvents or None
+        The run's fleet events (None without).
+    event_states : tuple of (float, numpy.ndarray, numpy.ndarray)
+        At each distinct event time reached: the time and the outer loop's position and
+        velocity (..., agent, axis) there, before any vehicle's samples are masked.
+    edge_live : numpy.ndarray or None
+        With events, (time, ..., edge) True where the link is live at the output time.
     """
 
     times: np.ndarray
@@ -84,6 +93,9 @@ class SimulationResult:
     diverged_time: np.ndarray | None = None
     edge_pairs: np.ndarray | None = None
     safety_counts: np.ndarray | None = None
+    events: FleetEvents | None = None
+    event_states: tuple[tuple[float, np.ndarray, np.ndarray], ...] = ()
+    edge_live: np.ndarray | None = None
 
 
 def run(
@@ -96,6 +108,7 @@ def run(
     channel: Channel = IDEAL,
     integrator: str | Integrator = "rk4",
     safety: Safety | None = None,
+    events: FleetEvents | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -119,6 +132,10 @@ def run(
     safety : Safety, optional
         A safety filter between the protocol and the vehicles (docs/safety.md): planar
         fleets, fixed-step rk4. Without one the run is what it has always been.
+    events : FleetEvents, optional
+        Vehicles lost and links cut or restored at given times (docs/resilience.md): the
+        graph changes there, between two steps; a lost vehicle's samples from its event on
+        are NaN. Without events the run is what it has always been.
 
     Returns
     -------
@@ -158,11 +175,23 @@ def run(
         vehicle = checked.vehicle
         runs = int(np.prod(checked.initial_position.shape[:-2], dtype=np.int64))
         log = None if safety is None else SafetyLog.for_runs(runs, checked.topology.n_agents)
+        schedule = _schedule(events, edges, checked.weights, duration, safety)
         loop = ClosedLoop(
-            vehicle, edges, checked.K1, checked.K2, checked.weights, channel, safety, log
+            vehicle,
+            edges,
+            checked.K1,
+            checked.K2,
+            checked.weights if schedule is None else schedule.live,
+            channel,
+            safety,
+            log,
+            schedule,
         )
-        # the channel may add step times of its own (slots, arrivals) to the breakpoints
+        # the channel may add step times of its own (slots, arrivals) to the breakpoints,
+        # and the events theirs (the graph changes between two steps)
         knots = np.union1d(formation.breakpoints(0.0, duration), channel.knots(duration))
+        if schedule is not None:
+            knots = np.union1d(knots, schedule.times)
         grid: StepGrid = step_grid(duration, dt, output_dt, knots)
         initial = vehicle.initial_state(checked.initial_position, checked.initial_velocity)
         trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
@@ -175,14 +204,17 @@ def run(
             _time_first(f.velocity, position),
             _time_first(f.acceleration, position),
         )
-        nominal, control, status = loop.filtered_command(
-            trajectory.states, m, trajectory.times, trajectory.channel_history
-        )
+        nominal, control, status = _commands(loop, trajectory, m)
         extra = vehicle.extra_outputs(trajectory.times, trajectory.states, control)
         if status is not None:
             extra.update(_safety_outputs(status, control - nominal))
         # information age, packets, live links
         extra.update(channel.outputs(trajectory.channel_history, trajectory.times, position))
+        if events is not None and events.events:
+            gone = events.lost_at(trajectory.times, checked.topology.n_agents)
+            position, velocity, control = (
+                _without_lost(a, gone) for a in (position, velocity, control)
+            )
         return SimulationResult(
             times=trajectory.times,
             position=position,
@@ -201,7 +233,90 @@ def run(
             safety_counts=None
             if log is None
             else log.counts.reshape((*checked.initial_position.shape[:-2], 3)),
+            events=None if schedule is None else events,
+            event_states=() if schedule is None else tuple(schedule.snapshots),
+            edge_live=None
+            if schedule is None
+            else _edge_live(schedule, trajectory.times, checked.initial_position.shape[:-2]),
         )
+
+
+def _schedule(
+    events: FleetEvents | None,
+    edges: EdgeList,
+    weights: np.ndarray | None,
+    duration: float,
+    safety: Safety | None,
+) -> EdgeSchedule | None:
+    """The graph's schedule of weights over the run (None without events)."""
+    if events is None or not events.events:
+        return None
+    if not isinstance(events, FleetEvents):
+        raise ScenarioError("events", f"expected shoal FleetEvents, got {type(events).__name__}")
+    for k, event in enumerate(events.events):
+        named = [event.vehicle] if event.kind == "lose" else list(event.link)
+        if not 0.0 < event.time < duration or not all(0 <= v < edges.n_agents for v in named):
+            raise ScenarioError(f"events[{k}]", f"{event.describe()}: not in this run or fleet")
+        if event.kind == "lose" and safety is not None:
+            raise ScenarioError(
+                f"events[{k}]",
+                "a lost vehicle with the safety filter: where it goes is not modelled (the "
+                "filter would keep sensing it); cut links instead",
+            )
+    return EdgeSchedule.build(events, edges, weights)
+
+
+def _commands(
+    loop: ClosedLoop, trajectory: Trajectory, m: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The protocol's u, the filtered command and the filter's bits at the output times.
+
+    With a schedule, each output time takes the graph in force just after it (the
+    command is right-continuous at an event, as in the formation).
+    """
+    states, times, history = trajectory.states, trajectory.times, trajectory.channel_history
+    schedule = loop.schedule
+    if schedule is None:
+        return loop.filtered_command(states, m, times, history)
+    piece = schedule.output_pieces(times)
+    parts = []
+    for k in np.unique(piece):
+        at = piece == k
+        schedule.live[:] = schedule.pieces[k]
+        parts.append(
+            (
+                at,
+                loop.filtered_command(
+                    tuple(s[at] for s in states), tuple(v[at] for v in m), times[at], history
+                ),
+            )
+        )
+    nominal = np.empty((times.size, *parts[0][1][0].shape[1:]))
+    control = np.empty_like(nominal)
+    status = (
+        None
+        if parts[0][1][2] is None
+        else np.empty((times.size, *parts[0][1][2].shape[1:]), dtype=parts[0][1][2].dtype)
+    )
+    for at, (n, c, s) in parts:
+        nominal[at], control[at] = n, c
+        if status is not None and s is not None:
+            status[at] = s
+    return nominal, control, status
+
+
+def _edge_live(schedule: EdgeSchedule, times: np.ndarray, batch: tuple[int, ...]) -> np.ndarray:
+    """(time, ..., edge) whether each link is live at each output time."""
+    live = schedule.pieces[schedule.output_pieces(times)] > 0  # (time, runs or 1, edge)
+    return np.broadcast_to(live, (times.size, int(np.prod(batch)) or 1, live.shape[-1])).reshape(
+        (times.size, *batch, live.shape[-1])
+    )
+
+
+def _without_lost(values: np.ndarray, gone: np.ndarray) -> np.ndarray:
+    """NaN where a vehicle has left the fleet: (time, ..., agent, axis) masked by (time, agent)."""
+    shape = (gone.shape[0], *(1,) * (values.ndim - 3), gone.shape[1], 1)
+    return np.where(gone.reshape(shape), np.nan, values)
 
 
 def _check_safety(safety: Safety | None, integrator: Integrator, dimension: int) -> None:

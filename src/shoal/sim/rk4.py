@@ -33,6 +33,7 @@ from shoal.sim.trajectory import (
     Trajectory,
     axpy,
     freeze_diverged,
+    nearest_knots,
     stack,
     stop,
     stop_stacked,
@@ -185,6 +186,7 @@ def rk4(
                 closed_loop.record(history, float(b[k]), y, m_b)
             if isinstance(closed_loop, ClosedLoop):
                 closed_loop.end_step()
+                closed_loop.at_knot(float(b[k]), y)
             if is_output[lo + k + 1]:
                 y, stopped = freeze_diverged(y, float(b[k]), diverged_time)
                 if stopped:
@@ -228,7 +230,9 @@ def _rk4_compiled(
 
     A channel with memory starts its history here, in numpy, and hands the compiled loop
     views of it (:class:`~shoal.channels.base.ChannelFastPath`); a channel that ``stops``
-    ends the blocks at its knots, where the history's numpy ``add`` takes the fleet.
+    ends the blocks at its knots, where the history's numpy ``add`` takes the fleet. A
+    graph that changes (:class:`~shoal.sim.edge_schedule.EdgeSchedule`) ends the blocks at
+    its event times, where the weights the compiled loop reads are changed in place.
     """
     packed = vehicle.pack(initial)
     shape = packed.shape
@@ -244,7 +248,9 @@ def _rk4_compiled(
     if channel.bind is not None and steps.size:
         history = loop.start_history(initial, _formation_at(formation, knots, 0))
         channel_state = channel.bind(history, steps.size, edges)
-    stops = _stop_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
+    records = nearest_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
+    changes = [] if loop.schedule is None else nearest_knots(knots, loop.schedule.times)
+    stops = sorted(set(records) | set(changes))
     diverged_time = np.full(state.shape[0], np.nan)
     choice = LoopChoice(
         numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
@@ -298,8 +304,10 @@ def _rk4_compiled(
             trajectory.diverged_time = diverged_time.reshape(shape[:-2])
             trajectory.channel_history = history
             return trajectory
-        if stopping:  # a packet at the block's end: the history's own numpy update
+        if stopping and hi in records:  # a packet at the block's end: the history's update
             _record(loop, history, vehicle, state.reshape(shape), values, float(knots[hi]))
+        if stopping and hi in changes:  # the graph changes here, between two blocks
+            loop.at_knot(float(knots[hi]), vehicle.unpack(state.reshape(shape)))
         lo = hi
     return Trajectory(
         grid.output_times,
@@ -348,6 +356,8 @@ def _protocol_arrays(loop: ClosedLoop, per_edge: bool) -> ProtocolArrays:
     """The edge list, weights and gains as the compiled loop reads them (one row per run)."""
     edges = loop.edges
     weights = edges.weights[None, :] if loop.weights is None else loop.weights
+    if loop.schedule is not None:  # the live array itself: changed in place between blocks
+        assert weights is loop.schedule.live and weights.flags.c_contiguous
     return ProtocolArrays(
         edges.indptr,
         np.arange(edges.senders.size, dtype=np.int64) if per_edge else edges.senders,
@@ -378,17 +388,3 @@ def _formation_at(
     switch = 0.5 * (knots[index] + knots[index + 1])
     f = formation.evaluate(knots[index : index + 1], np.array([switch]))
     return f.position[0], f.velocity[0], f.acceleration[0]
-
-
-def _stop_knots(knots: np.ndarray, channel_knots: np.ndarray) -> list[int]:
-    """Indices of the step-grid knots nearest the channel's own knots.
-
-    :func:`~shoal.sim.trajectory.step_grid` merges a channel knot within 1e-9 of a step
-    into its grid time; the nearest knot is that time.
-    """
-    if channel_knots.size == 0 or knots.size < 2:
-        return []
-    index = np.clip(np.searchsorted(knots, channel_knots), 1, knots.size - 1)
-    closer = np.abs(knots[index - 1] - channel_knots) < np.abs(knots[index] - channel_knots)
-    index = np.where(closer, index - 1, index)
-    return sorted({int(i) for i in index if i > 0})

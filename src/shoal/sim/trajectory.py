@@ -222,3 +222,26 @@ def stop_stacked(
     if why:
         reason = f"solver stopped at t = {when:.6g} s: {why}"
     return Trajectory(grid.output_times[:count], states, True, reason)
+
+
+def nearest_knots(knots: np.ndarray, times: np.ndarray) -> list[int]:
+    """Indices of the step-grid knots nearest the given times (a channel's, events'), > 0.
+
+    Parameters
+    ----------
+    knots : numpy.ndarray
+        The step grid's knots.
+    times : numpy.ndarray
+        The times looked for.
+
+    Notes
+    -----
+    :func:`~shoal.sim.trajectory.step_grid` merges a time within 1e-9 of a step
+    into its grid time; the nearest knot is that time.
+    """
+    if times.size == 0 or knots.size < 2:
+        return []
+    index = np.clip(np.searchsorted(knots, times), 1, knots.size - 1)
+    closer = np.abs(knots[index - 1] - times) < np.abs(knots[index] - times)
+    index = np.where(closer, index - 1, index)
+    return sorted({int(i) for i in index if i > 0})

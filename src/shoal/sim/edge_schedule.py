@@ -1,0 +1,105 @@
+"""The edge weights of a run whose graph changes at event times (docs/resilience.md).
+
+A lost vehicle's links (to and from it) and a cut link weigh zero from the event on; a
+restored link weighs its own weight again. The protocol (Eq. 14) reads the weights it is
+given, so zero weights are all a change of graph is: every channel keeps deciding what a
+receiver holds, and what it holds over a dead link is multiplied by zero. The integrators
+end a step (and a compiled block) on every event time and call :meth:`EdgeSchedule.at`
+there, so a step never straddles two graphs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shoal.graph.events import FleetEvents
+from shoal.sim.protocol import EdgeList
+
+#: Two times closer than this (s) are one knot (as :func:`shoal.sim.trajectory.step_grid`).
+KNOT_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeSchedule:
+    """Per-run edge weights from t = 0 and after each event time.
+
+    Attributes
+    ----------
+    times : numpy.ndarray
+        The distinct event times (s), increasing.
+    pieces : numpy.ndarray
+        (piece, runs, edge): the weights of each piece (piece 0 from t = 0).
+    live : numpy.ndarray
+        (runs, edge), C-contiguous: the weights the loop reads now, changed in place.
+    current : numpy.ndarray
+        (1,) int: the piece ``live`` holds.
+    snapshots : list of (float, numpy.ndarray, numpy.ndarray)
+        The outer-loop position and velocity (..., agent, axis) at each event time reached,
+        as the integrator ended a step there (for the centre restarted at the event).
+    """
+
+    times: np.ndarray
+    pieces: np.ndarray
+    live: np.ndarray
+    current: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    snapshots: list[tuple[float, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    @classmethod
+    def build(
+        cls, events: FleetEvents, edges: EdgeList, weights: np.ndarray | None
+    ) -> EdgeSchedule:
+        """The schedule of ``events`` over the edge list.
+
+        Parameters
+        ----------
+        events : FleetEvents
+        edges : EdgeList
+            Receiver-row edges.
+        weights : numpy.ndarray or None
+            Per-run weights (runs, edge); the edge list's own when None.
+        """
+        base = edges.weights[None, :] if weights is None else np.asarray(weights, dtype=float)
+        pieces = []
+        for piece in events.pieces():
+            alive = np.ones(edges.senders.size, dtype=bool)
+            for vehicle in piece.lost:
+                alive &= (edges.senders != vehicle) & (edges.receivers != vehicle)
+            for sender, receiver in piece.cut:
+                alive &= ~((edges.senders == sender) & (edges.receivers == receiver))
+            pieces.append(base * alive)
+        stacked = np.stack(pieces)
+        return cls(events.times, stacked, np.ascontiguousarray(stacked[0].copy()))
+
+    def piece_at(self, t: float) -> int:
+        """The piece in force just after time ``t`` (s) (right-continuous)."""
+        return int(np.searchsorted(self.times, t + KNOT_TOLERANCE, side="right"))
+
+    def at(self, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
+        """Make the live weights those in force after ``t`` (a step's end).
+
+        Where the piece changes, the fleet's outer-loop state is kept in :attr:`snapshots`.
+
+        Parameters
+        ----------
+        t : float
+            The time the step just taken ended (s).
+        position, velocity : numpy.ndarray
+            The outer loop's state there, (..., agent, axis).
+        """
+        piece = self.piece_at(t)
+        if piece == self.current[0]:
+            return
+        self.live[:] = self.pieces[piece]
+        self.current[0] = piece
+        self.snapshots.append((float(t), np.array(position), np.array(velocity)))
+
+    def output_pieces(self, times: np.ndarray) -> np.ndarray:
+        """Each output time's piece (right-continuous: an event's own time is after it).
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+        """
+        return np.searchsorted(self.times, np.asarray(times) + KNOT_TOLERANCE, side="right")
