@@ -2,7 +2,9 @@
 (issue 22: "nothing else changes"). The golden files were written by the tree at commit
 bc81379, before any module moved; a refactor that changes a number, a verdict or a note
 fails here. Floats are compared to 1e-9 relative (1e-12 absolute): moving code must not
-change any formula, while a reordered sum may move the last bits.
+change any formula, while a reordered sum may move the last bits. The one block added since,
+``resilience`` (issue 24), is checked on its own (tests/test_resilience_design.py) and left
+out here; every other key must be exactly the golden file's.
 """
 
 import json
@@ -48,4 +50,7 @@ def test_the_design_of_a_packaged_scenario_is_unchanged(name):
         timeout=600,
     )
     assert proc.returncode in (0, 1), proc.stderr
-    same(json.loads(proc.stdout), json.loads((GOLDEN / f"{name}.json").read_text()))
+    got = json.loads(proc.stdout)
+    assert "resilience" in got  # every design judges its single losses
+    del got["resilience"]
+    same(got, json.loads((GOLDEN / f"{name}.json").read_text()))

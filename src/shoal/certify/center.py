@@ -97,9 +97,7 @@ def formation_center(
     if t.size == 0:
         return np.empty((0, formation.dimension)), np.empty((0, formation.dimension))
     if t[0] < start or np.any(np.diff(t) < 0):
-        raise ScenarioError(
-            "time", f"centre times must be at least {start:g} s and non-decreasing"
-        )
+        raise ScenarioError("time", f"centre times must be at least {start:g} s and non-decreasing")
     A = center_matrix(K1)  # [[0, 1], [k11, k12]], checked
     k11, k12 = A[1]
     u = np.asarray(left_vector, dtype=float)

@@ -153,9 +153,7 @@ def vehicle_losses(topology: Topology, K1: np.ndarray, K2: np.ndarray | None) ->
         reduced = reduced_graph(topology, lost=(k,))
         tree = reduced.topology.spanning_tree().has_spanning_tree
         losses.append(
-            VehicleLoss(
-                k, tree, judge(reduced, K1, K2), reduced.roots(), reduced.centre_weights()
-            )
+            VehicleLoss(k, tree, judge(reduced, K1, K2), reduced.roots(), reduced.centre_weights())
         )
     return losses
 

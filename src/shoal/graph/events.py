@@ -141,9 +141,7 @@ def check_events(
         time, kind, target = rows[k]
         at = f"{where}[{k}]"
         if not 0.0 < time < duration:
-            raise ScenarioError(
-                f"{at}.time", f"{time:g} s is outside the run (0, {duration:g}) s"
-            )
+            raise ScenarioError(f"{at}.time", f"{time:g} s is outside the run (0, {duration:g}) s")
         if kind == "lose":
             assert isinstance(target, int)
             vehicle = _vehicle(target, n_agents, f"{at}.lose")
@@ -161,8 +159,9 @@ def check_events(
         link = (_vehicle(target[0], n_agents, key), _vehicle(target[1], n_agents, key))
         if link not in edges:
             raise ScenarioError(
-                key, f"the graph has no link {target[0]} -> {target[1]} (receiver "
-                f"{target[1]} does not hear sender {target[0]})"
+                key,
+                f"the graph has no link {target[0]} -> {target[1]} (receiver "
+                f"{target[1]} does not hear sender {target[0]})",
             )
         if kind == "cut":
             if link in cut:

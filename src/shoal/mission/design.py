@@ -30,6 +30,7 @@ from shoal.graph.smallest_real_part import SmallestRealPart
 from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT
 from shoal.graph.topology import Topology
 from shoal.mission.design_capability import _ideal_path
+from shoal.mission.design_resilience import design_resilience
 from shoal.mission.design_result import Design, _fmt_complex
 from shoal.mission.design_safety import design_safety
 from shoal.scenario.load import Scenario
@@ -113,6 +114,8 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
         if safety is not None and capability:  # the hulls are asked the filter's corrections
             ideal = _ideal_path(scenario, K1, K2, left, stab, safety.safety)
         cap = None if ideal is None else scenario.vehicle.capability(ideal)
+        stable = stab is not None and stab.stable
+        resilience = design_resilience(scenario, np.asarray(K1, float), K2, stable)
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -138,6 +141,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             fastest_rate=fastest,
             ideal_path=ideal,
             safety=safety,
+            resilience=resilience,
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )

@@ -17,6 +17,7 @@ from shoal.certify.channel import ChannelCertificate
 from shoal.certify.feasibility import FeasibilityReport
 from shoal.certify.theory import StabilityReport, Theorem2Gain
 from shoal.graph.topology import SpanningTreeReport
+from shoal.mission.design_resilience import Resilience
 from shoal.mission.design_safety import SafetyDesign
 from shoal.vehicles.capability import Capability, IdealPath
 
@@ -92,6 +93,7 @@ class Design:
     reverse_has_tree: bool = False
     ideal_path: IdealPath | None = field(default=None, repr=False)
     safety: SafetyDesign | None = None
+    resilience: Resilience | None = None
 
     @property
     def ok(self) -> bool:
@@ -106,6 +108,7 @@ class Design:
             and self.stability.stable
             and (self.channel is None or self.channel.stable is not False)
             and (self.safety is None or self.safety.guaranteed)
+            and (self.resilience is None or not self.resilience.failures)
         )
 
     @property
@@ -157,6 +160,8 @@ class Design:
                 )
         if self.safety is not None:
             out += list(self.safety.refusals)
+        if self.resilience is not None:
+            out += self.resilience.failures
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -167,6 +172,8 @@ class Design:
         out = self._theorem_dict()
         if self.safety is not None:
             out["safety"] = self.safety.as_json()
+        if self.resilience is not None:
+            out["resilience"] = self.resilience.as_json()
         return out
 
     def _theorem_dict(self) -> dict[str, Any]:

@@ -167,6 +167,7 @@ def simulate(
                 "vehicle": scenario.vehicle.describe(),
                 "channel": scenario.channel.describe(),
             },
+            topology=scenario.topology,
         )
         if cert.safety is not None:
             ds.attrs.update(_safety_attrs(cert, result))
@@ -219,6 +220,7 @@ def _run(
         channel=scenario.channel,
         integrator=integrator or settings.integrator,
         safety=None if cert.safety is None else cert.safety.safety,
+        events=scenario.events,
     )
 
 

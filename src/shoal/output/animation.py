@@ -15,6 +15,7 @@ import numpy as np
 
 from shoal import roles
 from shoal.errors import ScenarioError
+from shoal.output.event_marks import measured_centre
 from shoal.output.io import atomic_write
 from shoal.output.plots import (
     CENTER_MARKER,
@@ -89,7 +90,7 @@ def _animate(
     if pos.shape[-1] < 2:
         pos = np.concatenate([pos, np.zeros_like(pos)], axis=-1)
     # the fleet's measured centre, and the north-east frame: east across, north up
-    center = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
+    center = measured_centre(ds, pos)  # weighted by the graph in force (fleet events)
     pos = pos[..., [1, 0]]
     center = center[..., [1, 0]]
     index = np.unique(np.linspace(0, t.size - 1, max(2, frames)).astype(int))

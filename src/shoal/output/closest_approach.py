@@ -45,6 +45,7 @@ def minimum_distance(position: np.ndarray) -> tuple[float, int, tuple[int, int]]
     iu = np.triu_indices(n, 1)
     for k in range(position.shape[0]):
         d = np.linalg.norm(position[k][:, None, :] - position[k][None, :, :], axis=-1)[iu]
+        d[np.isnan(d)] = np.inf  # a vehicle that left the fleet (NaN) is nobody's neighbour
         j = int(np.argmin(d))
         if d[j] < best:
             best, when, pair = float(d[j]), k, (int(iu[0][j]), int(iu[1][j]))
@@ -70,8 +71,10 @@ def minimum_distances(position: np.ndarray) -> np.ndarray:
         out = np.full(n_runs, np.inf)
         for k in range(n_times):
             for b in range(n_runs):
-                d, _ = cKDTree(position[k, b]).query(position[k, b], k=2)
-                out[b] = min(out[b], float(d[:, 1].min()))
+                here = position[k, b][np.all(np.isfinite(position[k, b]), axis=-1)]
+                if here.shape[0] >= 2:
+                    d, _ = cKDTree(here).query(here, k=2)
+                    out[b] = min(out[b], float(d[:, 1].min()))
         return out
     best = np.full(n_runs, np.inf)  # squared distances; the root of the least at the end
     chunk = max(1, 4_000_000 // (n_runs * n * position.shape[-1]))  # times per block
@@ -81,7 +84,7 @@ def minimum_distances(position: np.ndarray) -> np.ndarray:
             # agent i against every later agent, over the block's times and runs at once
             diff = p[:, :, i + 1 :, :] - p[:, :, i : i + 1, :]
             d2 = np.einsum("trjk,trjk->trj", diff, diff)
-            best = np.minimum(best, d2.min(axis=(0, 2)))
+            best = np.fmin(best, np.fmin.reduce(d2, axis=(0, 2)))  # NaN: a vehicle lost
     return np.sqrt(best)
 
 

@@ -67,6 +67,8 @@ def print_design(cert: Design, console: Console, errors: Console | None = None) 
         _capability_row(table, cert.capability)
     if "safety" in d:
         _safety_row(table, d["safety"])
+    if "resilience" in d:
+        _resilience_rows(table, d["resilience"])
     console.print(table)
     errors = errors or console
     for w in cert.warnings:
@@ -147,6 +149,46 @@ def _safety_row(table: Table, s: dict[str, Any]) -> None:
             s["idle_at_formation"]
         ],
     )
+
+
+def _resilience_rows(table: Table, r: dict[str, Any]) -> None:
+    """The critical vehicles and links, the loss tolerance, and each event's verdict."""
+    vehicles, links = r["critical_vehicles"], r["critical_links"]
+    tolerance = r["loss_tolerance"]
+    if vehicles is None:
+        single = "single losses not judged (too large)"
+    else:
+        shown = [f"{s}->{t}" for s, t in links[:12]] + (["..."] if len(links) > 12 else [])
+        single = f"critical vehicles {_ids(vehicles)}; critical links " + (
+            ", ".join(shown) if links else "none"
+        )
+    if not r["loss_tolerance_computed"]:
+        count = "not computed (too large)"
+    elif tolerance is None:
+        count = "no set of losses breaks the spanning tree"
+    else:
+        count = (
+            f"{tolerance} vehicles lost break the spanning tree"
+            if tolerance != 1
+            else "1 vehicle lost breaks the spanning tree"
+        )
+    table.add_row("resilience", f"{single}; {count}")
+    for e in r["events"]:
+        verdict = (
+            "[red]no spanning tree[/]"
+            if not e["spanning_tree"]
+            else {True: "[green]stable[/]", False: "[red]UNSTABLE[/]", None: "not checked"}[
+                e["stable"]
+            ]
+        )
+        roots = f", rooted at {_ids(e['roots'])}" if e["roots"] else ""
+        table.add_row("event", f"{for_terminal(e['event'])}: {verdict}{roots}")
+
+
+def _ids(values: list[int]) -> str:
+    if not values:
+        return "none"
+    return ", ".join(str(v) for v in values[:12]) + (", ..." if len(values) > 12 else "")
 
 
 def _vec(v: object) -> str:

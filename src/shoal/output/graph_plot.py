@@ -4,7 +4,9 @@ Agents sit on a circle (numbered 1..N); an arrow runs from sender j to receiver 
 w_ij > 0 (the receiver-row convention: W[i, j] > 0 means agent i hears agent j), its width
 growing with the weight. The agents of the root component (those the whole fleet hears,
 directly or not) are drawn filled and listed in the title; without a spanning tree, each
-root component is named.
+root component is named. Vehicles and links whose single loss breaks the spanning tree
+(critical, docs/resilience.md) are drawn in red on labelled figures: a ring round a vehicle,
+a red arrow for a link.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from shoal.certify.resilience import critical_links, critical_vehicles, vehicle_losses
 from shoal.graph.topology import Topology
 from shoal.text import for_figure
 
@@ -25,6 +28,16 @@ LABELLED_AGENTS = 40
 #: At most this many edges are drawn (every k-th past it, said in the title): a figure
 #: never costs more than the run it shows.
 DRAWN_EDGES = 20_000
+
+
+#: The colour of critical vehicles and links (a single loss breaks the spanning tree).
+CRITICAL = "#CC0000"
+
+
+def _critical(topology: Topology) -> tuple[set[int], set[tuple[int, int]]]:
+    """The critical vehicles and links (sender, receiver) of a small graph, 0-based."""
+    losses = vehicle_losses(topology, np.zeros(2), None)
+    return set(critical_vehicles(losses)), set(critical_links(topology))
 
 
 def graph_figure(topology: Topology, title: str = "communication graph") -> Figure:
@@ -48,6 +61,7 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
         roots, colour = {a for c in tree.root_components for a in c}, "#D55E00"
     fig, ax = plt.subplots(figsize=(5.2, 5.4), layout="constrained")
     labelled = n <= LABELLED_AGENTS
+    weak_vehicles, weak_links = _critical(topology) if labelled else (set(), set())
     wmax = float(np.max(weights)) if len(weights) else 1.0
     if labelled:  # a few arrows: one annotation each, curved so that i <-> j is two
         for i, j, w in zip(receivers, senders, weights, strict=True):
@@ -57,7 +71,7 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
                 xytext=xy[j],
                 arrowprops={
                     "arrowstyle": "-|>",
-                    "color": "0.35",
+                    "color": CRITICAL if (int(j), int(i)) in weak_links else "0.35",
                     "shrinkA": 9,
                     "shrinkB": 9,
                     "lw": 0.6 + 1.6 * w / wmax,
@@ -81,6 +95,11 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
             linewidths=1.5 if labelled else 0.4,
             zorder=3,
         )
+    if weak_vehicles:
+        ring = np.array(sorted(weak_vehicles))
+        ax.scatter(
+            xy[ring, 0], xy[ring, 1], s=520, facecolors="none", edgecolors=CRITICAL, linewidths=2.0
+        )
     if labelled:
         for k in range(n):
             ax.text(
@@ -102,6 +121,8 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
         )
         status = f"NO spanning tree: {len(tree.root_components)} root components (filled) {parts}"
     how = "arrow j -> i: agent i hears agent j"
+    if weak_vehicles or weak_links:
+        status += "; red: critical (a single loss breaks the tree)"
     if not labelled:
         how = f"line j - i: agent i hears agent j ({len(receivers)} edges"
         shown = -(-len(receivers) // max(1, -(-len(receivers) // DRAWN_EDGES)))

@@ -44,7 +44,7 @@ def settling_times(time: np.ndarray, error: np.ndarray, threshold: np.ndarray) -
     threshold : numpy.ndarray
         One band per run, shaped (run,).
     """
-    above = np.asarray(error) >= np.asarray(threshold)[None, :]
+    above = ~(np.asarray(error) < np.asarray(threshold)[None, :])  # NaN: not settled
     n_times = above.shape[0]
     # index of the last sample at or above the threshold (-1 when there is none)
     last = np.where(above.any(axis=0), n_times - 1 - np.argmax(above[::-1], axis=0), -1)
@@ -85,8 +85,8 @@ def run_metrics(
     t = np.asarray(time, dtype=float)
     e0 = error[0]
     u_norm = np.linalg.norm(control, axis=-1)
-    energy = (
-        np.trapezoid((control**2).sum(axis=(2, 3)), t, axis=0)
+    energy = (  # a lost vehicle's NaN samples count nothing (docs/resilience.md)
+        np.trapezoid(np.nansum(control**2, axis=(2, 3)), t, axis=0)
         if t.size > 1
         else np.zeros(error.shape[1])
     )
@@ -95,7 +95,7 @@ def run_metrics(
         "settling_time_1pct": np.where(e0 > 0, settling_times(t, error, 0.01 * e0), 0.0),
         "settling_time_1e-3": settling_times(t, error, np.full(error.shape[1], 1e-3)),
         "min_distance": minimum_distances(position),
-        "peak_control": u_norm.max(axis=(0, 2)),
+        "peak_control": np.nanmax(u_norm, axis=(0, 2)),
         "control_energy": energy,
     }
     if saturated is not None:
@@ -189,7 +189,7 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
     names = [roles.channel_name(c) for c in roles.channel_labels(effort.attrs, effort.shape[-1])]
     result: dict[str, Any] = {
         "peak_force": {
-            name: float(np.abs(effort.values[..., k]).max()) for k, name in enumerate(names)
+            name: float(np.nanmax(np.abs(effort.values[..., k]))) for k, name in enumerate(names)
         },
     }
     saturation = roles.in_dataset(ds, roles.SATURATION)
@@ -206,11 +206,11 @@ def vehicle_summary(ds: xr.Dataset) -> dict[str, Any]:
         result["saturation_fraction"] = float(sat.any(axis=-1).mean())
     velocity = roles.in_dataset(ds, roles.ACTUATOR_VELOCITY)
     if velocity is not None:
-        power = np.abs((effort.values * ds[velocity].values).sum(axis=-1)).sum(axis=-1)
+        power = np.nansum(np.abs((effort.values * ds[velocity].values).sum(axis=-1)), axis=-1)
         result["energy"] = float(np.trapezoid(power, t)) if t.size > 1 else 0.0
     if "ideal_position" in ds:
-        gap = np.linalg.norm(ds["position"].values - ds["ideal_position"].values, axis=-1).max(
-            axis=-1
+        gap = np.nanmax(
+            np.linalg.norm(ds["position"].values - ds["ideal_position"].values, axis=-1), axis=-1
         )
         result["ideal_position_error_max"] = float(gap.max())
         result["ideal_position_error_final"] = float(gap[-1])
@@ -281,6 +281,26 @@ def saturation_fraction(ds: xr.Dataset, t0: float) -> float:
 SATURATION_DOMINATES = 0.5
 
 
+def fleet_at_end(ds: xr.Dataset) -> tuple[xr.Dataset, float]:
+    """The vehicles still in the fleet at the run's end, with their graph's u1~.
+
+    With fleet events (docs/resilience.md) the formation is judged on the vehicles left,
+    weighted by the u1~ of the last graph, from the last event on; without, the run itself
+    and 0.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run.
+    """
+    if "in_fleet" not in ds:
+        return ds, 0.0
+    keep = ds["in_fleet"].values[-1]
+    view = ds.isel(agent=np.flatnonzero(keep))
+    view["left_eigenvector"] = ("agent", ds["piece_left_eigenvector"].values[-1][keep])
+    return view, float(ds["piece_start"].values[-1])
+
+
 def formation_verdict(ds: xr.Dataset, window_start: float = 0.0) -> dict[str, Any]:
     """Whether the fleet reached and held its formation, over the run's last quarter.
 
@@ -307,8 +327,9 @@ def formation_verdict(ds: xr.Dataset, window_start: float = 0.0) -> dict[str, An
     """
     from shoal.vehicles.capability import HOLDS_FRACTION
 
+    ds, last_event = fleet_at_end(ds)
     t = ds["time"].values
-    start = float(min(max(window_start, 0.75 * t[-1]), t[-1]))
+    start = float(min(max(window_start, 0.75 * t[-1], last_event), t[-1]))
     shape = shape_fraction(ds, start)
     saturation = saturation_fraction(ds, start)
     late = t >= start

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from matplotlib.figure import Figure
 
 from shoal import roles
+from shoal.output.event_marks import mark_event_times, mark_losses, measured_centre
 from shoal.output.figure_sampling import (
     DRAWN_AGENTS,
     agent_label,
@@ -133,7 +134,7 @@ def trajectories(ds: xr.Dataset) -> Figure:
         )
     # the fleet's centre, measured (the weighted mean of the positions), and the predicted
     # centre c(t) of the offsets x_i - m_i (where the formation's own motion is not)
-    fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
+    fleet = measured_centre(ds, pos)
     ax.plot(fleet[:, 1], fleet[:, 0], ":", color="0.35", lw=1.0)
     ax.plot(
         fleet[-1, 1],
@@ -157,6 +158,7 @@ def trajectories(ds: xr.Dataset) -> Figure:
         _draw_hulls(ax, ds)
     if "safety_active" in ds:
         mark_safety(ax, ds["safety_active"].values.astype(bool), east, north)
+    mark_losses(ax, ds, east, north)
     _current_arrow(ax, ds)
     title = f"{_label(ds)}: trajectories{drawn_note(pos.shape[1])}"
     ax.set(xlabel="east (m)", ylabel="north (m)", title=title)
@@ -253,7 +255,7 @@ def snapshots(ds: xr.Dataset, times: Iterable[float] | None = None) -> Figure:
     pos = ds["position"].values
     if pos.shape[-1] < 2:
         pos = np.concatenate([pos, np.zeros_like(pos)], axis=-1)
-    fleet = np.einsum("j,tjk->tk", ds["left_eigenvector"].values, pos)
+    fleet = measured_centre(ds, pos)
     for ax, k_t in zip(axes, index, strict=True):
         ring = np.vstack([pos[k_t, :, :2], pos[k_t, :1, :2]])
         ax.plot(ring[:, 1], ring[:, 0], "-", color="0.55", lw=0.9)
@@ -291,6 +293,7 @@ def error(ds: xr.Dataset) -> Figure:
         "--",
         label="E(t), positions only",
     )
+    mark_event_times(ax, ds)
     ax.set(xlabel="time (s)", ylabel="formation error", title=f"{_label(ds)}: formation error")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
@@ -305,8 +308,7 @@ def center_check(ds: xr.Dataset) -> Figure:
     ds : xarray.Dataset
         A result of :func:`shoal.simulate` (or read back from result.nc).
     """
-    u = ds["left_eigenvector"].values
-    measured = np.einsum("j,tjk->tk", u, ds["position"].values - ds["formation_position"].values)
+    measured = measured_centre(ds, ds["position"].values - ds["formation_position"].values)
     predicted = ds["center_position"].values
     n_axes = ds.sizes["axis"]
     fig, axes = plt.subplots(
@@ -318,6 +320,7 @@ def center_check(ds: xr.Dataset) -> Figure:
         ax.plot(t, predicted[:, a], "k-", lw=2.0, alpha=0.5, label="predicted c(t) (Lemma 5)")
         ax.plot(t, measured[:, a], "--", color=OKABE_ITO[3], lw=1.0, label="measured u1~^T (x - m)")
         ax.set_ylabel(f"c_{ds['axis'].values[a]} (m)")
+        mark_event_times(ax, ds)
     gap = float(np.nanmax(np.abs(measured - predicted))) if t.size else 0.0
     axes[0].set_title(f"{_label(ds)}: centre, max |measured - predicted| = {gap:.2e} m")
     _legend_outside(axes[0])

@@ -215,6 +215,7 @@ def run(
             position, velocity, control = (
                 _without_lost(a, gone) for a in (position, velocity, control)
             )
+            extra = {name: _extra_without_lost(entry, gone) for name, entry in extra.items()}
         return SimulationResult(
             times=trajectory.times,
             position=position,
@@ -311,6 +312,18 @@ def _edge_live(schedule: EdgeSchedule, times: np.ndarray, batch: tuple[int, ...]
     return np.broadcast_to(live, (times.size, int(np.prod(batch)) or 1, live.shape[-1])).reshape(
         (times.size, *batch, live.shape[-1])
     )
+
+
+def _extra_without_lost(entry: tuple, gone: np.ndarray) -> tuple:
+    """A declared variable with NaN where a vehicle has left (float, per time and agent)."""
+    dims, values, attrs = entry
+    values = np.asarray(values)
+    if not dims or dims[0] != "time" or "agent" not in dims or values.dtype.kind != "f":
+        return entry
+    axis = dims.index("agent")
+    shape = [1] * values.ndim
+    shape[0], shape[axis] = gone.shape
+    return dims, np.where(gone.reshape(shape), np.nan, values), attrs
 
 
 def _without_lost(values: np.ndarray, gone: np.ndarray) -> np.ndarray:

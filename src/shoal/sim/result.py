@@ -19,7 +19,9 @@ if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
     import xarray as xr
 
 from shoal.certify.center import formation_center
+from shoal.certify.event_centre import piece_weights, piecewise_centre
 from shoal.formation import Formation
+from shoal.graph.topology import Topology
 from shoal.sim.engine import SimulationResult
 
 AXIS_NAMES = ("x", "y", "z")
@@ -52,6 +54,7 @@ def assemble(
     initial_position: np.ndarray,
     initial_velocity: np.ndarray,
     attrs: Mapping[str, Any] | None = None,
+    topology: Topology | None = None,
 ) -> xr.Dataset:
     """Build the result Dataset of one run (no batch axis).
 
@@ -66,6 +69,11 @@ def assemble(
         theta(0), for the predicted centre.
     attrs : mapping, optional
         Extra global attributes (scenario name and text, version).
+    topology : Topology, optional
+        The graph before any event: with the run's events the centre is Lemma 5 restarted at
+        each (:func:`shoal.certify.event_centre.piecewise_centre`), E(t) covers the vehicles
+        still in the fleet, and the dataset records the live links and the vehicles in the
+        fleet at each time, and each piece's u1~.
     """
     import xarray as xr
 
@@ -75,10 +83,16 @@ def assemble(
     if left_vector is None:
         cx = cv = np.full((t.size, n_axes), np.nan)
         left_vector = np.full(n_agents, np.nan)
-    else:
+    elif result.events is None or topology is None:
         cx, cv = formation_center(t, initial_position, initial_velocity, formation, K1, left_vector)
+    else:
+        starts = [(0.0, initial_position, initial_velocity), *result.event_states]
+        cx, cv = piecewise_centre(t, formation, K1, topology, result.events, starts)
     ex = result.position - f.position - cx[:, None, :]
     ev = result.velocity - f.velocity - cv[:, None, :]
+    if result.events is not None:  # the vehicles lost count no more (their samples are NaN)
+        gone = result.events.lost_at(t, n_agents)[..., None]
+        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
     dims3 = ("time", "agent", "axis")
     ds = xr.Dataset(
         {
@@ -138,6 +152,8 @@ def assemble(
             edge_receiver=("edge", result.edge_pairs[:, 0], _meta("1", "receiving agent")),
             edge_sender=("edge", result.edge_pairs[:, 1], _meta("1", "sending agent")),
         )
+    if result.events is not None and topology is not None:
+        _event_variables(ds, result, topology)
     if "dof" in ds.dims:
         ds = ds.assign_coords(
             dof=(
@@ -147,6 +163,33 @@ def assemble(
             )
         )
     return ds
+
+
+def _event_variables(ds: xr.Dataset, result: SimulationResult, topology: Topology) -> None:
+    """The live graph, the vehicles in the fleet and each piece's u1~, for a run with events."""
+    events = result.events
+    assert events is not None and result.edge_live is not None
+    n_agents = ds.sizes["agent"]
+    ds["edge_live"] = (("time", "edge"), result.edge_live, _meta("1", "the link is live"))
+    ds["in_fleet"] = (
+        ("time", "agent"),
+        ~events.lost_at(ds["time"].values, n_agents),
+        _meta("1", "the vehicle is in the fleet (not lost)"),
+    )
+    weights = [
+        np.full(n_agents, np.nan) if w is None else w for w in piece_weights(topology, events)
+    ]
+    ds["piece_left_eigenvector"] = (
+        ("piece", "agent"),
+        np.stack(weights),
+        _meta("1", "u1~ of the graph after each event (NaN: no spanning tree)"),
+    )
+    ds.coords["piece_start"] = (
+        "piece",
+        np.append(0.0, events.times),
+        _meta("s", "when the piece's graph comes into force"),
+    )
+    ds.attrs["events"] = "; ".join(e.describe() for e in events.events)
 
 
 def _meta(units: str, long_name: str) -> dict[str, str]:
