@@ -40,6 +40,15 @@ def _critical(topology: Topology) -> tuple[set[int], set[tuple[int, int]]]:
     return set(critical_vehicles(losses)), set(critical_links(topology))
 
 
+def _ring(ax: plt.Axes, xy: np.ndarray, vehicles: set[int]) -> None:
+    """A red ring round each critical vehicle."""
+    if vehicles:
+        ring = np.array(sorted(vehicles))
+        ax.scatter(
+            xy[ring, 0], xy[ring, 1], s=520, facecolors="none", edgecolors=CRITICAL, linewidths=2.0
+        )
+
+
 def graph_figure(topology: Topology, title: str = "communication graph") -> Figure:
     """Draw ``topology``: arrows sender -> receiver, root component filled.
 
@@ -95,11 +104,7 @@ def graph_figure(topology: Topology, title: str = "communication graph") -> Figu
             linewidths=1.5 if labelled else 0.4,
             zorder=3,
         )
-    if weak_vehicles:
-        ring = np.array(sorted(weak_vehicles))
-        ax.scatter(
-            xy[ring, 0], xy[ring, 1], s=520, facecolors="none", edgecolors=CRITICAL, linewidths=2.0
-        )
+    _ring(ax, xy, weak_vehicles)
     if labelled:
         for k in range(n):
             ax.text(

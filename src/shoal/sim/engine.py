@@ -151,22 +151,7 @@ def run(
     with one_blas_thread():
         if isinstance(integrator, str):
             integrator = integrator_named(integrator, dt)
-        for name, value, contract in (
-            ("fleet", fleet, Fleet),
-            ("channel", channel, Channel),
-            ("integrator", integrator, Integrator),
-        ):
-            if not isinstance(value, contract):
-                raise ScenarioError(
-                    name, f"expected a shoal {contract.__name__}, got {type(value).__name__}"
-                )
-        check_steps(duration, dt, output_dt)
-        check_channel_step(channel, dt, "dt")
-        if integrator.fixed_step is not None and integrator.fixed_step != dt:
-            raise ScenarioError(
-                "integrator",
-                f"its step {integrator.fixed_step:g} s differs from dt = {dt:g} s",
-            )
+        _check_arguments(fleet, channel, integrator, duration, dt, output_dt)
         formation = as_formation(formation)
         _check_safety(safety, integrator, formation.dimension)
         checked = fleet.checked(formation.n_agents, formation.dimension)
@@ -239,6 +224,33 @@ def run(
             edge_live=None
             if schedule is None
             else _edge_live(schedule, trajectory.times, checked.initial_position.shape[:-2]),
+        )
+
+
+def _check_arguments(
+    fleet: Fleet,
+    channel: Channel,
+    integrator: Integrator,
+    duration: float,
+    dt: float,
+    output_dt: float,
+) -> None:
+    """The engine's arguments, checked as a scenario file's are (one named error each)."""
+    for name, value, contract in (
+        ("fleet", fleet, Fleet),
+        ("channel", channel, Channel),
+        ("integrator", integrator, Integrator),
+    ):
+        if not isinstance(value, contract):
+            raise ScenarioError(
+                name, f"expected a shoal {contract.__name__}, got {type(value).__name__}"
+            )
+    check_steps(duration, dt, output_dt)
+    check_channel_step(channel, dt, "dt")
+    if integrator.fixed_step is not None and integrator.fixed_step != dt:
+        raise ScenarioError(
+            "integrator",
+            f"its step {integrator.fixed_step:g} s differs from dt = {dt:g} s",
         )
 
 

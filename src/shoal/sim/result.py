@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # xarray loads on first use (about 0.4 s with pandas)
 
 from shoal.certify.center import formation_center
 from shoal.certify.event_centre import piece_weights, piecewise_centre
-from shoal.formation import Formation
+from shoal.formation import Formation, FormationState
 from shoal.graph.topology import Topology
 from shoal.sim.engine import SimulationResult
 
@@ -70,29 +70,20 @@ def assemble(
     attrs : mapping, optional
         Extra global attributes (scenario name and text, version).
     topology : Topology, optional
-        The graph before any event: with the run's events the centre is Lemma 5 restarted at
-        each (:func:`shoal.certify.event_centre.piecewise_centre`), E(t) covers the vehicles
-        still in the fleet, and the dataset records the live links and the vehicles in the
-        fleet at each time, and each piece's u1~.
+        The graph before any event: with the run's events, the centre restarted at each, E(t)
+        over the vehicles in the fleet, and the live graph (:func:`_event_variables`).
     """
     import xarray as xr
 
     t = result.times
     n_agents, n_axes = result.position.shape[-2:]
     f = formation.evaluate(t)
+    cx, cv = _centre(
+        result, formation, K1, left_vector, initial_position, initial_velocity, topology
+    )
     if left_vector is None:
-        cx = cv = np.full((t.size, n_axes), np.nan)
         left_vector = np.full(n_agents, np.nan)
-    elif result.events is None or topology is None:
-        cx, cv = formation_center(t, initial_position, initial_velocity, formation, K1, left_vector)
-    else:
-        starts = [(0.0, initial_position, initial_velocity), *result.event_states]
-        cx, cv = piecewise_centre(t, formation, K1, topology, result.events, starts)
-    ex = result.position - f.position - cx[:, None, :]
-    ev = result.velocity - f.velocity - cv[:, None, :]
-    if result.events is not None:  # the vehicles lost count no more (their samples are NaN)
-        gone = result.events.lost_at(t, n_agents)[..., None]
-        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
+    ex, ev = _errors(result, f, cx, cv)
     dims3 = ("time", "agent", "axis")
     ds = xr.Dataset(
         {
@@ -155,18 +146,52 @@ def assemble(
     if result.events is not None and topology is not None:
         _event_variables(ds, result, topology)
     if "dof" in ds.dims:
-        ds = ds.assign_coords(
-            dof=(
-                "dof",
-                ["surge", "sway", "yaw"][: ds.sizes["dof"]],
-                {"long_name": "degree of freedom"},
-            )
-        )
+        names = ["surge", "sway", "yaw"][: ds.sizes["dof"]]
+        ds = ds.assign_coords(dof=("dof", names, {"long_name": "degree of freedom"}))
     return ds
 
 
+def _centre(
+    result: SimulationResult,
+    formation: Formation,
+    K1: np.ndarray,
+    left_vector: np.ndarray | None,
+    initial_position: np.ndarray,
+    initial_velocity: np.ndarray,
+    topology: Topology | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The predicted centre: Lemma 5 from theta(0), or restarted at each event.
+
+    NaN without a spanning tree (no u1~).
+    """
+    t = result.times
+    if left_vector is None:
+        nan = np.full((t.size, result.position.shape[-1]), np.nan)
+        return nan, nan
+    if result.events is None or topology is None:
+        return formation_center(t, initial_position, initial_velocity, formation, K1, left_vector)
+    starts = [(0.0, initial_position, initial_velocity), *result.event_states]
+    return piecewise_centre(t, formation, K1, topology, result.events, starts)
+
+
+def _errors(
+    result: SimulationResult, f: FormationState, cx: np.ndarray, cv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """theta_i - m_i - c per agent; zero for a vehicle lost (its samples are NaN)."""
+    ex = result.position - f.position - cx[:, None, :]
+    ev = result.velocity - f.velocity - cv[:, None, :]
+    if result.events is not None:
+        gone = result.events.lost_at(result.times, ex.shape[-2])[..., None]
+        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
+    return ex, ev
+
+
 def _event_variables(ds: xr.Dataset, result: SimulationResult, topology: Topology) -> None:
-    """The live graph, the vehicles in the fleet and each piece's u1~, for a run with events."""
+    """The live links, the vehicles in the fleet and each piece's u1~, for a run with events.
+
+    The centre is Lemma 5 restarted at each event
+    (:func:`shoal.certify.event_centre.piecewise_centre`).
+    """
     events = result.events
     assert events is not None and result.edge_live is not None
     n_agents = ds.sizes["agent"]

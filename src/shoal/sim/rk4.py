@@ -248,9 +248,7 @@ def _rk4_compiled(
     if channel.bind is not None and steps.size:
         history = loop.start_history(initial, _formation_at(formation, knots, 0))
         channel_state = channel.bind(history, steps.size, edges)
-    records = nearest_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
-    changes = [] if loop.schedule is None else nearest_knots(knots, loop.schedule.times)
-    stops = sorted(set(records) | set(changes))
+    records, changes, stops = _block_ends(loop, channel, knots)
     diverged_time = np.full(state.shape[0], np.nan)
     choice = LoopChoice(
         numba.get_num_threads() > 1 and n_agents * width >= vehicle.parallel_min_values
@@ -315,6 +313,15 @@ def _rk4_compiled(
         diverged_time=diverged_time.reshape(shape[:-2]),
         channel_history=history,
     )
+
+
+def _block_ends(
+    loop: ClosedLoop, channel: ChannelFastPath, knots: np.ndarray
+) -> tuple[list[int], list[int], list[int]]:
+    """Knots a compiled block must end on: a channel's packets, the graph's changes, both."""
+    records = nearest_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
+    changes = [] if loop.schedule is None else nearest_knots(knots, loop.schedule.times)
+    return records, changes, sorted(set(records) | set(changes))
 
 
 def _safety_arrays(loop: ClosedLoop, runs: int) -> tuple[np.ndarray, np.ndarray]:
