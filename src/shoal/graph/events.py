@@ -61,9 +61,17 @@ class FleetPiece:
 
 @dataclass(frozen=True)
 class FleetEvents:
-    """A run's events in time order (stable: events at one time apply in file order)."""
+    """A run's events in time order (stable: events at one time apply in file order).
+
+    Attributes
+    ----------
+    events : tuple of FleetEvent
+    start_cut : tuple of (int, int)
+        Links (sender, receiver) dead from t = 0 (a switching schedule's first graph).
+    """
 
     events: tuple[FleetEvent, ...] = ()
+    start_cut: tuple[tuple[int, int], ...] = ()
 
     @property
     def times(self) -> np.ndarray:
@@ -72,9 +80,9 @@ class FleetEvents:
 
     def pieces(self) -> list[FleetPiece]:
         """The fleet from t = 0 and after each distinct event time."""
-        pieces = [FleetPiece(0.0, (), ())]
+        pieces = [FleetPiece(0.0, (), tuple(sorted(self.start_cut)))]
         lost: list[int] = []
-        cut: list[tuple[int, int]] = []
+        cut: list[tuple[int, int]] = list(self.start_cut)
         for t in self.times:
             for event in self.events:
                 if event.time != t:
@@ -102,6 +110,64 @@ class FleetEvents:
             if event.kind == "lose":
                 gone[np.asarray(times) >= event.time, event.vehicle] = True
         return gone
+
+
+@dataclass(frozen=True)
+class SwitchingPlan:
+    """A scenario's ``[switching]``: graphs held in turn, each for ``dwell_time``.
+
+    Attributes
+    ----------
+    graphs : tuple of tuple of (int, int)
+        Each graph's live links (sender, receiver), 0-based, a subset of the topology's.
+    dwell_time : float
+        How long each is held (s).
+    """
+
+    graphs: tuple[tuple[tuple[int, int], ...], ...]
+    dwell_time: float
+
+
+def check_switching(
+    graphs: Sequence[Sequence[Sequence[int]]],
+    dwell_time: float,
+    edges: set[tuple[int, int]],
+    n_agents: int,
+    where: str = "switching",
+) -> SwitchingPlan:
+    """Check ``[switching]`` against the topology's links; 1-based in, 0-based out.
+
+    Parameters
+    ----------
+    graphs : sequence of sequence of [sender, receiver]
+    dwell_time : float
+    edges : set of (int, int)
+        The topology's links (sender, receiver), 0-based.
+    n_agents : int
+    where : str
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``switching.graphs[k][j]`` for a link the topology does not have.
+    """
+    out = []
+    for k, graph in enumerate(graphs):
+        links = []
+        for j, pair in enumerate(graph):
+            key = f"{where}.graphs[{k}][{j}]"
+            if len(pair) != 2:
+                raise ScenarioError(key, f"expected [sender, receiver], got {list(pair)}")
+            link = (_vehicle(pair[0], n_agents, key), _vehicle(pair[1], n_agents, key))
+            if link not in edges:
+                raise ScenarioError(
+                    key,
+                    f"the topology has no link {pair[0]} -> {pair[1]} ([topology] holds "
+                    f"every link a graph may use, with its weight)",
+                )
+            links.append(link)
+        out.append(tuple(sorted(set(links))))
+    return SwitchingPlan(tuple(out), float(dwell_time))
 
 
 def check_events(
@@ -173,6 +239,51 @@ def check_events(
             cut.remove(link)
         events.append(FleetEvent(float(time), kind, link=link))
     return FleetEvents(tuple(events))
+
+
+def switching_events(
+    graphs: Sequence[Sequence[tuple[int, int]]],
+    links: Sequence[tuple[int, int]],
+    dwell: float,
+    duration: float,
+) -> FleetEvents:
+    """Periodic switching: graph k of ``graphs`` live on [k dwell, (k + 1) dwell), in turn.
+
+    Parameters
+    ----------
+    graphs : sequence of sequence of (int, int)
+        Each graph's live links (sender, receiver), 0-based; each a subset of ``links``.
+    links : sequence of (int, int)
+        Every link of the topology.
+    dwell : float
+        How long each graph is held (s).
+    duration : float
+        The run (s).
+
+    Raises
+    ------
+    ScenarioError
+        When the schedule would pass :data:`MAX_EVENTS` changes.
+    """
+    live = [set(g) for g in graphs]
+    every = set(links)
+    switches = int(np.ceil(duration / dwell - 1e-9)) - 1
+    changes = sum(
+        len(live[k % len(live)] ^ live[(k + 1) % len(live)]) for k in range(max(switches, 0))
+    )
+    if changes > MAX_EVENTS:
+        raise ScenarioError(
+            "switching.dwell_time",
+            f"{changes} link changes over the run, past {MAX_EVENTS}: a longer dwell, or a "
+            f"shorter run",
+        )
+    events = []
+    for k in range(1, switches + 1):
+        before, after = live[(k - 1) % len(live)], live[k % len(live)]
+        t = k * dwell
+        events += [FleetEvent(t, "cut", link=link) for link in sorted(before - after)]
+        events += [FleetEvent(t, "restore", link=link) for link in sorted(after - before)]
+    return FleetEvents(tuple(events), tuple(sorted(every - live[0])))
 
 
 def _vehicle(value: int, n_agents: int, key: str) -> int:

@@ -33,6 +33,7 @@ from shoal.mission.design_capability import _ideal_path
 from shoal.mission.design_resilience import design_resilience
 from shoal.mission.design_result import Design, _fmt_complex
 from shoal.mission.design_safety import design_safety
+from shoal.mission.design_switching import design_switching
 from shoal.scenario.load import Scenario
 from shoal.sim.integrators import integrator_named
 
@@ -116,6 +117,8 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
         cap = None if ideal is None else scenario.vehicle.capability(ideal)
         stable = stab is not None and stab.stable
         resilience = design_resilience(scenario, np.asarray(K1, float), K2, stable)
+        switching = design_switching(scenario, np.asarray(K1, float), K2, stable)
+        notes += [] if switching is None else switching.notes
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -142,6 +145,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             ideal_path=ideal,
             safety=safety,
             resilience=resilience,
+            switching=switching,
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )

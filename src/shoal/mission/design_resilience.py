@@ -197,7 +197,7 @@ def _event_verdicts(
 ) -> list[EventVerdict]:
     """Each event judged on the graph after its time; the centre from the ideal fleet."""
     events = scenario.events
-    if not events.events:
+    if not events.events or scenario.switching is not None:  # its own block judges those
         return []
     pieces = events.pieces()[1:]
     states: dict[float, tuple[np.ndarray, np.ndarray]] = {}

@@ -19,6 +19,7 @@ from shoal.certify.theory import StabilityReport, Theorem2Gain
 from shoal.graph.topology import SpanningTreeReport
 from shoal.mission.design_resilience import Resilience
 from shoal.mission.design_safety import SafetyDesign
+from shoal.mission.design_switching import SwitchingDesign
 from shoal.vehicles.capability import Capability, IdealPath
 
 
@@ -94,21 +95,30 @@ class Design:
     ideal_path: IdealPath | None = field(default=None, repr=False)
     safety: SafetyDesign | None = None
     resilience: Resilience | None = None
+    switching: SwitchingDesign | None = None
 
     @property
     def ok(self) -> bool:
         """Spanning tree, feasible and stable: the formation is achieved (Theorem 1).
 
-        With a safety filter, also a formation the filter can leave alone.
+        With a safety filter, also a formation the filter can leave alone; with fleet
+        events, a fleet each event leaves certified; with ``[switching]``, a certified
+        dwell (the topology, every link at once, is never live: its stability is the
+        switching block's, graph by graph).
         """
         return bool(
             self.tree.has_spanning_tree
             and self.feasibility.feasible
             and self.stability is not None
-            and self.stability.stable
-            and (self.channel is None or self.channel.stable is not False)
+            and (self.stability.stable or self.switching is not None)
+            and (
+                self.channel is None
+                or self.channel.stable is not False
+                or self.switching is not None
+            )
             and (self.safety is None or self.safety.guaranteed)
             and (self.resilience is None or not self.resilience.failures)
+            and (self.switching is None or not self.switching.failures)
         )
 
     @property
@@ -131,7 +141,7 @@ class Design:
                 f"infeasible: neighbour residual |delta_i - delta_j| = {self.feasibility.max_residual:.4g} "
                 f"(agent {r + 1} hears {s + 1}, axis {_axis_name(a)})"
             )
-        if self.stability is not None and not self.stability.stable:
+        if self.stability is not None and not self.stability.stable and self.switching is None:
             k = self.stability.worst
             out.append(
                 f"unstable: A - lambda B2 K2 has an eigenvalue with real part "
@@ -162,6 +172,8 @@ class Design:
             out += list(self.safety.refusals)
         if self.resilience is not None:
             out += self.resilience.failures
+        if self.switching is not None:
+            out += self.switching.failures
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -174,6 +186,8 @@ class Design:
             out["safety"] = self.safety.as_json()
         if self.resilience is not None:
             out["resilience"] = self.resilience.as_json()
+        if self.switching is not None:
+            out["switching"] = self.switching.as_json()
         return out
 
     def _theorem_dict(self) -> dict[str, Any]:

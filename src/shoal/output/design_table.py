@@ -69,6 +69,8 @@ def print_design(cert: Design, console: Console, errors: Console | None = None) 
         _safety_row(table, d["safety"])
     if "resilience" in d:
         _resilience_rows(table, d["resilience"])
+    if "switching" in d:
+        _switching_row(table, d["switching"])
     console.print(table)
     errors = errors or console
     for w in cert.warnings:
@@ -183,6 +185,24 @@ def _resilience_rows(table: Table, r: dict[str, Any]) -> None:
         )
         roots = f", rooted at {_ids(e['roots'])}" if e["roots"] else ""
         table.add_row("event", f"{for_terminal(e['event'])}: {verdict}{roots}")
+
+
+def _switching_row(table: Table, s: dict[str, Any]) -> None:
+    """The switching certificate: the dwell proven against the scenario's, the worst found."""
+    proven = s["proven_dwell_time"]
+    if s["common_lyapunov"]:
+        how = "any switching is stable (a common Lyapunov function)"
+    elif proven is None:
+        how = "no dwell time proven"
+    else:
+        how = f"dwell >= {proven:.4g} s proven ({s['method']})"
+    first = s["first_diverging_dwell"]
+    found = "" if first is None else f"; the search diverges at {first['dwell']:.4g} s"
+    table.add_row(
+        "switching",
+        ("[green]certified[/]" if s["certified"] else "[red]NOT CERTIFIED[/]")
+        + f"  {s['graphs']} graphs every {s['dwell_time']:g} s: {how}{found}",
+    )
 
 
 def _ids(values: list[int]) -> str:

@@ -23,7 +23,13 @@ from shoal.channels.base import Channel, check_channel_step
 from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
-from shoal.graph.events import FleetEvents, check_events
+from shoal.graph.events import (
+    FleetEvents,
+    SwitchingPlan,
+    check_events,
+    check_switching,
+    switching_events,
+)
 from shoal.graph.topology import Topology
 from shoal.limits import check_agent_steps
 from shoal.options import validated
@@ -53,6 +59,7 @@ __all__ = [
     "packaged_text",
     "parse_scenario",
     "read_toml",
+    "scenario_changes",
     "scenario_events",
 ]
 
@@ -84,7 +91,10 @@ class Scenario:
         The ``[safety]`` table as written (None: no collision filter); the design resolves
         its defaults (:mod:`shoal.mission.design_safety`).
     events : FleetEvents
-        Vehicles lost and links cut or restored during the run (none by default).
+        Vehicles lost and links cut or restored during the run (none by default); with
+        ``switching``, the schedule of its graphs.
+    switching : SwitchingPlan or None
+        The ``[switching]`` graphs and dwell time (docs/resilience.md).
     source : str
         The TOML text it came from ("" when built in Python).
     """
@@ -103,6 +113,7 @@ class Scenario:
     channel: Channel = IDEAL
     safety: SafetySpec | None = None
     events: FleetEvents = NO_EVENTS
+    switching: SwitchingPlan | None = None
 
     @property
     def hull(self) -> Hull | None:
@@ -295,8 +306,30 @@ def build_scenario(
         vehicle=vehicle,
         channel=channel,
         safety=spec.safety,
-        events=scenario_events(spec.events, topology, simulation.duration),
+        **scenario_changes(spec, topology, simulation.duration),
     )
+
+
+def scenario_changes(spec: ScenarioSpec, topology: Topology, duration: float) -> dict[str, Any]:
+    """``events`` and ``switching`` of a scenario: its [[events]], or its [switching] schedule.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+    topology : Topology
+    duration : float
+    """
+    if spec.switching is None:
+        return {"events": scenario_events(spec.events, topology, duration)}
+    if spec.events:
+        raise ScenarioError("events", "[[events]] and [switching] cannot be combined")
+    receivers, senders, _ = topology.edges
+    edges = set(zip(senders.tolist(), receivers.tolist(), strict=True))
+    plan = check_switching(
+        spec.switching.graphs, spec.switching.dwell_time, edges, topology.n_agents
+    )
+    schedule = switching_events(plan.graphs, sorted(edges), plan.dwell_time, duration)
+    return {"events": schedule, "switching": plan}
 
 
 def scenario_events(specs: list[EventSpec], topology: Topology, duration: float) -> FleetEvents:

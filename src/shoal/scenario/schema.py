@@ -131,6 +131,14 @@ class EventSpec(BaseModel):
         return {"lose": self.lose, "cut": self.cut, "restore": self.restore}
 
 
+class SwitchingSpec(BaseModel):
+    """``[switching]``: graphs held in turn (each a list of [sender, receiver] links)."""
+
+    model_config = STRICT
+    graphs: list[list[list[int]]] = Field(min_length=2, max_length=8)
+    dwell_time: float = Field(gt=0, le=MAX_DURATION, allow_inf_nan=False)
+
+
 class ScenarioSpec(BaseModel):
     """The whole file."""
 
@@ -148,3 +156,4 @@ class ScenarioSpec(BaseModel):
     environment: EnvironmentSpec = Field(default_factory=EnvironmentSpec)
     safety: SafetySpec | None = None
     events: list[EventSpec] = Field(default_factory=list, max_length=MAX_EVENTS)
+    switching: SwitchingSpec | None = None

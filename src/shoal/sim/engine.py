@@ -262,10 +262,12 @@ def _schedule(
     safety: Safety | None,
 ) -> EdgeSchedule | None:
     """The graph's schedule of weights over the run (None without events)."""
-    if events is None or not events.events:
+    if events is None:
         return None
     if not isinstance(events, FleetEvents):
         raise ScenarioError("events", f"expected shoal FleetEvents, got {type(events).__name__}")
+    if not events.events and not events.start_cut:
+        return None
     for k, event in enumerate(events.events):
         named = [event.vehicle] if event.kind == "lose" else list(event.link)
         if not 0.0 < event.time < duration or not all(0 <= v < edges.n_agents for v in named):
