@@ -222,7 +222,7 @@ def test_events_change_nothing_before_the_first():
 
 def test_check_events_orders_by_time_and_pieces_follow():
     events = check_events(
-        [(9.0, "restore", [1, 2]), (3.0, "cut", [1, 2]), (5.0, "lose", 4)],
+        [(9.0, "restore", [1, 2], ""), (3.0, "cut", [1, 2], ""), (5.0, "lose", 4, "keep-slots")],
         {(0, 1), (1, 2), (2, 3), (3, 4), (4, 0)},
         5,
         10.0,

@@ -86,7 +86,9 @@ def test_loss_tolerance_equals_exhaustive_search(seed: int) -> None:
     rng = np.random.default_rng(1000 + seed)
     n = int(rng.integers(3, 13))
     topology = _random_topology(rng, n, extra_per_vehicle=1 + seed % 5)  # up to 5n edges more
-    assert loss_tolerance(topology) == _exhaustive_tolerance(topology.to_networkx())  # labels unused
+    assert loss_tolerance(topology) == _exhaustive_tolerance(
+        topology.to_networkx()
+    )  # labels unused
 
 
 def test_loss_tolerance_of_known_graphs() -> None:
@@ -122,8 +124,10 @@ def test_reduced_stability_equals_whole_system_roots() -> None:
             # disagreement dynamics: x'' = K1 (x, v) - K2 (L x, L v): the closed loop's
             # roots other than the centre's own (K1's) pair
             a = np.block(
-                [[np.zeros((m, m)), np.eye(m)],
-                 [K1[0] * np.eye(m) - K2[0] * lap, K1[1] * np.eye(m) - K2[1] * lap]]
+                [
+                    [np.zeros((m, m)), np.eye(m)],
+                    [K1[0] * np.eye(m) - K2[0] * lap, K1[1] * np.eye(m) - K2[1] * lap],
+                ]
             )
             roots = np.linalg.eigvals(a)
             centre = np.roots([1.0, -K1[1], -K1[0]])

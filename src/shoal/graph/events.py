@@ -34,17 +34,22 @@ class FleetEvent:
         For ``lose`` (-1 otherwise).
     link : tuple of int
         For ``cut`` and ``restore`` (() otherwise).
+    reform : str
+        For ``lose``: ``"keep-slots"`` (the others keep their offsets) or ``"close-gaps"``
+        (they take the formation's shape for one vehicle fewer, respaced).
     """
 
     time: float
     kind: str
     vehicle: int = -1
     link: tuple[int, ...] = ()
+    reform: str = "keep-slots"
 
     def describe(self) -> str:
         """One phrase for a user, vehicles 1-based."""
         if self.kind == "lose":
-            return f"vehicle {self.vehicle + 1} lost at t = {self.time:g} s"
+            gaps = ", the others close the gap" if self.reform == "close-gaps" else ""
+            return f"vehicle {self.vehicle + 1} lost at t = {self.time:g} s{gaps}"
         s, r = self.link
         verb = "cut" if self.kind == "cut" else "restored"
         return f"link {s + 1} -> {r + 1} {verb} at t = {self.time:g} s"
@@ -171,7 +176,7 @@ def check_switching(
 
 
 def check_events(
-    rows: Sequence[tuple[float, str, int | Sequence[int]]],
+    rows: Sequence[tuple[float, str, int | Sequence[int], str]],
     edges: set[tuple[int, int]],
     n_agents: int,
     duration: float,
@@ -181,9 +186,9 @@ def check_events(
 
     Parameters
     ----------
-    rows : sequence of (time, kind, target)
+    rows : sequence of (time, kind, target, reform)
         Each event as written: ``kind`` one of lose, cut, restore; ``target`` a vehicle or
-        a [sender, receiver] pair, 1-based.
+        a [sender, receiver] pair, 1-based; ``reform`` keep-slots or close-gaps (a loss).
     edges : set of (int, int)
         The graph's links as (sender, receiver), 0-based.
     n_agents : int
@@ -204,7 +209,7 @@ def check_events(
     cut: set[tuple[int, int]] = set()
     events = []
     for k in order:
-        time, kind, target = rows[k]
+        time, kind, target, reform = rows[k]
         at = f"{where}[{k}]"
         if not 0.0 < time < duration:
             raise ScenarioError(f"{at}.time", f"{time:g} s is outside the run (0, {duration:g}) s")
@@ -216,7 +221,7 @@ def check_events(
             if len(lost) + 1 >= n_agents:
                 raise ScenarioError(f"{at}.lose", "would leave no vehicle in the fleet")
             lost.add(vehicle)
-            events.append(FleetEvent(float(time), kind, vehicle=vehicle))
+            events.append(FleetEvent(float(time), kind, vehicle=vehicle, reform=reform))
             continue
         assert not isinstance(target, int)
         key = f"{at}.{kind}"

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from shoal.certify.center import formation_center
+from shoal.certify.feasibility import feasibility
 from shoal.certify.resilience import (
     GRAPH_PASS_BUDGET,
     SPECTRUM_AGENTS,
@@ -32,6 +33,7 @@ from shoal.certify.resilience import (
     tolerance_passes,
     vehicle_losses,
 )
+from shoal.formation.reformed import AgentSubset
 from shoal.graph.events import FleetEvent
 from shoal.scenario.load import Scenario
 from shoal.sim.engine import run
@@ -55,6 +57,9 @@ class EventVerdict:
     centre_at_event, centre_at_end : numpy.ndarray or None
         The predicted centre's position and velocity (2, axis) at the event time and at the
         run's end, from the ideal fleet's state at the event (None without a centre).
+    formation_feasible : bool
+        Theorem 1's feasibility of the formation the vehicles left fly (re-formed or not),
+        on the graph after the event, over the run's last quarter.
     """
 
     event: FleetEvent
@@ -64,6 +69,7 @@ class EventVerdict:
     centre_weights: np.ndarray | None
     centre_at_event: np.ndarray | None
     centre_at_end: np.ndarray | None
+    formation_feasible: bool = True
 
     @property
     def failure(self) -> str | None:
@@ -72,6 +78,8 @@ class EventVerdict:
             return f"{self.event.describe()}: the fleet left has no spanning tree"
         if self.stable is False:
             return f"{self.event.describe()}: the fleet left is unstable with the same gains"
+        if not self.formation_feasible:
+            return f"{self.event.describe()}: the formation left is infeasible on its graph"
         return None
 
 
@@ -141,6 +149,8 @@ class Resilience:
                     "centre_weights": _listed(v.centre_weights),
                     "centre_at_event": _listed(v.centre_at_event),
                     "centre_at_end": _listed(v.centre_at_end),
+                    "reform": v.event.reform if v.event.kind == "lose" else None,
+                    "formation_feasible": v.formation_feasible,
                 }
                 for v in self.events
             ],
@@ -226,6 +236,8 @@ def _event_verdicts(
                 t, start[0], start[1], scenario.formation, K1, weights, start=event.time
             )
             at_event, at_end = np.stack([cx[0], cv[0]]), np.stack([cx[1], cv[1]])
+        left = AgentSubset(scenario.formation, tuple(int(k) for k in reduced.remaining))
+        feasible = feasibility(left, reduced.topology, scenario.simulation.duration).feasible
         verdicts.append(
             EventVerdict(
                 event,
@@ -235,6 +247,7 @@ def _event_verdicts(
                 weights,
                 at_event,
                 at_end,
+                feasible,
             )
         )
     return verdicts

@@ -42,6 +42,7 @@ from shoal.scenario.build import (
     build_simulation,
     build_topology,
 )
+from shoal.scenario.reform import reformed_formation
 from shoal.scenario.registry import build_channel, build_vehicle
 from shoal.scenario.schema import EventSpec, SafetySpec, ScenarioSpec
 from shoal.sim.fleet import Fleet
@@ -292,6 +293,8 @@ def build_scenario(
     )
     gains = build_gains(spec.gains)
     position, velocity = build_initial(spec.initial, n, dim)
+    changes = scenario_changes(spec, topology, simulation.duration)
+    formation = reformed_formation(formation, changes["events"], spec.formation, dim)
     return Scenario(
         name=spec.name,
         dimension=dim,
@@ -306,7 +309,7 @@ def build_scenario(
         vehicle=vehicle,
         channel=channel,
         safety=spec.safety,
-        **scenario_changes(spec, topology, simulation.duration),
+        **changes,
     )
 
 

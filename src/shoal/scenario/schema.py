@@ -113,19 +113,22 @@ class EventSpec(BaseModel):
     lose: int | None = None
     cut: list[int] | None = None
     restore: list[int] | None = None
+    reform: Literal["keep-slots", "close-gaps"] | None = None
 
     @model_validator(mode="after")
     def _one_change(self) -> EventSpec:
         given = [k for k, v in self._changes().items() if v is not None]
         if len(given) != 1:
             raise ValueError(f"needs exactly one of lose, cut, restore, not {given or 'none'}")
+        if self.reform is not None and self.lose is None:
+            raise ValueError("reform goes with lose (the fleet re-forms after a vehicle is lost)")
         return self
 
     @property
-    def change(self) -> tuple[float, str, int | list[int]]:
-        """(time, kind, target) as written."""
+    def change(self) -> tuple[float, str, int | list[int], str]:
+        """(time, kind, target, reform) as written (reform "keep-slots" by default)."""
         kind, target = next((k, v) for k, v in self._changes().items() if v is not None)
-        return self.time, kind, target
+        return self.time, kind, target, self.reform or "keep-slots"
 
     def _changes(self) -> dict[str, int | list[int] | None]:
         return {"lose": self.lose, "cut": self.cut, "restore": self.restore}
