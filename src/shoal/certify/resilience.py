@@ -8,9 +8,10 @@ weights are u1~ of the reduced graph (Lemma 5): zero for the lost vehicle and fo
 vehicle outside the new root component.
 
 The work is counted before it is done: one strong-components pass per vehicle and per link
-(:data:`GRAPH_PASS_BUDGET` edge visits in all), one dense spectrum per vehicle up to
-:data:`SPECTRUM_AGENTS` agents (stability past it is not checked and the result says so),
-and the loss tolerance's search by subsets up to :data:`SUBSET_BUDGET` graph passes.
+(:data:`GRAPH_PASS_BUDGET` edge visits in all), and, up to :data:`SPECTRUM_AGENTS` agents, one
+dense spectrum and one u1~ per vehicle (O(N^3) each: 30 ms at 200 agents on this machine,
+so N^4 in all; past it the spanning tree alone is judged and the result says so), and the
+loss tolerance's search by subsets up to :data:`SUBSET_BUDGET` graph passes.
 """
 
 from __future__ import annotations
@@ -27,10 +28,11 @@ from scipy.sparse import csgraph
 from shoal.certify.theory import stability
 from shoal.graph.topology import Topology
 
-#: Edge visits of all the single-loss strong-components passes together.
-GRAPH_PASS_BUDGET = 50_000_000
-#: Agents up to which every single vehicle loss is checked for stability (dense spectra).
-SPECTRUM_AGENTS = 200
+#: Edge visits of all the single-loss strong-components passes together (about a second).
+GRAPH_PASS_BUDGET = 10_000_000
+#: Agents up to which every single vehicle loss is judged for stability and its centre's
+#: weights (a dense spectrum and a u1~ each: about 0.5 s in all at 100 agents).
+SPECTRUM_AGENTS = 100
 #: Graph passes (times the graph's size) the loss tolerance's subset search may take.
 SUBSET_BUDGET = 20_000_000
 
@@ -107,9 +109,11 @@ class VehicleLoss:
         Theorem 1's stability of the remaining fleet with the same gains; None when not
         checked (no spanning tree, no K2, or past :data:`SPECTRUM_AGENTS`).
     roots : tuple of int
-        The new root component (0-based; () without a tree).
+        The new root component (0-based; () without a tree, or past
+        :data:`SPECTRUM_AGENTS`).
     centre_weights : numpy.ndarray or None
-        (N,) u1~ of the remaining fleet, zero for the lost vehicle.
+        (N,) u1~ of the remaining fleet, zero for the lost vehicle (None without a tree, or
+        past :data:`SPECTRUM_AGENTS`).
     """
 
     vehicle: int
@@ -149,7 +153,12 @@ def vehicle_losses(topology: Topology, K1: np.ndarray, K2: np.ndarray | None) ->
         The design's gains.
     """
     losses = []
+    detailed = topology.n_agents <= SPECTRUM_AGENTS
     for k in range(topology.n_agents):
+        if not detailed:  # the spanning tree only: one strong-components pass
+            tree = _has_tree(_without(topology.weights, (k,), ()))
+            losses.append(VehicleLoss(k, tree, None, (), None))
+            continue
         reduced = reduced_graph(topology, lost=(k,))
         tree = reduced.topology.spanning_tree().has_spanning_tree
         losses.append(

@@ -187,8 +187,8 @@ def design_resilience(
         )
     if topology.n_agents > SPECTRUM_AGENTS:
         notes.append(
-            f"stability after a loss not checked past {SPECTRUM_AGENTS} agents (a dense "
-            f"spectrum per loss)"
+            f"stability and the centre after a loss not judged past {SPECTRUM_AGENTS} agents "
+            f"(a dense spectrum and a u1~ per loss): the spanning tree alone is"
         )
     passes = tolerance_passes(topology)
     computed = passes <= SUBSET_BUDGET
