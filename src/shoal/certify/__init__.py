@@ -7,8 +7,11 @@ delay margins and delay spectra (:mod:`.delay_margin`, :mod:`.delay_spectrum`), 
 round's monodromy (:mod:`.tdma_monodromy`, :mod:`.tdma`), the proven age bound
 (:mod:`.age_tolerance`), the Monte Carlo loss estimate (:mod:`.loss_estimate`), the gain
 search over a channel (:mod:`.gain_search`), the channel section of a certificate
-(:mod:`.channel`, :mod:`.edge_delay_channel`, :mod:`.tdma_channel`) and what each of them
-costs, counted before it runs (:mod:`.cost`).
+(:mod:`.channel`, :mod:`.edge_delay_channel`, :mod:`.tdma_channel`), the safety barrier and
+the formation's clearance (:mod:`.barrier`, :mod:`.clearance`), resilience to losses
+(:mod:`.resilience`, :mod:`.event_centre`), switching graphs (:mod:`.switching`,
+:mod:`.switching_search`) and what each of them costs, counted before it runs
+(:mod:`.cost`).
 
 It may import the base modules, :mod:`shoal.graph`, :mod:`shoal.formation` and the loss and
 range models (:mod:`shoal.channels.packet_loss`, plain values), and nothing else: never the

@@ -214,16 +214,29 @@ def loss_tolerance(topology: Topology) -> int | None:
 
 
 def tolerance_passes(topology: Topology) -> int:
-    """Graph passes the exact loss tolerance may need (refused past :data:`SUBSET_BUDGET`).
+    """Graph visits the exact loss tolerance may need, counted up to past the budget.
+
+    One visit per vehicle and edge for each in-neighbourhood tried for the bound, then for
+    each subset searched below it; the count stops as soon as it passes
+    :data:`SUBSET_BUDGET` (the search is then refused), and the bound is not looked for on a
+    graph whose single losses alone pass :data:`GRAPH_PASS_BUDGET`.
 
     Parameters
     ----------
     topology : Topology
     """
     n = topology.n_agents
+    size = n + topology.weights.nnz
+    if single_loss_visits(topology) > GRAPH_PASS_BUDGET:
+        return SUBSET_BUDGET + 1
     bound = _neighbourhood_bound(topology)
     limit = n - 2 if bound is None else bound - 1
-    return sum(comb(n, k) for k in range(1, max(limit, 0) + 1)) * max(1, n + topology.weights.nnz)
+    passes = n * size
+    for k in range(1, max(limit, 0) + 1):
+        passes += comb(n, k) * size
+        if passes > SUBSET_BUDGET:
+            return SUBSET_BUDGET + 1
+    return passes
 
 
 def single_loss_visits(topology: Topology) -> int:

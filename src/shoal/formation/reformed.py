@@ -94,7 +94,15 @@ class ReformedFormation:
 
 @dataclass(frozen=True, eq=False)
 class AgentSubset:
-    """``formation`` read for ``agents`` only (0-based), renumbered 0..M-1 in their order."""
+    """``formation`` read for ``agents`` only, renumbered 0..M-1 in their order.
+
+    Parameters
+    ----------
+    formation : Formation
+        The whole fleet's.
+    agents : tuple of int
+        The agents kept (0-based).
+    """
 
     formation: Formation
     agents: tuple[int, ...]

@@ -4,7 +4,8 @@ Owns the weighted digraph in the receiver-row convention (paper §2.1, :mod:`.to
 families users build (:mod:`.families`), and the Laplacian's spectrum with the answers that end
 on a large fleet: lambda_2 and the left eigenvector (:mod:`.spectrum`), the smallest real part
 of a block (:mod:`.smallest_real_part`, :mod:`.normal_blocks`) and its certified lower bounds
-(:mod:`.spectral_bounds`). It may import only the base modules (``errors``, ``limits``); every
+(:mod:`.spectral_bounds`), and the fleet's events and switching plans (:mod:`.events`). It may
+import only the base modules (``errors``, ``limits``); every
 layer above reads graphs from here. Users import ``shoal.graph.Topology`` and
 ``shoal.graph.cycle`` (``path``, ``star``, ``complete``, ``random``); inside shoal, modules
 import the submodule that defines a name, never this facade.

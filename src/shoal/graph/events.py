@@ -57,7 +57,17 @@ class FleetEvent:
 
 @dataclass(frozen=True)
 class FleetPiece:
-    """The fleet between two events: from ``start`` (s), who is in it and what is cut."""
+    """The fleet between two events.
+
+    Attributes
+    ----------
+    start : float
+        When the piece begins (s).
+    lost : tuple of int
+        The vehicles lost by then (0-based).
+    cut : tuple of (int, int)
+        The links (sender, receiver) dead in the piece.
+    """
 
     start: float
     lost: tuple[int, ...]

@@ -195,8 +195,8 @@ def design_resilience(
     tolerance = loss_tolerance(topology) if computed else None
     if not computed:
         notes.append(
-            f"loss tolerance not computed: {passes:.3g} graph visits, past the bound "
-            f"{SUBSET_BUDGET:.3g}"
+            f"loss tolerance not computed: it needs more than {SUBSET_BUDGET:.3g} graph "
+            f"visits (the subsets of vehicles below its bound, each a strong-components pass)"
         )
     events = _event_verdicts(scenario, K1, K2, stable)
     return Resilience(losses, vehicles, links, tolerance, computed, events, notes)

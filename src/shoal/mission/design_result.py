@@ -69,6 +69,12 @@ class Design:
     safety : SafetyDesign or None
         The ``[safety]`` block: the filter, the formation's clearance and barrier slack,
         and what the guarantee assumes (:mod:`shoal.mission.design_safety`).
+    resilience : Resilience or None
+        What each single loss and each of the scenario's events does to the fleet
+        (:mod:`shoal.mission.design_resilience`).
+    switching : SwitchingDesign or None
+        The ``[switching]`` block: the dwell proven, the worst switching found
+        (:mod:`shoal.mission.design_switching`).
     """
 
     name: str

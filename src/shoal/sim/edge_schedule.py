@@ -73,7 +73,13 @@ class EdgeSchedule:
         return cls(events.times, stacked, np.ascontiguousarray(stacked[0].copy()))
 
     def piece_at(self, t: float) -> int:
-        """The piece in force just after time ``t`` (s) (right-continuous)."""
+        """The piece in force just after time ``t`` (right-continuous).
+
+        Parameters
+        ----------
+        t : float
+            The time (s).
+        """
         return int(np.searchsorted(self.times, t + KNOT_TOLERANCE, side="right"))
 
     def at(self, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
