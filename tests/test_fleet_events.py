@@ -234,3 +234,39 @@ def test_check_events_orders_by_time_and_pieces_follow():
         (5.0, (3,), ((0, 1),)),
         (9.0, (3,), ()),
     ]
+
+
+def test_a_sweep_with_events_equals_its_runs_one_by_one(tmp_path):
+    # the runs of a sweep share the events and are batched; each row equals the run alone,
+    # and a kept run's file carries the restarted centre
+    from shoal.output.metrics import summary
+    from shoal.scenario.load import build_scenario
+    from shoal.sweep.runner import run_chunk
+    from shoal.sweep.spec import parse_sweep
+
+    base = tmp_path / "loss.toml"
+    base.write_text(
+        with_events("time = 8.0\nlose = 3", "time = 12.0\ncut = [2, 3]").replace(
+            "duration = 60.0", "duration = 20.0"
+        )
+    )
+    sweep = parse_sweep(
+        f'base = "{base}"\n[vary]\n"formation.parameters.d" = [6.0, 8.0, 10.0]\n', folder=tmp_path
+    )
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)), keep=str(kept))
+    assert [row["status"] for row in rows] == ["ok"] * 3
+    for k, row in enumerate(rows):
+        ds = shoal.simulate(build_scenario(sweep.scenario_data(k)))
+        want = summary(ds)
+        for name in ("final_error", "min_distance", "peak_control", "control_energy"):
+            assert row[name] == pytest.approx(want[name], rel=1e-9, abs=1e-12), name
+        saved = read_result(kept / f"run-{k:06d}.nc")
+        np.testing.assert_allclose(
+            saved["center_position"].values,
+            ds["center_position"].values,
+            atol=1e-12,
+            equal_nan=True,
+        )
+        assert np.isnan(saved["position"].values[-1, 2]).all()

@@ -16,29 +16,26 @@ from __future__ import annotations
 import warnings
 from collections import defaultdict
 from collections.abc import Hashable
-from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 
 from shoal import roles
-from shoal._version import __version__
 from shoal.blas import one_blas_thread
-from shoal.certify.center import formation_center
 from shoal.channels.base import Channel
 from shoal.errors import ScenarioError
 from shoal.formation.batch import as_formation
 from shoal.limits import divergence_reason
 from shoal.mission.design import design
 from shoal.mission.design_result import Design
-from shoal.output.io import write_netcdf
 from shoal.output.metrics import run_metrics
 from shoal.output.safety_summary import violations_after_clear
 from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.fleet import Fleet
-from shoal.sim.result import assemble, formation_error
+from shoal.sim.result import formation_error
+from shoal.sweep.kept_runs import batch_centre, keep_run, member
 from shoal.sweep.spec import apply_values
 from shoal.vehicles.base import Vehicle
 
@@ -149,6 +146,8 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         None if gains.K2 is None else tuple(gains.K2),
         sc.simulation,
         None if sc.safety is None else sc.safety.model_dump_json(),  # the design's safety block
+        sc.events,  # the design judges each event
+        sc.switching,
     )
     if key not in designs:
         with warnings.catch_warnings():
@@ -177,6 +176,7 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
             settings,
             np.round(switching, 9).tobytes(),
             None if item[2].safety is None else item[2].safety.safety,  # one filter a batch
+            sc.events,  # one graph schedule a batch
         )
         groups[key].append(item)
     return list(groups.values())
@@ -230,6 +230,7 @@ def _simulate_group(
             channel=first.channel,
             integrator=settings.integrator,
             safety=None if plan is None else plan.safety,
+            events=first.events,
         )
         if result.partial and result.diverged_time is None and len(group) > 1:
             # the adaptive path stops the whole batch at the first divergence: run each alone
@@ -246,27 +247,17 @@ def _rows(
     group: list[tuple[int, Scenario, Design]], result: SimulationResult, keep: str | None
 ) -> list[tuple[int, dict[str, Any]]]:
     t = result.times
-    runs = len(group)
-    centre_x = np.empty((t.size, runs, result.position.shape[-1]))
-    centre_v = np.empty_like(centre_x)
-    # the centre is linear in theta(0): one Lemma-5 call per formation, K1 and u1~
-    by_centre: dict[Any, list[int]] = defaultdict(list)
-    for b, (_, sc, cert) in enumerate(group):
-        by_centre[(id(sc.formation), tuple(cert.K1), id(sc.topology))].append(b)
-    for members in by_centre.values():
-        _, sc, cert = group[members[0]]
-        x0 = np.stack([group[b][1].initial_position for b in members])
-        v0 = np.stack([group[b][1].initial_velocity for b in members])
-        cx, cv = formation_center(t, x0, v0, sc.formation, cert.K1, cert.left_vector)
-        centre_x[:, members], centre_v[:, members] = cx, cv
+    centre_x, centre_v = batch_centre(group, result)
     forms = as_formation([sc.formation for _, sc, _ in group])
     f = forms.evaluate(t)
     fx = f.position if f.position.ndim == 4 else f.position[:, None]
     fv = f.velocity if f.velocity.ndim == 4 else f.velocity[:, None]
-    error = formation_error(
-        result.position - fx - centre_x[:, :, None, :],
-        result.velocity - fv - centre_v[:, :, None, :],
-    )
+    ex = result.position - fx - centre_x[:, :, None, :]
+    ev = result.velocity - fv - centre_v[:, :, None, :]
+    if result.events is not None:  # the vehicles lost count no more (their samples are NaN)
+        gone = result.events.lost_at(t, ex.shape[-2])[:, None, :, None]
+        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
+    error = formation_error(ex, ev)
     saturated = None
     limits = group[0][1].vehicle.limits
     saturation = roles.in_outputs(result.extra, roles.SATURATION)
@@ -295,7 +286,7 @@ def _rows(
             row["peak_control"] = float(np.nanmax(np.linalg.norm(result.control[:, b], axis=-1)))
         out.append((run_id, row))
         if keep is not None:
-            _keep(keep, run_id, sc, cert, _member(result, b, diverged))
+            keep_run(keep, run_id, sc, cert, member(result, b, diverged))
     return out
 
 
@@ -316,53 +307,6 @@ def _safety_columns(
         "safety_infeasible_steps": float(result.safety_counts[b, 0]),
         "safety_uncovered_steps": float(result.safety_counts[b, 2]),
     }
-
-
-def _member(result: SimulationResult, b: int, diverged: np.ndarray | None) -> SimulationResult:
-    """Run b of a batched result as a result of its own (cut at its divergence)."""
-    n = result.times.size
-    reason = result.reason
-    if diverged is not None and np.isfinite(diverged[b]):
-        n = int(np.searchsorted(result.times, diverged[b]))
-        reason = divergence_reason(float(diverged[b]))
-    extra = {
-        name: (dims, values[:n, b], meta) for name, (dims, values, meta) in result.extra.items()
-    }
-    return SimulationResult(
-        times=result.times[:n],
-        position=result.position[:n, b],
-        velocity=result.velocity[:n, b],
-        control=result.control[:n, b],
-        states=tuple(s[:n, b] for s in result.states),
-        partial=result.partial or n < result.times.size,
-        reason=reason if n < result.times.size or result.partial else "",
-        integrator=result.integrator,
-        dt=result.dt,
-        output_dt=result.output_dt,
-        duration=result.duration,
-        extra=extra,
-        edge_pairs=result.edge_pairs,
-    )
-
-
-def _keep(folder: str, run_id: int, sc: Scenario, cert: Design, result: SimulationResult) -> None:
-    ds = assemble(
-        result,
-        sc.formation,
-        cert.K1,
-        cert.K2,
-        cert.left_vector,
-        sc.initial_position,
-        sc.initial_velocity,
-        attrs={
-            "title": f"shoal sweep run {run_id} of {sc.name}",
-            "scenario_name": sc.name,
-            "sweep_run": run_id,
-            "shoal_version": __version__,
-            "vehicle": sc.vehicle.kind,
-        },
-    )
-    write_netcdf(ds, Path(folder) / f"run-{run_id:06d}.nc")
 
 
 def _row(run_id: int, status: str, failure: str, cert: Design | None = None) -> dict[str, Any]:
