@@ -50,6 +50,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_sweep.py
 	$(BIN)/python benchmarks/bench_figures.py
 	$(BIN)/python benchmarks/bench_safety.py
+	$(BIN)/python benchmarks/bench_events.py
 
 # The engine of an earlier commit against this one, alternating: make bench-trees REV=abc123
 bench-trees: $(VENV)/.installed-test

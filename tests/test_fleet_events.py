@@ -270,3 +270,22 @@ def test_a_sweep_with_events_equals_its_runs_one_by_one(tmp_path):
             equal_nan=True,
         )
         assert np.isnan(saved["position"].values[-1, 2]).all()
+
+
+def test_a_lost_hull_leaves_the_capability_check_and_the_metrics():
+    # the capability check flies the ideal fleet with the events: the lost torpedo's NaN
+    # samples count nowhere, the others' demands as before
+    from shoal.output.metrics import summary
+
+    plain = shoal.design(shoal.load_scenario("survey-remus100"))
+    sc = parse_scenario(with_events("time = 20.0\nlose = 2", name="survey-remus100"))
+    cert = shoal.design(sc)
+    assert cert.capability is not None and cert.capability.ok == plain.capability.ok
+    speed = next(d for d in cert.capability.demands if d.name == "speed")
+    assert np.isnan(speed.peak[1]) and np.isfinite(np.delete(speed.peak, 1)).all()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = shoal.simulate(sc, certificate=cert)
+    s = summary(ds)
+    assert np.isfinite(s["ideal_position_error_max"]) and np.isfinite(s["peak_force"]["thrust"])
+    assert np.isnan(ds["heading"].values[-1, 1]) and np.isfinite(ds["heading"].values[-1, 0])

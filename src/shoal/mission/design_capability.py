@@ -50,6 +50,7 @@ def _ideal_path(
         dt=sim.dt,
         output_dt=output,
         safety=safety,
+        events=scenario.events,  # the fleet the run will be: its losses and cuts too
     )
     t = ideal.times
     f = scenario.formation.evaluate(t)

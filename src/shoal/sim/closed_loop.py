@@ -96,8 +96,9 @@ class ClosedLoop:
         state : State
             The fleet's state there.
         """
-        if self.schedule is not None:
-            self.schedule.at(t, *self.vehicle.outer_state(state))
+        schedule = self.schedule
+        if schedule is not None and schedule.piece_at(t) != schedule.current[0]:
+            schedule.at(t, *self.vehicle.outer_state(state))
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]

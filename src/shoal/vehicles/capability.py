@@ -24,6 +24,7 @@ within the limits.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +81,8 @@ class Demand:
         """
         if values is None or not np.isfinite(self.limit):
             return True
-        return bool(np.all(values >= self.limit) if self.floor else np.all(values <= self.limit))
+        flown = values[~np.isnan(values)]  # NaN: a vehicle that left the fleet (fleet events)
+        return bool(np.all(flown >= self.limit) if self.floor else np.all(flown <= self.limit))
 
     @property
     def ok(self) -> bool:
@@ -95,7 +97,7 @@ class Demand:
         for label, values in (("", self.peak), (" during the transient", self.transient)):
             if self.holds(values):
                 continue
-            worst = int(np.argmin(values) if self.floor else np.argmax(values))
+            worst = int(np.nanargmin(values) if self.floor else np.nanargmax(values))
             over = values < self.limit if self.floor else values > self.limit
             word = "at least" if self.floor else "at most"
             verb = "falls to" if self.floor else "asks for"
@@ -208,9 +210,20 @@ def _split(path: IdealPath, values: np.ndarray, floor: bool = False) -> tuple:
     late = path.time >= path.window_start
     if not late.any():
         late = np.ones(path.time.size, dtype=bool)
-    reduce = np.min if floor else np.max
     early = ~late
-    return reduce(values[late], axis=0), (reduce(values[early], axis=0) if early.any() else None)
+    return _peaks(values[late], floor), (_peaks(values[early], floor) if early.any() else None)
+
+
+def _peaks(values: np.ndarray, floor: bool) -> np.ndarray:
+    """Per vehicle, the least (floor) or largest sample, NaN (a vehicle lost) left out.
+
+    A vehicle with no sample in the window has a NaN peak, which :meth:`Demand.holds` skips.
+    """
+    if not np.isnan(values).any():  # the common case, exactly as before
+        return values.min(axis=0) if floor else values.max(axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN vehicle: a NaN peak
+        return np.nanmin(values, axis=0) if floor else np.nanmax(values, axis=0)
 
 
 def _demand(
@@ -333,6 +346,7 @@ def _separation(path: IdealPath, length: float | None) -> list[Demand]:
         p = path.position[lo : lo + chunk]
         gaps = np.linalg.norm(p[:, :, None, :] - p[:, None, :, :], axis=-1)
         gaps[:, np.arange(n), np.arange(n)] = np.inf
+        gaps[np.isnan(gaps)] = np.inf  # a lost vehicle (NaN) is nobody's neighbour
         closest[lo : lo + chunk] = gaps.min(axis=2)
     return [_demand(path, "separation", "m", SEPARATION_LENGTHS * length, closest, floor=True)]
 
