@@ -151,6 +151,7 @@ LAYERS = {
     "scenario": 5,
     "mission": 6,
     "output": 7,
+    "runtime": 7,
     "reproduce": 8,
     "sweep": 8,
     "cli": 9,

@@ -29,7 +29,13 @@ from shoal.certify.theory import (
     stability,
     theorem2_gain,
 )
-from shoal.errors import ArgumentError, InternalConsistencyError, ScenarioError, ShoalError
+from shoal.errors import (
+    ArgumentError,
+    FrameError,
+    InternalConsistencyError,
+    ScenarioError,
+    ShoalError,
+)
 from shoal.formation import (
     CallableFormation,
     ExpressionFormation,
@@ -74,6 +80,7 @@ __all__ = [
     "ExpressionFormation",
     "Formation",
     "FormationState",
+    "FrameError",
     "InternalConsistencyError",
     "Scenario",
     "ScenarioError",

@@ -63,6 +63,14 @@ class WorkBoundError(ShoalError):
     """
 
 
+class FrameError(ShoalError, ValueError):
+    """Bytes that are not a frame of this fleet (:mod:`shoal.runtime.frames`).
+
+    Malformed, corrupted, unsigned, forged or replayed: the one exception decoding any bytes
+    raises.
+    """
+
+
 class DiskFullError(ShoalError, OSError):
     """A file could not be written for want of space: the input was fine (exit code 1)."""
 
