@@ -10,7 +10,7 @@ search over a channel (:mod:`.gain_search`), the channel section of a certificat
 (:mod:`.channel`, :mod:`.edge_delay_channel`, :mod:`.tdma_channel`), the safety barrier and
 the formation's clearance (:mod:`.barrier`, :mod:`.clearance`), resilience to losses
 (:mod:`.resilience`, :mod:`.event_centre`), switching graphs (:mod:`.switching`,
-:mod:`.switching_search`) and what each of them costs, counted before it runs
+:mod:`.switching_search`), sampled-data control (:mod:`.sampled`) and what each of them costs, counted before it runs
 (:mod:`.cost`).
 
 It may import the base modules, :mod:`shoal.graph`, :mod:`shoal.formation` and the loss and

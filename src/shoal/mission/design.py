@@ -12,7 +12,9 @@ import warnings
 import numpy as np
 
 from shoal.blas import one_blas_thread
+from shoal.certify.channel import ChannelCertificate
 from shoal.certify.feasibility import feasibility
+from shoal.certify.sampled import SampledCertificate, certify_period
 from shoal.certify.stability_region import stable_over_region
 from shoal.certify.theory import (
     StabilityReport,
@@ -95,17 +97,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             if warning is not None:
                 notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
-        channel = None
-        if K2 is not None:
-            channel = scenario.channel.certify(
-                np.asarray(K1, float),
-                np.asarray(K2, float),
-                topology,
-                topology.nonzero_eigenvalues() if eigenvalues is not None else None,
-                None if stab is None else stab.stable,
-                formation=scenario.formation,
-            )
-            notes += [f"channel: {note}" for note in channel.notes]
+        channel = _channel(scenario, K1, K2, eigenvalues is not None, stab, notes)
         spec = scenario.safety
         # the unfiltered ideal fleet: the capability check's path, or the fleet's speeds
         # for a safety filter's default sensing range (then the check flies the filtered one)
@@ -119,6 +111,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
         resilience = design_resilience(scenario, np.asarray(K1, float), K2, stable)
         switching = design_switching(scenario, np.asarray(K1, float), K2, stable)
         notes += [] if switching is None else switching.notes
+        controller = _controller(scenario, K1, K2, nonzero, notes)
         if cap is not None:
             notes += cap.warnings()
         return Design(
@@ -146,9 +139,53 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             safety=safety,
             resilience=resilience,
             switching=switching,
+            controller=controller,
             reverse_has_tree=not tree.has_spanning_tree
             and topology.reversed().spanning_tree().has_spanning_tree,
         )
+
+
+def _channel(
+    scenario: Scenario,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    dense: bool,
+    stab: StabilityReport | None,
+    notes: list[str],
+) -> ChannelCertificate | None:
+    """The channel's certificate of the design's gains (None without K2)."""
+    if K2 is None:
+        return None
+    topology = scenario.topology
+    channel = scenario.channel.certify(
+        np.asarray(K1, float),
+        np.asarray(K2, float),
+        topology,
+        topology.nonzero_eigenvalues() if dense else None,
+        None if stab is None else stab.stable,
+        formation=scenario.formation,
+    )
+    notes += [f"channel: {note}" for note in channel.notes]
+    return channel
+
+
+def _controller(
+    scenario: Scenario,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    nonzero: np.ndarray | None,
+    notes: list[str],
+) -> SampledCertificate | None:
+    """``[controller]``'s certificate: the zero-order-hold modes at its period."""
+    period = scenario.controller_period
+    if period is None or K2 is None:
+        return None
+    if nonzero is None:
+        notes.append("the controller's period is not certified: no spectrum of the graph")
+        return None
+    if scenario.topology.n_agents > 1 and nonzero.size < scenario.topology.n_agents - 1:
+        notes.append("the controller's period is checked at lambda_2 only")
+    return certify_period(np.asarray(K1, float), np.asarray(K2, float), nonzero, period)
 
 
 def _spectrum(

@@ -51,6 +51,7 @@ def _ideal_path(
         output_dt=output,
         safety=safety,
         events=scenario.events,  # the fleet the run will be: its losses and cuts too
+        controller_period=scenario.controller_period,
     )
     t = ideal.times
     f = scenario.formation.evaluate(t)

@@ -15,6 +15,7 @@ import numpy as np
 
 from shoal.certify.channel import ChannelCertificate
 from shoal.certify.feasibility import FeasibilityReport
+from shoal.certify.sampled import SampledCertificate
 from shoal.certify.theory import StabilityReport, Theorem2Gain
 from shoal.graph.topology import SpanningTreeReport
 from shoal.mission.design_resilience import Resilience
@@ -75,6 +76,9 @@ class Design:
     switching : SwitchingDesign or None
         The ``[switching]`` block: the dwell proven, the worst switching found
         (:mod:`shoal.mission.design_switching`).
+    controller : SampledCertificate or None
+        ``[controller]``: the sampled-data loop's stability at its period and the longest
+        period the gains tolerate (:mod:`shoal.certify.sampled`).
     """
 
     name: str
@@ -102,6 +106,7 @@ class Design:
     safety: SafetyDesign | None = None
     resilience: Resilience | None = None
     switching: SwitchingDesign | None = None
+    controller: SampledCertificate | None = None
 
     @property
     def ok(self) -> bool:
@@ -125,6 +130,7 @@ class Design:
             and (self.safety is None or self.safety.guaranteed)
             and (self.resilience is None or not self.resilience.failures)
             and (self.switching is None or not self.switching.failures)
+            and (self.controller is None or self.controller.stable)
         )
 
     @property
@@ -180,6 +186,13 @@ class Design:
             out += self.resilience.failures
         if self.switching is not None:
             out += self.switching.failures
+        c = self.controller
+        if c is not None and not c.stable:
+            longest = "" if c.longest_period is None else f" {c.longest_period:.4g} s"
+            out.append(
+                f"unstable with the controller's period {c.period:g} s: a mode's map grows "
+                f"errors by {c.radius:.4g} a tick (the gains tolerate periods up to{longest})"
+            )
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -194,6 +207,14 @@ class Design:
             out["resilience"] = self.resilience.as_json()
         if self.switching is not None:
             out["switching"] = self.switching.as_json()
+        if self.controller is not None:
+            c = self.controller
+            out["controller"] = {
+                "period": c.period,
+                "stable": c.stable,
+                "spectral_radius": c.radius,
+                "longest_period": c.longest_period,
+            }
         return out
 
     def _theorem_dict(self) -> dict[str, Any]:

@@ -221,6 +221,7 @@ def _run(
         integrator=integrator or settings.integrator,
         safety=None if cert.safety is None else cert.safety.safety,
         events=scenario.events,
+        controller_period=scenario.controller_period,
     )
 
 

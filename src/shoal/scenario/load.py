@@ -96,6 +96,9 @@ class Scenario:
         ``switching``, the schedule of its graphs.
     switching : SwitchingPlan or None
         The ``[switching]`` graphs and dwell time (docs/resilience.md).
+    controller_period : float or None
+        ``[controller] period`` (s): the command computed every period and held (None:
+        continuous time; docs/runtime.md).
     source : str
         The TOML text it came from ("" when built in Python).
     """
@@ -115,6 +118,7 @@ class Scenario:
     safety: SafetySpec | None = None
     events: FleetEvents = NO_EVENTS
     switching: SwitchingPlan | None = None
+    controller_period: float | None = None
 
     @property
     def hull(self) -> Hull | None:
@@ -294,6 +298,11 @@ def build_scenario(
     gains = build_gains(spec.gains)
     position, velocity = build_initial(spec.initial, n, dim)
     changes = scenario_changes(spec, topology, simulation.duration)
+    if spec.controller is not None and spec.controller.period < simulation.dt:
+        raise ScenarioError(
+            "controller.period",
+            f"{spec.controller.period:g} s is shorter than the step dt = {simulation.dt:g} s",
+        )
     formation = reformed_formation(formation, changes["events"], spec.formation, dim)
     return Scenario(
         name=spec.name,
@@ -310,6 +319,7 @@ def build_scenario(
         channel=channel,
         safety=spec.safety,
         **changes,
+        controller_period=None if spec.controller is None else spec.controller.period,
     )
 
 

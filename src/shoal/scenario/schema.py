@@ -142,6 +142,13 @@ class SwitchingSpec(BaseModel):
     dwell_time: float = Field(gt=0, le=MAX_DURATION, allow_inf_nan=False)
 
 
+class ControllerSpec(BaseModel):
+    """``[controller]``: a sampled-data controller, its command held between ticks."""
+
+    model_config = STRICT
+    period: float = Field(gt=0, le=MAX_DURATION, allow_inf_nan=False)
+
+
 class ScenarioSpec(BaseModel):
     """The whole file."""
 
@@ -160,3 +167,4 @@ class ScenarioSpec(BaseModel):
     safety: SafetySpec | None = None
     events: list[EventSpec] = Field(default_factory=list, max_length=MAX_EVENTS)
     switching: SwitchingSpec | None = None
+    controller: ControllerSpec | None = None

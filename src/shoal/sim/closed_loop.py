@@ -9,6 +9,7 @@ import numpy as np
 
 from shoal.channels.base import Channel
 from shoal.channels.ideal import IDEAL
+from shoal.sim.command_hold import CommandHold
 from shoal.sim.edge_schedule import EdgeSchedule
 from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.safety import Safety
@@ -75,6 +76,9 @@ class ClosedLoop:
     schedule : EdgeSchedule or None
         A graph that changes at event times; ``weights`` is then its live array, which
         :meth:`at_knot` changes in place at a step's end (None: one fixed graph).
+    hold : CommandHold or None
+        A sampled-data controller: the command computed at its ticks and held between them
+        (None: the command at every stage, continuous time).
     """
 
     vehicle: Vehicle
@@ -86,6 +90,7 @@ class ClosedLoop:
     safety: Safety | None = None
     safety_log: SafetyLog | None = None
     schedule: EdgeSchedule | None = None
+    hold: CommandHold | None = None
 
     def at_knot(self, t: float, state: State) -> None:
         """A step (or a compiled block) ended at ``t`` (s): the graph in force after it.
@@ -245,15 +250,24 @@ class ClosedLoop:
         history : object, optional
             The channel's history of the run.
         """
-        _, u, status = self.filtered_command(state, m, t, history)
+        hold = self.hold
+        if hold is not None and not hold.due(t):  # between two ticks: the command held
+            assert hold.held is not None
+            held = hold.held[1]
+            return self.vehicle.derivative(t, state, held), held
+        nominal, u, status = self.filtered_command(state, m, t, history)
+        if hold is not None:
+            hold.take(t, nominal, u, status)
         if status is not None and self.safety_log is not None:
             self.safety_log.step_bits[:] |= status.reshape(self.safety_log.step_bits.shape)
         return self.vehicle.derivative(t, state, u), u
 
     def end_step(self) -> None:
-        """Close a step of the integrator: the safety filter's counts (nothing without one)."""
+        """Close a step of the integrator: the safety filter's counts, the hold's stage."""
         if self.safety_log is not None:
             self.safety_log.end_step()
+        if self.hold is not None:
+            self.hold.end_step()
 
 
 def _per_run(rows: np.ndarray | None, like: np.ndarray) -> np.ndarray | None:

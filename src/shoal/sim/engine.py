@@ -14,6 +14,7 @@ models of one kind, stacked into one whose parameters have a row per run).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -28,7 +29,14 @@ from shoal.formation.batch import as_formation
 from shoal.graph.events import FleetEvents
 from shoal.limits import check_agent_steps, check_steps
 from shoal.sim.closed_loop import ClosedLoop, SafetyLog
-from shoal.sim.edge_schedule import EdgeSchedule
+from shoal.sim.command_hold import CommandHold
+from shoal.sim.edge_schedule import (
+    EdgeSchedule,
+    edge_live,
+    extra_without_lost,
+    schedule_of,
+    without_lost,
+)
 from shoal.sim.fleet import Fleet
 from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
@@ -109,6 +117,7 @@ def run(
     integrator: str | Integrator = "rk4",
     safety: Safety | None = None,
     events: FleetEvents | None = None,
+    controller_period: float | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -136,6 +145,9 @@ def run(
         Vehicles lost and links cut or restored at given times (docs/resilience.md): the
         graph changes there, between two steps; a lost vehicle's samples from its event on
         are NaN. Without events the run is what it has always been.
+    controller_period : float, optional
+        A sampled-data controller (s): the command (protocol and filter) computed every
+        period from the state then and held between ticks; fixed-step rk4, in numpy.
 
     Returns
     -------
@@ -160,7 +172,8 @@ def run(
         vehicle = checked.vehicle
         runs = int(np.prod(checked.initial_position.shape[:-2], dtype=np.int64))
         log = None if safety is None else SafetyLog.for_runs(runs, checked.topology.n_agents)
-        schedule = _schedule(events, edges, checked.weights, duration, safety)
+        schedule = schedule_of(events, edges, checked.weights, duration, safety)
+        hold = _hold(controller_period, integrator, dt, duration, runs * checked.topology.n_agents)
         loop = ClosedLoop(
             vehicle,
             edges,
@@ -171,13 +184,11 @@ def run(
             safety,
             log,
             schedule,
+            hold,
         )
-        # the channel may add step times of its own (slots, arrivals) to the breakpoints,
-        # and the events theirs (the graph changes between two steps)
-        knots = np.union1d(formation.breakpoints(0.0, duration), channel.knots(duration))
-        if schedule is not None:
-            knots = np.union1d(knots, schedule.times)
-        grid: StepGrid = step_grid(duration, dt, output_dt, knots)
+        grid: StepGrid = step_grid(
+            duration, dt, output_dt, _knots(formation, channel, schedule, hold, duration)
+        )
         initial = vehicle.initial_state(checked.initial_position, checked.initial_velocity)
         trajectory: Trajectory = integrator.integrate(loop, formation, initial, grid)
         # what the dataset records: the hulls (a vehicle whose outer loop sees something
@@ -198,9 +209,9 @@ def run(
         if events is not None and events.events:
             gone = events.lost_at(trajectory.times, checked.topology.n_agents)
             position, velocity, control = (
-                _without_lost(a, gone) for a in (position, velocity, control)
+                without_lost(a, gone) for a in (position, velocity, control)
             )
-            extra = {name: _extra_without_lost(entry, gone) for name, entry in extra.items()}
+            extra = {name: extra_without_lost(entry, gone) for name, entry in extra.items()}
         return SimulationResult(
             times=trajectory.times,
             position=position,
@@ -223,7 +234,7 @@ def run(
             event_states=() if schedule is None else tuple(schedule.snapshots),
             edge_live=None
             if schedule is None
-            else _edge_live(schedule, trajectory.times, checked.initial_position.shape[:-2]),
+            else edge_live(schedule, trajectory.times, checked.initial_position.shape[:-2]),
         )
 
 
@@ -254,33 +265,6 @@ def _check_arguments(
         )
 
 
-def _schedule(
-    events: FleetEvents | None,
-    edges: EdgeList,
-    weights: np.ndarray | None,
-    duration: float,
-    safety: Safety | None,
-) -> EdgeSchedule | None:
-    """The graph's schedule of weights over the run (None without events)."""
-    if events is None:
-        return None
-    if not isinstance(events, FleetEvents):
-        raise ScenarioError("events", f"expected shoal FleetEvents, got {type(events).__name__}")
-    if not events.events and not events.start_cut:
-        return None
-    for k, event in enumerate(events.events):
-        named = [event.vehicle] if event.kind == "lose" else list(event.link)
-        if not 0.0 < event.time < duration or not all(0 <= v < edges.n_agents for v in named):
-            raise ScenarioError(f"events[{k}]", f"{event.describe()}: not in this run or fleet")
-        if event.kind == "lose" and safety is not None:
-            raise ScenarioError(
-                f"events[{k}]",
-                "a lost vehicle with the safety filter: where it goes is not modelled (the "
-                "filter would keep sensing it); cut links instead",
-            )
-    return EdgeSchedule.build(events, edges, weights)
-
-
 def _commands(
     loop: ClosedLoop, trajectory: Trajectory, m: tuple[np.ndarray, np.ndarray, np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -290,6 +274,8 @@ def _commands(
     command is right-continuous at an event, as in the formation).
     """
     states, times, history = trajectory.states, trajectory.times, trajectory.channel_history
+    if loop.hold is not None:  # what was held at each output time
+        return loop.hold.at_outputs(times)
     schedule = loop.schedule
     if schedule is None:
         return loop.filtered_command(states, m, times, history)
@@ -320,30 +306,54 @@ def _commands(
     return nominal, control, status
 
 
-def _edge_live(schedule: EdgeSchedule, times: np.ndarray, batch: tuple[int, ...]) -> np.ndarray:
-    """(time, ..., edge) whether each link is live at each output time."""
-    live = schedule.pieces[schedule.output_pieces(times)] > 0  # (time, runs or 1, edge)
-    return np.broadcast_to(live, (times.size, int(np.prod(batch)) or 1, live.shape[-1])).reshape(
-        (times.size, *batch, live.shape[-1])
-    )
+def _knots(
+    formation: Formation,
+    channel: Channel,
+    schedule: EdgeSchedule | None,
+    hold: CommandHold | None,
+    duration: float,
+) -> np.ndarray:
+    """Where steps must end.
+
+    The formation's breakpoints, the channel's own step times (slots, arrivals), the events'
+    (the graph changes between two steps) and the controller's ticks (no step straddles two).
+    """
+    knots = np.union1d(formation.breakpoints(0.0, duration), channel.knots(duration))
+    if schedule is not None:
+        knots = np.union1d(knots, schedule.times)
+    if hold is not None:
+        knots = np.union1d(knots, hold.tick_times(duration))
+    return knots
 
 
-def _extra_without_lost(entry: tuple, gone: np.ndarray) -> tuple:
-    """A declared variable with NaN where a vehicle has left (float, per time and agent)."""
-    dims, values, attrs = entry
-    values = np.asarray(values)
-    if not dims or dims[0] != "time" or "agent" not in dims or values.dtype.kind != "f":
-        return entry
-    axis = dims.index("agent")
-    shape = [1] * values.ndim
-    shape[0], shape[axis] = gone.shape
-    return dims, np.where(gone.reshape(shape), np.nan, values), attrs
+#: Bytes a sampled-data run may keep of its ticks' commands (three arrays per tick).
+HOLD_BYTES = 2_000_000_000
 
 
-def _without_lost(values: np.ndarray, gone: np.ndarray) -> np.ndarray:
-    """NaN where a vehicle has left the fleet: (time, ..., agent, axis) masked by (time, agent)."""
-    shape = (gone.shape[0], *(1,) * (values.ndim - 3), gone.shape[1], 1)
-    return np.where(gone.reshape(shape), np.nan, values)
+def _hold(
+    period: float | None, integrator: Integrator, dt: float, duration: float, values: int
+) -> CommandHold | None:
+    """The sampled-data controller of a run (None: continuous time), checked and bounded."""
+    if period is None:
+        return None
+    if not (isinstance(period, int | float) and math.isfinite(period) and period >= dt):
+        raise ScenarioError(
+            "controller.period",
+            f"expected a number of seconds at least dt = {dt:g}, got {period!r}",
+        )
+    if integrator.fixed_step is None:
+        raise ScenarioError(
+            "integrator",
+            f"a sampled-data controller runs with fixed-step rk4, not {integrator.name}",
+        )
+    needed = 3 * 8 * 3 * values * (int(duration / period) + 1)
+    if needed > HOLD_BYTES:
+        raise ScenarioError(
+            "controller.period",
+            f"the run would keep {needed / 1e9:.3g} GB of held commands (past "
+            f"{HOLD_BYTES / 1e9:.3g} GB): a longer period, a shorter run or fewer vehicles",
+        )
+    return CommandHold(float(period))
 
 
 def _check_safety(safety: Safety | None, integrator: Integrator, dimension: int) -> None:

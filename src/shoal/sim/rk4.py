@@ -210,7 +210,7 @@ def fast_paths(loop: ClosedLoop, n_axes: int) -> tuple[FastPath, ChannelFastPath
     n_axes : int
         The formation's axes.
     """
-    if not isinstance(loop, ClosedLoop):  # a plain callable closed loop
+    if not isinstance(loop, ClosedLoop) or loop.hold is not None:  # numpy: a callable, a hold
         return None
     vehicle, channel = loop.vehicle.fast_path(n_axes), loop.channel.fast_path()
     if vehicle is None or channel is None:

@@ -148,6 +148,7 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         None if sc.safety is None else sc.safety.model_dump_json(),  # the design's safety block
         sc.events,  # the design judges each event
         sc.switching,
+        sc.controller_period,
     )
     if key not in designs:
         with warnings.catch_warnings():
@@ -177,6 +178,7 @@ def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, 
             np.round(switching, 9).tobytes(),
             None if item[2].safety is None else item[2].safety.safety,  # one filter a batch
             sc.events,  # one graph schedule a batch
+            sc.controller_period,
         )
         groups[key].append(item)
     return list(groups.values())
@@ -231,6 +233,7 @@ def _simulate_group(
             integrator=settings.integrator,
             safety=None if plan is None else plan.safety,
             events=first.events,
+            controller_period=first.controller_period,
         )
         if result.partial and result.diverged_time is None and len(group) > 1:
             # the adaptive path stops the whole batch at the first divergence: run each alone
