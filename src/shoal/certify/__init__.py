@@ -10,8 +10,8 @@ search over a channel (:mod:`.gain_search`), the channel section of a certificat
 (:mod:`.channel`, :mod:`.edge_delay_channel`, :mod:`.tdma_channel`), the safety barrier and
 the formation's clearance (:mod:`.barrier`, :mod:`.clearance`), resilience to losses
 (:mod:`.resilience`, :mod:`.event_centre`), switching graphs (:mod:`.switching`,
-:mod:`.switching_search`), sampled-data control (:mod:`.sampled`) and what each of them costs, counted before it runs
-(:mod:`.cost`).
+:mod:`.switching_search`), sampled-data control (:mod:`.sampled`) and what each of them
+costs, counted before it runs (:mod:`.cost`).
 
 It may import the base modules, :mod:`shoal.graph`, :mod:`shoal.formation` and the loss and
 range models (:mod:`shoal.channels.packet_loss`, plain values), and nothing else: never the
