@@ -83,10 +83,21 @@ def test_the_disagreement_matrix_carries_theorem_one_subsystems(seed):
         assert abs(roots.pop(k) - z) < 1e-7 * max(1.0, abs(z))
 
 
+_CERTIFICATES: dict = {}
+
+
+def certified(name):
+    """The pair's certificate, computed once for the module (2-4 s each)."""
+    if name not in _CERTIFICATES:
+        (K1, K2), graphs = PAIRS[name]
+        _CERTIFICATES[name] = certify_switching(K1, K2, list(graphs))
+    return _CERTIFICATES[name]
+
+
 @pytest.mark.parametrize("name", list(PAIRS))
 def test_above_the_proven_dwell_every_searched_sequence_converges(name):
     (K1, K2), graphs = PAIRS[name]
-    cert = certify_switching(K1, K2, list(graphs))
+    cert = certified(name)
     assert all(cert.each_stable)
     ms = [disagreement_matrix(K1, K2, g) for g in graphs]
     assert cert.dwell_time is not None
@@ -108,7 +119,7 @@ def test_a_pair_each_stable_whose_fast_switching_diverges():
     average = 0.5 * (ms[0] + ms[1])  # what switching much faster than the dynamics feels
     assert np.linalg.eigvals(average).real.max() > 0.3
     assert worst_switching(ms, 0.5).growth > 0.2
-    cert = certify_switching(K1, K2, list(graphs))
+    cert = certified("each stable, fast switching not")
     assert not cert.common_lyapunov  # none can exist: the average is unstable
     first = first_divergence(ms, cert.dwell_time)
     assert first is not None
@@ -145,7 +156,7 @@ def test_the_engine_confirms_the_monodromy_of_the_worst_sequence(dwell_share):
     # monodromy applied to it (RK4 at dt = 0.01 against expm, 1e-6 relative)
     (K1, K2), graphs = PAIRS["each stable, fast switching not"]
     ms = [disagreement_matrix(K1, K2, g) for g in graphs]
-    dwell = dwell_share * certify_switching(K1, K2, list(graphs)).dwell_time
+    dwell = dwell_share * certified("each stable, fast switching not").dwell_time
     worst = worst_switching(ms, round(dwell, 2))
     periods = 3 if dwell_share < 1 else 1
     events, union = _periodic(worst.sequence, worst.holds, periods, graphs)

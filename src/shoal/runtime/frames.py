@@ -197,8 +197,10 @@ class FrameGuard:
     """
 
     key: bytes | None = None
-    newest: dict[int, float] = field(default_factory=dict)
-    rejected: int = 0
+    #: Each sender's newest accepted time (s).
+    newest: dict[int, float] = field(default_factory=dict, init=False)
+    #: How many frames were refused.
+    rejected: int = field(default=0, init=False)
 
     def accept(self, data: bytes) -> Frame:
         """The frame in ``data``, if it is well formed, the fleet's and newer than the last.

@@ -29,11 +29,17 @@ class CommandHold:
     """
 
     period: float
-    held: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
-    next_tick: float = 0.0
-    step_start: bool = True
-    ticks: list[float] = field(default_factory=list)
-    records: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = field(default_factory=list)
+    #: The commands in force (nominal, filtered, status), None before the first tick.
+    held: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = field(default=None, init=False)
+    #: When the next tick falls (s).
+    next_tick: float = field(default=0.0, init=False)
+    #: Whether the next call is a step's first stage.
+    step_start: bool = field(default=True, init=False)
+    #: Every tick so far (s), and what was computed there.
+    ticks: list[float] = field(default_factory=list, init=False)
+    records: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = field(
+        default_factory=list, init=False
+    )
 
     def tick_times(self, duration: float) -> np.ndarray:
         """The ticks inside (0, duration): knots of the step grid.
