@@ -33,8 +33,9 @@ GRAPH_PASS_BUDGET = 10_000_000
 #: Agents up to which every single vehicle loss is judged for stability and its centre's
 #: weights (a dense spectrum and a u1~ each: about 0.5 s in all at 100 agents).
 SPECTRUM_AGENTS = 100
-#: Graph passes (times the graph's size) the loss tolerance's subset search may take.
-SUBSET_BUDGET = 20_000_000
+#: Graph visits (passes times the graph's size) the loss tolerance's subset search may take
+#: (about a second).
+SUBSET_BUDGET = 5_000_000
 
 
 @dataclass(frozen=True)
@@ -187,7 +188,11 @@ def critical_links(topology: Topology) -> list[tuple[int, int]]:
     ]
 
 
-def loss_tolerance(topology: Topology) -> int | None:
+#: Not computed yet (the in-neighbourhood bound of :func:`loss_tolerance`).
+UNKNOWN = -1
+
+
+def loss_tolerance(topology: Topology, bound: int | None = UNKNOWN) -> int | None:
     """The fewest vehicles whose loss leaves the rest without a spanning tree.
 
     0 when the graph has none; None when no set of losses breaks it (every set of
@@ -200,11 +205,14 @@ def loss_tolerance(topology: Topology) -> int | None:
     ----------
     topology : Topology
         Receiver-row weights.
+    bound : int or None, optional
+        The in-neighbourhood bound when already known (:func:`tolerance_cost`).
     """
     n = topology.n_agents
     if not topology.spanning_tree().has_spanning_tree:
         return 0
-    bound = _neighbourhood_bound(topology)
+    if bound == UNKNOWN:
+        bound = _neighbourhood_bound(topology)
     limit = n - 2 if bound is None else bound - 1  # sizes still to be searched
     for size in range(1, limit + 1):
         for lost in itertools.combinations(range(n), size):
@@ -213,13 +221,13 @@ def loss_tolerance(topology: Topology) -> int | None:
     return bound
 
 
-def tolerance_passes(topology: Topology) -> int:
-    """Graph visits the exact loss tolerance may need, counted up to past the budget.
+def tolerance_cost(topology: Topology) -> tuple[int, int | None]:
+    """Graph visits the exact loss tolerance may need, and its in-neighbourhood bound.
 
     One visit per vehicle and edge for each in-neighbourhood tried for the bound, then for
     each subset searched below it; the count stops as soon as it passes
-    :data:`SUBSET_BUDGET` (the search is then refused), and the bound is not looked for on a
-    graph whose single losses alone pass :data:`GRAPH_PASS_BUDGET`.
+    :data:`SUBSET_BUDGET` (the search is then refused), and the bound is not looked for
+    (:data:`UNKNOWN`) on a graph whose single losses alone pass :data:`GRAPH_PASS_BUDGET`.
 
     Parameters
     ----------
@@ -228,15 +236,15 @@ def tolerance_passes(topology: Topology) -> int:
     n = topology.n_agents
     size = n + topology.weights.nnz
     if single_loss_visits(topology) > GRAPH_PASS_BUDGET:
-        return SUBSET_BUDGET + 1
+        return SUBSET_BUDGET + 1, UNKNOWN
     bound = _neighbourhood_bound(topology)
     limit = n - 2 if bound is None else bound - 1
     passes = n * size
     for k in range(1, max(limit, 0) + 1):
         passes += comb(n, k) * size
         if passes > SUBSET_BUDGET:
-            return SUBSET_BUDGET + 1
-    return passes
+            return SUBSET_BUDGET + 1, bound
+    return passes, bound
 
 
 def single_loss_visits(topology: Topology) -> int:

@@ -40,7 +40,7 @@ from shoal.scenario.load import Scenario
 from shoal.sim.integrators import integrator_named
 
 
-def design(scenario: Scenario, capability: bool = True) -> Design:
+def design(scenario: Scenario, capability: bool = True, resilience: bool = True) -> Design:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2.
 
     For a fleet of hulls it adds the capability check (:mod:`shoal.vehicles.capability`),
@@ -53,6 +53,9 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
     capability : bool
         Whether to run the capability check (a sweep, which reuses one design for runs that
         differ in their initial states only, leaves it out).
+    resilience : bool
+        Whether to judge every single loss (the ``resilience`` block); the scenario's events
+        are judged whatever it says (a sweep, which reports no block, leaves the losses out).
 
     Returns
     -------
@@ -108,7 +111,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             ideal = _ideal_path(scenario, K1, K2, left, stab, safety.safety)
         cap = None if ideal is None else scenario.vehicle.capability(ideal)
         stable = stab is not None and stab.stable
-        resilience = design_resilience(scenario, np.asarray(K1, float), K2, stable)
+        judged = design_resilience(scenario, np.asarray(K1, float), K2, stable, resilience)
         switching = design_switching(scenario, np.asarray(K1, float), K2, stable)
         notes += [] if switching is None else switching.notes
         controller = _controller(scenario, K1, K2, nonzero, notes)
@@ -137,7 +140,7 @@ def design(scenario: Scenario, capability: bool = True) -> Design:
             fastest_rate=fastest,
             ideal_path=ideal,
             safety=safety,
-            resilience=resilience,
+            resilience=judged,
             switching=switching,
             controller=controller,
             reverse_has_tree=not tree.has_spanning_tree

@@ -30,7 +30,7 @@ from shoal.certify.resilience import (
     loss_tolerance,
     reduced_graph,
     single_loss_visits,
-    tolerance_passes,
+    tolerance_cost,
     vehicle_losses,
 )
 from shoal.formation.reformed import AgentSubset
@@ -159,7 +159,11 @@ class Resilience:
 
 
 def design_resilience(
-    scenario: Scenario, K1: np.ndarray, K2: np.ndarray | None, stable: bool
+    scenario: Scenario,
+    K1: np.ndarray,
+    K2: np.ndarray | None,
+    stable: bool,
+    single_losses: bool = True,
 ) -> Resilience:
     """The resilience block of a scenario's design.
 
@@ -171,9 +175,14 @@ def design_resilience(
     stable : bool
         Whether the design itself is stable (the ideal fleet is flown for the events'
         centres only then).
+    single_losses : bool
+        Whether to judge every single loss and the loss tolerance (the events always are).
     """
     topology = scenario.topology
     notes: list[str] = []
+    if not single_losses:
+        events = _event_verdicts(scenario, K1, K2, stable)
+        return Resilience(None, None, None, None, False, events, ["single losses not asked for"])
     losses = vehicles = links = None
     visits = single_loss_visits(topology)
     if visits <= GRAPH_PASS_BUDGET:
@@ -190,9 +199,12 @@ def design_resilience(
             f"stability and the centre after a loss not judged past {SPECTRUM_AGENTS} agents "
             f"(a dense spectrum and a u1~ per loss): the spanning tree alone is"
         )
-    passes = tolerance_passes(topology)
+    passes, bound = tolerance_cost(topology)
     computed = passes <= SUBSET_BUDGET
-    tolerance = loss_tolerance(topology) if computed else None
+    if vehicles and topology.spanning_tree().has_spanning_tree:
+        tolerance, computed = 1, True  # a critical vehicle: one loss breaks it
+    else:
+        tolerance = loss_tolerance(topology, bound) if computed else None
     if not computed:
         notes.append(
             f"loss tolerance not computed: it needs more than {SUBSET_BUDGET:.3g} graph "

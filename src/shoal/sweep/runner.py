@@ -154,8 +154,8 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # the capability check depends on the initial state, which the key leaves out,
-            # and runs.csv does not report it
-            designs[key] = design(sc, capability=False)
+            # and runs.csv reports neither it nor the single losses (the events it judges)
+            designs[key] = design(sc, capability=False, resilience=False)
     return designs[key]
 
 
