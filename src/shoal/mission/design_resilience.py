@@ -12,6 +12,7 @@ Every part is counted before it runs and left out, with a note, past its bound.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -230,7 +231,8 @@ def _event_verdicts(
             scenario.formation,
             duration=sim.duration,
             dt=sim.dt,
-            output_dt=sim.output_dt,
+            # the states at the events are kept whatever the outputs: two samples suffice
+            output_dt=sim.dt * max(1, math.floor(sim.duration / sim.dt * (1 - 1e-12))),
             events=events,
         )
         states = {t: (p, v) for t, p, v in ideal.event_states}
