@@ -125,3 +125,15 @@ def test_bad_controller_tables_are_named():
     sc = parse_scenario(packaged_text("paper-sim1") + "\n[controller]\nperiod = 0.5\n")
     with pytest.raises(shoal.ScenarioError, match="fixed-step rk4"):
         shoal.simulate(sc, integrator="adaptive")
+
+
+def test_make_scenario_takes_a_controller_period():
+    formation = shoal.formation_from_expressions(5, ["0", "0"])
+    args = ("made", families.cycle(5), formation, np.eye(5, 2), np.zeros((5, 2)))
+    sc = shoal.make_scenario(*args, duration=10.0, dt=0.01, controller_period=0.3)
+    cert = shoal.design(sc)
+    assert cert.controller is not None and cert.controller.period == 0.3
+    lam = sc.topology.nonzero_eigenvalues()
+    assert cert.controller.longest_period == pytest.approx(longest_period(cert.K1, cert.K2, lam))
+    with pytest.raises(shoal.ScenarioError, match=r"controller\.period"):
+        shoal.make_scenario(*args, duration=10.0, dt=0.01, controller_period=0.001)

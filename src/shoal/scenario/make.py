@@ -13,7 +13,7 @@ from shoal.limits import check_agent_steps, check_steps
 from shoal.options import validated
 from shoal.scenario.build import Gains, SimulationSettings
 from shoal.scenario.load import NO_EVENTS, Scenario, scenario_events
-from shoal.scenario.schema import EventSpec, SafetySpec
+from shoal.scenario.schema import ControllerSpec, EventSpec, SafetySpec
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
 
 
@@ -33,6 +33,7 @@ def make_scenario(
     description: str = "",
     safety: dict[str, Any] | None = None,
     events: list[dict[str, Any]] | None = None,
+    controller_period: float | None = None,
 ) -> Scenario:
     """A scenario built in Python, without TOML: the values a file's sections would give.
 
@@ -67,6 +68,9 @@ def make_scenario(
         A ``[safety]`` table's keys and values (docs/safety.md), validated as a file's.
     events : list of dict, optional
         ``[[events]]`` tables (docs/resilience.md): ``{"time": 20.0, "lose": 3}``, ...
+    controller_period : float, optional
+        ``[controller] period`` (s, at least dt): the command held between ticks
+        (docs/runtime.md).
 
     Raises
     ------
@@ -114,6 +118,10 @@ def make_scenario(
     check_agent_steps(n, settings.duration, settings.dt, "duration")
     if channel is not None:
         check_channel_step(channel, settings.dt, "dt")
+    if controller_period is not None:
+        period = validated(ControllerSpec, {"period": controller_period}, "controller").period
+        if period < settings.dt:
+            raise ScenarioError("controller.period", f"{period:g} s is shorter than dt = {dt:g} s")
     return Scenario(
         name=name,
         dimension=dim,
@@ -134,4 +142,5 @@ def make_scenario(
             topology,
             settings.duration,
         ),
+        controller_period=None if controller_period is None else float(controller_period),
     )
