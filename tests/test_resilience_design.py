@@ -102,3 +102,16 @@ def test_close_gaps_refuses_per_agent_parameters_and_reform_without_a_loss():
             packaged_text("paper-sim1")
             + '\n[[events]]\ntime = 9.0\ncut = [1, 2]\nreform = "close-gaps"\n'
         )
+
+
+def test_make_scenario_takes_events_and_refuses_close_gaps():
+    formation = shoal.formation_from_expressions(5, ["0", "0"])
+    args = ("made", families.cycle(5), formation, np.eye(5, 2), np.zeros((5, 2)))
+    sc = shoal.make_scenario(*args, duration=10.0, events=[{"time": 5.0, "lose": 3}])
+    assert sc.events.events[0].vehicle == 2
+    with pytest.raises(shoal.ScenarioError, match=r"events\[0\]\.reform"):
+        shoal.make_scenario(
+            *args, duration=10.0, events=[{"time": 5.0, "lose": 3, "reform": "close-gaps"}]
+        )
+    with pytest.raises(shoal.ScenarioError, match=r"events\[0\]\.lose"):
+        shoal.make_scenario(*args, duration=10.0, events=[{"time": 5.0, "lose": 7}])

@@ -8,6 +8,7 @@ from shoal.channels.base import Channel, check_channel_step
 from shoal.channels.ideal import IDEAL
 from shoal.errors import ScenarioError
 from shoal.formation import Formation
+from shoal.graph.events import FleetEvents
 from shoal.graph.topology import Topology
 from shoal.limits import check_agent_steps, check_steps
 from shoal.options import validated
@@ -135,12 +136,23 @@ def make_scenario(
         vehicle=IDEAL_VEHICLE if vehicle is None else vehicle,
         channel=IDEAL if channel is None else channel,
         safety=None if safety is None else validated(SafetySpec, safety, "safety"),
-        events=NO_EVENTS
-        if events is None
-        else scenario_events(
-            [validated(EventSpec, e, f"events[{k}]") for k, e in enumerate(events)],
-            topology,
-            settings.duration,
-        ),
+        events=NO_EVENTS if events is None else _events(events, topology, settings.duration),
         controller_period=None if controller_period is None else float(controller_period),
     )
+
+
+def _events(tables: list[dict[str, Any]], topology: Topology, duration: float) -> FleetEvents:
+    """``[[events]]`` given in Python, checked as a file's; close-gaps is refused here.
+
+    A Python formation cannot be built again for fewer vehicles (a file's ``[formation]``
+    table can: :mod:`shoal.scenario.reform`).
+    """
+    specs = [validated(EventSpec, e, f"events[{k}]") for k, e in enumerate(tables)]
+    for k, spec in enumerate(specs):
+        if spec.reform == "close-gaps":
+            raise ScenarioError(
+                f"events[{k}].reform",
+                "close-gaps builds the [formation] table again for the fleet left; a formation "
+                "made in Python cannot be: use keep-slots, or a scenario file",
+            )
+    return scenario_events(specs, topology, duration)
