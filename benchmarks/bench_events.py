@@ -36,8 +36,8 @@ K1 = np.array([-2.0, -1.2])
 K2 = np.array([0.5, 1.0])
 
 
-def case(n: int, seed: int = 0):
-    """A random fleet of n vehicles on a static lattice, and 20 link events."""
+def case(n: int, duration: float, seed: int = 0):
+    """A random fleet of n vehicles on a static lattice, and 20 link events in the run."""
     rng = np.random.default_rng(seed)
     topology = graph.random(n, 3.0, (0.5, 1.5), seed=seed)
     side = int(np.ceil(np.sqrt(n)))
@@ -49,16 +49,17 @@ def case(n: int, seed: int = 0):
     receivers, senders, _ = topology.edges
     picked = rng.choice(receivers.size, 10, replace=False)
     events = []
+    gap = duration / 20.0  # off the step grid (dt = 0.01) by a few milliseconds
     for k, e in enumerate(picked):
         link = (int(senders[e]), int(receivers[e]))
-        events.append(FleetEvent(3.013 + 2.0 * k, "cut", link=link))
-        events.append(FleetEvent(4.017 + 2.0 * k, "restore", link=link))
+        events.append(FleetEvent(gap * (2 * k + 1) + 0.003, "cut", link=link))
+        events.append(FleetEvent(gap * (2 * k + 1.5) + 0.007, "restore", link=link))
     events.sort(key=lambda ev: ev.time)
     return Fleet(topology, K1, K2, p, np.zeros((n, 2))), form, FleetEvents(tuple(events))
 
 
 def timed_run(n: int, duration: float, with_events: bool, repeats: int) -> float:
-    fleet, form, events = case(n)
+    fleet, form, events = case(n, duration)
     chosen = events if with_events else None
     run(fleet, form, duration=DT * 10, dt=DT, output_dt=DT * 10)  # compile
     times = []

@@ -23,7 +23,6 @@ from math import comb
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse import csgraph
 
 from shoal.certify.theory import stability
 from shoal.graph.topology import Topology
@@ -290,16 +289,8 @@ def _without(
 
 
 def _has_tree(weights: sp.csr_array) -> bool:
-    """One source component in the condensation (Lemma 1), by strong components."""
-    n = weights.shape[0]
-    if n <= 1:
-        return True
-    count, labels = csgraph.connected_components(weights, directed=True, connection="strong")
-    coo = weights.tocoo()
-    cross = labels[coo.row] != labels[coo.col]
-    has_incoming = np.zeros(count, dtype=bool)
-    has_incoming[labels[coo.row[cross]]] = True
-    return int((~has_incoming).sum()) == 1
+    """Lemma 1 on receiver-row weights (:meth:`Topology.spanning_tree`, the one test)."""
+    return Topology(weights).spanning_tree().has_spanning_tree
 
 
 def critical_vehicles(losses: Sequence[VehicleLoss]) -> list[int]:

@@ -11,6 +11,7 @@ no sequence it tried diverges; a diverging one is an exact counterexample (docs/
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -51,8 +52,9 @@ class WorstSwitching:
     holds: tuple[float, ...]
 
 
-def sequences(n_graphs: int) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
-    """Every cyclic sequence and hold pattern the search tries.
+@functools.cache
+def sequences(n_graphs: int) -> tuple[tuple[tuple[int, ...], tuple[int, ...]], ...]:
+    """Every cyclic sequence and hold pattern the search tries (built once per count).
 
     Parameters
     ----------
@@ -67,7 +69,7 @@ def sequences(n_graphs: int) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
                 out.append((seq, holds))
     if len(out) > MAX_PRODUCTS:
         raise ValueError(f"{len(out)} sequences to try, past {MAX_PRODUCTS}")
-    return out
+    return tuple(out)
 
 
 def worst_switching(ms: Sequence[np.ndarray], dwell: float) -> WorstSwitching:

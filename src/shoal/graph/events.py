@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shoal.errors import ScenarioError
+from shoal.graph.topology import Topology
 
 #: The most events a scenario may hold (each splits the run and is judged by the design).
 MAX_EVENTS = 1000
@@ -171,16 +172,8 @@ def check_switching(
         links = []
         for j, pair in enumerate(graph):
             key = f"{where}.graphs[{k}][{j}]"
-            if len(pair) != 2:
-                raise ScenarioError(key, f"expected [sender, receiver], got {list(pair)}")
-            link = (_vehicle(pair[0], n_agents, key), _vehicle(pair[1], n_agents, key))
-            if link not in edges:
-                raise ScenarioError(
-                    key,
-                    f"the topology has no link {pair[0]} -> {pair[1]} ([topology] holds "
-                    f"every link a graph may use, with its weight)",
-                )
-            links.append(link)
+            why = "([topology] holds every link a graph may use, with its weight)"
+            links.append(_link(pair, edges, n_agents, key, "the topology", why))
         out.append(tuple(sorted(set(links))))
     return SwitchingPlan(tuple(out), float(dwell_time))
 
@@ -235,15 +228,8 @@ def check_events(
             continue
         assert not isinstance(target, int)
         key = f"{at}.{kind}"
-        if len(target) != 2:
-            raise ScenarioError(key, f"expected [sender, receiver], got {list(target)}")
-        link = (_vehicle(target[0], n_agents, key), _vehicle(target[1], n_agents, key))
-        if link not in edges:
-            raise ScenarioError(
-                key,
-                f"the graph has no link {target[0]} -> {target[1]} (receiver "
-                f"{target[1]} does not hear sender {target[0]})",
-            )
+        why = f"(receiver {target[1]} does not hear sender {target[0]})" if len(target) == 2 else ""
+        link = _link(target, edges, n_agents, key, "the graph", why)
         if kind == "cut":
             if link in cut:
                 raise ScenarioError(key, f"link {target[0]} -> {target[1]} is already cut")
@@ -299,6 +285,30 @@ def switching_events(
         events += [FleetEvent(t, "cut", link=link) for link in sorted(before - after)]
         events += [FleetEvent(t, "restore", link=link) for link in sorted(after - before)]
     return FleetEvents(tuple(events), tuple(sorted(every - live[0])))
+
+
+def topology_links(topology: Topology) -> set[tuple[int, int]]:
+    """The topology's links as (sender, receiver) pairs, 0-based.
+
+    Parameters
+    ----------
+    topology : Topology
+        Receiver-row weights: ``W[i, j] > 0`` is the link (j, i).
+    """
+    receivers, senders, _ = topology.edges
+    return set(zip(senders.tolist(), receivers.tolist(), strict=True))
+
+
+def _link(
+    pair: Sequence[int], edges: set[tuple[int, int]], n_agents: int, key: str, graph: str, why: str
+) -> tuple[int, int]:
+    """A written [sender, receiver] (1-based) checked against the links, returned 0-based."""
+    if len(pair) != 2:
+        raise ScenarioError(key, f"expected [sender, receiver], got {list(pair)}")
+    link = (_vehicle(pair[0], n_agents, key), _vehicle(pair[1], n_agents, key))
+    if link not in edges:
+        raise ScenarioError(key, f"{graph} has no link {pair[0]} -> {pair[1]} {why}")
+    return link
 
 
 def _vehicle(value: int, n_agents: int, key: str) -> int:

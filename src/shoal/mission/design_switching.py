@@ -21,6 +21,7 @@ from shoal.certify.resilience import reduced_graph
 from shoal.certify.switching import SwitchingCertificate, certify_switching, disagreement_matrix
 from shoal.certify.switching_search import WorstSwitching, first_divergence, worst_switching
 from shoal.channels.ideal import IDEAL
+from shoal.graph.events import topology_links
 from shoal.graph.topology import Topology
 from shoal.scenario.load import Scenario
 
@@ -114,8 +115,7 @@ def switching_topologies(topology: Topology, graphs: tuple) -> list[Topology]:
     graphs : tuple of tuple of (int, int)
         Each graph's live links (sender, receiver), 0-based.
     """
-    receivers, senders, _ = topology.edges
-    links = set(zip(senders.tolist(), receivers.tolist(), strict=True))
+    links = topology_links(topology)
     return [reduced_graph(topology, cut=sorted(links - set(g))).topology for g in graphs]
 
 

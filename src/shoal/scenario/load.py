@@ -29,6 +29,7 @@ from shoal.graph.events import (
     check_events,
     check_switching,
     switching_events,
+    topology_links,
 )
 from shoal.graph.topology import Topology
 from shoal.limits import check_agent_steps
@@ -336,8 +337,7 @@ def scenario_changes(spec: ScenarioSpec, topology: Topology, duration: float) ->
         return {"events": scenario_events(spec.events, topology, duration)}
     if spec.events:
         raise ScenarioError("events", "[[events]] and [switching] cannot be combined")
-    receivers, senders, _ = topology.edges
-    edges = set(zip(senders.tolist(), receivers.tolist(), strict=True))
+    edges = topology_links(topology)
     plan = check_switching(
         spec.switching.graphs, spec.switching.dwell_time, edges, topology.n_agents
     )
@@ -356,7 +356,6 @@ def scenario_events(specs: list[EventSpec], topology: Topology, duration: float)
     duration : float
         The run's length (s).
     """
-    receivers, senders, _ = topology.edges
-    edges = set(zip(senders.tolist(), receivers.tolist(), strict=True))
+    edges = topology_links(topology)
     rows = [spec.change for spec in specs]
     return check_events(rows, edges, topology.n_agents, duration)

@@ -102,8 +102,11 @@ class ClosedLoop:
             The fleet's state there.
         """
         schedule = self.schedule
-        if schedule is not None and schedule.piece_at(t) != schedule.current[0]:
-            schedule.at(t, *self.vehicle.outer_state(state))
+        if schedule is None:
+            return
+        piece = schedule.piece_at(t)
+        if piece != schedule.current[0]:  # the state is read only where the graph changes
+            schedule.change(piece, t, *self.vehicle.outer_state(state))
 
     def errors(
         self, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]

@@ -6,7 +6,7 @@ A lost vehicle's links (to and from it) and a cut link weigh zero from the event
 restored link weighs its own weight again. The protocol (Eq. 14) reads the weights it is
 given, so zero weights are all a change of graph is: every channel keeps deciding what a
 receiver holds, and what it holds over a dead link is multiplied by zero. The integrators
-end a step (and a compiled block) on every event time and call :meth:`EdgeSchedule.at`
+end a step (and a compiled block) on every event time and call :meth:`EdgeSchedule.change`
 there, so a step never straddles two graphs.
 """
 
@@ -86,21 +86,18 @@ class EdgeSchedule:
         """
         return int(np.searchsorted(self.times, t + KNOT_TOLERANCE, side="right"))
 
-    def at(self, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
-        """Make the live weights those in force after ``t`` (a step's end).
-
-        Where the piece changes, the fleet's outer-loop state is kept in :attr:`snapshots`.
+    def change(self, piece: int, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
+        """Make ``piece`` (:meth:`piece_at` a step's end) the live weights, and keep the state.
 
         Parameters
         ----------
+        piece : int
+            The piece in force after ``t``, not the one :attr:`live` holds.
         t : float
             The time the step just taken ended (s).
         position, velocity : numpy.ndarray
             The outer loop's state there, (..., agent, axis).
         """
-        piece = self.piece_at(t)
-        if piece == self.current[0]:
-            return
         self.live[:] = self.pieces[piece]
         self.current[0] = piece
         self.snapshots.append((float(t), np.array(position), np.array(velocity)))
