@@ -22,6 +22,7 @@ from shoal.mission.run_memory import check_run_memory
 from shoal.scenario.load import Scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.integrators import integrator_named
+from shoal.sim.remote import RemoteFleet
 from shoal.sim.result import assemble
 from shoal.sim.rk4 import ACCURACY_RADIUS, STABILITY_RADIUS
 from shoal.vehicles import IDEAL_VEHICLE, Vehicle
@@ -81,6 +82,7 @@ def simulate(
     integrator: str | None = None,
     certificate: Design | None = None,
     ideal_position: np.ndarray | None = None,
+    remote: RemoteFleet | None = None,
 ) -> xr.Dataset:
     """Simulate the fleet of a scenario and return the result Dataset.
 
@@ -94,6 +96,9 @@ def simulate(
     ideal_position : array (time, agent, axis), optional
         The double-integrator fleet's positions for the same scenario and settings, when
         already simulated (3-DOF fleets are compared with it; otherwise it is run here).
+    remote : RemoteFleet, optional
+        The vehicles' controllers run elsewhere (``shoal sitl``): the engine integrates the
+        hulls and takes their commands at each tick (:mod:`shoal.sim.remote`).
 
     Returns
     -------
@@ -135,7 +140,7 @@ def simulate(
             step = integrator_named("rk4", scenario.simulation.dt).stability_warning(rate)
             if step is not None:
                 warnings.warn(f"{scenario.name}: {step}", StepSizeWarning, stacklevel=2)
-        result = _run(scenario, cert, integrator, scenario.vehicle)
+        result = _run(scenario, cert, integrator, scenario.vehicle, remote)
         if result.partial:
             numerical = ""
             rate, dt = cert.fastest_rate, scenario.simulation.dt
@@ -207,7 +212,11 @@ def _ideal_position(
 
 
 def _run(
-    scenario: Scenario, cert: Design, integrator: str | None, vehicle: Vehicle
+    scenario: Scenario,
+    cert: Design,
+    integrator: str | None,
+    vehicle: Vehicle,
+    remote: RemoteFleet | None = None,
 ) -> SimulationResult:
     """The engine on a scenario's values with the certificate's gains."""
     settings = scenario.simulation
@@ -222,6 +231,7 @@ def _run(
         safety=None if cert.safety is None else cert.safety.safety,
         events=scenario.events,
         controller_period=scenario.controller_period,
+        remote=remote,
     )
 
 

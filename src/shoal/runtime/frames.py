@@ -48,6 +48,8 @@ POSITION_SPAN = 1e5
 VELOCITY_SPAN = 100.0
 #: Bytes of the truncated HMAC-SHA256 tag.
 TAG_BYTES = 8
+#: The frame's codec unless told otherwise: 31 bits over the default spans.
+DEFAULT_CODEC = Quantizer(FIELD_BITS, POSITION_SPAN, VELOCITY_SPAN)
 #: The largest time a frame carries (s): 2^32 - 1 milliseconds.
 MAX_TIME = (2**32 - 1) / 1000.0
 
@@ -89,8 +91,7 @@ class Frame:
     def encode(
         self,
         key: bytes | None = None,
-        position_span: float = POSITION_SPAN,
-        velocity_span: float = VELOCITY_SPAN,
+        codec: Quantizer = DEFAULT_CODEC,
     ) -> bytes:
         """The frame's bytes: 24 for a planar vehicle, 32 with a fleet key.
 
@@ -98,8 +99,10 @@ class Frame:
         ----------
         key : bytes, optional
             The fleet's key: the frame is signed with it.
-        position_span, velocity_span : float
-            The fields' spans (m, m/s): values beyond are clipped to them.
+        codec : Quantizer
+            The fields' bits (at most 31) and spans (m, m/s): values beyond a span are
+            clipped to it. 31 bits over +-100 km and +-100 m/s by default; a TDMA
+            channel's own ``quantize`` when the frame stands for its packet.
 
         Raises
         ------
@@ -117,8 +120,7 @@ class Frame:
         values = np.array([*self.position, *self.velocity], dtype=float)
         if not np.isfinite(values).all():
             raise FrameError("frame: a position or velocity that is not finite")
-        codec = _codec(position_span, velocity_span)
-        spans = _spans(n, position_span, velocity_span)
+        spans = _spans(n, _checked(codec))
         codes = np.round(codec.apply(values, spans) / _steps(codec, spans)).astype(np.int64)
         head = (VERSION << 4) | ((key is not None) << 2) | n
         body = struct.pack(">BBI", head, self.vehicle, round(self.time * 1000.0))
@@ -132,8 +134,7 @@ class Frame:
         cls,
         data: bytes,
         key: bytes | None = None,
-        position_span: float = POSITION_SPAN,
-        velocity_span: float = VELOCITY_SPAN,
+        codec: Quantizer = DEFAULT_CODEC,
     ) -> Frame:
         """The frame in ``data``, checked: its size, version, CRC, tag and fields.
 
@@ -143,8 +144,8 @@ class Frame:
         key : bytes, optional
             The fleet's key: a frame not signed with it is refused (and a signed frame is
             refused without one).
-        position_span, velocity_span : float
-            The spans it was encoded with.
+        codec : Quantizer
+            The codec it was encoded with.
 
         Raises
         ------
@@ -178,11 +179,10 @@ class Frame:
         if vehicle == 0:
             raise FrameError("frame: vehicle 0")
         raw = np.array(struct.unpack(f">{2 * n}I", body[6 : 6 + 8 * n]), dtype=np.int64)
-        if (raw > 2**FIELD_BITS).any():
+        codes = raw - 2 ** (FIELD_BITS - 1)
+        if (np.abs(codes) > 2 ** (_checked(codec).bits - 1)).any():
             raise FrameError("frame: a state code past its span")
-        codec = _codec(position_span, velocity_span)
-        spans = _spans(n, position_span, velocity_span)
-        values = (raw - 2 ** (FIELD_BITS - 1)) * _steps(codec, spans)
+        values = codes * _steps(codec, _spans(n, codec))
         return cls(vehicle, millis / 1000.0, tuple(values[:n].tolist()), tuple(values[n:].tolist()))
 
 
@@ -194,9 +194,12 @@ class FrameGuard:
     ----------
     key : bytes, optional
         The fleet's key.
+    codec : Quantizer
+        The fleet's codec (:meth:`Frame.encode`).
     """
 
     key: bytes | None = None
+    codec: Quantizer = DEFAULT_CODEC
     #: Each sender's newest accepted time (s).
     newest: dict[int, float] = field(default_factory=dict, init=False)
     #: How many frames were refused.
@@ -215,28 +218,50 @@ class FrameGuard:
             As :meth:`Frame.decode`, or for a frame no newer than its sender's last.
         """
         try:
-            frame = Frame.decode(data, self.key)
-            if frame.time <= self.newest.get(frame.vehicle, -1.0):
-                raise FrameError(
-                    f"frame: vehicle {frame.vehicle} at t = {frame.time:g} s is no newer than "
-                    f"its last ({self.newest[frame.vehicle]:g} s): a replay"
-                )
+            frame = Frame.decode(data, self.key, self.codec)
         except FrameError:
             self.rejected += 1
             raise
+        return self.admit(frame)
+
+    def admit(self, frame: Frame) -> Frame:
+        """``frame`` (decoded already) if it is newer than its sender's last.
+
+        Parameters
+        ----------
+        frame : Frame
+
+        Raises
+        ------
+        FrameError
+            For a frame no newer than its sender's last (a replay).
+        """
+        last = self.newest.get(frame.vehicle, -1.0)
+        if frame.time <= last:
+            self.rejected += 1
+            raise FrameError(
+                f"frame: vehicle {frame.vehicle} at t = {frame.time:g} s is no newer than "
+                f"its last ({last:g} s): a replay"
+            )
         self.newest[frame.vehicle] = frame.time
         return frame
 
 
-def _codec(position_span: float, velocity_span: float) -> Quantizer:
-    for name, span in (("position_span", position_span), ("velocity_span", velocity_span)):
+def _checked(codec: Quantizer) -> Quantizer:
+    """``codec`` if its fields fit a frame's 32-bit codes and its spans are numbers."""
+    if not 1 <= codec.bits <= FIELD_BITS:
+        raise FrameError(f"frame: {codec.bits}-bit fields; a frame carries 1 to {FIELD_BITS}")
+    for name, span in (
+        ("position_span", codec.position_span),
+        ("velocity_span", codec.velocity_span),
+    ):
         if not (math.isfinite(span) and span > 0):
             raise FrameError(f"frame: {name} {span} is not a positive number")
-    return Quantizer(FIELD_BITS, position_span, velocity_span)
+    return codec
 
 
-def _spans(n: int, position_span: float, velocity_span: float) -> np.ndarray:
-    return np.array([position_span] * n + [velocity_span] * n)
+def _spans(n: int, codec: Quantizer) -> np.ndarray:
+    return np.array([codec.position_span] * n + [codec.velocity_span] * n)
 
 
 def _steps(codec: Quantizer, spans: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from shoal.channels.ideal import IDEAL
 from shoal.sim.command_hold import CommandHold
 from shoal.sim.edge_schedule import EdgeSchedule
 from shoal.sim.protocol import EdgeList, formation_control
+from shoal.sim.remote import RemoteFleet
 from shoal.sim.safety import Safety
 from shoal.sim.safety_filter import count_step, filter_commands
 from shoal.vehicles import Vehicle
@@ -79,6 +80,9 @@ class ClosedLoop:
     hold : CommandHold or None
         A sampled-data controller: the command computed at its ticks and held between them
         (None: the command at every stage, continuous time).
+    remote : RemoteFleet or None
+        Controllers run outside the engine (one process per vehicle): at each tick the
+        commands are theirs, not the protocol's here (None: the engine's own protocol).
     """
 
     vehicle: Vehicle
@@ -91,6 +95,7 @@ class ClosedLoop:
     safety_log: SafetyLog | None = None
     schedule: EdgeSchedule | None = None
     hold: CommandHold | None = None
+    remote: RemoteFleet | None = None
 
     def at_knot(self, t: float, state: State) -> None:
         """A step (or a compiled block) ended at ``t`` (s): the graph in force after it.
@@ -134,9 +139,12 @@ class ClosedLoop:
             The formation at t = 0.
         """
         position, velocity = self.vehicle.outer_state(state)
-        return self.channel.history(
+        history = self.channel.history(
             position - m[0], velocity - m[1], self.edges, position, velocity
         )
+        if self.remote is not None:
+            self.remote.start(position, velocity, history)
+        return history
 
     def record(
         self, history: Any, t: float, state: State, m: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -156,6 +164,8 @@ class ClosedLoop:
         """
         position, velocity = self.vehicle.outer_state(state)
         history.add(t, position - m[0], velocity - m[1], position, velocity)
+        if self.remote is not None:
+            self.remote.record(t, position, velocity, history)
 
     def command(
         self,
@@ -196,6 +206,9 @@ class ClosedLoop:
         state, m, t, history
             As :meth:`command`.
         """
+        if self.remote is not None:  # the vehicles' own controllers, at a tick
+            remote = self.remote.commands(float(t), *self.vehicle.outer_state(state))
+            return remote, remote, None
         nominal = self.nominal_command(state, m, t, history)
         if self.safety is None:
             return nominal, nominal, None

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,69 +40,11 @@ from shoal.sim.fleet import Fleet
 from shoal.sim.integrator import Integrator
 from shoal.sim.integrators import integrator_named
 from shoal.sim.protocol import EdgeList
+from shoal.sim.remote import RemoteFleet
+from shoal.sim.run_result import SimulationResult
 from shoal.sim.safety import Safety
 from shoal.sim.safety_agent import MOVED
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
-
-
-@dataclass(frozen=True)
-class SimulationResult:
-    """Output-time states of a run and what produced them.
-
-    Attributes
-    ----------
-    times : numpy.ndarray
-        Output times reached (s).
-    position, velocity : numpy.ndarray
-        Earth-frame outer-loop states, (time, ..., agent, axis).
-    control : numpy.ndarray
-        The protocol's u at the output times (right-continuous in the formation).
-    extra : dict
-        Variables the vehicle model adds (``name: (dims, values, attrs)``), e.g. heading.
-    states : tuple of numpy.ndarray
-        The vehicle model's full state at the output times.
-    partial : bool
-        True when the run stopped early; ``reason`` says why.
-    reason : str
-    integrator : str
-    dt, output_dt, duration : float
-    diverged_time : numpy.ndarray or None
-        Per run of a batch, when its state diverged (NaN for runs that did not); see
-        :class:`shoal.sim.trajectory.Trajectory`.
-    edge_pairs : numpy.ndarray or None
-        (edge, 2): each edge's receiver and sender, numbered from 1 (the ``edge``
-        dimension of channel outputs).
-    safety_counts : numpy.ndarray or None
-        With a safety filter, per run (..., 3): the steps whose QP was infeasible somewhere,
-        those where some vehicle had more pair rows than it keeps, and those with a pair of
-        two infeasible vehicles that no neighbour covered.
-    events : FleetEvents or None
-        The run's fleet events (None without).
-    event_states : tuple of (float, numpy.ndarray, numpy.ndarray)
-        At each distinct event time reached: the time and the outer loop's position and
-        velocity (..., agent, axis) there, before any vehicle's samples are masked.
-    edge_live : numpy.ndarray or None
-        With events, (time, ..., edge) True where the link is live at the output time.
-    """
-
-    times: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    control: np.ndarray
-    states: tuple[np.ndarray, ...]
-    partial: bool
-    reason: str
-    integrator: str
-    dt: float
-    output_dt: float
-    duration: float
-    extra: dict[str, tuple] = field(default_factory=dict)
-    diverged_time: np.ndarray | None = None
-    edge_pairs: np.ndarray | None = None
-    safety_counts: np.ndarray | None = None
-    events: FleetEvents | None = None
-    event_states: tuple[tuple[float, np.ndarray, np.ndarray], ...] = ()
-    edge_live: np.ndarray | None = None
 
 
 def run(
@@ -118,6 +59,7 @@ def run(
     safety: Safety | None = None,
     events: FleetEvents | None = None,
     controller_period: float | None = None,
+    remote: RemoteFleet | None = None,
 ) -> SimulationResult:
     """Simulate the fleet under the formation protocol.
 
@@ -148,6 +90,9 @@ def run(
     controller_period : float, optional
         A sampled-data controller (s): the command (protocol and filter) computed every
         period from the state then and held between ticks; fixed-step rk4, in numpy.
+    remote : RemoteFleet, optional
+        The vehicles' controllers run elsewhere (:mod:`shoal.sim.remote`): at each tick
+        the commands are theirs; a single run with a ``controller_period``.
 
     Returns
     -------
@@ -174,6 +119,7 @@ def run(
         log = None if safety is None else SafetyLog.for_runs(runs, checked.topology.n_agents)
         schedule = schedule_of(events, edges, checked.weights, duration, safety)
         hold = _hold(controller_period, integrator, dt, duration, runs * checked.topology.n_agents)
+        _check_remote(remote, hold, runs, safety)
         loop = ClosedLoop(
             vehicle,
             edges,
@@ -185,6 +131,7 @@ def run(
             log,
             schedule,
             hold,
+            remote,
         )
         grid: StepGrid = step_grid(
             duration, dt, output_dt, _knots(formation, channel, schedule, hold, duration)
@@ -354,6 +301,16 @@ def _hold(
             f"{HOLD_BYTES / 1e9:.3g} GB): a longer period, a shorter run or fewer vehicles",
         )
     return CommandHold(float(period))
+
+
+def _check_remote(
+    remote: RemoteFleet | None, hold: CommandHold | None, runs: int, safety: Safety | None
+) -> None:
+    """Refuse a remote fleet that is not one sampled run without a safety filter."""
+    if remote is not None and (hold is None or runs != 1 or safety is not None):
+        raise ScenarioError(
+            "controller.period", "a remote fleet is one run, sampled, without a filter"
+        )
 
 
 def _check_safety(safety: Safety | None, integrator: Integrator, dimension: int) -> None:

@@ -1,0 +1,308 @@
+"""One vehicle's controller, outside the simulator: frames in, a command out (docs/runtime.md).
+
+An :class:`Agent` is vehicle i of a scenario. It keeps the newest frame of each vehicle it
+hears (its in-neighbours of the scenario's graph: a zero-order hold, as the TDMA channel's
+receivers do), and at each tick computes paper Eq. 14 with the very function the engine
+compiles, :func:`shoal.sim.protocol.protocol_kernel`, over the neighbours it holds:
+
+    u_i = K1 (theta_i - m_i) + K2 sum_j w_ij ((theta_j(s_j) - m_j(s_j)) - (theta_i - m_i)) + m_iv'
+
+where s_j is the time sender j's frame was measured. A neighbour silent for longer than
+``silence`` seconds is left out of the sum, as a lost vehicle's links are in a ``lose``
+event. The formation, the graph and the gains are the scenario's and its design's; nothing
+else is shared with the fleet but frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shoal.certify.links import Hold, Information
+from shoal.channels.ideal import IDEAL
+from shoal.channels.packet_loss import Quantizer
+from shoal.channels.tdma import Tdma
+from shoal.errors import ArgumentError, FrameError, ScenarioError
+from shoal.mission.design import design
+from shoal.runtime.frames import FIELD_BITS, VELOCITY_SPAN, Frame, FrameGuard
+from shoal.scenario.load import Scenario
+from shoal.sim.protocol import EdgeList, protocol_kernel
+
+#: Most output-time samples of the formation read to size the frames' position span.
+SPAN_SAMPLES = 10_000
+
+
+@dataclass(frozen=True)
+class Held:
+    """What a vehicle holds of one neighbour: its newest frame's errors.
+
+    Attributes
+    ----------
+    time : float
+        When the frame was measured (s).
+    position_error, velocity_error : numpy.ndarray
+        theta_j - m_j at that time, (axis,) each.
+    """
+
+    time: float
+    position_error: np.ndarray
+    velocity_error: np.ndarray
+
+
+@dataclass(eq=False)
+class Agent:
+    """Vehicle ``vehicle`` (from 1) of ``scenario``, as its own controller (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The fleet's scenario: its graph, formation, gains and channel.
+    vehicle : int
+        This vehicle's number, from 1.
+    key : bytes, optional
+        The fleet's key: frames are signed, and unsigned or foreign ones refused.
+    gains : tuple of numpy.ndarray, optional
+        (K1, K2), when the design is at hand; designed from the scenario otherwise.
+    silence : float, optional
+        Seconds after its newest frame that a neighbour is left out of the sum
+        (:func:`default_silence` by default; ``math.inf``: never).
+    """
+
+    scenario: Scenario
+    vehicle: int
+    key: bytes | None = None
+    gains: tuple[np.ndarray, np.ndarray] | None = None
+    silence: float | None = None
+    #: The frames' codec (:func:`fleet_codec`), the guard that checks them.
+    codec: Quantizer = field(init=False)
+    guard: FrameGuard = field(init=False)
+    #: Each neighbour's newest frame (0-based sender -> Held), and frames from others.
+    held: dict[int, Held] = field(default_factory=dict, init=False)
+    ignored: int = field(default=0, init=False)
+    #: The last own state given (time, position, velocity).
+    own: tuple[float, np.ndarray, np.ndarray] | None = field(default=None, init=False)
+    _senders: np.ndarray = field(init=False, repr=False)
+    _weights: np.ndarray = field(init=False, repr=False)
+    _k1: np.ndarray = field(init=False, repr=False)
+    _k2: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        check_runtime_scenario(self.scenario)
+        n = self.scenario.n_agents
+        if not (isinstance(self.vehicle, int) and 1 <= self.vehicle <= n):
+            raise ArgumentError(f"vehicle {self.vehicle!r} is not one of the fleet's 1..{n}")
+        if self.gains is None:
+            cert = design(self.scenario, capability=False, resilience=False)
+            if cert.K2 is None:
+                raise ScenarioError("gains.K2", "cannot be designed without a spanning tree")
+            self.gains = (cert.K1, cert.K2)
+        self._k1 = np.ascontiguousarray(np.asarray(self.gains[0], float).reshape(1, 2))
+        self._k2 = np.ascontiguousarray(np.asarray(self.gains[1], float).reshape(1, 2))
+        edges = EdgeList.from_topology(self.scenario.topology)
+        lo, hi = edges.indptr[self.index], edges.indptr[self.index + 1]
+        self._senders = edges.senders[lo:hi].copy()  # in the engine's summation order
+        self._weights = edges.weights[lo:hi].copy()
+        if self.silence is None:
+            self.silence = default_silence(self.scenario)
+        self.codec = fleet_codec(self.scenario)
+        self.guard = FrameGuard(self.key, self.codec)
+
+    @property
+    def index(self) -> int:
+        """The vehicle, 0-based."""
+        return self.vehicle - 1
+
+    @property
+    def neighbours(self) -> tuple[int, ...]:
+        """The vehicles it hears, numbered from 1."""
+        return tuple(int(j) + 1 for j in self._senders)
+
+    def receive(self, frame: bytes | Frame, t: float) -> Frame | None:
+        """Take a frame heard at ``t`` (s): the frame if it was kept, None if refused.
+
+        A frame that is not well formed, not the fleet's or no newer than its sender's last
+        is refused (counted in ``guard.rejected``); one from a vehicle not heard in the
+        graph is ignored (counted in ``ignored``).
+
+        Parameters
+        ----------
+        frame : bytes or Frame
+            What the modem delivered (bytes), or a decoded frame.
+        t : float
+            When it arrived (s).
+        """
+        try:
+            got = self.guard.admit(frame) if isinstance(frame, Frame) else self.guard.accept(frame)
+        except FrameError:
+            return None
+        sender = got.vehicle - 1
+        if sender not in self._senders or len(got.position) != self.scenario.dimension:
+            self.ignored += 1
+            return None
+        m = self.scenario.formation.evaluate(got.time)
+        self.held[sender] = Held(
+            got.time,
+            np.asarray(got.position) - m.position[sender],
+            np.asarray(got.velocity) - m.velocity[sender],
+        )
+        return got
+
+    def heard(self, t: float) -> list[int]:
+        """The neighbours (0-based, in the graph's order) in the sum at ``t`` (s).
+
+        Parameters
+        ----------
+        t : float
+        """
+        assert self.silence is not None
+        limit = t - self.silence - 1e-9
+        return [
+            k
+            for k, j in enumerate(self._senders)
+            if int(j) in self.held and self.held[int(j)].time >= limit
+        ]
+
+    def step(self, t: float, own_state: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The commanded acceleration at tick ``t`` (s): paper Eq. 14, (axis,).
+
+        Parameters
+        ----------
+        t : float
+            The tick.
+        own_state : tuple of numpy.ndarray
+            This vehicle's position and velocity (axis,) each, in the earth frame.
+        """
+        position, velocity = self._own(t, own_state)
+        n_axes, i = self.scenario.dimension, self.index
+        m = self.scenario.formation.evaluate(t)
+        live = self.heard(t)
+        hx = np.empty((1, len(live), n_axes))
+        hv = np.empty((1, len(live), n_axes))
+        for row, k in enumerate(live):
+            held = self.held[int(self._senders[k])]
+            hx[0, row], hv[0, row] = held.position_error, held.velocity_error
+        out = np.empty((1, 1, n_axes))
+        protocol_kernel(
+            (position - m.position[i]).reshape(1, 1, n_axes),
+            (velocity - m.velocity[i]).reshape(1, 1, n_axes),
+            hx,
+            hv,
+            np.arange(len(live), dtype=np.int64),
+            np.array([0, len(live)], dtype=np.int64),
+            np.ascontiguousarray(self._weights[live].reshape(1, len(live))),
+            self._k1,
+            self._k2,
+            np.ascontiguousarray(m.acceleration[i].reshape(1, 1, n_axes)),
+            out,
+        )
+        return out[0, 0].copy()
+
+    def broadcast(self, t: float, own_state: tuple[np.ndarray, np.ndarray] | None = None) -> Frame:
+        """The vehicle's frame at ``t`` (s): its state then (or the last one given).
+
+        Parameters
+        ----------
+        t : float
+        own_state : tuple of numpy.ndarray, optional
+            Position and velocity at ``t``; the last given to :meth:`step` by default.
+        """
+        if own_state is not None:
+            position, velocity = self._own(t, own_state)
+        elif self.own is None:
+            raise ArgumentError(f"vehicle {self.vehicle} has no state to broadcast yet")
+        else:
+            _, position, velocity = self.own
+        return Frame(self.vehicle, t, tuple(position.tolist()), tuple(velocity.tolist()))
+
+    def frame_bytes(
+        self, t: float, own_state: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> bytes:
+        """:meth:`broadcast` encoded with the fleet's key and codec.
+
+        Parameters
+        ----------
+        t, own_state
+            As :meth:`broadcast`.
+        """
+        return self.broadcast(t, own_state).encode(self.key, self.codec)
+
+    def _own(
+        self, t: float, own_state: tuple[np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n_axes = self.scenario.dimension
+        position, velocity = (np.asarray(v, dtype=float).reshape(n_axes) for v in own_state)
+        self.own = (float(t), position, velocity)
+        return position, velocity
+
+
+def check_runtime_scenario(scenario: Scenario) -> None:
+    """Refuse what the runtime does not run: a safety filter, fleet events, other links.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+    if scenario.safety is not None:
+        raise ScenarioError("safety", "the runtime does not run the safety filter yet")
+    if scenario.events.events or scenario.switching is not None:
+        raise ScenarioError("events", "the runtime does not follow a scenario's events yet")
+    channel = scenario.channel
+    frames = channel is IDEAL or (
+        isinstance(channel, Tdma)
+        and channel.information == Information.MESSAGES
+        and channel.hold == Hold.ZERO_ORDER
+    )
+    if not frames:
+        raise ScenarioError(
+            "channel",
+            f"the runtime hears its neighbours by frames, held to the next: ideal links or "
+            f"tdma messages with a zero-order hold, not {channel.describe()}",
+        )
+
+
+def default_silence(scenario: Scenario) -> float:
+    """How long a neighbour may be silent before it leaves the sum (s).
+
+    Over ideal links every neighbour's frame comes at every tick: half a period (a tick
+    without one drops it, as a ``lose`` event does there). Over TDMA a neighbour is heard
+    once a round at best and losses are part of the design: never.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+    period = scenario.controller_period
+    if scenario.channel is IDEAL and period is not None:
+        return 0.5 * period
+    return math.inf
+
+
+def fleet_codec(scenario: Scenario) -> Quantizer:
+    """The frames' fields for this fleet: the TDMA channel's own, or 31 bits sized to it.
+
+    With ``quantize = true`` a frame stands for the channel's packet: its bits (at most 31)
+    and spans, so the runtime reads what the simulated receivers read. Otherwise 31 bits
+    over a position span sized to the mission, the power of two at least four times the
+    farthest the formation goes plus the largest initial error (at least 1 m), and 100 m/s.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
+    channel = scenario.channel
+    if isinstance(channel, Tdma) and channel.quantizer is not None:
+        if channel.quantizer.bits > FIELD_BITS:
+            raise ScenarioError(
+                "channel.packet_bytes",
+                f"{channel.quantizer.bits}-bit fields; a frame carries at most {FIELD_BITS}",
+            )
+        return channel.quantizer
+    sim = scenario.simulation
+    samples = min(SPAN_SAMPLES, int(sim.duration / sim.output_dt) + 1)
+    m = scenario.formation.evaluate(np.linspace(0.0, sim.duration, samples))
+    reach = float(np.max(np.abs(m.position)))
+    start = scenario.formation.evaluate(0.0)
+    reach += float(np.max(np.abs(scenario.initial_position - start.position))) + 1.0
+    return Quantizer(FIELD_BITS, math.ldexp(1.0, math.ceil(math.log2(4.0 * reach))), VELOCITY_SPAN)

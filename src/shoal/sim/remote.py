@@ -1,0 +1,54 @@
+"""A fleet whose commands come from outside the engine: its controllers run elsewhere.
+
+The engine integrates the hulls; at each tick of a sampled-data controller it asks the
+remote fleet for every vehicle's command instead of evaluating the protocol itself, and
+it tells the fleet the state at every step end, when a channel's packets go out
+(:mod:`shoal.runtime.sea`: one process per vehicle, over UDP). The channel's history still
+decides which packets arrive; the remote fleet carries them.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class RemoteFleet(Protocol):
+    """The controllers of a fleet, run elsewhere (module docstring)."""
+
+    def start(self, position: np.ndarray, velocity: np.ndarray, history: Any) -> None:
+        """The run starts: every vehicle's state at t = 0, (agent, axis) each.
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            The outer-loop state.
+        history : object
+            The channel's history of the run (None for a memoryless channel).
+        """
+        ...
+
+    def record(self, t: float, position: np.ndarray, velocity: np.ndarray, history: Any) -> None:
+        """A step ended at ``t`` (s), after the channel's history took the state there.
+
+        Parameters
+        ----------
+        t : float
+        position, velocity : numpy.ndarray
+            The outer-loop state, (agent, axis) each.
+        history : object
+            The channel's history, packets of ``t`` included.
+        """
+        ...
+
+    def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """Every vehicle's commanded acceleration at tick ``t`` (s), (agent, axis).
+
+        Parameters
+        ----------
+        t : float
+        position, velocity : numpy.ndarray
+            The outer-loop state, (agent, axis) each.
+        """
+        ...
