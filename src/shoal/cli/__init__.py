@@ -17,6 +17,7 @@ from shoal.cli import (  # noqa: F401  (each registers its command on the app)
     plot_command,
     reproduce_command,
     simulate_command,
+    sitl_command,
     sweep_command,
 )
 from shoal.cli.common import app

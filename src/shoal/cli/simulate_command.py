@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -68,8 +70,8 @@ def simulate_command(
     warning says which), or, with a [safety] table, two vehicles come closer than its
     distance once clear of it or the filter holds vehicles in a deadlock; 2 for bad input.
     """
-    from shoal.mission.simulation import check_output_size, estimated_output_bytes, simulate
-    from shoal.output import figure_files, io, metrics, result_files, safety_summary
+    from shoal.mission.simulation import check_output_size, simulate
+    from shoal.output import result_files
 
     try:
         kinds = result_files.parse_formats(formats)
@@ -78,42 +80,92 @@ def simulate_command(
             check_integrator_name(integrator, "--integrator")
         sc = load_scenario(scenario)
         check_output_size(sc)
-        folder = io.check_output_folder(output, force)
-        with _stage(f"designing {sc.name}", quiet):
-            cert = design(sc)
-        with io.staged_folder(folder, force) as stage:
-            # result.nc, and about three times as much again as CSV text
-            needed = estimated_output_bytes(sc) * (1 + 3 * ("csv" in kinds) + ("mat" in kinds))
-            io.check_free_space(stage, needed)
-            start = time.perf_counter()
-            with _stage(
-                f"simulating {sc.name}: {sc.simulation.duration:g} s at dt = "
-                f"{sc.simulation.dt:g} s, {sc.n_agents} vehicles",
-                quiet,
-            ):
-                ds = _warned(lambda: simulate(sc, integrator=integrator, certificate=cert))
-            elapsed = time.perf_counter() - start
-            verdict = metrics.formation_verdict(
-                ds, 0.0 if cert.capability is None else cert.capability.window_start
-            )
-            summary = {
-                "design": cert.to_dict(),
-                "metrics": metrics.summary(ds),
-                "formation": verdict,
-                "wall_time_s": elapsed,
-            }
-            summary["metrics"]["wall_time"] = elapsed
-            if "safety_active" in ds:
-                summary["safety"] = safety_summary.safety_summary(ds, verdict["held"])
-            with _stage("writing the result and drawing the figures", quiet):
-                written = result_files.write_result_folder(ds, summary, stage, kinds)
-                figures = ("png", "pdf") if pdf else ("png",)
-                drawn, figures_failed = _drawn(
-                    lambda: figure_files.save_figures(ds, stage / "figures", figures, times)
-                )
-                written += drawn
+        written = run_and_write(
+            sc,
+            output,
+            force,
+            kinds,
+            pdf,
+            times,
+            quiet,
+            lambda cert: simulate(sc, integrator=integrator, certificate=cert),
+        )
     except ShoalError as exc:
         raise _fail(exc) from None
+    raise typer.Exit(report(sc, written, min_distance))
+
+
+@dataclass(frozen=True)
+class Written:
+    """What :func:`run_and_write` did: the summary, the files and the figures that failed."""
+
+    folder: Path
+    summary: dict[str, Any]
+    files: list[Path]
+    figures_failed: list[str]
+
+
+def run_and_write(
+    sc: Any,
+    output: Path,
+    force: bool,
+    kinds: list[str],
+    pdf: bool,
+    times: Any,
+    quiet: bool,
+    produce: Callable[[Any], Any],
+    extra: Callable[[], dict[str, Any]] | None = None,
+) -> Written:
+    """Design ``sc``, run ``produce(design)`` into a staged folder, write it all there.
+
+    The result files (``kinds``), ``summary.json`` (with ``extra()``'s blocks added) and the
+    figures, as ``simulate`` writes them; the folder appears whole or not at all.
+    """
+    from shoal.mission.simulation import estimated_output_bytes
+    from shoal.output import figure_files, io, metrics, result_files, safety_summary
+
+    folder = io.check_output_folder(output, force)
+    with _stage(f"designing {sc.name}", quiet):
+        cert = design(sc)
+    with io.staged_folder(folder, force) as stage:
+        # result.nc, and about three times as much again as CSV text
+        needed = estimated_output_bytes(sc) * (1 + 3 * ("csv" in kinds) + ("mat" in kinds))
+        io.check_free_space(stage, needed)
+        start = time.perf_counter()
+        with _stage(
+            f"simulating {sc.name}: {sc.simulation.duration:g} s at dt = "
+            f"{sc.simulation.dt:g} s, {sc.n_agents} vehicles",
+            quiet,
+        ):
+            ds = _warned(lambda: produce(cert))
+        elapsed = time.perf_counter() - start
+        verdict = metrics.formation_verdict(
+            ds, 0.0 if cert.capability is None else cert.capability.window_start
+        )
+        summary = {
+            "design": cert.to_dict(),
+            "metrics": metrics.summary(ds),
+            "formation": verdict,
+            "wall_time_s": elapsed,
+        }
+        summary["metrics"]["wall_time"] = elapsed
+        if "safety_active" in ds:
+            summary["safety"] = safety_summary.safety_summary(ds, verdict["held"])
+        if extra is not None:
+            summary.update(extra())
+        with _stage("writing the result and drawing the figures", quiet):
+            written = result_files.write_result_folder(ds, summary, stage, kinds)
+            figures = ("png", "pdf") if pdf else ("png",)
+            drawn, figures_failed = _drawn(
+                lambda: figure_files.save_figures(ds, stage / "figures", figures, times)
+            )
+            written += drawn
+    return Written(folder, summary, written, figures_failed)
+
+
+def report(sc: Any, written: Written, min_distance: float | None) -> int:
+    """Print what a run did and every warning; the exit code (0, or 1 for a failed run)."""
+    summary, verdict = written.summary, written.summary["formation"]
     m = summary["metrics"]
     for line in _run_report(sc, m):
         _out.print(line, highlight=False, soft_wrap=True)
@@ -127,20 +179,22 @@ def simulate_command(
             highlight=False,
             soft_wrap=True,
         )
-    _out.print(f"wrote {len(written)} files to {for_terminal(folder)}", highlight=False)
+    _out.print(
+        f"wrote {len(written.files)} files to {for_terminal(written.folder)}", highlight=False
+    )
     for line in verdict["warnings"]:
         _err.print(
             f"[bold yellow]warning:[/] {for_terminal(line)}", highlight=False, soft_wrap=True
         )
-    for line in figures_failed:
+    for line in written.figures_failed:
         _print_warning(UserWarning, f"{line}; the result files are written")
     for line in _safety_warnings(summary.get("safety")):
         _err.print(f"[bold yellow]warning:[/] {line}", highlight=False, soft_wrap=True)
     unsafe = _safety_failures(summary.get("safety"))
     for line in unsafe:
         _err.print(f"[bold red]unsafe:[/] {line}", highlight=False, soft_wrap=True)
-    failed = m["partial"] or not verdict["held"] or figures_failed or unsafe
-    raise typer.Exit(1 if failed else 0)
+    failed = m["partial"] or not verdict["held"] or written.figures_failed or unsafe
+    return 1 if failed else 0
 
 
 def _safety_warnings(block: dict[str, Any] | None) -> list[str]:
