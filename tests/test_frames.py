@@ -141,3 +141,41 @@ def test_any_sendable_frame_comes_back_as_quantised(vehicle, millis, values):
     assert (got.vehicle, got.time) == (vehicle, millis / 1000.0)
     assert np.array_equal(got.position, codec.apply(np.array(values[:2]), POSITION_SPAN))
     assert np.array_equal(got.velocity, codec.apply(np.array(values[2:]), VELOCITY_SPAN))
+
+
+@pytest.mark.parametrize("bits", [8, 24, 31])
+def test_a_channels_coarser_codec_decodes_to_its_own_quantiser(bits):
+    # a frame standing for a TDMA packet carries the channel's fields: decode gives the
+    # channel's Quantizer.apply to the bit, clipping at +-span included
+    rng = np.random.default_rng(bits)
+    codec = Quantizer(bits, 300.0, 8.0)
+    for _ in range(300):
+        p = rng.normal(0, 200, 2) * rng.choice([1e-3, 1.0, 3.0])
+        v = rng.normal(0, 5, 2) * rng.choice([1e-3, 1.0, 3.0])
+        got = Frame.decode(Frame(2, 1.5, tuple(p), tuple(v)).encode(KEY, codec), KEY, codec)
+        assert np.array_equal(got.position, codec.apply(p, 300.0))
+        assert np.array_equal(got.velocity, codec.apply(v, 8.0))
+
+
+def test_a_code_past_a_coarse_codecs_span_and_fields_too_wide_are_refused():
+    wide = Frame(2, 1.5, (299.0, 0.0), (0.0, 0.0)).encode(None)  # default 31-bit codes
+    with pytest.raises(shoal.FrameError, match="past its span"):
+        Frame.decode(wide, None, Quantizer(8, 1e5, 100.0))  # a code of 2^30 is past 2^7
+    with pytest.raises(shoal.FrameError, match="1 to 31"):
+        frame().encode(None, Quantizer(48, 1e5, 100.0))
+
+
+def test_the_crc_is_the_bitwise_ccitt_false_register():
+    # the library's crc_hqx against the shift register written out, on random strings
+    def register(data):
+        crc = 0xFFFF
+        for byte in data:
+            crc ^= byte << 8
+            for _ in range(8):
+                crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+        return crc
+
+    rng = np.random.default_rng(5)
+    for size in (0, 1, 22, 30, 64):
+        data = rng.integers(0, 256, size).astype(np.uint8).tobytes()
+        assert crc16(data) == register(data)

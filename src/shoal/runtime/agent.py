@@ -25,6 +25,7 @@ from shoal.channels.ideal import IDEAL
 from shoal.channels.packet_loss import Quantizer
 from shoal.channels.tdma import Tdma
 from shoal.errors import ArgumentError, FrameError, ScenarioError
+from shoal.formation.base import FormationState
 from shoal.mission.design import design
 from shoal.runtime.frames import FIELD_BITS, VELOCITY_SPAN, Frame, FrameGuard
 from shoal.scenario.load import Scenario
@@ -87,6 +88,9 @@ class Agent:
     _weights: np.ndarray = field(init=False, repr=False)
     _k1: np.ndarray = field(init=False, repr=False)
     _k2: np.ndarray = field(init=False, repr=False)
+    _last_formation: tuple[float, FormationState] | None = field(
+        default=None, init=False, repr=False
+    )
 
     def __post_init__(self) -> None:
         check_runtime_scenario(self.scenario)
@@ -141,7 +145,7 @@ class Agent:
         if sender not in self._senders or len(got.position) != self.scenario.dimension:
             self.ignored += 1
             return None
-        m = self.scenario.formation.evaluate(got.time)
+        m = self._formation(got.time)
         self.held[sender] = Held(
             got.time,
             np.asarray(got.position) - m.position[sender],
@@ -176,7 +180,7 @@ class Agent:
         """
         position, velocity = self._own(t, own_state)
         n_axes, i = self.scenario.dimension, self.index
-        m = self.scenario.formation.evaluate(t)
+        m = self._formation(t)
         live = self.heard(t)
         hx = np.empty((1, len(live), n_axes))
         hv = np.empty((1, len(live), n_axes))
@@ -227,6 +231,12 @@ class Agent:
             As :meth:`broadcast`.
         """
         return self.broadcast(t, own_state).encode(self.key, self.codec)
+
+    def _formation(self, t: float) -> FormationState:
+        """The formation at ``t``, evaluated once per distinct time (a tick's frames share theirs)."""
+        if self._last_formation is None or self._last_formation[0] != t:
+            self._last_formation = (t, self.scenario.formation.evaluate(t))
+        return self._last_formation[1]
 
     def _own(
         self, t: float, own_state: tuple[np.ndarray, np.ndarray]

@@ -28,6 +28,7 @@ bytes raises only :class:`~shoal.errors.FrameError`.
 
 from __future__ import annotations
 
+import binascii
 import hashlib
 import hmac
 import math
@@ -57,16 +58,13 @@ MAX_TIME = (2**32 - 1) / 1000.0
 def crc16(data: bytes) -> int:
     """CRC-16/CCITT-FALSE (polynomial 0x1021, initial 0xFFFF) of ``data``.
 
+    The standard library's ``binascii.crc_hqx`` is this CRC from the initial value given.
+
     Parameters
     ----------
     data : bytes
     """
-    crc = 0xFFFF
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-    return crc
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 @dataclass(frozen=True)

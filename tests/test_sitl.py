@@ -1,0 +1,111 @@
+"""``shoal sitl``: the fleet as processes over UDP equals ``shoal simulate``, kills and fuzz too.
+
+Every run here is the real command line in a subprocess, with one process per vehicle and
+the sea talking over UDP on 127.0.0.1; the results are read back from result.nc.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from shoal.output.io import read_result
+from shoal.scenario.load import packaged_text
+
+SHOAL = [sys.executable, "-m", "shoal.cli"]
+
+
+def cli(*args):
+    return subprocess.run([*SHOAL, *map(str, args)], capture_output=True, text=True, timeout=600)
+
+
+def scenario_file(folder, name, extra="", duration=22.0):
+    text = packaged_text("paper-sim1").replace("duration = 60.0", f"duration = {duration}")
+    path = folder / f"{name}.toml"
+    path.write_text(text + "\n[controller]\nperiod = 0.1\n" + extra)
+    return path
+
+
+def positions(folder):
+    with read_result(folder / "result.nc") as ds:
+        return ds.position.values.copy()
+
+
+def test_sitl_equals_simulate_over_ideal_links(tmp_path):
+    fleet = scenario_file(tmp_path, "fleet")
+    for name in ("simulate", "sitl"):
+        done = cli(name, fleet, "-o", tmp_path / name, "-q")
+        assert done.returncode == 0, done.stderr
+    ref, got = positions(tmp_path / "simulate"), positions(tmp_path / "sitl")
+    # the frames' 31-bit fields over +-64 m (quanta 6e-8 m) are the only difference
+    assert np.max(np.abs(got - ref)) < 1e-6
+    record = json.loads((tmp_path / "sitl" / "summary.json").read_text())["sitl"]
+    assert record["frames_sent"] == record["frames_delivered"] == 5 * 220  # one a tick
+    again = cli("sitl", fleet, "-o", tmp_path / "sitl", "-q")  # never over a user's files
+    assert again.returncode == 2 and "--force" in again.stderr
+
+
+def test_fuzz_is_refused_counted_and_changes_nothing(tmp_path):
+    fleet = scenario_file(tmp_path, "fleet", duration=5.0)
+    for name, args in (("plain", []), ("fuzz", ["--fuzz", 200])):
+        done = cli("sitl", fleet, "-o", tmp_path / name, "-q", *args)
+        assert done.returncode == 0, done.stderr
+    assert np.array_equal(positions(tmp_path / "fuzz"), positions(tmp_path / "plain"))
+    fuzz = json.loads((tmp_path / "fuzz" / "summary.json").read_text())["sitl"]["fuzz"]
+    # 200 a second to each of 6 ports (5 vehicles, the sea), sent before each tick to 4.9 s
+    assert fuzz["sent"] == 6 * int(200 * 4.9 + 1e-9)
+    assert fuzz["refused_by_vehicles"] == 5 * fuzz["sent"] // 6
+    assert fuzz["refused_by_sea"] == fuzz["sent"] // 6
+
+
+def test_sitl_over_quantised_lossy_tdma_equals_simulate(tmp_path):
+    tdma = (
+        '\n[channel]\nkind = "tdma"\nslot = 0.2\nquantize = true\npacket_bytes = 16\n'
+        "header_bytes = 4\nposition_span = 256.0\nvelocity_span = 16.0\n"
+        'loss = "independent"\nloss_probability = 0.2\n'
+    )
+    fleet = scenario_file(tmp_path, "tdma", tdma, duration=12.0)
+    for name in ("simulate", "sitl"):
+        done = cli(name, fleet, "-o", tmp_path / name, "-q")
+        assert done.returncode == 0, done.stderr
+    # the frame carries the channel's 24-bit fields and reaches whom the channel's draws
+    # say: the two runs do the same arithmetic (1e-9 m for the order of the float sums)
+    got, ref = positions(tmp_path / "sitl"), positions(tmp_path / "simulate")
+    assert np.max(np.abs(got - ref)) < 1e-9
+
+
+def test_a_killed_process_is_a_lose_event(tmp_path):
+    fleet = scenario_file(tmp_path, "fleet")
+    lost = scenario_file(tmp_path, "lost", "\n[[events]]\ntime = 20.0\nlose = 3\n")
+    killed = cli("sitl", fleet, "-o", tmp_path / "sitl", "--kill", "3@20", "-q")
+    assert killed.returncode == 0, killed.stderr
+    assert cli("simulate", lost, "-o", tmp_path / "simulate", "-q").returncode == 0
+    got, ref = positions(tmp_path / "sitl"), positions(tmp_path / "simulate")
+    assert np.array_equal(np.isnan(got), np.isnan(ref)) and np.isnan(got[-1, 2]).all()
+    assert np.nanmax(np.abs(got - ref)) < 1e-6
+
+
+@pytest.mark.parametrize(
+    ("period", "args", "where"),
+    [
+        (None, [], "controller.period"),
+        ("0.0125", [], "controller.period"),  # not a whole millisecond
+        ("0.1", ["--kill", "9@5"], "--kill"),
+        ("0.1", ["--kill", "3@30"], "--kill"),  # after the run
+        ("0.1", ["--kill", "three"], "--kill"),
+        ("0.1", ["--fuzz", "5000"], "--fuzz"),
+    ],
+)
+def test_sitl_refuses_bad_input_in_one_line(tmp_path, period, args, where):
+    text = packaged_text("paper-sim1").replace("duration = 60.0", "duration = 24.0")
+    if period is not None:
+        text += f"\n[controller]\nperiod = {period}\n"
+    path = tmp_path / "fleet.toml"
+    path.write_text(text)
+    done = cli("sitl", path, "-o", tmp_path / "out", *args)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and where in lines[0] and "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists()
