@@ -10,6 +10,7 @@ evidence), 2 for bad input (one line naming the key, no traceback).
 """
 
 from shoal.cli import (  # noqa: F401  (each registers its command on the app)
+    agent_command,
     animate_command,
     design_command,
     init_file,

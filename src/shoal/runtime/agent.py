@@ -112,6 +112,12 @@ class Agent:
             self.silence = default_silence(self.scenario)
         self.codec = fleet_codec(self.scenario)
         self.guard = FrameGuard(self.key, self.codec)
+        self._protocol(
+            np.zeros(self.scenario.dimension),
+            np.zeros(self.scenario.dimension),
+            [],
+            np.zeros(self.scenario.dimension),
+        )  # compiled (or loaded) now, not at t = 0
 
     @property
     def index(self) -> int:
@@ -187,18 +193,33 @@ class Agent:
         for row, k in enumerate(live):
             held = self.held[int(self._senders[k])]
             hx[0, row], hv[0, row] = held.position_error, held.velocity_error
+        return self._protocol(
+            position - m.position[i], velocity - m.velocity[i], live, m.acceleration[i], hx, hv
+        )
+
+    def _protocol(
+        self,
+        ex: np.ndarray,
+        ev: np.ndarray,
+        live: list[int],
+        acceleration: np.ndarray,
+        hx: np.ndarray | None = None,
+        hv: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Eq. 14 by the engine's compiled kernel, over the ``live`` neighbours held."""
+        n_axes = ex.size
         out = np.empty((1, 1, n_axes))
         protocol_kernel(
-            (position - m.position[i]).reshape(1, 1, n_axes),
-            (velocity - m.velocity[i]).reshape(1, 1, n_axes),
-            hx,
-            hv,
+            ex.reshape(1, 1, n_axes),
+            ev.reshape(1, 1, n_axes),
+            np.empty((1, 0, n_axes)) if hx is None else hx,
+            np.empty((1, 0, n_axes)) if hv is None else hv,
             np.arange(len(live), dtype=np.int64),
             np.array([0, len(live)], dtype=np.int64),
             np.ascontiguousarray(self._weights[live].reshape(1, len(live))),
             self._k1,
             self._k2,
-            np.ascontiguousarray(m.acceleration[i].reshape(1, 1, n_axes)),
+            np.ascontiguousarray(acceleration.reshape(1, 1, n_axes)),
             out,
         )
         return out[0, 0].copy()
