@@ -39,7 +39,7 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/ruff format --check src tests benchmarks
 
-# Benchmarks: each prints a table and a JSON line; about 27 minutes in all.
+# Benchmarks: each prints a table and a JSON line; about 29 minutes in all.
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_load.py
 	$(BIN)/python benchmarks/bench_topology.py
@@ -51,6 +51,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_figures.py
 	$(BIN)/python benchmarks/bench_safety.py
 	$(BIN)/python benchmarks/bench_events.py
+	$(BIN)/python benchmarks/bench_runtime.py
 
 # The engine of an earlier commit against this one, alternating: make bench-trees REV=abc123
 bench-trees: $(VENV)/.installed-test

@@ -86,6 +86,7 @@ class Agent:
     own: tuple[float, np.ndarray, np.ndarray] | None = field(default=None, init=False)
     _senders: np.ndarray = field(init=False, repr=False)
     _weights: np.ndarray = field(init=False, repr=False)
+    _heard_from: frozenset[int] = field(init=False, repr=False)
     _k1: np.ndarray = field(init=False, repr=False)
     _k2: np.ndarray = field(init=False, repr=False)
     _last_formation: tuple[float, FormationState] | None = field(
@@ -108,6 +109,7 @@ class Agent:
         lo, hi = edges.indptr[self.index], edges.indptr[self.index + 1]
         self._senders = edges.senders[lo:hi].copy()  # in the engine's summation order
         self._weights = edges.weights[lo:hi].copy()
+        self._heard_from = frozenset(int(j) for j in self._senders)
         if self.silence is None:
             self.silence = default_silence(self.scenario)
         self.codec = fleet_codec(self.scenario)
@@ -148,7 +150,7 @@ class Agent:
         except FrameError:
             return None
         sender = got.vehicle - 1
-        if sender not in self._senders or len(got.position) != self.scenario.dimension:
+        if sender not in self._heard_from or len(got.position) != self.scenario.dimension:
             self.ignored += 1
             return None
         m = self._formation(got.time)

@@ -176,12 +176,18 @@ class Frame:
         _, vehicle, millis = struct.unpack(">BBI", body[:6])
         if vehicle == 0:
             raise FrameError("frame: vehicle 0")
-        raw = np.array(struct.unpack(f">{2 * n}I", body[6 : 6 + 8 * n]), dtype=np.int64)
-        codes = raw - 2 ** (FIELD_BITS - 1)
-        if (np.abs(codes) > 2 ** (_checked(codec).bits - 1)).any():
-            raise FrameError("frame: a state code past its span")
-        values = codes * _steps(codec, _spans(n, codec))
-        return cls(vehicle, millis / 1000.0, tuple(values[:n].tolist()), tuple(values[n:].tolist()))
+        # in Python floats: code * quantum is the one rounding numpy would make (per value)
+        limit = 2 ** (_checked(codec).bits - 1)
+        quanta = [codec.step(codec.position_span)] * n + [codec.step(codec.velocity_span)] * n
+        values = []
+        for raw, quantum in zip(
+            struct.unpack(f">{2 * n}I", body[6 : 6 + 8 * n]), quanta, strict=True
+        ):
+            code = raw - 2 ** (FIELD_BITS - 1)
+            if abs(code) > limit:
+                raise FrameError("frame: a state code past its span")
+            values.append(code * quantum)
+        return cls(vehicle, millis / 1000.0, tuple(values[:n]), tuple(values[n:]))
 
 
 @dataclass
