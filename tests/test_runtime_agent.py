@@ -108,6 +108,15 @@ def test_an_agent_refuses_what_the_runtime_does_not_run():
         Agent(parse_scenario(delay), 1)
     with pytest.raises(shoal.ArgumentError, match="no state"):
         Agent(parse_scenario(scenario_text()), 1).broadcast(0.0)
+    with pytest.raises(shoal.ArgumentError, match="silence"):
+        Agent(parse_scenario(scenario_text()), 1, silence=-1.0)
+    big = (
+        'name = "big"\ndimension = 2\n[topology]\nkind = "cycle"\nagents = 256\n'
+        '[formation]\nposition = ["i", "0"]\nvelocity = ["0", "0"]\n[gains]\n'
+        "K1 = [-2.0, -1.2]\n[simulation]\nduration = 1.0\ndt = 0.1\noutput_dt = 0.1\n"
+    )
+    with pytest.raises(shoal.ScenarioError, match="one byte"):
+        Agent(parse_scenario(big), 1)
 
 
 def fleet_run(sc, kills=None, events_from=None):

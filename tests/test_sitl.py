@@ -4,6 +4,7 @@ Every run here is the real command line in a subprocess, with one process per ve
 the sea talking over UDP on 127.0.0.1; the results are read back from result.nc.
 """
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -11,8 +12,11 @@ import sys
 import numpy as np
 import pytest
 
+from shoal.mission.simulation import simulate
 from shoal.output.io import read_result
-from shoal.scenario.load import packaged_text
+from shoal.runtime import Agent
+from shoal.runtime.sea import LocalTransport, SeaFleet
+from shoal.scenario.load import load_scenario, packaged_text
 
 SHOAL = [sys.executable, "-m", "shoal.cli"]
 
@@ -47,19 +51,6 @@ def test_sitl_equals_simulate_over_ideal_links(tmp_path):
     assert again.returncode == 2 and "--force" in again.stderr
 
 
-def test_fuzz_is_refused_counted_and_changes_nothing(tmp_path):
-    fleet = scenario_file(tmp_path, "fleet", duration=5.0)
-    for name, args in (("plain", []), ("fuzz", ["--fuzz", 200])):
-        done = cli("sitl", fleet, "-o", tmp_path / name, "-q", *args)
-        assert done.returncode == 0, done.stderr
-    assert np.array_equal(positions(tmp_path / "fuzz"), positions(tmp_path / "plain"))
-    fuzz = json.loads((tmp_path / "fuzz" / "summary.json").read_text())["sitl"]["fuzz"]
-    # 200 a second to each of 6 ports (5 vehicles, the sea), sent before each tick to 4.9 s
-    assert fuzz["sent"] == 6 * int(200 * 4.9 + 1e-9)
-    assert fuzz["refused_by_vehicles"] == 5 * fuzz["sent"] // 6
-    assert fuzz["refused_by_sea"] == fuzz["sent"] // 6
-
-
 def test_sitl_over_quantised_lossy_tdma_equals_simulate(tmp_path):
     tdma = (
         '\n[channel]\nkind = "tdma"\nslot = 0.2\nquantize = true\npacket_bytes = 16\n'
@@ -76,15 +67,26 @@ def test_sitl_over_quantised_lossy_tdma_equals_simulate(tmp_path):
     assert np.max(np.abs(got - ref)) < 1e-9
 
 
-def test_a_killed_process_is_a_lose_event(tmp_path):
+def test_a_killed_process_is_a_lose_event_and_fuzz_changes_nothing(tmp_path):
     fleet = scenario_file(tmp_path, "fleet")
     lost = scenario_file(tmp_path, "lost", "\n[[events]]\ntime = 20.0\nlose = 3\n")
-    killed = cli("sitl", fleet, "-o", tmp_path / "sitl", "--kill", "3@20", "-q")
+    killed = cli("sitl", fleet, "-o", tmp_path / "sitl", "--kill", "3@20", "--fuzz", 50, "-q")
     assert killed.returncode == 0, killed.stderr
     assert cli("simulate", lost, "-o", tmp_path / "simulate", "-q").returncode == 0
     got, ref = positions(tmp_path / "sitl"), positions(tmp_path / "simulate")
     assert np.array_equal(np.isnan(got), np.isnan(ref)) and np.isnan(got[-1, 2]).all()
     assert np.nanmax(np.abs(got - ref)) < 1e-6
+    # the same fleet of agents in this process, without UDP and without fuzz: to the bit
+    sc, lose = load_scenario(fleet), load_scenario(lost)
+    agents = [Agent(sc, i + 1) for i in range(5)]
+    sea = SeaFleet(sc, LocalTransport(agents), {2: 20.0})
+    here = simulate(dataclasses.replace(sc, events=lose.events), remote=sea)
+    assert np.array_equal(here.position.values, got, equal_nan=True)
+    fuzz = json.loads((tmp_path / "sitl" / "summary.json").read_text())["sitl"]["fuzz"]
+    # 50 a second before each tick to 21.9 s, to 6 ports until the kill, then 5
+    sent_before = 6 * int(50 * 19.9 + 1e-9)
+    assert fuzz["sent"] == sent_before + 5 * (int(50 * 21.9 + 1e-9) - int(50 * 19.9 + 1e-9))
+    assert fuzz["refused_by_vehicles"] + fuzz["refused_by_sea"] == fuzz["sent"]
 
 
 @pytest.mark.parametrize(

@@ -97,7 +97,19 @@ def simulate_command(
 
 @dataclass(frozen=True)
 class Written:
-    """What :func:`run_and_write` did: the summary, the files and the figures that failed."""
+    """What :func:`run_and_write` did.
+
+    Attributes
+    ----------
+    folder : pathlib.Path
+        The output folder.
+    summary : dict
+        ``summary.json``'s content.
+    files : list of pathlib.Path
+        Every file written.
+    figures_failed : list of str
+        The figures that could not be drawn, one line each.
+    """
 
     folder: Path
     summary: dict[str, Any]
@@ -120,6 +132,26 @@ def run_and_write(
 
     The result files (``kinds``), ``summary.json`` (with ``extra()``'s blocks added) and the
     figures, as ``simulate`` writes them; the folder appears whole or not at all.
+
+    Parameters
+    ----------
+    sc : Scenario
+    output : pathlib.Path
+        The folder.
+    force : bool
+        Replace a folder that has files.
+    kinds : list of str
+        The result formats.
+    pdf : bool
+        Also draw the figures as PDF.
+    times : object
+        The snapshot times of the figures (``--snapshots``).
+    quiet : bool
+        No progress on stderr.
+    produce : callable
+        The run: the design in, the result Dataset out.
+    extra : callable, optional
+        More blocks for ``summary.json``.
     """
     from shoal.mission.simulation import estimated_output_bytes
     from shoal.output import figure_files, io, metrics, result_files, safety_summary
@@ -164,7 +196,16 @@ def run_and_write(
 
 
 def report(sc: Any, written: Written, min_distance: float | None) -> int:
-    """Print what a run did and every warning; the exit code (0, or 1 for a failed run)."""
+    """Print what a run did and every warning; the exit code (0, or 1 for a failed run).
+
+    Parameters
+    ----------
+    sc : Scenario
+    written : Written
+        What :func:`run_and_write` did.
+    min_distance : float or None
+        ``--min-distance`` (two hull lengths, or 1 m, when None).
+    """
     summary, verdict = written.summary, written.summary["formation"]
     m = summary["metrics"]
     for line in _run_report(sc, m):

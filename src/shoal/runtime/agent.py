@@ -27,7 +27,7 @@ from shoal.channels.tdma import Tdma
 from shoal.errors import ArgumentError, FrameError, ScenarioError
 from shoal.formation.base import FormationState
 from shoal.mission.design import design
-from shoal.runtime.frames import FIELD_BITS, VELOCITY_SPAN, Frame, FrameGuard
+from shoal.runtime.frames import FIELD_BITS, MAX_VEHICLE, VELOCITY_SPAN, Frame, FrameGuard
 from shoal.scenario.load import Scenario
 from shoal.sim.protocol import EdgeList, protocol_kernel
 
@@ -98,6 +98,12 @@ class Agent:
         n = self.scenario.n_agents
         if not (isinstance(self.vehicle, int) and 1 <= self.vehicle <= n):
             raise ArgumentError(f"vehicle {self.vehicle!r} is not one of the fleet's 1..{n}")
+        if n > MAX_VEHICLE:
+            raise ScenarioError(
+                "topology", f"{n} vehicles: a frame names its sender in one byte (at most 255)"
+            )
+        if self.silence is not None and not self.silence >= 0:
+            raise ArgumentError(f"silence {self.silence!r}: expected seconds >= 0")
         if self.gains is None:
             cert = design(self.scenario, capability=False, resilience=False)
             if cert.K2 is None:

@@ -47,6 +47,8 @@ FIELD_BITS = 31
 #: Default spans of the fields: position (m) and velocity (m/s).
 POSITION_SPAN = 1e5
 VELOCITY_SPAN = 100.0
+#: The largest vehicle number a frame carries (one byte).
+MAX_VEHICLE = 255
 #: Bytes of the truncated HMAC-SHA256 tag.
 TAG_BYTES = 8
 #: The frame's codec unless told otherwise: 31 bits over the default spans.
@@ -109,7 +111,7 @@ class Frame:
             axes, or a value that is not finite.
         """
         n = len(self.position)
-        if not 1 <= self.vehicle <= 255:
+        if not 1 <= self.vehicle <= MAX_VEHICLE:
             raise FrameError(f"frame: vehicle {self.vehicle} is outside 1..255")
         if not (math.isfinite(self.time) and 0.0 <= self.time <= MAX_TIME):
             raise FrameError(f"frame: time {self.time} s is outside [0, {MAX_TIME:.0f}] s")

@@ -87,7 +87,13 @@ class LocalTransport:
     agents: list[Agent | None]
 
     def ask(self, requests: dict[int, Request]) -> dict[int, Answer]:
-        """:meth:`Transport.ask`, by calling each agent."""
+        """:meth:`Transport.ask`, by calling each agent.
+
+        Parameters
+        ----------
+        requests : dict
+            Vehicle (0-based) -> its request.
+        """
         out = {}
         for i, request in requests.items():
             agent = self.agents[i]
@@ -96,7 +102,13 @@ class LocalTransport:
         return out
 
     def kill(self, vehicle: int) -> None:
-        """:meth:`Transport.kill`: the agent is dropped."""
+        """:meth:`Transport.kill`: the agent is dropped.
+
+        Parameters
+        ----------
+        vehicle : int
+            0-based.
+        """
         self.agents[vehicle] = None
 
 
@@ -138,7 +150,15 @@ class SeaFleet:
         self._pending = [[] for _ in range(n)]
 
     def start(self, position: np.ndarray, velocity: np.ndarray, history: Any) -> None:
-        """:meth:`RemoteFleet.start`: over TDMA every receiver gets every first frame."""
+        """:meth:`RemoteFleet.start`: over TDMA every receiver gets every first frame.
+
+        Parameters
+        ----------
+        position, velocity : numpy.ndarray
+            The fleet's state at t = 0, (agent, axis) each.
+        history : object
+            The channel's history (a :class:`TdmaHistory` over TDMA, else None).
+        """
         self._wall_start = wall.perf_counter()
         if isinstance(history, TdmaHistory):
             self._tdma = history
@@ -147,7 +167,17 @@ class SeaFleet:
             self._deliver(0.0, frames, np.ones(self._edges.senders.size, dtype=bool))
 
     def record(self, t: float, position: np.ndarray, velocity: np.ndarray, history: Any) -> None:
-        """:meth:`RemoteFleet.record`: a TDMA slot's frame, to whom the channel took it."""
+        """:meth:`RemoteFleet.record`: a TDMA slot's frame, to whom the channel took it.
+
+        Parameters
+        ----------
+        t : float
+            The step end (s).
+        position, velocity : numpy.ndarray
+            The fleet's state there, (agent, axis) each.
+        history : object
+            The channel's history, the packets of ``t`` taken.
+        """
         if self._tdma is None or self._received is None:
             return
         channel = self.scenario.channel
@@ -162,7 +192,15 @@ class SeaFleet:
         self._deliver(t, frames, got.reshape(-1))
 
     def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """:meth:`RemoteFleet.commands`: every live vehicle's answer at tick ``t``."""
+        """:meth:`RemoteFleet.commands`: every live vehicle's answer at tick ``t``.
+
+        Parameters
+        ----------
+        t : float
+            The tick (s).
+        position, velocity : numpy.ndarray
+            The fleet's state there, (agent, axis) each.
+        """
         self._kill_due(t)
         self._pace(t)
         live = [i for i, up in enumerate(self.alive) if up]

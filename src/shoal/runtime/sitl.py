@@ -135,7 +135,10 @@ def run_sitl(
     with UdpFleet(source, scenario.n_agents, secrets.token_bytes(16), silence, fuzz) as fleet:
         sea = SeaFleet(scenario, fleet, {k - 1: t for k, t in kills}, realtime)
         ds = simulate(scenario, certificate=certificate, remote=sea)
-    refused_by_vehicles = sum(fleet.farewell.values())
+    # a killed vehicle's count is the one its last answer gave
+    refused_by_vehicles = sum(
+        fleet.farewell.get(i, sea.refused.get(i, 0)) for i in range(scenario.n_agents)
+    )
     record = {
         "vehicles": scenario.n_agents,
         "transport": "udp 127.0.0.1, one process per vehicle",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import socket
 import struct
 import subprocess
@@ -101,6 +102,16 @@ class UdpFleet:
         if self.silence is not None:
             env[SILENCE_VARIABLE] = repr(self.silence)
         port = str(self._sock.getsockname()[1])
+        try:
+            self._start(env, port)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _start(self, env: dict[str, str], port: str) -> None:
+        """Start every vehicle's process and wait for its hello."""
+        assert self._logs is not None
         for i in range(self.n_agents):
             with open(self._logs / f"vehicle-{i + 1}.log", "wb") as log:
                 self._procs[i] = subprocess.Popen(
@@ -118,7 +129,6 @@ class UdpFleet:
                     stderr=log,
                 )
         self._hellos()
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
@@ -153,7 +163,13 @@ class UdpFleet:
         return lines[-1] if lines else "no output"
 
     def ask(self, requests: dict[int, Request]) -> dict[int, Answer]:
-        """:meth:`Transport.ask`: all sent, then all answers collected."""
+        """:meth:`Transport.ask`: all sent, then all answers collected.
+
+        Parameters
+        ----------
+        requests : dict
+            Vehicle (0-based) -> its request.
+        """
         assert self._sock is not None
         self._sequence = (self._sequence + 1) % 2**32
         if requests and self.fuzz > 0:
@@ -186,7 +202,13 @@ class UdpFleet:
         return answers
 
     def kill(self, vehicle: int) -> None:
-        """:meth:`Transport.kill`: the process is killed (SIGKILL) and reaped."""
+        """:meth:`Transport.kill`: the process is killed (SIGKILL) and reaped.
+
+        Parameters
+        ----------
+        vehicle : int
+            0-based.
+        """
         proc = self._procs.pop(vehicle)
         proc.kill()
         proc.wait()
@@ -204,12 +226,15 @@ class UdpFleet:
         if self._fuzz_sock is not None:
             self._fuzz_sock.close()
             self._fuzz_sock = None
-        for proc in self._procs.values():
-            try:
-                proc.wait(timeout=10.0)
+        for i, proc in self._procs.items():
+            try:  # one that never said hello is not waited for
+                proc.wait(timeout=10.0 if i in self._address else 0.0)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        if self._logs is not None:
+            shutil.rmtree(self._logs, ignore_errors=True)
+            self._logs = None
 
     def _farewells(self) -> None:
         assert self._sock is not None
