@@ -49,6 +49,9 @@ class Outcome:
         Worker processes used.
     counts : dict
         Runs per status (ok, diverged, failed, ...).
+    routes : dict
+        Runs integrated per route: ``engine``, or ``superposition`` (the linear fleet's
+        runs from its basis, :mod:`shoal.sweep.superpose`).
     """
 
     rows: list[dict[str, Any]]
@@ -58,6 +61,7 @@ class Outcome:
     wall_seconds: float
     workers: int
     counts: dict[str, int] = field(default_factory=dict)
+    routes: dict[str, int] = field(default_factory=dict)
 
 
 def default_chunk_size(n_runs: int, workers: int) -> int:
@@ -250,8 +254,11 @@ def _outcome(
     """The sweep's rows in run order, each with its varied values, and the status counts."""
     rows = [row for chunk in chunk_rows for row in chunk]
     counts: dict[str, int] = {}
+    routes: dict[str, int] = {}
     for row in rows:
         counts[row["status"]] = counts.get(row["status"], 0) + 1
+        if "route" in row:  # the runs integrated (the invalid are not)
+            routes[row["route"]] = routes.get(row["route"], 0) + 1
     columns = ["run", *sweep.keys, "status", "failure", "conditions_met", "k21", "k22", *METRICS]
     columns += [c for c in SAFETY_METRICS if any(c in row for row in rows)]
     return Outcome(
@@ -262,6 +269,7 @@ def _outcome(
         wall_seconds=wall,
         workers=workers,
         counts=counts,
+        routes=routes,
     )
 
 
@@ -299,6 +307,7 @@ def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str |
         outcome.workers,
         extra={
             "counts": outcome.counts,
+            "routes": outcome.routes,
             "chunks_computed": outcome.computed_chunks,
             "chunks_skipped": outcome.skipped_chunks,
             "wall_seconds": round(outcome.wall_seconds, 3),

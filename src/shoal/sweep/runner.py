@@ -37,6 +37,7 @@ from shoal.sim.fleet import Fleet
 from shoal.sim.result import formation_error
 from shoal.sweep.kept_runs import batch_centre, keep_run, member
 from shoal.sweep.spec import apply_values
+from shoal.sweep.superpose import superposed, why_not_superposed
 from shoal.vehicles.base import Vehicle
 
 #: The metric columns of runs.csv, in order (see :func:`shoal.output.metrics.run_metrics`).
@@ -205,7 +206,15 @@ def _channel_key(channel: Channel) -> Hashable:
 def _simulate_group(
     group: list[tuple[int, Scenario, Design]], keep: str | None
 ) -> list[tuple[int, dict[str, Any]]]:
-    """Integrate one group as a batch; an adaptive-path batch that diverges is split up."""
+    """Integrate one group as a batch; an adaptive-path batch that diverges is split up.
+
+    Runs of a linear fleet that differ only in their initial states are superposed from
+    the engine's basis runs instead (:mod:`shoal.sweep.superpose`), unless they are kept.
+    """
+    if keep is None and why_not_superposed(group) is None:
+        result = superposed(group)
+        if not result.partial:  # an unstable fleet's basis diverged: the engine says how
+            return _rows(group, result, None, "superposition")
     first = group[0][1]
     settings = first.simulation
     topologies = {id(sc.topology) for _, sc, _ in group}
@@ -247,7 +256,10 @@ def _simulate_group(
 
 
 def _rows(
-    group: list[tuple[int, Scenario, Design]], result: SimulationResult, keep: str | None
+    group: list[tuple[int, Scenario, Design]],
+    result: SimulationResult,
+    keep: str | None,
+    route: str = "engine",
 ) -> list[tuple[int, dict[str, Any]]]:
     t = result.times
     centre_x, centre_v = batch_centre(group, result)
@@ -281,6 +293,7 @@ def _rows(
             # unstable, infeasible): its error may grow, and ok would say it holds
             status, failure = "uncertified", "; ".join(cert.failures)
         row = _row(run_id, status, failure, cert)
+        row["route"] = route
         for name, values in metrics.items():
             row[name] = float(values[b]) if status in FINISHED else float("nan")
         if cert.safety is not None:
