@@ -111,8 +111,10 @@ def superposed(group: Group) -> SimulationResult:
     )
 
     def compose(values: np.ndarray) -> np.ndarray:
+        # (T, K + 1, N, n): the forced response, then (time) a matrix product per output
         forced, free = values[:, :1], values[:, 1:] - values[:, :1]
-        return forced + np.einsum("bk,tk...->tb...", theta0, free)
+        flat = free.reshape(free.shape[0], size, -1)
+        return forced + np.matmul(theta0, flat).reshape(free.shape[0], len(group), *free.shape[2:])
 
     position, velocity = compose(basis.position), compose(basis.velocity)
     return dataclasses.replace(
