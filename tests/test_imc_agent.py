@@ -1,10 +1,11 @@
 """``shoal agent --imc`` against a fake DUNE written with imcpy.
 
 The fake is this test: it binds a UDP port as DUNE does, sends the bridge EstimatedState
-and one modem frame from a neighbour (UamRxFrame), and checks every message the real
-command, in a subprocess, sends back: heartbeats, the FollowReference plan, a command at
-every tick equal to what an Agent here computes from the same inputs, and the bridge's own
-frames through the modem (UamTxFrame) in its TDMA slots.
+and one modem frame from a neighbour (UamRxFrame, or a plain UDP datagram to the bridge's
+frame port), and checks every message the real command, in a subprocess, sends back:
+heartbeats, the FollowReference plan, a command at every tick equal to what an Agent here
+computes from the same inputs, and the bridge's own frames (through the modem as
+UamTxFrame, or over UDP to its peer) in its TDMA slots.
 """
 
 import math
@@ -30,16 +31,26 @@ TEXT = packaged_text("paper-sim1") + (
 )
 
 
-def fake_dune(sock, proc, epoch, sc):
-    """Serve the bridge until it ends; every message it sent, with its arrival time."""
+def fake_dune(sock, proc, epoch, sc, frames=None):
+    """Serve the bridge until it ends: every message it sent, and the neighbour's frame.
+
+    With ``frames`` (the peer socket, the bridge's frame port) frames go over plain UDP:
+    the bridge's own come in on the peer socket and are kept as their bytes.
+    """
     origin = tuple(math.radians(x) for x in ORIGIN)
     got, bridge, next_state, neighbour = [], None, 0.0, None
+    sockets = [sock] if frames is None else [sock, frames[0]]
     frame = Agent(sc, 1, key=KEY).frame_bytes(0.4, ([1.0, 2.0], [0.1, 0.0]))
     while proc.poll() is None and time.time() < epoch + 20:
         timeout = 0.02
-        while select.select([sock], [], [], timeout)[0]:  # every datagram waiting
-            data, bridge = sock.recvfrom(65536)
-            got.append(imcpy.Packet.deserialize(data))
+        while ready := select.select(sockets, [], [], timeout)[0]:  # every datagram waiting
+            for one in ready:
+                data, source = one.recvfrom(65536)
+                if one is sock:
+                    bridge = source
+                    got.append(imcpy.Packet.deserialize(data))
+                else:
+                    got.append(data)
             timeout = 0.0
         now = time.time()
         if bridge is not None and now >= next_state:
@@ -50,22 +61,41 @@ def fake_dune(sock, proc, epoch, sc):
             sock.sendto(imcpy.Packet.serialize(state), bridge)
             next_state = now + 0.05
         if bridge is not None and neighbour is None and now - epoch >= 0.5:
-            rx = imcpy.UamRxFrame()
-            rx.data, rx.sys_src, rx.sys_dst = frame, "shoal-1", "broadcast"
-            sock.sendto(imcpy.Packet.serialize(rx), bridge)
+            if frames is None:
+                rx = imcpy.UamRxFrame()
+                rx.data, rx.sys_src, rx.sys_dst = frame, "shoal-1", "broadcast"
+                sock.sendto(imcpy.Packet.serialize(rx), bridge)
+            else:
+                frames[0].sendto(frame, ("127.0.0.1", frames[1]))
             neighbour = (time.time() - epoch, frame)
-    while select.select([sock], [], [], 0.2)[0]:  # what it sent before it ended
-        got.append(imcpy.Packet.deserialize(sock.recvfrom(65536)[0]))
+    while ready := select.select(sockets, [], [], 0.2)[0]:  # what it sent before it ended
+        for one in ready:
+            data = one.recvfrom(65536)[0]
+            got.append(imcpy.Packet.deserialize(data) if one is sock else data)
     return got, neighbour
 
 
-@pytest.mark.parametrize("output", ["reference", "heading-speed"])
-def test_shoal_agent_drives_a_fake_dune(tmp_path, output):
+def free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    ("output", "udp"), [("reference", False), ("heading-speed", False), ("reference", True)]
+)
+def test_shoal_agent_drives_a_fake_dune(tmp_path, output, udp):
     sc = parse_scenario(TEXT)
     (tmp_path / "fleet.toml").write_text(TEXT)
     (tmp_path / "fleet.key").write_bytes(KEY)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
+    frames, extra = None, []
+    if udp:  # frames over plain UDP: the fake is also the peer the bridge sends to
+        peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        peer.bind(("127.0.0.1", 0))
+        frames = (peer, free_port())
+        extra = ["--peer", f"127.0.0.1:{peer.getsockname()[1]}", "--frames-port", frames[1]]
     epoch = time.time() + 6.0  # the bridge starts (imports, designs) before t = 0
     proc = subprocess.Popen(
         [
@@ -90,16 +120,19 @@ def test_shoal_agent_drives_a_fake_dune(tmp_path, output):
             "2.5",
             "--output",
             output,
+            *map(str, extra),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    got, neighbour = fake_dune(sock, proc, epoch, sc)
+    got, neighbour = fake_dune(sock, proc, epoch, sc, frames)
     out, err = proc.communicate(timeout=30)
     sock.close()
     assert proc.returncode == 0, err
-    names = [m.msg_name for m in got]
+    if udp:
+        frames[0].close()
+    names = [m.msg_name for m in got if not isinstance(m, bytes)]
     assert names.count("Heartbeat") >= 2 and neighbour is not None
     # what vehicle 2 must command: with vehicle 1's frame once it arrived, without before
     alone, heard = Agent(sc, 2, key=KEY), Agent(sc, 2, key=KEY)
@@ -112,8 +145,9 @@ def test_shoal_agent_drives_a_fake_dune(tmp_path, output):
         return np.array([math.atan2(v_ref[1], v_ref[0]), math.hypot(*v_ref)])
 
     kind = "Reference" if output == "reference" else "DesiredHeading"
-    commands = [m for m in got if m.msg_name == kind]
-    speeds = [m.value for m in got if m.msg_name == "DesiredSpeed"]
+    messages = [m for m in got if not isinstance(m, bytes)]
+    commands = [m for m in messages if m.msg_name == kind]
+    speeds = [m.value for m in messages if m.msg_name == "DesiredSpeed"]
     ticks = [round((m.timestamp - epoch) / 0.1) for m in commands]
     # ticks of 0.1 s to the end (t = 2.5 s), one command each (a late bridge skips a tick)
     assert ticks == sorted(set(ticks)) and ticks[-1] == 25 and len(ticks) >= 10
@@ -135,13 +169,16 @@ def test_shoal_agent_drives_a_fake_dune(tmp_path, output):
             assert np.max(np.abs(value - options[1])) < tolerance, (t, neighbour[0])
     assert late >= 5
     if output == "reference":
-        plans = [m for m in got if m.msg_name == "PlanControl"]
+        plans = [m for m in messages if m.msg_name == "PlanControl"]
         assert len(plans) == 1 and plans[0].op == imcpy.PlanControl.OperationEnum.START
         assert plans[0].arg.msg_name == "FollowReference" and plans[0].arg.control_src == 0x4002
     # its own frames through the modem, in its slot (the second of each 1 s round)
-    sent = [m for m in got if m.msg_name == "UamTxFrame"]
-    frames = [Frame.decode(bytes(m.data), KEY, heard.codec) for m in sent]
-    times = [f.time for f in frames]
+    sent = [m for m in got if isinstance(m, bytes)]  # over UDP, the frame's bytes alone
+    if not udp:  # through the modem
+        assert not sent
+        sent = [bytes(m.data) for m in messages if m.msg_name == "UamTxFrame"]
+    decoded = [Frame.decode(data, KEY, heard.codec) for data in sent]
+    times = [f.time for f in decoded]
     assert times[-2:] == [1.2, 2.2] and set(times) <= {0.2, 1.2, 2.2}
-    assert all(f.vehicle == 2 and np.allclose(f.position, POSITION, atol=1e-4) for f in frames)
+    assert all(f.vehicle == 2 and np.allclose(f.position, POSITION, atol=1e-4) for f in decoded)
     assert "ran to t = 2.5 s" in out

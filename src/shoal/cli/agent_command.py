@@ -18,10 +18,10 @@ _EPILOG_AGENT = (
 )
 
 
-def _address(text: str) -> tuple[str, int]:
+def _address(text: str, option: str = "--imc") -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ArgumentError(f"--imc {text!r}: expected HOST:PORT")
+        raise ArgumentError(f"{option} {text!r}: expected HOST:PORT")
     return host, int(port)
 
 
@@ -60,6 +60,18 @@ def agent_command(
     key_file: Annotated[
         Path | None, typer.Option("--key-file", metavar="PATH", help="The fleet's key.")
     ] = None,
+    peer: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--peer", metavar="HOST:PORT", help="Frames over UDP to this vehicle (repeatable)."
+        ),
+    ] = None,
+    frames_port: Annotated[
+        int | None,
+        typer.Option(
+            "--frames-port", metavar="PORT", min=1, max=65535, help="Hear frames over UDP here."
+        ),
+    ] = None,
     duration: Annotated[
         float | None,
         typer.Option(
@@ -70,7 +82,8 @@ def agent_command(
     """Run vehicle K's controller against its DUNE: EstimatedState in, Reference out.
 
     Frames go out and come in through the vehicle's acoustic modem (IMC UamTxFrame and
-    UamRxFrame). Runs against the wall clock until the mission time ``--duration``.
+    UamRxFrame), or over plain UDP with ``--peer`` and ``--frames-port``. Runs against the
+    wall clock until the mission time ``--duration``.
     """
     try:
         from shoal.runtime.agent import Agent
@@ -97,7 +110,8 @@ def agent_command(
             lookahead,
             0x4000 + vehicle if imc_id is None else imc_id,
         )
-        bridge = ImcBridge(Agent(sc, vehicle, key=key), _address(imc), settings)
+        peers = tuple(_address(text, "--peer") for text in peer or [])
+        bridge = ImcBridge(Agent(sc, vehicle, key=key), _address(imc), settings, peers, frames_port)
         end = sc.simulation.duration if duration is None else duration
         bridge.run(end)
     except ShoalError as exc:

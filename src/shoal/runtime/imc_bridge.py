@@ -9,7 +9,9 @@ The bridge speaks LSTS's IMC (through ``imcpy``) to the vehicle's DUNE at HOST:P
   ``PlanControl`` starting a ``FollowReference`` manoeuvre that follows this bridge, and at
   every tick a ``Reference`` (a point ahead, a speed and the depth), or with
   ``heading-speed`` a ``DesiredHeading``, ``DesiredSpeed`` and ``DesiredZ``; and its frame
-  as a ``UamTxFrame`` broadcast (at every tick over ideal links, in its slot over TDMA).
+  as a ``UamTxFrame`` broadcast (at every tick over ideal links, in its slot over TDMA), or,
+  with ``peers`` / ``frames_port``, as a plain UDP datagram to each peer (frames heard on
+  ``frames_port``).
 
 The mission's plane is north (x) and east (y) in metres from ``origin``; its clock is
 seconds since ``epoch`` (UNIX time, shared by the fleet); commands carry ``epoch + t`` as
@@ -90,11 +92,18 @@ class ImcBridge:
     dune : tuple
         DUNE's (host, port).
     settings : ImcSettings
+    peers : tuple of (str, int)
+        Frames over plain UDP: the other vehicles' frame ports (through the modem when
+        neither ``peers`` nor ``frames_port`` is given).
+    frames_port : int, optional
+        The UDP port this vehicle hears frames on.
     """
 
     agent: Agent
     dune: tuple[str, int]
     settings: ImcSettings
+    peers: tuple[tuple[str, int], ...] = ()
+    frames_port: int | None = None
     #: The newest own state (time s, north/east position, velocity); messages sent.
     own: tuple[float, np.ndarray, np.ndarray] | None = field(default=None, init=False)
     sent: dict[str, int] = field(default_factory=dict, init=False)
@@ -103,6 +112,7 @@ class ImcBridge:
     #: Mission time each frame kept was heard at.
     heard: list[float] = field(default_factory=list, init=False)
     _sock: socket.socket = field(init=False, repr=False)
+    _frames: socket.socket | None = field(default=None, init=False, repr=False)
     _origin: tuple[float, float] = field(init=False, repr=False)
     _frame_sequence: int = field(default=0, init=False, repr=False)
 
@@ -117,6 +127,19 @@ class ImcBridge:
         )
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("0.0.0.0", 0))
+        if self.peers or self.frames_port is not None:
+            self._frames = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self._frames.bind(("0.0.0.0", self.frames_port or 0))
+            except OSError as exc:
+                self.close()
+                raise ArgumentError(f"--frames-port {self.frames_port}: {exc.strerror}") from None
+
+    def close(self) -> None:
+        """Close the bridge's sockets."""
+        self._sock.close()
+        if self._frames is not None:
+            self._frames.close()
 
     def now(self) -> float:
         """The mission time (s)."""
@@ -156,7 +179,7 @@ class ImcBridge:
                         self._command(tick * period, period)
                     tick += 1
         finally:
-            self._sock.close()
+            self.close()
 
     def _next_frame(self, t: float) -> float:
         """When the vehicle next sends its frame: every tick, or its TDMA slot starts."""
@@ -174,11 +197,16 @@ class ImcBridge:
         deadline = time.monotonic() + timeout
         for _ in range(MAX_DATAGRAMS_PER_WAKE):
             left = deadline - time.monotonic()
-            ready, _, _ = select.select([self._sock], [], [], max(left, 0.0))
+            sockets = [self._sock] if self._frames is None else [self._sock, self._frames]
+            ready, _, _ = select.select(sockets, [], [], max(left, 0.0))
             if not ready:
                 return
-            data, _ = self._sock.recvfrom(65536)
-            self._take(data)
+            for sock in ready:
+                data, _ = sock.recvfrom(65536)
+                if sock is self._sock:
+                    self._take(data)
+                elif self.agent.receive(data, self.now()) is not None:  # a frame over UDP
+                    self.heard.append(self.now())
 
     def _take(self, data: bytes) -> None:
         """One IMC datagram: a navigation state or a modem frame; anything else is ignored."""
@@ -225,6 +253,12 @@ class ImcBridge:
         """The vehicle's frame at ``t`` through the modem, to every vehicle."""
         assert self.own is not None
         _, position, velocity = self.own
+        if self._frames is not None:  # plain UDP to every peer, the frame's bytes alone
+            data = self.agent.frame_bytes(t, (position, velocity))
+            for peer in self.peers:
+                self._frames.sendto(data, peer)
+            self.sent["UDP frame"] = self.sent.get("UDP frame", 0) + len(self.peers)
+            return
         frame = imcpy.UamTxFrame()
         frame.seq, frame.sys_dst = self._frame_sequence % 65536, "broadcast"
         frame.data = self.agent.frame_bytes(t, (position, velocity))
