@@ -105,7 +105,7 @@ class UdpFleet:
         try:
             self._start(env, port)
         except BaseException:
-            self.close()
+            self.close(graceful=False)
             raise
         return self
 
@@ -130,8 +130,8 @@ class UdpFleet:
                 )
         self._hellos()
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
+        self.close(graceful=kind is None)  # after an error or Ctrl-C: no goodbyes
 
     def _hellos(self) -> None:
         assert self._sock is not None
@@ -214,8 +214,16 @@ class UdpFleet:
         proc.wait()
         self._address.pop(vehicle)
 
-    def close(self) -> None:
-        """Say goodbye to every vehicle, take its last count, end every process."""
+    def close(self, graceful: bool = True) -> None:
+        """Say goodbye to every vehicle, take its last count, end every process.
+
+        Parameters
+        ----------
+        graceful : bool
+            Whether to say goodbye and wait for each count (False: kill them at once).
+        """
+        if not graceful:
+            self._address.clear()  # nobody is waited for: every process is killed below
         if self._sock is not None:
             for i, address in self._address.items():
                 if self._procs[i].poll() is None:
