@@ -93,6 +93,17 @@ _out = Console()
 _err = Console(stderr=True)
 
 
+#: ``--force`` of the commands that write a folder.
+Force = Annotated[bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")]
+
+#: ``--format`` of the commands that write a run's result files.
+Formats = Annotated[
+    str, typer.Option("--format", metavar="FORMATS", help="netcdf, csv, mat (comma-separated).")
+]
+
+#: ``--pdf`` of the commands that draw a run's figures.
+Pdf = Annotated[bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")]
+
 #: ``--quiet`` of the long commands.
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", metavar="", help="No progress on stderr.")]
 

@@ -9,6 +9,8 @@ import typer
 
 from shoal.cli.common import (
     _EPILOG_PLOT,
+    Force,
+    Pdf,
     Quiet,
     Snapshots,
     _drawn,
@@ -31,12 +33,8 @@ def plot_command(
     output: Annotated[
         Path, typer.Option("-o", "--output", metavar="DIR", help="Folder for the figures.")
     ],
-    force: Annotated[
-        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
-    ] = False,
-    pdf: Annotated[
-        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
-    ] = False,
+    force: Force = False,
+    pdf: Pdf = False,
     snapshots: Snapshots = None,
     quiet: Quiet = False,
 ) -> None:

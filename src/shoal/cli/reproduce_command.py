@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from shoal.cli.common import _EPILOG_REPRODUCE, Quiet, _counted, _fail, _out, _warned, app
+from shoal.cli.common import _EPILOG_REPRODUCE, Force, Quiet, _counted, _fail, _out, _warned, app
 from shoal.errors import (
     ScenarioError,
     ShoalError,
@@ -20,9 +20,7 @@ from shoal.text import for_terminal
 def reproduce_command(
     what: Annotated[str, typer.Argument(help="What to reproduce: 'paper'.")],
     output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
-    force: Annotated[
-        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
-    ] = False,
+    force: Force = False,
     quiet: Quiet = False,
 ) -> None:
     """Reproduce the paper's three simulations, corrected and as printed, with REPORT.md."""

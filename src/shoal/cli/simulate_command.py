@@ -12,6 +12,9 @@ import typer
 
 from shoal.cli.common import (
     _EPILOG_SIMULATE,
+    Force,
+    Formats,
+    Pdf,
     Quiet,
     Snapshots,
     _drawn,
@@ -37,19 +40,13 @@ from shoal.text import for_terminal
 def simulate_command(
     scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
     output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
-    force: Annotated[
-        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
-    ] = False,
-    formats: Annotated[
-        str, typer.Option("--format", metavar="FORMATS", help="netcdf, csv, mat (comma-separated).")
-    ] = "netcdf",
+    force: Force = False,
+    formats: Formats = "netcdf",
     integrator: Annotated[
         str | None,
         typer.Option("--integrator", metavar="NAME", help=f"{' or '.join(INTEGRATORS)}."),
     ] = None,
-    pdf: Annotated[
-        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
-    ] = False,
+    pdf: Pdf = False,
     min_distance: Annotated[
         float | None,
         typer.Option(

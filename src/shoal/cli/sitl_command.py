@@ -7,7 +7,17 @@ from typing import Annotated, Any
 
 import typer
 
-from shoal.cli.common import _EXIT, Quiet, Snapshots, _fail, _snapshot_times, app
+from shoal.cli.common import (
+    _EXIT,
+    Force,
+    Formats,
+    Pdf,
+    Quiet,
+    Snapshots,
+    _fail,
+    _snapshot_times,
+    app,
+)
 from shoal.cli.simulate_command import report, run_and_write
 from shoal.errors import ShoalError
 from shoal.scenario.load import load_scenario
@@ -22,12 +32,8 @@ _EPILOG_SITL = (
 def sitl_command(
     scenario: Annotated[str, typer.Argument(help="Scenario file or packaged scenario name.")],
     output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Output folder.")],
-    force: Annotated[
-        bool, typer.Option("--force", help="Write into a non-empty folder.", metavar="")
-    ] = False,
-    formats: Annotated[
-        str, typer.Option("--format", metavar="FORMATS", help="netcdf, csv, mat (comma-separated).")
-    ] = "netcdf",
+    force: Force = False,
+    formats: Formats = "netcdf",
     kill: Annotated[
         list[str] | None,
         typer.Option("--kill", metavar="K@T", help="End vehicle K's process at T s (repeatable)."),
@@ -50,9 +56,7 @@ def sitl_command(
             "period over ideal links, never over TDMA).",
         ),
     ] = None,
-    pdf: Annotated[
-        bool, typer.Option("--pdf", help="Also draw figures as PDF.", metavar="")
-    ] = False,
+    pdf: Pdf = False,
     snapshots: Snapshots = None,
     quiet: Quiet = False,
 ) -> None:

@@ -138,17 +138,31 @@ class UdpFleet:
         deadline = time.monotonic() + START_TIMEOUT
         while len(self._address) < self.n_agents:
             self._check_alive(deadline, "starting")
-            self._sock.settimeout(0.5)
-            try:
-                data, source = self._sock.recvfrom(65536)
-                kind, vehicle, _ = unpack(data, self._session)
-            except TimeoutError:
+            message = self._receive(0.5)
+            if message is None:
                 continue
-            except FrameError:
-                self.refused += 1
-                continue
+            kind, vehicle, _, source = message
             if kind == HELLO and 1 <= vehicle <= self.n_agents:
                 self._address[vehicle - 1] = source
+            else:
+                self.refused += 1
+
+    def _receive(self, timeout: float) -> tuple[int, int, bytes, tuple[str, int]] | None:
+        """The next message of this run within ``timeout`` s: (kind, number, payload, source).
+
+        None when nothing came; a datagram that is not of this run is refused and counted.
+        """
+        assert self._sock is not None
+        self._sock.settimeout(timeout)
+        while True:
+            try:
+                data, source = self._sock.recvfrom(65536)
+            except TimeoutError:
+                return None
+            try:
+                return (*unpack(data, self._session), source)
+            except FrameError:
+                self.refused += 1
 
     def _check_alive(self, deadline: float, doing: str) -> None:
         for i, proc in self._procs.items():
@@ -185,15 +199,13 @@ class UdpFleet:
         answers: dict[int, Answer] = {}
         deadline = time.monotonic() + ANSWER_TIMEOUT
         while len(answers) < len(requests):
-            self._sock.settimeout(1.0)
-            try:
-                data, source = self._sock.recvfrom(65536)
-            except TimeoutError:
+            message = self._receive(1.0)
+            if message is None:
                 self._check_alive(deadline, f"answering at t = {requests[min(requests)].time:g} s")
                 continue
+            kind, sequence, payload, source = message
             i = vehicle_of.get(source)
             try:
-                kind, sequence, payload = unpack(data, self._session)
                 if i is None or kind != ANSWER or sequence != self._sequence:
                     raise FrameError("message: not an answer awaited")
                 answers[i] = parse_answer(payload)
@@ -249,15 +261,10 @@ class UdpFleet:
         vehicle_of = {address: i for i, address in self._address.items()}
         deadline = time.monotonic() + 10.0
         while len(self.farewell) < len(self._address) and time.monotonic() < deadline:
-            self._sock.settimeout(0.5)
-            try:
-                data, source = self._sock.recvfrom(65536)
-                kind, count, _ = unpack(data, self._session)
-            except TimeoutError:
+            message = self._receive(0.5)
+            if message is None:
                 continue
-            except FrameError:
-                self.refused += 1
-                continue
+            kind, count, _, source = message
             if kind == FAREWELL and source in vehicle_of:
                 self.farewell[vehicle_of[source]] = count
             else:
