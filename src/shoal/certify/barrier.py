@@ -18,6 +18,11 @@ A pair already closer than D is pushed
 apart instead: -n.a_i <= -PUSH_FRACTION limit, which takes it out through d = D with
 d' > 0, so into h > 0.
 
+A vehicle that knows its neighbour only from a packet (``sensing = "messages"``) keeps,
+instead, a row that holds for every relative state within (P, V) of its estimate
+(:func:`robust_pair_row`): at the true state its share then holds too, and the two shares
+still add up to the pair's constraint.
+
 These are the formulas the filter (:mod:`shoal.sim.safety_filter`) and the design's
 predictions use; written once, here, and compiled.
 """
@@ -98,6 +103,59 @@ def pair_row(dpx, dpy, dvx, dvy, mix, miy, mjx, mjy, distance, braking, gain, sh
     return -nx, -ny, share * (c + formation) - (nx * mix + ny * miy)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def robust_pair_row(dpx, dpy, dvx, dvy, mix, miy, mjx, mjy, settings, spread_p, spread_v, reach_w):
+    """Vehicle i's share of the pair's row, kept for every state within (P, V) of the estimate.
+
+    The true relative position lies within P of dp and the true relative velocity within V
+    of dv. With d = |dp|, theta = min(2, 2 P / d) bounds |n_true - n|, so the closing rate
+    lies within R = V + theta |dv| of d' = n.dv, the sideways speed |dv_perp| within R, the
+    distance within [d - P, d + P]. Each term of c (:func:`pair_row`) is bounded below over
+    that set: gain h^3 by its value at root(d - P) + d' - R; braking d' / root at the
+    extreme corner; |dv_perp|^2 / d by max(0, |dv_perp| - R)^2 / (d + P). The direction's
+    error costs theta |w_i| <= theta W on the left and theta |m_i' - m_j'| on the right:
+
+        -n.u <= share (c_low + n.dm - theta |dm|) - theta W - n.m_i'
+
+    (docs/safety.md, "Known from packets"). With P = V = 0 it is :func:`pair_row`'s row (to
+    rounding). An estimate within D itself gets the push row.
+
+    Parameters
+    ----------
+    dpx, dpy, dvx, dvy, mix, miy, mjx, mjy : float
+        As :func:`pair_row`, from the estimate of j.
+    settings : (10,) array
+        :class:`shoal.sim.safety.Safety`'s: distance, braking, gain, share and limit are read.
+    spread_p, spread_v : float
+        P and V (m, m/s): how far the truth can be from the estimate.
+    reach_w : float
+        W (m/s^2): a bound on |u_i - m_i'| (the command's box and the formation's
+        acceleration).
+    """
+    distance, braking, gain = settings[0], settings[1], settings[2]
+    share, limit = settings[3], settings[4]
+    d = math.sqrt(dpx * dpx + dpy * dpy)
+    nx = dpx / d
+    ny = dpy / d
+    if d <= distance:
+        return -nx, -ny, -PUSH_FRACTION * limit
+    rate = nx * dvx + ny * dvy
+    speed2 = dvx * dvx + dvy * dvy
+    theta = min(2.0, 2.0 * spread_p / d)
+    spread = spread_v + theta * math.sqrt(speed2)
+    floor = ROOT_FLOOR * distance
+    root_low = max(math.sqrt(2.0 * braking * max(d - spread_p - distance, 0.0)), floor)
+    root_high = max(math.sqrt(2.0 * braking * (d + spread_p - distance)), floor)
+    rate_low = rate - spread
+    h = root_low + rate_low
+    closing = braking * rate_low / (root_low if rate_low < 0.0 else root_high)
+    side = max(math.sqrt(max(speed2 - rate * rate, 0.0)) - spread, 0.0)
+    c = gain * h * h * h + closing + side * side / (d + spread_p)
+    dmx, dmy = mix - mjx, miy - mjy
+    formation = nx * dmx + ny * dmy - theta * math.sqrt(dmx * dmx + dmy * dmy)
+    return -nx, -ny, share * (c + formation) - theta * reach_w - (nx * mix + ny * miy)
+
+
 @njit(cache=True, nogil=True)
 def pair_closing_rhs(distance_now, closing_rate, distance, braking, gain):
     """The d'' of a pair held on its barrier (the constraint active): for predictions.
@@ -117,4 +175,4 @@ def pair_closing_rhs(distance_now, closing_rate, distance, braking, gain):
     return -gain * h * h * h - braking * closing_rate / root
 
 
-__all__ = ["PUSH_FRACTION", "barrier_value", "pair_closing_rhs", "pair_row"]
+__all__ = ["PUSH_FRACTION", "barrier_value", "pair_closing_rhs", "pair_row", "robust_pair_row"]

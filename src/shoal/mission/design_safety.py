@@ -25,6 +25,7 @@ from shoal.certify.clearance import (
     formation_clearance,
 )
 from shoal.errors import ScenarioError
+from shoal.mission.safety_messages import PacketAge, packet_age
 from shoal.scenario.load import Scenario
 from shoal.sim.engine import run
 from shoal.sim.safety import Safety
@@ -66,8 +67,11 @@ class SafetyDesign:
     centre_acceleration : float or None
         The largest |c''| of the formation's centre from the start (m/s^2); the filter is
         idle at the formation when it stays below the slack.
+    packets : PacketAge
+        How old, at most, what each vehicle knows of the others is (zero by range).
     refusals : tuple of str
-        Why the filter cannot leave the formation alone (each a design failure).
+        Why the filter cannot leave the formation alone or keep its guarantee (each a
+        design failure).
     assumptions : tuple of str
         What the guarantee rests on.
     """
@@ -79,6 +83,7 @@ class SafetyDesign:
     clearance: Clearance
     slack: BarrierSlack
     centre_acceleration: float | None = None
+    packets: PacketAge = field(default_factory=lambda: PacketAge(0.0, 0.0, 0.0))
     refusals: tuple[str, ...] = ()
     assumptions: tuple[str, ...] = field(default=())
 
@@ -101,8 +106,11 @@ class SafetyDesign:
             "distance": self.requested,
             "margin": self.margin,
             "filter_distance": self.safety.distance,
-            "sensing": "range",
+            "sensing": self.safety.sensing,
             "sensing_range": self.safety.sensing_range,
+            "information_age": self.packets.age,
+            "position_uncertainty": self.packets.position,
+            "velocity_uncertainty": self.packets.velocity,
             "acceleration_limit": self.safety.acceleration_limit,
             "gain": self.safety.gain,
             "limit_command": self.safety.limit_command,
@@ -183,11 +191,20 @@ def design_safety(
         ),
         f"every vehicle's speed stays below {speed_bound:.4g} m/s (so a pair farther apart "
         f"than the sensing range {sensing_range:.4g} m cannot close it before it is sensed)",
-        "each vehicle senses the current position and velocity of every vehicle within range",
+    ]
+    safety = Safety(distance, limit, sensing_range, spec.gain, spec.limit_command, spec.sensing)
+    packets = packet_age(safety, scenario.channel)
+    assumptions += [
+        packets.assumption(safety),
         "no pair goes uncovered: two vehicles both squeezed between closing neighbours, "
-        "whose pair nobody keeps (the run counts such steps)",
+        "whose pair nobody keeps (the run counts such steps)"
+        if not safety.messages
+        else "every vehicle's QP is feasible (an infeasible one leaves its pairs uncovered: "
+        "the run counts such steps)",
     ]
     refusals = _refusals(clearance, distance, limit, spec.limit_command)
+    if packets.refusal is not None:
+        refusals.append(packets.refusal)
     slack = formation_barrier_slack(
         scenario.formation,
         scenario.simulation.duration,
@@ -207,11 +224,12 @@ def design_safety(
     return SafetyDesign(
         requested=spec.distance,
         margin=distance - spec.distance,
-        safety=Safety(distance, limit, sensing_range, spec.gain, spec.limit_command),
+        safety=safety,
         speed_bound=speed_bound,
         clearance=clearance,
         slack=slack,
         centre_acceleration=centre,
+        packets=packets,
         refusals=tuple(refusals),
         assumptions=tuple(assumptions),
     )

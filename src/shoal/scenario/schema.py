@@ -97,7 +97,7 @@ class SafetySpec(BaseModel):
 
     model_config = STRICT
     distance: float = Field(gt=0, le=MAX_STATE, allow_inf_nan=False)
-    sensing: Literal["range"] = "range"
+    sensing: Literal["range", "messages"] = "range"
     sensing_range: float | None = Field(default=None, gt=0, le=MAX_STATE, allow_inf_nan=False)
     acceleration_limit: float | None = Field(default=None, gt=0, le=MAX_GAIN, allow_inf_nan=False)
     gain: float = Field(default=1.0, gt=0, le=MAX_GAIN, allow_inf_nan=False)

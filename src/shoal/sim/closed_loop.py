@@ -15,6 +15,7 @@ from shoal.sim.protocol import EdgeList, formation_control
 from shoal.sim.remote import RemoteFleet
 from shoal.sim.safety import Safety
 from shoal.sim.safety_filter import count_step, filter_commands
+from shoal.sim.safety_packets import SafetyPackets
 from shoal.vehicles import Vehicle
 from shoal.vehicles.base import State
 
@@ -83,6 +84,8 @@ class ClosedLoop:
     remote : RemoteFleet or None
         Controllers run outside the engine (one process per vehicle): at each tick the
         commands are theirs, not the protocol's here (None: the engine's own protocol).
+    packets : SafetyPackets or None
+        What a filter that knows the others from packets knows (None: by range).
     """
 
     vehicle: Vehicle
@@ -96,6 +99,7 @@ class ClosedLoop:
     schedule: EdgeSchedule | None = None
     hold: CommandHold | None = None
     remote: RemoteFleet | None = None
+    packets: SafetyPackets | None = None
 
     def at_knot(self, t: float, state: State) -> None:
         """A step (or a compiled block) ended at ``t`` (s): the graph in force after it.
@@ -144,6 +148,8 @@ class ClosedLoop:
         )
         if self.remote is not None:
             self.remote.start(position, velocity, history)
+        if self.packets is not None:
+            self.packets.start(position, velocity)
         return history
 
     def record(
@@ -166,6 +172,8 @@ class ClosedLoop:
         history.add(t, position - m[0], velocity - m[1], position, velocity)
         if self.remote is not None:
             self.remote.record(t, position, velocity, history)
+        if self.packets is not None:
+            self.packets.add(t, position, velocity)
 
     def command(
         self,
@@ -213,8 +221,9 @@ class ClosedLoop:
         if self.safety is None:
             return nominal, nominal, None
         position, velocity = self.vehicle.outer_state(state)
+        seen = None if self.packets is None else self.packets.seen(t, np.shape(nominal))
         filtered, status = filter_commands(
-            position, velocity, m[2], nominal, self.safety.settings()
+            position, velocity, m[2], nominal, self.safety.settings(), seen
         )
         return nominal, filtered, status
 

@@ -236,8 +236,9 @@ def _rk4_block(
         The channel's own state (read by its ``heard``, written by its ``record``).
     output : Outputs
     safety : tuple
-        The safety filter's settings (8,) and its counts (B, 3)
-        (:mod:`shoal.sim.safety_filter`); read only by a loop generated with the filter.
+        The safety filter's settings (10,), its counts (B, 3) and the vehicles' last packets
+        (:func:`shoal.sim.safety_packets.compiled_safety`); read only by a loop generated
+        with the filter.
 
     Returns
     -------
@@ -263,7 +264,7 @@ def _rk4_block(
     ev = np.empty_like(ex)
     u = np.empty_like(ex)
     aux = np.empty((n_batch, n_agents, AUX_WIDTH))
-    settings, counts = safety
+    settings, counts, packets = safety
     if SAFETY_ON:  # the filter's scratch and its neighbour lists (built at the first stage)
         work, step_bits, lists = safety_scratch(n_batch, n_agents)
     saved = 0
@@ -297,7 +298,21 @@ def _rk4_block(
                         )
             if SAFETY_ON:
                 first = k == 0 and stage == 0
-                lists = safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
+                lists = safety_stage(
+                    first,
+                    ex,
+                    ev,
+                    mx,
+                    mv,
+                    ma,
+                    u,
+                    settings,
+                    work,
+                    lists,
+                    step_bits,
+                    stage_times[k, s],
+                    packets,
+                )
             VEHICLE_RATES(y, u, params, forcing, k, s, aux, slope)
         rk4_update(state, acc, slope, h)
         if SAFETY_ON:

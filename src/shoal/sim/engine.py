@@ -44,6 +44,7 @@ from shoal.sim.remote import RemoteFleet
 from shoal.sim.run_result import SimulationResult
 from shoal.sim.safety import Safety
 from shoal.sim.safety_agent import MOVED
+from shoal.sim.safety_packets import SafetyPackets, packets_for
 from shoal.sim.trajectory import StepGrid, Trajectory, step_grid
 
 
@@ -112,13 +113,14 @@ def run(
         formation = as_formation(formation)
         _check_safety(safety, integrator, formation.dimension)
         checked = fleet.checked(formation.n_agents, formation.dimension)
-        check_agent_steps(checked.topology.n_agents, duration, dt, "duration")
+        agents = checked.topology.n_agents
+        check_agent_steps(agents, duration, dt, "duration")
         edges = EdgeList.from_topology(checked.topology)
         vehicle = checked.vehicle
         runs = int(np.prod(checked.initial_position.shape[:-2], dtype=np.int64))
-        log = None if safety is None else SafetyLog.for_runs(runs, checked.topology.n_agents)
+        log, safety, packets = _filter_parts(safety, channel, runs, agents, duration, events)
         schedule = schedule_of(events, edges, checked.weights, duration, safety)
-        hold = _hold(controller_period, integrator, dt, duration, runs * checked.topology.n_agents)
+        hold = _hold(controller_period, integrator, dt, duration, runs * agents)
         _check_remote(remote, hold, runs, safety)
         loop = ClosedLoop(
             vehicle,
@@ -132,6 +134,7 @@ def run(
             schedule,
             hold,
             remote,
+            packets,
         )
         grid: StepGrid = step_grid(
             duration, dt, output_dt, _knots(formation, channel, schedule, hold, duration)
@@ -311,6 +314,22 @@ def _check_remote(
         raise ScenarioError(
             "controller.period", "a remote fleet is one run, sampled, without a filter"
         )
+
+
+def _filter_parts(
+    safety: Safety | None,
+    channel: Channel,
+    runs: int,
+    agents: int,
+    duration: float,
+    events: FleetEvents | None,
+) -> tuple[SafetyLog | None, Safety | None, SafetyPackets | None]:
+    """The filter's log, the filter as the engine runs it, and its packets (``messages``)."""
+    if safety is None:
+        return None, None, None
+    changes = events is not None and bool(events.events)
+    safety, packets = packets_for(safety, channel, runs, agents, duration, changes)
+    return SafetyLog.for_runs(runs, agents), safety, packets
 
 
 def _check_safety(safety: Safety | None, integrator: Integrator, dimension: int) -> None:

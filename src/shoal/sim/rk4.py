@@ -26,6 +26,7 @@ from shoal.sim.compiled_rk4 import compiled_loop
 from shoal.sim.integrator import Integrator
 from shoal.sim.loop_arrays import FormationTables, Outputs, ProtocolArrays, VehicleArrays
 from shoal.sim.loop_choice import LoopChoice
+from shoal.sim.safety_packets import compiled_safety
 from shoal.sim.stage_tables import StageValues, stage_table_size, stage_values
 from shoal.sim.trajectory import (
     LoopFunction,
@@ -264,7 +265,8 @@ def _rk4_compiled(
         channel.record,
         loop.safety is not None,
     )
-    safety = _safety_arrays(loop, state.shape[0])
+    counts = None if loop.safety_log is None else loop.safety_log.counts
+    safety = compiled_safety(loop.safety, counts, loop.packets, *state.shape[:2])
     block = _block_steps(formation)
     lo = 0
     next_stop = 0
@@ -322,13 +324,6 @@ def _block_ends(
     records = nearest_knots(knots, loop.channel.knots(float(knots[-1]))) if channel.stops else []
     changes = [] if loop.schedule is None else nearest_knots(knots, loop.schedule.times)
     return records, changes, sorted(set(records) | set(changes))
-
-
-def _safety_arrays(loop: ClosedLoop, runs: int) -> tuple[np.ndarray, np.ndarray]:
-    """The safety filter's settings and the log's counts (placeholders without a filter)."""
-    if loop.safety is None or loop.safety_log is None:
-        return np.zeros(8), np.zeros((runs, 3), dtype=np.int64)
-    return loop.safety.settings(), loop.safety_log.counts
 
 
 def _outputs(grid: StepGrid, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

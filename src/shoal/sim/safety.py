@@ -4,7 +4,9 @@ A :class:`Safety` value given to :func:`shoal.sim.run` puts the filter of
 :mod:`shoal.sim.safety_filter` between the protocol and each vehicle: every vehicle senses
 the others within ``sensing_range`` and changes its command as little as keeps every
 pair's barrier (:mod:`shoal.certify.barrier`) and ``|u_x|, |u_y| <= acceleration_limit``.
-Without one the engine runs as it always has, bit for bit.
+Without one the engine runs as it always has, bit for bit. With ``sensing = "messages"``
+a vehicle knows the others only from their last TDMA packets, extrapolated with the sent
+velocity, and keeps rows robust to what they can have done since (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ from shoal.errors import ScenarioError
 DEFAULT_GAIN = 1.0
 #: The lists' skin as a fraction of the sensing range.
 SKIN_FRACTION = 0.25
+#: What a vehicle knows of the others: their current states, or their last packets.
+SENSING = ("range", "messages")
+#: Entries of :meth:`Safety.settings` (:mod:`shoal.sim.safety_agent` names them).
+SETTINGS_SIZE = 10
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,10 @@ class Safety:
     limit_command : bool
         Also keep every command within |u_x|, |u_y| <= a (the QP's box): the protocol is then
         saturated wherever it asks more, which Theorem 1 does not cover (docs/safety.md).
+    sensing : str
+        ``range`` (each vehicle senses the others' current states) or ``messages`` (it knows
+        them from their last packets; needs ``limit_command``, the bound on how far a
+        neighbour can have strayed from its packet).
     where : str
         The prefix of the keys named in errors (``safety`` in a scenario file).
     """
@@ -50,6 +60,7 @@ class Safety:
     sensing_range: float
     gain: float = DEFAULT_GAIN
     limit_command: bool = False
+    sensing: str = "range"
     where: str = "safety"
 
     def __post_init__(self) -> None:
@@ -65,11 +76,32 @@ class Safety:
                 raise ScenarioError(
                     f"{self.where}.{name}", f"must be positive and finite, got {value!r}"
                 )
+        if self.sensing not in SENSING:
+            raise ScenarioError(
+                f"{self.where}.sensing",
+                f"expected one of {', '.join(SENSING)}, got {self.sensing!r}",
+            )
+        if self.sensing == "messages" and not self.limit_command:
+            raise ScenarioError(
+                f"{self.where}.sensing",
+                '"messages" needs limit_command = true: how far a neighbour can have gone '
+                "since its last packet is bounded only by a bound on its acceleration",
+            )
         if self.sensing_range <= self.distance:
             raise ScenarioError(
                 f"{self.where}.sensing_range",
                 f"{self.sensing_range:g} m does not reach past the distance {self.distance:g} m",
             )
+
+    @property
+    def messages(self) -> bool:
+        """Whether the vehicles know each other from packets (``sensing = "messages"``)."""
+        return self.sensing == "messages"
+
+    @property
+    def acceleration_bound(self) -> float:
+        """|u| <= sqrt(2) a: the box's corner, what a neighbour can do between packets (m/s^2)."""
+        return math.sqrt(2.0) * self.acceleration_limit
 
     @property
     def braking(self) -> float:
@@ -88,6 +120,8 @@ class Safety:
                 self.sensing_range,
                 SKIN_FRACTION * self.sensing_range,
                 float(self.limit_command),
+                float(self.messages),
+                self.acceleration_bound,
             ]
         )
 
@@ -96,8 +130,10 @@ class Safety:
         return (
             f"safety filter: distance {self.distance:g} m, acceleration limit "
             f"{self.acceleration_limit:g} m/s^2, sensing range {self.sensing_range:g} m, "
-            f"gain {self.gain:g} s/m^2" + (", commands limited" if self.limit_command else "")
+            f"gain {self.gain:g} s/m^2"
+            + (", commands limited" if self.limit_command else "")
+            + (", neighbours known from packets" if self.messages else "")
         )
 
 
-__all__ = ["DEFAULT_GAIN", "SKIN_FRACTION", "Safety"]
+__all__ = ["DEFAULT_GAIN", "SENSING", "SETTINGS_SIZE", "SKIN_FRACTION", "Safety"]

@@ -8,7 +8,9 @@ a command by at most its own size plus the braking). The QP is solved exactly
 (:mod:`shoal.sim.safety_qp`); an infeasible one takes, of the accelerations in the box
 that maximise its worst pair row, the one closest to its nominal command. A vehicle whose neighbour j could not keep its own share may take the
 pair's whole constraint over, given j's command (:func:`collect_rows`'s ``flags``): the
-fleet's second pass (:mod:`shoal.sim.safety_filter`).
+fleet's second pass (:mod:`shoal.sim.safety_filter`). A vehicle that knows its neighbours
+from packets (``messages``) reads their estimates and ages instead of their states, and
+keeps :func:`shoal.certify.barrier.robust_pair_row`'s rows.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shoal.certify.barrier import pair_row
+from shoal.certify.barrier import pair_row, robust_pair_row
 from shoal.sim.loop_compiler import compile_twice, sources_digest
 from shoal.sim.safety_qp import best_braking, solve_qp
 
@@ -26,8 +28,8 @@ MAX_ROWS = 24
 #: sensed more pair rows than it keeps; a pair of two infeasible vehicles nobody covered;
 #: it took over the pairs of an infeasible neighbour (the second pass).
 MOVED, INFEASIBLE, OVERFLOW, UNCOVERED, TOOK_OVER = 1, 2, 4, 8, 16
-#: The settings array's entries.
-DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP = range(8)
+#: The settings array's entries (:meth:`shoal.sim.safety.Safety.settings`).
+DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP, MESSAGES, ACCEL = range(10)
 #: The fallback's worst slack is given up by this much (relative) to stay strictly feasible.
 FALLBACK_GIVE = 1e-12
 
@@ -40,7 +42,7 @@ def command_box(u0x, u0y, settings):
     ----------
     u0x, u0y : float
         Its nominal command.
-    settings : (8,)
+    settings : (10,)
         As :func:`filter_agent`.
     """
     if settings[CLIP] != 0.0:
@@ -50,7 +52,7 @@ def command_box(u0x, u0y, settings):
 
 @njit(cache=True, nogil=True, inline="always")
 def collect_rows(
-    b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, flags, current
+    b, i, position, velocity, seen, accel, u0x, u0y, settings, start, items, rows, flags, current
 ):
     """Vehicle i's QP rows into ``rows``: its box's four, then its pair rows.
 
@@ -64,12 +66,16 @@ def collect_rows(
     b, i : int
         The run and the vehicle.
     position, velocity : (B, N, 2)
-        What it senses.
+        The states: its own is read (and, sensing by range, the others').
+    seen : tuple
+        (position, velocity (B, N, 2), age (B, N)): what it knows of the others (their
+        estimates and how old their packets are; ``position``, ``velocity`` and zeros
+        when it senses them by range).
     accel : (1 or B, N, 2)
         The formation's accelerations m_i' (known to every vehicle).
     u0x, u0y : float
         Its nominal command.
-    settings : (8,)
+    settings : (10,)
         As :func:`filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -82,6 +88,8 @@ def collect_rows(
     """
     distance, braking, gain = settings[DISTANCE], settings[BRAKING], settings[GAIN]
     share, limit, reach = settings[SHARE], settings[LIMIT], settings[RANGE]
+    seen_p, seen_v, age = seen
+    messages, bound = settings[MESSAGES] != 0.0, settings[ACCEL]
     cx, cy, width = command_box(u0x, u0y, settings)
     for k in range(4):  # +-x <= , +-y <= : the box around (cx, cy)
         sx = 1.0 if k == 0 else (-1.0 if k == 1 else 0.0)
@@ -93,16 +101,33 @@ def collect_rows(
     bm = b if accel.shape[0] > 1 else 0
     for e in range(start[b, i], start[b, i + 1]):
         j = items[e]
-        dpx = px - position[b, j, 0]
-        dpy = py - position[b, j, 1]
+        dpx = px - seen_p[b, j, 0]
+        dpy = py - seen_p[b, j, 1]
         d2 = dpx * dpx + dpy * dpy
         if d2 > reach * reach:
             continue
         if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
             dpx = 1e-9 * distance if i > j else -1e-9 * distance
-        dvx = velocity[b, i, 0] - velocity[b, j, 0]
-        dvy = velocity[b, i, 1] - velocity[b, j, 1]
-        if flags[b, j] & INFEASIBLE and d2 > distance * distance:
+        dvx = velocity[b, i, 0] - seen_v[b, j, 0]
+        dvy = velocity[b, i, 1] - seen_v[b, j, 1]
+        if messages:  # what j can have done since its packet, at most |a_j| <= bound
+            mi, mj = accel[bm, i], accel[bm, j]
+            tau = age[b, j]
+            ax, ay, c = robust_pair_row(
+                dpx,
+                dpy,
+                dvx,
+                dvy,
+                mi[0],
+                mi[1],
+                mj[0],
+                mj[1],
+                settings,
+                0.5 * bound * tau * tau,
+                bound * tau,
+                bound + np.sqrt(mi[0] * mi[0] + mi[1] * mi[1]),
+            )
+        elif flags[b, j] & INFEASIBLE and d2 > distance * distance:
             ax, ay, c = pair_row(
                 dpx, dpy, dvx, dvy, 0.0, 0.0, 0.0, 0.0, distance, braking, gain, 1.0, limit
             )
@@ -142,7 +167,9 @@ def collect_rows(
     return m, overflow
 
 
-def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, rows, flags, current):
+def _filter_agent(
+    b, i, position, velocity, seen, accel, u, settings, start, items, rows, flags, current
+):
     """Filter vehicle i of run b in place (u[b, i]); returns its status bits.
 
     An infeasible QP maximises the worst pair row over the box
@@ -155,13 +182,16 @@ def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, ro
     b, i : int
         The run and the vehicle.
     position, velocity : (B, N, 2)
-        What it senses (its own and the others' current states).
+        The current states (its own and, sensing by range, the others').
+    seen : tuple
+        As :func:`collect_rows`.
     accel : (1 or B, N, 2)
         The formation's accelerations m_i'.
     u : (B, N, 2)
         The nominal commands; vehicle i's is replaced by the filtered one.
-    settings : (8,)
-        distance, braking, gain, share, limit, range, skin, clip (the module's indices).
+    settings : (10,)
+        distance, braking, gain, share, limit, range, skin, clip, messages, the acceleration
+        bound (the module's indices).
     start, items : arrays
         The neighbour lists (:func:`shoal.sim.safety_neighbours.build_lists`).
     rows : (MAX_ROWS + 4, 3)
@@ -174,7 +204,20 @@ def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, ro
         return 0
     u0x, u0y = u[b, i, 0], u[b, i, 1]
     m, overflow = collect_rows(
-        b, i, position, velocity, accel, u0x, u0y, settings, start, items, rows, flags, current
+        b,
+        i,
+        position,
+        velocity,
+        seen,
+        accel,
+        u0x,
+        u0y,
+        settings,
+        start,
+        items,
+        rows,
+        flags,
+        current,
     )
     status = OVERFLOW if overflow else 0
     out = u[b, i]
@@ -198,14 +241,16 @@ def _filter_agent(b, i, position, velocity, accel, u, settings, start, items, ro
 #: otherwise load a stale machine code).
 filter_agent = compile_twice(
     _filter_agent,
-    f"filter_agent_{sources_digest((pair_row, solve_qp, best_braking), (__file__,))}",
+    f"filter_agent_{sources_digest((pair_row, robust_pair_row, solve_qp, best_braking), (__file__,))}",
 )[0]
 
 
 __all__ = [
+    "ACCEL",
     "CLIP",
     "INFEASIBLE",
     "MAX_ROWS",
+    "MESSAGES",
     "MOVED",
     "OVERFLOW",
     "TOOK_OVER",

@@ -12,6 +12,10 @@ pair's whole constraint over, given the squeezed vehicle's command (one message 
 on a real fleet). A pair of two infeasible vehicles is nobody's: it is counted as
 uncovered, and the guarantee of docs/safety.md does not hold at that step.
 
+Vehicles that know each other from packets (``messages``) have no second pass: taking a
+pair over needs the squeezed neighbour's command, a message they do not get; an infeasible
+vehicle's pairs are counted as uncovered.
+
 The neighbour search is a uniform grid with a skin (:mod:`shoal.sim.safety_neighbours`).
 The same passes run in the compiled RK4 loop (a stage between the protocol and the
 vehicle, :func:`safety_stage`) and on numpy arrays (:func:`filter_commands`, for the numpy
@@ -27,6 +31,7 @@ from shoal.sim.loop_compiler import compile_twice, sources_digest
 from shoal.sim.safety_agent import (
     INFEASIBLE,
     MAX_ROWS,
+    MESSAGES,
     OVERFLOW,
     RANGE,
     SKIN,
@@ -38,18 +43,22 @@ from shoal.sim.safety_neighbours import build_lists, moved_beyond
 
 
 @njit(cache=True, nogil=True, inline="always")
-def filter_passes(position, velocity, accel, u, settings, start, items, rows, scratch, status):
+def filter_passes(
+    position, velocity, seen, accel, u, settings, start, items, rows, scratch, status
+):
     """Both passes over every vehicle of every run, in place; status (B, N) gets the bits.
 
     Parameters
     ----------
     position, velocity : (B, N, 2)
-        What each vehicle senses.
+        The vehicles' states.
+    seen : tuple
+        What each knows of the others (:func:`shoal.sim.safety_agent.collect_rows`).
     accel : (1 or B, N, 2)
         The formation's accelerations.
     u : (B, N, 2)
         The nominal commands, replaced by the filtered ones.
-    settings : (8,)
+    settings : (10,)
         As :func:`shoal.sim.safety_agent.filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -70,12 +79,18 @@ def filter_passes(position, velocity, accel, u, settings, start, items, rows, sc
             flags[b, i] = 0
         for i in prange(n_agents):
             status[b, i] = filter_agent(
-                b, i, position, velocity, accel, u, settings, start, items, rows[i], flags, u
+                b, i, position, velocity, seen, accel, u, settings, start, items, rows[i], flags, u
             )
         for i in range(n_agents):
             flags[b, i] = status[b, i]
             conflicts += (status[b, i] & INFEASIBLE) != 0
     if conflicts == 0:
+        return
+    if settings[MESSAGES] != 0.0:  # no second message round: a squeezed vehicle's pairs
+        for b in range(n_batch):
+            for i in range(n_agents):
+                if status[b, i] & INFEASIBLE:
+                    status[b, i] |= UNCOVERED
         return
     for b in range(n_batch):
         for i in prange(n_agents):
@@ -88,7 +103,7 @@ def filter_passes(position, velocity, accel, u, settings, start, items, rows, sc
                 continue
             u[b, i, 0], u[b, i, 1] = nominal[b, i, 0], nominal[b, i, 1]
             bits = filter_agent(
-                b, i, position, velocity, accel, u, settings, start, items, rows[i], flags, u
+                b, i, position, velocity, seen, accel, u, settings, start, items, rows[i], flags, u
             )
             status[b, i] = bits | TOOK_OVER | (UNCOVERED if bits & INFEASIBLE else 0)
 
@@ -106,16 +121,16 @@ def _infeasible_near(b, i, position, start, items, flags, reach2):
     return False
 
 
-def _filter_fleet(position, velocity, accel, u, settings, start, items, rows, status):
+def _filter_fleet(position, velocity, seen, accel, u, settings, start, items, rows, status):
     """Filter every vehicle of every run, in place (:func:`filter_passes`, allocating).
 
     Parameters
     ----------
-    position, velocity, accel, u, settings, start, items, rows, status
+    position, velocity, seen, accel, u, settings, start, items, rows, status
         As :func:`filter_passes`.
     """
     scratch = (np.empty_like(u), np.zeros(status.shape, dtype=np.int64))
-    filter_passes(position, velocity, accel, u, settings, start, items, rows, scratch, status)
+    filter_passes(position, velocity, seen, accel, u, settings, start, items, rows, scratch, status)
 
 
 #: :func:`_filter_fleet` compiled under a name that changes with every file it calls into.
@@ -128,8 +143,8 @@ filter_fleet = compile_twice(
 def safety_scratch(n_batch, n_agents):
     """The compiled loop's scratch for the filter: (work, step_bits, lists).
 
-    ``work`` as :func:`safety_stage` reads it, ``step_bits`` (B, N) zero, and empty lists
-    (the first stage builds them).
+    ``work`` as :func:`safety_stage` reads it (with the estimates of vehicles known from
+    packets), ``step_bits`` (B, N) zero, and empty lists (the first stage builds them).
 
     Parameters
     ----------
@@ -143,18 +158,24 @@ def safety_scratch(n_batch, n_agents):
         np.empty((n_agents, MAX_ROWS + 4, 3)),
         (np.empty((n_batch, n_agents, 2)), np.zeros((n_batch, n_agents), dtype=np.int64)),
         np.zeros((n_batch, n_agents), dtype=np.int64),
+        (
+            np.empty((n_batch, n_agents, 2)),
+            np.empty((n_batch, n_agents, 2)),
+            np.zeros((n_batch, n_agents)),
+        ),
     )
     lists = (np.zeros((n_batch, n_agents + 1), dtype=np.int64), np.zeros(0, dtype=np.int64))
     return work, np.zeros((n_batch, n_agents), dtype=np.int64), lists
 
 
 @njit(cache=True, nogil=True, inline="always")
-def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits):
+def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits, t, packets):
     """The filter as a stage of the compiled RK4 loop: u filtered in place; the lists back.
 
     Positions and velocities are the formation errors plus the formation's values; the
     neighbour lists are rebuilt (with a skin) on the first stage of a block and whenever
-    some vehicle has moved half the skin since the last build.
+    some vehicle has moved half the skin since the last build. Vehicles known from packets
+    are seen at their last packet's position moved on with its velocity to ``t``.
 
     Parameters
     ----------
@@ -166,17 +187,23 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
         The formation's values.
     u : (B, N, 2)
         The protocol's commands, filtered in place.
-    settings : (8,)
+    settings : (10,)
         As :func:`filter_agent`.
     work : tuple
         (position, velocity, reference) (B, N, 2), rows (N, MAX_ROWS + 4, 3), the passes'
-        scratch and the stage's bits (B, N): scratch.
+        scratch, the stage's bits (B, N) and the estimates (position, velocity, age):
+        scratch.
     lists : tuple
         The current lists (start, items).
     step_bits : (B, N) int
         Each vehicle's status bits over the step, OR-ed in.
+    t : float
+        The stage time (s).
+    packets : tuple
+        Every vehicle's last packet: position, velocity (B, N, 2) and the time it was sent
+        (N,) (:class:`shoal.sim.safety_packets.SafetyPackets`; read with ``messages``).
     """
-    position, velocity, reference, rows, scratch, bits = work
+    position, velocity, reference, rows, scratch, bits, estimate = work
     start, items = lists
     n_batch, n_agents = ex.shape[0], ex.shape[1]
     for b in range(n_batch):
@@ -187,11 +214,40 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits)
                 velocity[b, i, a] = ev[b, i, a] + mv[bm, i, a]
     if first or moved_beyond(position, reference, 0.5 * settings[SKIN]):
         start, items = build_lists(position, settings[RANGE] + settings[SKIN], reference)
-    filter_passes(position, velocity, ma, u, settings, start, items, rows, scratch, bits)
+    if settings[MESSAGES] != 0.0:
+        extrapolated(packets, t, estimate)
+        seen = estimate
+    else:
+        seen = (position, velocity, estimate[2])
+    filter_passes(position, velocity, seen, ma, u, settings, start, items, rows, scratch, bits)
     for b in range(n_batch):
         for i in prange(n_agents):
             step_bits[b, i] |= bits[b, i]
     return start, items
+
+
+@njit(cache=True, nogil=True, inline="always")
+def extrapolated(packets, t, estimate):
+    """Each vehicle's last packet moved on with its velocity to ``t``, and its age, in place.
+
+    Parameters
+    ----------
+    packets : tuple
+        position, velocity (B, N, 2) and sent (N,), as :func:`safety_stage` reads them.
+    t : float
+        Now (s).
+    estimate : tuple
+        position, velocity (B, N, 2) and age (B, N): receives the estimates.
+    """
+    held_p, held_v, sent = packets
+    seen_p, seen_v, age = estimate
+    for b in range(held_p.shape[0]):
+        for j in prange(held_p.shape[1]):
+            tau = max(t - sent[j], 0.0)
+            age[b, j] = tau
+            for a in range(2):
+                seen_v[b, j, a] = held_v[b, j, a]
+                seen_p[b, j, a] = held_p[b, j, a] + tau * held_v[b, j, a]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -227,6 +283,7 @@ def filter_commands(
     accel: np.ndarray,
     u: np.ndarray,
     settings: np.ndarray,
+    seen: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The filtered commands and each vehicle's status bits, for (..., agent, 2) arrays.
 
@@ -239,7 +296,11 @@ def filter_commands(
     accel : numpy.ndarray
         (..., agent, 2): the formation's accelerations m_i' (broadcast against ``u``).
     settings : numpy.ndarray
-        (8,), see :class:`shoal.sim.safety.Safety`.
+        (10,), see :class:`shoal.sim.safety.Safety`.
+    seen : tuple of numpy.ndarray, optional
+        With ``messages``: what the vehicles know of each other, the estimated positions
+        and velocities (..., agent, 2) and the packets' ages (..., agent) (the leading axes
+        as ``u``'s).
     """
     shape = u.shape
     n = shape[-2]
@@ -252,12 +313,22 @@ def filter_commands(
     start, items = build_lists(p, float(settings[RANGE]), reference)
     status = np.zeros(out.shape[:2], dtype=np.int64)
     rows = np.empty((n, MAX_ROWS + 4, 3))
-    filter_fleet(p, v, a, out, np.asarray(settings, dtype=float), start, items, rows, status)
+    settings = np.asarray(settings, dtype=float)
+    if seen is None:
+        filter_fleet(
+            p, v, (p, v, np.zeros(status.shape)), a, out, settings, start, items, rows, status
+        )
+        return out.reshape(shape), status.reshape(shape[:-1])
+    seen_p = np.ascontiguousarray(np.broadcast_to(seen[0], shape).reshape(flat), dtype=float)
+    seen_v = np.ascontiguousarray(np.broadcast_to(seen[1], shape).reshape(flat), dtype=float)
+    age = np.ascontiguousarray(np.broadcast_to(seen[2], shape[:-1]).reshape(-1, n), dtype=float)
+    filter_fleet(p, v, (seen_p, seen_v, age), a, out, settings, start, items, rows, status)
     return out.reshape(shape), status.reshape(shape[:-1])
 
 
 __all__ = [
     "count_step",
+    "extrapolated",
     "filter_commands",
     "filter_fleet",
     "filter_passes",
