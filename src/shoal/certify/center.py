@@ -98,12 +98,49 @@ def formation_center(
         return np.empty((0, formation.dimension)), np.empty((0, formation.dimension))
     if t[0] < start or np.any(np.diff(t) < 0):
         raise ScenarioError("time", f"centre times must be at least {start:g} s and non-decreasing")
-    A = center_matrix(K1)  # [[0, 1], [k11, k12]], checked
-    k11, k12 = A[1]
     u = np.asarray(left_vector, dtype=float)
     x0 = np.einsum("j,...jk->...k", u, np.asarray(initial_position, dtype=float))
     v0 = np.einsum("j,...jk->...k", u, np.asarray(initial_velocity, dtype=float))
     batch = np.broadcast_shapes(x0.shape, v0.shape)[:-1]
+    grid, through, offset, index, mean_x, mean_v = _propagator(t, formation, K1, u, start)
+    n_axes = formation.dimension
+    y = np.empty((grid.size, *batch, n_axes, 2))
+    y[0, ..., 0], y[0, ..., 1] = x0, v0
+    if grid.size > 1:
+        # y0 S^T written as its two terms (the einsum's own sums, in its order: the same
+        # bits, four times faster on a batch)
+        lead = (grid.size - 1, *(1,) * len(batch), 1, 2)
+        free = y[0][None, ..., 0, None] * through[:, :, 0].reshape(lead) + y[0][
+            None, ..., 1, None
+        ] * through[:, :, 1].reshape(lead)
+        y[1:] = free + offset.reshape((grid.size - 1, *(1,) * len(batch), n_axes, 2))
+    shape = (t.size, *(1,) * len(batch), n_axes)
+    cx = y[index, ..., 0] - mean_x.reshape(shape)
+    cv = y[index, ..., 1] - mean_v.reshape(shape)
+    return cx, cv
+
+
+#: Propagators kept per process: a sweep's chunks share their formation, K1 and times.
+_PROPAGATORS: dict[tuple, tuple] = {}
+_PROPAGATOR_LIMIT = 16
+
+
+def _propagator(
+    t: np.ndarray, formation: Formation, K1: Sequence[float], u: np.ndarray, start: float
+) -> tuple:
+    """What :func:`formation_center` needs besides theta(0), kept per process.
+
+    (grid, through, offset, index, mean_x, mean_v): the quadrature grid, the composed maps
+    y0 -> y[k+1] (their matrices and offsets), each time's place on the grid and the
+    u-weighted formation at the times. Keyed by the formation's identity (held with the
+    value), K1, u, the times and the start.
+    """
+    key = (id(formation), tuple(np.asarray(K1, float)), u.tobytes(), t.tobytes(), start)
+    kept = _PROPAGATORS.get(key)
+    if kept is not None and kept[0] is formation:
+        return kept[1]
+    A = center_matrix(K1)  # [[0, 1], [k11, k12]], checked
+    k11, k12 = A[1]
     t_end = float(t[-1])
     knots = np.unique(np.concatenate([[start], t, formation.breakpoints(start, t_end)]))
     # split long intervals so the quadrature stays at machine precision
@@ -114,8 +151,8 @@ def formation_center(
     grid = np.append(np.concatenate(pieces), t_end) if pieces else np.array([0.0])
     lo, hi = grid[:-1], grid[1:]
     n_axes = formation.dimension
-    y = np.empty((grid.size, *batch, n_axes, 2))
-    y[0, ..., 0], y[0, ..., 1] = x0, v0
+    through = np.empty((0, 2, 2))
+    offset = np.empty((0, n_axes, 2))
     if lo.size:
         nodes, weights = np.polynomial.legendre.leggauss(CENTER_GAUSS_NODES)
         half = 0.5 * (hi - lo)
@@ -134,17 +171,10 @@ def formation_center(
         # by a prefix scan, in log2(K) vectorised steps (no per-interval matrix product,
         # whose BLAS calls fight other processes for the cores)
         through, offset = _affine_prefix_scan(steps, increments)
-        # y0 S^T written as its two terms (the einsum's own sums, in its order: the same
-        # bits, four times faster on a batch)
-        lead = (lo.size, *(1,) * len(batch), 1, 2)
-        free = y[0][None, ..., 0, None] * through[:, :, 0].reshape(lead) + y[0][
-            None, ..., 1, None
-        ] * through[:, :, 1].reshape(lead)
-        y[1:] = free + offset.reshape((lo.size, *(1,) * len(batch), n_axes, 2))
-    index = np.searchsorted(grid, t)
-    index = np.minimum(index, grid.size - 1)
+    index = np.minimum(np.searchsorted(grid, t), grid.size - 1)
     mean_x, mean_v, _ = weighted_sums(formation, u, t)
-    shape = (t.size, *(1,) * len(batch), n_axes)
-    cx = y[index, ..., 0] - mean_x.reshape(shape)
-    cv = y[index, ..., 1] - mean_v.reshape(shape)
-    return cx, cv
+    value = (grid, through, offset, index, mean_x, mean_v)
+    if len(_PROPAGATORS) >= _PROPAGATOR_LIMIT:
+        _PROPAGATORS.clear()
+    _PROPAGATORS[key] = (formation, value)
+    return value

@@ -27,6 +27,7 @@ from shoal.certify.theory import (
     theorem2_gain,
     warn_if_unstable,
 )
+from shoal.channels.ideal import Ideal
 from shoal.formation.building import check_formation_values
 from shoal.graph.smallest_real_part import SmallestRealPart
 from shoal.graph.spectrum import DENSE_SPECTRUM_LIMIT
@@ -40,7 +41,9 @@ from shoal.scenario.load import Scenario
 from shoal.sim.integrators import integrator_named
 
 
-def design(scenario: Scenario, capability: bool = True, resilience: bool = True) -> Design:
+def design(
+    scenario: Scenario, capability: bool = True, resilience: bool = True, margins: bool = True
+) -> Design:
     """Certify a scenario: spanning tree, Theorem 1 (feasibility, stability), Theorem 2.
 
     For a fleet of hulls it adds the capability check (:mod:`shoal.vehicles.capability`),
@@ -56,6 +59,9 @@ def design(scenario: Scenario, capability: bool = True, resilience: bool = True)
     resilience : bool
         Whether to judge every single loss (the ``resilience`` block); the scenario's events
         are judged whatever it says (a sweep, which reports no block, leaves the losses out).
+    margins : bool
+        Whether to certify ideal links too (their delay margin, for the certificate; a
+        sweep, which reports none, leaves it out: over ideal links stability is Theorem 1's).
 
     Returns
     -------
@@ -100,7 +106,9 @@ def design(scenario: Scenario, capability: bool = True, resilience: bool = True)
             if warning is not None:
                 notes.append(warning)
         feas = feasibility(scenario.formation, topology, scenario.simulation.duration)
-        channel = _channel(scenario, K1, K2, eigenvalues is not None, stab, notes)
+        channel = None
+        if margins or not isinstance(scenario.channel, Ideal):
+            channel = _channel(scenario, K1, K2, eigenvalues is not None, stab, notes)
         spec = scenario.safety
         # the unfiltered ideal fleet: the capability check's path, or the fleet's speeds
         # for a safety filter's default sensing range (then the check flies the filtered one)

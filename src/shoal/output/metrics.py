@@ -99,9 +99,27 @@ def run_metrics(
         "control_energy": energy,
     }
     if saturated is not None:
-        step = output_dt if output_dt is not None else (t[1] - t[0] if t.size > 1 else 0.0)
-        out["saturation_time"] = saturated.sum(axis=0).max(axis=(1, 2)) * step
+        out["saturation_time"] = saturation_time(t, saturated, output_dt)
     return out
+
+
+def saturation_time(
+    time: np.ndarray, saturated: np.ndarray, output_dt: float | None = None
+) -> np.ndarray:
+    """Per run, the longest time any one channel spent at its limit (s).
+
+    Parameters
+    ----------
+    time : numpy.ndarray
+        (T,) output times (s).
+    saturated : numpy.ndarray
+        (T, run, agent, dof) bool: channels at their limit.
+    output_dt : float, optional
+        The output step (default: the first time step).
+    """
+    t = np.asarray(time, dtype=float)
+    step = output_dt if output_dt is not None else (t[1] - t[0] if t.size > 1 else 0.0)
+    return saturated.sum(axis=0).max(axis=(1, 2)) * step
 
 
 def summary(ds: xr.Dataset) -> dict[str, Any]:

@@ -29,7 +29,8 @@ from shoal.formation.batch import as_formation
 from shoal.limits import divergence_reason
 from shoal.mission.design import design
 from shoal.mission.design_result import Design
-from shoal.output.metrics import run_metrics
+from shoal.output.batch_metrics import batch_metrics
+from shoal.output.metrics import run_metrics, saturation_time
 from shoal.output.safety_summary import violations_after_clear
 from shoal.scenario.load import Scenario, build_scenario
 from shoal.sim import SimulationResult, run
@@ -155,8 +156,9 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # the capability check depends on the initial state, which the key leaves out,
-            # and runs.csv reports neither it nor the single losses (the events it judges)
-            designs[key] = design(sc, capability=False, resilience=False)
+            # and runs.csv reports neither it, nor the single losses (the events it judges),
+            # nor the delay margin of ideal links
+            designs[key] = design(sc, capability=False, resilience=False, margins=False)
     return designs[key]
 
 
@@ -261,24 +263,7 @@ def _rows(
     keep: str | None,
     route: str = "engine",
 ) -> list[tuple[int, dict[str, Any]]]:
-    t = result.times
-    centre_x, centre_v = batch_centre(group, result)
-    forms = as_formation([sc.formation for _, sc, _ in group])
-    f = forms.evaluate(t)
-    fx = f.position if f.position.ndim == 4 else f.position[:, None]
-    fv = f.velocity if f.velocity.ndim == 4 else f.velocity[:, None]
-    ex = result.position - fx - centre_x[:, :, None, :]
-    ev = result.velocity - fv - centre_v[:, :, None, :]
-    if result.events is not None:  # the vehicles lost count no more (their samples are NaN)
-        gone = result.events.lost_at(t, ex.shape[-2])[:, None, :, None]
-        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
-    error = formation_error(ex, ev)
-    saturated = None
-    limits = group[0][1].vehicle.limits
-    saturation = roles.in_outputs(result.extra, roles.SATURATION)
-    if saturation is not None and limits is not None:
-        saturated = result.extra[saturation][1].astype(bool)
-    metrics = run_metrics(t, error, result.position, result.control, saturated, result.output_dt)
+    metrics = _metrics(group, result)
     out = []
     diverged = result.diverged_time
     for b, (run_id, sc, cert) in enumerate(group):
@@ -304,6 +289,40 @@ def _rows(
         if keep is not None:
             keep_run(keep, run_id, sc, cert, member(result, b, diverged))
     return out
+
+
+def _metrics(
+    group: list[tuple[int, Scenario, Design]], result: SimulationResult
+) -> dict[str, np.ndarray]:
+    """Every run's metrics: in one compiled pass when every run finished whole, else numpy."""
+    t = result.times
+    centre_x, centre_v = batch_centre(group, result)
+    forms = as_formation([sc.formation for _, sc, _ in group])
+    f = forms.evaluate(t)
+    fx = f.position if f.position.ndim == 4 else f.position[:, None]
+    fv = f.velocity if f.velocity.ndim == 4 else f.velocity[:, None]
+    saturated = None
+    limits = group[0][1].vehicle.limits
+    saturation = roles.in_outputs(result.extra, roles.SATURATION)
+    if saturation is not None and limits is not None:
+        saturated = result.extra[saturation][1].astype(bool)
+    diverged = result.diverged_time
+    whole = not result.partial and (diverged is None or not np.isfinite(diverged).any())
+    if whole and result.events is None:
+        metrics = batch_metrics(
+            t, result.position, result.velocity, result.control, (fx, fv), (centre_x, centre_v)
+        )
+        metrics.pop("error")
+        if saturated is not None:
+            metrics["saturation_time"] = saturation_time(t, saturated, result.output_dt)
+        return metrics
+    ex = result.position - fx - centre_x[:, :, None, :]
+    ev = result.velocity - fv - centre_v[:, :, None, :]
+    if result.events is not None:  # the vehicles lost count no more (their samples are NaN)
+        gone = result.events.lost_at(t, ex.shape[-2])[:, None, :, None]
+        ex, ev = np.where(gone, 0.0, ex), np.where(gone, 0.0, ev)
+    error = formation_error(ex, ev)
+    return run_metrics(t, error, result.position, result.control, saturated, result.output_dt)
 
 
 def _safety_columns(
