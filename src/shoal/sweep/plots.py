@@ -37,6 +37,10 @@ METRIC_LABELS = {
 }
 
 
+#: Most values of a list-valued key named under its axis (each label costs ~5 ms to draw).
+MAX_TICK_LABELS = 12
+
+
 def metric_label(metric: str) -> str:
     """A metric's axis label with its unit (the column name for one not listed).
 
@@ -92,9 +96,15 @@ def sweep_figures(
             ax.set_xlabel(for_figure(key))
             ax.set_ylabel(metric_label(metric))
             ax.set_title(f"{metric} against {for_figure(key)}", fontsize=9)
-            if ticks is not None:
-                labels = [for_figure(t) for t in ticks]
-                ax.set_xticks(range(len(ticks)), labels, rotation=20, fontsize=7)
+            if ticks is not None:  # at most MAX_TICK_LABELS values named, evenly spread
+                every = -(-len(ticks) // MAX_TICK_LABELS)
+                shown = range(0, len(ticks), every)
+                labels = [for_figure(ticks[k]) for k in shown]
+                ax.set_xticks(list(shown), labels, rotation=20, fontsize=7)
+                if every > 1:
+                    ax.set_xlabel(
+                        f"{for_figure(key)} (index of {len(ticks)} values; every {every}th named)"
+                    )
             safe = key.replace(".", "_")
             written.append(_save_png(fig, folder / f"{metric}-vs-{safe}.png"))
     return written

@@ -68,6 +68,9 @@ RUN_FAILURES = (ValueError, ArithmeticError)
 #: Built scenario sections, kept per process across chunks (bounded).
 _SECTIONS: dict[Any, Any] = {}
 _SECTION_LIMIT = 512
+#: Designs kept per process across chunks, with the objects their keys name by identity.
+_DESIGNS: dict[Any, tuple[tuple[Any, ...], Design]] = {}
+_DESIGN_LIMIT = 4096
 
 
 #: Statuses of runs that reached their end (their metrics are numbers).
@@ -105,13 +108,14 @@ def run_chunk(
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         if len(_SECTIONS) > _SECTION_LIMIT:
             _SECTIONS.clear()
+        if len(_DESIGNS) > _DESIGN_LIMIT:
+            _DESIGNS.clear()
         rows: dict[int, dict[str, Any]] = {}
         ready: list[tuple[int, Scenario, Design]] = []
-        designs: dict[Any, Design] = {}
         for run_id, values in runs:
             try:
                 sc = build_scenario(apply_values(base, values), cache=_SECTIONS)
-                cert = _design(sc, designs)
+                cert = _design(sc, _DESIGNS)
             except ScenarioError as exc:
                 rows[run_id] = _row(run_id, "invalid", str(exc))
                 continue
@@ -128,7 +132,7 @@ def run_chunk(
         return [rows[run_id] for run_id, _ in runs]
 
 
-def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
+def _design(sc: Scenario, designs: dict[Any, tuple[tuple[Any, ...], Design]]) -> Design:
     """design() of the scenario, shared by runs that differ only in their initial states.
 
     Parameters
@@ -136,7 +140,8 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
     sc : Scenario
         The run's scenario.
     designs : dict
-        The chunk's designs so far, by what they depend on.
+        The designs so far, by what they depend on, each with the objects its key names by
+        identity (held, so that no other object takes their ids while it is kept).
     """
     gains = sc.gains
     key = (
@@ -152,14 +157,18 @@ def _design(sc: Scenario, designs: dict[Any, Design]) -> Design:
         sc.switching,
         sc.controller_period,
     )
-    if key not in designs:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            # the capability check depends on the initial state, which the key leaves out,
-            # and runs.csv reports neither it, nor the single losses (the events it judges),
-            # nor the delay margin of ideal links
-            designs[key] = design(sc, capability=False, resilience=False, margins=False)
-    return designs[key]
+    held = (sc.topology, sc.formation, sc.vehicle)
+    kept = designs.get(key)
+    if kept is not None and all(a is b for a, b in zip(kept[0], held, strict=True)):
+        return kept[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # the capability check depends on the initial state, which the key leaves out,
+        # and runs.csv reports neither it, nor the single losses (the events it judges),
+        # nor the delay margin of ideal links
+        made = design(sc, capability=False, resilience=False, margins=False)
+    designs[key] = (held, made)
+    return made
 
 
 def _batches(ready: list[tuple[int, Scenario, Design]]) -> list[list[tuple[int, Scenario, Design]]]:
