@@ -143,6 +143,27 @@ def test_grid_mode_takes_every_combination_and_random_mode_is_seeded():
     assert all(5.0 <= r < 6.0 for r in radii) and np.std(radii) > 0.15
 
 
+def test_a_runs_scenario_shares_the_base_tables_it_does_not_change():
+    # apply_values copies only the tables on each key's path: after building every run's
+    # scenario (and simulating a chunk) the base is what it was, deep down
+    import copy
+
+    sweep = parse_sweep(
+        'base = "paper-sim1"\n[vary]\n"initial.random.seed" = { range = [0, 3] }\n'
+        '"initial.random.scale" = [2.0, 4.0]\n"formation.parameters.r" = [6.0, 7.0]\n'
+    )
+    before = copy.deepcopy(sweep.base_data)
+    data = [sweep.scenario_data(k) for k in range(len(sweep.runs))]
+    run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    assert sweep.base_data == before
+    assert data[0]["topology"] is sweep.base_data["topology"]  # shared, not copied
+    assert data[0]["initial"] is not sweep.base_data["initial"]
+    assert "position" not in data[0]["initial"] and "position" in before["initial"]
+    assert {(d["initial"]["random"]["seed"], d["formation"]["parameters"]["r"]) for d in data} == {
+        (s, r) for s in range(3) for r in (6.0, 7.0)
+    }
+
+
 # ---------------------------------------------------------------------------- rows
 def test_a_chunk_gives_the_rows_of_separate_runs_and_diverged_runs_become_rows():
     sweep = parse_sweep(

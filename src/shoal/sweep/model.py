@@ -140,6 +140,9 @@ class Sweep:
 def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
     """The base scenario's TOML with each dotted key set to its value (base untouched).
 
+    Only the tables on each key's path are copied; the others are the base's own, shared
+    (nothing that reads a scenario's data changes it).
+
     Parameters
     ----------
     base : dict
@@ -147,23 +150,22 @@ def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]
     values : dict
         Dotted key -> value.
     """
-    data = copy.deepcopy(base)
+    data = dict(base)
     for key, value in values.items():
         parts = key.split(".")
+        node = data
+        for part in parts[:-1]:  # the tables on the key's path copied, the rest shared
+            child = node.get(part)
+            child = dict(child) if isinstance(child, dict) else {}
+            node[part] = child
+            node = child
         if parts[0] == "initial" and len(parts) > 1:
-            section = data.setdefault("initial", {})
+            section = data["initial"]
             if parts[1] == "random":
                 section.pop("position", None)
                 section.pop("velocity", None)
             elif parts[1] in ("position", "velocity"):
                 section.pop("random", None)
-        node = data
-        for part in parts[:-1]:
-            child = node.get(part)
-            if not isinstance(child, dict):
-                child = {}
-                node[part] = child
-            node = child
         node[parts[-1]] = copy.deepcopy(value)
     return data
 
