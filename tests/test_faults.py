@@ -111,14 +111,14 @@ def test_a_failing_chunk_is_reported_and_retried_never_saved(tmp_path, monkeypat
     from dask.distributed import LocalCluster
 
     sweep = parse_sweep(_sweep(tmp_path).read_text())
-    real = runner.run_chunk
+    real = runner.timed_chunk
 
     def flaky(base, runs, keep=None, threads=None):
         if any(run_id == 2 for run_id, _ in runs):
             raise RuntimeError("the worker's numba could not start")
         return real(base, runs, keep, threads)
 
-    monkeypatch.setattr(execute_module, "run_chunk", flaky)
+    monkeypatch.setattr(execute_module, "timed_chunk", flaky)
     monkeypatch.setattr(execute_module, "TASK_RETRIES", 0)
     with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
         folder = open_folder(tmp_path / "out", sweep.fingerprint, restart=False, force=False)
@@ -130,7 +130,7 @@ def test_a_failing_chunk_is_reported_and_retried_never_saved(tmp_path, monkeypat
     saved = sorted(p.name for p in (tmp_path / "out" / "chunks").iterdir())
     assert saved == ["chunk-000000.json", "chunk-000001.json", "chunk-000003.json"]
     # the next run computes only the chunk that failed
-    monkeypatch.setattr(execute_module, "run_chunk", real)
+    monkeypatch.setattr(execute_module, "timed_chunk", real)
     with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
         folder = open_folder(tmp_path / "out", sweep.fingerprint, restart=False, force=False)
         again = execute(sweep, folder, scheduler=cluster.scheduler_address)

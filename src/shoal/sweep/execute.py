@@ -1,7 +1,7 @@
 """Running a sweep on Dask: an embedded local cluster, or the user's scheduler.
 
-Runs are grouped into chunks (``chunk_size`` consecutive runs), one Dask task each, which
-:func:`shoal.sweep.runner.run_chunk` integrates in batches. Each finished chunk is saved as
+Runs are grouped into chunks of consecutive runs (:mod:`shoal.sweep.chunks` sizes them),
+one Dask task each, which :func:`shoal.sweep.runner.run_chunk` integrates in batches. Each finished chunk is saved as
 it arrives, so an interrupted sweep resumes where it stopped, and a worker that dies only
 costs its chunk's retry: Dask reschedules the task elsewhere, and since a chunk's rows are
 saved once, by chunk number, ``runs.csv`` ends with exactly one row per run.
@@ -10,7 +10,6 @@ saved once, by chunk number, ``runs.csv`` ends with exactly one row per run.
 from __future__ import annotations
 
 import logging
-import math
 import os
 import threading
 import time
@@ -20,7 +19,8 @@ from typing import Any
 
 from shoal._version import __version__
 from shoal.errors import ScenarioError, ShoalError
-from shoal.sweep.runner import METRICS, SAFETY_METRICS, run_chunk
+from shoal.sweep.chunks import ChunkLayout, ChunkPlan, default_chunk_size
+from shoal.sweep.runner import METRICS, SAFETY_METRICS, timed_chunk
 from shoal.sweep.spec import Sweep
 from shoal.sweep.store import SweepFolder
 
@@ -62,19 +62,6 @@ class Outcome:
     workers: int
     counts: dict[str, int] = field(default_factory=dict)
     routes: dict[str, int] = field(default_factory=dict)
-
-
-def default_chunk_size(n_runs: int, workers: int) -> int:
-    """Four chunks per worker at least, at most 256 runs per chunk (batched together).
-
-    Parameters
-    ----------
-    n_runs : int
-        Runs in the sweep.
-    workers : int
-        Worker processes.
-    """
-    return max(1, min(256, math.ceil(n_runs / (4 * max(1, workers)))))
 
 
 #: Seconds a scheduler has to connect and answer (a closed port fails sooner).
@@ -148,34 +135,43 @@ def execute(
     try:
         cluster, client, threads = _start(scheduler, workers)
         n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
-        chunk_size = sweep.chunk_size or default_chunk_size(n_runs, workers or n_workers)
-        chunk_size = _stored_chunk_size(folder) or chunk_size
-        chunks = [
-            list(range(lo, min(lo + chunk_size, n_runs))) for lo in range(0, n_runs, chunk_size)
-        ]
+        layout = _stored_layout(folder) or _first_layout(sweep, workers or n_workers)
+        firsts = len(layout.chunks(n_runs))
+        if layout.size is None and len(folder.finished(firsts)) == firsts:
+            # resumed with every first chunk done and none measured: the first size
+            layout = ChunkLayout(layout.first_size, layout.first_count, layout.first_size)
+
+        def stored(now: ChunkLayout, count: int) -> None:
+            _write_info(sweep, folder, now, count, "running", scheduler, n_workers)
+
+        plan = ChunkPlan(layout, n_runs, workers or n_workers, sweep.run_bytes, stored)
+        chunks = plan.chunks  # grows in place once the later chunks are sized
         done = folder.finished(len(chunks))
-        _write_info(sweep, folder, chunk_size, len(chunks), "running", scheduler, n_workers)
+        stored(layout, len(chunks))
         keep = str(folder.results_folder) if keep_results else None
         if keep:
             folder.results_folder.mkdir(exist_ok=True)
         finished_runs = sum(len(chunks[k]) for k in done)
         if progress:
             progress(finished_runs, n_runs)
-        pending = {
-            client.submit(
-                run_chunk,
+
+        def submit(k: int) -> Any:
+            return client.submit(
+                timed_chunk,
                 sweep.base_data,
-                [(r, sweep.runs[r]) for r in members],
+                [(r, sweep.runs[r]) for r in chunks[k]],
                 keep,
                 threads,
                 key=f"shoal-sweep-{folder.fingerprint}-chunk-{k}",
                 retries=TASK_RETRIES,
                 pure=False,
-            ): k
-            for k, members in enumerate(chunks)
-            if k not in done
-        }
-        computed = _collect(pending, chunks, folder, done, finished_runs, n_runs, progress)
+            )
+
+        def grow(k: int, seconds: float | None) -> list[tuple[Any, int]]:
+            return [(submit(j), j) for j in plan.grown(k, seconds)]
+
+        pending = {submit(k): k for k in range(len(chunks)) if k not in done}
+        computed = _collect(pending, chunks, folder, done, finished_runs, n_runs, progress, grow)
         wall = time.perf_counter() - start
         outcome = _outcome(sweep, [done[k] for k in range(len(chunks))], computed, wall, n_workers)
         closing = threading.Thread(target=_close, args=(client, cluster), name="shoal-close")
@@ -188,6 +184,17 @@ def execute(
         else:
             _close(client, cluster)
     return outcome
+
+
+def _first_layout(sweep: Sweep, workers: int) -> ChunkLayout:
+    """The sweep file's chunk size, or one default chunk per worker to be measured first."""
+    n_runs = len(sweep.runs)
+    if sweep.chunk_size:
+        return ChunkLayout.uniform(sweep.chunk_size)
+    first = default_chunk_size(n_runs, workers, sweep.run_bytes)
+    if workers * first >= n_runs:  # the first chunks are every chunk: nothing to size
+        return ChunkLayout.uniform(first)
+    return ChunkLayout(first, workers, None)
 
 
 def _start(scheduler: str | None, workers: int | None) -> tuple[Any, Any, int | None]:
@@ -223,15 +230,22 @@ def _collect(
     finished_runs: int,
     n_runs: int,
     progress: Callable[[int, int], None] | None,
+    grow: Callable[[int, float | None], list[tuple[Any, int]]],
 ) -> int:
-    """Save each chunk as it completes (a failed one is reported, not saved); the count."""
+    """Save each chunk as it completes (a failed one is reported, not saved); the count.
+
+    ``grow`` is told of every chunk that finishes (with its task's seconds, None for one
+    that failed) and returns the chunks it submits then (the sized rest, once).
+    """
     from dask.distributed import as_completed
 
     computed = 0
-    for future in as_completed(list(pending)):
+    queue = as_completed(list(pending))
+    for future in queue:
         k = pending[future]
+        seconds = None
         try:
-            rows = future.result()
+            rows, seconds = future.result()
             folder.save_chunk(k, rows)
         except ShoalError:
             raise
@@ -243,6 +257,9 @@ def _collect(
         done[k] = rows
         computed += 1
         finished_runs += len(rows)
+        for added, j in grow(k, seconds):
+            pending[added] = j
+            queue.add(added)
         if progress:
             progress(finished_runs, n_runs)
     return computed
@@ -296,12 +313,12 @@ def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str |
         The Dask scheduler's address, if one was used.
     """
     folder.write_csv(outcome.rows, outcome.columns)
-    chunk_size = _stored_chunk_size(folder) or 1
+    layout = _stored_layout(folder) or ChunkLayout.uniform(1)
     _write_info(
         sweep,
         folder,
-        chunk_size,
-        math.ceil(len(sweep.runs) / chunk_size),
+        layout,
+        len(layout.chunks(len(sweep.runs))),
         "complete",
         scheduler,
         outcome.workers,
@@ -318,7 +335,7 @@ def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str |
 def _write_info(
     sweep: Sweep,
     folder: SweepFolder,
-    chunk_size: int,
+    layout: ChunkLayout,
     n_chunks: int,
     state: str,
     scheduler: str | None,
@@ -335,7 +352,7 @@ def _write_info(
             "seed": sweep.seed,
             "keys": sweep.keys,
             "runs": len(sweep.runs),
-            "chunk_size": chunk_size,
+            **layout.as_json(),
             "chunks": n_chunks,
             "scheduler": scheduler or "embedded local cluster",
             "workers": workers,
@@ -345,8 +362,8 @@ def _write_info(
     )
 
 
-def _stored_chunk_size(folder: SweepFolder) -> int | None:
-    """The chunk size an earlier (interrupted) run of this sweep used, so chunks line up."""
+def _stored_layout(folder: SweepFolder) -> ChunkLayout | None:
+    """The chunks an earlier (interrupted) run of this sweep used, so that they line up."""
     import json
 
     info = folder.path / "sweep.json"
@@ -358,8 +375,7 @@ def _stored_chunk_size(folder: SweepFolder) -> int | None:
         return None
     if data.get("fingerprint") != folder.fingerprint:
         return None
-    size = data.get("chunk_size")
-    return size if isinstance(size, int) and size > 0 else None
+    return ChunkLayout.from_json(data)
 
 
 def _failed(run_id: int, reason: str) -> dict[str, Any]:

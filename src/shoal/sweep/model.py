@@ -99,6 +99,10 @@ class Sweep:
         Run k's values, dotted key to value.
     source : str
         The sweep file's text.
+    run_bytes : int
+        The largest memory (bytes) of one run's output and channel history among the
+        scenarios checked before the sweep (run 0, and it with each probe value): what
+        bounds a chunk's batch.
     """
 
     base: str
@@ -111,6 +115,7 @@ class Sweep:
     axes: tuple[Axis, ...]
     runs: list[dict[str, Any]]
     source: str
+    run_bytes: int = 0
 
     @property
     def keys(self) -> list[str]:

@@ -13,6 +13,7 @@ that the chunk is retried rather than recorded.
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections import defaultdict
 from collections.abc import Hashable
@@ -130,6 +131,24 @@ def run_chunk(
             for run_id, row in _simulate_group(group, keep):
                 rows[run_id] = row
         return [rows[run_id] for run_id, _ in runs]
+
+
+def timed_chunk(
+    base: dict[str, Any],
+    runs: list[tuple[int, dict[str, Any]]],
+    keep: str | None = None,
+    threads: int | None = None,
+) -> tuple[list[dict[str, Any]], float]:
+    """:func:`run_chunk`'s rows and the seconds it took (what sizes a sweep's later chunks).
+
+    Parameters
+    ----------
+    base, runs, keep, threads
+        As :func:`run_chunk`.
+    """
+    started = time.perf_counter()
+    rows = run_chunk(base, runs, keep, threads)
+    return rows, time.perf_counter() - started
 
 
 def _design(sc: Scenario, designs: dict[Any, tuple[tuple[Any, ...], Design]]) -> Design:

@@ -28,6 +28,7 @@ scenario it makes.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import json
 import math
@@ -38,7 +39,15 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from shoal.errors import ScenarioError
-from shoal.scenario.load import build_scenario, packaged_names, packaged_text, read_toml
+from shoal.mission.run_memory import run_bytes
+from shoal.mission.simulation import estimated_output_bytes
+from shoal.scenario.load import (
+    Scenario,
+    build_scenario,
+    packaged_names,
+    packaged_text,
+    read_toml,
+)
 from shoal.sweep.checks import check_each_value, check_key
 from shoal.sweep.model import Axis, Sweep, apply_values
 
@@ -120,8 +129,7 @@ def parse_sweep(text: str, origin: str = "<string>", folder: Path | None = None)
         text,
     )
     check_each_value(sweep)
-    _check_values(sweep)
-    return sweep
+    return dataclasses.replace(sweep, run_bytes=_check_values(sweep))
 
 
 def _base_text(base: str, folder: Path | None) -> str:
@@ -221,24 +229,35 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _check_values(sweep: Sweep) -> None:
-    """Build the scenario of the first run, and of it with each probe value of each key."""
+def _check_values(sweep: Sweep) -> int:
+    """Build the scenario of the first run, and of it with each probe value of each key.
+
+    Returns the largest memory of one run's output and channel history among them.
+    """
     cache: dict[Any, Any] = {}
     first = sweep.runs[0]
+    largest = 0
     for axis in sweep.axes:
         for value in axis.probes():
             try:
-                build_scenario(
+                sc = build_scenario(
                     apply_values(sweep.base_data, {**first, axis.key: value}), cache=cache
                 )
+                largest = max(largest, _run_bytes(sc))
             except ScenarioError as exc:
                 raise ScenarioError(
                     f"vary.{axis.key}",
                     f"value {json.dumps(value)} makes the scenario invalid: {exc}",
                 ) from None
     try:
-        build_scenario(sweep.scenario_data(0), cache=cache)
+        largest = max(largest, _run_bytes(build_scenario(sweep.scenario_data(0), cache=cache)))
     except ScenarioError as exc:
         raise ScenarioError(
             "vary", f"run 0's values {json.dumps(sweep.runs[0])} make an invalid scenario: {exc}"
         ) from None
+    return largest
+
+
+def _run_bytes(sc: Scenario) -> int:
+    """One run's output and channel memory (bytes)."""
+    return sum(run_bytes(sc, estimated_output_bytes(sc)).values())
