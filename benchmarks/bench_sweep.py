@@ -157,7 +157,7 @@ def scale_wall(text: str, runs: int, samples: int = 0) -> tuple[float, dict, flo
                 subprocess.run(
                     [str(shoal), "simulate", str(scenario), "-o", str(one)], capture_output=True
                 )
-                want = json.loads((one / "summary.json").read_text(encoding="utf-8"))
+                want = json.loads((one / "summary.json").read_text(encoding="utf-8"))["metrics"]
                 for name in ("final_error", "min_distance"):
                     got = float(rows[k][name])
                     worst = max(worst, abs(got - want[name]) / abs(want[name]))

@@ -5,7 +5,7 @@ import math
 import shoal
 from shoal.output.safety_summary import safety_summary
 from shoal.scenario.load import build_scenario, packaged_text
-from shoal.sweep.execute import _outcome
+from shoal.sweep.report import outcome_of
 from shoal.sweep.runner import SAFETY_METRICS, run_chunk
 from shoal.sweep.spec import parse_sweep
 
@@ -30,12 +30,12 @@ def test_safety_columns_equal_separate_runs(tmp_path):
         assert math.isclose(row["safety_active_fraction"], want["active_fraction"], rel_tol=1e-12)
         assert row["safety_infeasible_steps"] == want["infeasible_steps"]
         assert row["safety_active_fraction"] > 0  # the filter acted in every run
-    outcome = _outcome(sweep, [rows], 1, 1.0, 1)
+    outcome = outcome_of(sweep, [rows], 1, 1.0, 1)
     assert outcome.columns[-len(SAFETY_METRICS) :] == list(SAFETY_METRICS)
 
 
 def test_a_sweep_without_safety_has_no_safety_columns():
     sweep = parse_sweep('base = "paper-sim1"\n[vary]\n"formation.parameters.r" = [6.0, 7.0]\n')
     rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
-    outcome = _outcome(sweep, [rows], 1, 1.0, 1)
+    outcome = outcome_of(sweep, [rows], 1, 1.0, 1)
     assert not set(SAFETY_METRICS) & set(outcome.columns)

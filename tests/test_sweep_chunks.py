@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 
-from shoal.sweep import execute as execute_module
 from shoal.sweep.chunks import (
     MAX_TASKS,
     ChunkLayout,
@@ -15,6 +14,7 @@ from shoal.sweep.chunks import (
     sized_chunk,
 )
 from shoal.sweep.execute import execute
+from shoal.sweep.report import finish
 from shoal.sweep.spec import parse_sweep
 from shoal.sweep.store import open_folder
 
@@ -67,7 +67,7 @@ def test_a_sized_sweep_measures_its_first_chunks_and_resumes_with_the_same_chunk
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
         folder = open_folder(tmp_path / "out", sweep.fingerprint, restart=False, force=False)
         outcome = execute(sweep, folder, scheduler=cluster.scheduler_address, workers=2)
-        execute_module.finish(sweep, folder, outcome, cluster.scheduler_address)
+        finish(sweep, folder, outcome, cluster.scheduler_address)
         folder.release()
         info = json.loads((tmp_path / "out" / "sweep.json").read_text())
         assert info["first_chunks"] == 2 and info["first_chunk_size"] == 50
@@ -85,3 +85,29 @@ def test_a_sized_sweep_measures_its_first_chunks_and_resumes_with_the_same_chunk
     assert [row["run"] for row in again.rows] == list(range(400))
     for before, after in zip(outcome.rows, again.rows, strict=True):
         assert before["final_error"] == after["final_error"]
+
+
+def test_runs_csv_is_written_in_run_order_as_the_chunks_arrive(tmp_path):
+    import csv
+
+    from shoal.sweep.store import PARTIAL_CSV, RowStream
+
+    folder = open_folder(tmp_path / "out", "f" * 16, restart=False, force=False)
+    values = [{"initial.random.seed": r} for r in range(6)]
+    stream = RowStream(folder, ["run", "initial.random.seed", "status"])
+    done = {}
+    for k in (2, 0, 1):  # chunks of two runs, out of order
+        done[k] = [{"run": r, "status": "ok"} for r in (2 * k, 2 * k + 1)]
+        stream.add(done, values)
+        lines = (tmp_path / "out" / PARTIAL_CSV).read_text().splitlines()
+        assert len(lines) - 1 == stream.rows == (0 if k == 2 else 2 if k == 0 else 6)
+    assert not (tmp_path / "out" / "runs.csv").exists()  # nothing half-written in its place
+    stream.commit()
+    rows = list(csv.DictReader((tmp_path / "out" / "runs.csv").open()))
+    assert [int(r["run"]) for r in rows] == list(range(6))
+    assert [int(r["initial.random.seed"]) for r in rows] == list(range(6))
+    assert not (tmp_path / "out" / PARTIAL_CSV).exists()
+    again = RowStream(folder, ["run"])
+    again.discard()
+    assert not (tmp_path / "out" / PARTIAL_CSV).exists()
+    folder.release()

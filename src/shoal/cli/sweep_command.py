@@ -56,7 +56,8 @@ def sweep_command(
         TimeRemainingColumn,
     )
 
-    from shoal.sweep.execute import Outcome, execute, finish
+    from shoal.sweep.execute import execute
+    from shoal.sweep.report import Outcome, finish
     from shoal.sweep.runner import METRICS, SAFETY_METRICS
     from shoal.sweep.spec import load_sweep
     from shoal.sweep.store import open_folder

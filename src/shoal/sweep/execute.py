@@ -14,54 +14,24 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-from shoal._version import __version__
 from shoal.errors import ScenarioError, ShoalError
 from shoal.sweep.chunks import ChunkLayout, ChunkPlan, default_chunk_size
-from shoal.sweep.runner import METRICS, SAFETY_METRICS, timed_chunk
+from shoal.sweep.report import (
+    Outcome,
+    columns_of,
+    outcome_of,
+    stored_layout,
+    write_info,
+)
+from shoal.sweep.runner import METRICS, timed_chunk
 from shoal.sweep.spec import Sweep
-from shoal.sweep.store import SweepFolder
+from shoal.sweep.store import RowStream, SweepFolder
 
 #: A chunk whose task fails this many more times (a bug, or workers that keep dying) is
 #: given up: its runs become "failed" rows and the sweep goes on.
 TASK_RETRIES = 3
-
-
-@dataclass
-class Outcome:
-    """What a sweep did: counts, wall time and the rows, in run order.
-
-    Attributes
-    ----------
-    rows : list of dict
-        One per run, in run order.
-    columns : list of str
-        The columns of runs.csv.
-    skipped_chunks : int
-        Chunks found done and not run again.
-    computed_chunks : int
-        Chunks run now.
-    wall_seconds : float
-        Wall time of the sweep (s).
-    workers : int
-        Worker processes used.
-    counts : dict
-        Runs per status (ok, diverged, failed, ...).
-    routes : dict
-        Runs integrated per route: ``engine``, or ``superposition`` (the linear fleet's
-        runs from its basis, :mod:`shoal.sweep.superpose`).
-    """
-
-    rows: list[dict[str, Any]]
-    columns: list[str]
-    skipped_chunks: int
-    computed_chunks: int
-    wall_seconds: float
-    workers: int
-    counts: dict[str, int] = field(default_factory=dict)
-    routes: dict[str, int] = field(default_factory=dict)
 
 
 #: Seconds a scheduler has to connect and answer (a closed port fails sooner).
@@ -135,19 +105,21 @@ def execute(
     try:
         cluster, client, threads = _start(scheduler, workers)
         n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
-        layout = _stored_layout(folder) or _first_layout(sweep, workers or n_workers)
+        layout = stored_layout(folder) or _first_layout(sweep, workers or n_workers)
         firsts = len(layout.chunks(n_runs))
         if layout.size is None and len(folder.finished(firsts)) == firsts:
             # resumed with every first chunk done and none measured: the first size
             layout = ChunkLayout(layout.first_size, layout.first_count, layout.first_size)
 
         def stored(now: ChunkLayout, count: int) -> None:
-            _write_info(sweep, folder, now, count, "running", scheduler, n_workers)
+            write_info(sweep, folder, now, count, "running", scheduler, n_workers)
 
         plan = ChunkPlan(layout, n_runs, workers or n_workers, sweep.run_bytes, stored)
         chunks = plan.chunks  # grows in place once the later chunks are sized
         done = folder.finished(len(chunks))
         stored(layout, len(chunks))
+        stream = RowStream(folder, columns_of(sweep))
+        stream.add(done, sweep.runs)
         keep = str(folder.results_folder) if keep_results else None
         if keep:
             folder.results_folder.mkdir(exist_ok=True)
@@ -167,13 +139,23 @@ def execute(
                 pure=False,
             )
 
-        def grow(k: int, seconds: float | None) -> list[tuple[Any, int]]:
+        def arrived(k: int, seconds: float | None) -> list[tuple[Any, int]]:
+            stream.add(done, sweep.runs)
             return [(submit(j), j) for j in plan.grown(k, seconds)]
 
         pending = {submit(k): k for k in range(len(chunks)) if k not in done}
-        computed = _collect(pending, chunks, folder, done, finished_runs, n_runs, progress, grow)
+        try:
+            computed = _collect(
+                pending, chunks, folder, done, finished_runs, n_runs, progress, arrived
+            )
+        except BaseException:
+            stream.discard()
+            raise
         wall = time.perf_counter() - start
-        outcome = _outcome(sweep, [done[k] for k in range(len(chunks))], computed, wall, n_workers)
+        outcome = outcome_of(
+            sweep, [done[k] for k in range(len(chunks))], computed, wall, n_workers
+        )
+        outcome.stream = stream
         closing = threading.Thread(target=_close, args=(client, cluster), name="shoal-close")
         closing.start()
         if then is not None:
@@ -230,12 +212,12 @@ def _collect(
     finished_runs: int,
     n_runs: int,
     progress: Callable[[int, int], None] | None,
-    grow: Callable[[int, float | None], list[tuple[Any, int]]],
+    arrived: Callable[[int, float | None], list[tuple[Any, int]]],
 ) -> int:
     """Save each chunk as it completes (a failed one is reported, not saved); the count.
 
-    ``grow`` is told of every chunk that finishes (with its task's seconds, None for one
-    that failed) and returns the chunks it submits then (the sized rest, once).
+    ``arrived`` is told of every chunk that finishes (with its task's seconds, None for
+    one that failed) and returns the chunks it submits then (the sized rest, once).
     """
     from dask.distributed import as_completed
 
@@ -257,37 +239,12 @@ def _collect(
         done[k] = rows
         computed += 1
         finished_runs += len(rows)
-        for added, j in grow(k, seconds):
+        for added, j in arrived(k, seconds):
             pending[added] = j
             queue.add(added)
         if progress:
             progress(finished_runs, n_runs)
     return computed
-
-
-def _outcome(
-    sweep: Sweep, chunk_rows: list[list[dict[str, Any]]], computed: int, wall: float, workers: int
-) -> Outcome:
-    """The sweep's rows in run order, each with its varied values, and the status counts."""
-    rows = [row for chunk in chunk_rows for row in chunk]
-    counts: dict[str, int] = {}
-    routes: dict[str, int] = {}
-    for row in rows:
-        counts[row["status"]] = counts.get(row["status"], 0) + 1
-        if "route" in row:  # the runs integrated (the invalid are not)
-            routes[row["route"]] = routes.get(row["route"], 0) + 1
-    columns = ["run", *sweep.keys, "status", "failure", "conditions_met", "k21", "k22", *METRICS]
-    columns += [c for c in SAFETY_METRICS if any(c in row for row in rows)]
-    return Outcome(
-        rows=[{**sweep.runs[row["run"]], **row} for row in rows],
-        columns=columns,
-        skipped_chunks=len(chunk_rows) - computed,
-        computed_chunks=computed,
-        wall_seconds=wall,
-        workers=workers,
-        counts=counts,
-        routes=routes,
-    )
 
 
 def _close(client: Any, cluster: Any) -> None:
@@ -296,86 +253,6 @@ def _close(client: Any, cluster: Any) -> None:
         client.close()
     if cluster is not None:
         cluster.close()
-
-
-def finish(sweep: Sweep, folder: SweepFolder, outcome: Outcome, scheduler: str | None) -> None:
-    """Write runs.csv and the final sweep.json.
-
-    Parameters
-    ----------
-    sweep : Sweep
-        The sweep.
-    folder : SweepFolder
-        Its output folder.
-    outcome : Outcome
-        What the run did.
-    scheduler : str or None
-        The Dask scheduler's address, if one was used.
-    """
-    folder.write_csv(outcome.rows, outcome.columns)
-    layout = _stored_layout(folder) or ChunkLayout.uniform(1)
-    _write_info(
-        sweep,
-        folder,
-        layout,
-        len(layout.chunks(len(sweep.runs))),
-        "complete",
-        scheduler,
-        outcome.workers,
-        extra={
-            "counts": outcome.counts,
-            "routes": outcome.routes,
-            "chunks_computed": outcome.computed_chunks,
-            "chunks_skipped": outcome.skipped_chunks,
-            "wall_seconds": round(outcome.wall_seconds, 3),
-        },
-    )
-
-
-def _write_info(
-    sweep: Sweep,
-    folder: SweepFolder,
-    layout: ChunkLayout,
-    n_chunks: int,
-    state: str,
-    scheduler: str | None,
-    workers: int,
-    extra: dict[str, Any] | None = None,
-) -> None:
-    folder.write_json(
-        {
-            "shoal_version": __version__,
-            "state": state,
-            "base": sweep.base,
-            "mode": sweep.mode,
-            "samples": sweep.samples,
-            "seed": sweep.seed,
-            "keys": sweep.keys,
-            "runs": len(sweep.runs),
-            **layout.as_json(),
-            "chunks": n_chunks,
-            "scheduler": scheduler or "embedded local cluster",
-            "workers": workers,
-            "sweep": sweep.source,
-            **(extra or {}),
-        }
-    )
-
-
-def _stored_layout(folder: SweepFolder) -> ChunkLayout | None:
-    """The chunks an earlier (interrupted) run of this sweep used, so that they line up."""
-    import json
-
-    info = folder.path / "sweep.json"
-    if not info.is_file():
-        return None
-    try:
-        data = json.loads(info.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if data.get("fingerprint") != folder.fingerprint:
-        return None
-    return ChunkLayout.from_json(data)
 
 
 def _failed(run_id: int, reason: str) -> dict[str, Any]:

@@ -3,7 +3,8 @@
 Layout of ``DIR``::
 
     sweep.json            the sweep, the shoal version, counts, state ("running", "complete")
-    runs.csv              one row per run, in run order (written when every chunk is done)
+    runs.csv              one row per run, in run order (written as the chunks arrive, into a
+                          hidden .runs.csv.partial renamed when every chunk is done)
     chunks/chunk-000012.json   the rows of one finished chunk (atomic, written on arrival)
     runs/run-000042.nc    per-run results (--keep-results only)
     figures/*.png         metric distributions and metric against each varied key
@@ -34,6 +35,8 @@ OWNED = ("sweep.json", "runs.csv", "chunks", "runs", "figures")
 
 #: Held (flock) by the sweep writing the folder; a second sweep into it is refused.
 LOCK = ".shoal-sweep.lock"
+#: runs.csv while it is being written (renamed to runs.csv when every row is in).
+PARTIAL_CSV = ".runs.csv.partial"
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,64 @@ class SweepFolder:
         )
 
 
+class RowStream:
+    """runs.csv written as the chunks arrive, in run order, renamed into place at the end.
+
+    Chunks finish out of order; each call of :meth:`add` writes every chunk from the next
+    one due on that is done, so that the file only ever holds a prefix of the runs.
+
+    Parameters
+    ----------
+    folder : SweepFolder
+        The sweep's folder.
+    columns : list of str
+        The columns, in order.
+    """
+
+    def __init__(self, folder: SweepFolder, columns: list[str]) -> None:
+        self.path = folder.path / PARTIAL_CSV
+        self.target = folder.path / "runs.csv"
+        self.columns = columns
+        self.next_chunk = 0
+        self.rows = 0
+        self._file = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
+        self._writer = csv.DictWriter(self._file, fieldnames=columns, extrasaction="ignore")
+        self._writer.writeheader()
+
+    def add(self, done: dict[int, list[dict[str, Any]]], values: list[dict[str, Any]]) -> None:
+        """Write every chunk from the next one due on that ``done`` holds.
+
+        Parameters
+        ----------
+        done : dict
+            Chunk number -> its rows.
+        values : list of dict
+            Each run's varied values (joined to its row).
+        """
+        written = self.next_chunk
+        while self.next_chunk in done:
+            for row in done[self.next_chunk]:
+                full = {**values[row["run"]], **row}
+                self._writer.writerow({k: _cell(full.get(k)) for k in self.columns})
+                self.rows += 1
+            self.next_chunk += 1
+        if self.next_chunk > written or self.rows == 0:
+            self._file.flush()  # what is in is readable as it stands
+
+    def commit(self) -> Path:
+        """Flush the file to disk and rename it to runs.csv (atomic)."""
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        os.replace(self.path, self.target)
+        return self.target
+
+    def discard(self) -> None:
+        """Close and remove the partial file (an interrupted sweep)."""
+        self._file.close()
+        self.path.unlink(missing_ok=True)
+
+
 def open_folder(path: str | Path, fingerprint: str, restart: bool, force: bool) -> SweepFolder:
     """Prepare ``path`` for the sweep: resume it, restart it, or refuse a foreign folder.
 
@@ -230,6 +291,7 @@ def _open_locked(
         )
     if previous is None and any(p.name != LOCK for p in folder.iterdir()) and not force:
         raise ScenarioError("-o", f"{folder} is not empty (use --force to write into it)")
+    (folder / PARTIAL_CSV).unlink(missing_ok=True)  # of a sweep killed while it wrote
     if restart or force or (previous is not None and previous != fingerprint):
         for name in OWNED:
             target = folder / name
