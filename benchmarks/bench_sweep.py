@@ -121,11 +121,11 @@ def scale_sweep(runs: int, vary_k2: bool) -> str:
     )
 
 
-def scale_wall(text: str, runs: int, samples: int = 0) -> tuple[float, dict, float]:
-    """``shoal sweep`` of ``text`` on 2 workers: wall (s), sweep.json, worst sampled error.
+def scale_wall(text: str, runs: int, samples: int = 0) -> tuple[float, dict, dict]:
+    """``shoal sweep`` of ``text`` on 2 workers: wall (s), sweep.json, sampled differences.
 
-    The sampled error is the largest relative difference of final_error and min_distance
-    between ``samples`` rows and ``shoal simulate`` of the same runs (0 without samples).
+    The differences: per metric (final_error, min_distance), the largest relative and
+    absolute difference between ``samples`` rows and ``shoal simulate`` of the same runs.
     """
     import csv
 
@@ -146,7 +146,7 @@ def scale_wall(text: str, runs: int, samples: int = 0) -> tuple[float, dict, flo
         wall = time.perf_counter() - start
         info = json.loads((folder / "out" / "sweep.json").read_text(encoding="utf-8"))
         assert info["counts"] == {"ok": runs}, info["counts"]
-        worst = 0.0
+        worst: dict[str, list[float]] = {}
         if samples:
             sweep = parse_sweep(text)
             rows = list(csv.DictReader((folder / "out" / "runs.csv").open(encoding="utf-8")))
@@ -159,8 +159,9 @@ def scale_wall(text: str, runs: int, samples: int = 0) -> tuple[float, dict, flo
                 )
                 want = json.loads((one / "summary.json").read_text(encoding="utf-8"))["metrics"]
                 for name in ("final_error", "min_distance"):
-                    got = float(rows[k][name])
-                    worst = max(worst, abs(got - want[name]) / abs(want[name]))
+                    gap = abs(float(rows[k][name]) - want[name])
+                    rel, absolute = worst.get(name, [0.0, 0.0])
+                    worst[name] = [max(rel, gap / abs(want[name])), max(absolute, gap)]
     return wall, info, worst
 
 
@@ -214,7 +215,7 @@ def scale_main(quick: bool, full: bool) -> None:
         ("K2 and initial states (engine)", True, sizes if full else sizes[:3]),
     ):
         for runs in counts:
-            samples = 3 if runs == 10_000 else 0
+            samples = 3 if runs == (1000 if quick else 10_000) else 0
             wall, info, worst = scale_wall(scale_sweep(runs, vary_k2), runs, samples)
             rows.append(
                 {
@@ -224,7 +225,7 @@ def scale_main(quick: bool, full: bool) -> None:
                     "in_sweep": info["wall_seconds"],
                     "routes": info.get("routes"),
                     "chunks": info["chunks"],
-                    "sampled_error": worst if samples else None,
+                    "sampled": worst or None,
                 }
             )
     limit = physical_limit(1000 if quick else 5000)
@@ -236,7 +237,12 @@ def scale_main(quick: bool, full: bool) -> None:
         print(
             f"{r['route']:>31} {r['runs']:>7} {r['wall']:7.1f}s {r['ratio_to_64']:9.2f}x"
             f" {r['runs_per_second']:8.0f} {r['chunks']:>7}"
-            + (f"  sampled rows vs simulate {r['sampled_error']:.1e}" if r["sampled_error"] else "")
+            + (
+                "  sampled rows vs simulate: "
+                + ", ".join(f"{m} {v[0]:.1e} rel ({v[1]:.1e} abs)" for m, v in r["sampled"].items())
+                if r["sampled"]
+                else ""
+            )
         )
     print(f"physical limit, two processes of the bare batched engine (K2 runs): {limit:.0f} runs/s")
     print(json.dumps({"benchmark": "sweep-scale", "rows": rows, "engine_limit": limit}))
