@@ -89,8 +89,12 @@ class SafetyDesign:
 
     @property
     def idle_at_formation(self) -> bool | None:
-        """Whether the filter leaves the formation alone (docs/safety.md), None: no centre."""
-        if self.centre_acceleration is None:
+        """Whether the filter leaves the formation alone (docs/safety.md).
+
+        None without a centre, and for a filter that knows the others from packets: its
+        robust rows leave less slack than this judgement counts.
+        """
+        if self.centre_acceleration is None or self.safety.messages:
             return None
         return bool(self.slack.slack > self.centre_acceleration)
 

@@ -149,7 +149,20 @@ def _safety_row(table: Table, s: dict[str, Any]) -> None:
         + ("-" if slack is None else f"{slack:.3g} m/s^2")
         + {True: ", idle at the formation", False: ", may act at the formation", None: ""}[
             s["idle_at_formation"]
-        ],
+        ]
+        + _packets(s),
+    )
+
+
+def _packets(s: dict[str, Any]) -> str:
+    """What a filter that knows the others from packets counts on (empty by range)."""
+    if s.get("sensing") != "messages":
+        return ""
+    if s["information_age"] is None:
+        return "; from packets of no bounded age"
+    return (
+        f"; from packets at most {s['information_age']:.3g} s old (within "
+        f"{s['position_uncertainty']:.3g} m, {s['velocity_uncertainty']:.3g} m/s)"
     )
 
 
