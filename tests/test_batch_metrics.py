@@ -31,3 +31,26 @@ def test_the_compiled_pass_equals_the_numpy_metrics(shared_formation, agents):
     for name, values in want.items():
         np.testing.assert_allclose(got[name], values, rtol=1e-12, err_msg=name)
     assert np.isfinite(want["settling_time_1e-3"]).sum() >= 3
+
+
+def test_a_batch_laid_out_run_by_run_gives_the_same_bits():
+    # superposition hands the pass (T, B, N, n) views of run-major memory; the pass then
+    # walks run by run: every metric and E(t) equal to the bit to the time-major pass
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 10.0, 201)
+    shape = (t.size, 6, 4, 2)
+    fx, fv = rng.normal(size=(t.size, 1, 4, 2)), rng.normal(size=(t.size, 1, 4, 2))
+    cx, cv = rng.normal(size=(t.size, 6, 2)), rng.normal(size=(t.size, 6, 2))
+    arrays = [rng.normal(size=shape) for _ in range(3)]
+    decay = np.exp(-t)[:, None, None, None]  # an error that settles within the run
+    arrays[0] = arrays[0] * decay + fx + cx[:, :, None]
+    arrays[1] = arrays[1] * decay + fv + cv[:, :, None]
+    run_major = [
+        np.ascontiguousarray(a.transpose(1, 0, 2, 3)).transpose(1, 0, 2, 3) for a in arrays
+    ]
+    assert run_major[0].strides[1] > run_major[0].strides[0]
+    want = batch_metrics(t, *arrays, (fx, fv), (cx, cv))
+    got = batch_metrics(t, *run_major, (fx, fv), (cx, cv))
+    for name, values in want.items():
+        assert np.array_equal(got[name], values), name
+    assert np.isfinite(got["settling_time_1pct"]).all()

@@ -2,7 +2,7 @@
 
 For a batch of finished runs (every sample finite, no fleet events) the formation error
 E(t) of every run, its closest approach, its peak |u| and its control energy come from one
-pass over the position, velocity and control arrays, per run in parallel, instead of a
+pass over the position, velocity and control arrays, in memory order, instead of a
 dozen numpy passes with their temporaries (:func:`shoal.output.metrics.run_metrics`, which
 stays the reference and the route for everything else: the tests hold the two equal to
 1e-12 relative).
@@ -13,25 +13,33 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from shoal.output.closest_approach import PAIRWISE_AGENTS, minimum_distances
 from shoal.output.metrics import settling_times
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _pass(time, position, velocity, control, fx, fv, cx, cv, pairwise):
-    """E (T, B), and per run the least squared distance, the peak |u|^2 and the energy."""
+@njit(cache=True, nogil=True)
+def _pass(time, position, velocity, control, fx, fv, cx, cv, pairwise, run_major):
+    """E (T, B), and per run the least squared distance, the peak |u|^2 and the energy.
+
+    The arrays are indexed (T, B, N, n); ``run_major`` says that they lie in memory run by
+    run (a transposed view, as superposition makes them) rather than time by time. The
+    pass walks them in memory order either way (the other order strides across samples:
+    4x slower at 256 runs); each run's sums are taken in the same order in both.
+    """
     n_times, n_runs, n_agents, n_axes = position.shape
     error = np.empty((n_times, n_runs))
     closest = np.full(n_runs, np.inf)
     peak = np.zeros(n_runs)
     energy = np.zeros(n_runs)
+    previous = np.zeros(n_runs)
     own = 1 if fx.shape[1] > 1 else 0  # one formation per run, or one for all
-    for b in prange(n_runs):
-        fb = b * own
-        previous = 0.0
-        for k in range(n_times):
+    outer, inner = (n_runs, n_times) if run_major else (n_times, n_runs)
+    for first in range(outer):
+        for second in range(inner):
+            k, b = (second, first) if run_major else (first, second)
+            fb = b * own
             worst = 0.0
             power = 0.0
             for i in range(n_agents):
@@ -55,8 +63,8 @@ def _pass(time, position, velocity, control, fx, fv, cx, cv, pairwise):
                         closest[b] = min(closest[b], d2)
             error[k, b] = math.sqrt(worst)
             if k > 0:
-                energy[b] += 0.5 * (time[k] - time[k - 1]) * (previous + power)
-            previous = power
+                energy[b] += 0.5 * (time[k] - time[k - 1]) * (previous[b] + power)
+            previous[b] = power
     return error, closest, peak, energy
 
 
@@ -90,16 +98,20 @@ def batch_metrics(
     """
     t = np.ascontiguousarray(time, dtype=float)
     pairwise = position.shape[2] <= PAIRWISE_AGENTS
+    position, velocity, control = (
+        np.asarray(values, dtype=float) for values in (position, velocity, control)
+    )
     error, closest, peak, energy = _pass(
         t,
-        np.ascontiguousarray(position, dtype=float),
-        np.ascontiguousarray(velocity, dtype=float),
-        np.ascontiguousarray(control, dtype=float),
+        position,
+        velocity,
+        control,
         np.ascontiguousarray(formation[0], dtype=float),
         np.ascontiguousarray(formation[1], dtype=float),
         np.ascontiguousarray(centre[0], dtype=float),
         np.ascontiguousarray(centre[1], dtype=float),
         pairwise,
+        position.strides[1] > position.strides[0],
     )
     e0 = error[0]
     runs = error.shape[1]

@@ -111,10 +111,14 @@ def superposed(group: Group) -> SimulationResult:
     )
 
     def compose(values: np.ndarray) -> np.ndarray:
-        # (T, K + 1, N, n): the forced response, then (time) a matrix product per output
-        forced, free = values[:, :1], values[:, 1:] - values[:, :1]
-        flat = free.reshape(free.shape[0], size, -1)
-        return forced + np.matmul(theta0, flat).reshape(free.shape[0], len(group), *free.shape[2:])
+        # (T, K + 1, N, n): the forced response, then one matrix product over every output
+        # time at once (the free responses laid out (K, T N n): one GEMM, not T small ones)
+        times, shape = values.shape[0], values.shape[2:]
+        free = (values[:, 1:] - values[:, :1]).reshape(times, size, -1)
+        flat = np.ascontiguousarray(free.transpose(1, 0, 2)).reshape(size, -1)
+        runs = (theta0 @ flat).reshape(len(group), times, *shape)
+        runs += values[None, :, 0]
+        return runs.transpose(1, 0, 2, 3)  # (T, K, N, n), laid out run by run
 
     position, velocity = compose(basis.position), compose(basis.velocity)
     return dataclasses.replace(
