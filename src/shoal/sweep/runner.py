@@ -33,12 +33,12 @@ from shoal.mission.design_result import Design
 from shoal.output.batch_metrics import batch_metrics
 from shoal.output.metrics import run_metrics, saturation_time
 from shoal.output.safety_summary import violations_after_clear
-from shoal.scenario.load import Scenario, build_scenario
+from shoal.scenario.load import Scenario
 from shoal.sim import SimulationResult, run
 from shoal.sim.fleet import Fleet
 from shoal.sim.result import formation_error
 from shoal.sweep.kept_runs import batch_centre, keep_run, member
-from shoal.sweep.spec import apply_values
+from shoal.sweep.run_scenarios import RunScenarios
 from shoal.sweep.superpose import superposed, why_not_superposed
 from shoal.vehicles.base import Vehicle
 
@@ -113,9 +113,10 @@ def run_chunk(
             _DESIGNS.clear()
         rows: dict[int, dict[str, Any]] = {}
         ready: list[tuple[int, Scenario, Design]] = []
+        scenarios = RunScenarios(base, _SECTIONS)
         for run_id, values in runs:
             try:
-                sc = build_scenario(apply_values(base, values), cache=_SECTIONS)
+                sc = scenarios.build(values)
                 cert = _design(sc, _DESIGNS)
             except ScenarioError as exc:
                 rows[run_id] = _row(run_id, "invalid", str(exc))
