@@ -1,11 +1,12 @@
-"""A sweep chunk's scenarios: built in full once, and by their initial states alone after.
+"""A sweep chunk's scenarios: built in full once, and by their own tables alone after.
 
-Most Monte Carlo sweeps vary only ``initial.*`` keys (seeds, scales, explicit states). The
-rest of such a run's scenario is its chunk's base, validated and built already: a run then
-costs the validation of its ``[initial]`` table and the draw of its states (about 0.05 ms)
-instead of the whole scenario's (about 0.18 ms at paper-sim1). The scenario is the one
-:func:`shoal.scenario.load.build_scenario` builds from the same data (the tests hold them
-equal); its errors are the same one-line errors, located under ``initial``.
+Most Monte Carlo sweeps vary only ``initial.*`` keys (seeds, scales, explicit states), and
+gain studies ``gains.*`` keys. The rest of such a run's scenario is its chunk's base,
+validated and built already: a run then costs the validation of its ``[initial]`` and
+``[gains]`` tables and the draw of its states (about 0.05 ms) instead of the whole
+scenario's (about 0.18 ms at paper-sim1). Neither table enters another section's build.
+The scenario is the one :func:`shoal.scenario.load.build_scenario` builds from the same
+data (the tests hold them equal); its errors are the same one-line errors.
 """
 
 from __future__ import annotations
@@ -14,10 +15,13 @@ import dataclasses
 from typing import Any
 
 from shoal.options import validated
-from shoal.scenario.build import build_initial
+from shoal.scenario.build import build_gains, build_initial
 from shoal.scenario.load import Scenario, build_scenario
-from shoal.scenario.schema import InitialSpec
+from shoal.scenario.schema import GainsSpec, InitialSpec
 from shoal.sweep.spec import apply_values
+
+#: The tables a run may change and still share the rest of its chunk's first scenario.
+OWN_TABLES = ("initial", "gains")
 
 
 class RunScenarios:
@@ -46,16 +50,17 @@ class RunScenarios:
             The run's keys.
         """
         data = apply_values(self.base, values)
-        if not all(key.split(".")[0] == "initial" for key in values):
+        if not all(key.split(".")[0] in OWN_TABLES for key in values):
             return build_scenario(data, cache=self.sections)
         if self.template is None:
             self.template = build_scenario(data, cache=self.sections)
             return self.template
-        spec = validated(InitialSpec, data.get("initial", {}), "initial")
-        position, velocity = build_initial(spec, self.template.n_agents, self.template.dimension)
+        initial = validated(InitialSpec, data.get("initial", {}), "initial")
+        gains = build_gains(validated(GainsSpec, data.get("gains", {}), "gains"))
+        position, velocity = build_initial(initial, self.template.n_agents, self.template.dimension)
         return dataclasses.replace(
-            self.template, initial_position=position, initial_velocity=velocity
+            self.template, gains=gains, initial_position=position, initial_velocity=velocity
         )
 
 
-__all__ = ["RunScenarios"]
+__all__ = ["OWN_TABLES", "RunScenarios"]
