@@ -111,3 +111,41 @@ def test_sitl_refuses_bad_input_in_one_line(tmp_path, period, args, where):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and where in lines[0] and "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists()
+
+
+SAFE_TDMA = (
+    '\n[channel]\nkind = "tdma"\nslot = 0.02\n[safety]\ndistance = 0.25\n'
+    'acceleration_limit = 2.0\nlimit_command = true\nsensing = "messages"\n'
+)
+
+
+def test_sitl_with_each_vehicles_filter_equals_simulate(tmp_path):
+    # every vehicle filters its own command from the frames it heard; the frames' 31-bit
+    # fields are the only difference, which the filtered loop amplifies to about 1e-5 m
+    # (tests/test_runtime_safety.py): the two runs agree to 1e-4 m and in every count
+    fleet = scenario_file(tmp_path, "safe", SAFE_TDMA, duration=12.0)
+    codes = {name: cli(name, fleet, "-o", tmp_path / name, "-q") for name in ("simulate", "sitl")}
+    assert codes["sitl"].returncode == codes["simulate"].returncode, codes["sitl"].stderr
+    assert np.max(np.abs(positions(tmp_path / "sitl") - positions(tmp_path / "simulate"))) < 1e-4
+    got, ref = (
+        json.loads((tmp_path / name / "summary.json").read_text())["safety"]
+        for name in ("sitl", "simulate")
+    )
+    assert got["violations"] == ref["violations"] == 0
+    for key in ("active_fraction", "infeasible_steps", "uncovered_steps", "clear_time"):
+        assert got[key] == ref[key], key
+    assert got["min_distance"] == pytest.approx(ref["min_distance"], abs=1e-4)
+    killed = cli("sitl", fleet, "-o", tmp_path / "killed", "--kill", "3@5")
+    assert killed.returncode == 2 and "--kill" in killed.stderr.strip().splitlines()[0]
+    lossy = scenario_file(
+        tmp_path,
+        "lossy",
+        SAFE_TDMA.replace(
+            "slot = 0.02\n", 'slot = 0.02\nloss = "independent"\nloss_probability = 0.1\n'
+        ),
+        12.0,
+    )
+    refused = cli("sitl", lossy, "-o", tmp_path / "lossy")
+    lines = refused.stderr.strip().splitlines()
+    assert refused.returncode == 2 and len(lines) == 1 and "safety.sensing" in lines[0]
+    assert not (tmp_path / "lossy").exists()  # refused before any process started

@@ -9,8 +9,11 @@ compiles, :func:`shoal.sim.protocol.protocol_kernel`, over the neighbours it hol
 
 where s_j is the time sender j's frame was measured. A neighbour silent for longer than
 ``silence`` seconds is left out of the sum, as a lost vehicle's links are in a ``lose``
-event. The formation, the graph and the gains are the scenario's and its design's; nothing
-else is shared with the fleet but frames.
+event. With a ``[safety]`` table (``sensing = "messages"`` over TDMA) the command then goes
+through the vehicle's own safety filter, over the newest frame of every vehicle it hears
+(:class:`shoal.runtime.agent_safety.FrameFilter`: the engine's function). The formation,
+the graph, the gains and the filter are the scenario's and its design's; nothing else is
+shared with the fleet but frames.
 """
 
 from __future__ import annotations
@@ -27,9 +30,11 @@ from shoal.channels.tdma import Tdma
 from shoal.errors import ArgumentError, FrameError, ScenarioError
 from shoal.formation.base import FormationState
 from shoal.mission.design import design
+from shoal.runtime.agent_safety import FrameFilter, runtime_filter
 from shoal.runtime.frames import FIELD_BITS, MAX_VEHICLE, VELOCITY_SPAN, Frame, FrameGuard
 from shoal.scenario.load import Scenario
 from shoal.sim.protocol import EdgeList, protocol_kernel
+from shoal.sim.safety import Safety
 
 #: Most output-time samples of the formation read to size the frames' position span.
 SPAN_SAMPLES = 10_000
@@ -69,6 +74,9 @@ class Agent:
     silence : float, optional
         Seconds after its newest frame that a neighbour is left out of the sum
         (:func:`default_silence` by default; ``math.inf``: never).
+    safety : Safety, optional
+        The filter the design resolved, for a scenario with ``[safety]`` (designed from the
+        scenario otherwise).
     """
 
     scenario: Scenario
@@ -76,6 +84,12 @@ class Agent:
     key: bytes | None = None
     gains: tuple[np.ndarray, np.ndarray] | None = None
     silence: float | None = None
+    safety: Safety | None = None
+    #: Its safety filter (None without ``[safety]``); the last tick's protocol command and
+    #: the filter's status bits there.
+    filter: FrameFilter | None = field(default=None, init=False)
+    nominal: np.ndarray | None = field(default=None, init=False)
+    status: int = field(default=0, init=False)
     #: The frames' codec (:func:`fleet_codec`), the guard that checks them.
     codec: Quantizer = field(init=False)
     guard: FrameGuard = field(init=False)
@@ -104,11 +118,16 @@ class Agent:
             )
         if self.silence is not None and not self.silence >= 0:
             raise ArgumentError(f"silence {self.silence!r}: expected seconds >= 0")
-        if self.gains is None:
+        wants_filter = self.scenario.safety is not None and self.safety is None
+        if self.gains is None or wants_filter:
             cert = design(self.scenario, capability=False, resilience=False)
             if cert.K2 is None:
                 raise ScenarioError("gains.K2", "cannot be designed without a spanning tree")
-            self.gains = (cert.K1, cert.K2)
+            self.gains = (cert.K1, cert.K2) if self.gains is None else self.gains
+            self.safety = cert.safety.safety if cert.safety is not None else self.safety
+        if self.scenario.safety is not None:
+            assert self.safety is not None
+            self.filter = runtime_filter(self.scenario, self.safety, self.index)
         self._k1 = np.ascontiguousarray(np.asarray(self.gains[0], float).reshape(1, 2))
         self._k2 = np.ascontiguousarray(np.asarray(self.gains[1], float).reshape(1, 2))
         edges = EdgeList.from_topology(self.scenario.topology)
@@ -156,9 +175,17 @@ class Agent:
         except FrameError:
             return None
         sender = got.vehicle - 1
-        if sender not in self._heard_from or len(got.position) != self.scenario.dimension:
+        n = self.scenario.n_agents
+        if len(got.position) != self.scenario.dimension:
             self.ignored += 1
             return None
+        sensed = self.filter is not None and sender != self.index and sender < n
+        if sensed:  # every vehicle's newest frame, for the filter
+            assert self.filter is not None
+            self.filter.take(sender, got.time, np.asarray(got.position), np.asarray(got.velocity))
+        if sender not in self._heard_from:
+            self.ignored += 0 if sensed else 1
+            return got if sensed else None
         m = self._formation(got.time)
         self.held[sender] = Held(
             got.time,
@@ -183,7 +210,7 @@ class Agent:
         ]
 
     def step(self, t: float, own_state: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The commanded acceleration at tick ``t`` (s): paper Eq. 14, (axis,).
+        """The commanded acceleration at tick ``t`` (s): paper Eq. 14, then the filter, (axis,).
 
         Parameters
         ----------
@@ -201,9 +228,15 @@ class Agent:
         for row, k in enumerate(live):
             held = self.held[int(self._senders[k])]
             hx[0, row], hv[0, row] = held.position_error, held.velocity_error
-        return self._protocol(
+        self.nominal = self._protocol(
             position - m.position[i], velocity - m.velocity[i], live, m.acceleration[i], hx, hv
         )
+        if self.filter is None:
+            return self.nominal
+        command, self.status = self.filter.filtered(
+            t, position, velocity, self.nominal, m.acceleration
+        )
+        return command
 
     def _protocol(
         self,
@@ -277,14 +310,12 @@ class Agent:
 
 
 def check_runtime_scenario(scenario: Scenario) -> None:
-    """Refuse what the runtime does not run: a safety filter, fleet events, other links.
+    """Refuse what the runtime does not run: fleet events, links other than frames.
 
     Parameters
     ----------
     scenario : Scenario
     """
-    if scenario.safety is not None:
-        raise ScenarioError("safety", "the runtime does not run the safety filter yet")
     if scenario.events.events or scenario.switching is not None:
         raise ScenarioError("events", "the runtime does not follow a scenario's events yet")
     channel = scenario.channel

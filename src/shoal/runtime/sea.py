@@ -11,7 +11,9 @@ water does with the frames is the scenario's channel:
 - TDMA: in its slot a vehicle sends its frame, and it reaches exactly the receivers whose
   packet the channel's history took at that slot (its losses, range and quantiser: the
   frame's codec is the channel's); at t = 0 every receiver gets every sender's first frame,
-  as the simulated receivers start holding every initial state.
+  as the simulated receivers start holding every initial state. With a safety filter
+  (lossless TDMA, ``sensing = "messages"``) every frame reaches every vehicle, as every
+  packet reaches every simulated filter: the water is a broadcast medium.
 
 A vehicle killed at T (``--kill``) is asked nothing from T on; the others stop hearing it.
 """
@@ -30,6 +32,7 @@ from shoal.runtime.agent import Agent
 from shoal.runtime.wire import WANT_COMMAND, WANT_FRAME, Answer, Request
 from shoal.scenario.load import Scenario
 from shoal.sim.protocol import EdgeList
+from shoal.sim.remote import FleetCommands
 
 #: Two times closer than this (s) are one.
 TIME_TOLERANCE = 1e-9
@@ -70,8 +73,11 @@ def answer(agent: Agent, request: Request) -> Answer:
         agent.receive(frame, arrival)
     state = (request.position, request.velocity)
     frame = agent.frame_bytes(request.time, state) if request.flags & WANT_FRAME else b""
-    command = agent.step(request.time, state) if request.flags & WANT_COMMAND else np.empty(0)
-    return Answer(frame, command, agent.guard.rejected + agent.ignored)
+    if not request.flags & WANT_COMMAND:
+        return Answer(frame, np.empty(0), agent.guard.rejected + agent.ignored)
+    command = agent.step(request.time, state)
+    nominal = command if agent.nominal is None else agent.nominal
+    return Answer(frame, command, agent.guard.rejected + agent.ignored, nominal, agent.status)
 
 
 @dataclass(eq=False)
@@ -191,7 +197,7 @@ class SeaFleet:
         frames = self._frames(t, [sender], position, velocity)
         self._deliver(t, frames, got.reshape(-1))
 
-    def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> FleetCommands:
         """:meth:`RemoteFleet.commands`: every live vehicle's answer at tick ``t``.
 
         Parameters
@@ -212,12 +218,13 @@ class SeaFleet:
             for i in live
         }
         answers = self.transport.ask(requests)
-        u = np.zeros_like(position)
+        u, nominal = np.zeros_like(position), np.zeros_like(position)
+        status = np.zeros(position.shape[0], dtype=np.int64)
         for i in live:
             self._pending[i] = []
-            u[i] = answers[i].command
+            u[i], nominal[i], status[i] = answers[i].command, answers[i].nominal, answers[i].status
             self.refused[i] = answers[i].refused
-        return u
+        return FleetCommands(nominal, u, None if self.scenario.safety is None else status)
 
     def _frames(
         self, t: float, senders: Any, position: np.ndarray, velocity: np.ndarray
@@ -235,7 +242,17 @@ class SeaFleet:
         return {j: a.frame for j, a in answers.items()}
 
     def _deliver(self, t: float, frames: dict[int, bytes], arrived: np.ndarray) -> None:
-        """Each frame to the receivers of its sender's edges that ``arrived`` marks."""
+        """Each frame to the receivers of its sender's edges that ``arrived`` marks.
+
+        With a safety filter, every frame to every live vehicle (module docstring).
+        """
+        if self.scenario.safety is not None:
+            for sender, frame in frames.items():
+                for receiver in range(self.scenario.n_agents):
+                    if receiver != sender and self.alive[receiver]:
+                        self._pending[receiver].append((t, frame))
+                        self.frames_delivered += 1
+            return
         for e, (receiver, sender) in enumerate(
             zip(self._edges.receivers, self._edges.senders, strict=True)
         ):

@@ -28,6 +28,7 @@ from shoal.graph.events import check_events, topology_links
 from shoal.mission.design_result import Design
 from shoal.mission.simulation import simulate
 from shoal.runtime.agent import check_runtime_scenario
+from shoal.runtime.agent_safety import runtime_filter
 from shoal.runtime.sea import SeaFleet
 from shoal.runtime.udp import UdpFleet
 from shoal.scenario.load import Scenario
@@ -92,6 +93,11 @@ def check_sitl(
         raise ArgumentError(f"--fuzz {fuzz:g}: expected 0 to {MAX_FUZZ_RATE:g} per second")
     if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
         raise ArgumentError(f"--realtime {realtime:g}: expected a positive factor")
+    if scenario.safety is not None and kills:
+        raise ArgumentError(
+            "--kill with a [safety] filter: the others would keep the lost vehicle's last frame "
+            "as if it were still there (simulate refuses [[events]] with sensing = messages too)"
+        )
     rows = [(t, "lose", k, "keep-slots") for k, t in kills]
     events = check_events(
         rows,
@@ -129,6 +135,8 @@ def run_sitl(
     silence : float, optional
         The agents' silence (s; their default when None).
     """
+    if certificate.safety is not None:  # refused here, not in every vehicle's process
+        runtime_filter(scenario, certificate.safety.safety, 0)
     _warm_protocol(scenario.dimension)
     path = Path(source)
     source = str(path.resolve()) if path.is_file() else source

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -71,11 +71,17 @@ class Answer:
         Its commanded acceleration (axis,) (empty when not wanted).
     refused : int
         Datagrams and frames it refused so far.
+    nominal : numpy.ndarray
+        The protocol's command before its safety filter (``command`` itself without one).
+    status : int
+        Its filter's status bits at this tick (0 without one).
     """
 
     frame: bytes
     command: np.ndarray
     refused: int
+    nominal: np.ndarray = field(default_factory=lambda: np.empty(0))
+    status: int = 0
 
 
 def pack(session: bytes, kind: int, sequence: int, payload: bytes = b"") -> bytes:
@@ -173,11 +179,11 @@ def answer_payload(answer: Answer) -> bytes:
     ----------
     answer : Answer
     """
-    n = answer.command.size
+    n, k = answer.command.size, answer.nominal.size
     return (
         struct.pack(">BI", len(answer.frame), answer.refused)
         + answer.frame
-        + struct.pack(f">B{n}d", n, *answer.command)
+        + struct.pack(f">B{n}dB{k}dB", n, *answer.command, k, *answer.nominal, answer.status)
     )
 
 
@@ -198,8 +204,12 @@ def parse_answer(payload: bytes) -> Answer:
         frame = payload[5 : 5 + size]
         (n,) = struct.unpack_from(">B", payload, 5 + size)
         command = struct.unpack_from(f">{n}d", payload, 6 + size)
+        (k,) = struct.unpack_from(">B", payload, 6 + size + 8 * n)
+        *nominal, status = struct.unpack_from(f">{k}dB", payload, 7 + size + 8 * n)
     except struct.error as exc:
         raise FrameError(f"answer: {exc}") from None
-    if len(payload) != 6 + size + 8 * n:
+    if len(payload) != 8 + size + 8 * (n + k) or n > 3 or k > 3:
         raise FrameError("answer: malformed")
-    return Answer(frame, np.array(command, dtype=float), refused)
+    return Answer(
+        frame, np.array(command, dtype=float), refused, np.array(nominal, dtype=float), status
+    )

@@ -216,7 +216,7 @@ class ClosedLoop:
         """
         if self.remote is not None:  # the vehicles' own controllers, at a tick
             remote = self.remote.commands(float(t), *self.vehicle.outer_state(state))
-            return remote, remote, None
+            return remote.nominal, remote.command, remote.status
         nominal = self.nominal_command(state, m, t, history)
         if self.safety is None:
             return nominal, nominal, None

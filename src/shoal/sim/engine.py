@@ -309,10 +309,18 @@ def _hold(
 def _check_remote(
     remote: RemoteFleet | None, hold: CommandHold | None, runs: int, safety: Safety | None
 ) -> None:
-    """Refuse a remote fleet that is not one sampled run without a safety filter."""
-    if remote is not None and (hold is None or runs != 1 or safety is not None):
+    """Refuse a remote fleet that is not one sampled run, or whose filter senses by range.
+
+    The vehicles' own filters know each other from their frames (``messages``); a filter
+    that senses by range has a fleet-wide second pass no vehicle computes alone.
+    """
+    if remote is not None and (hold is None or runs != 1):
+        raise ScenarioError("controller.period", "a remote fleet is one run, sampled")
+    if remote is not None and safety is not None and not safety.messages:
         raise ScenarioError(
-            "controller.period", "a remote fleet is one run, sampled, without a filter"
+            f"{safety.where}.sensing",
+            'a remote fleet\'s vehicles filter from their frames: sensing = "messages" over '
+            "TDMA links (over ideal links the filter senses by range, with a fleet-wide pass)",
         )
 
 

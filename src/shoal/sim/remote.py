@@ -9,9 +9,30 @@ decides which packets arrive; the remote fleet carries them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class FleetCommands:
+    """What a remote fleet's vehicles computed at a tick.
+
+    Attributes
+    ----------
+    nominal : numpy.ndarray
+        Each vehicle's protocol command (agent, axis).
+    command : numpy.ndarray
+        What each vehicle commands, after its own safety filter (agent, axis).
+    status : numpy.ndarray or None
+        Each filter's status bits (agent,) (:mod:`shoal.sim.safety_agent`), None without
+        a filter.
+    """
+
+    nominal: np.ndarray
+    command: np.ndarray
+    status: np.ndarray | None = None
 
 
 class RemoteFleet(Protocol):
@@ -42,8 +63,8 @@ class RemoteFleet(Protocol):
         """
         ...
 
-    def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """Every vehicle's commanded acceleration at tick ``t`` (s), (agent, axis).
+    def commands(self, t: float, position: np.ndarray, velocity: np.ndarray) -> FleetCommands:
+        """Every vehicle's commands at tick ``t`` (s).
 
         Parameters
         ----------

@@ -310,7 +310,10 @@ def filter_commands(
     a = np.ascontiguousarray(np.broadcast_to(accel, shape).reshape(flat), dtype=float)
     out = np.array(u, dtype=float).reshape(flat)
     reference = np.empty_like(p)
-    start, items = build_lists(p, float(settings[RANGE]), reference)
+    # known from packets, a vehicle keeps every one whose estimate is within range: the
+    # lists (of true positions) reach past it by the skin, as the compiled loop's do
+    reach = float(settings[RANGE]) + (float(settings[SKIN]) if seen is not None else 0.0)
+    start, items = build_lists(p, reach, reference)
     status = np.zeros(out.shape[:2], dtype=np.int64)
     rows = np.empty((n, MAX_ROWS + 4, 3))
     settings = np.asarray(settings, dtype=float)
