@@ -238,11 +238,15 @@ def _filter_agent(
 
 #: :func:`_filter_agent` compiled under a name that changes with every file it calls into
 #: (numba keys a cached function by its own file only: a changed barrier or QP would
-#: otherwise load a stale machine code).
+#: otherwise load a stale machine code), for callers in Python (a vehicle's own filter).
 filter_agent = compile_twice(
     _filter_agent,
     f"filter_agent_{sources_digest((pair_row, robust_pair_row, solve_qp, best_braking), (__file__,))}",
 )[0]
+#: The same function inlined into the fleet's passes (a call per vehicle would pass a
+#: dozen arrays: about 160 ns of a vehicle's 290 with eight pairs, measured); the loops
+#: that inline it are named by the digest of every file it reads.
+filter_agent_inline = njit(nogil=True, inline="always")(_filter_agent)
 
 
 __all__ = [
@@ -258,4 +262,5 @@ __all__ = [
     "collect_rows",
     "command_box",
     "filter_agent",
+    "filter_agent_inline",
 ]

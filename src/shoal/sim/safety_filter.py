@@ -37,7 +37,7 @@ from shoal.sim.safety_agent import (
     SKIN,
     TOOK_OVER,
     UNCOVERED,
-    filter_agent,
+    filter_agent_inline,
 )
 from shoal.sim.safety_neighbours import build_lists, moved_beyond
 
@@ -78,7 +78,7 @@ def filter_passes(
             nominal[b, i, 0], nominal[b, i, 1] = u[b, i, 0], u[b, i, 1]
             flags[b, i] = 0
         for i in prange(n_agents):
-            status[b, i] = filter_agent(
+            status[b, i] = filter_agent_inline(
                 b, i, position, velocity, seen, accel, u, settings, start, items, rows[i], flags, u
             )
         for i in range(n_agents):
@@ -102,7 +102,7 @@ def filter_passes(
             if not near:
                 continue
             u[b, i, 0], u[b, i, 1] = nominal[b, i, 0], nominal[b, i, 1]
-            bits = filter_agent(
+            bits = filter_agent_inline(
                 b, i, position, velocity, seen, accel, u, settings, start, items, rows[i], flags, u
             )
             status[b, i] = bits | TOOK_OVER | (UNCOVERED if bits & INFEASIBLE else 0)
@@ -135,7 +135,7 @@ def _filter_fleet(position, velocity, seen, accel, u, settings, start, items, ro
 
 #: :func:`_filter_fleet` compiled under a name that changes with every file it calls into.
 filter_fleet = compile_twice(
-    _filter_fleet, f"filter_fleet_{sources_digest((filter_agent,), (__file__,))}"
+    _filter_fleet, f"filter_fleet_{sources_digest((filter_agent_inline,), (__file__,))}"
 )[0]
 
 
