@@ -154,3 +154,38 @@ def test_a_killed_agent_is_a_lose_event():
     assert np.array_equal(np.isnan(a), np.isnan(b)) and np.isnan(a[-1, 2]).all()
     assert np.nanmax(np.abs(a - b)) < 1e-6
     assert sea.alive == [True, True, False, True, True]
+
+
+SWITCHING = (
+    "\n[switching]\ngraphs = [[[5, 1], [1, 2], [2, 3], [3, 4], [4, 5]], "
+    "[[1, 2], [2, 3], [3, 4], [4, 5]]]\ndwell_time = 3.0\n"
+)
+EVENTS = (
+    "\n[[events]]\ntime = 5.05\ncut = [1, 2]\n[[events]]\ntime = 12.0\nrestore = [1, 2]\n"
+    "[[events]]\ntime = 15.0\nlose = 4\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("extra", "tolerance"),
+    [
+        (SWITCHING, 1e-6),  # the frames' quanta (measured 7.4e-9 m)
+        (EVENTS, 1e-6),  # measured 6.1e-9 m
+        (TDMA + EVENTS.split("[[events]]\ntime = 15.0")[0], 1e-12),  # the channel's fields
+    ],
+    ids=["switching", "cut-restore-lose", "tdma-cut-restore"],
+)
+def test_the_fleet_of_agents_follows_the_files_events(extra, tolerance):
+    # each agent takes its links' weights from the graph in force at the tick (the
+    # engine's schedule): the fleet of agents equals simulate through every change
+    sc = parse_scenario(scenario_text(extra))
+    ref = simulate(sc)
+    got, _ = fleet_run(sc)
+    a, b = got.position.values, ref.position.values
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    assert np.nanmax(np.abs(a - b)) < tolerance
+    agent = Agent(sc, 2, key=KEY)  # vehicle 2 hears 1 only: its link cut, then restored
+    before, during = agent.weights_at(5.0), agent.weights_at(6.0)
+    assert before.tolist() == [1.0] and during.tolist() == (
+        [1.0] if "switching" in extra else [0.0]
+    )

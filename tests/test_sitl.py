@@ -149,3 +149,20 @@ def test_sitl_with_each_vehicles_filter_equals_simulate(tmp_path):
     lines = refused.stderr.strip().splitlines()
     assert refused.returncode == 2 and len(lines) == 1 and "safety.sensing" in lines[0]
     assert not (tmp_path / "lossy").exists()  # refused before any process started
+
+
+def test_sitl_follows_the_files_switching_schedule(tmp_path):
+    # every vehicle's process takes its links' weights from the graph in force at the tick
+    switching = (
+        "\n[switching]\ngraphs = [[[5, 1], [1, 2], [2, 3], [3, 4], [4, 5]], "
+        "[[1, 2], [2, 3], [3, 4], [4, 5]]]\ndwell_time = 3.0\n"
+    )
+    fleet = scenario_file(tmp_path, "switching", switching, duration=12.0)
+    for name in ("simulate", "sitl"):
+        done = cli(name, fleet, "-o", tmp_path / name, "-q")
+        assert done.returncode == 0, done.stderr
+    # the frames' 31-bit fields are the only difference (measured 7.4e-9 m in process)
+    assert np.max(np.abs(positions(tmp_path / "sitl") - positions(tmp_path / "simulate"))) < 1e-6
+    killed = cli("sitl", fleet, "-o", tmp_path / "killed", "--kill", "3@5")
+    lines = killed.stderr.strip().splitlines()
+    assert killed.returncode == 2 and len(lines) == 1 and "--kill" in lines[0]

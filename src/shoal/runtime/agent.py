@@ -9,7 +9,9 @@ compiles, :func:`shoal.sim.protocol.protocol_kernel`, over the neighbours it hol
 
 where s_j is the time sender j's frame was measured. A neighbour silent for longer than
 ``silence`` seconds is left out of the sum, as a lost vehicle's links are in a ``lose``
-event. With a ``[safety]`` table (``sensing = "messages"`` over TDMA) the command then goes
+event. The scenario's own ``[[events]]`` and ``[switching]`` schedule are followed: at each
+tick the weights of its links are those of the graph in force then (the engine's
+:class:`shoal.sim.edge_schedule.EdgeSchedule`). With a ``[safety]`` table (``sensing = "messages"`` over TDMA) the command then goes
 through the vehicle's own safety filter, over the newest frame of every vehicle it hears
 (:class:`shoal.runtime.agent_safety.FrameFilter`: the engine's function). The formation,
 the graph, the gains and the filter are the scenario's and its design's; nothing else is
@@ -18,26 +20,21 @@ shared with the fleet but frames.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from shoal.certify.links import Hold, Information
-from shoal.channels.ideal import IDEAL
 from shoal.channels.packet_loss import Quantizer
-from shoal.channels.tdma import Tdma
 from shoal.errors import ArgumentError, FrameError, ScenarioError
 from shoal.formation.base import FormationState
 from shoal.mission.design import design
 from shoal.runtime.agent_safety import FrameFilter, runtime_filter
-from shoal.runtime.frames import FIELD_BITS, MAX_VEHICLE, VELOCITY_SPAN, Frame, FrameGuard
+from shoal.runtime.fleet_rules import check_runtime_scenario, default_silence, fleet_codec
+from shoal.runtime.frames import MAX_VEHICLE, Frame, FrameGuard
 from shoal.scenario.load import Scenario
+from shoal.sim.edge_schedule import EdgeSchedule
 from shoal.sim.protocol import EdgeList, protocol_kernel
 from shoal.sim.safety import Safety
-
-#: Most output-time samples of the formation read to size the frames' position span.
-SPAN_SAMPLES = 10_000
 
 
 @dataclass(frozen=True)
@@ -73,7 +70,7 @@ class Agent:
         (K1, K2), when the design is at hand; designed from the scenario otherwise.
     silence : float, optional
         Seconds after its newest frame that a neighbour is left out of the sum
-        (:func:`default_silence` by default; ``math.inf``: never).
+        (:func:`shoal.runtime.fleet_rules.default_silence` by default; ``math.inf``: never).
     safety : Safety, optional
         The filter the design resolved, for a scenario with ``[safety]`` (designed from the
         scenario otherwise).
@@ -90,7 +87,8 @@ class Agent:
     filter: FrameFilter | None = field(default=None, init=False)
     nominal: np.ndarray | None = field(default=None, init=False)
     status: int = field(default=0, init=False)
-    #: The frames' codec (:func:`fleet_codec`), the guard that checks them.
+    #: The frames' codec (:func:`shoal.runtime.fleet_rules.fleet_codec`), the guard that
+    #: checks them.
     codec: Quantizer = field(init=False)
     guard: FrameGuard = field(init=False)
     #: Each neighbour's newest frame (0-based sender -> Held), and frames from others.
@@ -100,6 +98,8 @@ class Agent:
     own: tuple[float, np.ndarray, np.ndarray] | None = field(default=None, init=False)
     _senders: np.ndarray = field(init=False, repr=False)
     _weights: np.ndarray = field(init=False, repr=False)
+    _schedule: EdgeSchedule | None = field(default=None, init=False, repr=False)
+    _own_edges: slice = field(default_factory=lambda: slice(0), init=False, repr=False)
     _heard_from: frozenset[int] = field(init=False, repr=False)
     _k1: np.ndarray = field(init=False, repr=False)
     _k2: np.ndarray = field(init=False, repr=False)
@@ -135,6 +135,10 @@ class Agent:
         self._senders = edges.senders[lo:hi].copy()  # in the engine's summation order
         self._weights = edges.weights[lo:hi].copy()
         self._heard_from = frozenset(int(j) for j in self._senders)
+        events = self.scenario.events
+        if events.events or events.start_cut:
+            self._schedule = EdgeSchedule.build(events, edges, None)
+            self._own_edges = slice(int(lo), int(hi))
         if self.silence is None:
             self.silence = default_silence(self.scenario)
         self.codec = fleet_codec(self.scenario)
@@ -229,7 +233,13 @@ class Agent:
             held = self.held[int(self._senders[k])]
             hx[0, row], hv[0, row] = held.position_error, held.velocity_error
         self.nominal = self._protocol(
-            position - m.position[i], velocity - m.velocity[i], live, m.acceleration[i], hx, hv
+            position - m.position[i],
+            velocity - m.velocity[i],
+            live,
+            m.acceleration[i],
+            hx,
+            hv,
+            self.weights_at(t),
         )
         if self.filter is None:
             return self.nominal
@@ -246,9 +256,11 @@ class Agent:
         acceleration: np.ndarray,
         hx: np.ndarray | None = None,
         hv: np.ndarray | None = None,
+        weights: np.ndarray | None = None,
     ) -> np.ndarray:
         """Eq. 14 by the engine's compiled kernel, over the ``live`` neighbours held."""
         n_axes = ex.size
+        weights = self._weights if weights is None else weights
         out = np.empty((1, 1, n_axes))
         protocol_kernel(
             ex.reshape(1, 1, n_axes),
@@ -257,13 +269,24 @@ class Agent:
             np.empty((1, 0, n_axes)) if hv is None else hv,
             np.arange(len(live), dtype=np.int64),
             np.array([0, len(live)], dtype=np.int64),
-            np.ascontiguousarray(self._weights[live].reshape(1, len(live))),
+            np.ascontiguousarray(weights[live].reshape(1, len(live))),
             self._k1,
             self._k2,
             np.ascontiguousarray(acceleration.reshape(1, 1, n_axes)),
             out,
         )
         return out[0, 0].copy()
+
+    def weights_at(self, t: float) -> np.ndarray:
+        """The weights of the links it hears, in the graph in force at ``t`` (s).
+
+        Parameters
+        ----------
+        t : float
+        """
+        if self._schedule is None:
+            return self._weights
+        return self._schedule.pieces[self._schedule.piece_at(t), 0, self._own_edges]
 
     def broadcast(self, t: float, own_state: tuple[np.ndarray, np.ndarray] | None = None) -> Frame:
         """The vehicle's frame at ``t`` (s): its state then (or the last one given).
@@ -307,72 +330,3 @@ class Agent:
         position, velocity = (np.asarray(v, dtype=float).reshape(n_axes) for v in own_state)
         self.own = (float(t), position, velocity)
         return position, velocity
-
-
-def check_runtime_scenario(scenario: Scenario) -> None:
-    """Refuse what the runtime does not run: fleet events, links other than frames.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    """
-    if scenario.events.events or scenario.switching is not None:
-        raise ScenarioError("events", "the runtime does not follow a scenario's events yet")
-    channel = scenario.channel
-    frames = channel is IDEAL or (
-        isinstance(channel, Tdma)
-        and channel.information == Information.MESSAGES
-        and channel.hold == Hold.ZERO_ORDER
-    )
-    if not frames:
-        raise ScenarioError(
-            "channel",
-            f"the runtime hears its neighbours by frames, held to the next: ideal links or "
-            f"tdma messages with a zero-order hold, not {channel.describe()}",
-        )
-
-
-def default_silence(scenario: Scenario) -> float:
-    """How long a neighbour may be silent before it leaves the sum (s).
-
-    Over ideal links every neighbour's frame comes at every tick: half a period (a tick
-    without one drops it, as a ``lose`` event does there). Over TDMA a neighbour is heard
-    once a round at best and losses are part of the design: never.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    """
-    period = scenario.controller_period
-    if scenario.channel is IDEAL and period is not None:
-        return 0.5 * period
-    return math.inf
-
-
-def fleet_codec(scenario: Scenario) -> Quantizer:
-    """The frames' fields for this fleet: the TDMA channel's own, or 31 bits sized to it.
-
-    With ``quantize = true`` a frame stands for the channel's packet: its bits (at most 31)
-    and spans, so the runtime reads what the simulated receivers read. Otherwise 31 bits
-    over a position span sized to the mission, the power of two at least four times the
-    farthest the formation goes plus the largest initial error (at least 1 m), and 100 m/s.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    """
-    channel = scenario.channel
-    if isinstance(channel, Tdma) and channel.quantizer is not None:
-        if channel.quantizer.bits > FIELD_BITS:
-            raise ScenarioError(
-                "channel.packet_bytes",
-                f"{channel.quantizer.bits}-bit fields; a frame carries at most {FIELD_BITS}",
-            )
-        return channel.quantizer
-    sim = scenario.simulation
-    samples = min(SPAN_SAMPLES, int(sim.duration / sim.output_dt) + 1)
-    m = scenario.formation.evaluate(np.linspace(0.0, sim.duration, samples))
-    reach = float(np.max(np.abs(m.position)))
-    start = scenario.formation.evaluate(0.0)
-    reach += float(np.max(np.abs(scenario.initial_position - start.position))) + 1.0
-    return Quantizer(FIELD_BITS, math.ldexp(1.0, math.ceil(math.log2(4.0 * reach))), VELOCITY_SPAN)

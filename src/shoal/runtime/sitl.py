@@ -27,8 +27,8 @@ from shoal.errors import ArgumentError, ScenarioError
 from shoal.graph.events import check_events, topology_links
 from shoal.mission.design_result import Design
 from shoal.mission.simulation import simulate
-from shoal.runtime.agent import check_runtime_scenario
 from shoal.runtime.agent_safety import runtime_filter
+from shoal.runtime.fleet_rules import check_runtime_scenario
 from shoal.runtime.sea import SeaFleet
 from shoal.runtime.udp import UdpFleet
 from shoal.scenario.load import Scenario
@@ -97,6 +97,13 @@ def check_sitl(
         raise ArgumentError(
             "--kill with a [safety] filter: the others would keep the lost vehicle's last frame "
             "as if it were still there (simulate refuses [[events]] with sensing = messages too)"
+        )
+    if not kills:  # the file's own events and switching, which every vehicle follows
+        return scenario
+    if scenario.events.events or scenario.events.start_cut:
+        raise ArgumentError(
+            "--kill with the file's own [[events]] or [switching]: give the loss as a lose "
+            "event in the file instead"
         )
     rows = [(t, "lose", k, "keep-slots") for k, t in kills]
     events = check_events(
