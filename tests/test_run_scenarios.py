@@ -25,7 +25,8 @@ RUNS = [
 
 def test_initial_and_gains_runs_are_the_scenarios_a_full_build_makes():
     # after the chunk's first run, a run that changes only initial.* and gains.* keys is
-    # the template with its own states and gains: every field equal to build_scenario's of the same data
+    # the template with its own states and gains: every field equal to build_scenario's
+    # of the same data
     scenarios = RunScenarios(BASE, {})
     built = [scenarios.build(values) for values in RUNS]
     assert all(sc.topology is built[0].topology for sc in built)  # the template's, shared

@@ -11,8 +11,9 @@ where s_j is the time sender j's frame was measured. A neighbour silent for long
 ``silence`` seconds is left out of the sum, as a lost vehicle's links are in a ``lose``
 event. The scenario's own ``[[events]]`` and ``[switching]`` schedule are followed: at each
 tick the weights of its links are those of the graph in force then (the engine's
-:class:`shoal.sim.edge_schedule.EdgeSchedule`). With a ``[safety]`` table (``sensing = "messages"`` over TDMA) the command then goes
-through the vehicle's own safety filter, over the newest frame of every vehicle it hears
+:class:`shoal.sim.edge_schedule.EdgeSchedule`). With a ``[safety]`` table (``sensing =
+"messages"`` over TDMA) the command then goes through the vehicle's own safety filter,
+over the newest frame of every vehicle it hears
 (:class:`shoal.runtime.agent_safety.FrameFilter`: the engine's function). The formation,
 the graph, the gains and the filter are the scenario's and its design's; nothing else is
 shared with the fleet but frames.
