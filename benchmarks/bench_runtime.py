@@ -1,9 +1,10 @@
 """Benchmark: the per-vehicle runtime's tick, and a fleet of processes against the engine alone.
 
-Agent.step: vehicle 1 of a fleet in which it hears 5 or 50 others (a static lattice, the
-ideal channel), timed per call with its neighbours' frames taken first (the bytes decoded
-and checked, as on a vehicle) and alone; the formation's evaluation, which both include,
-is timed on its own. The fleet: paper-sim1 over 30 s with [controller] period = 0.1 s,
+Agent.step: vehicle 1 of a fleet in which it hears 5 or 50 others (a static lattice 5 m
+apart, the ideal channel), timed per call with its neighbours' frames taken first (the
+bytes decoded and checked, as on a vehicle) and alone; the formation's evaluation, which
+both include, is timed on its own. Then the same over TDMA with each vehicle's safety
+filter (``sensing = "messages"``, distance 1 m: every other vehicle's row, the QP). The fleet: paper-sim1 over 30 s with [controller] period = 0.1 s,
 through ``shoal simulate`` and ``shoal sitl`` (5 vehicle processes and the sea over UDP),
 both as subprocesses from the same process, and the same fleet of agents in one process
 (no UDP) to split the wall time between the agents' work and the processes' traffic.
@@ -32,7 +33,14 @@ from shoal.scenario.load import packaged_text, parse_scenario
 KEY = b"benchmark fleet key"
 
 
-def hub_scenario(neighbours: int) -> str:
+#: What the filtered variant adds: TDMA slots and each vehicle's filter from its frames.
+SAFE = (
+    '[channel]\nkind = "tdma"\nslot = 0.001\n[safety]\ndistance = 1.0\n'
+    'acceleration_limit = 1.0\nlimit_command = true\nsensing = "messages"\n'
+)
+
+
+def hub_scenario(neighbours: int, safe: bool = False) -> str:
     """Vehicle 1 hears every other of ``neighbours`` + 1; the others form a path from it."""
     n = neighbours + 1
     w = np.zeros((n, n))
@@ -46,16 +54,22 @@ def hub_scenario(neighbours: int) -> str:
         f"adjacency = [\n{rows}\n]\n[formation]\nparameters = {{ gx = {gx}, gy = {gy} }}\n"
         'position = ["gx", "gy"]\nvelocity = ["0", "0"]\n[gains]\nK1 = [-2.0, -1.2]\n'
         "[simulation]\nduration = 60.0\ndt = 0.01\noutput_dt = 0.1\n[controller]\nperiod = 0.1\n"
+        + (SAFE if safe else "")
     )
 
 
-def time_step(neighbours: int, calls: int) -> dict[str, float]:
+def time_step(neighbours: int, calls: int, safe: bool = False) -> dict[str, float]:
     """Microseconds per Agent.step, with its neighbours' frames taken and alone."""
-    sc = parse_scenario(hub_scenario(neighbours))
+    sc = parse_scenario(hub_scenario(neighbours, safe))
     agent = Agent(sc, 1, key=KEY)
-    senders = [Agent(sc, j + 1, key=KEY) for j in range(1, sc.n_agents)]
-    state = (np.array([1.0, 2.0]), np.array([0.1, -0.1]))
-    frames = [[s.frame_bytes(0.1 * (k + 1), state) for s in senders] for k in range(calls)]
+    gains, safety = agent.gains, agent.safety
+    senders = [Agent(sc, j + 1, KEY, gains, safety=safety) for j in range(1, sc.n_agents)]
+    home = sc.formation.evaluate(0.0).position  # each at its place, moving a little
+    states = [(home[j] + 0.1, np.array([0.1, -0.1])) for j in range(sc.n_agents)]
+    state = states[0]
+    frames = [
+        [s.frame_bytes(0.1 * (k + 1), states[s.index]) for s in senders] for k in range(calls)
+    ]
     start = time.perf_counter()
     for k in range(calls):
         t = 0.1 * (k + 1)
@@ -110,13 +124,15 @@ def main() -> None:
     quick = "--quick" in sys.argv
     calls = 200 if quick else 2000
     rows = {}
-    for neighbours in (5, 50):
-        runs = [time_step(neighbours, calls) for _ in range(1 if quick else 3)]
-        rows[neighbours] = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-    print(f"{'neighbours':>10} {'receive+step us':>16} {'step us':>9} {'formation us':>13}")
-    for neighbours, row in rows.items():
+    for safe in (False, True):
+        for neighbours in (5, 50):
+            runs = [time_step(neighbours, calls, safe) for _ in range(1 if quick else 3)]
+            name = f"{neighbours}{' filtered' if safe else ''}"
+            rows[name] = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    print(f"{'neighbours':>12} {'receive+step us':>16} {'step us':>9} {'formation us':>13}")
+    for name, row in rows.items():
         print(
-            f"{neighbours:>10} {row['with_frames_us']:>16.1f} {row['step_us']:>9.1f} "
+            f"{name:>12} {row['with_frames_us']:>16.1f} {row['step_us']:>9.1f} "
             f"{row['formation_us']:>13.1f}"
         )
     walls = fleet_walls(10.0 if quick else 30.0)
