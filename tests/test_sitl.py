@@ -32,6 +32,13 @@ def scenario_file(folder, name, extra="", duration=22.0):
     return path
 
 
+def sitl_and_simulate(folder, fleet):
+    """Both commands on ``fleet``, into folder/sitl and folder/simulate; both must succeed."""
+    for name in ("simulate", "sitl"):
+        done = cli(name, fleet, "-o", folder / name, "-q")
+        assert done.returncode == 0, done.stderr
+
+
 def positions(folder):
     with read_result(folder / "result.nc") as ds:
         return ds.position.values.copy()
@@ -39,9 +46,7 @@ def positions(folder):
 
 def test_sitl_equals_simulate_over_ideal_links(tmp_path):
     fleet = scenario_file(tmp_path, "fleet")
-    for name in ("simulate", "sitl"):
-        done = cli(name, fleet, "-o", tmp_path / name, "-q")
-        assert done.returncode == 0, done.stderr
+    sitl_and_simulate(tmp_path, fleet)
     ref, got = positions(tmp_path / "simulate"), positions(tmp_path / "sitl")
     # the frames' 31-bit fields over +-64 m (quanta 6e-8 m) are the only difference
     assert np.max(np.abs(got - ref)) < 1e-6
@@ -58,9 +63,7 @@ def test_sitl_over_quantised_lossy_tdma_equals_simulate(tmp_path):
         'loss = "independent"\nloss_probability = 0.2\n'
     )
     fleet = scenario_file(tmp_path, "tdma", tdma, duration=12.0)
-    for name in ("simulate", "sitl"):
-        done = cli(name, fleet, "-o", tmp_path / name, "-q")
-        assert done.returncode == 0, done.stderr
+    sitl_and_simulate(tmp_path, fleet)
     # the frame carries the channel's 24-bit fields and reaches whom the channel's draws
     # say: the two runs do the same arithmetic (1e-9 m for the order of the float sums)
     got, ref = positions(tmp_path / "sitl"), positions(tmp_path / "simulate")
@@ -158,9 +161,7 @@ def test_sitl_follows_the_files_switching_schedule(tmp_path):
         "[[1, 2], [2, 3], [3, 4], [4, 5]]]\ndwell_time = 3.0\n"
     )
     fleet = scenario_file(tmp_path, "switching", switching, duration=12.0)
-    for name in ("simulate", "sitl"):
-        done = cli(name, fleet, "-o", tmp_path / name, "-q")
-        assert done.returncode == 0, done.stderr
+    sitl_and_simulate(tmp_path, fleet)
     # the frames' 31-bit fields are the only difference (measured 7.4e-9 m in process)
     assert np.max(np.abs(positions(tmp_path / "sitl") - positions(tmp_path / "simulate"))) < 1e-6
     killed = cli("sitl", fleet, "-o", tmp_path / "killed", "--kill", "3@5")

@@ -110,8 +110,8 @@ def collect_rows(
             dpx = 1e-9 * distance if i > j else -1e-9 * distance
         dvx = velocity[b, i, 0] - seen_v[b, j, 0]
         dvy = velocity[b, i, 1] - seen_v[b, j, 1]
+        mi, mj = accel[bm, i], accel[bm, j]
         if messages:  # what j can have done since its packet, at most |a_j| <= bound
-            mi, mj = accel[bm, i], accel[bm, j]
             tau = age[b, j]
             ax, ay, c = robust_pair_row(
                 dpx,
@@ -133,7 +133,6 @@ def collect_rows(
             )
             c += ax * current[b, j, 0] + ay * current[b, j, 1]
         else:
-            mi, mj = accel[bm, i], accel[bm, j]
             ax, ay, c = pair_row(
                 dpx,
                 dpy,
