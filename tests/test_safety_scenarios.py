@@ -331,3 +331,44 @@ def test_make_scenario_takes_a_safety_table():
     assert cert.safety.safety.distance == 0.25 and cert.safety.guaranteed
     with pytest.raises(ScenarioError, match=r"safety\.distance"):
         shoal.make_scenario(*args, safety={"distance": 0.0, "acceleration_limit": 2.0})
+
+
+@pytest.mark.parametrize("n_agents", [3, 8, 20, 32])
+def test_pairwise_clearance_and_slack_equal_the_kd_tree_search(monkeypatch, n_agents):
+    # small fleets are searched pair by pair (compiled); the k-d tree per time, which larger
+    # fleets use, is the independent route: random offsets spinning and breathing at their
+    # own rates, same closest pair, time and distance, same least slack
+    from shoal.certify import clearance
+    from shoal.formation.callable_formation import CallableFormation
+
+    rng = np.random.default_rng(n_agents)
+    centre, spin, breath = rng.normal(0, 5, (n_agents, 2)), rng.normal(0, 0.3, n_agents), 0.2
+
+    def moving(t):
+        # offsets rotating at their own rates, the whole pattern breathing; both paths read
+        # the same velocities and accelerations, so they need only be the motion's own
+        angle = spin[None, :] * t[:, None]
+        c, s = np.cos(angle), np.sin(angle)
+        scale = (1.0 + breath * np.sin(0.5 * t))[:, None, None]
+        turned = np.stack(
+            [c * centre[:, 0] - s * centre[:, 1], s * centre[:, 0] + c * centre[:, 1]], -1
+        )
+        ahead = np.stack([-turned[..., 1], turned[..., 0]], -1) * spin[None, :, None]
+        rate = (0.5 * breath * np.cos(0.5 * t))[:, None, None]
+        return (
+            scale * turned,
+            scale * ahead + rate * turned,
+            -scale * spin[None, :, None] ** 2 * turned,
+        )
+
+    formation = CallableFormation(moving, n_agents, 2)
+    pairwise = clearance.formation_clearance(formation, 30.0)
+    slack_pairwise = clearance.formation_barrier_slack(formation, 30.0, 0.5, 4.0, 1.0, 6.0)
+    monkeypatch.setattr(clearance, "PAIRWISE_AGENTS", 0)
+    tree = clearance.formation_clearance(formation, 30.0)
+    slack_tree = clearance.formation_barrier_slack(formation, 30.0, 0.5, 4.0, 1.0, 6.0)
+    assert pairwise.pair == tree.pair and pairwise.time == pytest.approx(tree.time, abs=1e-9)
+    assert pairwise.distance == pytest.approx(tree.distance, rel=1e-13)
+    assert slack_pairwise.pair == slack_tree.pair and slack_pairwise.time == slack_tree.time
+    assert slack_pairwise.slack == pytest.approx(slack_tree.slack, rel=1e-13)
+    assert np.isfinite(slack_tree.slack)  # some pair came within the 6 m reach
