@@ -6,7 +6,8 @@ import shoal
 from shoal.output.safety_summary import safety_summary
 from shoal.scenario.load import build_scenario, packaged_text
 from shoal.sweep.report import outcome_of
-from shoal.sweep.runner import SAFETY_METRICS, run_chunk
+from shoal.sweep.run_scenarios import RunScenarios
+from shoal.sweep.runner import SAFETY_METRICS, _design, run_chunk
 from shoal.sweep.spec import parse_sweep
 
 
@@ -39,3 +40,50 @@ def test_a_sweep_without_safety_has_no_safety_columns():
     rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
     outcome = outcome_of(sweep, [rows], 1, 1.0, 1)
     assert not set(SAFETY_METRICS) & set(outcome.columns)
+
+
+def test_runs_from_other_starts_get_their_own_filter(tmp_path):
+    # the filter's default sensing range is judged from the start's speeds: runs of a sweep
+    # over initial states each get their own (the design cache must not share the first's),
+    # and each run's columns are what a separate run of it reports
+    base = tmp_path / "safe.toml"
+    base.write_text(
+        packaged_text("paper-sim2").replace("duration = 60.0", "duration = 10.0")
+        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\n"
+    )
+    sweep = parse_sweep(
+        f'base = "{base}"\n[vary]\n"initial.random" = [{{ seed = 0, scale = 1.0 }}, '
+        "{ seed = 0, scale = 6.0 }]\n",
+        folder=tmp_path,
+    )
+    ranges = []
+    scenarios, designs = RunScenarios(sweep.base_data, {}), {}  # as a chunk builds them
+    for k in range(2):
+        ranges.append(
+            shoal.design(build_scenario(sweep.scenario_data(k))).safety.safety.sensing_range
+        )
+        shared = _design(scenarios.build(sweep.runs[k]), designs)
+        assert shared.safety.safety.sensing_range == ranges[-1]
+    assert ranges[1] > 1.2 * ranges[0]  # faster starts, a longer reach (measured 106 and 76 m)
+    rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
+    for k, row in enumerate(rows):
+        want = safety_summary(shoal.simulate(build_scenario(sweep.scenario_data(k))), True)
+        assert math.isclose(row["safety_active_fraction"], want["active_fraction"], rel_tol=1e-12)
+        assert row["safety_infeasible_steps"] == want["infeasible_steps"]
+
+
+def test_runs_with_a_given_sensing_range_share_one_design(tmp_path):
+    # a given sensing_range leaves nothing of the filter to the start: one design a chunk
+    base = tmp_path / "safe.toml"
+    base.write_text(
+        packaged_text("paper-sim2")
+        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\nsensing_range = 90.0\n"
+    )
+    sweep = parse_sweep(
+        f'base = "{base}"\n[vary]\n"initial.random" = [{{ seed = 0, scale = 1.0 }}, '
+        "{ seed = 1, scale = 6.0 }]\n",
+        folder=tmp_path,
+    )
+    scenarios, designs = RunScenarios(sweep.base_data, {}), {}
+    first, second = (_design(scenarios.build(values), designs) for values in sweep.runs)
+    assert first is second and first.safety.safety.sensing_range == 90.0

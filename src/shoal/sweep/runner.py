@@ -155,6 +155,9 @@ def timed_chunk(
 def _design(sc: Scenario, designs: dict[Any, tuple[tuple[Any, ...], Design]]) -> Design:
     """design() of the scenario, shared by runs that differ only in their initial states.
 
+    Not with a ``[safety]`` table without a ``sensing_range``: the default is judged from
+    the fleet's speeds from the start (0.02 s a design at paper-sim2).
+
     Parameters
     ----------
     sc : Scenario
@@ -176,6 +179,11 @@ def _design(sc: Scenario, designs: dict[Any, tuple[tuple[Any, ...], Design]]) ->
         sc.events,  # the design judges each event
         sc.switching,
         sc.controller_period,
+        # a filter's default sensing range is judged from the fleet's speeds from the
+        # start: without a given range, a [safety] run's design is its own
+        (sc.initial_position.tobytes(), sc.initial_velocity.tobytes())
+        if sc.safety is not None and sc.safety.sensing_range is None
+        else None,
     )
     held = (sc.topology, sc.formation, sc.vehicle)
     kept = designs.get(key)
