@@ -119,3 +119,19 @@ def test_an_answer_carries_the_protocols_command_and_the_filters_bits():
     for cut in (1, 9, 17):
         with pytest.raises(FrameError):
             parse_answer(answer_payload(sent)[:-cut])
+
+
+def test_ideal_links_built_in_python_are_ideal_links_to_the_runtime():
+    # a scenario given Ideal() of its own (not the module's IDEAL) is refused alike: the
+    # runtime asks what the links are, not which object they are
+    import dataclasses
+
+    from shoal.channels.ideal import Ideal
+
+    sc = dataclasses.replace(safe_scenario(channel=""), channel=Ideal())
+    with pytest.raises(ScenarioError, match="ideal links") as refused:
+        Agent(sc, 1)
+    assert str(refused.value).startswith("safety.sensing")  # not "channel": they are frames
+    plain = dataclasses.replace(sc, safety=None)
+    agent = Agent(plain, 1)
+    assert agent.silence == pytest.approx(0.5 * plain.controller_period)  # as over IDEAL

@@ -20,7 +20,7 @@ import numpy as np
 from shoal.certify.resilience import reduced_graph
 from shoal.certify.switching import SwitchingCertificate, certify_switching, disagreement_matrix
 from shoal.certify.switching_search import WorstSwitching, first_divergence, worst_switching
-from shoal.channels.ideal import IDEAL
+from shoal.channels.ideal import Ideal
 from shoal.graph.events import topology_links
 from shoal.graph.topology import Topology
 from shoal.scenario.load import Scenario
@@ -148,7 +148,7 @@ def design_switching(
             "the [topology] with every link at once is unstable with these gains; it is never "
             "live under [switching], whose block judges each graph"
         )
-    if scenario.channel is not IDEAL:
+    if not isinstance(scenario.channel, Ideal):
         notes.append(
             "the switching certificate is for ideal links: the channel's own certificate is of "
             "the [topology] with every link at once, not of the switching fleet"

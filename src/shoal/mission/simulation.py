@@ -14,7 +14,7 @@ import xarray as xr
 
 from shoal._version import __version__
 from shoal.blas import one_blas_thread
-from shoal.channels.ideal import IDEAL
+from shoal.channels.ideal import Ideal
 from shoal.errors import ScenarioError
 from shoal.mission.design import design
 from shoal.mission.design_result import Design
@@ -202,7 +202,7 @@ def _ideal_position(
     path = cert.ideal_path
     same = (
         path is not None
-        and scenario.channel is IDEAL
+        and isinstance(scenario.channel, Ideal)
         and (integrator or scenario.simulation.integrator) == "rk4"
         and np.array_equal(path.time, times)
     )

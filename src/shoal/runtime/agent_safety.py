@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shoal.channels.ideal import IDEAL
+from shoal.channels.ideal import Ideal
 from shoal.errors import ScenarioError
 from shoal.scenario.load import Scenario
 from shoal.sim.safety import Safety
@@ -139,7 +139,7 @@ def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilte
     """
     why = (
         "over ideal links the engine's filter senses by range, with a fleet-wide second pass"
-        if scenario.channel is IDEAL
+        if isinstance(scenario.channel, Ideal)
         else messages_refusal(safety, scenario.channel)
     )
     if why is not None:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from shoal.certify.links import Hold, Information
-from shoal.channels.ideal import IDEAL
+from shoal.channels.ideal import Ideal
 from shoal.channels.packet_loss import Quantizer
 from shoal.channels.tdma import Tdma
 from shoal.errors import ScenarioError
@@ -30,7 +30,7 @@ def check_runtime_scenario(scenario: Scenario) -> None:
     scenario : Scenario
     """
     channel = scenario.channel
-    frames = channel is IDEAL or (
+    frames = isinstance(channel, Ideal) or (
         isinstance(channel, Tdma)
         and channel.information == Information.MESSAGES
         and channel.hold == Hold.ZERO_ORDER
@@ -55,7 +55,7 @@ def default_silence(scenario: Scenario) -> float:
     scenario : Scenario
     """
     period = scenario.controller_period
-    if scenario.channel is IDEAL and period is not None:
+    if isinstance(scenario.channel, Ideal) and period is not None:
         return 0.5 * period
     return math.inf
 

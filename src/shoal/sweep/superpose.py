@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from shoal.channels.delay import Delay
-from shoal.channels.ideal import IDEAL
+from shoal.channels.ideal import Ideal
 from shoal.channels.packet_loss import LossKind
 from shoal.channels.tdma import Tdma
 from shoal.formation.batch import as_formation
@@ -61,7 +61,7 @@ def why_not_superposed(group: Group) -> str | None:
 
 
 def _linear_channel(channel: Any) -> bool:
-    if channel is IDEAL or isinstance(channel, Delay):
+    if isinstance(channel, Ideal | Delay):
         return True
     return (
         isinstance(channel, Tdma)
