@@ -58,7 +58,21 @@ class Outcome:
 def outcome_of(
     sweep: Sweep, chunk_rows: list[list[dict[str, Any]]], computed: int, wall: float, workers: int
 ) -> Outcome:
-    """The sweep's rows in run order, each with its varied values, and the status counts."""
+    """The sweep's rows in run order, each with its varied values, and the status counts.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep.
+    chunk_rows : list of list of dict
+        Every chunk's rows, in chunk order.
+    computed : int
+        The chunks computed by this run (the others were saved by an earlier one).
+    wall : float
+        The sweep's wall time (s).
+    workers : int
+        The workers it ran on.
+    """
     rows = [row for chunk in chunk_rows for row in chunk]
     counts: dict[str, int] = {}
     routes: dict[str, int] = {}
@@ -183,7 +197,13 @@ def write_info(
 
 
 def stored_layout(folder: SweepFolder) -> ChunkLayout | None:
-    """The chunks an earlier (interrupted) run of this sweep used, so that they line up."""
+    """The chunks an earlier (interrupted) run of this sweep used, so that they line up.
+
+    Parameters
+    ----------
+    folder : SweepFolder
+        The sweep's folder (its sweep.json, if it is this sweep's).
+    """
     info = folder.path / "sweep.json"
     if not info.is_file():
         return None
