@@ -89,8 +89,13 @@ def test_the_fleet_of_agents_with_their_filters_equals_simulate():
             "messages",
             "losses",
         ),
+        (
+            'kind = "tdma"\nslot = 0.02\n\n[[events]]\ntime = 10.0\ncut = [1, 2]\n',
+            "messages",
+            "with \\[\\[events\\]\\]",
+        ),
     ],
-    ids=["by-range", "ideal-links", "lossy"],
+    ids=["by-range", "ideal-links", "lossy", "events"],
 )
 def test_the_runtime_refuses_a_filter_its_frames_cannot_bound(channel, sensing, why):
     with pytest.raises(ScenarioError, match=why) as refused:

@@ -22,7 +22,7 @@ from shoal.errors import ScenarioError
 from shoal.scenario.load import Scenario
 from shoal.sim.safety import Safety
 from shoal.sim.safety_agent import INFEASIBLE, MAX_ROWS, UNCOVERED, filter_agent
-from shoal.sim.safety_packets import messages_refusal
+from shoal.sim.safety_packets import EVENTS_REFUSAL, messages_refusal
 
 
 @dataclass(eq=False)
@@ -142,6 +142,8 @@ def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilte
         if isinstance(scenario.channel, Ideal)
         else messages_refusal(safety, scenario.channel)
     )
+    if why is None and (scenario.events.events or scenario.events.start_cut):
+        why = EVENTS_REFUSAL  # as the engine refuses it
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
     return FrameFilter(safety, index, scenario.n_agents)

@@ -26,6 +26,11 @@ from shoal.channels.tdma import Tdma
 from shoal.errors import ScenarioError
 from shoal.sim.safety import SETTINGS_SIZE, Safety
 
+#: Why a fleet that changes (``[[events]]``, ``[switching]``) is not filtered from packets.
+EVENTS_REFUSAL = (
+    'sensing = "messages" with [[events]] is not supported yet: a lost vehicle\'s last packet '
+    "would be kept as if it were still there"
+)
 #: Most packets a run's log keeps, times runs (each is 4 floats per run): 2 GB at 8 bytes.
 MAX_LOGGED_VALUES = 250_000_000
 
@@ -101,10 +106,7 @@ def packets_for(
         return safety, None
     why = messages_refusal(safety, channel)
     if why is None and changes:
-        why = (
-            'sensing = "messages" with [[events]] is not supported yet: a lost vehicle\'s '
-            "last packet would be kept as if it were still there"
-        )
+        why = EVENTS_REFUSAL
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
     if isinstance(channel, Ideal):
@@ -259,6 +261,7 @@ class SafetyPackets:
 
 
 __all__ = [
+    "EVENTS_REFUSAL",
     "MAX_LOGGED_VALUES",
     "SafetyPackets",
     "compiled_safety",
