@@ -61,14 +61,22 @@ def test_a_vehicles_filter_is_the_engines_to_the_bit():
 
 
 def test_the_fleet_of_agents_with_their_filters_equals_simulate():
-    # paper-sim3 over TDMA (20 ms slots), each vehicle filtering from the frames it heard.
-    # The frames' 31-bit fields (2.4e-7 m over +-256 m) are the only difference, and the
-    # filtered loop amplifies such a change: a 1.2e-7 m change of the start moves simulate
-    # itself by up to 8e-5 m over 20 s (measured on paper-sim2), so 1e-4 m (measured here
-    # 1.0e-5 m); the filter acts at the same samples and both keep the distance
+    # paper-sim3 over TDMA (20 ms slots), each vehicle filtering from the frames it heard,
+    # against the engine's filter with the same margin for the frames' rounding (which
+    # alone moves the run by 7.3e-5 m). The frames' 31-bit fields (2.4e-7 m over +-256 m)
+    # are then the only difference, and the filtered loop amplifies such a change: a
+    # 1.2e-7 m change of the start moves simulate itself by up to 8e-5 m over 20 s
+    # (measured on paper-sim2), so 1e-4 m (measured here 1.1e-5 m); the filter acts at the
+    # same samples and both keep the distance
+    import dataclasses
+
+    import shoal
+
     sc = safe_scenario()
-    ref = simulate(sc)
     agents = [Agent(sc, i + 1, key=KEY) for i in range(sc.n_agents)]
+    cert = shoal.design(sc)
+    margin = dataclasses.replace(cert.safety, safety=agents[0].filter.safety)
+    ref = simulate(sc, certificate=dataclasses.replace(cert, safety=margin))
     sea = SeaFleet(sc, LocalTransport(agents))
     got = simulate(sc, remote=sea)
     assert np.max(np.abs(got.position.values - ref.position.values)) < 1e-4
@@ -140,3 +148,28 @@ def test_ideal_links_built_in_python_are_ideal_links_to_the_runtime():
     plain = dataclasses.replace(sc, safety=None)
     agent = Agent(plain, 1)
     assert agent.silence == pytest.approx(0.5 * plain.controller_period)  # as over IDEAL
+
+
+def test_a_vehicles_filter_covers_the_frames_rounding():
+    # the engine's packets are the states; a frame's are rounded to its codec's quanta, so
+    # the agent's robust rows grow by frame_error: every decoded field is within it of the
+    # value sent (10^4 random planar states across the codec's spans, near the edges too)
+    from shoal.runtime.agent_safety import frame_error
+
+    agent = Agent(safe_scenario(), 2, key=KEY)
+    safety, codec = agent.filter.safety, agent.codec
+    p_bound = frame_error(codec, codec.position_span)
+    v_bound = frame_error(codec, codec.velocity_span)
+    assert safety.packet_position_error == p_bound and safety.packet_velocity_error == v_bound
+    assert 1e-9 < p_bound < 1e-6 and agent.filter._settings[-2:].tolist() == [p_bound, v_bound]
+    rng = np.random.default_rng(3)
+    worst_p = worst_v = 0.0
+    for _ in range(10_000):
+        p = rng.uniform(-1, 1, 2) * codec.position_span * rng.choice([1e-3, 0.5, 0.999999])
+        v = rng.uniform(-1, 1, 2) * codec.velocity_span * rng.choice([1e-3, 0.5, 0.999999])
+        frame = Frame(2, 1.5, tuple(p), tuple(v))
+        back = Frame.decode(frame.encode(KEY, codec), KEY, codec)
+        worst_p = max(worst_p, float(np.hypot(*(np.array(back.position) - p))))
+        worst_v = max(worst_v, float(np.hypot(*(np.array(back.velocity) - v))))
+    assert worst_p <= p_bound and worst_v <= v_bound
+    assert worst_p > 0.5 * p_bound  # the bound is the rounding's, not far above it

@@ -124,8 +124,10 @@ SAFE_TDMA = (
 
 def test_sitl_with_each_vehicles_filter_equals_simulate(tmp_path):
     # every vehicle filters its own command from the frames it heard; the frames' 31-bit
-    # fields are the only difference, which the filtered loop amplifies to about 1e-5 m
-    # (tests/test_runtime_safety.py): the two runs agree to 1e-4 m and in every count
+    # fields and the vehicles' margin for their rounding are the only difference, which a
+    # filtered loop can amplify to about 1e-4 m (tests/test_runtime_safety.py): the two
+    # runs agree to 1e-4 m (measured 7.2e-9 m: paper-sim1's pairs stay 7.7 m apart) and in
+    # every count
     fleet = scenario_file(tmp_path, "safe", SAFE_TDMA, duration=12.0)
     codes = {name: cli(name, fleet, "-o", tmp_path / name, "-q") for name in ("simulate", "sitl")}
     assert codes["sitl"].returncode == codes["simulate"].returncode, codes["sitl"].stderr

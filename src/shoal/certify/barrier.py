@@ -124,7 +124,7 @@ def robust_pair_row(dpx, dpy, dvx, dvy, mix, miy, mjx, mjy, settings, spread_p, 
     ----------
     dpx, dpy, dvx, dvy, mix, miy, mjx, mjy : float
         As :func:`pair_row`, from the estimate of j.
-    settings : (10,) array
+    settings : (12,) array
         :class:`shoal.sim.safety.Safety`'s: distance, braking, gain, share and limit are read.
     spread_p, spread_v : float
         P and V (m, m/s): how far the truth can be from the estimate.

@@ -236,7 +236,7 @@ def _rk4_block(
         The channel's own state (read by its ``heard``, written by its ``record``).
     output : Outputs
     safety : tuple
-        The safety filter's settings (10,), its counts (B, 3) and the vehicles' last packets
+        The safety filter's settings (12,), its counts (B, 3) and the vehicles' last packets
         (:func:`shoal.sim.safety_packets.compiled_safety`); read only by a loop generated
         with the filter.
 

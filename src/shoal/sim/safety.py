@@ -25,7 +25,7 @@ SKIN_FRACTION = 0.25
 #: What a vehicle knows of the others: their current states, or their last packets.
 SENSING = ("range", "messages")
 #: Entries of :meth:`Safety.settings` (:mod:`shoal.sim.safety_agent` names them).
-SETTINGS_SIZE = 10
+SETTINGS_SIZE = 12
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,10 @@ class Safety:
         neighbour can have strayed from its packet).
     where : str
         The prefix of the keys named in errors (``safety`` in a scenario file).
+    packet_position_error, packet_velocity_error : float
+        With ``messages``: how far a packet's position (m) and velocity (m/s) can be from
+        the sender's state when it was sent (a frame's rounding), on top of what the sender
+        can have done since. Zero in the engine, whose packets are the states themselves.
     """
 
     distance: float
@@ -62,8 +66,18 @@ class Safety:
     limit_command: bool = False
     sensing: str = "range"
     where: str = "safety"
+    packet_position_error: float = 0.0
+    packet_velocity_error: float = 0.0
 
     def __post_init__(self) -> None:
+        for name, value in (
+            ("packet_position_error", self.packet_position_error),
+            ("packet_velocity_error", self.packet_velocity_error),
+        ):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ScenarioError(
+                    f"{self.where}.{name}", f"expected m or m/s >= 0, got {value!r}"
+                )
         for name, value in (
             ("distance", self.distance),
             ("acceleration_limit", self.acceleration_limit),
@@ -122,6 +136,8 @@ class Safety:
                 float(self.limit_command),
                 float(self.messages),
                 self.acceleration_bound,
+                self.packet_position_error,
+                self.packet_velocity_error,
             ]
         )
 

@@ -29,7 +29,20 @@ MAX_ROWS = 24
 #: it took over the pairs of an infeasible neighbour (the second pass).
 MOVED, INFEASIBLE, OVERFLOW, UNCOVERED, TOOK_OVER = 1, 2, 4, 8, 16
 #: The settings array's entries (:meth:`shoal.sim.safety.Safety.settings`).
-DISTANCE, BRAKING, GAIN, SHARE, LIMIT, RANGE, SKIN, CLIP, MESSAGES, ACCEL = range(10)
+(
+    DISTANCE,
+    BRAKING,
+    GAIN,
+    SHARE,
+    LIMIT,
+    RANGE,
+    SKIN,
+    CLIP,
+    MESSAGES,
+    ACCEL,
+    PACKET_P,
+    PACKET_V,
+) = range(12)
 #: The fallback's worst slack is given up by this much (relative) to stay strictly feasible.
 FALLBACK_GIVE = 1e-12
 
@@ -42,7 +55,7 @@ def command_box(u0x, u0y, settings):
     ----------
     u0x, u0y : float
         Its nominal command.
-    settings : (10,)
+    settings : (12,)
         As :func:`filter_agent`.
     """
     if settings[CLIP] != 0.0:
@@ -75,7 +88,7 @@ def collect_rows(
         The formation's accelerations m_i' (known to every vehicle).
     u0x, u0y : float
         Its nominal command.
-    settings : (10,)
+    settings : (12,)
         As :func:`filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -123,8 +136,10 @@ def collect_rows(
                 mj[0],
                 mj[1],
                 settings,
-                0.5 * bound * tau * tau,
-                bound * tau,
+                # a packet's own error (zero in the engine: x + 0.0 is x), grown by its
+                # velocity's over the age, and what j can have done since
+                settings[PACKET_P] + settings[PACKET_V] * tau + 0.5 * bound * tau * tau,
+                settings[PACKET_V] + bound * tau,
                 bound + np.sqrt(mi[0] * mi[0] + mi[1] * mi[1]),
             )
         elif flags[b, j] & INFEASIBLE and d2 > distance * distance:
@@ -188,7 +203,7 @@ def _filter_agent(
         The formation's accelerations m_i'.
     u : (B, N, 2)
         The nominal commands; vehicle i's is replaced by the filtered one.
-    settings : (10,)
+    settings : (12,)
         distance, braking, gain, share, limit, range, skin, clip, messages, the acceleration
         bound (the module's indices).
     start, items : arrays

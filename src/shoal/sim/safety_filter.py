@@ -58,7 +58,7 @@ def filter_passes(
         The formation's accelerations.
     u : (B, N, 2)
         The nominal commands, replaced by the filtered ones.
-    settings : (10,)
+    settings : (12,)
         As :func:`shoal.sim.safety_agent.filter_agent`.
     start, items : arrays
         The neighbour lists.
@@ -187,7 +187,7 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits,
         The formation's values.
     u : (B, N, 2)
         The protocol's commands, filtered in place.
-    settings : (10,)
+    settings : (12,)
         As :func:`filter_agent`.
     work : tuple
         (position, velocity, reference) (B, N, 2), rows (N, MAX_ROWS + 4, 3), the passes'
@@ -296,7 +296,7 @@ def filter_commands(
     accel : numpy.ndarray
         (..., agent, 2): the formation's accelerations m_i' (broadcast against ``u``).
     settings : numpy.ndarray
-        (10,), see :class:`shoal.sim.safety.Safety`.
+        (12,), see :class:`shoal.sim.safety.Safety`.
     seen : tuple of numpy.ndarray, optional
         With ``messages``: what the vehicles know of each other, the estimated positions
         and velocities (..., agent, 2) and the packets' ages (..., agent) (the leading axes
