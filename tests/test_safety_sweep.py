@@ -10,16 +10,26 @@ from shoal.sweep.run_scenarios import RunScenarios
 from shoal.sweep.runner import SAFETY_METRICS, _design, run_chunk
 from shoal.sweep.spec import parse_sweep
 
+#: Two starts of paper-sim2 (the second spread six times wider, so faster).
+TWO_STARTS = '"initial.random" = [{ seed = 0, scale = 1.0 }, { seed = 1, scale = 6.0 }]\n'
+
+
+def filtered_sweep(folder, vary, safety="", duration=20.0):
+    """A sweep over paper-sim2 with a [safety] filter (D = 0.25 m, a = 2 m/s^2)."""
+    base = folder / "safe.toml"
+    base.write_text(
+        packaged_text("paper-sim2").replace("duration = 60.0", f"duration = {duration}")
+        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\n"
+        + safety
+    )
+    return parse_sweep(f'base = "{base}"\n[vary]\n{vary}', folder=folder)
+
 
 def test_safety_columns_equal_separate_runs(tmp_path):
-    base = tmp_path / "safe.toml"
-    base.write_text(
-        packaged_text("paper-sim2").replace("duration = 60.0", "duration = 20.0")
-        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\nsensing_range = 30.0\n"
-    )
-    sweep = parse_sweep(
-        f'base = "{base}"\n[vary]\n"safety.distance" = [0.2, 0.25]\n"safety.gain" = [1.0, 3.0]\n',
-        folder=tmp_path,
+    sweep = filtered_sweep(
+        tmp_path,
+        '"safety.distance" = [0.2, 0.25]\n"safety.gain" = [1.0, 3.0]\n',
+        "sensing_range = 30.0\n",
     )
     rows = run_chunk(sweep.base_data, list(enumerate(sweep.runs)))
     assert len(rows) == 4
@@ -46,16 +56,7 @@ def test_runs_from_other_starts_get_their_own_filter(tmp_path):
     # the filter's default sensing range is judged from the start's speeds: runs of a sweep
     # over initial states each get their own (the design cache must not share the first's),
     # and each run's columns are what a separate run of it reports
-    base = tmp_path / "safe.toml"
-    base.write_text(
-        packaged_text("paper-sim2").replace("duration = 60.0", "duration = 10.0")
-        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\n"
-    )
-    sweep = parse_sweep(
-        f'base = "{base}"\n[vary]\n"initial.random" = [{{ seed = 0, scale = 1.0 }}, '
-        "{ seed = 0, scale = 6.0 }]\n",
-        folder=tmp_path,
-    )
+    sweep = filtered_sweep(tmp_path, TWO_STARTS.replace("seed = 1", "seed = 0"), duration=10.0)
     ranges = []
     scenarios, designs = RunScenarios(sweep.base_data, {}), {}  # as a chunk builds them
     for k in range(2):
@@ -74,16 +75,7 @@ def test_runs_from_other_starts_get_their_own_filter(tmp_path):
 
 def test_runs_with_a_given_sensing_range_share_one_design(tmp_path):
     # a given sensing_range leaves nothing of the filter to the start: one design a chunk
-    base = tmp_path / "safe.toml"
-    base.write_text(
-        packaged_text("paper-sim2")
-        + "\n[safety]\ndistance = 0.25\nacceleration_limit = 2.0\nsensing_range = 90.0\n"
-    )
-    sweep = parse_sweep(
-        f'base = "{base}"\n[vary]\n"initial.random" = [{{ seed = 0, scale = 1.0 }}, '
-        "{ seed = 1, scale = 6.0 }]\n",
-        folder=tmp_path,
-    )
+    sweep = filtered_sweep(tmp_path, TWO_STARTS, "sensing_range = 90.0\n")
     scenarios, designs = RunScenarios(sweep.base_data, {}), {}
     first, second = (_design(scenarios.build(values), designs) for values in sweep.runs)
     assert first is second and first.safety.safety.sensing_range == 90.0
