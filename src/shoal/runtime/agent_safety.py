@@ -149,7 +149,7 @@ def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilte
         if isinstance(scenario.channel, Ideal)
         else messages_refusal(safety, scenario.channel)
     )
-    if why is None and (scenario.events.events or scenario.events.start_cut):
+    if why is None and scenario.events.events:
         why = EVENTS_REFUSAL  # as the engine refuses it
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
