@@ -154,7 +154,7 @@ def test_a_vehicles_filter_covers_the_frames_rounding():
     # the engine's packets are the states; a frame's are rounded to its codec's quanta, so
     # the agent's robust rows grow by frame_error: every decoded field is within it of the
     # value sent (10^4 random planar states across the codec's spans, near the edges too)
-    from shoal.runtime.agent_safety import frame_error
+    from shoal.sim.safety_packets import frame_error
 
     agent = Agent(safe_scenario(), 2, key=KEY)
     safety, codec = agent.filter.safety, agent.codec
@@ -173,3 +173,26 @@ def test_a_vehicles_filter_covers_the_frames_rounding():
         worst_v = max(worst_v, float(np.hypot(*(np.array(back.velocity) - v))))
     assert worst_p <= p_bound and worst_v <= v_bound
     assert worst_p > 0.5 * p_bound  # the bound is the rounding's, not far above it
+
+
+def test_over_quantised_tdma_the_agents_are_the_engine():
+    # the channel's own fields round the packets for the engine's filter and the frames for
+    # the agents' alike (one codec), and both grow their rows by the same rounding: the
+    # fleet of agents equals simulate to rounding (measured 1.4e-14 m), not only to 1e-4 m
+    from shoal.sim.safety_packets import frame_error
+
+    channel = (
+        'kind = "tdma"\nslot = 0.02\nquantize = true\npacket_bytes = 16\n'
+        "position_span = 64.0\nvelocity_span = 8.0\n"
+    )
+    sc = safe_scenario(channel=channel)
+    codec = sc.channel.quantizer
+    agents = [Agent(sc, i + 1, key=KEY) for i in range(sc.n_agents)]
+    assert agents[0].codec == codec  # the frames carry the channel's 24-bit fields
+    assert agents[0].filter.safety.packet_position_error == frame_error(codec, 64.0)
+    ref = simulate(sc)
+    got = simulate(sc, remote=SeaFleet(sc, LocalTransport(agents)))
+    assert np.max(np.abs(got.position.values - ref.position.values)) < 1e-9
+    assert np.array_equal(got.safety_active.values, ref.safety_active.values)
+    assert ref.safety_active.values.mean() > 0.5 and ref.attrs["safety_uncovered_steps"] == 0
+    assert closest_per_time(ref.position.values)[0].min() >= 0.25

@@ -238,3 +238,29 @@ def test_messages_needs_a_bound_on_the_neighbours_acceleration():
             output_dt=0.1,
             safety=Safety(0.4, 1.5, 6.0, 1.0, True, "messages"),
         )
+
+
+def test_quantised_packets_grow_the_margin_by_their_rounding(tmp_path):
+    # the packets carry the channel's rounded fields; P and V grow by their rounding (half a
+    # quantum an axis, in quadrature; P also by the velocity's over the age), the design
+    # gives the guarantee, and the run keeps the distance with every pair covered
+    path = _paper_over_tdma(
+        tmp_path,
+        "paper-sim2",
+        "quantize = true\npacket_bytes = 16\nposition_span = 64.0\nvelocity_span = 8.0\n",
+    )
+    sc = shoal.load_scenario(path)
+    cert = shoal.design(sc)
+    block = cert.safety.as_json()
+    assert cert.ok and cert.safety.guaranteed
+    bits = 8 * (16 - 4) // 4  # a 16-byte packet less its 4-byte header, four fields
+    p_error = np.hypot(*[0.5 * 128.0 / 2.0**bits] * 2)
+    v_error = np.hypot(*[0.5 * 16.0 / 2.0**bits] * 2)
+    age, bound = 0.1, 2.0 * np.sqrt(2.0)
+    want_p = p_error + v_error * age + 0.5 * bound * age**2
+    assert block["position_uncertainty"] == pytest.approx(want_p, rel=1e-9)
+    assert block["velocity_uncertainty"] == pytest.approx(v_error + bound * age, rel=1e-9)
+    ds = shoal.simulate(sc, certificate=cert)
+    least, _ = closest_per_time(ds["position"].values)
+    assert least.min() >= 0.25 * (1 - 1e-6)
+    assert ds.attrs["safety_uncovered_steps"] == 0

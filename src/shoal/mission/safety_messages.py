@@ -4,7 +4,8 @@ Over lossless TDMA every vehicle's packet is at most one round old (its slot com
 round); a neighbour's acceleration stays within the corner of its command's box,
 sqrt(2) a, so since its packet it has strayed at most P = a_max tau^2 / 2 from the
 packet's position moved on with its velocity, and its velocity at most V = a_max tau: the
-filter's rows hold for every state within (P, V) of what it knows (docs/safety.md). Where
+filter's rows hold for every state within (P, V) of what it knows (docs/safety.md), and
+quantised packets add their rounding (and its velocity's over the age). Where
 the links bound no age (losses that can run on, a range limit inside the sensing range)
 the guarantee is not given, and the design says why.
 """
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 from shoal.channels.base import Channel
 from shoal.channels.tdma import Tdma
 from shoal.sim.safety import Safety
-from shoal.sim.safety_packets import messages_refusal
+from shoal.sim.safety_packets import messages_refusal, packet_errors
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,8 @@ def packet_age(safety: Safety, channel: Channel) -> PacketAge:
         return PacketAge(None, None, None, f'no guarantee with sensing = "messages": {why}')
     age = channel.round if isinstance(channel, Tdma) else 0.0
     bound = safety.acceleration_bound
-    return PacketAge(age, 0.5 * bound * age * age, bound * age)
+    p_error, v_error = packet_errors(channel.quantizer if isinstance(channel, Tdma) else None)
+    return PacketAge(age, p_error + v_error * age + 0.5 * bound * age * age, v_error + bound * age)
 
 
 __all__ = ["PacketAge", "packet_age"]

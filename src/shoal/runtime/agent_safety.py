@@ -14,19 +14,17 @@ know each other's starts, which a fleet gets from the first round of frames).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from shoal.channels.ideal import Ideal
-from shoal.channels.packet_loss import Quantizer
 from shoal.errors import ScenarioError
 from shoal.runtime.fleet_rules import fleet_codec
 from shoal.scenario.load import Scenario
 from shoal.sim.safety import Safety
 from shoal.sim.safety_agent import INFEASIBLE, MAX_ROWS, UNCOVERED, filter_agent
-from shoal.sim.safety_packets import EVENTS_REFUSAL, messages_refusal
+from shoal.sim.safety_packets import EVENTS_REFUSAL, messages_refusal, packet_errors
 
 
 @dataclass(eq=False)
@@ -133,8 +131,9 @@ class FrameFilter:
 def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilter:
     """Vehicle ``index``'s filter, where its frames bound what it knows: lossless TDMA.
 
-    Its rows also cover the frames' rounding (:func:`frame_error`, about 4e-8 m and 7e-8
-    m/s with 31-bit fields over 64 m and 100 m/s), which the engine's packets do not have.
+    Its rows also cover the frames' rounding
+    (:func:`shoal.sim.safety_packets.packet_errors`: about 4e-8 m and 7e-8 m/s with 31-bit
+    fields over 64 m and 100 m/s), as the engine's do over quantised TDMA.
 
     Parameters
     ----------
@@ -153,33 +152,11 @@ def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilte
         why = EVENTS_REFUSAL  # as the engine refuses it
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
-    codec = fleet_codec(scenario)
-    position_error, velocity_error = (
-        frame_error(codec, span) for span in (codec.position_span, codec.velocity_span)
-    )
+    position_error, velocity_error = packet_errors(fleet_codec(scenario))
     own = dataclasses.replace(
         safety, packet_position_error=position_error, packet_velocity_error=velocity_error
     )
     return FrameFilter(own, index, scenario.n_agents)
-
-
-def frame_error(codec: Quantizer, span: float) -> float:
-    """How far a planar field read from a frame can be from the value sent (m or m/s).
-
-    Each axis is rounded to the quantum q (at most q / 2 off) and decoded as a float (a few
-    units in the last place of the span on top): the two axes' errors, in quadrature. A
-    value past the span is clipped and its error is not bounded: the fleet's codec is sized
-    to the mission (:func:`shoal.runtime.fleet_rules.fleet_codec`).
-
-    Parameters
-    ----------
-    codec : Quantizer
-        The frames' fields.
-    span : float
-        The field's span.
-    """
-    axis = 0.5 * codec.step(span) + 4.0 * np.finfo(float).eps * span
-    return math.hypot(axis, axis)
 
 
 __all__ = ["FrameFilter", "runtime_filter"]

@@ -7,21 +7,22 @@ The filter sees vehicle j at its last packet's position moved on with its veloci
 counts the packet's age: :class:`SafetyPackets` keeps the packets the compiled loop reads
 and, for the outputs, every packet of the run.
 
-Only links that bound the age are accepted: lossless TDMA, without quantisation (a
-quantised packet's error is not yet in the filter's margin) and with no range limit inside
-the sensing range. Over ideal links the packets are the current states, which is sensing by
+Only links that bound the age are accepted: lossless TDMA with no range limit inside the
+sensing range. Quantised packets carry their fields rounded, as the channel's receivers
+read them, and the filter's rows grow by the rounding (:func:`packet_errors`). Over ideal links the packets are the current states, which is sensing by
 range.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from shoal.channels.base import Channel
 from shoal.channels.ideal import Ideal
-from shoal.channels.packet_loss import LossKind, RangeCurve
+from shoal.channels.packet_loss import LossKind, Quantizer, RangeCurve
 from shoal.channels.tdma import Tdma
 from shoal.errors import ScenarioError
 from shoal.sim.safety import SETTINGS_SIZE, Safety
@@ -65,9 +66,39 @@ def messages_refusal(safety: Safety, channel: Channel) -> str | None:
             f"the links' range model ({reach.model.value}, max_range {reach.max_range:g} m) "
             f"loses packets inside the sensing range {safety.sensing_range:g} m"
         )
-    if channel.quantizer is not None:
-        return "quantised packets: their rounding is not in the filter's margin yet"
     return None
+
+
+def frame_error(codec: Quantizer, span: float) -> float:
+    """How far a planar field read from a packet can be from the value sent (m or m/s).
+
+    Each axis is rounded to the quantum q (at most q / 2 off) and decoded as a float (a few
+    units in the last place of the span on top): the two axes' errors, in quadrature. A
+    value past the span is clipped and its error is not bounded: spans are sized to the
+    mission.
+
+    Parameters
+    ----------
+    codec : Quantizer
+        The packets' fields.
+    span : float
+        The field's span.
+    """
+    axis = 0.5 * codec.step(span) + 4.0 * np.finfo(float).eps * span
+    return math.hypot(axis, axis)
+
+
+def packet_errors(codec: Quantizer | None) -> tuple[float, float]:
+    """A packet's position and velocity errors (m, m/s) with ``codec`` (zero: exact packets).
+
+    Parameters
+    ----------
+    codec : Quantizer or None
+        The packets' fields (None: the states themselves).
+    """
+    if codec is None:
+        return 0.0, 0.0
+    return frame_error(codec, codec.position_span), frame_error(codec, codec.velocity_span)
 
 
 def packets_for(
@@ -112,6 +143,11 @@ def packets_for(
     if isinstance(channel, Ideal):
         return dataclasses.replace(safety, sensing="range"), None
     assert isinstance(channel, Tdma)
+    if channel.quantizer is not None:  # the rows grow by the packets' rounding
+        p_error, v_error = packet_errors(channel.quantizer)
+        safety = dataclasses.replace(
+            safety, packet_position_error=p_error, packet_velocity_error=v_error
+        )
     slots = int(duration / channel.slot) + 1
     if 4 * slots * runs > MAX_LOGGED_VALUES:
         raise ScenarioError(
@@ -167,6 +203,7 @@ class SafetyPackets:
 
     def __init__(self, channel: Tdma, runs: int, agents: int) -> None:
         self.channel = channel
+        self.codec = channel.quantizer
         self.position = np.zeros((runs, agents, 2))
         self.velocity = np.zeros((runs, agents, 2))
         self.sent = np.zeros(agents)
@@ -186,8 +223,8 @@ class SafetyPackets:
         position, velocity : numpy.ndarray
             (..., agent, 2): the outer-loop states at t = 0.
         """
-        self.position[:] = np.reshape(position, self.position.shape)
-        self.velocity[:] = np.reshape(velocity, self.velocity.shape)
+        self.position[:] = self._read(position, self.position.shape, "position")
+        self.velocity[:] = self._read(velocity, self.velocity.shape, "velocity")
         self.sent[:] = 0.0
         self._start = (self.position.copy(), self.velocity.copy())
         self._times.clear()
@@ -207,14 +244,22 @@ class SafetyPackets:
         j = self.channel.sender_at(t)
         if j is None:
             return
-        p = np.reshape(position, self.position.shape)[:, j]
-        v = np.reshape(velocity, self.velocity.shape)[:, j]
+        p = self._read(position, self.position.shape, "position")[:, j]
+        v = self._read(velocity, self.velocity.shape, "velocity")[:, j]
         self.position[:, j] = p
         self.velocity[:, j] = v
         self.sent[j] = t
         self._times.append(t)
         self._senders.append(j)
         self._values.append(np.stack([p, v]))
+
+    def _read(self, values: np.ndarray, shape: tuple[int, ...], field: str) -> np.ndarray:
+        """``values`` as a packet carries them: the channel's fields (rounded) or exact."""
+        out = np.reshape(values, shape)
+        if self.codec is None:
+            return out
+        span = self.codec.position_span if field == "position" else self.codec.velocity_span
+        return self.codec.apply(out, span)
 
     def seen(
         self, times: float | np.ndarray, shape: tuple[int, ...]
@@ -265,6 +310,8 @@ __all__ = [
     "MAX_LOGGED_VALUES",
     "SafetyPackets",
     "compiled_safety",
+    "frame_error",
     "messages_refusal",
+    "packet_errors",
     "packets_for",
 ]
