@@ -264,3 +264,29 @@ def test_quantised_packets_grow_the_margin_by_their_rounding(tmp_path):
     least, _ = closest_per_time(ds["position"].values)
     assert least.min() >= 0.25 * (1 - 1e-6)
     assert ds.attrs["safety_uncovered_steps"] == 0
+
+
+def test_a_neighbour_truly_within_range_keeps_its_row_though_its_estimate_is_beyond():
+    # vehicle 2's packet is 0.5 s old: its estimate is 2 m beyond the 10 m range while the
+    # truth may be up to P = sqrt(2) a tau^2 / 2 = 0.35 m nearer. A neighbour at R + P/2
+    # (estimate), closing as fast as the range allows, must still bind vehicle 1's command;
+    # one past R + P is left out (a pair truly beyond R is safe by the speed bound)
+    safety = Safety(0.5, 1.0, 10.0, 1.0, True, "messages")
+    tau = 0.5
+    spread = 0.5 * safety.acceleration_bound * tau**2
+    closing = np.sqrt(2 * safety.braking * (10.0 - 0.5))  # h = 0 at the range's edge
+
+    def moved(gap):
+        position = np.array([[[0.0, 0.0], [gap, 0.0]]])
+        velocity = np.array([[[0.0, 0.0], [-closing, 0.0]]])
+        seen = (position, velocity, np.array([[0.0, tau]]))
+        nominal = np.zeros((1, 2, 2))
+        u, status = filter_commands(
+            position, velocity, np.zeros((1, 2, 2)), nominal, safety.settings(), seen
+        )
+        return u[0, 0], status[0, 0]
+
+    u, status = moved(10.0 + 0.5 * spread)
+    assert status & 1 and u[0] < -0.1  # MOVED: vehicle 1 brakes away from the closing one
+    u, status = moved(10.0 + 1.01 * spread)
+    assert status == 0 and np.array_equal(u, [0.0, 0.0])

@@ -117,7 +117,16 @@ def collect_rows(
         dpx = px - seen_p[b, j, 0]
         dpy = py - seen_p[b, j, 1]
         d2 = dpx * dpx + dpy * dpy
-        if d2 > reach * reach:
+        far, tau, spread_p = reach, 0.0, 0.0
+        if messages:
+            # known from a packet, j may be up to P closer than its estimate: kept out to
+            # R + P, so that every pair truly within R has its row. P: the packet's own
+            # error (zero for the engine's exact packets: x + 0.0 is x), grown by its
+            # velocity's over the age, and what j can have done since
+            tau = age[b, j]
+            spread_p = settings[PACKET_P] + settings[PACKET_V] * tau + 0.5 * bound * tau * tau
+            far = reach + spread_p
+        if d2 > far * far:
             continue
         if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
             dpx = 1e-9 * distance if i > j else -1e-9 * distance
@@ -125,7 +134,6 @@ def collect_rows(
         dvy = velocity[b, i, 1] - seen_v[b, j, 1]
         mi, mj = accel[bm, i], accel[bm, j]
         if messages:  # what j can have done since its packet, at most |a_j| <= bound
-            tau = age[b, j]
             ax, ay, c = robust_pair_row(
                 dpx,
                 dpy,
@@ -136,9 +144,7 @@ def collect_rows(
                 mj[0],
                 mj[1],
                 settings,
-                # a packet's own error (zero in the engine: x + 0.0 is x), grown by its
-                # velocity's over the age, and what j can have done since
-                settings[PACKET_P] + settings[PACKET_V] * tau + 0.5 * bound * tau * tau,
+                spread_p,
                 settings[PACKET_V] + bound * tau,
                 bound + np.sqrt(mi[0] * mi[0] + mi[1] * mi[1]),
             )
