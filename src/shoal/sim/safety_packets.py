@@ -9,8 +9,8 @@ and, for the outputs, every packet of the run.
 
 Only links that bound the age are accepted: lossless TDMA with no range limit inside the
 sensing range. Quantised packets carry their fields rounded, as the channel's receivers
-read them, and the filter's rows grow by the rounding (:func:`packet_errors`). Over ideal links the packets are the current states, which is sensing by
-range.
+read them, and the filter's rows grow by the rounding (:func:`packet_errors`). Over ideal
+links the packets are the current states, which is sensing by range.
 """
 
 from __future__ import annotations
