@@ -64,6 +64,26 @@ def command_box(u0x, u0y, settings):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def packet_spread(settings, tau):
+    """(P, V): how far a neighbour known from a packet ``tau`` s old can be from its estimate.
+
+    The packet's own error (zero for the engine's exact packets: x + 0.0 is x), grown by its
+    velocity's over the age, and what the neighbour can have done since at |a| <= the box's
+    corner. A neighbour is kept out to R + P, so that every pair truly within R has its row.
+
+    Parameters
+    ----------
+    settings : (12,)
+        As :func:`filter_agent`.
+    tau : float
+        The packet's age (s).
+    """
+    bound = settings[ACCEL]
+    spread_p = settings[PACKET_P] + settings[PACKET_V] * tau + 0.5 * bound * tau * tau
+    return spread_p, settings[PACKET_V] + bound * tau
+
+
+@njit(cache=True, nogil=True, inline="always")
 def collect_rows(
     b, i, position, velocity, seen, accel, u0x, u0y, settings, start, items, rows, flags, current
 ):
@@ -117,15 +137,8 @@ def collect_rows(
         dpx = px - seen_p[b, j, 0]
         dpy = py - seen_p[b, j, 1]
         d2 = dpx * dpx + dpy * dpy
-        far, tau, spread_p = reach, 0.0, 0.0
-        if messages:
-            # known from a packet, j may be up to P closer than its estimate: kept out to
-            # R + P, so that every pair truly within R has its row. P: the packet's own
-            # error (zero for the engine's exact packets: x + 0.0 is x), grown by its
-            # velocity's over the age, and what j can have done since
-            tau = age[b, j]
-            spread_p = settings[PACKET_P] + settings[PACKET_V] * tau + 0.5 * bound * tau * tau
-            far = reach + spread_p
+        spread_p, spread_v = packet_spread(settings, age[b, j]) if messages else (0.0, 0.0)
+        far = reach + spread_p if messages else reach  # j may be P nearer than its estimate
         if d2 > far * far:
             continue
         if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways
@@ -145,7 +158,7 @@ def collect_rows(
                 mj[1],
                 settings,
                 spread_p,
-                settings[PACKET_V] + bound * tau,
+                spread_v,
                 bound + np.sqrt(mi[0] * mi[0] + mi[1] * mi[1]),
             )
         elif flags[b, j] & INFEASIBLE and d2 > distance * distance:
