@@ -126,9 +126,10 @@ class Agent:
                 raise ScenarioError("gains.K2", "cannot be designed without a spanning tree")
             self.gains = (cert.K1, cert.K2) if self.gains is None else self.gains
             self.safety = cert.safety.safety if cert.safety is not None else self.safety
+        self.codec = fleet_codec(self.scenario)
         if self.scenario.safety is not None:
             assert self.safety is not None
-            self.filter = runtime_filter(self.scenario, self.safety, self.index)
+            self.filter = runtime_filter(self.scenario, self.safety, self.index, self.codec)
         self._k1 = np.ascontiguousarray(np.asarray(self.gains[0], float).reshape(1, 2))
         self._k2 = np.ascontiguousarray(np.asarray(self.gains[1], float).reshape(1, 2))
         edges = EdgeList.from_topology(self.scenario.topology)
@@ -142,7 +143,6 @@ class Agent:
             self._own_edges = slice(int(lo), int(hi))
         if self.silence is None:
             self.silence = default_silence(self.scenario)
-        self.codec = fleet_codec(self.scenario)
         self.guard = FrameGuard(self.key, self.codec)
         self._protocol(
             np.zeros(self.scenario.dimension),

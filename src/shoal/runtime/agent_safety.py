@@ -19,12 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shoal.channels.ideal import Ideal
+from shoal.channels.packet_loss import Quantizer
 from shoal.errors import ScenarioError
 from shoal.runtime.fleet_rules import fleet_codec
 from shoal.scenario.load import Scenario
 from shoal.sim.safety import Safety
 from shoal.sim.safety_agent import INFEASIBLE, MAX_ROWS, UNCOVERED, filter_agent
-from shoal.sim.safety_packets import EVENTS_REFUSAL, messages_refusal, packet_errors
+from shoal.sim.safety_packets import messages_refusal, packet_errors
 
 
 @dataclass(eq=False)
@@ -128,7 +129,9 @@ class FrameFilter:
         return u[0, i].copy(), int(status)
 
 
-def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilter:
+def runtime_filter(
+    scenario: Scenario, safety: Safety, index: int, codec: Quantizer | None = None
+) -> FrameFilter:
     """Vehicle ``index``'s filter, where its frames bound what it knows: lossless TDMA.
 
     Its rows also cover the frames' rounding
@@ -142,17 +145,19 @@ def runtime_filter(scenario: Scenario, safety: Safety, index: int) -> FrameFilte
         The design's filter.
     index : int
         0-based.
+    codec : Quantizer, optional
+        The frames' fields (:func:`shoal.runtime.fleet_rules.fleet_codec` by default).
     """
     why = (
         "over ideal links the engine's filter senses by range, with a fleet-wide second pass"
         if isinstance(scenario.channel, Ideal)
-        else messages_refusal(safety, scenario.channel)
+        else messages_refusal(safety, scenario.channel, bool(scenario.events.events))
     )
-    if why is None and scenario.events.events:
-        why = EVENTS_REFUSAL  # as the engine refuses it
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
-    position_error, velocity_error = packet_errors(fleet_codec(scenario))
+    position_error, velocity_error = packet_errors(
+        fleet_codec(scenario) if codec is None else codec
+    )
     own = dataclasses.replace(
         safety, packet_position_error=position_error, packet_velocity_error=velocity_error
     )

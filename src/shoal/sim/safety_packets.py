@@ -36,8 +36,10 @@ EVENTS_REFUSAL = (
 MAX_LOGGED_VALUES = 250_000_000
 
 
-def messages_refusal(safety: Safety, channel: Channel) -> str | None:
-    """Why ``sensing = "messages"`` has no bound on a packet's age over ``channel`` (None: it has).
+def messages_refusal(safety: Safety, channel: Channel, changes: bool = False) -> str | None:
+    """Why ``sensing = "messages"`` cannot be run over ``channel`` (None: it can).
+
+    No bound on a packet's age, or (``changes``) a fleet that changes during the run.
 
     Parameters
     ----------
@@ -45,7 +47,11 @@ def messages_refusal(safety: Safety, channel: Channel) -> str | None:
         The filter (its sensing range is compared with the channel's range limit).
     channel : Channel
         The links.
+    changes : bool
+        Whether the fleet changes during the run (``[[events]]``).
     """
+    if changes:
+        return EVENTS_REFUSAL
     if isinstance(channel, Ideal):
         return None
     if not isinstance(channel, Tdma):
@@ -135,9 +141,7 @@ def packets_for(
     """
     if safety is None or not safety.messages:
         return safety, None
-    why = messages_refusal(safety, channel)
-    if why is None and changes:
-        why = EVENTS_REFUSAL
+    why = messages_refusal(safety, channel, changes)
     if why is not None:
         raise ScenarioError(f"{safety.where}.sensing", why)
     if isinstance(channel, Ideal):
@@ -223,8 +227,8 @@ class SafetyPackets:
         position, velocity : numpy.ndarray
             (..., agent, 2): the outer-loop states at t = 0.
         """
-        self.position[:] = self._read(position, self.position.shape, "position")
-        self.velocity[:] = self._read(velocity, self.velocity.shape, "velocity")
+        self.position[:] = self._read(position)
+        self.velocity[:] = self._read(velocity, True)
         self.sent[:] = 0.0
         self._start = (self.position.copy(), self.velocity.copy())
         self._times.clear()
@@ -244,8 +248,8 @@ class SafetyPackets:
         j = self.channel.sender_at(t)
         if j is None:
             return
-        p = self._read(position, self.position.shape, "position")[:, j]
-        v = self._read(velocity, self.velocity.shape, "velocity")[:, j]
+        p = self._read(position)[:, j]
+        v = self._read(velocity, True)[:, j]
         self.position[:, j] = p
         self.velocity[:, j] = v
         self.sent[j] = t
@@ -253,13 +257,13 @@ class SafetyPackets:
         self._senders.append(j)
         self._values.append(np.stack([p, v]))
 
-    def _read(self, values: np.ndarray, shape: tuple[int, ...], field: str) -> np.ndarray:
-        """``values`` as a packet carries them: the channel's fields (rounded) or exact."""
-        out = np.reshape(values, shape)
+    def _read(self, values: np.ndarray, velocities: bool = False) -> np.ndarray:
+        """Positions (or velocities) as a packet carries them: rounded, or exact."""
+        out = np.reshape(values, self.position.shape)
         if self.codec is None:
             return out
-        span = self.codec.position_span if field == "position" else self.codec.velocity_span
-        return self.codec.apply(out, span)
+        q = self.codec
+        return q.apply(out, q.velocity_span if velocities else q.position_span)
 
     def seen(
         self, times: float | np.ndarray, shape: tuple[int, ...]
