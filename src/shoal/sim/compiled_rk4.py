@@ -16,7 +16,7 @@ the arithmetic of Eq. 14; the RK4 arithmetic is written in the same order as
 :func:`shoal.sim.rk4.rk4`, and tests hold the two together.
 
 A run with a safety filter takes a variant generated with ``SAFETY_ON``: the filter's stage
-(:func:`shoal.sim.safety_filter.safety_stage`) runs between the protocol and the vehicle at
+(:data:`shoal.sim.safety_filter.safety_stage_serial`) runs between the protocol and the vehicle at
 every stage, and its counts are kept per step; without one the variant is the loop as it
 was, the filter's branches compiled away.
 
@@ -37,7 +37,12 @@ from shoal.channels.base import no_record
 from shoal.limits import DIVERGENCE_BOUND
 from shoal.sim.loop_compiler import compile_twice, sources_digest
 from shoal.sim.protocol import protocol_agent
-from shoal.sim.safety_filter import count_step, safety_scratch, safety_stage
+from shoal.sim.safety_filter import (
+    count_step,
+    safety_scratch,
+    safety_stage_parallel,
+    safety_stage_serial,
+)
 
 # Bound by compiled_loop, per generated loop, to one vehicle's and one channel's functions.
 VEHICLE_VIEW: Any = None
@@ -48,6 +53,7 @@ CHANNEL_HOLDS_OWN: bool = False
 CHANNEL_RECORD: Any = None
 CHANNEL_RECORDS: bool = False
 SAFETY_ON: bool = False
+SAFETY_STAGE: Any = None
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -298,7 +304,7 @@ def _rk4_block(
                         )
             if SAFETY_ON:
                 first = k == 0 and stage == 0
-                lists = safety_stage(
+                lists = SAFETY_STAGE(
                     first,
                     ex,
                     ev,
@@ -364,7 +370,7 @@ def compiled_loop(
     record : numba function or None
         The channel's compiled ``record``, called after every step (None: it keeps nothing).
     safety : bool
-        Whether the loop runs the safety filter (:func:`shoal.sim.safety_filter.safety_stage`)
+        Whether the loop runs the safety filter (:data:`shoal.sim.safety_filter.safety_stage_serial`)
         between the protocol and the vehicle.
     """
     key = (vehicle_kind, channel_kind, safety)
@@ -372,7 +378,7 @@ def compiled_loop(
         # and what the loop inlines from elsewhere: the protocol and the divergence bound
         bound = (view, rates, heard, record, protocol_agent)
         if safety:
-            bound += (safety_scratch, safety_stage, count_step)
+            bound += (safety_scratch, safety_stage_serial, safety_stage_parallel, count_step)
         name = f"rk4_{vehicle_kind}_{channel_kind}{'_safe' if safety else ''}"
         _LOOPS[key] = compile_twice(
             _rk4_block,
@@ -387,5 +393,6 @@ def compiled_loop(
                 "CHANNEL_RECORDS": record is not None,
                 "SAFETY_ON": safety,
             },
+            {"SAFETY_STAGE": (safety_stage_serial, safety_stage_parallel)},
         )
     return _LOOPS[key]

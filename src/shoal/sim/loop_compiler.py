@@ -16,12 +16,19 @@ from typing import Any
 from numba import njit
 
 
-def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None) -> tuple:
+def compile_twice(
+    source: Any,
+    name: str,
+    bindings: dict[str, Any] | None = None,
+    variants: dict[str, tuple[Any, Any]] | None = None,
+) -> tuple:
     """``source`` compiled under its own names, on one core and spread over the cores.
 
     One source, two machine codes (``prange`` runs as ``range`` on one core); distinct
     names keep numba's on-disk caches apart. ``bindings`` replace globals of ``source``
-    (the vehicle's and channel's functions). Returns (serial, parallel).
+    (the vehicle's and channel's functions) in both copies, ``variants`` one value in the
+    serial copy and another in the parallel one (a function compiled twice itself).
+    Returns (serial, parallel).
 
     Parameters
     ----------
@@ -31,17 +38,20 @@ def compile_twice(source: Any, name: str, bindings: dict[str, Any] | None = None
         The generated functions' name (numba's cache is keyed by it).
     bindings : dict, optional
         Globals to rebind in the copies (the vehicle's and the channel's functions).
+    variants : dict, optional
+        Globals to rebind to (serial copy's value, parallel copy's value).
     """
-    namespace = dict(source.__globals__)
-    namespace.update(bindings or {})
-    variants = []
-    for suffix, parallel in (("serial", False), ("parallel", True)):
+    copies = []
+    for index, (suffix, parallel) in enumerate((("serial", False), ("parallel", True))):
+        namespace = dict(source.__globals__)
+        namespace.update(bindings or {})
+        namespace.update({key: pair[index] for key, pair in (variants or {}).items()})
         qualname = f"{name}_{suffix}"
         func = types.FunctionType(source.__code__, namespace, qualname, source.__defaults__)
         func.__qualname__ = qualname
         func.__doc__ = source.__doc__
-        variants.append(njit(cache=True, nogil=True, parallel=parallel)(func))
-    return variants[0], variants[1]
+        copies.append(njit(cache=True, nogil=True, parallel=parallel)(func))
+    return copies[0], copies[1]
 
 
 def sources_digest(functions: tuple, files: tuple[str, ...] = ()) -> str:

@@ -18,11 +18,13 @@ vehicle's pairs are counted as uncovered.
 
 The neighbour search is a uniform grid with a skin (:mod:`shoal.sim.safety_neighbours`).
 The same passes run in the compiled RK4 loop (a stage between the protocol and the
-vehicle, :func:`safety_stage`) and on numpy arrays (:func:`filter_commands`, for the numpy
+vehicle, :func:`_safety_stage`) and on numpy arrays (:func:`filter_commands`, for the numpy
 integrators and for the outputs).
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -41,9 +43,24 @@ from shoal.sim.safety_agent import (
 )
 from shoal.sim.safety_neighbours import build_lists, moved_beyond
 
+#: Bound by :func:`compile_twice` in each copy of the stage to that copy's passes.
+FILTER_PASSES: Any = None
+
 
 @njit(cache=True, nogil=True, inline="always")
-def filter_passes(
+def _infeasible_near(b, i, position, start, items, flags, reach2):
+    """Whether a vehicle within range of vehicle i was infeasible in the first pass."""
+    for e in range(start[b, i], start[b, i + 1]):
+        j = items[e]
+        if flags[b, j] & INFEASIBLE:
+            dx = position[b, i, 0] - position[b, j, 0]
+            dy = position[b, i, 1] - position[b, j, 1]
+            if dx * dx + dy * dy <= reach2:
+                return True
+    return False
+
+
+def _filter_passes(
     position, velocity, seen, accel, u, settings, start, items, rows, scratch, status
 ):
     """Both passes over every vehicle of every run, in place; status (B, N) gets the bits.
@@ -108,29 +125,26 @@ def filter_passes(
             status[b, i] = bits | TOOK_OVER | (UNCOVERED if bits & INFEASIBLE else 0)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _infeasible_near(b, i, position, start, items, flags, reach2):
-    """Whether a vehicle within range of vehicle i was infeasible in the first pass."""
-    for e in range(start[b, i], start[b, i + 1]):
-        j = items[e]
-        if flags[b, j] & INFEASIBLE:
-            dx = position[b, i, 0] - position[b, j, 0]
-            dy = position[b, i, 1] - position[b, j, 1]
-            if dx * dx + dy * dy <= reach2:
-                return True
-    return False
+#: Both passes, compiled once for one core and once for many: the loop's stage and
+#: :func:`filter_fleet` call them (inlined into every vehicle's and channel's loop, they
+#: were compiled again with each, 10-25 s a loop on a clean cache).
+filter_passes_serial, filter_passes_parallel = compile_twice(
+    _filter_passes, f"filter_passes_{sources_digest((filter_agent_inline,), (__file__,))}"
+)
 
 
 def _filter_fleet(position, velocity, seen, accel, u, settings, start, items, rows, status):
-    """Filter every vehicle of every run, in place (:func:`filter_passes`, allocating).
+    """Filter every vehicle of every run, in place (:func:`_filter_passes`, allocating).
 
     Parameters
     ----------
     position, velocity, seen, accel, u, settings, start, items, rows, status
-        As :func:`filter_passes`.
+        As :func:`_filter_passes`.
     """
     scratch = (np.empty_like(u), np.zeros(status.shape, dtype=np.int64))
-    filter_passes(position, velocity, seen, accel, u, settings, start, items, rows, scratch, status)
+    filter_passes_serial(
+        position, velocity, seen, accel, u, settings, start, items, rows, scratch, status
+    )
 
 
 #: :func:`_filter_fleet` compiled under a name that changes with every file it calls into.
@@ -143,7 +157,7 @@ filter_fleet = compile_twice(
 def safety_scratch(n_batch, n_agents):
     """The compiled loop's scratch for the filter: (work, step_bits, lists).
 
-    ``work`` as :func:`safety_stage` reads it (with the estimates of vehicles known from
+    ``work`` as :func:`_safety_stage` reads it (with the estimates of vehicles known from
     packets), ``step_bits`` (B, N) zero, and empty lists (the first stage builds them).
 
     Parameters
@@ -168,8 +182,7 @@ def safety_scratch(n_batch, n_agents):
     return work, np.zeros((n_batch, n_agents), dtype=np.int64), lists
 
 
-@njit(cache=True, nogil=True, inline="always")
-def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits, t, packets):
+def _safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits, t, packets):
     """The filter as a stage of the compiled RK4 loop: u filtered in place; the lists back.
 
     Positions and velocities are the formation errors plus the formation's values; the
@@ -219,7 +232,7 @@ def safety_stage(first, ex, ev, mx, mv, ma, u, settings, work, lists, step_bits,
         seen = estimate
     else:
         seen = (position, velocity, estimate[2])
-    filter_passes(position, velocity, seen, ma, u, settings, start, items, rows, scratch, bits)
+    FILTER_PASSES(position, velocity, seen, ma, u, settings, start, items, rows, scratch, bits)
     for b in range(n_batch):
         for i in prange(n_agents):
             step_bits[b, i] |= bits[b, i]
@@ -233,7 +246,7 @@ def extrapolated(packets, t, estimate):
     Parameters
     ----------
     packets : tuple
-        position, velocity (B, N, 2) and sent (N,), as :func:`safety_stage` reads them.
+        position, velocity (B, N, 2) and sent (N,), as :func:`_safety_stage` reads them.
     t : float
         Now (s).
     estimate : tuple
@@ -248,6 +261,16 @@ def extrapolated(packets, t, estimate):
             for a in range(2):
                 seen_v[b, j, a] = held_v[b, j, a]
                 seen_p[b, j, a] = held_p[b, j, a] + tau * held_v[b, j, a]
+
+
+#: The stage compiled twice, each copy calling its own passes: every loop with a filter calls
+#: it once a stage (a call per stage, not per vehicle), so its code compiles once, not
+#: once per vehicle and channel.
+safety_stage_serial, safety_stage_parallel = compile_twice(
+    _safety_stage,
+    f"safety_stage_{sources_digest((filter_agent_inline, build_lists, moved_beyond), (__file__,))}",
+    variants={"FILTER_PASSES": (filter_passes_serial, filter_passes_parallel)},
+)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -305,9 +328,9 @@ def filter_commands(
     shape = u.shape
     n = shape[-2]
     flat = (-1, n, 2)
-    p = np.ascontiguousarray(np.broadcast_to(position, shape).reshape(flat), dtype=float)
-    v = np.ascontiguousarray(np.broadcast_to(velocity, shape).reshape(flat), dtype=float)
-    a = np.ascontiguousarray(np.broadcast_to(accel, shape).reshape(flat), dtype=float)
+    p = np.array(np.broadcast_to(position, shape).reshape(flat), dtype=float)
+    v = np.array(np.broadcast_to(velocity, shape).reshape(flat), dtype=float)
+    a = np.array(np.broadcast_to(accel, shape).reshape(flat), dtype=float)
     out = np.array(u, dtype=float).reshape(flat)
     reference = np.empty_like(p)
     # known from packets, a vehicle keeps every one whose estimate is within range: the
@@ -322,9 +345,9 @@ def filter_commands(
             p, v, (p, v, np.zeros(status.shape)), a, out, settings, start, items, rows, status
         )
         return out.reshape(shape), status.reshape(shape[:-1])
-    seen_p = np.ascontiguousarray(np.broadcast_to(seen[0], shape).reshape(flat), dtype=float)
-    seen_v = np.ascontiguousarray(np.broadcast_to(seen[1], shape).reshape(flat), dtype=float)
-    age = np.ascontiguousarray(np.broadcast_to(seen[2], shape[:-1]).reshape(-1, n), dtype=float)
+    seen_p = np.array(np.broadcast_to(seen[0], shape).reshape(flat), dtype=float)
+    seen_v = np.array(np.broadcast_to(seen[1], shape).reshape(flat), dtype=float)
+    age = np.array(np.broadcast_to(seen[2], shape[:-1]).reshape(-1, n), dtype=float)
     filter_fleet(p, v, (seen_p, seen_v, age), a, out, settings, start, items, rows, status)
     return out.reshape(shape), status.reshape(shape[:-1])
 
@@ -334,7 +357,9 @@ __all__ = [
     "extrapolated",
     "filter_commands",
     "filter_fleet",
-    "filter_passes",
+    "filter_passes_parallel",
+    "filter_passes_serial",
     "safety_scratch",
-    "safety_stage",
+    "safety_stage_parallel",
+    "safety_stage_serial",
 ]
