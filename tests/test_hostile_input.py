@@ -47,6 +47,11 @@ def refused(text):
         ("(-8)**(1/3)", "complex"),
         ("asin(2)", "complex"),
         ("sqrt(-i)", "complex"),
+        # sympy cannot tell these are not real (is_extended_real is None): found by the
+        # property below, they crashed in a min's switch or warned in evaluation
+        ("(-8)**pi", "complex"),
+        ("min(pi, (-8)**pi)", "complex"),
+        ("min(t, (-8)**pi)", "complex"),
         ("1/0.0", "division by zero"),
         ("r/(w - w)", "division by zero"),
         ("log(0)", "infinite"),

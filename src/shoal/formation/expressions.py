@@ -149,7 +149,7 @@ class ExpressionCompiler:
                 raise self._fail(node, "constant too large")
         # every part must be real: sqrt(-1), log(-1), (-8)**(1/3) are complex constants,
         # and sympy writes sqrt(-i) (i > 0) as I*sqrt(i)
-        if value.has(sympy.I) or (value.is_number and value.is_extended_real is False):
+        if value.has(sympy.I) or (value.is_number and _complex_constant(value)):
             raise self._fail(node, "the value is complex, not a real number")
         return value
 
@@ -348,3 +348,23 @@ def _check_power(
         return
     if abs(x * math.log10(b)) > MAX_CONSTANT_DIGITS:
         raise compiler._fail(node, "constant too large")
+
+
+def _complex_constant(value: sympy.Expr) -> bool:
+    """Whether the constant ``value`` is not a real number.
+
+    sympy answers ``is_extended_real`` False for sqrt(-1), but None where it cannot decide:
+    (-8)**pi is 8**pi (cos pi^2 + i sin pi^2). Undecided, the value is evaluated to 30
+    digits and its imaginary part compared with its size (relative 1e-12: a real value
+    that sympy cannot simplify evaluates with an imaginary part at the 30-digit floor).
+
+    Parameters
+    ----------
+    value : sympy.Expr
+        A number (``value.is_number``) whose magnitude was checked to fit a double.
+    """
+    real = value.is_extended_real
+    if real is not None:
+        return not real
+    z = complex(value.evalf(30))
+    return abs(z.imag) > 1e-12 * abs(z)
