@@ -138,7 +138,7 @@ def collect_rows(
         dpy = py - seen_p[b, j, 1]
         d2 = dpx * dpx + dpy * dpy
         spread_p, spread_v = packet_spread(settings, age[b, j]) if messages else (0.0, 0.0)
-        far = reach + spread_p if messages else reach  # j may be P nearer than its estimate
+        far = reach + spread_p  # j may be P nearer than its estimate (P = 0 by range)
         if d2 > far * far:
             continue
         if d2 == 0.0:  # coincident: the two are pushed apart along x, opposite ways

@@ -126,31 +126,11 @@ def _filter_passes(
 
 
 #: Both passes, compiled once for one core and once for many: the loop's stage and
-#: :func:`filter_fleet` call them (inlined into every vehicle's and channel's loop, they
+#: :func:`filter_commands` call them (inlined into every vehicle's and channel's loop, they
 #: were compiled again with each, 10-25 s a loop on a clean cache).
 filter_passes_serial, filter_passes_parallel = compile_twice(
     _filter_passes, f"filter_passes_{sources_digest((filter_agent_inline,), (__file__,))}"
 )
-
-
-def _filter_fleet(position, velocity, seen, accel, u, settings, start, items, rows, status):
-    """Filter every vehicle of every run, in place (:func:`_filter_passes`, allocating).
-
-    Parameters
-    ----------
-    position, velocity, seen, accel, u, settings, start, items, rows, status
-        As :func:`_filter_passes`.
-    """
-    scratch = (np.empty_like(u), np.zeros(status.shape, dtype=np.int64))
-    filter_passes_serial(
-        position, velocity, seen, accel, u, settings, start, items, rows, scratch, status
-    )
-
-
-#: :func:`_filter_fleet` compiled under a name that changes with every file it calls into.
-filter_fleet = compile_twice(
-    _filter_fleet, f"filter_fleet_{sources_digest((filter_agent_inline,), (__file__,))}"
-)[0]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -341,14 +321,15 @@ def filter_commands(
     rows = np.empty((n, MAX_ROWS + 4, 3))
     settings = np.asarray(settings, dtype=float)
     if seen is None:
-        filter_fleet(
-            p, v, (p, v, np.zeros(status.shape)), a, out, settings, start, items, rows, status
+        known = (p, v, np.zeros(status.shape))
+    else:
+        known = (
+            np.array(np.broadcast_to(seen[0], shape).reshape(flat), dtype=float),
+            np.array(np.broadcast_to(seen[1], shape).reshape(flat), dtype=float),
+            np.array(np.broadcast_to(seen[2], shape[:-1]).reshape(-1, n), dtype=float),
         )
-        return out.reshape(shape), status.reshape(shape[:-1])
-    seen_p = np.array(np.broadcast_to(seen[0], shape).reshape(flat), dtype=float)
-    seen_v = np.array(np.broadcast_to(seen[1], shape).reshape(flat), dtype=float)
-    age = np.array(np.broadcast_to(seen[2], shape[:-1]).reshape(-1, n), dtype=float)
-    filter_fleet(p, v, (seen_p, seen_v, age), a, out, settings, start, items, rows, status)
+    scratch = (np.empty_like(out), np.zeros(status.shape, dtype=np.int64))
+    filter_passes_serial(p, v, known, a, out, settings, start, items, rows, scratch, status)
     return out.reshape(shape), status.reshape(shape[:-1])
 
 
@@ -356,7 +337,6 @@ __all__ = [
     "count_step",
     "extrapolated",
     "filter_commands",
-    "filter_fleet",
     "filter_passes_parallel",
     "filter_passes_serial",
     "safety_scratch",

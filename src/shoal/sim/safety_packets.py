@@ -228,7 +228,7 @@ class SafetyPackets:
             (..., agent, 2): the outer-loop states at t = 0.
         """
         self.position[:] = self._read(position)
-        self.velocity[:] = self._read(velocity, True)
+        self.velocity[:] = self._read(velocity, velocities=True)
         self.sent[:] = 0.0
         self._start = (self.position.copy(), self.velocity.copy())
         self._times.clear()
@@ -249,7 +249,7 @@ class SafetyPackets:
         if j is None:
             return
         p = self._read(position)[:, j]
-        v = self._read(velocity, True)[:, j]
+        v = self._read(velocity, velocities=True)[:, j]
         self.position[:, j] = p
         self.velocity[:, j] = v
         self.sent[j] = t
