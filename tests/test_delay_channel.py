@@ -13,7 +13,11 @@ import pytest
 import shoal
 from shoal import graph
 from shoal.certify import delay_margin as dm
-from shoal.certify.delay_spectrum import center_modes_with_delay
+from shoal.certify.delay_spectrum import (
+    center_modes_with_delay,
+    delay_systems,
+    rightmost_real_part,
+)
 from shoal.channels.delay import Delay
 from shoal.formation import formation_from_expressions
 from shoal.sim import Fleet, run
@@ -135,11 +139,28 @@ def test_first_order_hold_margins_agree_with_simulation(graph_name, information)
     # the proven small-gain bound lies below the exact margin
     assert cert.extra["age_tolerance"] < margin
     whole = cert.method == "whole-system roots"
-    at = {
-        f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
-        for f in (0.95, 1.05)
-    }
-    assert at[0.95].stable and not at[1.05].stable
+    # the verdict at a delay is the sign of the rightmost root there (the margin's scan is
+    # not needed for it): the whole certificate on the cycles, the roots alone on the random
+    # graphs (two scans fewer per case, about 8 s each on the whole-system route)
+    if graph_name == "cycle":
+        at = {
+            f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
+            .extra["rightmost_real_part"]
+            for f in (0.95, 1.05)
+        }
+        assert at[0.95] < 0 < at[1.05]
+    systems, _ = delay_systems(
+        K1,
+        THEOREM2_K2,
+        topology.laplacian().toarray(),
+        information,
+        "first-order",
+        dm.FULL_SYSTEM_AGENTS,
+    )
+    roots = {f: rightmost_real_part(systems, f * margin) for f in (0.95, 1.05)}
+    if graph_name == "cycle":
+        assert roots == at  # the certificate's verdict is these roots' sign
+    assert roots[0.95] < 0 < roots[1.05]
     # 300 s: near the margin the other modes decay at 0.01 1/s or slower
     below, above = (
         growth_rate(
@@ -156,14 +177,14 @@ def test_first_order_hold_margins_agree_with_simulation(graph_name, information)
     assert below < 0 < above, (margin, below, above)
     # and the simulated rates are the rightmost roots' real parts: measured within 5 %
     # on 21 of the 22 cases, 15 % on the slowest (random 8, messages: 0.0077 against 0.0091)
-    assert below == pytest.approx(at[0.95].extra["rightmost_real_part"], rel=0.2)
-    assert above == pytest.approx(at[1.05].extra["rightmost_real_part"], rel=0.2)
+    assert below == pytest.approx(roots[0.95], rel=0.2)
+    assert above == pytest.approx(roots[1.05], rel=0.2)
 
 
 def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
     # an independent route to the zero-order hold's margin: the same roots computation
     # as the first-order hold's, against the crossing equations' closed form
-    from shoal.certify.delay_spectrum import delay_systems, spectrum_margin
+    from shoal.certify.delay_spectrum import spectrum_margin
 
     # 5-agent digraphs, seeds 0-2: finite margins for both models, messages on unequal
     # in-degrees (the whole-system route); 7 agents took 170 s of the suite for the same

@@ -42,8 +42,8 @@ from shoal.certify.links import Information
 
 #: Seconds per cubed unknown of one collocation eigenvalue problem.
 SECONDS_PER_CUBE = 1.3e-9
-#: Seconds per state of Newton's refinement (REFINED_ROOTS n candidates, a few steps).
-SECONDS_PER_STATE = 1.5e-3
+#: Seconds per state of Newton's refinement (REFINED_ROOTS n candidates, stepped together).
+SECONDS_PER_STATE = 5e-4
 #: Seconds per system of fixed overhead.
 SECONDS_PER_SYSTEM = 2e-3
 #: Seconds per d^3 of one dense product of the monodromy.

@@ -92,6 +92,49 @@ def refine_root(M0: np.ndarray, M1: np.ndarray, tau: float, s: complex) -> compl
     return None
 
 
+def refine_roots(M0: np.ndarray, M1: np.ndarray, tau: float, guesses: np.ndarray) -> np.ndarray:
+    """:func:`refine_root` from every one of ``guesses`` at once (NaN where it fails).
+
+    The candidates' Newton steps are taken together, one stacked solve per step, each
+    candidate stopping at its own convergence: the same iterates as :func:`refine_root`
+    from each guess alone, in one LAPACK call a step instead of one per candidate.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each.
+    tau : float
+        The delay (s).
+    guesses : numpy.ndarray
+        (k,) complex starting guesses.
+    """
+    eye = np.eye(M0.shape[0])
+    s = np.array(guesses, dtype=complex)
+    roots = np.full(s.shape, np.nan, dtype=complex)
+    active = np.arange(s.size)
+    for _ in range(40):
+        if active.size == 0:
+            break
+        e = np.exp(-s[active] * tau)[:, None, None]
+        delta = s[active, None, None] * eye - M0 - M1 * e
+        derivative = eye + tau * M1 * e
+        try:
+            trace = np.trace(np.linalg.solve(delta, derivative), axis1=1, axis2=2)
+        except np.linalg.LinAlgError:  # one Delta(s) singular: take the candidates alone
+            for k in active:
+                root = refine_root(M0, M1, tau, complex(s[k]))
+                roots[k] = np.nan if root is None else root
+            return roots
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = -1.0 / trace
+        failed = (trace == 0) | ~np.isfinite(s[active] + step)
+        s[active] = s[active] + step
+        done = ~failed & (np.abs(step) <= 1e-13 * (1.0 + np.abs(s[active])))
+        roots[active[done]] = s[active[done]]
+        active = active[~failed & ~done]
+    return roots
+
+
 def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
     """The rightmost characteristic roots, refined on the exact equation, rightmost first.
 
@@ -106,12 +149,11 @@ def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
         return _rightmost_first(np.linalg.eigvals(M0 + M1))
     m = max(COLLOCATION_POINTS, 2 * M0.shape[0])
     candidates = _rightmost_first(collocation_roots(M0, M1, tau, m))
-    refined = []
-    for s in candidates[: REFINED_ROOTS * M0.shape[0]]:
-        root = refine_root(M0, M1, tau, complex(s))
-        if root is not None and abs(root - s) < 0.5 * (1.0 + abs(s)):
-            refined.append(root)
-    return _rightmost_first(np.array(refined if refined else candidates[:1]))
+    guesses = candidates[: REFINED_ROOTS * M0.shape[0]]
+    roots = refine_roots(M0, M1, tau, guesses)
+    kept = np.isfinite(roots) & (np.abs(roots - guesses) < 0.5 * (1.0 + np.abs(guesses)))
+    refined = roots[kept]
+    return _rightmost_first(refined if refined.size else candidates[:1])
 
 
 def _rightmost_first(values: np.ndarray) -> np.ndarray:
