@@ -144,8 +144,9 @@ def test_first_order_hold_margins_agree_with_simulation(graph_name, information)
     # graphs (two scans fewer per case, about 8 s each on the whole-system route)
     if graph_name == "cycle":
         at = {
-            f: first_order_certificate(topology, THEOREM2_K2, information, f * margin)
-            .extra["rightmost_real_part"]
+            f: first_order_certificate(topology, THEOREM2_K2, information, f * margin).extra[
+                "rightmost_real_part"
+            ]
             for f in (0.95, 1.05)
         }
         assert at[0.95] < 0 < at[1.05]
