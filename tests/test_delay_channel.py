@@ -205,6 +205,37 @@ def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
             )
 
 
+def test_the_blocked_scan_finds_what_scanning_every_delay_whole_finds(monkeypatch):
+    # the scan carries the roots by Newton's method inside blocks of SCAN_BLOCK delays and
+    # computes them whole only at each block's end (and everywhere in a block that is not
+    # quiet): on random fleets, gains and holds it returns exactly what a scan of whole
+    # computations at every delay returns (SCAN_BLOCK = 1), margins, crossings and scanned
+    # ranges alike, fleets unstable at the delay and fleets that never cross included
+    from shoal.certify import delay_spectrum
+
+    rng = np.random.default_rng(11)
+    found: dict[int, list] = {1: [], delay_spectrum.SCAN_BLOCK: []}
+    cases = []
+    # 3 agents: per-mode on the cycles, the whole system on the random digraphs; seed 1's
+    # fleet crosses no axis in the two ranges scanned, seed 4's is unstable at the delay
+    for seed in (0, 1, 2, 4, 5, 6, 8, 9, 10):
+        information = ("relative", "messages")[seed % 2]
+        topology = graph.random(3, 2.0, (0.5, 1.5), seed=seed) if seed % 2 else graph.cycle(3)
+        k1, k2 = -rng.uniform(0.5, 3.0, 2), rng.uniform(0.2, 3.0, 2)
+        hold = ("first-order", "zero-order")[(seed // 2) % 2]
+        laplacian = topology.laplacian().toarray()
+        systems = delay_systems(k1, k2, laplacian, information, hold, 12)[0]
+        each = delay_spectrum.evaluation_seconds(systems, delay_spectrum.COLLOCATION_POINTS)
+        cases.append((systems, each * (2 * delay_spectrum.SCAN_POINTS + 46)))  # two ranges
+    for block in found:
+        monkeypatch.setattr(delay_spectrum, "SCAN_BLOCK", block)
+        found[block] = [delay_spectrum.spectrum_margin(sys, 0.3, seconds=s) for sys, s in cases]
+    assert found[1] == found[delay_spectrum.SCAN_BLOCK]
+    margins = [m.margin for m in found[1]]
+    assert sum(m is not None for m in margins) == 8 and None in margins, margins
+    assert any(m.rightmost > 0 for m in found[1])
+
+
 def test_a_delay_independent_verdict_holds_at_a_long_delay():
     topology = graph.random(7, 2.0, (0.5, 1.5), seed=0)
     verdict = margin_of(topology, STIFF_K2, "messages")

@@ -115,9 +115,10 @@ def refine_roots(M0: np.ndarray, M1: np.ndarray, tau: float, guesses: np.ndarray
     for _ in range(40):
         if active.size == 0:
             break
-        e = np.exp(-s[active] * tau)[:, None, None]
-        delta = s[active, None, None] * eye - M0 - M1 * e
-        derivative = eye + tau * M1 * e
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging candidate: failed
+            e = np.exp(-s[active] * tau)[:, None, None]
+            delta = s[active, None, None] * eye - M0 - M1 * e
+            derivative = eye + tau * M1 * e
         try:
             trace = np.trace(np.linalg.solve(delta, derivative), axis1=1, axis2=2)
         except np.linalg.LinAlgError:  # one Delta(s) singular: take the candidates alone
@@ -154,6 +155,25 @@ def rightmost_roots(M0: np.ndarray, M1: np.ndarray, tau: float) -> np.ndarray:
     kept = np.isfinite(roots) & (np.abs(roots - guesses) < 0.5 * (1.0 + np.abs(guesses)))
     refined = roots[kept]
     return _rightmost_first(refined if refined.size else candidates[:1])
+
+
+def continued_roots(M0: np.ndarray, M1: np.ndarray, tau: float, previous: np.ndarray) -> np.ndarray:
+    """Roots at ``tau`` by Newton's method from ``previous``, roots at a nearby delay.
+
+    Each is a root of the exact equation (Newton's step fell below 1e-13 relative); the
+    set may miss roots that ``previous`` did not lead to. Rightmost first, possibly empty.
+
+    Parameters
+    ----------
+    M0, M1 : numpy.ndarray
+        (n, n) each, at ``tau``.
+    tau : float
+        The delay (s), > 0.
+    previous : numpy.ndarray
+        (k,) complex roots at a nearby delay.
+    """
+    roots = refine_roots(M0, M1, tau, previous)
+    return _rightmost_first(roots[np.isfinite(roots)])
 
 
 def _rightmost_first(values: np.ndarray) -> np.ndarray:

@@ -34,13 +34,16 @@ import numpy as np
 import scipy.optimize
 
 from shoal.certify.cost import SCAN_SECONDS, DelaySystem, describe_cost, evaluation_seconds
-from shoal.certify.delay_roots import COLLOCATION_POINTS, rightmost_roots
+from shoal.certify.delay_roots import COLLOCATION_POINTS, continued_roots, rightmost_roots
 from shoal.certify.links import Hold, Information
 from shoal.certify.theory import center_matrix
 from shoal.errors import WorkBoundError
 
 #: Delays of the scan for the first crossing, per doubling of its range.
 SCAN_POINTS = 160
+#: Scan delays per block: the roots are continued by Newton's method from delay to delay
+#: inside a block and computed whole (collocation, then Newton) at its last delay.
+SCAN_BLOCK = 8
 #: The scan's range doubles from its start up to this many times before it gives up.
 SCAN_DOUBLINGS = 8
 #: Evaluations counted for the margin's refinement (Brent's method to 1e-12, the crossing's
@@ -233,23 +236,74 @@ def spectrum_margin(
         return rightmost_real_part(systems, tau)
 
     at_delay = rightmost(delay)
+    scan = _ScanRoots(systems)
     low, high = start, start + max(2.0 * delay, 1.0)
-    previous = rightmost(start)
+    previous = scan.whole(start)
     for _ in range(doublings + 1):
         grid = np.linspace(low, high, SCAN_POINTS + 1)[1:]
         last = low
-        for tau in grid:
-            value = rightmost(float(tau))
-            if previous < 0.0 <= value:
-                margin = scipy.optimize.brentq(rightmost, last, float(tau), xtol=1e-12)
-                frequency = max(
-                    (rightmost_roots(*system(margin), margin)[0] for system in systems),
-                    key=lambda s: s.real,
-                ).imag
-                return SpectrumMargin(float(margin), float(tau), at_delay, abs(float(frequency)))
-            previous, last = value, float(tau)
+        for first in range(0, SCAN_POINTS, SCAN_BLOCK):
+            block = [float(tau) for tau in grid[first : first + SCAN_BLOCK]]
+            for tau, value in zip(block, scan.block(block), strict=True):
+                if previous < 0.0 <= value:
+                    margin = scipy.optimize.brentq(rightmost, last, tau, xtol=1e-12)
+                    frequency = max(
+                        (rightmost_roots(*system(margin), margin)[0] for system in systems),
+                        key=lambda s: s.real,
+                    ).imag
+                    return SpectrumMargin(float(margin), tau, at_delay, abs(float(frequency)))
+                previous, last = value, tau
         low, high = high, start + 2.0 * (high - start)
     return SpectrumMargin(None, float(low), at_delay, None, doublings < SCAN_DOUBLINGS)
+
+
+class _ScanRoots:
+    """The rightmost real part along the scan, the roots carried from delay to delay.
+
+    :meth:`block` gives the values a scan of every delay by :func:`rightmost_real_part`
+    would, at a fraction of its eigenvalue problems: inside a block the roots are continued
+    by Newton's method from the previous delay's (each a root of the exact equation, so the
+    value is at most the true rightmost real part); at the block's last delay they are
+    computed whole. Only a quiet block is left continued: every continued value negative, the
+    whole value at its end negative and equal to the continued one there (no root came in
+    from outside the carried ones). Any other block is computed whole at every delay, so a
+    sign change is always bracketed by whole values, as the full scan brackets it.
+    """
+
+    def __init__(self, systems: Sequence[DelaySystem]) -> None:
+        self.systems = systems
+        self.roots: list[np.ndarray] = []
+
+    def whole(self, tau: float) -> float:
+        self.roots = [rightmost_roots(*system(tau), tau) for system in self.systems]
+        return max(float(roots[0].real) for roots in self.roots)
+
+    def continued(self, tau: float) -> float | None:
+        roots = [
+            continued_roots(*system(tau), tau, previous)
+            for system, previous in zip(self.systems, self.roots, strict=True)
+        ]
+        if any(r.size == 0 for r in roots):
+            return None
+        self.roots = roots
+        return max(float(r[0].real) for r in roots)
+
+    def block(self, delays: list[float]) -> list[float]:
+        continued = [self.continued(tau) for tau in delays]
+        end = self.whole(delays[-1])
+        last = continued[-1]
+        quiet = (
+            all(value is not None and value < 0.0 for value in continued)
+            and end < 0.0
+            and last is not None
+            and abs(last - end) <= 1e-9 * (1.0 + abs(end))
+        )
+        if quiet:
+            return [*(value for value in continued[:-1] if value is not None), end]
+        kept = self.roots
+        values = [self.whole(tau) for tau in delays[:-1]]
+        self.roots = kept
+        return [*values, end]
 
 
 def center_modes_with_delay(

@@ -202,15 +202,16 @@ class ExpressionFormation:
         return values
 
     def _evaluate(
-        self, key: str, exprs: Sequence[sympy.Expr], t: Any, reference: Any
-    ) -> np.ndarray:
+        self, keys: Sequence[tuple[str, Sequence[sympy.Expr]]], t: Any, reference: Any
+    ) -> list[np.ndarray]:
         # NaN and overflow are checked for (check_formation_values), not warned about
         with np.errstate(all="ignore"):
-            return self._evaluate_quietly(key, exprs, t, reference)
+            return self._evaluate_quietly(keys, t, reference)
 
     def _evaluate_quietly(
-        self, key: str, exprs: Sequence[sympy.Expr], t: Any, reference: Any
-    ) -> np.ndarray:
+        self, keys: Sequence[tuple[str, Sequence[sympy.Expr]]], t: Any, reference: Any
+    ) -> list[np.ndarray]:
+        """Each (key, expressions) of ``keys`` at ``t``, the switches evaluated once for all."""
         t_arr = np.asarray(t, dtype=float)
         scalar = t_arr.ndim == 0
         tt = np.atleast_1d(t_arr)[:, None]
@@ -221,14 +222,17 @@ class ExpressionFormation:
             tt if reference is None else np.atleast_1d(np.asarray(reference, dtype=float))[:, None]
         )
         switches = self._switch_values(ref, agents, params, probe=reference is None)
-        compiled = self._compile(key, exprs)
         shape = (tt.shape[0], self.n_agents)
-        out = np.empty((*shape, len(exprs)))
-        for axis, func in enumerate(compiled.funcs):
-            out[..., axis] = np.broadcast_to(
-                _real(func(tt, agents + 1, self.n_agents, *params, *switches)), shape
-            )
-        return out[0] if scalar else out
+        values = []
+        for key, exprs in keys:
+            compiled = self._compile(key, exprs)
+            out = np.empty((*shape, len(exprs)))
+            for axis, func in enumerate(compiled.funcs):
+                out[..., axis] = np.broadcast_to(
+                    _real(func(tt, agents + 1, self.n_agents, *params, *switches)), shape
+                )
+            values.append(out[0] if scalar else out)
+        return values
 
     def evaluate(self, t: Any, reference: Any = None) -> FormationState:
         """m_x, m_v, m_v' at ``t``; see :class:`Formation`.
@@ -241,11 +245,16 @@ class ExpressionFormation:
             A time inside the smooth piece to evaluate, shaped like ``t``: switches take
             their sign there (right-continuous at ``t`` without it).
         """
-        return FormationState(
-            self._evaluate("position", self.position, t, reference),
-            self._evaluate("velocity", self.velocity, t, reference),
-            self._evaluate("acceleration", self.acceleration, t, reference),
+        position, velocity, acceleration = self._evaluate(
+            [
+                ("position", self.position),
+                ("velocity", self.velocity),
+                ("acceleration", self.acceleration),
+            ],
+            t,
+            reference,
         )
+        return FormationState(position, velocity, acceleration)
 
     def position_rate(self, t: Any, reference: Any = None) -> np.ndarray:
         """Exact d/dt m_x at ``t`` (per piece).
@@ -258,7 +267,7 @@ class ExpressionFormation:
             A time inside the smooth piece to evaluate, shaped like ``t``: switches take
             their sign there (right-continuous at ``t`` without it).
         """
-        return self._evaluate("rate", self.position_rates, t, reference)
+        return self._evaluate([("rate", self.position_rates)], t, reference)[0]
 
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
         """Zero crossings in (t0, t1) of every switch argument, for every agent.
