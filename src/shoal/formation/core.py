@@ -227,10 +227,8 @@ class ExpressionFormation:
         for key, exprs in keys:
             compiled = self._compile(key, exprs)
             out = np.empty((*shape, len(exprs)))
-            for axis, func in enumerate(compiled.funcs):
-                out[..., axis] = np.broadcast_to(
-                    _real(func(tt, agents + 1, self.n_agents, *params, *switches)), shape
-                )
+            for axis, func in enumerate(compiled.funcs):  # the assignment broadcasts
+                out[..., axis] = _real(func(tt, agents + 1, self.n_agents, *params, *switches))
             values.append(out[0] if scalar else out)
         return values
 
