@@ -452,12 +452,18 @@ def test_a_scheduler_that_never_answers_is_refused_and_leaves_no_folder(tmp_path
     sweep = tmp_path / "sweep.toml"
     sweep.write_text('base = "paper-sim1"\n[vary]\n"gains.K1" = [[-2.0, -1.2]]\n')
     out = tmp_path / "out"
-    try:  # a hang fails as TimeoutExpired (the deadline is 25 s)
+    address = f"tcp://127.0.0.1:{port}"
+    try:  # a hang fails as TimeoutExpired (the deadline is 1.25 x 2 s here, 25 s by default)
         proc = _shoal(
-            "sweep", sweep, "-o", out, "--scheduler", f"tcp://127.0.0.1:{port}", timeout=120
+            "sweep", sweep, "-o", out, "--scheduler", address, "--connect-timeout", "2", timeout=120
         )
     finally:
         listener.close()
     assert proc.returncode == 2, proc.stderr
-    assert "error: --scheduler: no answer from" in proc.stderr
+    assert f"error: --scheduler: no answer from {address} within 2.5 s" in proc.stderr
+    assert "--connect-timeout gives it longer" in proc.stderr
+    assert not out.exists()
+    # the option is the remote scheduler's: without one it is refused, before any folder
+    proc = _shoal("sweep", sweep, "-o", out, "--connect-timeout", "2", timeout=120)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --connect-timeout"), proc.stderr
     assert not out.exists()

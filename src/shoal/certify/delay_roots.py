@@ -97,7 +97,9 @@ def refine_roots(M0: np.ndarray, M1: np.ndarray, tau: float, guesses: np.ndarray
 
     The candidates' Newton steps are taken together, one stacked solve per step, each
     candidate stopping at its own convergence: the same iterates as :func:`refine_root`
-    from each guess alone, in one LAPACK call a step instead of one per candidate.
+    from each guess alone, in one LAPACK call a step instead of one per candidate. Should
+    some Delta(s) be singular (s a root to working precision), the candidates still moving
+    are handed to :func:`refine_root` one by one from where they are.
 
     Parameters
     ----------

@@ -260,14 +260,15 @@ def spectrum_margin(
 class _ScanRoots:
     """The rightmost real part along the scan, the roots carried from delay to delay.
 
-    :meth:`block` gives the values a scan of every delay by :func:`rightmost_real_part`
-    would, at a fraction of its eigenvalue problems: inside a block the roots are continued
-    by Newton's method from the previous delay's (each a root of the exact equation, so the
-    value is at most the true rightmost real part); at the block's last delay they are
-    computed whole. Only a quiet block is left continued: every continued value negative, the
-    whole value at its end negative and equal to the continued one there (no root came in
-    from outside the carried ones). Any other block is computed whole at every delay, so a
-    sign change is always bracketed by whole values, as the full scan brackets it.
+    :meth:`block` gives the rightmost real part at a block of delays with a fraction of
+    the eigenvalue problems of :func:`rightmost_real_part` at each: inside a block the roots
+    are continued by Newton's method from the previous delay's (each a root of the exact
+    equation, so the value is at most the true rightmost real part); at the block's last
+    delay they are computed whole. Only a quiet block is left continued: every continued
+    value negative, the whole value at its end negative and equal to the continued one there
+    (no root came in from outside the carried ones). Any other block is computed whole at
+    every delay, so a sign change is always bracketed by whole values, as a scan of whole
+    values at every delay brackets it.
     """
 
     def __init__(self, systems: Sequence[DelaySystem]) -> None:

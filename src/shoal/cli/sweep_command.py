@@ -31,6 +31,15 @@ def sweep_command(
         int | None,
         typer.Option("--workers", min=1, help="Local worker processes (default: one per core)."),
     ] = None,
+    connect_timeout: Annotated[
+        float | None,
+        typer.Option(
+            "--connect-timeout",
+            min=0.1,
+            metavar="SECONDS",
+            help="Seconds the --scheduler has to answer (default: 20).",
+        ),
+    ] = None,
     keep_results: Annotated[
         bool,
         typer.Option("--keep-results", help="Also write each run's NetCDF result.", metavar=""),
@@ -56,16 +65,13 @@ def sweep_command(
         TimeRemainingColumn,
     )
 
-    from shoal.sweep.execute import execute
+    from shoal.sweep.execute import CONNECT_SECONDS, execute
     from shoal.sweep.report import Outcome, finish
     from shoal.sweep.runner import METRICS, SAFETY_METRICS
     from shoal.sweep.spec import load_sweep
     from shoal.sweep.store import open_folder
 
-    if scheduler is not None and workers is not None:
-        raise _fail(ScenarioError("--workers", "applies to the local cluster, not --scheduler"))
-    if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
-        raise _fail(ScenarioError("--scheduler", f"expected tcp://HOST:PORT, got {scheduler!r}"))
+    _check_cluster_options(scheduler, workers, connect_timeout)
     fresh = not output.exists()  # a folder this command makes is removed if nothing ran
     try:
         sweep = load_sweep(sweep_file)
@@ -102,7 +108,14 @@ def sweep_command(
 
         try:
             outcome = execute(
-                sweep, folder, scheduler, workers, keep_results, progress, then=write_outputs
+                sweep,
+                folder,
+                scheduler,
+                workers,
+                keep_results,
+                progress,
+                then=write_outputs,
+                connect_seconds=connect_timeout or CONNECT_SECONDS,
             )
         except ShoalError as exc:
             if fresh and not any(folder.chunk_folder.glob("*")):
@@ -121,3 +134,15 @@ def sweep_command(
     )
     _out.print(f"wrote {for_terminal(folder.path / 'runs.csv')}", highlight=False)
     raise typer.Exit(0 if outcome.counts.get("ok", 0) == len(outcome.rows) else 1)
+
+
+def _check_cluster_options(
+    scheduler: str | None, workers: int | None, connect_timeout: float | None
+) -> None:
+    """Refuse options that do not fit together (one line, exit 2), before any folder."""
+    if scheduler is not None and workers is not None:
+        raise _fail(ScenarioError("--workers", "applies to the local cluster, not --scheduler"))
+    if connect_timeout is not None and scheduler is None:
+        raise _fail(ScenarioError("--connect-timeout", "applies to --scheduler"))
+    if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        raise _fail(ScenarioError("--scheduler", f"expected tcp://HOST:PORT, got {scheduler!r}"))

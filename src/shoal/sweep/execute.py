@@ -34,16 +34,18 @@ from shoal.sweep.store import RowStream, SweepFolder
 TASK_RETRIES = 3
 
 
-#: Seconds a scheduler has to connect and answer (a closed port fails sooner).
+#: Seconds a scheduler has to connect and answer by default (a closed port fails sooner);
+#: ``shoal sweep --connect-timeout`` sets it.
 CONNECT_SECONDS = 20.0
 
 
-def _connect(scheduler: str) -> Any:
-    """A Client of ``scheduler`` that has answered, within CONNECT_SECONDS, else ScenarioError.
+def _connect(scheduler: str, seconds: float = CONNECT_SECONDS) -> Any:
+    """A Client of ``scheduler`` that has answered, within ``seconds``, else ScenarioError.
 
     The Client's own timeout covers opening the connection, not a server that accepts it
     and never answers (any TCP listener): that hung for good. The attempt runs in a daemon
-    thread, and past the deadline the sweep is refused naming the option.
+    thread, and past the deadline (1.25 ``seconds``, so that the Client's own error comes
+    first when it has one) the sweep is refused naming the option.
     """
     from dask.distributed import Client
 
@@ -51,7 +53,7 @@ def _connect(scheduler: str) -> Any:
 
     def attempt() -> None:
         try:
-            client = Client(scheduler, timeout=f"{CONNECT_SECONDS:g}s")
+            client = Client(scheduler, timeout=f"{seconds:g}s")
             client.scheduler_info()
             box["client"] = client
         except Exception as exc:  # reported below, on the caller's thread
@@ -59,14 +61,15 @@ def _connect(scheduler: str) -> Any:
 
     thread = threading.Thread(target=attempt, name="shoal-connect", daemon=True)
     thread.start()
-    thread.join(CONNECT_SECONDS + 5.0)
+    deadline = 1.25 * seconds
+    thread.join(deadline)
     if "client" in box:
         return box["client"]
     if thread.is_alive():
         raise ScenarioError(
             "--scheduler",
-            f"no answer from {scheduler} within {CONNECT_SECONDS + 5.0:g} s: is a Dask "
-            "scheduler listening there?",
+            f"no answer from {scheduler} within {deadline:g} s: is a Dask scheduler "
+            "listening there? (--connect-timeout gives it longer)",
         )
     raise ScenarioError("--scheduler", f"cannot reach {scheduler}: {box.get('error')}")
 
@@ -79,6 +82,7 @@ def execute(
     keep_results: bool = False,
     progress: Callable[[int, int], None] | None = None,
     then: Callable[[Outcome], None] | None = None,
+    connect_seconds: float = CONNECT_SECONDS,
 ) -> Outcome:
     """Run every chunk not already saved in ``folder``, then return all rows.
 
@@ -98,12 +102,14 @@ def execute(
         Called with the outcome once the last chunk is in, while the embedded cluster
         shuts down (about a second), so that writing runs.csv and the figures overlaps it.
         ``execute`` returns after both.
+    connect_seconds : float
+        Seconds ``scheduler`` has to answer.
     """
     start = time.perf_counter()
     n_runs = len(sweep.runs)
     cluster = client = closing = None
     try:
-        cluster, client, threads = _start(scheduler, workers)
+        cluster, client, threads = _start(scheduler, workers, connect_seconds)
         n_workers = len(client.scheduler_info()["workers"]) or (workers or 1)
         layout = stored_layout(folder) or _first_layout(sweep, workers or n_workers)
         firsts = len(layout.chunks(n_runs))
@@ -179,7 +185,9 @@ def _first_layout(sweep: Sweep, workers: int) -> ChunkLayout:
     return ChunkLayout(first, workers, None)
 
 
-def _start(scheduler: str | None, workers: int | None) -> tuple[Any, Any, int | None]:
+def _start(
+    scheduler: str | None, workers: int | None, connect_seconds: float = CONNECT_SECONDS
+) -> tuple[Any, Any, int | None]:
     """(cluster or None, client, numba threads per task) for the user's scheduler or ours.
 
     Without a scheduler: an embedded local cluster of ``workers`` processes (one per core),
@@ -191,7 +199,7 @@ def _start(scheduler: str | None, workers: int | None) -> tuple[Any, Any, int | 
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
-        return None, _connect(scheduler), None
+        return None, _connect(scheduler, connect_seconds), None
     n_workers = workers or os.cpu_count() or 1
     threads = max(1, (os.cpu_count() or 1) // n_workers)
     cluster = LocalCluster(
