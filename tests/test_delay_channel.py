@@ -205,6 +205,18 @@ def test_the_root_route_gives_the_closed_form_margins_of_the_zero_order_hold():
             )
 
 
+def test_newton_from_an_exact_root_keeps_it_and_the_others_go_on():
+    # Delta(s) singular at a guess that is a root (M1 = 0: the roots are M0's eigenvalues,
+    # -1 and -2): the stacked solve fails, the exact guesses are kept as they are and the
+    # third, started off the roots, still converges to -1 on its own
+    from shoal.certify.delay_roots import refine_roots
+
+    M0 = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    roots = refine_roots(M0, np.zeros((2, 2)), 0.5, np.array([-1.0, -2.0, -0.9 + 0.1j]))
+    assert roots[0] == -1.0 and roots[1] == -2.0
+    assert abs(roots[2] + 1.0) < 1e-12
+
+
 def test_the_blocked_scan_finds_what_scanning_every_delay_whole_finds(monkeypatch):
     # the scan carries the roots by Newton's method inside blocks of SCAN_BLOCK delays and
     # computes them whole only at each block's end (and everywhere in a block that is not

@@ -60,46 +60,15 @@ def collocation_roots(M0: np.ndarray, M1: np.ndarray, tau: float, m: int) -> np.
     return np.linalg.eigvals(generator)
 
 
-def refine_root(M0: np.ndarray, M1: np.ndarray, tau: float, s: complex) -> complex | None:
-    """Newton's method on det(s I - M0 - M1 e^{-s tau}) from ``s`` (None if it fails).
-
-    Parameters
-    ----------
-    M0, M1 : numpy.ndarray
-        (n, n) each.
-    tau : float
-        The delay (s).
-    s : complex
-        The starting guess.
-    """
-    eye = np.eye(M0.shape[0])
-    for _ in range(40):
-        e = np.exp(-s * tau)
-        delta = s * eye - M0 - M1 * e
-        derivative = eye + tau * M1 * e
-        try:
-            trace = np.trace(np.linalg.solve(delta, derivative))
-        except np.linalg.LinAlgError:
-            return s  # Delta(s) singular: s is a root to working precision
-        if trace == 0:
-            return None
-        step = -1.0 / trace
-        s = s + step
-        if not np.isfinite(s):
-            return None
-        if abs(step) <= 1e-13 * (1.0 + abs(s)):
-            return complex(s)
-    return None
-
-
 def refine_roots(M0: np.ndarray, M1: np.ndarray, tau: float, guesses: np.ndarray) -> np.ndarray:
-    """:func:`refine_root` from every one of ``guesses`` at once (NaN where it fails).
+    """Newton's method on det(s I - M0 - M1 e^{-s tau}) from each of ``guesses`` (NaN: failed).
 
-    The candidates' Newton steps are taken together, one stacked solve per step, each
-    candidate stopping at its own convergence: the same iterates as :func:`refine_root`
-    from each guess alone, in one LAPACK call a step instead of one per candidate. Should
-    some Delta(s) be singular (s a root to working precision), the candidates still moving
-    are handed to :func:`refine_root` one by one from where they are.
+    The step is -1 / tr(Delta(s)^-1 Delta'(s)) with Delta'(s) = I + tau M1 e^{-s tau}
+    (Jacobi's formula), up to 40 steps, to a step below 1e-13 relative. The candidates'
+    steps are taken together, one stacked solve per step, each candidate stopping at its own
+    convergence. Should some Delta(s) be singular, the candidates still moving go on one by
+    one from where they are, and the one whose Delta(s) is singular is a root to working
+    precision.
 
     Parameters
     ----------
@@ -123,10 +92,12 @@ def refine_roots(M0: np.ndarray, M1: np.ndarray, tau: float, guesses: np.ndarray
             derivative = eye + tau * M1 * e
         try:
             trace = np.trace(np.linalg.solve(delta, derivative), axis1=1, axis2=2)
-        except np.linalg.LinAlgError:  # one Delta(s) singular: take the candidates alone
-            for k in active:
-                root = refine_root(M0, M1, tau, complex(s[k]))
-                roots[k] = np.nan if root is None else root
+        except np.linalg.LinAlgError:  # a Delta(s) singular: s is a root to working precision
+            if active.size == 1:
+                roots[active] = s[active]
+            else:
+                for k in active:
+                    roots[k] = refine_roots(M0, M1, tau, s[k : k + 1])[0]
             return roots
         with np.errstate(divide="ignore", invalid="ignore"):
             step = -1.0 / trace
