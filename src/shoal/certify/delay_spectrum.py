@@ -27,6 +27,7 @@ zero-order hold and against simulation at 0.95 and 1.05 of each first-order marg
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -160,7 +161,17 @@ def rightmost_real_part(systems: Sequence[DelaySystem], tau: float) -> float:
     tau : float
         The delay (s).
     """
-    return max(float(rightmost_roots(*system(tau), tau)[0].real) for system in systems)
+    return _largest_real_part(_roots_of(systems, tau))
+
+
+def _roots_of(systems: Sequence[DelaySystem], tau: float) -> list[np.ndarray]:
+    """Each system's rightmost roots at ``tau`` (:func:`rightmost_roots`), rightmost first."""
+    return [rightmost_roots(*system(tau), tau) for system in systems]
+
+
+def _largest_real_part(roots: Sequence[np.ndarray]) -> float:
+    """The largest real part over the systems' roots, each list rightmost first."""
+    return max(float(r[0].real) for r in roots)
 
 
 @dataclass(frozen=True)
@@ -248,8 +259,7 @@ def spectrum_margin(
                 if previous < 0.0 <= value:
                     margin = scipy.optimize.brentq(rightmost, last, tau, xtol=1e-12)
                     frequency = max(
-                        (rightmost_roots(*system(margin), margin)[0] for system in systems),
-                        key=lambda s: s.real,
+                        (r[0] for r in _roots_of(systems, margin)), key=lambda s: s.real
                     ).imag
                     return SpectrumMargin(float(margin), tau, at_delay, abs(float(frequency)))
                 previous, last = value, tau
@@ -276,31 +286,30 @@ class _ScanRoots:
         self.roots: list[np.ndarray] = []
 
     def whole(self, tau: float) -> float:
-        self.roots = [rightmost_roots(*system(tau), tau) for system in self.systems]
-        return max(float(roots[0].real) for roots in self.roots)
+        self.roots = _roots_of(self.systems, tau)
+        return _largest_real_part(self.roots)
 
-    def continued(self, tau: float) -> float | None:
+    def continued(self, tau: float) -> float:
+        """The carried roots' largest real part (+inf when a system lost them all)."""
         roots = [
             continued_roots(*system(tau), tau, previous)
             for system, previous in zip(self.systems, self.roots, strict=True)
         ]
         if any(r.size == 0 for r in roots):
-            return None
+            return math.inf  # never quiet: the block is computed whole
         self.roots = roots
-        return max(float(r[0].real) for r in roots)
+        return _largest_real_part(roots)
 
     def block(self, delays: list[float]) -> list[float]:
         continued = [self.continued(tau) for tau in delays]
         end = self.whole(delays[-1])
-        last = continued[-1]
         quiet = (
-            all(value is not None and value < 0.0 for value in continued)
+            all(value < 0.0 for value in continued)
             and end < 0.0
-            and last is not None
-            and abs(last - end) <= 1e-9 * (1.0 + abs(end))
+            and abs(continued[-1] - end) <= 1e-9 * (1.0 + abs(end))
         )
         if quiet:
-            return [*(value for value in continued[:-1] if value is not None), end]
+            return [*continued[:-1], end]
         kept = self.roots
         values = [self.whole(tau) for tau in delays[:-1]]
         self.roots = kept
